@@ -1,0 +1,39 @@
+# musclegui — set-up, tests and launch. Every target creates .venv on first use.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+SAMPLE ?= resources/samples/two_head
+
+.PHONY: all venv test test-core test-widgets run samples bench clean
+
+all: test
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test,gui,bench]"
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest tests
+
+test-core: $(STAMP)
+	$(PY) -m pytest tests/core
+
+test-widgets: $(STAMP)
+	$(PY) -m pytest tests/widgets
+
+run: $(STAMP)
+	$(VENV)/bin/musclegui $(SAMPLE)
+
+samples: $(STAMP)
+	$(PY) -m musclegui.samples.generate resources/samples
+
+bench: $(STAMP)
+	$(PY) benchmarks/thesis_tables.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -1,0 +1,242 @@
+"""Data passed between the stages: the case going in, the decomposition coming out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+from .errors import Notice
+from .parameters import Parameters
+
+
+class Side(str, Enum):
+    """Which end of the muscle an attachment area belongs to."""
+
+    START = "start"  # origin; files ab#/ao#/aa#
+    END = "end"      # insertion; files bb#/bo#/ba#
+
+    @property
+    def prefix(self) -> str:
+        return "a" if self is Side.START else "b"
+
+
+#: Group codes of the output fibres (``Decomposition.group``).
+GROUPS = ("top", "inner", "bottom", "left", "right")
+TOP, INNER, BOTTOM, LEFT, RIGHT = range(5)
+
+
+@dataclass
+class AttachmentArea:
+    """One attachment area: an outline on a bone, or an already cut patch.
+
+    Attributes
+    ----------
+    side : Side
+        START (origin) or END (insertion).
+    index : int
+        Number of the area within its side (the ``#`` of ``ab#.vtk``).
+    bone : pyvista.PolyData or None
+        The bone surface the outline lies on.
+    outline : (k, 3) ndarray or None
+        Ordered ring of points on the bone (implicitly closed).
+    area : pyvista.PolyData or None
+        The cut-out patch. When given, it is used instead of cutting again.
+    name : str
+        Display name.
+    bone_path, outline_path, area_path : Path or None
+        Files the pieces were read from.
+    """
+
+    side: Side
+    index: int
+    bone: pv.PolyData | None = None
+    outline: np.ndarray | None = None
+    area: pv.PolyData | None = None
+    name: str = ""
+    bone_path: Path | None = None
+    outline_path: Path | None = None
+    area_path: Path | None = None
+
+    @property
+    def label(self) -> str:
+        """Short identifier used in messages, e.g. ``"START area 0 (ao0.vtk)"``."""
+        src = self.outline_path or self.area_path or self.bone_path
+        suffix = f" ({src.name})" if src is not None else ""
+        return f"{self.side.name} area {self.index}{suffix}"
+
+
+@dataclass
+class MuscleCase:
+    """Everything a decomposition needs.
+
+    Attributes
+    ----------
+    muscle : pyvista.PolyData
+        Closed, manifold triangle surface of the muscle.
+    guides : list of (k_i, 3) ndarray
+        Guide fibres in order across the top surface, each from START to END.
+    areas : list of AttachmentArea
+        All attachment areas of both sides.
+    folder : Path or None
+        Case folder it was loaded from.
+    space : str or None
+        Coordinate-system tag (``SPACE=`` in a legacy .vtk header) of the inputs.
+    muscle_path : Path or None
+    guide_paths : list of Path
+    notices : list of Notice
+        What loading repaired or doubted.
+    """
+
+    muscle: pv.PolyData
+    guides: list[np.ndarray]
+    areas: list[AttachmentArea] = field(default_factory=list)
+    folder: Path | None = None
+    space: str | None = None
+    muscle_path: Path | None = None
+    guide_paths: list[Path] = field(default_factory=list)
+    notices: list[Notice] = field(default_factory=list)
+
+    def areas_on(self, side: Side) -> list[int]:
+        """Indices into :attr:`areas` of the areas on one side."""
+        return [i for i, a in enumerate(self.areas) if a.side is side]
+
+
+@dataclass(frozen=True)
+class Split:
+    """A split between two heads found on one fibre slice.
+
+    Attributes
+    ----------
+    slice : int
+        Fibre-slice index j.
+    gap : int
+        Guide gap g: the split lies between guide g and guide g+1.
+    t0, t1 : float
+        Cross-spline parameters of guides g and g+1 on that slice.
+    t_a, t_b : float
+        Parameters of the split's edges on the guide-g and guide-(g+1) sides.
+    """
+
+    slice: int
+    gap: int
+    t0: float
+    t1: float
+    t_a: float
+    t_b: float
+
+
+@dataclass
+class Decomposition:
+    """The result of :func:`musclegui.core.decompose`.
+
+    Per-fibre arrays all have one entry per fibre, in the order of :attr:`fibres`.
+
+    Attributes
+    ----------
+    fibres : list of (k, 3) ndarray
+        Output polylines, each running START to END, attachment points included.
+    layer : (F,) int ndarray
+        Layer index 0 (top) ... VS (bottom); side fibres carry the layer of their depth.
+    depth : (F,) float ndarray
+        Depth fraction l in [0, 1] (0 top, 1 bottom).
+    group : (F,) int ndarray
+        Index into :data:`GROUPS`: top, inner, bottom, left, right.
+    column : (F,) int ndarray
+        Index of the top-grid fibre the fibre was built from (-1 for side fibres).
+    start_area, end_area : (F,) int ndarray
+        Index into ``case.areas`` of the area each end is attached to.
+    start_angle, end_angle : (F,) float ndarray
+        Bend angle (radians) at each end after the last round.
+    start_exceeds, end_exceeds : (F,) bool ndarray
+        Whether that bend is over ``params.pennation_threshold``.
+    top_grid : (N, m+1, 3) ndarray
+        Top-surface fibres (after split handling).
+    slice_normals : (m+1, 3) ndarray
+        Normal shared by each fibre slice, pointing into the muscle.
+    thickness : (N, m+1) ndarray
+        Depth sampled below each top-grid vertex.
+    splits : list of Split
+    attachment_points : list of (P, 3) ndarray
+        Points sampled on each area, aligned with ``case.areas``.
+    area_meshes : list of pyvista.PolyData
+        The cut (or cached) patch of each area, aligned with ``case.areas``.
+    shortening_rounds : int
+        Bend-check rounds that shortened fibres.
+    normals_flipped : bool
+        Whether the direction test (or force) flipped the normals.
+    timings : dict of str to float
+        Phase name to cumulative milliseconds since the start.
+    notices : list of Notice
+    params : Parameters
+    space : str or None
+        Coordinate-system tag to write with the fibres.
+    """
+
+    fibres: list[np.ndarray]
+    layer: np.ndarray
+    depth: np.ndarray
+    group: np.ndarray
+    column: np.ndarray
+    start_area: np.ndarray
+    end_area: np.ndarray
+    start_angle: np.ndarray
+    end_angle: np.ndarray
+    start_exceeds: np.ndarray
+    end_exceeds: np.ndarray
+    top_grid: np.ndarray
+    slice_normals: np.ndarray
+    thickness: np.ndarray
+    splits: list[Split]
+    attachment_points: list[np.ndarray]
+    area_meshes: list[pv.PolyData]
+    shortening_rounds: int
+    normals_flipped: bool
+    timings: dict[str, float]
+    notices: list[Notice]
+    params: Parameters
+    space: str | None = None
+
+    @property
+    def n_fibres(self) -> int:
+        return len(self.fibres)
+
+    @property
+    def exceeding(self) -> np.ndarray:
+        """Indices of fibres whose bend at either end is over the threshold."""
+        return np.flatnonzero(self.start_exceeds | self.end_exceeds)
+
+    def to_polydata(self) -> pv.PolyData:
+        """All fibres as one PolyData of polylines with per-fibre cell data.
+
+        Cell arrays: ``layer``, ``depth``, ``group``, ``column``, ``start_area``,
+        ``end_area``, ``start_angle``, ``end_angle`` (degrees), ``exceeds``
+        (0/1) and ``fibre`` (index).
+        """
+        if not self.fibres:
+            return pv.PolyData()
+        points = np.concatenate(self.fibres).astype(float)
+        sizes = np.fromiter((len(f) for f in self.fibres), dtype=np.int64, count=len(self.fibres))
+        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        # VTK's legacy cell layout: [n, i0, i1, ..., n, i0, ...]
+        cells = np.empty(sizes.sum() + len(sizes), dtype=np.int64)
+        starts = offsets + np.arange(len(sizes))
+        cells[starts] = sizes
+        mask = np.ones(len(cells), dtype=bool)
+        mask[starts] = False
+        cells[mask] = np.arange(sizes.sum())
+        poly = pv.PolyData(points, lines=cells)
+        poly.cell_data["fibre"] = np.arange(len(sizes), dtype=np.int32)
+        poly.cell_data["layer"] = self.layer.astype(np.int32)
+        poly.cell_data["depth"] = self.depth.astype(float)
+        poly.cell_data["group"] = self.group.astype(np.int32)
+        poly.cell_data["column"] = self.column.astype(np.int32)
+        poly.cell_data["start_area"] = self.start_area.astype(np.int32)
+        poly.cell_data["end_area"] = self.end_area.astype(np.int32)
+        poly.cell_data["start_angle"] = np.degrees(self.start_angle)
+        poly.cell_data["end_angle"] = np.degrees(self.end_angle)
+        poly.cell_data["exceeds"] = (self.start_exceeds | self.end_exceeds).astype(np.int32)
+        return poly
