@@ -1,0 +1,104 @@
+"""Cleaning of imported surface meshes (no Qt).
+
+Real meshes (e.g. BodyParts3D) come with duplicate points, loose fragments
+and far more triangles than the method needs. :func:`clean_mesh` fixes the
+usual problems and reports, in words, what it changed, so that the GUI can
+show it to the user before the mesh is used.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+
+from .errors import InputError
+
+
+def _describe(poly: pv.PolyData) -> str:
+    return f"{poly.n_points} points, {poly.n_cells} triangles"
+
+
+def clean_mesh(poly: pv.PolyData, keep_largest: bool = True, merge: bool = True,
+               target_triangles: int | None = None) -> tuple[pv.PolyData, list[str]]:
+    """Clean a surface mesh for use as a muscle or bone.
+
+    Parameters
+    ----------
+    poly : pyvista.PolyData
+        The mesh as read from the file. It is not modified.
+    keep_largest : bool
+        Keep only the largest connected shell (drops loose fragments).
+    merge : bool
+        Merge duplicate (coincident) points and drop degenerate cells.
+    target_triangles : int or None
+        Decimate down to about this many triangles. ``None`` or a number not
+        below the current count leaves the resolution alone.
+
+    Returns
+    -------
+    mesh : pyvista.PolyData
+        The cleaned, triangulated mesh.
+    changes : list of str
+        One human-readable line per change made (empty when nothing changed).
+
+    Raises
+    ------
+    InputError
+        If the mesh has no surface cells.
+    """
+    changes: list[str] = []
+    mesh = pv.PolyData(poly).copy()
+    if mesh.n_cells == 0 or mesh.n_points == 0:
+        raise InputError("the mesh has no surface cells")
+
+    if not mesh.is_all_triangles:
+        before = mesh.n_cells
+        mesh = mesh.triangulate()
+        changes.append(f"Triangulated {before} polygons into {mesh.n_cells} triangles.")
+
+    if merge:
+        n_pts, n_cells = mesh.n_points, mesh.n_cells
+        # Tolerance relative to the size so that both mm and m meshes merge only true duplicates.
+        merged = mesh.clean(tolerance=1e-9, absolute=False, lines_to_points=False,
+                            polys_to_lines=False, strips_to_polys=False)
+        if merged.n_points != n_pts or merged.n_cells != n_cells:
+            changes.append(
+                f"Merged duplicate points: {n_pts} -> {merged.n_points} points"
+                + (f", {n_cells - merged.n_cells} degenerate triangles removed." if merged.n_cells != n_cells else "."))
+        mesh = merged
+
+    if keep_largest:
+        n_pts, n_cells = mesh.n_points, mesh.n_cells
+        labelled = mesh.connectivity("all")
+        n_regions = int(np.unique(labelled["RegionId"]).size) if labelled.n_points else 0
+        if n_regions > 1:
+            largest = mesh.connectivity("largest")
+            largest = pv.PolyData(largest.extract_surface(algorithm=None)).clean(
+                lines_to_points=False, polys_to_lines=False, strips_to_polys=False)
+            for name in ("RegionId",):
+                if name in largest.point_data:
+                    del largest.point_data[name]
+                if name in largest.cell_data:
+                    del largest.cell_data[name]
+            changes.append(f"Kept the largest of {n_regions} shells: {n_cells} -> {largest.n_cells} triangles "
+                           f"({n_pts - largest.n_points} points in {n_regions - 1} smaller shells dropped).")
+            mesh = largest
+
+    if target_triangles is not None and 4 <= target_triangles < mesh.n_cells:
+        before = mesh.n_cells
+        reduction = 1.0 - target_triangles / before
+        # decimate_pro keeps the topology (no holes are punched), which a closed muscle needs.
+        decimated = mesh.decimate_pro(reduction, preserve_topology=True, boundary_vertex_deletion=False)
+        if decimated.n_cells > 1.2 * target_triangles:
+            # decimate_pro can stall with preserved topology; quadric decimation gets closer.
+            decimated = mesh.decimate(reduction)
+        decimated = decimated.clean(lines_to_points=False, polys_to_lines=False, strips_to_polys=False)
+        changes.append(f"Decimated {before} -> {decimated.n_cells} triangles (target {target_triangles}).")
+        mesh = decimated
+
+    if "Normals" in mesh.point_data:
+        # Stale after decimation; the viewer computes its own.
+        del mesh.point_data["Normals"]
+    if changes:
+        changes.append(f"Result: {_describe(mesh)}.")
+    return mesh, changes
