@@ -1,0 +1,1 @@
+"""Dock panels: data tree, parameters, inspection, guide list, log."""

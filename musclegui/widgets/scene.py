@@ -1,0 +1,358 @@
+"""The scene: a model of what is loaded, emitting Qt signals on every change.
+
+Widgets never change each other; they change the scene (through undoable
+commands) and observe its signals. The viewer renders from it, the panels
+list it, and :meth:`Scene.to_case` turns it into the engine's
+:class:`~musclegui.core.model.MuscleCase`.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+from PySide6.QtCore import QObject, Signal
+
+from musclegui.core.model import AttachmentArea, Decomposition, MuscleCase, Side
+
+MUSCLE, BONE, GUIDE, OUTLINE, RESULT = "muscle", "bone", "guide", "outline", "result"
+
+_uids = itertools.count(1)
+
+#: Default colours per kind (RGB in [0, 1]).
+DEFAULT_COLOURS = {
+    MUSCLE: (0.85, 0.45, 0.42),
+    BONE: (0.92, 0.89, 0.80),
+    GUIDE: (0.10, 0.75, 0.95),
+    OUTLINE: (0.20, 0.85, 0.30),
+    RESULT: (1.0, 1.0, 1.0),
+}
+DEFAULT_OPACITY = {MUSCLE: 0.35, BONE: 1.0, GUIDE: 1.0, OUTLINE: 1.0, RESULT: 1.0}
+_GUIDE_PALETTE = [(0.10, 0.75, 0.95), (0.95, 0.75, 0.10), (0.60, 0.40, 0.95), (0.10, 0.90, 0.60),
+                  (0.95, 0.40, 0.70), (0.55, 0.85, 0.20)]
+
+
+@dataclass(eq=False)
+class SceneItem:
+    """Something shown in the view and listed in the data tree.
+
+    Attributes
+    ----------
+    kind : str
+        One of ``muscle``, ``bone``, ``guide``, ``outline``, ``result``.
+    name : str
+    colour : tuple of float
+    opacity : float
+    visible : bool
+    uid : int
+        Unique, stable identity (actors and tree rows are keyed by it).
+    """
+
+    kind: str
+    name: str = ""
+    colour: tuple = None
+    opacity: float = None
+    visible: bool = True
+    uid: int = field(default_factory=lambda: next(_uids))
+
+    def __post_init__(self):
+        if self.colour is None:
+            self.colour = DEFAULT_COLOURS[self.kind]
+        if self.opacity is None:
+            self.opacity = DEFAULT_OPACITY[self.kind]
+
+    def style(self) -> dict:
+        return {"name": self.name, "colour": list(self.colour), "opacity": self.opacity, "visible": self.visible}
+
+
+@dataclass(eq=False)
+class MeshItem(SceneItem):
+    """The muscle or a bone."""
+
+    mesh: pv.PolyData = None
+    path: Path | None = None
+
+
+@dataclass(eq=False)
+class GuideItem(SceneItem):
+    """A guide fibre: ordered points on the muscle surface, START to END."""
+
+    points: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    path: Path | None = None
+
+
+@dataclass(eq=False)
+class OutlineItem(SceneItem):
+    """An attachment area: an outline ring on a bone and its cut-out patch.
+
+    Attributes
+    ----------
+    side : Side
+    bone : MeshItem or None
+    points : (k, 3) ndarray
+        The ring (implicitly closed once :attr:`closed` is set).
+    closed : bool
+        The user finished the ring; the area is cut from then on.
+    area : pyvista.PolyData or None
+        The cut-out patch (or one read from a case folder).
+    fallback : bool
+        The ring could not be cut; :attr:`area` is the triangulated outline.
+    reason : str or None
+        Why the fallback was used, or why there is no area.
+    """
+
+    side: Side = Side.START
+    bone: MeshItem | None = None
+    points: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    closed: bool = False
+    area: pv.PolyData | None = None
+    fallback: bool = False
+    reason: str | None = None
+    area_from_file: bool = False
+
+
+@dataclass(eq=False)
+class ResultItem(SceneItem):
+    """The last decomposition."""
+
+    decomposition: Decomposition = None
+
+
+class Scene(QObject):
+    """Everything loaded, in order, with change signals.
+
+    Signals
+    -------
+    itemAdded(item), itemRemoved(item)
+    itemChanged(item, what)
+        ``what`` is ``"points"``, ``"style"``, ``"name"`` or ``"area"``.
+    orderChanged()
+        The guide order changed.
+    cleared()
+    edited()
+        Anything that changes the case (not mere styling): the live run and
+        autosave listen to it.
+    """
+
+    itemAdded = Signal(object)
+    itemRemoved = Signal(object)
+    itemChanged = Signal(object, str)
+    orderChanged = Signal()
+    cleared = Signal()
+    edited = Signal()
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.items: list[SceneItem] = []
+        self.folder: Path | None = None
+        self.space: str | None = None
+
+    # ----------------------------------------------------------------- queries
+    def of_kind(self, kind: str) -> list:
+        return [it for it in self.items if it.kind == kind]
+
+    @property
+    def muscle(self) -> MeshItem | None:
+        found = self.of_kind(MUSCLE)
+        return found[0] if found else None
+
+    @property
+    def bones(self) -> list[MeshItem]:
+        return self.of_kind(BONE)
+
+    @property
+    def guides(self) -> list[GuideItem]:
+        return self.of_kind(GUIDE)
+
+    @property
+    def outlines(self) -> list[OutlineItem]:
+        return self.of_kind(OUTLINE)
+
+    @property
+    def result(self) -> ResultItem | None:
+        found = self.of_kind(RESULT)
+        return found[0] if found else None
+
+    def by_uid(self, uid: int) -> SceneItem | None:
+        for it in self.items:
+            if it.uid == uid:
+                return it
+        return None
+
+    def __contains__(self, item) -> bool:
+        return any(it is item for it in self.items)
+
+    # ----------------------------------------------------------------- changes
+    def add(self, item: SceneItem, index: int | None = None) -> SceneItem:
+        """Add an item. ``index`` is its position among the items of its kind."""
+        if item.kind == MUSCLE and self.muscle is not None:
+            self.remove(self.muscle)
+        if item.kind == RESULT and self.result is not None:
+            self.remove(self.result)
+        same = self.of_kind(item.kind)
+        if index is None or index >= len(same):
+            self.items.append(item)
+        else:
+            self.items.insert(self.items.index(same[max(index, 0)]), item)
+        self.itemAdded.emit(item)
+        if item.kind == GUIDE:
+            self.orderChanged.emit()
+        if item.kind != RESULT:
+            self.edited.emit()
+        return item
+
+    def remove(self, item: SceneItem) -> int:
+        """Remove an item; returns its former index among its kind."""
+        index = self.index_in_kind(item)
+        self.items = [it for it in self.items if it is not item]
+        if item.kind == BONE:
+            # Outlines keep their bone reference so that undo restores them whole.
+            pass
+        self.itemRemoved.emit(item)
+        if item.kind == GUIDE:
+            self.orderChanged.emit()
+        if item.kind != RESULT:
+            self.edited.emit()
+        return index
+
+    def index_in_kind(self, item: SceneItem) -> int:
+        return next(i for i, it in enumerate(self.of_kind(item.kind)) if it is item)
+
+    def set_points(self, item, points) -> None:
+        item.points = np.asarray(points, dtype=float).reshape(-1, 3).copy()
+        self.itemChanged.emit(item, "points")
+        self.edited.emit()
+
+    def preview_points(self, item, points) -> None:
+        """Show points during a drag without counting it as an edit (the drop does)."""
+        item.points = np.asarray(points, dtype=float).reshape(-1, 3).copy()
+        self.itemChanged.emit(item, "preview")
+
+    def set_area(self, item: OutlineItem, area, fallback=False, reason=None, from_file=False) -> None:
+        item.area, item.fallback, item.reason, item.area_from_file = area, fallback, reason, from_file
+        self.itemChanged.emit(item, "area")
+
+    def set_closed(self, item: OutlineItem, closed: bool) -> None:
+        item.closed = closed
+        self.itemChanged.emit(item, "points")
+        self.edited.emit()
+
+    def set_style(self, item, *, colour=None, opacity=None, visible=None) -> None:
+        if colour is not None:
+            item.colour = tuple(float(c) for c in colour)
+        if opacity is not None:
+            item.opacity = float(opacity)
+        if visible is not None:
+            item.visible = bool(visible)
+        self.itemChanged.emit(item, "style")
+
+    def rename(self, item, name: str) -> None:
+        item.name = name
+        self.itemChanged.emit(item, "name")
+
+    def reorder_guides(self, order: list[GuideItem]) -> None:
+        """Put the guides in the given order (a permutation of :attr:`guides`)."""
+        assert sorted(g.uid for g in order) == sorted(g.uid for g in self.guides)
+        slots = [i for i, it in enumerate(self.items) if it.kind == GUIDE]
+        for slot, guide in zip(slots, order):
+            self.items[slot] = guide
+        self.orderChanged.emit()
+        self.edited.emit()
+
+    def set_result(self, decomposition: Decomposition | None) -> ResultItem | None:
+        if decomposition is None:
+            if self.result is not None:
+                self.remove(self.result)
+            return None
+        old = self.result
+        item = ResultItem(kind=RESULT, name="Fibres", decomposition=decomposition)
+        if old is not None:
+            item.visible, item.opacity = old.visible, old.opacity
+        self.add(item)
+        return item
+
+    def clear(self) -> None:
+        for it in list(self.items):
+            self.remove(it)
+        self.folder = None
+        self.space = None
+        self.cleared.emit()
+
+    # ------------------------------------------------------------ engine glue
+    def next_guide_colour(self) -> tuple:
+        return _GUIDE_PALETTE[len(self.guides) % len(_GUIDE_PALETTE)]
+
+    def to_case(self) -> MuscleCase:
+        """The scene as the engine's input (copies, so a running worker is safe).
+
+        Outlines that are not closed are left out; areas already cut (or read
+        from a file) are passed on so the engine does not cut them again.
+        """
+        muscle = self.muscle
+        case = MuscleCase(
+            muscle=muscle.mesh.copy() if muscle is not None else pv.PolyData(),
+            guides=[g.points.copy() for g in self.guides if len(g.points)],
+            folder=self.folder,
+            space=self.space,
+            muscle_path=muscle.path if muscle is not None else None,
+        )
+        counters = {Side.START: 0, Side.END: 0}
+        for o in self.outlines:
+            has_ring = o.closed and len(o.points) >= 3
+            if not has_ring and o.area is None:
+                continue
+            index = counters[o.side]
+            counters[o.side] += 1
+            case.areas.append(AttachmentArea(
+                side=o.side, index=index,
+                bone=o.bone.mesh if o.bone is not None else None,
+                outline=o.points.copy() if has_ring else None,
+                area=o.area.copy() if o.area is not None else None,
+                name=o.name,
+            ))
+        return case
+
+    def load_case(self, case: MuscleCase) -> None:
+        """Replace the scene's contents with a loaded case."""
+        self.clear()
+        self.folder, self.space = case.folder, case.space
+        self.add(MeshItem(kind=MUSCLE, name=_stem(case.muscle_path, "Muscle"), mesh=case.muscle,
+                          path=case.muscle_path))
+        for i, pts in enumerate(case.guides):
+            path = case.guide_paths[i] if i < len(case.guide_paths) else None
+            self.add(GuideItem(kind=GUIDE, name=f"Guide {i}", colour=self.next_guide_colour(),
+                               points=np.asarray(pts, float), path=path))
+        bones: dict = {}
+        for a in case.areas:
+            bone_item = None
+            if a.bone is not None:
+                key = id(a.bone) if a.bone_path is None else str(a.bone_path)
+                bone_item = bones.get(key)
+                if bone_item is None:
+                    # The same bone file may carry areas of both sides; show it once.
+                    bone_item = self._find_same_bone(a.bone, bones)
+                if bone_item is None:
+                    bone_item = self.add(MeshItem(kind=BONE, name=_stem(a.bone_path, f"Bone {len(bones)}"),
+                                                  mesh=a.bone, path=a.bone_path))
+                bones[key] = bone_item
+            item = OutlineItem(kind=OUTLINE, name=a.name or f"{a.side.name} area {a.index}", side=a.side,
+                               bone=bone_item,
+                               points=np.asarray(a.outline, float) if a.outline is not None else np.empty((0, 3)),
+                               closed=a.outline is not None, area=a.area, area_from_file=a.area is not None,
+                               colour=(0.20, 0.85, 0.30) if a.side is Side.START else (0.95, 0.55, 0.15))
+            self.add(item)
+
+    @staticmethod
+    def _find_same_bone(mesh, bones: dict):
+        for item in bones.values():
+            if item.mesh.n_points == mesh.n_points and item.mesh.n_cells == mesh.n_cells and np.array_equal(
+                    np.asarray(item.mesh.points), np.asarray(mesh.points)):
+                return item
+        return None
+
+
+def _stem(path, default: str) -> str:
+    return Path(path).stem if path else default
