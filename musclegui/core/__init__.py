@@ -1,0 +1,24 @@
+"""The headless decomposition engine: scriptable without any GUI.
+
+Examples
+--------
+>>> from musclegui.core import load_case, decompose, Parameters, write_fibres
+>>> case = load_case("resources/samples/two_head")         # doctest: +SKIP
+>>> result = decompose(case, Parameters(surface_subdivision=8, seed=3))  # doctest: +SKIP
+>>> write_fibres(result, "fibres.vtk")                       # doctest: +SKIP
+"""
+
+from .errors import CancelledError, InputError, MuscleGuiError, Notice
+from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side, Split
+from .parameters import METHODS, Parameters
+from .pipeline import PHASES, decompose
+try:  # TEMPORARY while io.py is being written
+    from .io import load_case, save_case, write_fibres
+except ImportError:
+    pass
+
+__all__ = [
+    "AttachmentArea", "CancelledError", "Decomposition", "GROUPS", "InputError", "METHODS",
+    "MuscleCase", "MuscleGuiError", "Notice", "PHASES", "Parameters", "Side", "Split",
+    "decompose", "load_case", "save_case", "write_fibres",
+]

@@ -1,0 +1,222 @@
+"""Geometry services over one muscle mesh, built once and reused across runs.
+
+The ray caster and the inside test are what stages 4 (sampling) and the
+tests need. Building the locator is the only costly part, so
+:func:`mesh_query` caches one :class:`MeshQuery` per mesh object; the GUI's
+live mode re-runs the decomposition many times on the same mesh.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections import OrderedDict
+
+import numpy as np
+import pyvista as pv
+import vtk
+from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+
+
+def triangles(mesh: pv.PolyData) -> np.ndarray:
+    """Return the (T, 3) vertex indices of a triangle-only PolyData."""
+    if mesh.n_cells == 0:
+        return np.empty((0, 3), dtype=np.int64)
+    if not mesh.is_all_triangles:
+        mesh = mesh.triangulate()
+    return mesh.faces.reshape(-1, 4)[:, 1:].astype(np.int64)
+
+
+class MeshQuery:
+    """Ray casting and inside tests against a closed triangle surface.
+
+    Candidate triangles along each ray come from a VTK cell locator
+    (``vtkStaticCellLocator.FindCellsAlongLine``); the exact ray-triangle
+    tests then run for all rays at once in numpy. We do not use the
+    locator's own ``IntersectWithLine``: on meshes like a subdivided box it
+    misses hits where a ray passes exactly through a shared edge, which
+    breaks the inside/outside parity for guides snapped onto the surface.
+    Every hit carries the sign of its triangle's outward normal, so entries
+    and exits are known without counting parity.
+
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+        Closed triangle surface.
+    """
+
+    def __init__(self, mesh: pv.PolyData):
+        if not mesh.is_all_triangles:
+            mesh = mesh.triangulate()
+        self.mesh = mesh
+        self.points = np.asarray(mesh.points, dtype=float)
+        self.faces = triangles(mesh)
+        bounds = np.asarray(mesh.bounds, dtype=float).reshape(3, 2)
+        self.diagonal = float(np.linalg.norm(bounds[:, 1] - bounds[:, 0]))
+        self.center = bounds.mean(axis=1)
+        corners = self.points[self.faces]
+        self._a = corners[:, 0]
+        self._e1 = corners[:, 1] - corners[:, 0]
+        self._e2 = corners[:, 2] - corners[:, 0]
+        normals = np.cross(self._e1, self._e2)
+        # Orient consistently outwards: the signed volume of an outward surface is positive.
+        volume = np.einsum("ij,ij->", self._a, normals) / 6.0
+        self._outward = 1.0 if volume >= 0 else -1.0
+        self._normals = normals * self._outward
+        self._locator = vtk.vtkStaticCellLocator()
+        self._locator.SetDataSet(mesh)
+        self._locator.BuildLocator()
+        self._ids = vtk.vtkIdList()
+        self._implicit = None
+        self._eps = 1e-9 * max(self.diagonal, 1e-12)
+
+    def _candidates(self, origins: np.ndarray, directions: np.ndarray):
+        reach = self.diagonal * 1.5 + np.linalg.norm(origins - self.center, axis=1)
+        p1 = origins - directions * reach[:, None]
+        p2 = origins + directions * reach[:, None]
+        tol = 1e-6 * self.diagonal
+        ids = self._ids
+        rays, cells = [], []
+        find = self._locator.FindCellsAlongLine
+        # One locator query per ray (about 5 us); everything after is batched.
+        for k in range(len(origins)):
+            find(p1[k], p2[k], tol, ids)
+            n = ids.GetNumberOfIds()
+            if n:
+                cells.extend(ids.GetId(i) for i in range(n))
+                rays.append(np.full(n, k))
+        if not rays:
+            return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+        return np.concatenate(rays), np.asarray(cells, dtype=np.int64)
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray):
+        """Every crossing of the lines through ``origins`` along ``directions``.
+
+        Parameters
+        ----------
+        origins : (N, 3) array
+        directions : (N, 3) or (3,) array of unit vectors
+
+        Returns
+        -------
+        ray : (H,) int ndarray
+            Ray of each hit; hits are sorted by ray, then distance.
+        t : (H,) ndarray
+            Signed distance of the hit from the ray's origin.
+        sign : (H,) ndarray
+            -1 where the line enters the muscle, +1 where it leaves.
+        """
+        origins = np.asarray(origins, dtype=float).reshape(-1, 3)
+        directions = np.ascontiguousarray(np.broadcast_to(np.asarray(directions, dtype=float), origins.shape))
+        ray, cell = self._candidates(origins, directions)
+        if len(ray) == 0:
+            return ray, np.empty(0), np.empty(0)
+        # Moller-Trumbore with edges included: a ray through a shared edge hits
+        # both triangles, and the duplicate is merged below.
+        d = directions[ray]
+        e1, e2 = self._e1[cell], self._e2[cell]
+        pvec = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, pvec)
+        ok = np.abs(det) > 1e-30
+        inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+        tvec = origins[ray] - self._a[cell]
+        u = np.einsum("ij,ij->i", tvec, pvec) * inv
+        qvec = np.cross(tvec, e1)
+        v = np.einsum("ij,ij->i", d, qvec) * inv
+        t = np.einsum("ij,ij->i", e2, qvec) * inv
+        tol = 1e-9
+        hit = ok & (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol)
+        ray, t, cell, d = ray[hit], t[hit], cell[hit], d[hit]
+        sign = np.sign(np.einsum("ij,ij->i", self._normals[cell], d))
+        order = np.lexsort((sign, t, ray))
+        ray, t, sign = ray[order], t[order], sign[order]
+        if len(t) > 1:
+            dup = (ray[1:] == ray[:-1]) & (np.abs(t[1:] - t[:-1]) <= self._eps * 1e3) & (sign[1:] == sign[:-1])
+            keep = np.concatenate([[True], ~dup])
+            ray, t, sign = ray[keep], t[keep], sign[keep]
+        return ray, t, sign
+
+    def depths(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Summed length of the inside segments of each ray beyond its origin.
+
+        This is the thesis's thickness sample (5.5). The whole line is traced
+        from far outside, so the result is right when the origin lies exactly
+        on the surface or a little inside it (snapped guides, interpolated grid
+        points); only the part in front of the origin is counted.
+
+        Parameters
+        ----------
+        origins : (N, 3) array
+        directions : (N, 3) or (3,) array of unit vectors
+
+        Returns
+        -------
+        (N,) ndarray
+        """
+        origins = np.asarray(origins, dtype=float).reshape(-1, 3)
+        out = np.zeros(len(origins))
+        ray, t, sign = self.cast(origins, directions)
+        if len(ray) < 2:
+            return out
+        # Nesting level after each hit: entries raise it, exits lower it.
+        level = np.cumsum(-sign)
+        first = np.flatnonzero(np.concatenate([[True], ray[1:] != ray[:-1]]))
+        level -= np.repeat(np.concatenate([[0], level[first[1:] - 1]]), np.diff(np.append(first, len(ray))))
+        same = ray[1:] == ray[:-1]
+        inside = same & (level[:-1] > 0)
+        seg = np.clip(t[1:] - np.maximum(t[:-1], 0.0), 0.0, None) * inside
+        np.add.at(out, ray[:-1], seg)
+        return out
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Whether each point is inside the closed surface."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        # A fixed oblique direction keeps clear of the edges of axis-aligned models.
+        d = np.array([0.3141, 0.5926, 0.7412])
+        d /= np.linalg.norm(d)
+        ray, t, sign = self.cast(pts, d)
+        ahead = t > 0
+        # Inside when more exits than entries lie ahead.
+        balance = np.bincount(ray[ahead], weights=sign[ahead], minlength=len(pts))
+        return balance > 0
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the surface, negative inside.
+
+        The magnitude comes from vtkImplicitPolyDataDistance, the sign from
+        :meth:`contains` (more robust than the implicit function's normals).
+        """
+        if self._implicit is None:
+            self._implicit = vtk.vtkImplicitPolyDataDistance()
+            self._implicit.SetInput(self.mesh)
+        pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+        vpts = vtk.vtkPoints()
+        vpts.SetData(numpy_to_vtk(pts, deep=True))
+        values = vtk.vtkDoubleArray()
+        self._implicit.FunctionValue(vpts.GetData(), values)
+        dist = np.abs(vtk_to_numpy(values))
+        return np.where(self.contains(pts), -dist, dist)
+
+
+_CACHE: "OrderedDict[tuple, tuple[weakref.ref, MeshQuery]]" = OrderedDict()
+_CACHE_SIZE = 8
+
+
+def mesh_query(mesh: pv.PolyData) -> MeshQuery:
+    """Return a cached :class:`MeshQuery` for this mesh object.
+
+    The cache is keyed by the object and its VTK modification times, so an
+    edited mesh gets a new locator while repeated runs on the same mesh reuse
+    the old one.
+    """
+    pts = mesh.GetPoints()
+    key = (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0,
+           mesh.n_points, mesh.n_cells)
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0]() is mesh:
+        _CACHE.move_to_end(key)
+        return hit[1]
+    query = MeshQuery(mesh)
+    _CACHE[key] = (weakref.ref(mesh), query)
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return query

@@ -1,0 +1,166 @@
+"""The whole method: :func:`decompose` runs stages 1-7 on a :class:`MuscleCase`."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from .areas import cached_cut_out_area, sample_attachment_points
+from .attach import attach
+from .errors import CancelledError, Notice
+from .geometry import mesh_query
+from .model import Decomposition, MuscleCase, Side
+from .parameters import Parameters
+from .smooth import assemble, smooth
+from .surface import slice_normals, top_grid
+from .thickness import direction_test, resolve_splits, sample_thickness
+from .validate import check_case, common_guides
+from .volume import build_volume, fibre_count
+
+#: Phase names, in order, as they appear in ``Decomposition.timings`` and Times.csv.
+PHASES = ("areas", "surface", "normals", "sampling", "volume", "attachment", "smoothing", "total")
+_PROGRESS = {"areas": 0.10, "surface": 0.15, "normals": 0.20, "sampling": 0.45, "volume": 0.55,
+             "attachment": 0.90, "smoothing": 1.0}
+
+#: A muscle whose bounding-box diagonal is below this is taken to be in metres.
+_METRES_DIAGONAL = 2.0
+
+
+def decompose(case: MuscleCase, params: Parameters | None = None,
+              progress: Callable[[float, str], None] | None = None,
+              cancel: Callable[[], bool] | None = None) -> Decomposition:
+    """Decompose a muscle into fibres.
+
+    Parameters
+    ----------
+    case : MuscleCase
+        Muscle, guide fibres and attachment areas.
+    params : Parameters, optional
+        Defaults to the thesis's parameters.
+    progress : callable, optional
+        ``progress(fraction, phase_name)``, called after each phase from the
+        calling thread.
+    cancel : callable, optional
+        Polled between phases and inside long loops; returning True raises
+        :class:`~musclegui.core.errors.CancelledError`.
+
+    Returns
+    -------
+    Decomposition
+
+    Raises
+    ------
+    InputError
+        The case cannot be decomposed; the message names the file, fibre or
+        slice at fault.
+    CancelledError
+        ``cancel()`` returned True.
+
+    Examples
+    --------
+    >>> from musclegui.core import load_case, decompose, Parameters
+    >>> case = load_case("resources/samples/box")            # doctest: +SKIP
+    >>> result = decompose(case, Parameters(seed=1))          # doctest: +SKIP
+    >>> result.to_polydata().save("fibres.vtp")               # doctest: +SKIP
+    """
+    params = params or Parameters()
+    t_start = time.perf_counter()
+    timings: dict[str, float] = {}
+
+    def check_cancel(where: str):
+        if cancel is not None and cancel():
+            raise CancelledError(f"decomposition cancelled during {where}")
+
+    def mark(phase: str):
+        timings[phase] = (time.perf_counter() - t_start) * 1e3
+        if progress is not None:
+            progress(_PROGRESS[phase], phase)
+        check_cancel(phase)
+
+    check_cancel("start")
+    notices: list[Notice] = list(case.notices)
+    notices += check_case(case)
+    guides, guide_notices = common_guides(case.guides)
+    notices += guide_notices
+    query = mesh_query(case.muscle)
+    scale = 1.0
+    if query.diagonal < _METRES_DIAGONAL:
+        scale = 1e-3
+        notices.append(Notice("units-metres", f"the muscle is only {query.diagonal:.3g} units across, so it is "
+                              "taken to be in metres: the minimum depth is scaled from "
+                              f"{params.min_depth} mm to {params.min_depth * scale} m"))
+    min_depth = params.min_depth * scale
+    ss, vs = params.surface_subdivision, params.volume_subdivision
+    n_fibres = fibre_count(len(guides), ss, vs)
+    seq = np.random.SeedSequence(params.seed)
+    rng_direction, rng_volume = (np.random.default_rng(s) for s in seq.spawn(2))
+    area_rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([params.seed, 1]).spawn(len(case.areas))]
+
+    # Stage 1: areas and attachment points.
+    area_meshes, attachment_points = [], []
+    for k, area in enumerate(case.areas):
+        if area.area is not None and area.area.n_cells > 0:
+            mesh = area.area
+        else:
+            cut = cached_cut_out_area(area.bone, area.outline, area.label)
+            mesh = cut.mesh
+            notices += [Notice(n.code, n.message, area=k) for n in cut.notices]
+        area_meshes.append(mesh)
+        attachment_points.append(sample_attachment_points(mesh, n_fibres, area_rngs[k]))
+    mark("areas")
+
+    # Stages 2-3: the top grid and its slice normals.
+    grid = top_grid(guides, ss, params.method)
+    mark("surface")
+    normals = slice_normals(grid.points)
+    mark("normals")
+
+    # Stage 4: direction test, thickness, splits.
+    flipped = False
+    if params.force_flip_normals:
+        normals, flipped = -normals, True
+    elif params.flip_normals:
+        test = direction_test(query, grid.points, normals, params, rng_direction, min_depth)
+        if test.passed_forward == 0 and test.passed_backward == 0:
+            notices.append(Notice("direction-inconclusive",
+                                  f"none of the {test.tested} direction-test points lay inside the muscle in "
+                                  "either direction; the guides may not lie on the muscle's surface"))
+        if test.flip:
+            normals, flipped = -normals, True
+    thickness = sample_thickness(query, grid.points, normals)
+    split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, cancel)
+    notices += split.notices
+    mark("sampling")
+
+    # Stage 5: the volume.
+    vol = build_volume(grid.points, normals, thickness, vs, params.method, params.offset_fibers, rng_volume)
+    mark("volume")
+
+    # Stage 6: attachment, bend check and shortening.
+    side_points = {}
+    for side in (Side.START, Side.END):
+        ids = case.areas_on(side)
+        side_points[side] = (np.concatenate([attachment_points[i] for i in ids]),
+                             np.concatenate([np.full(len(attachment_points[i]), i) for i in ids]))
+    att = attach(vol.fibres, vol.depth, side_points, params.pennation_threshold,
+                 params.max_shortening, params.max_rounds, cancel)
+    notices += att.notices
+    mark("attachment")
+
+    # Stage 7: assemble and smooth.
+    polylines = assemble(vol.fibres, att.window, att.start.target, att.end.target)
+    fibres = smooth(polylines, params.interpolation_subdivision, params.method)
+    mark("smoothing")
+    timings["total"] = timings["smoothing"]
+
+    return Decomposition(
+        fibres=fibres, layer=vol.layer, depth=vol.depth, group=vol.group, column=vol.column,
+        start_area=att.start.area, end_area=att.end.area,
+        start_angle=att.start.angle, end_angle=att.end.angle,
+        start_exceeds=att.exceeds_start, end_exceeds=att.exceeds_end,
+        top_grid=grid.points, slice_normals=normals, thickness=thickness, splits=split.splits,
+        attachment_points=attachment_points, area_meshes=area_meshes,
+        shortening_rounds=att.rounds, normals_flipped=flipped, timings=timings, notices=notices,
+        params=params, space=case.space)

@@ -1,0 +1,186 @@
+"""Stage 4 (thesis 5.5): the normal direction test, thickness samples and splits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import CancelledError, InputError, Notice
+from .geometry import MeshQuery
+from .model import Split
+from .parameters import Parameters
+from .surface import TopGrid, evaluate_cross
+
+
+@dataclass
+class DirectionTest:
+    """Outcome of the normal direction test (thesis 5.5.2).
+
+    Attributes
+    ----------
+    flip : bool
+        Whether the normals must be multiplied by -1.
+    passed_forward, passed_backward : int
+        Test points found inside the muscle along +n and along -n.
+    tested : int
+    """
+
+    flip: bool
+    passed_forward: int
+    passed_backward: int
+    tested: int
+
+
+def direction_test(query: MeshQuery, points: np.ndarray, normals: np.ndarray, params: Parameters,
+                   rng: np.random.Generator, min_depth: float) -> DirectionTest:
+    """Decide whether the slice normals point out of the muscle.
+
+    A few random top vertices each get a test point half their thickness
+    along the normal, and we check that it lies inside the muscle. The
+    thesis runs this after sampling; we run it before, along both +n and
+    -n, because with outward normals every thickness sample is zero and the
+    split detection would fire everywhere first. The normals are flipped
+    when more test points pass along -n than along +n.
+
+    Parameters
+    ----------
+    query : MeshQuery
+    points : (N, M, 3) array
+        Top grid.
+    normals : (M, 3) array
+        Slice normals.
+    params : Parameters
+    rng : numpy.random.Generator
+    min_depth : float
+        Thickness a test point needs to count (units already scaled).
+
+    Returns
+    -------
+    DirectionTest
+    """
+    n, m, _ = points.shape
+    k = min(params.direction_tests, n * m)
+    flat = rng.choice(n * m, size=k, replace=False)
+    i, j = np.unravel_index(flat, (n, m))
+    origins = points[i, j]
+    dirs = normals[j]
+    passed = []
+    for sign in (1.0, -1.0):
+        d = query.depths(origins, sign * dirs)
+        test = origins + sign * dirs * (0.5 * d)[:, None]
+        ok = (d >= min_depth) & query.contains(test)
+        passed.append(int(ok.sum()))
+    return DirectionTest(passed[1] > passed[0], passed[0], passed[1], k)
+
+
+def sample_thickness(query: MeshQuery, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Thickness below every top vertex: summed inside length of its ray along the slice normal.
+
+    Parameters
+    ----------
+    query : MeshQuery
+    points : (N, M, 3) array
+    normals : (M, 3) array
+
+    Returns
+    -------
+    (N, M) ndarray
+    """
+    n, m, _ = points.shape
+    dirs = np.broadcast_to(normals[None, :, :], (n, m, 3)).reshape(-1, 3)
+    return query.depths(points.reshape(-1, 3), dirs).reshape(n, m)
+
+
+@dataclass
+class SplitResult:
+    splits: list[Split] = field(default_factory=list)
+    notices: list[Notice] = field(default_factory=list)
+
+
+def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
+                   ss: int, params: Parameters, min_depth: float,
+                   cancel: Callable[[], bool] | None = None) -> SplitResult:
+    """Find splits between heads and move the fibres of each split gap apart (thesis 5.5.1).
+
+    A top vertex thinner than ``min_depth`` lies over a gap between heads.
+    On its slice, bisection along the cross-spline segment from the first
+    and the last such vertex towards the neighbouring guides finds the
+    parameters t_a and t_b where the depth reaches ``split_depth_fraction``
+    of the guide's depth. The fibres of the gap are split into two halves,
+    resampled evenly over [t0, t_a] and [t_b, t1], so each fibre stays on
+    the same side at every slice. ``grid`` and ``thickness`` are updated in
+    place.
+
+    Raises
+    ------
+    InputError
+        A guide vertex has no valid depth: the guide does not lie on the muscle.
+    """
+    result = SplitResult()
+    n_top, m = thickness.shape
+    n_guides = len(grid.guide_column)
+    bad_guides = thickness[grid.guide_column] < min_depth
+    if bad_guides.any():
+        g, j = map(int, np.argwhere(bad_guides)[0])
+        raise InputError(
+            f"guide fibre {g} does not lie on the muscle at slice {j}: the muscle below it is "
+            f"{thickness[grid.guide_column[g], j]:.3g} thick, less than the minimum depth {min_depth:.3g} "
+            "(check that the guides lie on the top surface and that the normals point into the muscle)",
+            guide=g, slice=j)
+    if ss < 2:
+        return result
+    # The ss-1 interior fibres of a split gap go half to each side; the guide-g
+    # side takes the extra one of an odd count.
+    h1 = ss // 2
+    h2 = ss - 1 - h1
+    tasks = []  # (j, g, u_first_bad, u_last_bad)
+    for g in range(n_guides - 1):
+        cols = np.arange(g * ss + 1, (g + 1) * ss)
+        bad = thickness[cols] < min_depth  # (ss-1, m)
+        for j in np.flatnonzero(bad.any(axis=0)):
+            idx = np.flatnonzero(bad[:, j])
+            tasks.append((int(j), g, grid.u[j, cols[idx[0]]], grid.u[j, cols[idx[-1]]]))
+    if not tasks:
+        return result
+    jj = np.array([t[0] for t in tasks])
+    gg = np.array([t[1] for t in tasks])
+    frac = params.split_depth_fraction
+    target_p = frac * thickness[grid.guide_column[gg], jj]
+    target_n = frac * thickness[grid.guide_column[gg + 1], jj]
+    # Bisection on both sides at once: [lo, hi] always brackets good -> bad.
+    lo_a, hi_a = np.zeros(len(tasks)), np.array([t[2] for t in tasks])
+    lo_b, hi_b = np.array([t[3] for t in tasks]), np.ones(len(tasks))
+    for _ in range(params.bisection_steps):
+        if cancel is not None and cancel():
+            raise CancelledError("cancelled while locating splits")
+        mid_a, mid_b = 0.5 * (lo_a + hi_a), 0.5 * (lo_b + hi_b)
+        pa = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_a)])
+        pb = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_b)])
+        da = query.depths(pa, normals[jj])
+        db = query.depths(pb, normals[jj])
+        good_a, good_b = da >= target_p, db >= target_n
+        lo_a = np.where(good_a, mid_a, lo_a)
+        hi_a = np.where(good_a, hi_a, mid_a)
+        hi_b = np.where(good_b, mid_b, hi_b)
+        lo_b = np.where(good_b, lo_b, mid_b)
+    t_a, t_b = lo_a, hi_b
+    knots = grid.cross.knots
+    for k, (j, g) in enumerate(zip(jj, gg)):
+        cols = np.arange(g * ss + 1, (g + 1) * ss)
+        u_new = np.concatenate([t_a[k] * np.arange(1, h1 + 1) / h1,
+                                t_b[k] + (1.0 - t_b[k]) * np.arange(h2) / max(h2, 1)])
+        grid.relocate(np.full(len(cols), j), cols, u_new)
+        thickness[cols, j] = query.depths(grid.points[cols, j], normals[j])
+        t0, t1 = float(knots[j, g]), float(knots[j, g + 1])
+        result.splits.append(Split(int(j), int(g), t0, t1, t0 + t_a[k] * (t1 - t0), t0 + t_b[k] * (t1 - t0)))
+    still = [(int(j), int(g)) for j, g in zip(jj, gg)
+             if (thickness[g * ss + 1:(g + 1) * ss, j] < min_depth).any()]
+    if still:
+        result.notices.append(Notice(
+            "split-unresolved",
+            f"{len(still)} slice(s) still have fibres over a gap after splitting "
+            f"(first: slice {still[0][0]}, between guides {still[0][1]} and {still[0][1] + 1})",
+            slice=still[0][0], guide=still[0][1]))
+    return result
