@@ -1,14 +1,56 @@
-"""Reading and writing meshes, polylines and case folders."""
+"""Reading and writing meshes, polylines and case folders.
+
+Readers turn every problem with a file into an
+:class:`~musclegui.core.errors.InputError` that names the file: VTK's own
+complaints are caught (they never reach stderr) and an empty result is
+detected, since VTK often "reads" a corrupt file as an empty mesh.
+
+The case folder layout is the thesis's (section 6.4)::
+
+    m0.vtk            the muscle
+    f0.vtk, f1.vtk..  guide fibres, in order across the surface
+    ab#.vtk, ao#.vtk  bone and outline of START (origin) area #
+    bb#.vtk, bo#.vtk  bone and outline of END (insertion) area #
+    aa#.vtk, ba#.vtk  cut-out areas, used instead of cutting again
+
+Any of these may also be ``.vtp``, ``.stl``, ``.ply`` or ``.obj``; ``.vtk``
+wins when both exist.
+"""
 
 from __future__ import annotations
 
+import csv
+import json
+import math
 import os
+import re
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import pyvista as pv
 import vtk
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from vtk.util.numpy_support import vtk_to_numpy
 
+from .errors import InputError, Notice
+from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
+from .validate import drop_repeats, face_array, repair_surface, surface_edges
+
+#: File extensions the readers accept, in order of preference within a case folder.
+MESH_EXTENSIONS = (".vtk", ".vtp", ".stl", ".ply", ".obj")
+#: Coordinate-system tags that 3D Slicer understands.
+SPACES = ("LPS", "RAS")
+
+_SPACE_RE = re.compile(rb"SPACE=([A-Za-z]+)")
+_NUMBER = r"(0|[1-9][0-9]*)"
+_LAYOUT_RE = re.compile(rf"^(?:m0|f{_NUMBER}|[ab][abo]{_NUMBER})$")
+
+
+# --------------------------------------------------------------------------- writing
 
 def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS",
                    header: str = "musclegui") -> Path:
@@ -24,7 +66,9 @@ def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS
         The data to write.
     space : str or None
         Coordinate-system tag (``"LPS"`` or ``"RAS"``) put in the legacy
-        header as ``SPACE=...``, which 3D Slicer reads. ``None`` writes no tag.
+        header as ``SPACE=...``, which 3D Slicer reads. In a ``.vtp`` it goes
+        into a one-value string field array ``SPACE``, where Slicer looks for
+        it. ``None`` writes no tag.
     header : str
         Start of the legacy header line.
 
@@ -49,9 +93,669 @@ def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS
             if not writer.Write():
                 raise OSError(f"{path}: VTK could not write the file")
         else:
+            if path.suffix.lower() == ".vtp":
+                tagged = pv.PolyData()
+                tagged.shallow_copy(poly)
+                tagged.GetFieldData().RemoveArray("SPACE")
+                if space:
+                    tag = vtk.vtkStringArray()
+                    tag.SetName("SPACE")
+                    tag.InsertNextValue(space)
+                    tagged.GetFieldData().AddArray(tag)
+                poly = tagged
             poly.save(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    return path
+
+
+# --------------------------------------------------------------------------- reading
+
+@contextmanager
+def _quiet_vtk():
+    """Collect VTK's error and warning text instead of letting it reach stderr.
+
+    Yields the :class:`vtkStringOutputWindow` that receives the text. VTK's
+    output window and logger are process-wide, so this is not thread-safe:
+    read files from one thread at a time.
+    """
+    window = vtk.vtkStringOutputWindow()
+    previous = vtk.vtkOutputWindow.GetInstance()
+    vtk.vtkOutputWindow.SetInstance(window)
+    try:
+        with pv.vtk_verbosity("off"):
+            yield window
+    finally:
+        vtk.vtkOutputWindow.SetInstance(previous)
+
+
+def _vtk_reason(window) -> str:
+    """The first VTK error message, if it is clean enough to show a user."""
+    text = window.GetOutput()
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", "replace")
+    for block in text.split("ERROR:")[1:]:
+        lines = block.strip().splitlines()
+        if len(lines) < 2:
+            continue
+        message = lines[1].split("): ", 1)[-1].strip()
+        # Messages that quote the file's bytes are noise for a user.
+        printable = re.match(r"[ -~]*", message).group(0)
+        message = printable.split(" for file:")[0].rstrip(" :.")
+        if message:
+            return message[:120]
+    return ""
+
+
+def _reader_for(suffix: str):
+    return {".vtk": vtk.vtkDataSetReader, ".vtp": vtk.vtkXMLPolyDataReader, ".stl": vtk.vtkSTLReader,
+            ".ply": vtk.vtkPLYReader, ".obj": vtk.vtkOBJReader}.get(suffix)
+
+
+def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
+    """Read any PolyData file, with every problem turned into an InputError.
+
+    Points come back as float64. A ``SPACE`` field array (a Slicer tag in a
+    ``.vtp``) is removed, as Slicer itself does, so it is not written twice.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{what} not found", path)
+    if not path.is_file():
+        raise InputError(f"{what} is not a file", path)
+    suffix = path.suffix.lower()
+    reader_class = _reader_for(suffix)
+    with _quiet_vtk() as window:
+        try:
+            if reader_class is None:
+                data = pv.read(path)
+            else:
+                reader = reader_class()
+                reader.SetFileName(str(path))
+                reader.Update()
+                data = reader.GetOutputDataObject(0)
+        except (OSError, ValueError, RuntimeError, TypeError) as exc:
+            raise InputError(f"cannot read this {what}: {exc}", path) from None
+    reason = _vtk_reason(window)
+    if data is None:
+        raise InputError(f"cannot read this {what}: it is corrupt or not a {suffix or 'mesh'} file"
+                         + (f" (VTK: {reason})" if reason else ""), path)
+    if not isinstance(data, vtk.vtkPolyData):
+        kind = type(data).__name__.removeprefix("vtk")
+        raise InputError(f"the {what} holds a {kind}, not polygonal data (PolyData)", path)
+    poly = pv.wrap(data)
+    if poly.n_points == 0:
+        if reason:
+            raise InputError(f"cannot read this {what}: it is corrupt or not a {suffix} file (VTK: {reason})",
+                             path)
+        raise InputError(f"the {what} is empty (no points); it may also be corrupt or not a {suffix} file",
+                         path)
+    points = np.asarray(poly.points)
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        raise InputError(f"the {what} has {int(bad.sum())} points with NaN or infinite coordinates "
+                         f"(first: point {int(np.flatnonzero(bad)[0])})", path)
+    if points.dtype != np.float64:
+        poly.points = points.astype(np.float64)
+    poly.GetFieldData().RemoveArray("SPACE")
+    return poly
+
+
+def load_mesh(path: str | Path) -> pv.PolyData:
+    """Read a surface mesh from any file pyvista/VTK reads.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.vtk`` (legacy), ``.vtp``, ``.stl``, ``.obj``, ``.ply``, or another
+        format pyvista reads that holds PolyData.
+
+    Returns
+    -------
+    pyvista.PolyData
+        The mesh as stored (not repaired), with float64 points.
+
+    Raises
+    ------
+    InputError
+        Naming the file: it is missing, unreadable or corrupt, not polygonal
+        data, empty, has no polygons, or has NaN/infinite coordinates.
+    """
+    poly = _read_polydata(path, "mesh file")
+    if poly.GetNumberOfPolys() + poly.GetNumberOfStrips() == 0:
+        raise InputError(f"the mesh file has no polygons, so it is not a surface "
+                         f"({poly.GetNumberOfLines()} lines, {poly.GetNumberOfVerts()} vertices)", path)
+    return poly
+
+
+def read_space(path: str | Path) -> str | None:
+    """The coordinate-system tag a file declares, as 3D Slicer reads it.
+
+    Parameters
+    ----------
+    path : str or Path
+        A legacy ``.vtk`` (``SPACE=XXX`` in its header, line 2), a ``.vtp``
+        (a ``SPACE`` string field array), or an ``.stl``/``.ply``/``.obj``
+        (``SPACE=XXX`` in its header or comments).
+
+    Returns
+    -------
+    str or None
+        ``"LPS"`` or ``"RAS"``, or None when the file declares neither (or
+        cannot be read).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return None
+    if suffix == ".vtk":
+        lines = head.split(b"\n")
+        found = _SPACE_RE.search(lines[1]) if len(lines) > 1 else None
+    elif suffix == ".vtp":
+        with _quiet_vtk():
+            reader = vtk.vtkXMLPolyDataReader()
+            reader.SetFileName(str(path))
+            reader.Update()
+        out = reader.GetOutput()
+        tag = out.GetFieldData().GetAbstractArray("SPACE") if out is not None else None
+        value = tag.GetValue(0) if isinstance(tag, vtk.vtkStringArray) and tag.GetNumberOfValues() else ""
+        found = _SPACE_RE.search(f"SPACE={value}".encode())
+    elif suffix == ".stl":
+        found = _SPACE_RE.search(head[:80] if not head.startswith(b"solid") else head.split(b"\n")[0])
+    elif suffix == ".ply":
+        header = head.split(b"end_header")[0]
+        found = next((m for line in header.split(b"\n") if line.startswith(b"comment")
+                      for m in [_SPACE_RE.search(line)] if m), None)
+    elif suffix == ".obj":
+        found = next((m for line in head.split(b"\n") if line.startswith(b"#")
+                      for m in [_SPACE_RE.search(line)] if m), None)
+    else:
+        found = None
+    if found is None:
+        return None
+    value = found.group(1).decode().upper()
+    return value if value in SPACES else None
+
+
+def _cells(cell_array: vtk.vtkCellArray) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets and connectivity of a vtkCellArray as numpy arrays."""
+    offsets = vtk_to_numpy(cell_array.GetOffsetsArray()).astype(np.int64)
+    conn = vtk_to_numpy(cell_array.GetConnectivityArray()).astype(np.int64)
+    return offsets, conn
+
+
+def _chain(points: np.ndarray, offsets: np.ndarray, conn: np.ndarray, ring: bool, path) -> np.ndarray:
+    """Order the edges of several line cells into one path (or ring)."""
+    # Segments exported one by one often repeat their shared end points.
+    scale = float(np.linalg.norm(np.ptp(points, axis=0)))
+    tol = 1e-7 * max(scale, 1e-300)
+    pairs = cKDTree(points).query_pairs(tol, output_type="ndarray")
+    n = len(points)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) \
+        else coo_matrix((n, n))
+    _, label = connected_components(graph, directed=False)
+
+    # Edges: consecutive ids inside each cell.
+    idx = np.arange(len(conn) - 1)
+    inside = np.ones(len(conn) - 1, dtype=bool)
+    inside[offsets[1:-1] - 1] = False  # pair straddling two cells
+    a, b = label[conn[idx[inside]]], label[conn[idx[inside] + 1]]
+    keep = a != b
+    a, b = a[keep], b[keep]
+    if len(a) == 0:
+        raise InputError("the line cells have no length (all their points coincide)", path)
+    first_edge = (a[0], b[0])
+    und = np.unique(np.sort(np.stack([a, b], axis=1), axis=1), axis=0)
+    nodes, und = np.unique(und, return_inverse=True)
+    und = und.reshape(-1, 2)
+    m = len(nodes)
+    degree = np.bincount(und.ravel(), minlength=m)
+    if degree.max() > 2:
+        raise InputError(f"the line segments branch at {int((degree > 2).sum())} points; they do not form "
+                         f"one chain", path)
+    adj = coo_matrix((np.ones(len(und)), (und[:, 0], und[:, 1])), shape=(m, m))
+    n_parts, _ = connected_components(adj, directed=False)
+    if n_parts > 1:
+        raise InputError(f"the line segments form {n_parts} separate pieces, not one chain", path)
+    closed = bool((degree == 2).all())
+    if closed and not ring:
+        raise InputError("the line segments form a closed loop, not a path from start to end", path)
+    neighbours = np.full((m, 2), -1, dtype=np.int64)
+    fill = np.zeros(m, dtype=np.int64)
+    for u, v in und:  # at most a few thousand edges
+        neighbours[u, fill[u]] = v
+        fill[u] += 1
+        neighbours[v, fill[v]] = u
+        fill[v] += 1
+    if closed:  # walk the ring the way the file's first segment points
+        order = [int(np.searchsorted(nodes, first_edge[0])), int(np.searchsorted(nodes, first_edge[1]))]
+    else:
+        start = int(np.flatnonzero(degree == 1)[0])
+        order = [start, int(neighbours[start, 0])]
+    while len(order) < m:
+        here, prev = order[-1], order[-2]
+        order.append(int(neighbours[here, 0] if neighbours[here, 0] != prev else neighbours[here, 1]))
+    order = np.asarray(order)
+    if not closed:
+        where = {int(node): k for k, node in enumerate(order)}
+        u, v = (int(np.searchsorted(nodes, e)) for e in first_edge)
+        if where[u] > where[v]:  # keep the direction the file's first segment gives
+            order = order[::-1]
+    # One representative point per merged node: the first point with that label.
+    rep = np.full(label.max() + 1, -1, dtype=np.int64)
+    rep[label[::-1]] = np.arange(n)[::-1]
+    return points[rep[nodes[order]]]
+
+
+def load_polyline(path: str | Path, ring: bool = False) -> np.ndarray:
+    """Read one ordered polyline: a guide fibre or an outline.
+
+    The file may hold one polyline; or many line cells (typically 2-point
+    segments, possibly each with its own copy of the shared points) that
+    chain into one path; or bare points in order (vertex cells, or points
+    with no cells). Consecutive duplicate points are dropped.
+
+    Parameters
+    ----------
+    path : str or Path
+    ring : bool
+        The polyline is a closed ring (an outline): segments may close into a
+        loop, and a last point repeating the first is dropped.
+
+    Returns
+    -------
+    (k, 3) ndarray
+        The points in order. For chained segments the direction is the one
+        the file's first segment points in.
+
+    Raises
+    ------
+    InputError
+        Naming the file: unreadable, empty, NaN coordinates, a surface
+        instead of a line, or segments that do not form one chain (they
+        branch, fall into pieces, or close into a loop for a guide).
+    """
+    poly = _read_polydata(path, "polyline file")
+    points = np.asarray(poly.points, dtype=float)
+    if poly.GetNumberOfLines():
+        offsets, conn = _cells(poly.GetLines())
+        if poly.GetNumberOfLines() == 1:
+            out = points[conn]
+        else:
+            out = _chain(points, offsets, conn, ring, path)
+    elif poly.GetNumberOfPolys() or poly.GetNumberOfStrips():
+        raise InputError(f"the file holds a surface ({poly.GetNumberOfPolys()} polygons), not a polyline "
+                         f"or points", path)
+    elif poly.GetNumberOfVerts():
+        _, conn = _cells(poly.GetVerts())
+        out = points[conn]
+    else:
+        out = points
+    return drop_repeats(out, ring=ring)
+
+
+# --------------------------------------------------------------------------- case folders
+
+def _layout_files(folder: Path) -> dict[str, Path]:
+    """Stem -> path of the case-layout files in a folder, preferring ``.vtk``."""
+    found: dict[str, Path] = {}
+    rank = {ext: k for k, ext in enumerate(MESH_EXTENSIONS)}
+    for entry in sorted(folder.iterdir()):
+        ext = entry.suffix.lower()
+        if ext in rank and _LAYOUT_RE.match(entry.stem) and entry.is_file():
+            old = found.get(entry.stem)
+            if old is None or rank[ext] < rank[old.suffix.lower()]:
+                found[entry.stem] = entry
+    return found
+
+
+def is_layout_name(path: str | Path) -> bool:
+    """Whether a file name is one of the case layout's (``m0``, ``f#``, ``ab#``, ...)."""
+    path = Path(path)
+    return path.suffix.lower() in MESH_EXTENSIONS and bool(_LAYOUT_RE.match(path.stem))
+
+
+def _clean_bone(mesh: pv.PolyData, what: str, path: Path) -> tuple[pv.PolyData, list[Notice]]:
+    # The cut runs along mesh edges, so unmerged STL copies must be merged; every shell is kept.
+    return repair_surface(mesh, what, largest_shell=False, path=path)
+
+
+def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
+    """Read a case folder (the thesis's layout, see the module docstring).
+
+    The muscle is repaired on the way in (triangulated, exact duplicate points
+    merged, only its largest shell kept) and bones and cut areas are
+    triangulated and merged; each repair is a notice in ``case.notices``.
+
+    Parameters
+    ----------
+    folder : str or Path
+    strict : bool
+        Reject a muscle with open boundary edges (holes). ``False`` loads it
+        with a notice instead, e.g. for a GUI that offers to fill the holes;
+        :func:`musclegui.core.validate.check_case` still rejects it.
+
+    Returns
+    -------
+    MuscleCase
+        With file paths, ``space`` (the muscle's ``SPACE`` tag, or None), and
+        ``notices``. Guides are read from ``f0``, ``f1``, ... up to the first
+        missing number. Areas are named like ``"START 0"``.
+
+    Raises
+    ------
+    InputError
+        Naming the file at fault: a missing folder or muscle, a file that
+        cannot be read, an open or empty muscle, an outline with neither a
+        bone nor a cut area.
+    """
+    folder = Path(folder)
+    if not folder.exists():
+        raise InputError("case folder not found", folder)
+    if not folder.is_dir():
+        raise InputError("not a folder (a case is a folder holding m0.vtk, f0.vtk, ...)", folder)
+    files = _layout_files(folder)
+    notices: list[Notice] = []
+
+    muscle_path = files.get("m0")
+    if muscle_path is None:
+        raise InputError("muscle file not found (the case folder must hold m0.vtk)", folder / "m0.vtk")
+    raw = load_mesh(muscle_path)
+    muscle, found = repair_surface(raw, "muscle", path=muscle_path)
+    notices += found
+    boundary, non_manifold = surface_edges(face_array(muscle))
+    if boundary:
+        message = f"the muscle is not closed: it has {boundary} open boundary edges (holes)"
+        if strict:
+            raise InputError(message, muscle_path)
+        notices.append(Notice("muscle-open", f"{muscle_path.name}: {message}"))
+    if non_manifold:
+        notices.append(Notice("muscle-non-manifold",
+                              f"{muscle_path.name}: {non_manifold} non-manifold edges (shared by more than two "
+                              f"triangles)"))
+    space = read_space(muscle_path)
+
+    guides, guide_paths = [], []
+    n = 0
+    while f"f{n}" in files:
+        guide_paths.append(files[f"f{n}"])
+        guides.append(load_polyline(files[f"f{n}"]))
+        n += 1
+    later = sorted(int(s[1:]) for s in files if s.startswith("f") and int(s[1:]) > n)
+    if later:
+        names = ", ".join(files[f"f{k}"].name for k in later)
+        notices.append(Notice("guides-gap", f"f{n}.vtk is missing, so the guides after it were ignored: {names}"))
+
+    areas: list[AttachmentArea] = []
+    for side in (Side.START, Side.END):
+        p = side.prefix
+        numbers = sorted({int(s[2:]) for s in files if s[:1] == p and s[1:2] in "abo" and len(s) > 2})
+        for k in numbers:
+            bone_path, outline_path, area_path = (files.get(f"{p}{kind}{k}") for kind in "boa")
+            area = AttachmentArea(side=side, index=k, name=f"{side.name} {k}", bone_path=bone_path,
+                                  outline_path=outline_path, area_path=area_path)
+            if outline_path is not None and bone_path is None and area_path is None:
+                raise InputError(f"this outline of {side.name} area {k} has no bone file "
+                                 f"{p}b{k}.vtk (and no cut area {p}a{k}.vtk)", outline_path)
+            if bone_path is not None:
+                area.bone, found = _clean_bone(load_mesh(bone_path), f"bone of {side.name} area {k}", bone_path)
+                notices += found
+            if outline_path is not None:
+                area.outline = load_polyline(outline_path, ring=True)
+            if area_path is not None:
+                area.area, found = _clean_bone(load_mesh(area_path), f"cut area of {side.name} area {k}",
+                                               area_path)
+                notices += found
+                newer = [q for q in (bone_path, outline_path)
+                         if q is not None and q.stat().st_mtime > area_path.stat().st_mtime]
+                if newer:
+                    notices.append(Notice("area-cache-stale",
+                                          f"{area_path.name} is older than {', '.join(q.name for q in newer)} "
+                                          f"but is used instead of cutting again; delete it to cut anew"))
+            areas.append(area)
+    for i, area in enumerate(areas):
+        for q in (area.bone_path, area.outline_path, area.area_path):
+            other = read_space(q) if q is not None else None
+            if other is not None and space is not None and other != space:
+                notices.append(Notice("space-mismatch", f"{q.name} declares SPACE={other} but the muscle "
+                                                        f"{muscle_path.name} declares SPACE={space}", area=i))
+    for q in guide_paths:
+        other = read_space(q)
+        if other is not None and space is not None and other != space:
+            notices.append(Notice("space-mismatch", f"{q.name} declares SPACE={other} but the muscle "
+                                                    f"{muscle_path.name} declares SPACE={space}"))
+    return MuscleCase(muscle=muscle, guides=guides, areas=areas, folder=folder, space=space,
+                      muscle_path=muscle_path, guide_paths=guide_paths, notices=notices)
+
+
+def polyline_polydata(points: np.ndarray) -> pv.PolyData:
+    """One open polyline through the points, in order (a ring is not closed)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    lines = np.concatenate([[len(points)], np.arange(len(points))])
+    return pv.PolyData(points, lines=lines)
+
+
+def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False) -> list[Path]:
+    """Write a case in the folder layout, so that :func:`load_case` reads it back.
+
+    Guides are written as one polyline each and outlines as one polyline
+    through the ring's points (the first point is not repeated). Cut areas
+    (``aa#``/``ba#``) are written for areas that have a patch.
+
+    Parameters
+    ----------
+    case : MuscleCase
+    folder : str or Path
+        Created if missing.
+    overwrite : bool
+        Replace existing files. Other case-layout files already in the folder
+        (say ``f7.vtk`` when the case now has 5 guides) are then deleted, so
+        the folder holds exactly this case. Without it, nothing is written
+        when any case-layout file is already there.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    InputError
+        A layout file exists and ``overwrite`` is False (naming it), or two
+        areas of one side share a number.
+    """
+    folder = Path(folder)
+    space = case.space or "LPS"
+    plan: list[tuple[Path, pv.PolyData]] = [(folder / "m0.vtk", case.muscle)]
+    plan += [(folder / f"f{i}.vtk", polyline_polydata(g)) for i, g in enumerate(case.guides)]
+    seen = set()
+    for area in case.areas:
+        key = (area.side, area.index)
+        if key in seen:
+            raise InputError(f"two {area.side.name} areas share the number {area.index}", folder)
+        seen.add(key)
+        p, k = area.side.prefix, area.index
+        if area.bone is not None:
+            plan.append((folder / f"{p}b{k}.vtk", area.bone))
+        if area.outline is not None:
+            plan.append((folder / f"{p}o{k}.vtk", polyline_polydata(area.outline)))
+        if area.area is not None:
+            plan.append((folder / f"{p}a{k}.vtk", area.area))
+    existing = _layout_files(folder) if folder.is_dir() else {}
+    if existing and not overwrite:
+        first = sorted(existing.values())[0]
+        raise InputError("a case file already exists here; pass overwrite=True to replace the case", first)
+    written = [write_polydata(target, poly, space=space) for target, poly in plan]
+    targets = {t.resolve() for t, _ in plan}
+    for stale in existing.values():
+        if stale.resolve() not in targets:
+            stale.unlink()
+    return written
+
+
+# --------------------------------------------------------------------------- results
+
+def write_fibres(decomposition_or_polydata, path: str | Path, space: str | None = None) -> Path:
+    """Write the fibres as polylines with per-fibre cell data.
+
+    Parameters
+    ----------
+    decomposition_or_polydata : Decomposition or pyvista.PolyData
+        A decomposition (written through :meth:`Decomposition.to_polydata`)
+        or polylines already built.
+    path : str or Path
+        ``.vtp``, or ``.vtk`` (legacy file version 4.2, binary).
+    space : str, optional
+        ``"LPS"`` or ``"RAS"``. Defaults to the decomposition's own ``space``
+        (the inputs' tag), else ``"LPS"``: 3D Slicer reads untagged files as
+        LPS, so untagged input must never come out tagged RAS.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        For another extension or an unknown space.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in (".vtk", ".vtp"):
+        raise ValueError(f"{path}: fibres are written as .vtk or .vtp, not {path.suffix or 'no extension'}")
+    if isinstance(decomposition_or_polydata, Decomposition):
+        poly = decomposition_or_polydata.to_polydata()
+        space = space or decomposition_or_polydata.space
+    else:
+        poly = decomposition_or_polydata
+    space = (space or "LPS").upper()
+    if space not in SPACES:
+        raise ValueError(f"space must be one of {', '.join(SPACES)}, got {space!r}")
+    return write_polydata(path, poly, space=space, header="musclegui fibres")
+
+
+def append_times_csv(path: str | Path, timings: dict[str, float]) -> Path:
+    """Append one run's phase times to a Times.csv, as the thesis's program does.
+
+    The file has a header line of phase names and one row per run of
+    cumulative milliseconds. The header is written when the file is new, and
+    again before the row when the last header in the file names other phases.
+
+    Parameters
+    ----------
+    path : str or Path
+    timings : dict of str to float
+        Phase name to cumulative milliseconds, in phase order.
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    header = [str(k) for k in timings]
+    last_header = None
+    if path.exists():
+        with open(path, newline="") as fh:
+            for row in csv.reader(fh):
+                if row and not _numeric(row):
+                    last_header = row
+    with open(path, "a", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        if last_header != header:
+            writer.writerow(header)
+        writer.writerow([f"{float(v):.3f}" for v in timings.values()])
+    return path
+
+
+def _numeric(row: list[str]) -> bool:
+    try:
+        [float(x) for x in row]
+    except ValueError:
+        return False
+    return True
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
+    """The content of :func:`write_report_json` as a plain dict."""
+    d = decomposition
+    areas = []
+    for i, area in enumerate(case.areas):
+        ends = d.start_area if area.side is Side.START else d.end_area
+        areas.append({"index": i, "name": area.name or area.label, "side": area.side.name,
+                      "number": area.index, "fibres": int(np.count_nonzero(np.asarray(ends) == i)),
+                      "bone": area.bone_path, "outline": area.outline_path, "area": area.area_path})
+    groups = np.asarray(d.group, dtype=int)
+    notices, seen = [], set()
+    for n in list(case.notices) + list(d.notices):
+        if n not in seen:
+            seen.add(n)
+            notices.append(n.to_dict())
+    exceeding = d.exceeding
+    return _jsonable({
+        "case": {"folder": case.folder, "muscle": case.muscle_path, "guides": case.guide_paths,
+                 "space": case.space, "muscle_triangles": int(case.muscle.n_cells)},
+        "counts": {
+            "fibres": d.n_fibres,
+            "per_group": {name: int(np.count_nonzero(groups == k)) for k, name in enumerate(GROUPS)},
+            "per_area": {a["name"]: a["fibres"] for a in areas},
+            "splits": len(d.splits),
+            "exceeding_fibres": int(len(exceeding)),
+            "shortening_rounds": int(d.shortening_rounds),
+        },
+        "areas": areas,
+        "splits": [{"slice": s.slice, "gap": s.gap, "t0": s.t0, "t1": s.t1, "t_a": s.t_a, "t_b": s.t_b}
+                   for s in d.splits],
+        "exceeding_fibres": exceeding,
+        "normals_flipped": bool(d.normals_flipped),
+        "parameters": d.params.to_dict(),
+        "notices": notices,
+        "timings_ms": d.timings,
+        "space": d.space or case.space or "LPS",
+    })
+
+
+def write_report_json(path: str | Path, decomposition: Decomposition, case: MuscleCase) -> Path:
+    """Write a JSON summary of a run.
+
+    It holds the counts (fibres; per group, per area; splits; fibres whose
+    bend exceeds the threshold), the splits, the parameters, every notice
+    (the case's and the run's, without repeats) and the phase timings.
+
+    Parameters
+    ----------
+    path : str or Path
+    decomposition : Decomposition
+    case : MuscleCase
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(report_dict(decomposition, case), indent=2)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=".json", dir=path.parent)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text + "\n")
+    os.replace(tmp, path)
     return path

@@ -1,0 +1,482 @@
+"""Checking and repairing a case before it is decomposed.
+
+:func:`check_case` is the gate every decomposition passes first: it raises
+:class:`~musclegui.core.errors.InputError` for what cannot work and repairs,
+with a :class:`~musclegui.core.errors.Notice`, what can. The surface helpers
+(:func:`surface_edges`, :func:`repair_surface`) are shared with the case
+reader in :mod:`musclegui.core.io`, so that a case read from disk and a case
+built in Python are treated alike.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+import vtk
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+
+from .errors import InputError, Notice
+from .model import AttachmentArea, MuscleCase, Side
+
+#: A muscle whose bounding-box diagonal is below this is probably in metres.
+METRES_DIAGONAL = 2.0
+
+
+# --------------------------------------------------------------------------- surfaces
+
+def face_array(mesh: pv.PolyData) -> np.ndarray:
+    """The (T, 3) vertex indices of the triangles of a surface.
+
+    Polygons and strips are triangulated first; lines and vertices are ignored.
+    """
+    if mesh.n_cells == 0:
+        return np.empty((0, 3), dtype=np.int64)
+    if mesh.GetNumberOfLines() or mesh.GetNumberOfVerts() or not mesh.is_all_triangles:
+        surf = pv.PolyData()
+        surf.SetPoints(mesh.GetPoints())
+        surf.SetPolys(mesh.GetPolys())
+        surf.SetStrips(mesh.GetStrips())
+        mesh = surf.triangulate() if surf.n_cells else surf
+    if mesh.n_cells == 0:
+        return np.empty((0, 3), dtype=np.int64)
+    return np.asarray(mesh.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
+
+
+def surface_edges(faces: np.ndarray) -> tuple[int, int]:
+    """Count the open and the non-manifold edges of a triangle surface.
+
+    Parameters
+    ----------
+    faces : (T, 3) int ndarray
+
+    Returns
+    -------
+    boundary : int
+        Edges used by exactly one triangle (the rims of holes).
+    non_manifold : int
+        Edges shared by more than two triangles.
+    """
+    if len(faces) == 0:
+        return 0, 0
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges.sort(axis=1)
+    n = int(faces.max()) + 1
+    # One int64 key per undirected edge: far faster than np.unique on rows.
+    _, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_counts=True)
+    return int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
+
+
+def _triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+
+def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique rows and the inverse map; lexsort is ~3x faster than np.unique(axis=0)."""
+    order = np.lexsort(points.T[::-1])
+    ordered = points[order]
+    new = np.concatenate([[True], (ordered[1:] != ordered[:-1]).any(axis=1)])
+    inverse = np.empty(len(points), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return ordered[new], inverse
+
+
+def _first_of_each_triangle(faces: np.ndarray, n_points: int) -> np.ndarray:
+    """Indices of the first occurrence of every distinct triangle (any vertex order)."""
+    key = np.sort(faces, axis=1)
+    if n_points ** 3 < 2 ** 62:
+        _, first = np.unique((key[:, 0] * n_points + key[:, 1]) * n_points + key[:, 2], return_index=True)
+    else:
+        _, first = np.unique(key, axis=0, return_index=True)
+    return first
+
+
+def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bool = True,
+                   path=None) -> tuple[pv.PolyData, list[Notice]]:
+    """Triangulate, merge duplicate points and keep the largest shell.
+
+    Only exactly coincident points are merged: real meshes exported as STL
+    repeat every corner once per triangle, and such copies are bit-identical.
+
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+        The surface as read. It is not modified.
+    what : str
+        Name used in the notices ("muscle", "bone of START area 0", ...).
+    largest_shell : bool
+        Keep only the connected shell with the largest area (the muscle). Bones
+        keep every shell.
+    path : str or Path, optional
+        File the mesh came from, for messages.
+
+    Returns
+    -------
+    mesh : pyvista.PolyData
+        The input object itself when nothing had to change, else a new
+        triangle-only surface with float64 points (point and cell data dropped).
+    notices : list of Notice
+        One notice per kind of repair, saying what changed.
+
+    Raises
+    ------
+    InputError
+        If the surface has no points or no polygons, or non-finite coordinates.
+    """
+    where = f" ({path.name})" if hasattr(path, "name") else (f" ({path})" if path else "")
+    if mesh is None or mesh.n_points == 0:
+        raise InputError(f"the {what} mesh is empty (no points)", path)
+    points = np.asarray(mesh.points, dtype=float)
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        raise InputError(f"the {what} mesh has {int(bad.sum())} points with NaN or infinite coordinates", path)
+    n_polys = mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips()
+    if n_polys == 0:
+        raise InputError(f"the {what} mesh has no polygons, so it is not a surface "
+                         f"({mesh.GetNumberOfLines()} lines, {mesh.GetNumberOfVerts()} vertices)", path)
+
+    notices: list[Notice] = []
+    changed = False
+    extra = mesh.GetNumberOfLines() + mesh.GetNumberOfVerts()
+    if extra:
+        changed = True
+        notices.append(Notice("surface-extra-cells",
+                              f"{what}{where}: dropped {extra} line and vertex cells that are not part of the surface"))
+    if not mesh.is_all_triangles or mesh.GetNumberOfStrips():
+        changed = True
+        notices.append(Notice("surface-triangulated",
+                              f"{what}{where}: split {n_polys} polygons and strips into triangles"))
+    faces = face_array(mesh)
+
+    # Merge exact duplicates of points.
+    uniq, inverse = _unique_rows(points)
+    n_dup = len(points) - len(uniq)
+    if n_dup:
+        changed = True
+        faces = inverse[faces]
+        points = uniq
+    degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    n_degenerate = int(degenerate.sum())
+    if n_degenerate:
+        changed = True
+        faces = faces[~degenerate]
+    # The same triangle twice makes every edge of it non-manifold.
+    first = _first_of_each_triangle(faces, len(points))
+    n_twice = len(faces) - len(first)
+    if n_twice:
+        changed = True
+        faces = faces[np.sort(first)]
+    if n_dup or n_degenerate or n_twice:
+        parts = []
+        if n_dup:
+            parts.append(f"merged {n_dup} duplicate points")
+        if n_degenerate:
+            parts.append(f"removed {n_degenerate} triangles that collapsed to a line or point")
+        if n_twice:
+            parts.append(f"removed {n_twice} repeated triangles")
+        notices.append(Notice("surface-merged", f"{what}{where}: " + ", ".join(parts)))
+    if len(faces) == 0:
+        raise InputError(f"the {what} mesh has no triangles with an area", path)
+
+    if largest_shell:
+        n_pts = len(points)
+        rows = np.concatenate([faces[:, 0], faces[:, 1]])
+        cols = np.concatenate([faces[:, 1], faces[:, 2]])
+        graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_pts, n_pts))
+        _, labels = connected_components(graph, directed=False)
+        face_label = labels[faces[:, 0]]
+        shells, face_label = np.unique(face_label, return_inverse=True)
+        if len(shells) > 1:
+            changed = True
+            area = np.bincount(face_label, weights=_triangle_areas(points, faces))
+            keep = int(np.argmax(area))
+            dropped = int(np.count_nonzero(face_label != keep))
+            faces = faces[face_label == keep]
+            notices.append(Notice(
+                "surface-shells",
+                f"{what}{where}: kept the largest of {len(shells)} separate shells; dropped "
+                f"{len(shells) - 1} smaller shell{'s' if len(shells) > 2 else ''} with {dropped} triangles "
+                f"({100 * (area.sum() - area[keep]) / area.sum():.2g}% of the area)"))
+
+    used = np.zeros(len(points), dtype=bool)
+    used[faces.ravel()] = True
+    if not used.all():
+        changed = True
+        remap = np.cumsum(used) - 1
+        faces = remap[faces]
+        points = points[used]
+    if not changed:
+        return mesh, notices
+    cells = np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
+    return pv.PolyData(np.ascontiguousarray(points, dtype=float), faces=cells), notices
+
+
+# --------------------------------------------------------------------------- polylines
+
+def drop_repeats(points: np.ndarray, ring: bool = False) -> np.ndarray:
+    """Remove consecutive duplicate points (and, for a ring, a repeated first point)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(points) < 2:
+        return points
+    scale = float(np.linalg.norm(np.ptp(points, axis=0))) if np.isfinite(points).all() else 0.0
+    tol = 1e-9 * max(scale, 1e-300)
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    keep = np.concatenate([[True], step > tol])
+    points = points[keep]
+    if ring and len(points) > 1 and np.linalg.norm(points[-1] - points[0]) <= tol:
+        points = points[:-1]
+    return points
+
+
+def _arc_length(guide: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(guide, axis=0), axis=1))])
+
+
+def resample_polyline(points: np.ndarray, count: int) -> np.ndarray:
+    """Resample a polyline to ``count`` points evenly spaced by arc length.
+
+    The end points are kept exactly; the new points lie on the polyline.
+    """
+    points = np.asarray(points, dtype=float)
+    s = _arc_length(points)
+    targets = np.linspace(0.0, s[-1], count)
+    out = np.empty((count, 3))
+    for axis in range(3):
+        out[:, axis] = np.interp(targets, s, points[:, axis])
+    out[0], out[-1] = points[0], points[-1]
+    return out
+
+
+def common_guides(guides, min_vertices: int = 5) -> tuple[np.ndarray, list[Notice]]:
+    """Stack the guide fibres into one array, resampling them when needed.
+
+    The thesis needs every guide to have the same vertex count, at least 5.
+    When they differ (or are fewer), every guide is resampled by arc length
+    to the largest count (at least ``min_vertices``), as the group's later
+    C++ code does, and a notice says so.
+
+    Parameters
+    ----------
+    guides : sequence of (k_i, 3) array_like
+    min_vertices : int
+
+    Returns
+    -------
+    stacked : (n, k, 3) ndarray
+    notices : list of Notice
+        Empty when the guides were used as they are.
+
+    Raises
+    ------
+    InputError
+        If there are no guides, or a guide has fewer than 2 distinct points.
+    """
+    guides = [np.asarray(g, dtype=float).reshape(-1, 3) for g in guides]
+    if not guides:
+        raise InputError("there are no guide fibres")
+    for i, g in enumerate(guides):
+        if len(g) < 2 or _arc_length(g)[-1] <= 0:
+            raise InputError(f"guide fibre {i} has fewer than 2 distinct points", guide=i)
+    counts = [len(g) for g in guides]
+    if len(set(counts)) == 1 and counts[0] >= min_vertices:
+        return np.stack(guides), []
+    target = max(max(counts), min_vertices)
+    stacked = np.stack([resample_polyline(g, target) for g in guides])
+    listing = ", ".join(f"guide {i}: {c}" for i, c in enumerate(counts))
+    why = "had different vertex counts" if len(set(counts)) > 1 else f"had fewer than {min_vertices} vertices"
+    return stacked, [Notice("guides-resampled",
+                            f"the guide fibres {why} ({listing}); all were resampled by arc length "
+                            f"to {target} vertices")]
+
+
+# --------------------------------------------------------------------------- distances
+
+def _distances_and_closest(surface: pv.PolyData, points: np.ndarray, need: np.ndarray | None = None):
+    """Unsigned distance from each point to a surface, and closest points for some.
+
+    Distances are evaluated in one VTK call; closest points only for the
+    points flagged by ``need(dist)`` (usually few), one locator query each.
+    """
+    implicit = vtk.vtkImplicitPolyDataDistance()
+    implicit.SetInput(surface)
+    values = vtk.vtkDoubleArray()
+    implicit.FunctionValue(numpy_to_vtk(np.ascontiguousarray(points, dtype=float), deep=True), values)
+    dist = np.abs(vtk_to_numpy(values).copy())
+    closest = np.array(points, dtype=float, copy=True)
+    if need is not None:
+        locator = vtk.vtkStaticCellLocator()
+        locator.SetDataSet(surface)
+        locator.BuildLocator()
+        cell = vtk.vtkGenericCell()
+        cid, sub, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
+        point = [0.0, 0.0, 0.0]
+        for k in np.flatnonzero(need):
+            locator.FindClosestPoint(points[k], point, cell, cid, sub, d2)
+            closest[k] = point
+            dist[k] = float(d2) ** 0.5
+    return dist, closest
+
+
+def _diagonal(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.ptp(np.asarray(points, dtype=float).reshape(-1, 3), axis=0)))
+
+
+# --------------------------------------------------------------------------- the case
+
+def _finite(points, message: str, path=None, **where) -> None:
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        raise InputError(f"{message} has {int(bad.sum())} points with NaN or infinite coordinates "
+                         f"(first at index {int(np.flatnonzero(bad)[0])})", path, **where)
+
+
+def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
+    path = case.muscle_path
+    if case.muscle is None:
+        raise InputError("there is no muscle mesh", path)
+    repaired, found = repair_surface(case.muscle, "muscle", path=path)
+    faces = face_array(repaired)
+    boundary, non_manifold = surface_edges(faces)
+    if boundary:
+        raise InputError(f"the muscle is not closed: it has {boundary} open boundary edges (holes); "
+                         f"rays through a hole give wrong thicknesses", path)
+    if repaired is not case.muscle:
+        case.muscle = repaired
+        notices.extend(found)
+    if non_manifold:
+        notices.append(Notice("muscle-non-manifold",
+                              f"the muscle has {non_manifold} non-manifold edges (shared by more than "
+                              f"two triangles); thickness near them may be wrong"))
+    diag = _diagonal(repaired.points)
+    if diag < METRES_DIAGONAL:
+        notices.append(Notice("units-metres",
+                              f"the muscle is only {diag:.3g} units across; it is probably in metres, while "
+                              f"the method's constants are in millimetres"))
+
+
+def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
+    n = len(case.guides)
+    if n < 2:
+        raise InputError(f"at least 2 guide fibres are needed (f0.vtk, f1.vtk, ...); found {n}", case.folder)
+    for i, guide in enumerate(case.guides):
+        path = case.guide_paths[i] if i < len(case.guide_paths) else None
+        g = np.asarray(guide, dtype=float)
+        if g.ndim != 2 or g.shape[1] != 3:
+            raise InputError(f"guide fibre {i} is not a (k, 3) array of points (shape {g.shape})", path, guide=i)
+        _finite(g, f"guide fibre {i}", path, guide=i)
+        clean = drop_repeats(g)
+        if len(clean) < 2:
+            raise InputError(f"guide fibre {i} has fewer than 2 distinct points ({len(g)} given)", path, guide=i)
+        if len(clean) != len(g):
+            case.guides[i] = clean
+            notices.append(Notice("guide-repeats", f"guide fibre {i}: removed {len(g) - len(clean)} repeated "
+                                                   f"consecutive points", guide=i))
+    # Guides in the wrong frame (RAS vs LPS, mm vs m) end up away from the muscle.
+    lo, hi = np.asarray(case.muscle.bounds, dtype=float).reshape(3, 2).T
+    margin = 0.1 * float(np.linalg.norm(hi - lo))
+    for i, guide in enumerate(case.guides):
+        g = np.asarray(guide, dtype=float)
+        outside = ((g < lo - margin) | (g > hi + margin)).any(axis=1)
+        if outside.any():
+            notices.append(Notice("guide-outside-muscle",
+                                  f"guide fibre {i} has {int(outside.sum())} of {len(g)} points outside the "
+                                  f"muscle's bounding box; is it in the same coordinate frame?", guide=i))
+
+
+def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
+    label = area.label
+    if area.area is not None:
+        if area.area.n_points == 0 or area.area.GetNumberOfPolys() + area.area.GetNumberOfStrips() == 0:
+            raise InputError(f"the cut area of {label} is empty (no triangles)", area.area_path, area=i)
+        _finite(area.area.points, f"the cut area of {label}", area.area_path, area=i)
+        return  # the patch is used as it is; outline and bone are not needed
+    if area.outline is None:
+        raise InputError(f"{label} has neither an outline nor a cut area",
+                         area.bone_path or case.folder, area=i)
+    if area.bone is None:
+        raise InputError(f"the outline of {label} has no bone to lie on (and there is no cut area)",
+                         area.outline_path, area=i)
+    if area.bone.n_points == 0 or area.bone.GetNumberOfPolys() + area.bone.GetNumberOfStrips() == 0:
+        raise InputError(f"the bone of {label} is empty (no triangles)", area.bone_path, area=i)
+    _finite(area.bone.points, f"the bone of {label}", area.bone_path, area=i)
+    outline = np.asarray(area.outline, dtype=float)
+    if outline.ndim != 2 or outline.shape[1] != 3:
+        raise InputError(f"the outline of {label} is not a (k, 3) array (shape {outline.shape})",
+                         area.outline_path, area=i)
+    _finite(outline, f"the outline of {label}", area.outline_path, area=i)
+    clean = drop_repeats(outline, ring=True)
+    if len(clean) < 3:
+        raise InputError(f"the outline of {label} has {len(clean)} distinct points; at least 3 are needed",
+                         area.outline_path, area=i)
+
+    limit = max(2.0 * mm, 0.1 * _diagonal(clean))
+    tiny = 1e-6 * max(_diagonal(area.bone.points), 1e-300)
+    dist, _ = _distances_and_closest(area.bone, clean)
+    far = dist > limit
+    if far.any():
+        raise InputError(
+            f"the outline of {label} is not on its bone: {int(far.sum())} of {len(clean)} points are farther "
+            f"than {limit:.3g} from the bone surface (up to {dist.max():.3g})", area.outline_path, area=i)
+    off = dist > tiny
+    if off.any():
+        # Exact closest points only for the few points that move.
+        _, snapped = _distances_and_closest(area.bone, clean, need=off)
+        moved = np.linalg.norm(snapped - clean, axis=1)
+        clean = snapped
+        notices.append(Notice("outline-snapped",
+                              f"the outline of {label}: snapped {int(off.sum())} of {len(clean)} points onto the "
+                              f"bone (moved by up to {moved.max():.3g})", area=i))
+    if len(clean) != len(outline) or off.any():
+        area.outline = clean
+
+
+def check_case(case: MuscleCase) -> list[Notice]:
+    """Check that a case can be decomposed; repair what can be repaired.
+
+    The case is modified **in place** where it is repaired: ``case.muscle``
+    is replaced by a repaired surface (triangulated, duplicate points merged,
+    largest shell kept) when it needed that, guides lose repeated consecutive
+    points, and an outline's array is replaced by one with its points snapped
+    onto the bone. The arrays given are never written into; the attributes
+    are re-bound to new ones. A case that needs no repair is left untouched,
+    so calling this twice is cheap and the second call reports no repairs.
+
+    The notices are returned, not appended to ``case.notices``.
+
+    Parameters
+    ----------
+    case : MuscleCase
+
+    Returns
+    -------
+    list of Notice
+        What was repaired or looks doubtful.
+
+    Raises
+    ------
+    InputError
+        For what cannot work, with ``path`` (and ``guide`` or ``area``) set:
+        a missing, empty or open muscle; fewer than 2 guide fibres; a guide
+        with fewer than 2 distinct points; NaN or infinite coordinates
+        anywhere; no area on the START or on the END side; an area with
+        neither an outline nor a cut patch, or an outline without a bone; an
+        outline with fewer than 3 points; an outline not on its bone (a point
+        farther than max(2 mm, 10 % of the outline's bounding-box diagonal)
+        from the bone surface).
+    """
+    notices: list[Notice] = []
+    _check_muscle(case, notices)
+    _check_guides(case, notices)
+    for side in (Side.START, Side.END):
+        if not case.areas_on(side):
+            p = side.prefix
+            raise InputError(f"there is no attachment area on the {side.name} side "
+                             f"(files {p}b#.vtk + {p}o#.vtk, or {p}a#.vtk)", case.folder)
+    # The 2 mm of the spec means 0.002 for a muscle in metres.
+    mm = 1e-3 if any(n.code == "units-metres" for n in notices) else 1.0
+    for i, area in enumerate(case.areas):
+        _check_area(case, i, area, mm, notices)
+    return notices
