@@ -363,6 +363,36 @@ def _morton_order(centroids: np.ndarray) -> np.ndarray:
     return np.argsort(code, kind="stable")
 
 
+_MAP_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
+
+
+def _stratified_map(area: pv.PolyData, count: int):
+    """Triangle corners in Z-order and their cumulative areas, cached per area and density."""
+    mesh = area if area.is_all_triangles else area.triangulate()
+    levels = 0
+    a = triangle_areas(mesh)
+    if a.size == 0 or a.sum() <= 0:
+        raise InputError("the attachment area has no surface")
+    # Each linear subdivision quarters the triangles; stop once none holds more than ~2 strata.
+    while levels < 4 and a.max() / 4 ** levels > 2.0 * a.sum() / count:
+        levels += 1
+    key = (id(area), area.GetMTime(), area.n_points, area.n_cells, levels)
+    hit = _MAP_CACHE.get(key)
+    if hit is not None:
+        return hit
+    if levels:
+        mesh = mesh.subdivide(levels, "linear")
+    faces = triangles(mesh)
+    corners = np.asarray(mesh.points, dtype=float)[faces]
+    order = _morton_order(corners.mean(axis=1))
+    corners = corners[order]
+    cum = np.cumsum(triangle_areas(mesh)[order])
+    _MAP_CACHE[key] = (corners, cum)
+    while len(_MAP_CACHE) > 64:
+        _MAP_CACHE.popitem(last=False)
+    return corners, cum
+
+
 def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Generator) -> np.ndarray:
     """Area-weighted stratified attachment points (thesis 5.2).
 
@@ -388,22 +418,9 @@ def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Gener
     """
     if count <= 0:
         return np.empty((0, 3))
-    mesh = area if area.is_all_triangles else area.triangulate()
-    for _ in range(4):
-        a = triangle_areas(mesh)
-        if a.size == 0 or a.max() <= 2.0 * a.sum() / count:
-            break
-        mesh = mesh.subdivide(1, "linear")
-    faces = triangles(mesh)
-    pts = np.asarray(mesh.points, dtype=float)
-    a = triangle_areas(mesh)
-    if a.sum() <= 0:
-        raise InputError("the attachment area has zero surface area")
-    corners = pts[faces]
-    order = _morton_order(corners.mean(axis=1))
-    cum = np.cumsum(a[order])
+    corners, cum = _stratified_map(area, count)
     starts = np.arange(count) * (cum[-1] / count)
-    chosen = order[np.minimum(np.searchsorted(cum, starts, side="right"), len(order) - 1)]
+    chosen = np.minimum(np.searchsorted(cum, starts, side="right"), len(cum) - 1)
     r1, r2 = rng.random(count), rng.random(count)
     s = np.sqrt(r1)
     w = np.column_stack([1 - s, s * (1 - r2), s * r2])

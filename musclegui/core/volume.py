@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import splines
 from .model import BOTTOM, INNER, LEFT, RIGHT, TOP
@@ -65,6 +64,48 @@ def _side_fibres(top, bottom, vs, method, left):
     return np.transpose(pts, (1, 0, 2))
 
 
+def _crowded(layers: np.ndarray, sides: np.ndarray, edge_cols: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Mark inner-layer fibres that come closer than ``limit`` to a neighbour.
+
+    Only index neighbours can collide: a fibre moves at most one spacing
+    towards its right-hand neighbour and half a layer step up or down, so
+    fibres two columns or two layers apart stay apart.
+
+    Parameters
+    ----------
+    layers : (V, N, B, 3) array
+        Layer fibres at the belly slices.
+    sides : (S, B, 3) array
+        Side fibres at the belly slices.
+    edge_cols : (E,) int array
+        Columns the side fibres can come near.
+    limit : (B,) array
+
+    Returns
+    -------
+    (V, N) bool ndarray
+        The fibre to redraw of every crowded pair.
+    """
+    v, n = layers.shape[:2]
+    bad = np.zeros((v, n), dtype=bool)
+
+    def close(a, b):
+        return (np.linalg.norm(a - b, axis=-1) < limit).any(axis=-1)
+
+    if n > 1:
+        # Fibre i is pulled towards fibre i+1, so it is i that must be redrawn.
+        bad[:, :-1] |= close(layers[:, 1:], layers[:, :-1])
+    if v > 1:
+        for di in (-1, 0, 1):
+            lo, hi = max(0, -di), n - max(0, di)
+            pair = close(layers[1:, lo:hi], layers[:-1, lo + di:hi + di])
+            bad[1:, lo:hi] |= pair
+    if len(sides):
+        near = close(layers[:, edge_cols][:, :, None], sides[None, None])  # (V, E, S)
+        bad[:, edge_cols] |= near.any(axis=-1)
+    return bad
+
+
 def build_volume(top: np.ndarray, normals: np.ndarray, thickness: np.ndarray, vs: int, method: str,
                  offset: bool, rng: np.random.Generator, max_redraws: int = 30) -> Volume:
     """Build the layers G_v = F + n * v/VS * d, the random offsets and the side fibres.
@@ -120,26 +161,20 @@ def build_volume(top: np.ndarray, normals: np.ndarray, thickness: np.ndarray, vs
         belly = np.arange(m)[int(0.25 * (m - 1)):int(np.ceil(0.75 * (m - 1))) + 1]
         across = np.linalg.norm(np.diff(top[:, belly], axis=0), axis=-1)
         through = thickness[:, belly] * step
-        nominal = np.minimum(np.median(across, axis=0) if n > 1 else np.inf, np.median(through, axis=0))
-        limit = 0.25 * nominal
-        n_layer = (vs + 1) * n
+        nominal = np.median(through, axis=0)
+        if n > 1:
+            nominal = np.minimum(np.median(across, axis=0), nominal)
+        limit = 0.25 * nominal  # (B,)
+        sides = np.concatenate([left, right])[:, belly]
+        edge_cols = np.array(sorted({0, min(1, n - 1), max(n - 2, 0), n - 1}))
         for _ in range(max_redraws):
-            allf = np.concatenate([layers.reshape(n_layer, m, 3), left, right])
-            bad = set()
-            for k, j in enumerate(belly):
-                tree = cKDTree(allf[:, j])
-                for a, b in tree.query_pairs(limit[k]):
-                    # Redraw an inner-layer fibre; top, bottom and side fibres stay fixed.
-                    for f in (max(a, b), min(a, b)):
-                        if f < n_layer and 0 < f // n < vs:
-                            bad.add(f)
-                            break
-            if not bad:
+            bad = _crowded(layers[:, :, belly], sides, edge_cols, limit)
+            bad[0] = bad[-1] = False  # top and bottom layers stay as they are
+            if not bad.any():
                 break
-            bad = np.array(sorted(bad))
-            v, i = bad // n, bad % n
-            shift[v, i] = rng.uniform(-0.5 * step, 0.5 * step, size=len(bad))
-            pull[v, i] = rng.random(len(bad))
+            v, i = np.nonzero(bad)
+            shift[v, i] = rng.uniform(-0.5 * step, 0.5 * step, size=len(v))
+            pull[v, i] = rng.random(len(v))
             for lv in np.unique(v):
                 layers[lv] = _layer(top, normals, thickness, fracs[lv], shift[lv], pull[lv])
 
