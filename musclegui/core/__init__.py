@@ -12,10 +12,7 @@ from .errors import CancelledError, InputError, MuscleGuiError, Notice
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side, Split
 from .parameters import METHODS, Parameters
 from .pipeline import PHASES, decompose
-try:  # TEMPORARY while io.py is being written
-    from .io import load_case, save_case, write_fibres
-except ImportError:
-    pass
+from .io import load_case, save_case, write_fibres
 
 __all__ = [
     "AttachmentArea", "CancelledError", "Decomposition", "GROUPS", "InputError", "METHODS",
