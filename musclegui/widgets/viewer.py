@@ -503,15 +503,19 @@ class Viewer(QObject):
         if len(ids):
             shown = full.extract_cells(ids)
             values = full.cell_data[array]
+            bar = {"title": title, "n_labels": 5, "fmt": "%.0f", "vertical": True,
+                   "position_x": 0.88, "position_y": 0.25, "height": 0.5, "width": 0.06}
             kw = dict(scalars=array, preference="cell", line_width=o.line_width, pickable=True,
-                      scalar_bar_args={"title": title, "n_labels": 5, "fmt": "%.0f", "vertical": True,
-                                       "position_x": 0.88, "position_y": 0.25, "height": 0.5, "width": 0.06})
+                      scalar_bar_args=bar)
             if categorical:
                 lo, hi = int(values.min()), int(values.max())
                 kw.update(cmap="tab10" if hi - lo < 10 else "turbo", clim=(lo - 0.5, hi + 0.5),
                           n_colors=max(hi - lo + 1, 1))
-                if array == "group":
-                    kw["annotations"] = {i: g for i, g in enumerate(GROUPS)}
+                # One annotated swatch per category instead of a numeric axis.
+                names = GROUPS if array == "group" else None
+                kw["annotations"] = {float(v): (names[v] if names and 0 <= v < len(names) else str(v))
+                                     for v in range(lo, hi + 1)}
+                bar["n_labels"] = 0
             else:
                 kw.update(cmap="viridis", clim=(0.0, max(float(np.degrees(dec.params.pennation_threshold)),
                                                          float(values.max()))))

@@ -1,0 +1,118 @@
+"""The ``musclegui`` launcher.
+
+::
+
+    musclegui [PATH]
+    musclegui PATH [--decompose] --screenshot out.png [--size WxH]
+
+The second form loads PATH, optionally decomposes it (synchronously), saves
+a picture of the window and exits; it is for documentation and tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 1600x1000, got {text!r}") from None
+    if w < 200 or h < 200:
+        raise argparse.ArgumentTypeError("size must be at least 200x200")
+    return w, h
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="musclegui", description="Draw guide fibres and attachment areas on a muscle, "
+                                "decompose it into fibres and inspect them.")
+    p.add_argument("path", nargs="?", help="case folder, project folder or mesh file to open")
+    p.add_argument("--decompose", action="store_true", help="decompose after loading")
+    p.add_argument("--screenshot", metavar="PNG", help="save a screenshot of the window and exit")
+    p.add_argument("--size", type=_size, default=(1600, 1000), metavar="WxH",
+                   help="window size for --screenshot (default 1600x1000)")
+    p.add_argument("--colour-by", default=None, help="colour the fibres by: Layer, Group, 'Bend angle', "
+                   "'Start area', 'End area' (screenshots)")
+    p.add_argument("--show", default="", help="comma list of extras to show: top_grid, normals, "
+                   "attachment_points, splits (screenshots)")
+    p.add_argument("--hide-muscle", action="store_true", help="hide the muscle surface (screenshots)")
+    p.add_argument("--view", choices=("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz"), default=None,
+                   help="camera direction (screenshots)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from PySide6.QtCore import QSettings
+    from PySide6.QtWidgets import QApplication
+
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    app.setApplicationName("musclegui")
+    app.setOrganizationName("musclegui")
+    from .widgets.main_window import MainWindow
+
+    if args.screenshot:
+        return _screenshot(app, args)
+
+    window = MainWindow()
+    window.show()
+    if not window.offer_recovery() and args.path:
+        window.open_path(args.path)
+    return app.exec()
+
+
+def _screenshot(app, args) -> int:
+    import tempfile
+
+    from PySide6.QtCore import QSettings
+
+    from .widgets.main_window import MainWindow
+
+    # A throw-away settings file: a documentation run must not inherit or change the user's layout.
+    tmp = tempfile.TemporaryDirectory()
+    settings = QSettings(str(Path(tmp.name) / "settings.ini"), QSettings.IniFormat)
+    window = MainWindow(settings=settings, autosave_base=False)
+    window.resize(*args.size)
+    window.show()
+    app.processEvents()
+    status = 0
+    if args.path and not window.open_path(args.path):
+        status = 1
+    elif args.decompose:
+        try:
+            dec = window.runner.run_sync()
+        except Exception as exc:  # noqa: BLE001 - report and still take the picture
+            print(f"musclegui: decomposition failed: {exc}", file=sys.stderr)
+            status = 1
+        else:
+            window.show_result(dec)
+            window.inspect_dock.raise_()
+    if args.colour_by:
+        window.inspect.colour_by.setCurrentText(args.colour_by)
+    for extra in filter(None, (s.strip() for s in args.show.split(","))):
+        key = extra if extra.startswith(("show_", "highlight")) else f"show_{extra}"
+        if key in window.inspect.switches:
+            window.inspect.switches[key].setChecked(True)
+    if args.hide_muscle and window.scene.muscle is not None:
+        window.scene.set_style(window.scene.muscle, visible=False)
+    if args.view:
+        p = window.viewer.plotter
+        {"iso": p.view_isometric, "xy": p.view_xy, "xz": p.view_xz, "yz": p.view_yz,
+         "-xy": lambda: p.view_xy(negative=True), "-xz": lambda: p.view_xz(negative=True),
+         "-yz": lambda: p.view_yz(negative=True)}[args.view]()
+    window.viewer.reset_camera()
+    for _ in range(5):
+        app.processEvents()
+    out = window.save_screenshot(args.screenshot)
+    print(f"musclegui: screenshot saved to {out}")
+    window.close()
+    app.processEvents()
+    tmp.cleanup()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

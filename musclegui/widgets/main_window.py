@@ -1,0 +1,831 @@
+"""The main window: 3D view in the centre, docks around it, menus, undo stack, autosave."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PySide6.QtCore import QPoint, QRect, QSettings, QStandardPaths, Qt, QTimer
+from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QUndoStack
+from PySide6.QtWidgets import (QCheckBox, QDialog, QDialogButtonBox, QDockWidget, QFileDialog, QFormLayout,
+                               QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QSpinBox,
+                               QTabWidget, QVBoxLayout)
+
+from musclegui.core.errors import InputError, MuscleGuiError
+from musclegui.core.model import Side
+from musclegui.core.parameters import Parameters
+
+from . import project as projects
+from .commands import AddItem, RemoveItem, Rename, ReorderGuides, SetPoints
+from .panels.data_tree import DataTree
+from .panels.guides import GuideList, resample_on_surface
+from .panels.inspect import InspectPanel
+from .panels.log import LogPanel
+from .panels.parameters import ParametersPanel
+from .problems import guide_problems
+from .runner import Runner
+from .scene import BONE, GUIDE, MUSCLE, OUTLINE, GuideItem, MeshItem, OutlineItem, Scene
+from .tools.points import PointTool
+from .viewer import Viewer
+
+MESH_FILTER = "Meshes (*.vtk *.vtp *.stl *.obj *.ply);;All files (*)"
+MAX_RECENT = 8
+
+
+class ImportDialog(QDialog):
+    """Mesh-cleaning options shown when a mesh is imported."""
+
+    def __init__(self, path: Path, mesh, parent=None):
+        super().__init__(parent)
+        self.setWindowTitle(f"Import {path.name}")
+        layout = QVBoxLayout(self)
+        layout.addWidget(QLabel(f"{path.name}: {mesh.n_points} points, {mesh.n_cells} cells"))
+        form = QFormLayout()
+        self.keep_largest = QCheckBox("Keep only the largest shell")
+        self.keep_largest.setChecked(True)
+        self.merge = QCheckBox("Merge duplicate points")
+        self.merge.setChecked(True)
+        self.decimate = QCheckBox("Decimate to")
+        self.target = QSpinBox()
+        self.target.setRange(100, 5_000_000)
+        self.target.setValue(min(mesh.n_cells, 20000))
+        self.decimate.setChecked(mesh.n_cells > 40000)
+        form.addRow(self.keep_largest)
+        form.addRow(self.merge)
+        form.addRow(self.decimate, self.target)
+        layout.addLayout(form)
+        buttons = QDialogButtonBox(QDialogButtonBox.Ok | QDialogButtonBox.Cancel)
+        buttons.accepted.connect(self.accept)
+        buttons.rejected.connect(self.reject)
+        layout.addWidget(buttons)
+
+    def options(self) -> dict:
+        return {"keep_largest": self.keep_largest.isChecked(), "merge": self.merge.isChecked(),
+                "target_triangles": int(self.target.value()) if self.decimate.isChecked() else None}
+
+
+class MainWindow(QMainWindow):
+    """The musclegui window.
+
+    Parameters
+    ----------
+    settings : QSettings, optional
+        Where layout and recent files are remembered (tests pass their own).
+    autosave_base : str or Path, optional
+        Folder for the autosave; default the platform's app-data folder.
+        ``False`` disables autosave.
+    """
+
+    def __init__(self, settings: QSettings | None = None, autosave_base=None, parent=None):
+        super().__init__(parent)
+        self.setWindowTitle("musclegui")
+        self.settings = settings if settings is not None else QSettings("musclegui", "musclegui")
+        if autosave_base is None:
+            autosave_base = QStandardPaths.writableLocation(QStandardPaths.AppDataLocation) or None
+        self.autosave_base = Path(autosave_base) if autosave_base else None
+        self.project_folder: Path | None = None
+        self.scene = Scene(self)
+        self.undo_stack = QUndoStack(self)
+        self.viewer = Viewer(self.scene, self)
+        self.setCentralWidget(self.viewer.widget)
+        self._closing = False
+
+        self.guide_tool = PointTool(self.scene, self.undo_stack, self.viewer.pick_surface,
+                                    self.viewer.world_to_display, ring=False, on_finished=self._tool_finished)
+        self.outline_tool = PointTool(self.scene, self.undo_stack, self.viewer.pick_surface,
+                                      self.viewer.world_to_display, ring=True, on_finished=self._tool_finished)
+
+        self.runner = Runner(self._make_input, parent=self)
+        self.runner.started.connect(self._run_started)
+        self.runner.progress.connect(self._run_progress)
+        self.runner.finished.connect(self._run_finished)
+        self.runner.failed.connect(self._run_failed)
+        self.runner.cancelled.connect(self._run_cancelled)
+        self.runner.busyChanged.connect(self._busy_changed)
+
+        self._build_docks()
+        self._build_actions()
+        self._build_status()
+
+        self._problem_timer = QTimer(self)
+        self._problem_timer.setSingleShot(True)
+        self._problem_timer.setInterval(150)
+        self._problem_timer.timeout.connect(self.check_guides)
+        self._dirty = False
+        self._autosave_timer = QTimer(self)
+        self._autosave_timer.setInterval(30_000)
+        self._autosave_timer.timeout.connect(self.autosave)
+        if self.autosave_base is not None:
+            self._autosave_timer.start()
+
+        self.scene.edited.connect(self._on_edited)
+        self.scene.itemChanged.connect(self._on_item_changed)
+        self.scene.itemRemoved.connect(self._on_item_removed)
+        self.viewer.hovered.connect(self._show_hover)
+        self.viewer.fibrePicked.connect(self._fibre_picked)
+        self.resize(1400, 900)
+        self._restore_layout()
+
+    # ================================================================= layout
+    def _dock(self, title, widget, area, name):
+        dock = QDockWidget(title, self)
+        dock.setObjectName(name)
+        dock.setWidget(widget)
+        self.addDockWidget(area, dock)
+        return dock
+
+    def _build_docks(self):
+        self.data_tree = DataTree(self.scene)
+        self.guide_list = GuideList(self.scene)
+        left = QTabWidget()
+        left.addTab(self.data_tree, "Data")
+        left.addTab(self.guide_list, "Guide fibres")
+        self.left_tabs = left
+        self.data_dock = self._dock("Data", left, Qt.LeftDockWidgetArea, "data_dock")
+        self.parameters = ParametersPanel()
+        self.params_dock = self._dock("Decomposition parameters", self.parameters, Qt.RightDockWidgetArea,
+                                      "params_dock")
+        self.inspect = InspectPanel()
+        self.inspect_dock = self._dock("Inspect", self.inspect, Qt.RightDockWidgetArea, "inspect_dock")
+        self.tabifyDockWidget(self.params_dock, self.inspect_dock)
+        self.params_dock.raise_()
+        self.log_panel = LogPanel()
+        self.log_dock = self._dock("Log and warnings", self.log_panel, Qt.BottomDockWidgetArea, "log_dock")
+
+        self.data_tree.renameRequested.connect(self.rename_item)
+        self.data_tree.deleteRequested.connect(self.delete_item)
+        self.data_tree.focusRequested.connect(self.viewer.focus_item)
+        self.data_tree.editPointsRequested.connect(self.edit_points)
+        self.data_tree.newOutlineRequested.connect(self.new_outline)
+        self.data_tree.selectionChangedTo.connect(self._tree_selected)
+        self.guide_list.moveRequested.connect(self.move_guide)
+        self.guide_list.reverseRequested.connect(self.reverse_guide)
+        self.guide_list.renameRequested.connect(self.rename_item)
+        self.guide_list.deleteRequested.connect(self.delete_item)
+        self.guide_list.resampleRequested.connect(self.resample_guides)
+        self.guide_list.newRequested.connect(self.new_guide)
+        self.guide_list.selected.connect(self._tree_selected)
+        self.parameters.changed.connect(self._params_changed)
+        self.inspect.optionsChanged.connect(lambda kw: self.viewer.set_result_options(**kw))
+        self.log_panel.warningActivated.connect(self.focus_warning)
+
+    def _action(self, text, slot, shortcut=None, tip=None, checkable=False):
+        a = QAction(text, self)
+        if shortcut:
+            a.setShortcut(QKeySequence(shortcut))
+        if tip:
+            a.setStatusTip(tip)
+            a.setToolTip(f"{tip} ({QKeySequence(shortcut).toString()})" if shortcut else tip)
+        a.setCheckable(checkable)
+        a.triggered.connect(slot)
+        return a
+
+    def _build_actions(self):
+        A = self._action
+        self.act_open = A("&Open case folder…", lambda: self.open_dialog(), QKeySequence.Open,
+                          "Open a case folder or a saved project")
+        self.act_import_muscle = A("Import &muscle…", lambda: self.import_dialog(MUSCLE), "Ctrl+M",
+                                   "Import a mesh as the muscle")
+        self.act_import_bone = A("Import &bone…", lambda: self.import_dialog(BONE), "Ctrl+B",
+                                 "Import a mesh as a bone")
+        self.act_save = A("&Save project", lambda: self.save_project(), QKeySequence.Save,
+                          "Save the case folder and project.json")
+        self.act_save_as = A("Save project &as…", lambda: self.save_project(ask=True), QKeySequence.SaveAs,
+                             "Save the project to a new folder")
+        self.act_export = A("&Export fibres…", lambda: self.export_fibres(), "Ctrl+E",
+                            "Write the fibres as .vtk (4.2) or .vtp with per-fibre cell data")
+        self.act_export_areas = A("Export attachment &areas…", lambda: self.export_areas(), None,
+                                  "Write each attachment area as aa#/ba#.vtk")
+        self.act_screenshot = A("Save screens&hot…", lambda: self.screenshot_dialog(), "Ctrl+P",
+                                "Save a picture of the window")
+        self.act_quit = A("&Quit", self.close, QKeySequence.Quit)
+        self.act_undo = self.undo_stack.createUndoAction(self, "&Undo")
+        self.act_undo.setShortcut(QKeySequence.Undo)
+        self.act_redo = self.undo_stack.createRedoAction(self, "&Redo")
+        self.act_redo.setShortcut(QKeySequence.Redo)
+        self.act_new_guide = A("New &guide fibre", lambda: self.new_guide(), "G",
+                               "Click points on the muscle; Enter or double-click finishes")
+        self.act_new_start = A("New &START outline", lambda: self.new_outline(None, Side.START), "A",
+                               "Click a ring of points on a bone for a START (origin) area")
+        self.act_new_end = A("New &END outline", lambda: self.new_outline(None, Side.END), "Shift+A",
+                             "Click a ring of points on a bone for an END (insertion) area")
+        self.act_finish = A("&Finish", lambda: self.finish_tool(), None, "Finish the fibre or close the ring (Enter)")
+        self.act_stop = A("Stop editing", lambda: self.stop_tool(), None, "Leave the point tool")
+        self.act_run = A("&Run", lambda: self.run(), "F5", "Decompose the muscle into fibres")
+        self.act_cancel = A("&Cancel run", lambda: self.runner.cancel(), "Shift+F5", "Stop the running decomposition")
+        self.act_cancel.setEnabled(False)
+        self.act_live = A("&Live", lambda checked: self._live_toggled(checked), "F6",
+                          "Re-run after every edit or parameter change", checkable=True)
+        self.act_reset_camera = A("Reset &camera", lambda: self.viewer.reset_camera(), "Ctrl+R",
+                                  "Show everything")
+        self.act_defaults = A("Restore thesis &defaults", lambda: self.parameters.restore_defaults(), None,
+                              "Set every parameter back to the thesis's value")
+
+        mb = self.menuBar()
+        m = mb.addMenu("&File")
+        for a in (self.act_open, None, self.act_import_muscle, self.act_import_bone, None, self.act_save,
+                  self.act_save_as, self.act_export, self.act_export_areas, None, self.act_screenshot):
+            m.addSeparator() if a is None else m.addAction(a)
+        self.recent_menu = m.addMenu("Open &recent")
+        self.recent_menu.aboutToShow.connect(self._fill_recent)
+        m.addSeparator()
+        m.addAction(self.act_quit)
+        m = mb.addMenu("&Edit")
+        m.addAction(self.act_undo)
+        m.addAction(self.act_redo)
+        m = mb.addMenu("&Tools")
+        for a in (self.act_new_guide, self.act_new_start, self.act_new_end, None, self.act_finish, self.act_stop):
+            m.addSeparator() if a is None else m.addAction(a)
+        m = mb.addMenu("&Run")
+        for a in (self.act_run, self.act_cancel, self.act_live, None, self.act_defaults):
+            m.addSeparator() if a is None else m.addAction(a)
+        m = mb.addMenu("&View")
+        m.addAction(self.act_reset_camera)
+        for d in (self.data_dock, self.params_dock, self.inspect_dock, self.log_dock):
+            m.addAction(d.toggleViewAction())
+
+        tb = self.addToolBar("Main")
+        tb.setObjectName("main_toolbar")
+        for a in (self.act_open, self.act_save, None, self.act_undo, self.act_redo, None, self.act_new_guide,
+                  self.act_new_start, self.act_new_end, self.act_finish, None, self.act_run, self.act_cancel,
+                  self.act_live, None, self.act_export, self.act_reset_camera):
+            tb.addSeparator() if a is None else tb.addAction(a)
+
+    def _build_status(self):
+        sb = self.statusBar()
+        self.coords = QLabel("")
+        self.coords.setMinimumWidth(260)
+        self.tool_label = QLabel("")
+        self.progress = QProgressBar()
+        self.progress.setRange(0, 1000)
+        self.progress.setMinimumWidth(260)
+        self.progress.setMaximumWidth(360)
+        self.progress.setFormat("idle")
+        self.progress.setTextVisible(True)
+        self.cancel_button = QPushButton("Cancel")
+        self.cancel_button.setEnabled(False)
+        self.cancel_button.clicked.connect(self.runner.cancel)
+        sb.addWidget(self.tool_label, 1)
+        sb.addPermanentWidget(self.coords)
+        sb.addPermanentWidget(self.progress)
+        sb.addPermanentWidget(self.cancel_button)
+
+    def _restore_layout(self):
+        geometry = self.settings.value("window/geometry")
+        state = self.settings.value("window/state")
+        if geometry is not None:
+            self.restoreGeometry(geometry)
+        if state is not None:
+            self.restoreState(state)
+
+    # ============================================================ messages
+    def log(self, message, level="info"):
+        self.log_panel.log(message, level)
+
+    def error(self, title: str, message: str) -> None:
+        """Show an error dialog and log it; the window stays usable."""
+        self.log(message, "error")
+        QMessageBox.critical(self, title, message)
+
+    # ============================================================== loading
+    def open_dialog(self):
+        folder = QFileDialog.getExistingDirectory(self, "Open case folder or project",
+                                                  str(self.settings.value("last_dir", "")))
+        if folder:
+            self.open_path(folder)
+
+    def open_path(self, path) -> bool:
+        """Open a case folder, a project (folder or its project.json) or a mesh as the muscle."""
+        path = Path(path)
+        if path.is_file() and path.name == projects.PROJECT_FILE:
+            path = path.parent
+        if path.is_dir():
+            return self.open_case_folder(path)
+        if path.is_file():
+            return self.import_mesh(path, MUSCLE, options={})
+        self.error("Cannot open", f"{path}: no such file or folder")
+        return False
+
+    def open_case_folder(self, folder) -> bool:
+        from musclegui.core.io import load_case
+
+        folder = Path(folder)
+        try:
+            case = load_case(folder)
+            data = projects.read_project_file(folder)
+        except (MuscleGuiError, OSError, ValueError) as exc:
+            self.error("Cannot open case", str(exc))
+            return False
+        self.stop_tool()
+        self.runner.cancel()
+        self.scene.load_case(case)
+        params = projects.apply_project(self.scene, data) if data else Parameters()
+        self.parameters.set_parameters(params)
+        self.undo_stack.clear()
+        self.project_folder = folder if data is not None else None
+        self.setWindowTitle(f"musclegui — {folder.name}")
+        self.log(f"Opened {folder}: {len(case.guides)} guide fibres, {len(case.areas)} attachment areas.")
+        for n in case.notices:
+            self.log(str(n), "warning")
+        self._remember(folder)
+        for o in self.scene.outlines:
+            if o.area is None and o.closed:
+                self.recut(o)
+        self.viewer.reset_camera()
+        self._dirty = False
+        self.check_guides()
+        return True
+
+    def import_dialog(self, kind):
+        path, _ = QFileDialog.getOpenFileName(self, "Import muscle" if kind == MUSCLE else "Import bone",
+                                              str(self.settings.value("last_dir", "")), MESH_FILTER)
+        if path:
+            self.import_mesh(path, kind)
+
+    def import_mesh(self, path, kind, options: dict | None = None):
+        """Import a mesh as the muscle or a bone.
+
+        ``options`` are :func:`clean_mesh` keyword arguments; None asks the user.
+        Returns the new item, or None when the file was bad or the user cancelled.
+        """
+        from musclegui.core.io import load_mesh
+        from musclegui.core.meshprep import clean_mesh
+
+        path = Path(path)
+        try:
+            mesh = load_mesh(path)
+        except (MuscleGuiError, OSError, ValueError) as exc:
+            self.error("Cannot import mesh", str(exc))
+            return None
+        if options is None:
+            dialog = ImportDialog(path, mesh, self)
+            if dialog.exec() != QDialog.Accepted:
+                return None
+            options = dialog.options()
+        try:
+            cleaned, changes = clean_mesh(mesh, **options) if options else clean_mesh(mesh, keep_largest=False,
+                                                                                      merge=False)
+        except (MuscleGuiError, ValueError) as exc:
+            self.error("Cannot import mesh", f"{path}: {exc}")
+            return None
+        item = MeshItem(kind=kind, name=path.stem, mesh=cleaned, path=path)
+        text = f"Import {path.name} as {kind}"
+        self.undo_stack.push(AddItem(self.scene, item, text))
+        self.log(f"Imported {path.name} as {kind}: {cleaned.n_points} points, {cleaned.n_cells} triangles.")
+        for line in changes:
+            self.log(f"  {line}")
+        if changes and options is not None and self.isVisible():
+            self.statusBar().showMessage(f"{path.name}: " + " ".join(changes), 10000)
+        self._remember(path.parent, recent=False)
+        if kind == MUSCLE:
+            self.viewer.reset_camera()
+        return item
+
+    def _remember(self, path: Path, recent: bool = True):
+        self.settings.setValue("last_dir", str(path if path.is_dir() else path.parent))
+        if not recent:
+            return
+        files = [str(path)] + [f for f in self.recent_files() if f != str(path)]
+        self.settings.setValue("recent", files[:MAX_RECENT])
+
+    def recent_files(self) -> list[str]:
+        value = self.settings.value("recent", [])
+        if isinstance(value, str):
+            value = [value]
+        return list(value or [])
+
+    def _fill_recent(self):
+        self.recent_menu.clear()
+        for f in self.recent_files():
+            self.recent_menu.addAction(f, lambda p=f: self.open_path(p))
+        if not self.recent_files():
+            self.recent_menu.addAction("(none)").setEnabled(False)
+
+    # ================================================================ tools
+    def _current_tool(self):
+        return self.viewer.tool if self.viewer.tool is not None and self.viewer.tool.active else None
+
+    def new_guide(self) -> GuideItem | None:
+        muscle = self.scene.muscle
+        if muscle is None:
+            self.error("No muscle", "Load or import a muscle before drawing guide fibres.")
+            return None
+        self.stop_tool()
+        item = GuideItem(kind=GUIDE, name=f"Guide {len(self.scene.guides)}", colour=self.scene.next_guide_colour())
+        self.undo_stack.push(AddItem(self.scene, item, "New guide fibre"))
+        self.guide_tool.start(item, placing=True)
+        self.viewer.set_tool(self.guide_tool, muscle)
+        self.tool_label.setText("Guide tool: click points on the muscle from START to END; "
+                                "Enter or double-click finishes.")
+        return item
+
+    def new_outline(self, bone: MeshItem | None = None, side: Side = Side.START) -> OutlineItem | None:
+        if bone is None:
+            selected = self.data_tree.scene_item(self.data_tree.currentItem())
+            if isinstance(selected, MeshItem) and selected.kind == BONE:
+                bone = selected
+            elif isinstance(selected, OutlineItem) and selected.bone is not None:
+                bone = selected.bone
+            elif self.scene.bones:
+                bone = self.scene.bones[0]
+        if bone is None:
+            self.error("No bone", "Import a bone (or open a case with bones) before outlining an area.")
+            return None
+        self.stop_tool()
+        k = sum(1 for o in self.scene.outlines if o.side is side)
+        item = OutlineItem(kind=OUTLINE, name=f"{side.name} area {k}", side=side, bone=bone,
+                           colour=(0.20, 0.85, 0.30) if side is Side.START else (0.95, 0.55, 0.15))
+        self.undo_stack.push(AddItem(self.scene, item, f"New {side.name} outline"))
+        self.outline_tool.start(item, placing=True)
+        self.viewer.set_tool(self.outline_tool, bone)
+        self.tool_label.setText(f"Outline tool ({side.name}) on {bone.name}: click a ring of points; "
+                                "Enter, double-click or a click on the first point closes it.")
+        return item
+
+    def edit_points(self, item, placing: bool = False) -> None:
+        """Make an existing guide or outline the target of the point tool (drag/insert/delete)."""
+        if isinstance(item, GuideItem):
+            if self.scene.muscle is None:
+                return
+            if self.guide_tool.item is not item:
+                self.stop_tool()
+            self.guide_tool.start(item, placing=placing)
+            self.viewer.set_tool(self.guide_tool, self.scene.muscle)
+            self.tool_label.setText(f"Editing {item.name}: drag points, Ctrl+click inserts, "
+                                    "right-click or Delete removes.")
+        elif isinstance(item, OutlineItem) and item.bone is not None:
+            if self.outline_tool.item is not item:
+                self.stop_tool()
+            self.outline_tool.start(item, placing=placing)
+            self.viewer.set_tool(self.outline_tool, item.bone)
+            self.tool_label.setText(f"Editing {item.name}: drag points, Ctrl+click inserts, "
+                                    "right-click or Delete removes.")
+
+    def finish_tool(self):
+        tool = self._current_tool()
+        if tool is not None:
+            tool.finish()
+
+    def stop_tool(self):
+        for tool in (self.guide_tool, self.outline_tool):
+            if tool.item is not None:
+                tool.stop()
+        self.viewer.set_tool(None, None)
+        self.tool_label.setText("")
+
+    def _tool_finished(self, item):
+        self.tool_label.setText(f"{item.name} finished. Drag points to edit, Ctrl+click inserts, "
+                                "right-click or Delete removes.")
+        if isinstance(item, GuideItem) and len(item.points) < 2:
+            self.log(f"{item.name} has fewer than 2 points; it is ignored by the run.", "warning")
+
+    def _tree_selected(self, item):
+        if isinstance(item, (GuideItem, OutlineItem)):
+            tool = self._current_tool()
+            if tool is not None and tool.placing:
+                return
+            self.edit_points(item)
+
+    # =========================================================== edits
+    def rename_item(self, item, name):
+        self.undo_stack.push(Rename(self.scene, item, name))
+
+    def delete_item(self, item):
+        if item.kind == MUSCLE or item.kind == "result":
+            self.scene.remove(item)  # not a guide/outline edit; reloading restores it
+            return
+        for tool in (self.guide_tool, self.outline_tool):
+            if tool.item is item:
+                tool.stop()
+                self.viewer.set_tool(None, None)
+        self.undo_stack.push(RemoveItem(self.scene, item))
+
+    def move_guide(self, guide, step):
+        order = list(self.scene.guides)
+        i = order.index(guide)
+        j = i + step
+        if 0 <= j < len(order):
+            order[i], order[j] = order[j], order[i]
+            self.undo_stack.push(ReorderGuides(self.scene, order, f"Move {guide.name} {'up' if step < 0 else 'down'}"))
+
+    def reverse_guide(self, guide):
+        self.undo_stack.push(SetPoints(self.scene, guide, guide.points[::-1], f"Reverse {guide.name}"))
+
+    def resample_guides(self, count: int):
+        muscle = self.scene.muscle.mesh if self.scene.muscle is not None else None
+        guides = [g for g in self.scene.guides if len(g.points) >= 2]
+        if not guides:
+            return
+        self.undo_stack.beginMacro(f"Resample guide fibres to {count} points")
+        for g in guides:
+            self.undo_stack.push(SetPoints(self.scene, g, resample_on_surface(g.points, count, muscle),
+                                           f"Resample {g.name}"))
+        self.undo_stack.endMacro()
+        self.log(f"Resampled {len(guides)} guide fibres to {count} points each.")
+
+    # ===================================================== scene reactions
+    def _on_edited(self):
+        self._dirty = True
+        self._problem_timer.start()
+        if self.act_live.isChecked():
+            self.runner.request()
+
+    def _on_item_changed(self, item, what):
+        if isinstance(item, OutlineItem) and what == "points":
+            self.recut(item)
+
+    def _on_item_removed(self, item):
+        if self.viewer.tool is not None and self.viewer.tool.item is item:
+            self.viewer.tool.stop()
+            self.viewer.set_tool(None, None)
+
+    def recut(self, item: OutlineItem):
+        """Cut the area of a closed outline again (right after the ring closes or changes)."""
+        if not item.closed or len(item.points) < 3:
+            if item.area is not None and not item.area_from_file:
+                self.scene.set_area(item, None, reason="the outline is not closed" if len(item.points) else None)
+            return
+        from musclegui.core.areas import cut_out_area
+
+        try:
+            cut = cut_out_area(item.bone.mesh if item.bone is not None else None, item.points, label=item.name)
+        except (MuscleGuiError, ValueError) as exc:
+            self.scene.set_area(item, None, reason=str(exc))
+            self.log(f"{item.name}: no area: {exc}", "warning")
+            return
+        self.scene.set_area(item, cut.mesh, fallback=cut.fallback, reason=cut.reason)
+        if cut.fallback:
+            self.log(f"{item.name}: the ring could not be cut out of the bone ({cut.reason}); "
+                     "its triangulated outline is used as the area.", "warning")
+            self.statusBar().showMessage(f"{item.name}: fallback area: {cut.reason}", 10000)
+        else:
+            self.log(f"{item.name}: area cut out ({cut.mesh.n_cells} triangles, area {cut.area:.4g}).")
+
+    def check_guides(self):
+        """Recompute the live guide problems and mark them on the fibres."""
+        muscle = self.scene.muscle.mesh if self.scene.muscle is not None else None
+        guides = self.scene.guides
+        probs = guide_problems([g.points for g in guides], muscle)
+        marks: dict[int, list] = {}
+        entries = []
+        for p in probs:
+            g = guides[p.guide]
+            marks.setdefault(g.uid, []).extend([None] if p.points is None else list(p.points))
+            entries.append((p.message, ("guide", g.uid, p.points)))
+        self.viewer.show_problems(marks)
+        self.log_panel.set_warnings("guides", entries)
+        self.guide_problems = probs
+        return probs
+
+    # ================================================================== run
+    def _make_input(self):
+        if self.scene.muscle is None:
+            raise InputError("there is no muscle to decompose")
+        return self.scene.to_case(), self.parameters.parameters()
+
+    def run(self):
+        self.runner.run_now()
+
+    def _live_toggled(self, checked):
+        if checked:
+            self.runner.request()
+
+    def _params_changed(self, params):
+        self._dirty = True
+        if self.act_live.isChecked():
+            self.runner.request()
+
+    def _busy_changed(self, busy):
+        self.act_cancel.setEnabled(busy)
+        self.cancel_button.setEnabled(busy)
+        if not busy and not self.progress.format().startswith(("done", "failed", "cancelled")):
+            self.progress.setFormat("idle")
+
+    def _run_started(self):
+        self.progress.setValue(0)
+        self.progress.setFormat("starting")
+
+    def _run_progress(self, fraction, phase):
+        self.progress.setValue(int(round(1000 * fraction)))
+        self.progress.setFormat(f"{phase} %p%")
+
+    def _run_finished(self, dec):
+        self.show_result(dec)
+
+    def show_result(self, dec):
+        self.progress.setValue(1000)
+        self.progress.setFormat(f"done: {dec.n_fibres} fibres")
+        self.inspect.set_result(dec)
+        self.scene.set_result(dec)
+        total = dec.timings.get("total", max(dec.timings.values()) if dec.timings else 0.0)
+        self.log(f"Decomposition: {dec.n_fibres} fibres in {total:.0f} ms "
+                 f"({len(dec.splits)} splits, {len(dec.exceeding)} over the bend threshold).")
+        entries = []
+        for n in dec.notices:
+            self.log(str(n), "warning")
+            entries.append((n.message, ("notice", n)))
+        thr = np.degrees(dec.params.pennation_threshold)
+        for i in dec.exceeding[:200]:
+            a = np.degrees(max(dec.start_angle[i], dec.end_angle[i]))
+            entries.append((f"Fibre {int(i)} bends {a:.0f}° (threshold {thr:.0f}°)", ("fibre", int(i))))
+        self.log_panel.set_warnings("result", entries)
+        if entries:
+            self.log_panel.setTabText(1, self.log_panel.tabText(1))
+
+    def _run_failed(self, message, details):
+        self.progress.setFormat("failed")
+        self.log(f"Run failed: {message}", "error")
+        if details:
+            self.log(details, "error")
+        if not self.act_live.isChecked():
+            QMessageBox.warning(self, "Decomposition failed", message)
+
+    def _run_cancelled(self):
+        self.progress.setFormat("cancelled")
+        self.log("Run cancelled.")
+
+    # ============================================================== inspect
+    def _fibre_picked(self, i):
+        res = self.scene.result
+        if res is None or not (0 <= i < res.decomposition.n_fibres):
+            return
+        text = self.inspect.show_fibre(res.decomposition, i)
+        self.inspect_dock.raise_()
+        self.statusBar().showMessage(text.replace("<br>", "; ").replace("<b>", "").replace("</b>", ""), 15000)
+
+    def focus_warning(self, payload):
+        if payload is None:
+            return
+        kind = payload[0]
+        res = self.scene.result.decomposition if self.scene.result is not None else None
+        if kind == "guide":
+            item = self.scene.by_uid(payload[1])
+            if item is not None and len(item.points):
+                idx = payload[2]
+                self.viewer.focus_points(item.points if not idx else item.points[list(idx)])
+        elif kind == "fibre" and res is not None:
+            self.viewer.focus_points(res.fibres[payload[1]])
+            self._fibre_picked(payload[1])
+        elif kind == "notice" and res is not None:
+            n = payload[1]
+            if n.fibres:
+                self.viewer.focus_points(np.concatenate([res.fibres[i] for i in n.fibres if i < res.n_fibres]))
+            elif n.slice is not None and np.asarray(res.top_grid).ndim == 3 and n.slice < res.top_grid.shape[1]:
+                self.viewer.focus_points(res.top_grid[:, n.slice])
+            elif n.area is not None and n.area < len(res.area_meshes):
+                self.viewer.focus_points(res.area_meshes[n.area].points)
+            elif n.guide is not None and n.guide < len(self.scene.guides):
+                self.viewer.focus_points(self.scene.guides[n.guide].points)
+
+    def _show_hover(self, p):
+        self.coords.setText("" if p is None else f"x {p[0]:.2f}  y {p[1]:.2f}  z {p[2]:.2f}")
+
+    # ========================================================= save/export
+    def save_project(self, folder=None, ask: bool = False) -> bool:
+        if folder is None:
+            folder = self.project_folder
+            if folder is None or ask:
+                chosen = QFileDialog.getExistingDirectory(self, "Save project into folder",
+                                                          str(self.settings.value("last_dir", "")))
+                if not chosen:
+                    return False
+                folder = chosen
+        folder = Path(folder)
+        try:
+            written = projects.save_project(self.scene, self.parameters.parameters(), folder)
+        except (MuscleGuiError, OSError, ValueError) as exc:
+            self.error("Cannot save project", str(exc))
+            return False
+        self.project_folder = folder
+        self.undo_stack.setClean()
+        self._dirty = False
+        self.log(f"Saved project to {folder} ({len(written)} files).")
+        self._remember(folder)
+        self.setWindowTitle(f"musclegui — {folder.name}")
+        return True
+
+    def export_fibres(self, path=None) -> bool:
+        res = self.scene.result
+        if res is None:
+            self.error("Nothing to export", "Run the decomposition first.")
+            return False
+        if path is None:
+            path, _ = QFileDialog.getSaveFileName(self, "Export fibres", str(self.settings.value("last_dir", "")),
+                                                  "Legacy VTK 4.2 (*.vtk);;VTK XML PolyData (*.vtp)")
+            if not path:
+                return False
+        from musclegui.core.io import write_fibres
+
+        path = Path(path)
+        if path.suffix.lower() not in (".vtk", ".vtp"):
+            path = path.with_suffix(".vtk")
+        try:
+            write_fibres(res.decomposition, path)
+        except (MuscleGuiError, OSError, ValueError) as exc:
+            self.error("Cannot export fibres", str(exc))
+            return False
+        self.log(f"Exported {res.decomposition.n_fibres} fibres to {path}.")
+        return True
+
+    def export_areas(self, folder=None) -> list[Path]:
+        from musclegui.core.io import write_polydata
+
+        if folder is None:
+            folder = QFileDialog.getExistingDirectory(self, "Export attachment areas into folder",
+                                                      str(self.settings.value("last_dir", "")))
+            if not folder:
+                return []
+        folder = Path(folder)
+        written, counters = [], {Side.START: 0, Side.END: 0}
+        for o in self.scene.outlines:
+            if o.area is None:
+                continue
+            k = counters[o.side]
+            counters[o.side] += 1
+            try:
+                written.append(write_polydata(folder / f"{o.side.prefix}a{k}.vtk", o.area,
+                                              space=self.scene.space or "LPS"))
+            except OSError as exc:
+                self.error("Cannot export areas", f"{folder}: {exc}")
+                return written
+        self.log(f"Exported {len(written)} attachment areas to {folder}.")
+        return written
+
+    # ============================================================ autosave
+    def autosave(self) -> Path | None:
+        if self.autosave_base is None or not self._dirty or self.scene.muscle is None:
+            return None
+        try:
+            folder = projects.write_autosave(self.autosave_base, self.scene, self.parameters.parameters(),
+                                             str(self.project_folder) if self.project_folder else None)
+        except (MuscleGuiError, OSError, ValueError) as exc:
+            self.log(f"Autosave failed: {exc}", "warning")
+            return None
+        self._dirty = False
+        return folder
+
+    def offer_recovery(self, ask=True) -> bool:
+        """Offer the autosave left by a crashed session; returns True when it was restored."""
+        if self.autosave_base is None:
+            return False
+        info = projects.find_crash_autosave(self.autosave_base)
+        if info is None:
+            return False
+        if ask:
+            answer = QMessageBox.question(
+                self, "Recover unsaved work?",
+                "musclegui did not close normally last time. Restore the automatically saved work"
+                + (f" (from {info.get('source')})" if info.get("source") else "") + "?")
+            if answer != QMessageBox.Yes:
+                projects.discard_autosave(self.autosave_base)
+                return False
+        ok = self.open_case_folder(info["folder"])
+        if ok:
+            self.project_folder = Path(info["source"]) if info.get("source") else None
+            self._dirty = True
+            self.log("Restored the autosaved work. Save it to keep it.")
+        return ok
+
+    # ========================================================== screenshots
+    def grab_window(self) -> QImage:
+        """The whole window as an image, with the 3D view rendered in."""
+        self.viewer.render()
+        image = self.grab().toImage().convertToFormat(QImage.Format_RGB888)
+        arr = np.ascontiguousarray(self.viewer.screenshot()[:, :, :3])
+        h, w = arr.shape[:2]
+        view = QImage(arr.data, w, h, 3 * w, QImage.Format_RGB888).copy()
+        widget = self.viewer.widget
+        top_left = widget.mapTo(self, QPoint(0, 0))
+        painter = QPainter(image)
+        painter.drawImage(QRect(top_left, widget.size()), view)
+        painter.end()
+        return image
+
+    def save_screenshot(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not self.grab_window().save(str(path)):
+            raise OSError(f"{path}: could not write the image")
+        return path
+
+    def screenshot_dialog(self):
+        path, _ = QFileDialog.getSaveFileName(self, "Save screenshot", "musclegui.png", "PNG (*.png)")
+        if path:
+            self.log(f"Screenshot saved to {self.save_screenshot(path)}.")
+
+    # ================================================================ close
+    def closeEvent(self, event):  # noqa: N802 (Qt API)
+        if self._closing:
+            event.accept()
+            return
+        self._closing = True
+        self.settings.setValue("window/geometry", self.saveGeometry())
+        self.settings.setValue("window/state", self.saveState())
+        self.settings.sync()
+        self._autosave_timer.stop()
+        self._problem_timer.stop()
+        self.runner.shutdown()
+        self.viewer.close()
+        if self.autosave_base is not None:
+            projects.discard_autosave(self.autosave_base)
+        super().closeEvent(event)

@@ -1,0 +1,188 @@
+"""The Data tree: every scene item with an eye toggle, colour, opacity and a context menu."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtGui import QBrush, QColor, QIcon, QPixmap
+from PySide6.QtWidgets import (QColorDialog, QDoubleSpinBox, QHeaderView, QInputDialog, QMenu, QTreeWidget,
+                               QTreeWidgetItem)
+
+from musclegui.core.model import Side
+
+from ..scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, Scene
+
+GROUP_TITLES = [(MUSCLE, "Muscle"), (BONE, "Bones"), (GUIDE, "Guide fibres"), (OUTLINE, "Attachment areas"),
+                (RESULT, "Results")]
+UID_ROLE = Qt.UserRole + 1
+
+
+def _swatch(colour) -> QIcon:
+    pm = QPixmap(14, 14)
+    pm.fill(QColor.fromRgbF(*colour[:3]))
+    return QIcon(pm)
+
+
+class DataTree(QTreeWidget):
+    """Lists the scene; edits go back through the owner's callbacks (undoable where it matters).
+
+    Signals
+    -------
+    renameRequested(object, str), deleteRequested(object), focusRequested(object),
+    editPointsRequested(object), newOutlineRequested(object, object)  (bone item, Side),
+    selectionChangedTo(object)
+    """
+
+    renameRequested = Signal(object, str)
+    deleteRequested = Signal(object)
+    focusRequested = Signal(object)
+    editPointsRequested = Signal(object)
+    newOutlineRequested = Signal(object, object)
+    selectionChangedTo = Signal(object)
+
+    def __init__(self, scene: Scene, parent=None):
+        super().__init__(parent)
+        self.scene = scene
+        self.setColumnCount(3)
+        self.setHeaderLabels(["Name", "Colour", "Opacity"])
+        self.header().setSectionResizeMode(0, QHeaderView.Stretch)
+        self.header().setSectionResizeMode(1, QHeaderView.ResizeToContents)
+        self.header().setSectionResizeMode(2, QHeaderView.ResizeToContents)
+        self.header().setStretchLastSection(False)
+        self._updating = True
+        self.setContextMenuPolicy(Qt.CustomContextMenu)
+        self.customContextMenuRequested.connect(self._menu)
+        self.itemChanged.connect(self._on_item_changed)
+        self.itemDoubleClicked.connect(self._on_double_click)
+        self.currentItemChanged.connect(lambda cur, _prev: self.selectionChangedTo.emit(self.scene_item(cur)))
+        self.groups: dict[str, QTreeWidgetItem] = {}
+        for kind, title in GROUP_TITLES:
+            g = QTreeWidgetItem(self, [title])
+            g.setFlags(Qt.ItemIsEnabled)
+            font = g.font(0)
+            font.setBold(True)
+            g.setFont(0, font)
+            g.setExpanded(True)
+            self.groups[kind] = g
+        self.rows: dict[int, QTreeWidgetItem] = {}
+        self._updating = False
+        scene.itemAdded.connect(self.rebuild)
+        scene.itemRemoved.connect(self.rebuild)
+        scene.orderChanged.connect(self.rebuild)
+        scene.itemChanged.connect(self._on_scene_changed)
+
+    def scene_item(self, row):
+        if row is None:
+            return None
+        uid = row.data(0, UID_ROLE)
+        return self.scene.by_uid(uid) if uid is not None else None
+
+    def row_for(self, item) -> QTreeWidgetItem | None:
+        return self.rows.get(item.uid)
+
+    def _label(self, item) -> str:
+        if item.kind == GUIDE:
+            i = self.scene.index_in_kind(item)
+            return f"{i}: {item.name}  ({len(item.points)} pts)"
+        if item.kind == OUTLINE:
+            bone = item.bone.name if item.bone is not None else "no bone"
+            state = "area" if item.area is not None else ("open" if not item.closed else "no area")
+            flag = " ⚠ fallback" if item.fallback else ""
+            return f"{item.name} [{item.side.name}] on {bone}: {state}{flag}"
+        if item.kind == RESULT:
+            d = item.decomposition
+            return f"{item.name}  ({d.n_fibres} fibres)" if d is not None else item.name
+        return item.name
+
+    def rebuild(self, *_):
+        self._updating = True
+        current = self.scene_item(self.currentItem())
+        for g in self.groups.values():
+            for row in g.takeChildren():
+                w = self.itemWidget(row, 2)
+                if w is not None:
+                    w.deleteLater()
+        self.rows.clear()
+        for item in self.scene.items:
+            row = QTreeWidgetItem(self.groups[item.kind], [self._label(item)])
+            row.setData(0, UID_ROLE, item.uid)
+            row.setFlags(Qt.ItemIsEnabled | Qt.ItemIsSelectable | Qt.ItemIsUserCheckable)
+            row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
+            row.setToolTip(0, "Tick to show, untick to hide. Right-click for more.")
+            if item.kind != RESULT:
+                row.setIcon(1, _swatch(item.colour))
+                row.setToolTip(1, "Double-click to change the colour")
+            if item.kind == OUTLINE and item.reason:
+                row.setToolTip(0, item.reason)
+                row.setForeground(0, QBrush(QColor("#e0a040")))
+            spin = QDoubleSpinBox()
+            spin.setRange(0.0, 1.0)
+            spin.setSingleStep(0.1)
+            spin.setDecimals(2)
+            spin.setValue(item.opacity)
+            spin.setToolTip("Opacity")
+            spin.valueChanged.connect(lambda v, it=item: self.scene.set_style(it, opacity=v))
+            self.setItemWidget(row, 2, spin)
+            self.rows[item.uid] = row
+        if current is not None and current.uid in self.rows:
+            self.setCurrentItem(self.rows[current.uid])
+        self._updating = False
+
+    def _on_scene_changed(self, item, what):
+        row = self.rows.get(item.uid)
+        if row is None or what == "preview":
+            return
+        self._updating = True
+        row.setText(0, self._label(item))
+        row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
+        if item.kind != RESULT:
+            row.setIcon(1, _swatch(item.colour))
+        if item.kind == OUTLINE:
+            row.setToolTip(0, item.reason or "")
+        self._updating = False
+
+    def _on_item_changed(self, row, column):
+        if self._updating or column != 0:
+            return
+        item = self.scene_item(row)
+        if item is not None:
+            visible = row.checkState(0) == Qt.Checked
+            if visible != item.visible:
+                self.scene.set_style(item, visible=visible)
+
+    def _on_double_click(self, row, column):
+        item = self.scene_item(row)
+        if item is None:
+            return
+        if column == 1 and item.kind != RESULT:
+            self.choose_colour(item)
+        elif column == 0:
+            self.focusRequested.emit(item)
+
+    def choose_colour(self, item):
+        c = QColorDialog.getColor(QColor.fromRgbF(*item.colour[:3]), self, f"Colour of {item.name}")
+        if c.isValid():
+            self.scene.set_style(item, colour=(c.redF(), c.greenF(), c.blueF()))
+
+    def _menu(self, pos):
+        row = self.itemAt(pos)
+        item = self.scene_item(row)
+        if item is None:
+            return
+        menu = QMenu(self)
+        menu.addAction("Focus camera", lambda: self.focusRequested.emit(item))
+        if item.kind in (GUIDE, OUTLINE):
+            menu.addAction("Edit points", lambda: self.editPointsRequested.emit(item))
+        if item.kind == BONE:
+            menu.addAction("New START outline on this bone", lambda: self.newOutlineRequested.emit(item, Side.START))
+            menu.addAction("New END outline on this bone", lambda: self.newOutlineRequested.emit(item, Side.END))
+        menu.addSeparator()
+        menu.addAction("Rename…", lambda: self._rename(item))
+        if item.kind != RESULT:
+            menu.addAction("Colour…", lambda: self.choose_colour(item))
+        menu.addAction("Delete", lambda: self.deleteRequested.emit(item))
+        menu.exec(self.viewport().mapToGlobal(pos))
+
+    def _rename(self, item):
+        name, ok = QInputDialog.getText(self, "Rename", "New name:", text=item.name)
+        if ok and name.strip():
+            self.renameRequested.emit(item, name.strip())

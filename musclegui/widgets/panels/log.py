@@ -1,0 +1,52 @@
+"""The bottom panel: a log of what happened and a clickable list of warnings."""
+
+from __future__ import annotations
+
+import time
+
+from PySide6.QtCore import Qt, Signal
+from PySide6.QtGui import QBrush, QColor
+from PySide6.QtWidgets import QListWidget, QListWidgetItem, QPlainTextEdit, QTabWidget
+
+
+class LogPanel(QTabWidget):
+    """Log text and warnings.
+
+    Signals
+    -------
+    warningActivated(object)
+        The payload given with :meth:`set_warnings` for the clicked warning.
+    """
+
+    warningActivated = Signal(object)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.text = QPlainTextEdit()
+        self.text.setReadOnly(True)
+        self.text.setMaximumBlockCount(5000)
+        self.warnings = QListWidget()
+        self.warnings.setToolTip("Click a warning to focus the camera on what it is about")
+        self.warnings.itemClicked.connect(lambda row: self.warningActivated.emit(row.data(Qt.UserRole)))
+        self.warnings.itemActivated.connect(lambda row: self.warningActivated.emit(row.data(Qt.UserRole)))
+        self.addTab(self.text, "Log")
+        self.addTab(self.warnings, "Warnings")
+        self._sections: dict[str, list] = {}
+
+    def log(self, message: str, level: str = "info") -> None:
+        prefix = {"info": "", "warning": "WARNING: ", "error": "ERROR: "}.get(level, "")
+        self.text.appendPlainText(f"{time.strftime('%H:%M:%S')}  {prefix}{message}")
+
+    def set_warnings(self, section: str, entries: list[tuple[str, object]]) -> None:
+        """Replace one section (e.g. ``"guides"`` or ``"result"``) of the list with (text, payload) pairs."""
+        self._sections[section] = entries
+        self.warnings.clear()
+        total = 0
+        for name, rows in self._sections.items():
+            for text, payload in rows:
+                row = QListWidgetItem(text)
+                row.setData(Qt.UserRole, payload)
+                row.setForeground(QBrush(QColor("#e0a040" if name == "guides" else "#e06060")))
+                self.warnings.addItem(row)
+                total += 1
+        self.setTabText(1, f"Warnings ({total})" if total else "Warnings")

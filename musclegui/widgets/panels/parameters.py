@@ -1,0 +1,167 @@
+"""The Decomposition parameters panel: one editor per Parameters field, tooltips from its docstring."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+import re
+
+from PySide6.QtCore import Signal
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QPushButton,
+                               QSpinBox, QVBoxLayout, QWidget)
+
+from musclegui.core.parameters import METHODS, Parameters
+
+#: Labels shown in the form (the thesis's names in brackets).
+LABELS = {
+    "interpolation_subdivision": "Interpolation subdivision (IS)",
+    "surface_subdivision": "Surface subdivision (SS)",
+    "volume_subdivision": "Volume subdivision (VS)",
+    "method": "Interpolation method",
+    "offset_fibers": "Offset inner fibres",
+    "flip_normals": "Test normal direction",
+    "force_flip_normals": "Force flip normals",
+    "pennation_threshold": "Bend threshold",
+    "min_depth": "Minimum depth (split)",
+    "split_depth_fraction": "Split depth fraction",
+    "bisection_steps": "Bisection steps",
+    "max_shortening": "Max shortening per round",
+    "max_rounds": "Max shortening rounds",
+    "seed": "Random seed",
+    "direction_tests": "Direction test samples",
+}
+
+
+def field_docs(cls=Parameters) -> dict[str, str]:
+    """Parse the numpydoc ``Parameters`` section of a class docstring: name -> description."""
+    doc = inspect.getdoc(cls) or ""
+    docs: dict[str, str] = {}
+    current = None
+    for line in doc.splitlines():
+        m = re.match(r"^(\w+)\s*:\s*(.*)$", line)
+        if m and not line.startswith(" "):
+            current = m.group(1)
+            docs[current] = ""
+            continue
+        if current and line.startswith("    "):
+            docs[current] = (docs[current] + " " + line.strip()).strip()
+        elif current and not line.strip():
+            continue
+    return docs
+
+
+class ParametersPanel(QWidget):
+    """Editors for every decomposition parameter.
+
+    Signals
+    -------
+    changed(object)
+        A valid new :class:`Parameters` after any edit.
+    """
+
+    changed = Signal(object)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self._params = Parameters()
+        self.editors: dict[str, QWidget] = {}
+        docs = field_docs()
+        layout = QVBoxLayout(self)
+        form = QFormLayout()
+        layout.addLayout(form)
+        for f in dataclasses.fields(Parameters):
+            editor = self._make_editor(f.name, getattr(self._params, f.name))
+            tip = docs.get(f.name, "")
+            if f.name == "pennation_threshold":
+                tip += " Shown here in degrees."
+            editor.setToolTip(tip)
+            label = QLabel(LABELS.get(f.name, f.name.replace("_", " ").capitalize()))
+            label.setToolTip(tip)
+            form.addRow(label, editor)
+            self.editors[f.name] = editor
+        self.error = QLabel("")
+        self.error.setStyleSheet("color: #e04040")
+        self.error.setWordWrap(True)
+        layout.addWidget(self.error)
+        self.defaults_button = QPushButton("Restore thesis defaults")
+        self.defaults_button.setToolTip("Set every parameter back to the value the thesis uses.")
+        self.defaults_button.clicked.connect(self.restore_defaults)
+        layout.addWidget(self.defaults_button)
+        layout.addStretch(1)
+
+    def _make_editor(self, name, value):
+        if name == "method":
+            w = QComboBox()
+            w.addItems(METHODS)
+            w.setCurrentText(value)
+            w.currentTextChanged.connect(self._edited)
+        elif isinstance(value, bool):
+            w = QCheckBox()
+            w.setChecked(value)
+            w.toggled.connect(self._edited)
+        elif isinstance(value, int):
+            w = QSpinBox()
+            w.setRange(0 if name in ("seed", "max_rounds") else 1, 2_000_000_000 if name == "seed" else 1000)
+            w.setValue(value)
+            w.valueChanged.connect(self._edited)
+        else:
+            w = QDoubleSpinBox()
+            if name == "pennation_threshold":
+                w.setRange(1.0, 180.0)
+                w.setDecimals(1)
+                w.setSuffix(" °")
+                w.setValue(math.degrees(value))
+            else:
+                w.setDecimals(3)
+                w.setRange(0.0, 1e6 if name == "min_depth" else 1.0)
+                w.setSingleStep(0.05 if name != "min_depth" else 0.1)
+                w.setValue(value)
+            w.valueChanged.connect(self._edited)
+        return w
+
+    def _read(self) -> dict:
+        out = {}
+        for name, w in self.editors.items():
+            if isinstance(w, QComboBox):
+                out[name] = w.currentText()
+            elif isinstance(w, QCheckBox):
+                out[name] = w.isChecked()
+            elif isinstance(w, QSpinBox):
+                out[name] = int(w.value())
+            else:
+                out[name] = math.radians(w.value()) if name == "pennation_threshold" else float(w.value())
+        return out
+
+    def _edited(self, *_):
+        try:
+            params = Parameters(**self._read())
+        except ValueError as exc:
+            self.error.setText(str(exc))
+            return
+        self.error.setText("")
+        if params != self._params:
+            self._params = params
+            self.changed.emit(params)
+
+    def parameters(self) -> Parameters:
+        return self._params
+
+    def set_parameters(self, params: Parameters) -> None:
+        """Show the given parameters (emits ``changed`` once if they differ)."""
+        for name, w in self.editors.items():
+            w.blockSignals(True)
+            value = getattr(params, name)
+            if isinstance(w, QComboBox):
+                w.setCurrentText(value)
+            elif isinstance(w, QCheckBox):
+                w.setChecked(value)
+            elif isinstance(w, QSpinBox):
+                w.setValue(int(value))
+            else:
+                w.setValue(math.degrees(value) if name == "pennation_threshold" else float(value))
+            w.blockSignals(False)
+        self._edited()
+
+    def restore_defaults(self) -> None:
+        self.set_parameters(Parameters())
