@@ -195,7 +195,7 @@ def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
     points = np.asarray(poly.points)
     bad = ~np.isfinite(points).all(axis=1)
     if bad.any():
-        raise InputError(f"the {what} has {int(bad.sum())} points with NaN or infinite coordinates "
+        raise InputError(f"the {what} has {int(bad.sum())} point(s) with NaN or infinite coordinates "
                          f"(first: point {int(np.flatnonzero(bad)[0])})", path)
     if points.dtype != np.float64:
         poly.points = points.astype(np.float64)

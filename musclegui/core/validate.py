@@ -131,7 +131,7 @@ def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bo
     points = np.asarray(mesh.points, dtype=float)
     bad = ~np.isfinite(points).all(axis=1)
     if bad.any():
-        raise InputError(f"the {what} mesh has {int(bad.sum())} points with NaN or infinite coordinates", path)
+        raise InputError(f"the {what} mesh has {int(bad.sum())} point(s) with NaN or infinite coordinates", path)
     n_polys = mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips()
     if n_polys == 0:
         raise InputError(f"the {what} mesh has no polygons, so it is not a surface "
@@ -329,7 +329,7 @@ def _finite(points, message: str, path=None, **where) -> None:
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     bad = ~np.isfinite(points).all(axis=1)
     if bad.any():
-        raise InputError(f"{message} has {int(bad.sum())} points with NaN or infinite coordinates "
+        raise InputError(f"{message} has {int(bad.sum())} point(s) with NaN or infinite coordinates "
                          f"(first at index {int(np.flatnonzero(bad)[0])})", path, **where)
 
 
