@@ -1,0 +1,145 @@
+"""Attachment outlines: rings on a bone around where the muscle touches it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+from scipy.spatial import ConvexHull
+
+from .geometry import SurfaceLocator, make_polydata, resample_closed, smooth_closed, triangles_of
+
+
+def distance_to(surface: pv.PolyData, points: np.ndarray) -> np.ndarray:
+    """Unsigned distance of each point to a closed surface."""
+    probe = pv.PolyData(np.asarray(points, dtype=np.float64))
+    return np.abs(np.asarray(probe.compute_implicit_distance(surface)["implicit_distance"]))
+
+
+def contact_patches(muscle: pv.PolyData, bone: pv.PolyData, tol: float) -> list[np.ndarray]:
+    """Muscle vertices within ``tol`` of the bone, grouped into connected patches.
+
+    Returns the patches' points, largest patch first.
+    """
+    pts = np.asarray(muscle.points, dtype=np.float64)
+    near = distance_to(bone, pts) <= tol
+    tri = triangles_of(muscle)
+    keep = near[tri].all(axis=1)
+    if not keep.any():
+        raise RuntimeError("the muscle does not touch the bone")
+    sub = make_polydata(pts, tri[keep]).clean()
+    labelled = sub.connectivity("all")
+    ids = np.asarray(labelled.point_data["RegionId"])
+    lp = np.asarray(labelled.points)
+    patches = [lp[ids == r] for r in np.unique(ids)]
+    return sorted(patches, key=len, reverse=True)
+
+
+def hull_outline(bone: pv.PolyData, points: np.ndarray, margin: float, n: int,
+                 normal=None) -> np.ndarray:
+    """A convex ring around a (near-planar) contact patch, put onto the bone.
+
+    The patch points are flattened onto their best-fit plane (or the plane of
+    ``normal``), their convex hull is grown by ``margin`` (Minkowski sum with a
+    disc), resampled to ``n`` points at equal arc length, and every point is
+    then moved to its closest point on the bone.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    c = p.mean(axis=0)
+    if normal is None:
+        normal = np.linalg.svd(p - c, full_matrices=False)[2][2]
+    nrm = np.asarray(normal, dtype=np.float64)
+    nrm = nrm / np.linalg.norm(nrm)
+    u = np.cross(nrm, [1.0, 0.0, 0.0] if abs(nrm[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(nrm, u)
+    q = np.column_stack([(p - c) @ u, (p - c) @ v])
+    ang = np.linspace(0.0, 2 * np.pi, 48, endpoint=False)
+    disc = margin * np.column_stack([np.cos(ang), np.sin(ang)])
+    grown = (q[:, None, :] + disc[None, :, :]).reshape(-1, 2)
+    hull = ConvexHull(grown)
+    ring2 = grown[hull.vertices]
+    ring3 = c + ring2[:, :1] * u + ring2[:, 1:] * v
+    ring = resample_closed(ring3, n)
+    return SurfaceLocator(bone).project(ring)
+
+
+def _boundary_loops(patch: pv.PolyData) -> list[np.ndarray]:
+    """Ordered vertex loops (indices into ``patch.points``) of a patch's boundary."""
+    tri = triangles_of(patch)
+    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    und = np.sort(e, axis=1)
+    uniq, inv, counts = np.unique(und, axis=0, return_inverse=True, return_counts=True)
+    # Boundary edges keep the direction they have in their one triangle, so
+    # that following "next" walks each loop once, consistently.
+    bnd = e[counts[inv.ravel()] == 1]
+    nxt = {}
+    for a, b in bnd:
+        nxt.setdefault(int(a), []).append(int(b))
+    loops, seen = [], set()
+    for start in sorted(nxt):
+        if start in seen:
+            continue
+        loop, cur = [], start
+        while cur not in seen:
+            seen.add(cur)
+            loop.append(cur)
+            cur = nxt[cur][0]
+        loops.append(np.array(loop))
+    return loops
+
+
+def region_outline(bone: pv.PolyData, muscle: pv.PolyData, dist: float, n: int,
+                   smooth_passes: int = 8, select=None) -> tuple[np.ndarray, pv.PolyData]:
+    """Outline of the bone region lying within ``dist`` of the muscle.
+
+    Procedure (repeatable, no randomness):
+
+    1. bone triangles whose three vertices are within ``dist`` of the muscle;
+    2. their connected patches; the largest is kept (or the one ``select``
+       picks from the list of patches, largest first);
+    3. the longest boundary loop of that patch (holes inside are ignored);
+    4. Laplacian smoothing of the loop (``smooth_passes``) to remove the
+       staircase of mesh edges, resampling to ``n`` points at equal arc length;
+    5. each point moved to its closest point on the patch grown by a few
+       rings of triangles, which is part of the bone. Projecting onto that
+       neighbourhood rather than the whole bone keeps points on the touched
+       face of a thin bone.
+
+    Returns
+    -------
+    ring : (n, 3) ndarray
+    patch : pyvista.PolyData
+        The selected bone region (for inspection).
+    """
+    bpts = np.asarray(bone.points, dtype=np.float64)
+    tri = triangles_of(bone)
+    d = distance_to(muscle, bpts)
+    near_t = (d[tri] <= dist).all(axis=1)
+    if not near_t.any():
+        raise RuntimeError("no bone triangle is within reach of the muscle")
+    sub = make_polydata(bpts, tri[near_t]).clean()
+    labelled = sub.connectivity("all")
+    ids = np.asarray(labelled.point_data["RegionId"])
+    cell_ids = np.asarray(labelled.cell_data["RegionId"])
+    regions = sorted(np.unique(cell_ids), key=lambda r: -np.sum(cell_ids == r))
+    patches = []
+    for r in regions:
+        sel = labelled.extract_cells(np.flatnonzero(cell_ids == r)).extract_surface(algorithm=None)
+        patches.append(make_polydata(np.asarray(sel.points, dtype=np.float64), triangles_of(sel.triangulate())))
+    del ids
+    patch = patches[0] if select is None else select(patches)
+    loops = _boundary_loops(patch)
+    ppts = np.asarray(patch.points)
+    loop = max(loops, key=lambda l: np.linalg.norm(np.diff(ppts[np.r_[l, l[:1]]], axis=0), axis=1).sum())
+    ring = resample_closed(smooth_closed(ppts[loop], smooth_passes), n)
+    # Grow the patch by a few triangle rings so smoothed points near its edge
+    # still find their own face.
+    grown = near_t.copy()
+    in_patch = np.zeros(len(bpts), dtype=bool)
+    in_patch[np.unique(tri[near_t])] = True
+    for _ in range(3):
+        grown = in_patch[tri].any(axis=1)
+        in_patch[np.unique(tri[grown])] = True
+    hood = make_polydata(bpts, tri[grown]).clean()
+    ring = SurfaceLocator(hood).project(ring)
+    return ring, patch
