@@ -320,6 +320,12 @@ def _cut(bone: pv.PolyData, outline: np.ndarray) -> pv.PolyData:
     inside = np.setdiff1d(touching, [outside])
     keep = np.isin(labels, inside)
     sub = faces[keep]
+    # Boundary edges of the patch that are not on the loop mean a hole in the bone inside the area.
+    e = np.sort(np.concatenate([sub[:, [0, 1]], sub[:, [1, 2]], sub[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(e, axis=0, return_counts=True)
+    open_edges = {tuple(x) for x in uniq[counts == 1].tolist()} - barrier
+    if open_edges:
+        raise _CutFailed(f"the bone has a hole inside the area ({len(open_edges)} open edges)")
     used, inverse = np.unique(sub, return_inverse=True)
     cells_out = np.column_stack([np.full(len(sub), 3), inverse.reshape(-1, 3)]).ravel()
     return pv.PolyData(points[used], faces=cells_out)

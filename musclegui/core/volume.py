@@ -180,7 +180,12 @@ def build_volume(top: np.ndarray, normals: np.ndarray, thickness: np.ndarray, vs
 
     fibres = np.concatenate([layers.reshape(-1, m, 3), left, right])
     layer_idx = np.concatenate([np.repeat(np.arange(vs + 1), n), np.arange(1, vs), np.arange(1, vs)])
-    depth = np.concatenate([(fracs[:, None] + shift).ravel(), np.arange(1, vs) * step, np.arange(1, vs) * step])
+    # A pulled fibre takes on part of its neighbour's shift too.
+    own = fracs[:, None] + shift
+    mixed = own.copy()
+    if offset and n > 1:
+        mixed[:, :-1] = (1 - pull[:, :-1]) * own[:, :-1] + pull[:, :-1] * own[:, 1:]
+    depth = np.concatenate([mixed.ravel(), np.arange(1, vs) * step, np.arange(1, vs) * step])
     group = np.full(len(fibres), INNER)
     group[:n] = TOP
     group[vs * n:(vs + 1) * n] = BOTTOM

@@ -1,0 +1,137 @@
+"""The whole method on a hand-made box: counts, containment, attachment, reproducibility, control."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from musclegui.core import CancelledError, InputError, Parameters, decompose
+from musclegui.core.geometry import MeshQuery
+from musclegui.core.model import GROUPS
+from musclegui.core.pipeline import PHASES
+from musclegui.core.volume import fibre_count
+
+from .conftest import make_box_case
+
+
+def inner_points(fibres, keep=0.9):
+    out = []
+    for f in fibres:
+        cut = int(round(len(f) * (1 - keep) / 2))
+        out.append(f[cut:len(f) - cut])
+    return np.concatenate(out)
+
+
+def test_box_decomposition_geometry(box_case):
+    result = decompose(box_case, Parameters(seed=2))
+    assert result.n_fibres == fibre_count(5, 5, 5) == 134
+    q = MeshQuery(box_case.muscle)
+    # Fibres fill the muscle: their inner 90 % lies inside it (0.5 mm tolerance).
+    inside = q.signed_distance(inner_points(result.fibres)) < 0.5
+    assert inside.mean() >= 0.99
+    # They fill it through its depth and across its width, not just a sheet.
+    mid = np.array([f[len(f) // 2] for f in result.fibres])
+    assert mid[:, 2].min() < 1.0 and mid[:, 2].max() > 19.0
+    assert np.ptp(mid[:, 1]) > 0.6 * 30
+    # Both ends sit on an area of their own side.
+    for end, attr in ((0, "start_area"), (-1, "end_area")):
+        areas = getattr(result, attr)
+        for k, f in enumerate(result.fibres):
+            area = box_case.areas[areas[k]]
+            assert area.side.name == ("START" if end == 0 else "END")
+            patch = MeshQuery(result.area_meshes[areas[k]])
+            assert abs(patch.signed_distance(f[end:][:1])[0]) < 1e-6
+    # Each attachment point takes at most one fibre.
+    starts = np.array([f[0] for f in result.fibres])
+    assert len(np.unique(starts.round(9), axis=0)) == result.n_fibres
+    # Smoothing: (K-1)*IS+1 points per fibre, K = 11 guide vertices + 2 attachment points.
+    assert all(len(f) == (13 - 1) * 10 + 1 for f in result.fibres)
+    assert not result.exceeding.size
+    assert result.normals_flipped in (True, False)
+    assert np.allclose(np.abs(result.slice_normals[:, 2]), 1.0)
+    assert np.allclose(result.thickness, 20.0)
+
+
+def test_groups_and_layers(box_case):
+    result = decompose(box_case, Parameters(volume_subdivision=4, surface_subdivision=3))
+    n_top = 3 * 4 + 1
+    counts = {g: int(np.count_nonzero(result.group == k)) for k, g in enumerate(GROUPS)}
+    assert counts == {"top": n_top, "inner": 3 * n_top, "bottom": n_top, "left": 3, "right": 3}
+    assert set(result.layer.tolist()) == set(range(5))
+    poly = result.to_polydata()
+    assert poly.n_lines == result.n_fibres
+    for name in ("layer", "depth", "group", "start_area", "end_area", "start_angle", "end_angle", "exceeds"):
+        assert name in poly.cell_data
+    assert np.array_equal(poly.cell_data["layer"], result.layer)
+
+
+def test_same_seed_same_output_other_seed_other_offsets(box_case):
+    a = decompose(box_case, Parameters(seed=11))
+    b = decompose(box_case, Parameters(seed=11))
+    c = decompose(box_case, Parameters(seed=12))
+    assert all(np.array_equal(x, y) for x, y in zip(a.fibres, b.fibres))
+    assert not all(np.array_equal(x, y) for x, y in zip(a.fibres, c.fibres))
+
+
+def test_reversed_guides_give_the_same_volume():
+    fwd = decompose(make_box_case(), Parameters(offset_fibers=False))
+    bwd = decompose(make_box_case(reverse=True), Parameters(offset_fibers=False))
+    assert fwd.normals_flipped != bwd.normals_flipped
+    assert np.allclose(fwd.slice_normals, bwd.slice_normals)
+    mids = lambda r: np.sort(np.array([f[len(f) // 2] for f in r.fibres]).round(6), axis=0)
+    assert np.allclose(mids(fwd), mids(bwd), atol=1e-6)
+
+
+def test_no_flip_test_keeps_outward_normals_and_fails_clearly():
+    case = make_box_case()
+    flipped = decompose(case).normals_flipped
+    # Forcing the wrong direction leaves no muscle under the guides: a clear error, not garbage.
+    wrong = Parameters(flip_normals=False) if flipped else Parameters(force_flip_normals=True)
+    with pytest.raises(InputError, match="guide fibre 0 does not lie on the muscle"):
+        decompose(case, wrong)
+
+
+def test_progress_and_timings(box_case):
+    seen = []
+    result = decompose(box_case, progress=lambda f, p: seen.append((f, p)))
+    fractions = [f for f, _ in seen]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0
+    assert [p for _, p in seen] == list(PHASES[:-1])
+    times = [result.timings[p] for p in PHASES]
+    assert times == sorted(times)
+
+
+def test_cancel_stops_promptly(box_case):
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 3
+
+    with pytest.raises(CancelledError):
+        decompose(box_case, cancel=cancel)
+
+
+def test_all_methods_run_the_whole_pipeline(box_case):
+    q = MeshQuery(box_case.muscle)
+    for method in ("natural", "parabolic-runout", "cubic-runout", "constrained"):
+        result = decompose(box_case, Parameters(method=method))
+        assert result.n_fibres == 134
+        assert (q.signed_distance(inner_points(result.fibres)) < 0.5).mean() >= 0.99
+
+
+def test_parameters_are_validated():
+    with pytest.raises(ValueError, match="surface_subdivision"):
+        Parameters(surface_subdivision=0)
+    with pytest.raises(ValueError, match="method"):
+        Parameters(method="bezier")
+
+
+def test_unequal_guides_are_resampled_with_a_notice():
+    case = make_box_case()
+    g = case.guides[1]
+    x = np.linspace(g[0, 0], g[-1, 0], 17)
+    case.guides[1] = np.column_stack([x, np.full(17, g[0, 1]), np.full(17, g[0, 2])])
+    result = decompose(case)
+    assert any(n.code == "guides-resampled" for n in result.notices)
+    assert result.n_fibres == 134
