@@ -144,6 +144,8 @@ class PointTool:
             self._drag = None
             if self._dragged:
                 self._push(self.item.points, f"Move point {i} of {self.item.name}", old=original)
+            elif self.ring and self.placing and i == 0 and len(self.item.points) >= 3:
+                self.finish()  # a click on the first point closes the ring
             return True
         if button == LEFT and self._press is not None:
             px, py = self._press

@@ -1,0 +1,102 @@
+"""Fixtures for the widget tests: a real MainWindow under Xvfb, and helpers that click in the 3D view."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QEvent, QPoint, QPointF, QSettings, Qt
+from PySide6.QtGui import QMouseEvent
+from PySide6.QtWidgets import QApplication
+
+sys.path.insert(0, str(Path(__file__).parent))
+from casegen import write_box_case  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def box_case(tmp_path_factory) -> Path:
+    return write_box_case(tmp_path_factory.mktemp("box") / "box")
+
+
+@pytest.fixture
+def window(qtbot, tmp_path):
+    from musclegui.widgets.main_window import MainWindow
+
+    settings = QSettings(str(tmp_path / "settings.ini"), QSettings.IniFormat)
+    w = MainWindow(settings=settings, autosave_base=tmp_path / "appdata")
+    w.resize(1200, 800)
+    w.show()
+    qtbot.waitExposed(w)
+    yield w
+    w.close()
+    QApplication.processEvents()
+
+
+def settle(window):
+    window.viewer.render()
+    for _ in range(3):
+        QApplication.processEvents()
+
+
+class ViewDriver:
+    """Sends Qt mouse events to the interactor at the screen position of world points."""
+
+    def __init__(self, window):
+        self.window = window
+        self.viewer = window.viewer
+        self.widget = window.viewer.widget
+
+    def qt_pos(self, world) -> QPointF:
+        d = self.viewer.world_to_display(np.asarray(world, float))[0]
+        x, y = self.viewer.display_to_qt(*d)
+        return QPointF(round(x), round(y))
+
+    def send(self, kind, pos: QPointF, button=Qt.LeftButton, buttons=None, modifiers=Qt.NoModifier):
+        if buttons is None:
+            buttons = Qt.NoButton if kind == QEvent.MouseButtonRelease else button
+        if kind == QEvent.MouseMove:
+            button = Qt.NoButton
+        glob = QPointF(self.widget.mapToGlobal(pos.toPoint()))
+        ev = QMouseEvent(kind, pos, glob, button, buttons, modifiers)
+        QApplication.sendEvent(self.widget, ev)
+        QApplication.processEvents()
+
+    def click(self, world=None, pos=None, button=Qt.LeftButton, modifiers=Qt.NoModifier):
+        pos = self.qt_pos(world) if pos is None else pos
+        self.send(QEvent.MouseButtonPress, pos, button, modifiers=modifiers)
+        self.send(QEvent.MouseButtonRelease, pos, button, modifiers=modifiers)
+
+    def double_click(self, world):
+        pos = self.qt_pos(world)
+        self.click(pos=pos)
+        self.send(QEvent.MouseButtonDblClick, pos)
+        self.send(QEvent.MouseButtonRelease, pos)
+
+    def drag(self, start_pos: QPointF, end_pos: QPointF, steps=6, button=Qt.LeftButton):
+        self.send(QEvent.MouseButtonPress, start_pos, button)
+        for t in np.linspace(0, 1, steps + 1)[1:]:
+            p = QPointF(round(start_pos.x() + t * (end_pos.x() - start_pos.x())),
+                        round(start_pos.y() + t * (end_pos.y() - start_pos.y())))
+            glob = QPointF(self.widget.mapToGlobal(p.toPoint()))
+            QApplication.sendEvent(self.widget, QMouseEvent(QEvent.MouseMove, p, glob, Qt.NoButton, button,
+                                                            Qt.NoModifier))
+            QApplication.processEvents()
+        self.send(QEvent.MouseButtonRelease, end_pos, button)
+
+    def key(self, key):
+        from PySide6.QtTest import QTest
+        QTest.keyClick(self.widget, key)
+        QApplication.processEvents()
+
+
+@pytest.fixture
+def driver(window):
+    return ViewDriver(window)
+
+
+def surface_distance(mesh, points) -> np.ndarray:
+    pts = np.asarray(points, float).reshape(-1, 3)
+    _, closest = mesh.find_closest_cell(pts, return_closest_point=True)
+    return np.linalg.norm(np.asarray(closest) - pts, axis=1)
