@@ -1,0 +1,298 @@
+"""The command line: bad input case by case, and a full run."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+from musclegui.cli import main
+from musclegui.core.io import polyline_polydata, save_case, write_polydata
+from musclegui.core.model import AttachmentArea, MuscleCase, Side
+
+ERROR = "musclegui-decompose: error: "
+
+
+def box_case() -> MuscleCase:
+    """A 40 x 20 x 10 box muscle, 3 guides on its top, a plate bone at each end."""
+    muscle = pv.Box(bounds=(0, 40, 0, 20, 0, 10), level=2).triangulate().clean()
+    xs = np.linspace(1, 39, 9)
+    guides = [np.column_stack([xs, np.full(9, y), np.full(9, 10.0)]) for y in (2.0, 10.0, 18.0)]
+    t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    areas = []
+    for side, x in ((Side.START, -0.5), (Side.END, 40.5)):
+        bone = pv.Plane(center=(x, 10, 5), direction=(1, 0, 0), i_size=30, j_size=40,
+                        i_resolution=15, j_resolution=20).triangulate()
+        outline = np.column_stack([np.full(12, x), 10 + 6 * np.cos(t), 5 + 3 * np.sin(t)])
+        areas.append(AttachmentArea(side=side, index=0, bone=bone, outline=outline, name=f"{side.name} 0"))
+    return MuscleCase(muscle=muscle, guides=guides, areas=areas)
+
+
+@pytest.fixture
+def case_dir(tmp_path) -> Path:
+    folder = tmp_path / "case"
+    save_case(box_case(), folder)
+    return folder
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def one_error_line(capsys) -> str:
+    out = capsys.readouterr()
+    lines = out.err.splitlines()
+    assert len(lines) == 1, out.err
+    assert lines[0].startswith(ERROR) and "Traceback" not in out.err
+    return lines[0][len(ERROR):]
+
+
+# --------------------------------------------------------------------------- bad input, case by case
+
+def test_missing_dir(tmp_path, capsys):
+    assert main([str(tmp_path / "nowhere")]) == 1
+    assert one_error_line(capsys) == f"{tmp_path / 'nowhere'}: case folder not found"
+
+
+def test_missing_muscle(case_dir, capsys):
+    (case_dir / "m0.vtk").unlink()
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    assert one_error_line(capsys).startswith(f"{case_dir / 'm0.vtk'}: muscle file not found")
+    assert snapshot(case_dir) == before
+
+
+def test_corrupt_muscle(case_dir, capsys):
+    (case_dir / "m0.vtk").write_bytes(np.random.default_rng(7).integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    line = one_error_line(capsys)
+    assert line.startswith(f"{case_dir / 'm0.vtk'}: ") and "corrupt" in line
+    assert snapshot(case_dir) == before
+
+
+def test_empty_muscle(case_dir, capsys):
+    (case_dir / "m0.vtk").write_text("# vtk DataFile Version 4.2\nempty\nASCII\nDATASET POLYDATA\nPOINTS 0 float\n")
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    line = one_error_line(capsys)
+    assert line.startswith(f"{case_dir / 'm0.vtk'}: ") and "empty" in line
+    assert snapshot(case_dir) == before
+
+
+def test_open_muscle(case_dir, capsys):
+    box = pv.read(case_dir / "m0.vtk")
+    top = np.isclose(box.cell_centers().points[:, 2], 10)
+    write_polydata(case_dir / "m0.vtk", box.extract_cells(np.flatnonzero(~top)).extract_surface(algorithm=None))
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    line = one_error_line(capsys)
+    assert line.startswith(f"{case_dir / 'm0.vtk'}: the muscle is not closed: it has 12 open boundary edges")
+    assert snapshot(case_dir) == before
+
+
+def test_one_guide(case_dir, capsys):
+    for name in ("f1.vtk", "f2.vtk"):
+        (case_dir / name).unlink()
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    assert one_error_line(capsys).startswith(f"{case_dir}: at least 2 guide fibres are needed")
+    assert snapshot(case_dir) == before
+
+
+def test_guide_with_one_point(case_dir, capsys):
+    write_polydata(case_dir / "f1.vtk", pv.PolyData(np.array([[5.0, 10, 10]])))
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    assert one_error_line(capsys).startswith(f"{case_dir / 'f1.vtk'}: guide fibre 1 has fewer than 2 distinct")
+    assert snapshot(case_dir) == before
+
+
+def test_nan_in_guide(case_dir, capsys):
+    guide = box_case().guides[0].copy()
+    guide[3, 2] = np.nan
+    write_polydata(case_dir / "f0.vtk", polyline_polydata(guide))
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    line = one_error_line(capsys)
+    assert line.startswith(f"{case_dir / 'f0.vtk'}: ") and "NaN" in line
+    assert snapshot(case_dir) == before
+
+
+def test_outline_off_its_bone(case_dir, capsys):
+    outline = box_case().areas[1].outline + [5.0, 0, 0]  # 5 mm off the END plate; the limit is 2 mm
+    write_polydata(case_dir / "bo0.vtk", polyline_polydata(outline))
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    line = one_error_line(capsys)
+    assert line.startswith(f"{case_dir / 'bo0.vtk'}: the outline of END area 0 (bo0.vtk) is not on its bone")
+    assert snapshot(case_dir) == before
+
+
+def test_no_end_area(case_dir, capsys):
+    for name in ("bb0.vtk", "bo0.vtk"):
+        (case_dir / name).unlink()
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 1
+    assert one_error_line(capsys).startswith(f"{case_dir}: there is no attachment area on the END side")
+    assert snapshot(case_dir) == before
+
+
+@pytest.mark.parametrize("numbers, message", [
+    (["0", "5", "5"], "IS must be a whole number >= 1, got 0"),
+    (["ten", "5", "5"], "IS must be a whole number >= 1, got 'ten'"),
+    (["10", "2.5", "5"], "SS must be a whole number >= 1, got '2.5'"),
+    (["10", "5"], "give IS SS VS (and optionally PT) together"),
+    (["10", "5", "5", "0"], "PT must be an angle in radians in (0, pi]"),
+    (["10", "5", "5", "3.2"], "PT must be an angle in radians in (0, pi]"),
+    (["10", "5", "5", "-1"], "PT must be an angle in radians in (0, pi]"),
+    (["10", "5", "5", "1.5", "7"], "give IS SS VS (and optionally PT) together"),
+])
+def test_bad_numbers(case_dir, capsys, numbers, message):
+    before = snapshot(case_dir)
+    assert main([str(case_dir), *numbers]) == 2
+    assert one_error_line(capsys).startswith(message)
+    assert snapshot(case_dir) == before
+
+
+def test_pt_pi_is_allowed_by_the_parser(case_dir, capsys, monkeypatch):
+    # pi itself is in range: the run gets past the argument checks to loading.
+    (case_dir / "m0.vtk").unlink()
+    assert main([str(case_dir), "10", "5", "5", "3.141592653589793"]) == 1
+    assert "muscle file not found" in one_error_line(capsys)
+
+
+@pytest.mark.parametrize("target", ["f0.vtk", "m0.vtk", "ao0.vtk", "aa0.vtk", "Times.csv"])
+def test_output_onto_an_input_file(case_dir, capsys, target):
+    before = snapshot(case_dir)
+    option = ["--report", str(case_dir / target)] if target.endswith(".csv") else ["-o", str(case_dir / target)]
+    assert main([str(case_dir), *option]) == 2
+    line = one_error_line(capsys)
+    assert str(case_dir / target) in line
+    assert snapshot(case_dir) == before
+
+
+def test_output_onto_an_input_by_another_path(case_dir, capsys, monkeypatch):
+    monkeypatch.chdir(case_dir.parent)
+    before = snapshot(case_dir)
+    assert main(["case", "-o", "./case/../case/f2.vtk"]) == 2
+    assert "never overwritten" in one_error_line(capsys)
+    assert snapshot(case_dir) == before
+
+
+def test_bad_options(case_dir, capsys):
+    assert main([str(case_dir), "--method", "linear"]) == 2
+    assert "invalid choice: 'linear'" in one_error_line(capsys)
+    assert main([str(case_dir), "-o", str(case_dir / "out.obj")]) == 2
+    assert "must end in .vtk or .vtp" in one_error_line(capsys)
+    assert main([str(case_dir), "--no-flip", "--force-flip"]) == 2
+    assert "contradict" in one_error_line(capsys)
+    assert main([]) == 2
+    assert "DIR" in one_error_line(capsys)
+
+
+def test_help(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "DIR [IS SS VS [PT]]" in out and "--report" in out
+
+
+def test_console_script_reports_corrupt_file_in_one_line(case_dir):
+    """The installed entry point, in a fresh process: VTK must not print its own errors."""
+    script = Path(sys.executable).with_name("musclegui-decompose")
+    if not script.exists():
+        pytest.skip(f"console script not installed next to {sys.executable}")
+    (case_dir / "f0.vtk").write_bytes(b"\x00\x01garbage" * 300)
+    before = snapshot(case_dir)
+    run = subprocess.run([str(script), str(case_dir)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1
+    assert run.stderr.splitlines() == [run.stderr.strip()] and run.stderr.startswith(ERROR)
+    assert f"{case_dir / 'f0.vtk'}: " in run.stderr and "corrupt" in run.stderr
+    assert run.stdout == ""
+    assert snapshot(case_dir) == before
+
+
+# --------------------------------------------------------------------------- full runs
+
+def test_full_run_writes_fibres_times_and_cached_areas(case_dir, capsys):
+    pytest.importorskip("musclegui.core.pipeline", reason="the engine (musclegui.core.pipeline) is not there yet")
+    inputs = snapshot(case_dir)
+    report = case_dir.parent / "run.json"
+    assert main([str(case_dir), "3", "2", "2", "--seed", "4", "--report", str(report)]) == 0
+    out = capsys.readouterr()
+    assert "%]" in out.err and "fibres written to" in out.out
+
+    data = json.loads(report.read_text())
+    n = data["counts"]["fibres"]
+    assert n > 0 and data["parameters"]["interpolation_subdivision"] == 3
+    assert data["parameters"]["surface_subdivision"] == 2 and data["parameters"]["seed"] == 4
+    fibres = pv.read(case_dir / "output.vtk")
+    assert fibres.n_lines == n
+    with open(case_dir / "output.vtk", "rb") as fh:
+        assert fh.readline() == b"# vtk DataFile Version 4.2\n" and b"SPACE=LPS" in fh.readline()
+    # Both ends of every fibre on its area's plate (x = -0.5 at START, 40.5 at END).
+    offsets = np.asarray(fibres.GetLines().GetOffsetsArray())
+    assert np.allclose(fibres.points[offsets[:-1], 0], -0.5) and np.allclose(fibres.points[offsets[1:] - 1, 0], 40.5)
+
+    rows = list(csv.reader(open(case_dir / "Times.csv")))
+    assert len(rows) == 2 and rows[0][-1] == "total" and all(float(v) >= 0 for v in rows[1])
+    # The cut areas are cached next to the inputs, which are untouched.
+    after = snapshot(case_dir)
+    assert {k: v for k, v in after.items() if k in inputs} == inputs
+    assert set(after) - set(inputs) == {"output.vtk", "Times.csv", "aa0.vtk", "ba0.vtk"}
+    cached = pv.read(case_dir / "aa0.vtk")
+    assert cached.n_cells > 0 and np.allclose(cached.points[:, 0], -0.5)
+
+    # A second run reuses the cache, appends a row and gives the same fibres for the same seed.
+    first = fibres.points.copy()
+    caches = {k: after[k] for k in ("aa0.vtk", "ba0.vtk")}
+    assert main([str(case_dir), "3", "2", "2", "--seed", "4", "-q", "-o", str(case_dir / "again.vtp")]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and out.out == ""
+    assert len(list(csv.reader(open(case_dir / "Times.csv")))) == 3
+    again = pv.read(case_dir / "again.vtp")
+    assert again.n_lines == n and np.allclose(again.points, first)
+    assert {k: snapshot(case_dir)[k] for k in caches} == caches
+
+
+def test_full_run_as_subprocess(case_dir):
+    pytest.importorskip("musclegui.core.pipeline", reason="the engine (musclegui.core.pipeline) is not there yet")
+    script = Path(sys.executable).with_name("musclegui-decompose")
+    if not script.exists():
+        pytest.skip(f"console script not installed next to {sys.executable}")
+    run = subprocess.run([str(script), str(case_dir), "2", "2", "1", "-q"], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert run.stderr == "" and (case_dir / "output.vtk").exists()
+
+
+def test_interrupt_exits_130_without_output(case_dir, capsys, monkeypatch):
+    pipeline = pytest.importorskip("musclegui.core.pipeline",
+                                   reason="the engine (musclegui.core.pipeline) is not there yet")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pipeline, "decompose", interrupted)
+    before = snapshot(case_dir)
+    assert main([str(case_dir)]) == 130
+    assert capsys.readouterr().err.strip().endswith("interrupted")
+    assert snapshot(case_dir) == before
+
+
+def test_unwritable_output_is_one_line(case_dir, capsys, tmp_path):
+    pytest.importorskip("musclegui.core.pipeline", reason="the engine (musclegui.core.pipeline) is not there yet")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main([str(case_dir), "2", "2", "1", "-q", "-o", str(blocker / "out.vtk")]) == 1
+    assert "file" in one_error_line(capsys)
+    assert not (case_dir / "Times.csv").exists()
+    shutil.rmtree(case_dir)
