@@ -31,8 +31,11 @@ __all__ = ["SAMPLES", "build", "make_box_case", "write_case", "SampleCase", "Sam
 #: Sample name -> "module:function" building it (imported on demand).
 SAMPLES: dict[str, str] = {
     "box": "musclegui.samples.box:make_box_case",
+    "bipennate": "musclegui.samples.pennate:make_bipennate_case",
     "two_head": "musclegui.samples.heads:make_two_head_case",
     "four_head": "musclegui.samples.heads:make_four_head_case",
+    "half_ring": "musclegui.samples.ring:make_half_ring_case",
+    "pennate": "musclegui.samples.pennate:make_pennate_case",
 }
 
 

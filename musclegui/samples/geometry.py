@@ -179,6 +179,20 @@ def transformed(poly: pv.PolyData, rotation: np.ndarray | None = None,
     return make_polydata(p + np.asarray(translation, dtype=np.float64), triangles_of(poly))
 
 
+def oriented_box(origin, axes, local_bounds, spacing: float = 2.5) -> pv.PolyData:
+    """A box bone in its own frame: ``world = origin + local @ axes``.
+
+    ``axes`` holds the frame's unit vectors as rows (right-handed, so the
+    winding stays outward); ``local_bounds`` are the box's bounds in that frame.
+    """
+    axes = np.asarray(axes, dtype=np.float64)
+    if np.linalg.det(axes) <= 0:
+        raise ValueError("oriented_box needs a right-handed frame")
+    local = bone_box(local_bounds, spacing)
+    pts = np.asarray(local.points) @ axes + np.asarray(origin, dtype=np.float64)
+    return make_polydata(pts, triangles_of(local))
+
+
 def rotation_y(angle: float) -> np.ndarray:
     """Rotation matrix about +y by ``angle`` radians."""
     c, s = np.cos(angle), np.sin(angle)
