@@ -8,7 +8,7 @@ import numpy as np
 from PySide6.QtCore import QPoint, QRect, QSettings, QStandardPaths, Qt, QTimer
 from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QUndoStack
 from PySide6.QtWidgets import (QCheckBox, QDialog, QDialogButtonBox, QDockWidget, QFileDialog, QFormLayout,
-                               QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QSpinBox,
+                               QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QScrollArea, QSpinBox,
                                QTabWidget, QVBoxLayout)
 
 from musclegui.core.errors import InputError, MuscleGuiError
@@ -127,9 +127,16 @@ class MainWindow(QMainWindow):
         self._restore_layout()
 
     # ================================================================= layout
-    def _dock(self, title, widget, area, name):
+    def _dock(self, title, widget, area, name, scroll=False):
         dock = QDockWidget(title, self)
         dock.setObjectName(name)
+        if scroll:
+            # A scroll area lets the dock shrink below the form's natural height.
+            area_widget = QScrollArea()
+            area_widget.setWidgetResizable(True)
+            area_widget.setFrameShape(QScrollArea.NoFrame)
+            area_widget.setWidget(widget)
+            widget = area_widget
         dock.setWidget(widget)
         self.addDockWidget(area, dock)
         return dock
@@ -144,9 +151,10 @@ class MainWindow(QMainWindow):
         self.data_dock = self._dock("Data", left, Qt.LeftDockWidgetArea, "data_dock")
         self.parameters = ParametersPanel()
         self.params_dock = self._dock("Decomposition parameters", self.parameters, Qt.RightDockWidgetArea,
-                                      "params_dock")
+                                      "params_dock", scroll=True)
         self.inspect = InspectPanel()
-        self.inspect_dock = self._dock("Inspect", self.inspect, Qt.RightDockWidgetArea, "inspect_dock")
+        self.inspect_dock = self._dock("Inspect", self.inspect, Qt.RightDockWidgetArea, "inspect_dock",
+                                       scroll=True)
         self.tabifyDockWidget(self.params_dock, self.inspect_dock)
         self.params_dock.raise_()
         self.log_panel = LogPanel()

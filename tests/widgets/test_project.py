@@ -1,0 +1,176 @@
+"""Open, import, save, autosave, bad files, parameters and the command line."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+import pyvista as pv
+from PySide6.QtGui import QImage
+from PySide6.QtWidgets import QMessageBox
+
+from conftest import surface_distance
+from musclegui.core import Parameters, load_case
+from musclegui.widgets import project as projects
+from musclegui.widgets.panels.parameters import field_docs
+from musclegui.widgets.scene import BONE, MUSCLE
+
+
+@pytest.fixture
+def dialogs(monkeypatch):
+    shown = []
+
+    def fake(parent, title, text, *a, **k):
+        shown.append((title, text))
+        return QMessageBox.Ok
+
+    monkeypatch.setattr(QMessageBox, "critical", fake)
+    monkeypatch.setattr(QMessageBox, "warning", fake)
+    return shown
+
+
+def test_corrupt_files_give_a_dialog_and_the_window_stays_usable(window, dialogs, tmp_path, box_case):
+    bad = tmp_path / "broken.vtk"
+    bad.write_bytes(b"# vtk DataFile Version 4.2\ngarbage\x00\x01\x02 not a mesh\n")
+    assert window.import_mesh(bad, MUSCLE, options={}) is None
+    assert len(dialogs) == 1 and "broken.vtk" in dialogs[0][1]
+    assert window.scene.muscle is None
+
+    empty = tmp_path / "empty.stl"
+    empty.write_text("")
+    assert window.import_mesh(empty, BONE, options={}) is None
+    assert len(dialogs) == 2 and "empty.stl" in dialogs[1][1]
+
+    case = tmp_path / "badcase"
+    case.mkdir()
+    for f in box_case.iterdir():
+        (case / f.name).write_bytes(f.read_bytes())
+    (case / "m0.vtk").write_bytes(b"\x00\xff nonsense")
+    assert not window.open_case_folder(case)
+    assert len(dialogs) == 3 and "m0.vtk" in dialogs[2][1]
+
+    # Still usable: a good case opens afterwards.
+    assert window.open_case_folder(box_case)
+    assert window.scene.muscle is not None and len(window.scene.guides) == 4
+
+
+def test_import_cleans_the_mesh_and_says_what_changed(window, tmp_path):
+    mesh = pv.Sphere(theta_resolution=80, phi_resolution=80).merge(
+        pv.Sphere(radius=0.1, center=(3, 0, 0)), merge_points=False)
+    path = tmp_path / "messy.ply"
+    mesh.save(path)
+    item = window.import_mesh(path, MUSCLE, options={"keep_largest": True, "merge": True,
+                                                     "target_triangles": 2000})
+    assert item is not None and window.scene.muscle is item
+    assert item.mesh.n_cells <= 2400
+    assert np.ptp(item.mesh.points[:, 0]) < 1.5  # the small far sphere was dropped
+    log = window.log_panel.text.toPlainText()
+    assert "largest of 2 shells" in log and "Decimated" in log
+
+
+def test_save_project_round_trip(window, box_case, tmp_path):
+    assert window.open_case_folder(box_case)
+    g = window.scene.guides[1]
+    window.rename_item(g, "lateral")
+    window.scene.set_style(g, colour=(1.0, 0.0, 0.5), opacity=0.5)
+    window.parameters.editors["surface_subdivision"].setValue(7)
+    window.parameters.editors["pennation_threshold"].setValue(70.0)
+    out = tmp_path / "proj"
+    assert window.save_project(out)
+    assert (out / "project.json").exists() and (out / "m0.vtk").exists()
+    assert not [p for p in out.iterdir() if p.name.startswith(".")], "temporary files left behind"
+
+    case = load_case(out)  # what the command line reads
+    assert len(case.guides) == 4 and len(case.areas) == 2
+    assert np.allclose(case.guides[1], g.points)
+
+    window.scene.clear()
+    assert window.open_case_folder(out)
+    g2 = window.scene.guides[1]
+    assert g2.name == "lateral" and np.allclose(g2.colour, (1.0, 0.0, 0.5)) and g2.opacity == 0.5
+    p = window.parameters.parameters()
+    assert p.surface_subdivision == 7 and p.pennation_threshold == pytest.approx(math.radians(70))
+
+
+def test_autosave_is_offered_after_a_crash(window, box_case, tmp_path):
+    assert window.open_case_folder(box_case)
+    window.resample_guides(9)
+    folder = window.autosave()
+    assert folder is not None and (folder / "project.json").exists()
+    # Pretend the process that wrote it died.
+    data = json.loads((folder / "project.json").read_text())
+    data["autosave"]["pid"] = 2 ** 22 + 12345
+    (folder / "project.json").write_text(json.dumps(data))
+    window.scene.clear()
+    assert window.offer_recovery(ask=False)
+    assert all(len(g.points) == 9 for g in window.scene.guides)
+    window.close()
+    assert not folder.exists(), "a clean exit removes the autosave"
+
+
+def test_guide_list_reorder_reverse_resample_with_undo(window, box_case):
+    assert window.open_case_folder(box_case)
+    guides = list(window.scene.guides)
+    muscle = window.scene.muscle.mesh
+    window.move_guide(guides[0], +1)
+    assert window.scene.guides[:2] == [guides[1], guides[0]]
+    window.reverse_guide(guides[2])
+    assert np.allclose(guides[2].points[0], load_case(box_case).guides[2][-1])
+    window.resample_guides(12)
+    assert all(len(g.points) == 12 for g in window.scene.guides)
+    assert surface_distance(muscle, np.concatenate([g.points for g in guides])).max() < 1e-6
+    for _ in range(3):
+        window.undo_stack.undo()
+    assert window.scene.guides == guides
+    original = load_case(box_case).guides
+    assert all(np.allclose(g.points, o) for g, o in zip(guides, original))
+
+
+def test_live_problem_markers(window, box_case):
+    assert window.open_case_folder(box_case)
+    assert window.check_guides() == []
+    g0, g1 = window.scene.guides[:2]
+    pts = g1.points.copy()
+    pts[3] = g0.points[3]          # g1 touches g0: they cross
+    pts = np.vstack([pts, pts[-1] + [0.5, 0, 0]])  # and g1 now has another vertex count
+    window.scene.set_points(g1, pts)
+    codes = {p.code for p in window.check_guides()}
+    assert {"crossing", "vertex-count"} <= codes
+    assert g1.uid in window.viewer._problems and "problems" in window.viewer.actors[g1.uid]
+    lifted = g0.points.copy()
+    lifted[2, 2] += 3.0            # off the surface
+    window.scene.set_points(g0, lifted)
+    probs = window.check_guides()
+    off = [p for p in probs if p.code == "off-surface"]
+    assert off and off[0].points == (2,)
+    assert window.log_panel.warnings.count() >= len(probs)
+
+
+def test_parameters_panel_tooltips_and_defaults(window):
+    panel = window.parameters
+    docs = field_docs()
+    for name, editor in panel.editors.items():
+        assert editor.toolTip().strip(), name
+        assert docs[name].split()[0] in editor.toolTip()
+    panel.editors["volume_subdivision"].setValue(9)
+    panel.editors["method"].setCurrentText("natural")
+    panel.editors["offset_fibers"].setChecked(False)
+    assert panel.parameters() != Parameters()
+    panel.defaults_button.click()
+    assert panel.parameters() == Parameters()
+
+
+def test_command_line_screenshot(qapp, box_case, tmp_path):
+    from musclegui.app import main
+
+    out = tmp_path / "shot.png"
+    assert main([str(box_case), "--decompose", "--screenshot", str(out), "--size", "900x650"]) == 0
+    img = QImage(str(out))
+    assert (img.width(), img.height()) == (900, 650)
+    # Not a blank picture: many distinct colours where the 3D view is.
+    ptr = img.convertToFormat(QImage.Format_RGB888)
+    arr = np.frombuffer(ptr.constBits(), np.uint8).reshape(650, ptr.bytesPerLine())[:, :900 * 3]
+    assert len(np.unique(arr.reshape(-1, 3), axis=0)) > 200
