@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pyvista as pv
 import vtk
-from PySide6.QtCore import QElapsedTimer, QEvent, QObject, Qt, Signal
+from PySide6.QtCore import QElapsedTimer, QEvent, QObject, Qt, QTimer, Signal
 from pyvistaqt import QtInteractor
 
 from musclegui.core.model import GROUPS
@@ -108,8 +108,9 @@ class Viewer(QObject):
         self._press_pos = None
         self._hover_clock = QElapsedTimer()
         self._hover_clock.start()
-        self._result_poly = None
+        self.shown_fibres = None         # the fibre cells currently drawn
         self._closed = False
+        self._render_pending = False
         self.plotter.installEventFilter(self)
         self.plotter.setMouseTracking(True)
         scene.itemAdded.connect(self._on_added)
@@ -137,6 +138,17 @@ class Viewer(QObject):
         self.plotter.close()
 
     def render(self) -> None:
+        """Schedule one render for when control returns to the event loop.
+
+        A software-GL render costs ~0.1 s; a burst of scene signals (loading a
+        case, dragging) must not render once per signal.
+        """
+        if not self._closed and not self._render_pending:
+            self._render_pending = True
+            QTimer.singleShot(0, self.render_now)
+
+    def render_now(self) -> None:
+        self._render_pending = False
         if not self._closed:
             self.plotter.render()
 
@@ -287,7 +299,7 @@ class Viewer(QObject):
 
     # -------------------------------------------------------------- camera
     def reset_camera(self) -> None:
-        self.plotter.reset_camera()
+        self.plotter.reset_camera(render=False)
         self.render()
 
     def focus_points(self, points) -> None:
@@ -338,7 +350,7 @@ class Viewer(QObject):
             isinstance(it, MeshItem) for it in self.scene.items if it is not item)
         self._build(item)
         if first_mesh:
-            self.plotter.reset_camera()
+            self.plotter.reset_camera(render=False)
         self.render()
 
     def _on_removed(self, item) -> None:
@@ -492,6 +504,7 @@ class Viewer(QObject):
 
     def _build_result(self, item: ResultItem) -> None:
         self._remove_actors(item.uid)
+        self.shown_fibres = None
         dec = item.decomposition
         if dec is None or not dec.fibres:
             return
@@ -501,7 +514,10 @@ class Viewer(QObject):
         ids = self.visible_fibres(dec)
         array, title, categorical = COLOUR_BY[o.colour_by]
         if len(ids):
-            shown = full.extract_cells(ids)
+            # Lines as PolyData (not the UnstructuredGrid extract_cells gives) so the
+            # mapper's input is the data itself, countable before any render.
+            shown = full.extract_cells(ids).extract_surface(algorithm=None)
+            self.shown_fibres = shown
             values = full.cell_data[array]
             bar = {"title": title, "n_labels": 5, "fmt": "%.0f", "vertical": True,
                    "position_x": 0.88, "position_y": 0.25, "height": 0.5, "width": 0.06}
@@ -576,9 +592,9 @@ class Viewer(QObject):
         if item is None:
             return 0
         actor = self.actors.get(item.uid, {}).get("fibres")
-        if actor is None or not actor.GetVisibility():
+        if actor is None or not actor.GetVisibility() or self.shown_fibres is None:
             return 0
-        return int(actor.GetMapper().GetInput().GetNumberOfCells())
+        return int(self.shown_fibres.n_cells)
 
     # ---------------------------------------------------------- screenshots
     def screenshot(self) -> np.ndarray:

@@ -35,7 +35,7 @@ def window(qtbot, tmp_path):
 
 
 def settle(window):
-    window.viewer.render()
+    window.viewer.render_now()
     for _ in range(3):
         QApplication.processEvents()
 

@@ -46,8 +46,7 @@ def test_run_shows_the_result_and_layer_toggles_change_it(window, qtbot, box_cas
     assert hidden > 0
     assert viewer.n_visible_fibres() == dec.n_fibres - hidden
     # What is drawn is exactly the chosen fibres.
-    shown = viewer.actors[window.scene.result.uid]["fibres"].GetMapper().GetInput()
-    ids = np.array(pv.wrap(shown).cell_data["fibre"])
+    ids = np.array(viewer.shown_fibres.cell_data["fibre"])
     assert set(ids) == set(viewer.visible_fibres(dec).tolist())
     window.inspect.set_inner_layers(set(layers))
     assert viewer.n_visible_fibres() == dec.n_fibres
