@@ -269,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         _error(exc)
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:
-        print(f"\n{PROG}: interrupted", file=sys.stderr)
+        print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

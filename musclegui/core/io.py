@@ -358,7 +358,8 @@ def load_polyline(path: str | Path, ring: bool = False) -> np.ndarray:
     The file may hold one polyline; or many line cells (typically 2-point
     segments, possibly each with its own copy of the shared points) that
     chain into one path; or bare points in order (vertex cells, or points
-    with no cells). Consecutive duplicate points are dropped.
+    with no cells); or, for a ring, one polygon. Consecutive duplicate
+    points are dropped.
 
     Parameters
     ----------
@@ -388,6 +389,10 @@ def load_polyline(path: str | Path, ring: bool = False) -> np.ndarray:
             out = points[conn]
         else:
             out = _chain(points, offsets, conn, ring, path)
+    elif ring and poly.GetNumberOfPolys() == 1 and not poly.GetNumberOfStrips():
+        # An outline stored as one polygon face: its corners are the ring.
+        _, conn = _cells(poly.GetPolys())
+        out = points[conn]
     elif poly.GetNumberOfPolys() or poly.GetNumberOfStrips():
         raise InputError(f"the file holds a surface ({poly.GetNumberOfPolys()} polygons), not a polyline "
                          f"or points", path)
@@ -415,7 +420,18 @@ def _layout_files(folder: Path) -> dict[str, Path]:
 
 
 def is_layout_name(path: str | Path) -> bool:
-    """Whether a file name is one of the case layout's (``m0``, ``f#``, ``ab#``, ...)."""
+    """Whether a file name is one of the case layout's.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    bool
+        True for ``m0``, ``f#``, ``ab#``, ``ao#``, ``aa#``, ``bb#``, ``bo#``,
+        ``ba#`` with a mesh extension (``#`` without leading zeros).
+    """
     path = Path(path)
     return path.suffix.lower() in MESH_EXTENSIONS and bool(_LAYOUT_RE.match(path.stem))
 
@@ -534,7 +550,17 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
 
 
 def polyline_polydata(points: np.ndarray) -> pv.PolyData:
-    """One open polyline through the points, in order (a ring is not closed)."""
+    """One polyline cell through the points, in order.
+
+    Parameters
+    ----------
+    points : (k, 3) array_like
+
+    Returns
+    -------
+    pyvista.PolyData
+        A ring is written open: its first point is not repeated at the end.
+    """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     lines = np.concatenate([[len(points)], np.arange(len(points))])
     return pv.PolyData(points, lines=lines)
@@ -696,7 +722,20 @@ def _jsonable(value):
 
 
 def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
-    """The content of :func:`write_report_json` as a plain dict."""
+    """The content of :func:`write_report_json` as a plain, JSON-ready dict.
+
+    Parameters
+    ----------
+    decomposition : Decomposition
+    case : MuscleCase
+        The case it was made from (for paths and area names).
+
+    Returns
+    -------
+    dict
+        Keys ``case``, ``counts``, ``areas``, ``splits``, ``exceeding_fibres``,
+        ``normals_flipped``, ``parameters``, ``notices``, ``timings_ms``, ``space``.
+    """
     d = decomposition
     areas = []
     for i, area in enumerate(case.areas):

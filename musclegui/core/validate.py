@@ -27,9 +27,17 @@ METRES_DIAGONAL = 2.0
 # --------------------------------------------------------------------------- surfaces
 
 def face_array(mesh: pv.PolyData) -> np.ndarray:
-    """The (T, 3) vertex indices of the triangles of a surface.
+    """The vertex indices of the triangles of a surface.
 
-    Polygons and strips are triangulated first; lines and vertices are ignored.
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+        Polygons and strips are triangulated first; lines and vertices are
+        ignored. The mesh is not modified.
+
+    Returns
+    -------
+    (T, 3) int64 ndarray
     """
     if mesh.n_cells == 0:
         return np.empty((0, 3), dtype=np.int64)
@@ -216,7 +224,20 @@ def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bo
 # --------------------------------------------------------------------------- polylines
 
 def drop_repeats(points: np.ndarray, ring: bool = False) -> np.ndarray:
-    """Remove consecutive duplicate points (and, for a ring, a repeated first point)."""
+    """Remove consecutive duplicate points.
+
+    Parameters
+    ----------
+    points : (k, 3) array_like
+    ring : bool
+        Also drop a last point that repeats the first.
+
+    Returns
+    -------
+    (m, 3) ndarray
+        Points closer than 1e-9 of the polyline's size to their predecessor
+        are dropped.
+    """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(points) < 2:
         return points
@@ -235,9 +256,19 @@ def _arc_length(guide: np.ndarray) -> np.ndarray:
 
 
 def resample_polyline(points: np.ndarray, count: int) -> np.ndarray:
-    """Resample a polyline to ``count`` points evenly spaced by arc length.
+    """Resample a polyline to points evenly spaced by arc length.
 
-    The end points are kept exactly; the new points lie on the polyline.
+    Parameters
+    ----------
+    points : (k, 3) array_like
+        At least 2 points with a non-zero length.
+    count : int
+        Number of points wanted (at least 2).
+
+    Returns
+    -------
+    (count, 3) ndarray
+        The end points are kept exactly; the others lie on the polyline.
     """
     points = np.asarray(points, dtype=float)
     s = _arc_length(points)

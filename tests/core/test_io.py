@@ -199,6 +199,11 @@ def test_polyline_loop_is_a_ring_not_a_guide(tmp_path):
     with pytest.raises(InputError, match="closed loop"):
         load_polyline(tmp_path / "ring.vtk")
     assert np.allclose(load_polyline(tmp_path / "ring.vtk", ring=True), ring)
+    # One polygon face is accepted as an outline ring (never as a guide).
+    write_polydata(tmp_path / "poly.vtk", pv.PolyData(ring, faces=np.concatenate([[10], np.arange(10)])))
+    assert np.array_equal(load_polyline(tmp_path / "poly.vtk", ring=True), ring)
+    with pytest.raises(InputError, match="surface"):
+        load_polyline(tmp_path / "poly.vtk")
     # A single closed polyline repeating its first point: the repeat is dropped.
     closed = pv.PolyData(ring, lines=np.concatenate([[11], np.arange(10), [0]]))
     write_polydata(tmp_path / "closed.vtk", closed)
