@@ -245,10 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     if any(a in ("-h", "--help") for a in argv):
         _parser().print_help()
         return EXIT_OK
-    try:
-        from .core.errors import CancelledError, InputError
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+    from .core.errors import CancelledError, InputError
+
     try:
         return _run(argv)
     except UsageError as exc:
