@@ -75,6 +75,7 @@ def _screenshot(app, args) -> int:
     tmp = tempfile.TemporaryDirectory()
     settings = QSettings(str(Path(tmp.name) / "settings.ini"), QSettings.IniFormat)
     window = MainWindow(settings=settings, autosave_base=False)
+    window.confirm_close = False
     window.resize(*args.size)
     window.show()
     app.processEvents()

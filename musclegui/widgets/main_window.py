@@ -89,6 +89,8 @@ class MainWindow(QMainWindow):
         self.viewer = Viewer(self.scene, self)
         self.setCentralWidget(self.viewer.widget)
         self._closing = False
+        #: Ask to save unsaved edits on close (off for tests and screenshots).
+        self.confirm_close = True
 
         self.guide_tool = PointTool(self.scene, self.undo_stack, self.viewer.pick_surface,
                                     self.viewer.world_to_display, ring=False, on_finished=self._tool_finished)
@@ -822,10 +824,20 @@ class MainWindow(QMainWindow):
             self.log(f"Screenshot saved to {self.save_screenshot(path)}.")
 
     # ================================================================ close
+    def _unsaved(self) -> bool:
+        return self.scene.muscle is not None and not self.undo_stack.isClean()
+
     def closeEvent(self, event):  # noqa: N802 (Qt API)
         if self._closing:
             event.accept()
             return
+        if self.confirm_close and self._unsaved():
+            answer = QMessageBox.question(
+                self, "Unsaved changes", "Save the project before closing?",
+                QMessageBox.Save | QMessageBox.Discard | QMessageBox.Cancel, QMessageBox.Save)
+            if answer == QMessageBox.Cancel or (answer == QMessageBox.Save and not self.save_project()):
+                event.ignore()
+                return
         self._closing = True
         self.settings.setValue("window/geometry", self.saveGeometry())
         self.settings.setValue("window/state", self.saveState())

@@ -310,8 +310,8 @@ class Viewer(QObject):
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         pad = max(float(np.linalg.norm(hi - lo)) * 0.25, self.scene_size() * 0.05)
         bounds = np.column_stack([lo - pad, hi + pad]).ravel()
-        ren = self.plotter.renderer
-        ren.ResetCamera(*bounds)
+        # pyvista's Renderer.ResetCamera ignores bounds; call VTK's own.
+        vtk.vtkRenderer.ResetCamera(self.plotter.renderer, *bounds)
         self.render()
 
     def focus_item(self, item) -> None:

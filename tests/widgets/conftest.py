@@ -26,6 +26,7 @@ def window(qtbot, tmp_path):
 
     settings = QSettings(str(tmp_path / "settings.ini"), QSettings.IniFormat)
     w = MainWindow(settings=settings, autosave_base=tmp_path / "appdata")
+    w.confirm_close = False
     w.resize(1200, 800)
     w.show()
     qtbot.waitExposed(w)
