@@ -38,7 +38,15 @@ def build_parser() -> argparse.ArgumentParser:
                    "'Start area', 'End area' (screenshots)")
     p.add_argument("--show", default="", help="comma list of extras to show: top_grid, normals, "
                    "attachment_points, splits (screenshots)")
-    p.add_argument("--hide-muscle", action="store_true", help="hide the muscle surface (screenshots)")
+    p.add_argument("--zoom", type=float, default=1.0, help="camera zoom factor after framing (screenshots)")
+    p.add_argument("--elevation", type=float, default=0.0, help="raise the camera by this many degrees "
+                   "(screenshots)")
+    p.add_argument("--azimuth", type=float, default=0.0, help="turn the camera by this many degrees "
+                   "(screenshots)")
+    p.add_argument("--dock", choices=("parameters", "inspect"), default=None,
+                   help="which right-hand panel to show (screenshots)")
+    p.add_argument("--hide", default="", help="comma list of what to hide: muscle, bones, guides, areas "
+                   "(screenshots)")
     p.add_argument("--view", choices=("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz"), default=None,
                    help="camera direction (screenshots)")
     return p
@@ -97,14 +105,28 @@ def _screenshot(app, args) -> int:
         key = extra if extra.startswith(("show_", "highlight")) else f"show_{extra}"
         if key in window.inspect.switches:
             window.inspect.switches[key].setChecked(True)
-    if args.hide_muscle and window.scene.muscle is not None:
-        window.scene.set_style(window.scene.muscle, visible=False)
+    kinds = {"muscle": "muscle", "bones": "bone", "guides": "guide", "areas": "outline"}
+    for what in filter(None, (s.strip() for s in args.hide.split(","))):
+        for item in window.scene.of_kind(kinds.get(what, what)):
+            window.scene.set_style(item, visible=False)
     if args.view:
         p = window.viewer.plotter
         {"iso": p.view_isometric, "xy": p.view_xy, "xz": p.view_xz, "yz": p.view_yz,
          "-xy": lambda: p.view_xy(negative=True), "-xz": lambda: p.view_xz(negative=True),
          "-yz": lambda: p.view_yz(negative=True)}[args.view]()
     window.viewer.reset_camera()
+    cam = window.viewer.plotter.renderer.GetActiveCamera()
+    cam.Azimuth(args.azimuth)
+    cam.Elevation(args.elevation)
+    cam.OrthogonalizeViewUp()
+    if args.zoom != 1.0:
+        cam.Zoom(args.zoom)
+    window.viewer.plotter.renderer.ResetCameraClippingRange()
+    if args.dock == "parameters":
+        window.params_dock.raise_()
+    elif args.dock == "inspect":
+        window.inspect_dock.raise_()
+    window.viewer.render_now()
     for _ in range(5):
         app.processEvents()
     out = window.save_screenshot(args.screenshot)

@@ -8,7 +8,7 @@ import numpy as np
 from PySide6.QtCore import QPoint, QRect, QSettings, QStandardPaths, Qt, QTimer
 from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QUndoStack
 from PySide6.QtWidgets import (QCheckBox, QDialog, QDialogButtonBox, QDockWidget, QFileDialog, QFormLayout,
-                               QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QScrollArea, QSpinBox,
+                               QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QScrollArea, QSpinBox, QStyle,
                                QTabWidget, QVBoxLayout)
 
 from musclegui.core.errors import InputError, MuscleGuiError
@@ -126,6 +126,8 @@ class MainWindow(QMainWindow):
         self.viewer.hovered.connect(self._show_hover)
         self.viewer.fibrePicked.connect(self._fibre_picked)
         self.resize(1400, 900)
+        self.resizeDocks([self.log_dock], [150], Qt.Vertical)
+        self.resizeDocks([self.data_dock, self.params_dock], [330, 330], Qt.Horizontal)
         self._restore_layout()
 
     # ================================================================= layout
@@ -254,6 +256,12 @@ class MainWindow(QMainWindow):
         for d in (self.data_dock, self.params_dock, self.inspect_dock, self.log_dock):
             m.addAction(d.toggleViewAction())
 
+        style = self.style()
+        for action, icon in ((self.act_open, QStyle.SP_DialogOpenButton), (self.act_save, QStyle.SP_DialogSaveButton),
+                             (self.act_undo, QStyle.SP_ArrowBack), (self.act_redo, QStyle.SP_ArrowForward),
+                             (self.act_run, QStyle.SP_MediaPlay), (self.act_cancel, QStyle.SP_MediaStop),
+                             (self.act_reset_camera, QStyle.SP_BrowserReload)):
+            action.setIcon(style.standardIcon(icon))
         tb = self.addToolBar("Main")
         tb.setObjectName("main_toolbar")
         for a in (self.act_open, self.act_save, None, self.act_undo, self.act_redo, None, self.act_new_guide,
@@ -578,10 +586,13 @@ class MainWindow(QMainWindow):
         probs = guide_problems([g.points for g in guides], muscle)
         marks: dict[int, list] = {}
         entries = []
+        seen = set()
         for p in probs:
             g = guides[p.guide]
             marks.setdefault(g.uid, []).extend([None] if p.points is None else list(p.points))
-            entries.append((p.message, ("guide", g.uid, p.points)))
+            if p.message not in seen:  # a crossing is marked on both guides but listed once
+                seen.add(p.message)
+                entries.append((p.message, ("guide", g.uid, p.points)))
         self.viewer.show_problems(marks)
         self.log_panel.set_warnings("guides", entries)
         self.guide_problems = probs

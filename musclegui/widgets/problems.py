@@ -120,8 +120,9 @@ def guide_problems(guides: list[np.ndarray], muscle: pv.PolyData | None = None,
                 hit = np.argwhere(dist < tol)
                 if len(hit):
                     si, sj = hit[0]
-                    problems.append(Problem("crossing", f"Guides {i} and {j} cross.", i, (int(si), int(si) + 1)))
-                    problems.append(Problem("crossing", f"Guides {j} and {i} cross.", j, (int(sj), int(sj) + 1)))
+                    message = f"Guides {i} and {j} cross."
+                    problems.append(Problem("crossing", message, i, (int(si), int(si) + 1)))
+                    problems.append(Problem("crossing", message, j, (int(sj), int(sj) + 1)))
 
         dirs = np.array([gs[i][-1] - gs[i][0] for i in usable])
         mean = dirs.sum(axis=0)

@@ -355,6 +355,8 @@ class Viewer(QObject):
 
     def _on_removed(self, item) -> None:
         self._remove_actors(item.uid)
+        if isinstance(item, ResultItem):
+            self._clear_scalar_bars()
         self._problems.pop(item.uid, None)
         self.render()
 
@@ -502,8 +504,13 @@ class Viewer(QObject):
             keep |= inner & np.isin(layer, sorted(o.layers))
         return np.flatnonzero(keep)
 
+    def _clear_scalar_bars(self) -> None:
+        for title in list(self.plotter.scalar_bars.keys()):
+            self.plotter.remove_scalar_bar(title, render=False)
+
     def _build_result(self, item: ResultItem) -> None:
         self._remove_actors(item.uid)
+        self._clear_scalar_bars()
         self.shown_fibres = None
         dec = item.decomposition
         if dec is None or not dec.fibres:
