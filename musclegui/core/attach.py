@@ -13,6 +13,7 @@ from typing import Callable
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
 
 from .errors import CancelledError, Notice
 from .model import Side
@@ -135,18 +136,221 @@ def cost_matrix(p1: np.ndarray, p2: np.ndarray, points: np.ndarray) -> np.ndarra
     return dist * np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def match(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, point_area: np.ndarray) -> SideMatch:
-    """Optimal assignment of fibre ends to attachment points (Hungarian method).
+#: Above this many fibre-point pairs the matching runs on a sparse candidate graph.
+DENSE_LIMIT = 250_000
+#: Candidate points per fibre end (and fibre ends per point) in the sparse matching.
+NEIGHBOURS = 24
+#: Largest relative excess over the optimal cost the auction may stop at.
+AUCTION_TOLERANCE = 4e-3
+#: Every how many-th end and point the coarse matching that predicts targets uses.
+COARSE_STRIDE = 8
 
-    The matrix is rectangular (more points than fibres);
+
+def _edge_costs(p1, p2, points, rows, cols):
+    u = p1 - p2
+    u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+    w = points[cols] - p1[rows]
+    dist = np.linalg.norm(w, axis=1)
+    cos = np.einsum("ij,ij->i", u[rows], w) / np.maximum(dist, 1e-300)
+    return dist * np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def match_dense(p1: np.ndarray, p2: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Optimal assignment over the full cost matrix (Hungarian method).
+
+    The matrix is rectangular (at least as many points as fibres);
     :func:`scipy.optimize.linear_sum_assignment` solves it directly.
+
+    Returns
+    -------
+    (F,) int ndarray
+        Point assigned to every fibre end.
     """
     cost = cost_matrix(p1, p2, points)
     rows, cols = linear_sum_assignment(cost)
     point = np.empty(len(p1), dtype=np.int64)
     point[rows] = cols
+    return point
+
+
+def _zorder(unit: np.ndarray) -> np.ndarray:
+    """Indices of points in [0, 1]^3 in Z-order (Morton) order."""
+    q = np.minimum((unit * 1023).astype(np.uint64), 1023)
+    code = np.zeros(len(q), dtype=np.uint64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
+    return np.argsort(code, kind="stable")
+
+
+def _unit(x: np.ndarray, box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    lo, span = box
+    return (x - lo) / span
+
+
+def predicted_targets(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, stride: int = COARSE_STRIDE) -> np.ndarray:
+    """Where each fibre end will roughly attach, from a coarse version of the same matching.
+
+    Every ``stride``-th end and point along a Z-order curve are matched
+    (recursively, by :func:`assign`), and each end takes the mean
+    displacement of its three nearest coarse ends. The optimal matching
+    moves ends a long way when the area's shape differs from the muscle's
+    cross-section, so candidates picked near the ends themselves miss a
+    third of the optimal pairs; candidates near these predictions miss few.
+    """
+    both = np.concatenate([p1, points])
+    box = (both.min(0), np.maximum(np.ptp(both, axis=0), 1e-30))
+    of = _zorder(_unit(p1, box))[::stride]
+    op = _zorder(_unit(points, box))[::stride]
+    coarse = assign(p1[of], p2[of], points[op])
+    disp = points[op][coarse] - p1[of]
+    _, nb = cKDTree(p1[of]).query(p1, k=min(3, len(of)))
+    nb = nb.reshape(len(p1), -1)
+    return p1 + disp[nb].mean(axis=1)
+
+
+def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree, neighbours: int):
+    """Candidate points of every fibre end, padded with -1 into an (F, W) array.
+
+    Each end gets the points nearest its predicted target, and each point
+    the ends whose predictions are nearest to it, which gives every point a
+    way in (a side with as many points as ends uses them all). Pairing
+    ends and points in Z-order adds one full assignment, so the candidate
+    graph always has one.
+    """
+    f, p = len(p1), len(points)
+    pred = predicted_targets(p1, p2, points)
+    _, fwd = tree.query(pred, k=min(neighbours, p))
+    fwd = fwd.reshape(f, -1)
+    _, back = cKDTree(pred).query(points, k=min(neighbours, f))
+    back = back.reshape(p, -1)
+    both = np.concatenate([p1, points])
+    box = (both.min(0), np.maximum(np.ptp(both, axis=0), 1e-30))
+    chain_f = _zorder(_unit(p1, box))
+    chain_p = _zorder(_unit(points, box))[np.linspace(0, p - 1, f).round().astype(np.int64)]
+    rows = np.concatenate([np.repeat(np.arange(f), fwd.shape[1]), back.ravel(), chain_f])
+    cols = np.concatenate([fwd.ravel(), np.repeat(np.arange(p), back.shape[1]), chain_p])
+    key = np.unique(rows * p + cols)
+    rows, cols = key // p, key % p
+    counts = np.bincount(rows, minlength=f)
+    slot = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)
+    cand = np.full((f, counts.max()), -1, dtype=np.int64)
+    cand[rows, slot] = cols
+    return cand
+
+
+def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree | None = None,
+                  neighbours: int = NEIGHBOURS, tolerance: float = AUCTION_TOLERANCE) -> np.ndarray | None:
+    """Near-optimal assignment on a sparse candidate graph by Bertsekas's auction algorithm.
+
+    Written by hand, vectorised over all unassigned fibre ends at once
+    (Jacobi bidding), because neither of scipy's solvers scales here: the
+    dense Hungarian method grows with the cube of the fibre count (1.5 s
+    for 1,700 fibres on this machine) and its sparse LAPJV
+    (``min_weight_full_bipartite_matching``) took longer still on these
+    geometric costs. Each end may take one of its nearest points (see
+    :func:`_candidates`). The auction ends epsilon-optimal: the total cost is
+    within F * epsilon of the best assignment on the candidate graph, and
+    epsilon is chosen as ``tolerance`` times a lower bound of that cost over
+    F. With as many points as ends, epsilon-scaling speeds it up; with more
+    points than ends the prices must start from zero (one phase).
+
+    Returns
+    -------
+    (F,) int ndarray or None
+        Point of every fibre end, or None when the candidate graph has no
+        full assignment (the caller then solves the dense problem).
+    """
+    f, p = len(p1), len(points)
+    tree = tree if tree is not None else cKDTree(points)
+    cand = _candidates(p1, p2, points, tree, neighbours)
+    valid = cand >= 0
+    rows = np.repeat(np.arange(f), cand.shape[1]).reshape(cand.shape)
+    cost = np.full(cand.shape, np.inf)
+    cost[valid] = _edge_costs(p1, p2, points, rows[valid], cand[valid])
+    finite_max = float(cost[valid].max())
+    lower = float(np.min(cost, axis=1).sum())
+    eps_final = max(tolerance * lower / f, 1e-12 * (finite_max + 1.0))
+    # No full assignment exists once some price climbs past what any cost could justify.
+    price_cap = 4.0 * (finite_max + eps_final) * f + 1.0
+    cand_safe = np.where(valid, cand, 0)
+    price = np.zeros(p)
+    # Start at about the mean cost per end; each phase divides epsilon by 8.
+    eps = max(lower / f, eps_final) if p == f else eps_final
+    owner = np.full(p, -1, dtype=np.int64)
+    assigned = np.full(f, -1, dtype=np.int64)
+    slot = np.full(f, -1, dtype=np.int64)
+    free = np.arange(f)
+    while True:
+        while len(free):
+            val = cost[free] + price[cand_safe[free]]
+            best = np.argmin(val, axis=1)
+            v1 = val[np.arange(len(free)), best]
+            val[np.arange(len(free)), best] = np.inf
+            v2 = val.min(axis=1)
+            v2 = np.where(np.isfinite(v2), v2, v1 + finite_max + eps)
+            obj = cand_safe[free, best]
+            bid = price[obj] + (v2 - v1) + eps
+            # The highest bid on each object wins it.
+            order = np.lexsort((-bid, obj))
+            first = np.concatenate([[True], obj[order][1:] != obj[order][:-1]])
+            win = order[first]
+            wobj, wper, wbid = obj[win], free[win], bid[win]
+            if wbid.max() > price_cap:
+                return None
+            losers = owner[wobj]
+            losers = losers[losers >= 0]
+            assigned[losers] = -1
+            owner[wobj] = wper
+            assigned[wper] = wobj
+            slot[wper] = best[win]
+            price[wobj] = wbid
+            keep = np.ones(len(free), dtype=bool)
+            keep[win] = False
+            free = np.concatenate([free[keep], losers])
+        if eps <= eps_final:
+            return assigned
+        eps = max(eps / 8.0, eps_final)
+        # Warm start: only the ends whose assignment is no longer eps-optimal bid again.
+        val = cost + price[cand_safe]
+        mine = val[np.arange(f), slot]
+        loose = mine > val.min(axis=1) + eps
+        free = np.flatnonzero(loose)
+        owner[assigned[free]] = -1
+        assigned[free] = -1
+
+
+def assign(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree | None = None,
+           sparse: bool | None = None) -> np.ndarray:
+    """Point index of every fibre end: the full Hungarian method, or the sparse auction when large."""
+    use_sparse = len(p1) * len(points) > DENSE_LIMIT if sparse is None else sparse
+    point = match_auction(p1, p2, points, tree) if use_sparse else None
+    return match_dense(p1, p2, points) if point is None else point
+
+
+def match(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, point_area: np.ndarray,
+          tree: cKDTree | None = None, sparse: bool | None = None) -> SideMatch:
+    """Assign fibre ends to attachment points at the least total cost.
+
+    Parameters
+    ----------
+    p1, p2 : (F, 3) arrays
+        Fibre ends and the vertices just inside them.
+    points : (P, 3) array
+        The side's attachment points, P >= F.
+    point_area : (P,) int array
+        Area of each point.
+    tree : cKDTree, optional
+        KD-tree of ``points``, reused across bend-check rounds.
+    sparse : bool, optional
+        Force the sparse auction (True) or the full Hungarian method
+        (False); by default the auction is used above :data:`DENSE_LIMIT`
+        pairs.
+    """
+    point = assign(p1, p2, points, tree, sparse)
     target = points[point]
-    return SideMatch(point, target, point_area[point], bend_angles(p1, p2, target), float(cost[rows, cols].sum()))
+    cost = _edge_costs(p1, p2, points, np.arange(len(p1)), point)
+    return SideMatch(point, target, point_area[point], bend_angles(p1, p2, target), float(cost.sum()))
 
 
 def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[np.ndarray, np.ndarray]],
@@ -181,6 +385,7 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
     rounds = {}
     for side in (Side.START, Side.END):
         points, area = side_points[side]
+        tree = cKDTree(points)
         from_end = side is Side.END
         col = 1 if from_end else 0
         r = 0
@@ -188,7 +393,7 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
             if cancel is not None and cancel():
                 raise CancelledError("cancelled while attaching fibres")
             p1, p2, _ = point_at(fibres, lengths, window[:, col], from_end)
-            res = match(p1, p2, points, area)
+            res = match(p1, p2, points, area, tree)
             if r >= max_rounds or not (res.angle > threshold).any():
                 break
             # Shorten every fibre of this side by its depth, then match again.

@@ -193,6 +193,8 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     mark("smoothing")
     timings["total"] = timings["smoothing"]
 
+    # The command line checks the case itself before calling us; say each thing once.
+    notices = list(dict.fromkeys(notices))
     return Decomposition(
         fibres=fibres, layer=vol.layer, depth=vol.depth, group=vol.group, column=vol.column,
         start_area=att.start.area, end_area=att.end.area,
