@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "(screenshots)")
     p.add_argument("--azimuth", type=float, default=0.0, help="turn the camera by this many degrees "
                    "(screenshots)")
+    p.add_argument("--focus", choices=("all", "muscle"), default="all",
+                   help="frame everything or just the muscle (screenshots)")
     p.add_argument("--dock", choices=("parameters", "inspect"), default=None,
                    help="which right-hand panel to show (screenshots)")
     p.add_argument("--hide", default="", help="comma list of what to hide: muscle, bones, guides, areas "
@@ -115,6 +117,8 @@ def _screenshot(app, args) -> int:
          "-xy": lambda: p.view_xy(negative=True), "-xz": lambda: p.view_xz(negative=True),
          "-yz": lambda: p.view_yz(negative=True)}[args.view]()
     window.viewer.reset_camera()
+    if args.focus == "muscle" and window.scene.muscle is not None:
+        window.viewer.focus_item(window.scene.muscle)
     cam = window.viewer.plotter.renderer.GetActiveCamera()
     cam.Azimuth(args.azimuth)
     cam.Elevation(args.elevation)

@@ -442,7 +442,9 @@ class Viewer(QObject):
         if len(pts):
             self._add(item, "line", _polyline(pts, closed=item.closed), color=item.colour, line_width=4,
                       render_lines_as_tubes=True, pickable=False)
-            self._add(item, "points", pv.PolyData(pts), color=item.colour, point_size=self._point_size(),
+            # Rings read from files can have dozens of points; smaller handles keep the area visible.
+            size = self._point_size() if len(pts) <= 16 else self._point_size() - 4
+            self._add(item, "points", pv.PolyData(pts), color=item.colour, point_size=size,
                       render_points_as_spheres=True, pickable=False)
         if item.area is not None and item.area.n_points:
             # Lifted a hair towards the viewer in depth so it does not z-fight with the bone.
