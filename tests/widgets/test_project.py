@@ -86,6 +86,9 @@ def test_save_project_round_trip(window, box_case, tmp_path):
     case = load_case(out)  # what the command line reads
     assert len(case.guides) == 4 and len(case.areas) == 2
     assert np.allclose(case.guides[1], g.points)
+    from musclegui.cli import main as cli_main
+    assert cli_main([str(out), "-q"]) == 0
+    assert pv.read(out / "output.vtk").n_cells > 0
 
     window.scene.clear()
     assert window.open_case_folder(out)
@@ -146,7 +149,7 @@ def test_live_problem_markers(window, box_case):
     probs = window.check_guides()
     off = [p for p in probs if p.code == "off-surface"]
     assert off and off[0].points == (2,)
-    assert window.log_panel.warnings.count() >= len(probs)
+    assert window.log_panel.warnings.count() == len({p.message for p in probs})
 
 
 def test_parameters_panel_tooltips_and_defaults(window):

@@ -152,3 +152,35 @@ def test_outline_on_a_bone_shows_its_area(window, driver, box_case):
     window.undo_stack.undo()
     area3 = outline.area.compute_cell_sizes(length=False, volume=False)["Area"].sum()
     assert abs(area3 - area) < 1e-9
+
+
+def test_outline_that_cannot_be_cut_says_why_and_shows_the_fallback(window, driver, box_case, tmp_path):
+    import pyvista as pv
+
+    from musclegui.core.io import write_polydata
+    from musclegui.widgets.scene import BONE
+
+    _top_view(window, box_case)
+    # A bone plate with a hole in the middle of its top face: the ring around it cannot be cut.
+    plate = pv.Box(bounds=(-8, 0, -5, 25, -5, 15), level=10, quads=False).triangulate().clean()
+    centres = plate.cell_centers().points
+    hole = np.linalg.norm(centres[:, :2] - [-4, 10], axis=1) < 1.5
+    hole &= centres[:, 2] > 14.9
+    holed = plate.remove_cells(np.flatnonzero(hole)).extract_surface(algorithm=None)
+    path = tmp_path / "holed.vtk"
+    write_polydata(path, holed)
+    for b in list(window.scene.bones):
+        window.scene.set_style(b, visible=False)
+    bone = window.import_mesh(path, BONE, options={})
+    assert bone is not None
+    settle(window)
+    outline = window.new_outline(bone, Side.END)
+    for p in ([-7, 5, 15], [-1, 5, 15], [-1, 15, 15], [-7, 15, 15]):
+        driver.click(p)
+    driver.key(Qt.Key_Return)
+    assert outline.closed and outline.fallback
+    assert "hole" in outline.reason
+    assert outline.area is not None and outline.area.n_cells > 0
+    assert "area" in window.viewer.actors[outline.uid]
+    assert "fallback" in window.data_tree.row_for(outline).text(0)
+    assert outline.reason in window.log_panel.text.toPlainText()
