@@ -152,11 +152,26 @@ class MeshQuery:
         -------
         (N,) ndarray
         """
+        return self.depths_and_entries(origins, directions)[0]
+
+    def depths_and_entries(self, origins: np.ndarray, directions: np.ndarray):
+        """:meth:`depths`, and where each ray's line enters the muscle nearest its origin.
+
+        Returns
+        -------
+        depth : (N,) ndarray
+            As :meth:`depths`.
+        entry : (N,) ndarray
+            Signed distance along the ray to the start of the first inside
+            segment that ends in front of the origin: negative when the
+            origin is inside the muscle, NaN when the ray meets no muscle.
+        """
         origins = np.asarray(origins, dtype=float).reshape(-1, 3)
         out = np.zeros(len(origins))
+        entry = np.full(len(origins), np.nan)
         ray, t, sign = self.cast(origins, directions)
         if len(ray) < 2:
-            return out
+            return out, entry
         # Nesting level after each hit: entries raise it, exits lower it.
         level = np.cumsum(-sign)
         first = np.flatnonzero(np.concatenate([[True], ray[1:] != ray[:-1]]))
@@ -165,7 +180,15 @@ class MeshQuery:
         inside = same & (level[:-1] > 0)
         seg = np.clip(t[1:] - np.maximum(t[:-1], 0.0), 0.0, None) * inside
         np.add.at(out, ray[:-1], seg)
-        return out
+        # Start of the inside run that the first segment ending ahead of the origin belongs to.
+        starts = np.flatnonzero(inside & (np.concatenate([[True], ~inside[:-1]]) | ~np.concatenate([[False], same[:-1]])))
+        run_start = np.maximum.accumulate(np.where(np.isin(np.arange(len(inside)), starts), np.arange(len(inside)), 0))
+        ahead = np.flatnonzero(inside & (t[1:] > 0))
+        if len(ahead):
+            r = ray[ahead]
+            firsts = np.unique(r, return_index=True)[1]
+            entry[r[firsts]] = t[run_start[ahead[firsts]]]
+        return out, entry
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Whether each point is inside the closed surface."""

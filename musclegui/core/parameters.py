@@ -51,6 +51,9 @@ class Parameters:
         Seed of every random choice; the same seed gives the same output.
     direction_tests : int
         Random top vertices used by the normal-direction test.
+    snap_top_fibres : bool
+        Move the interpolated top-surface vertices onto the muscle surface
+        along their slice normal (not in the thesis; False reproduces it).
     """
 
     interpolation_subdivision: int = 10
@@ -68,6 +71,7 @@ class Parameters:
     max_rounds: int = 10
     seed: int = 0
     direction_tests: int = 15
+    snap_top_fibres: bool = True
 
     def __post_init__(self):
         for name in ("interpolation_subdivision", "surface_subdivision", "volume_subdivision"):

@@ -17,7 +17,7 @@ from .model import Decomposition, MuscleCase, Side
 from .parameters import Parameters
 from .smooth import assemble, smooth
 from .surface import slice_normals, top_grid
-from .thickness import direction_test, resolve_splits, sample_thickness
+from .thickness import direction_test, lay_on_surface, resolve_splits, sample_thickness
 from .validate import check_case, common_guides
 from .volume import build_volume, fibre_count
 
@@ -170,6 +170,8 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     thickness = sample_thickness(query, grid.points, normals)
     split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, cancel)
     notices += split.notices
+    if params.snap_top_fibres:
+        lay_on_surface(query, grid, normals, thickness, min_depth)
     mark("sampling")
 
     # Stage 5: the volume.

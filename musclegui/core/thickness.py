@@ -184,3 +184,36 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
             f"(first: slice {still[0][0]}, between guides {still[0][1]} and {still[0][1] + 1})",
             slice=still[0][0], guide=still[0][1]))
     return result
+
+
+def lay_on_surface(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
+                   min_depth: float, reach: float = 0.25) -> int:
+    """Move the interpolated top vertices onto the muscle's surface along their slice normal.
+
+    The cross-splines run between guide vertices on the surface, so the
+    fibres between guides float a little above a convex surface and sink a
+    little below a concave one (a millimetre on the bipennate sample). Each
+    such vertex moves to where its normal line enters the muscle, if that is
+    within ``reach`` of its thickness; the thickness is then measured from
+    there. Guide vertices and vertices over a split are left alone. This is
+    not in the thesis (``snap_top_fibres=False`` turns it off); it keeps the
+    top layer on the top surface, as the thesis intends.
+
+    Returns
+    -------
+    int
+        Number of vertices moved. ``grid.points`` and ``thickness`` are updated in place.
+    """
+    n, m = thickness.shape
+    cols = np.setdiff1d(np.arange(n), grid.guide_column)
+    if not len(cols):
+        return 0
+    pts = grid.points[cols].reshape(-1, 3)
+    dirs = np.broadcast_to(normals[None], (len(cols), m, 3)).reshape(-1, 3)
+    depth, entry = query.depths_and_entries(pts, dirs)
+    new_depth = depth + np.clip(-np.nan_to_num(entry), 0.0, None)
+    move = np.isfinite(entry) & (depth >= min_depth) & (np.abs(entry) <= reach * new_depth)
+    pts = pts + dirs * np.where(move, entry, 0.0)[:, None]
+    grid.points[cols] = pts.reshape(len(cols), m, 3)
+    thickness[cols] = np.where(move, new_depth, thickness[cols].ravel()).reshape(len(cols), m)
+    return int(move.sum())

@@ -1,0 +1,147 @@
+"""The whole method on every bundled sample muscle, checked geometrically.
+
+What is asserted on each sample (issue 2, "How we will know"):
+the documented fibre count; at least 99 % of the points of each fibre's inner
+90 % inside the muscle (0.5 mm tolerance); both ends on an area of their own
+side; no two fibres closer than 15 % of the median spacing in the belly; bends
+within the threshold after shortening, or a notice naming every fibre that is
+not; and the same output for the same seed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from musclegui.core import Parameters, decompose, load_case
+from musclegui.core.geometry import MeshQuery
+from musclegui.core.model import Side
+
+ROOT = Path(os.environ.get("MUSCLEGUI_SAMPLES", Path(__file__).resolve().parents[2] / "resources" / "samples"))
+SAMPLES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus"]
+
+
+@lru_cache(maxsize=None)
+def run(name: str, seed: int = 0):
+    folder = ROOT / name
+    assert (folder / "m0.vtk").exists(), f"sample {name} is missing from {ROOT}"
+    case = load_case(folder)
+    meta = json.loads((folder / "sample.json").read_text())
+    return case, meta, decompose(case, Parameters(seed=seed))
+
+
+def inner(fibre: np.ndarray, keep: float = 0.9) -> np.ndarray:
+    cut = int(round(len(fibre) * (1 - keep) / 2))
+    return fibre[cut:len(fibre) - cut]
+
+
+def plane_crossings(fibres, origin, normal):
+    """First crossing of every fibre with a plane (NaN where a fibre does not cross it)."""
+    out = np.full((len(fibres), 3), np.nan)
+    for k, f in enumerate(fibres):
+        s = (f - origin) @ normal
+        idx = np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) <= 0)
+        if len(idx):
+            i = idx[0]
+            w = s[i] / (s[i] - s[i + 1]) if s[i] != s[i + 1] else 0.0
+            out[k] = f[i] + w * (f[i + 1] - f[i])
+    return out
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_fibre_count_is_the_documented_one(name):
+    case, meta, result = run(name)
+    assert result.n_fibres == meta["expected_fibres_default"]
+    assert result.n_fibres == (5 * (len(case.guides) - 1) + 1) * 6 + 2 * 4
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_fibres_lie_inside_the_muscle(name):
+    case, _, result = run(name)
+    q = MeshQuery(case.muscle)
+    pts = np.concatenate([inner(f) for f in result.fibres])
+    inside = q.signed_distance(pts) < 0.5
+    assert inside.mean() >= 0.99, f"{name}: only {inside.mean():.2%} of the fibre points are inside"
+    # And no fibre strays far: every fibre keeps most of its inner part inside.
+    worst = min((q.signed_distance(inner(f)) < 0.5).mean() for f in result.fibres)
+    assert worst >= 0.7, f"{name}: a fibre has only {worst:.0%} of its inner points inside"
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_both_ends_lie_on_an_area_of_their_own_side(name):
+    case, _, result = run(name)
+    for attr, end, side in (("start_area", 0, Side.START), ("end_area", -1, Side.END)):
+        areas = getattr(result, attr)
+        assert all(case.areas[a].side is side for a in areas)
+        patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
+        for k, f in enumerate(result.fibres):
+            d = abs(patches[areas[k]].signed_distance(f[end][None])[0])
+            assert d < 1e-6, f"{name}: fibre {k}'s {side.name} end is {d} off its area"
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_no_two_fibres_crowd_each_other_in_the_belly(name):
+    case, meta, result = run(name)
+    plane = meta["belly_plane"]
+    pts = plane_crossings(result.fibres, np.array(plane["origin"]), np.array(plane["normal"]))
+    pts = pts[np.isfinite(pts[:, 0])]
+    assert len(pts) >= 0.9 * result.n_fibres
+    nn = cKDTree(pts).query(pts, k=2)[0][:, 1]
+    assert nn.min() >= 0.15 * np.median(nn), f"{name}: two fibres {nn.min():.3g} apart, median spacing {np.median(nn):.3g}"
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_bends_are_within_the_threshold_or_reported(name):
+    _, _, result = run(name)
+    threshold = result.params.pennation_threshold
+    bad = np.flatnonzero((result.start_angle > threshold) | (result.end_angle > threshold))
+    assert np.array_equal(bad, result.exceeding)
+    if len(bad):
+        reported = [n for n in result.notices if n.code == "bend-exceeds"]
+        assert reported and set(bad.tolist()) <= set(reported[0].fibres)
+
+
+@pytest.mark.parametrize("name", ["box", "two_head", "pennate"])
+def test_same_seed_same_output(name):
+    case, _, first = run(name)
+    again = decompose(case, Parameters(seed=0))
+    assert len(again.fibres) == len(first.fibres)
+    assert all(np.array_equal(a, b) for a, b in zip(first.fibres, again.fibres))
+
+
+def test_two_head_splits_and_fills_both_heads():
+    case, meta, result = run("two_head")
+    assert result.splits, "no split was found between the heads"
+    gaps = {s.gap for s in result.splits}
+    assert gaps <= set(meta["split_gaps"]) and gaps
+    starts = case.areas_on(Side.START)
+    assert len(starts) == 2
+    counts = np.array([np.count_nonzero(result.start_area == a) for a in starts])
+    # Both heads get fibres, each at least a quarter of them.
+    assert counts.min() >= 0.25 * result.n_fibres, counts
+    # No fibre passes through the gap: every fibre point is inside the muscle (gap is outside).
+    q = MeshQuery(case.muscle)
+    allpts = np.concatenate([inner(f) for f in result.fibres])
+    assert (q.signed_distance(allpts) < 0.5).mean() > 0.995
+
+
+def test_four_head_fills_every_head():
+    case, _, result = run("four_head")
+    starts = case.areas_on(Side.START)
+    assert len(starts) == 4
+    counts = np.array([np.count_nonzero(result.start_area == a) for a in starts])
+    assert counts.min() > 0, counts
+    assert len({s.gap for s in result.splits}) >= 3
+
+
+def test_pennate_needs_shortening():
+    _, _, result = run("pennate")
+    assert result.shortening_rounds >= 1
+    # The rounds shortened deep fibres more than top ones, and bends end within the threshold or are reported.
+    assert np.all((result.end_angle <= result.params.pennation_threshold) | result.end_exceeds)
