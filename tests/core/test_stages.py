@@ -314,3 +314,26 @@ def test_assemble_and_smooth():
     for p, d in zip(polys, dense):
         assert len(d) == (len(p) - 1) * 10 + 1
         assert np.allclose(d[::10], p)  # the spline passes through every vertex
+
+
+def test_interpolated_top_vertices_are_laid_onto_a_curved_surface():
+    from musclegui.core.thickness import lay_on_surface
+    # A half-cylinder muscle (axis along x, radius 15): guides on its curved top.
+    cyl = pv.Cylinder(center=(50, 0, 0), direction=(1, 0, 0), radius=15, height=100, resolution=120,
+                      capping=True).triangulate().subdivide(2).clean()
+    th = np.radians([60, 75, 90, 105, 120])
+    x = np.linspace(5, 95, 11)
+    guides = np.stack([np.column_stack([x, 15 * np.cos(t) * np.ones_like(x), 15 * np.sin(t) * np.ones_like(x)])
+                       for t in th])
+    q = MeshQuery(cyl)
+    guides = guides + 0.0
+    grid = top_grid(guides, 5, "catmull-rom")
+    normals = -slice_normals(grid.points) if slice_normals(grid.points)[0, 2] > 0 else slice_normals(grid.points)
+    thick = sample_thickness(q, grid.points, normals)
+    before = np.abs(q.signed_distance(grid.points.reshape(-1, 3)))
+    moved = lay_on_surface(q, grid, normals, thick, 1.0)
+    after = np.abs(q.signed_distance(grid.points.reshape(-1, 3)))
+    assert moved > 0
+    assert after.max() < 1e-6 < before.max()
+    assert np.array_equal(grid.points[grid.guide_column], guides)  # guides untouched
+    assert np.allclose(thick, sample_thickness(q, grid.points, normals))
