@@ -375,7 +375,8 @@ class MainWindow(QMainWindow):
         except (MuscleGuiError, OSError, ValueError) as exc:
             self.error("Cannot import mesh", str(exc))
             return None
-        if options is None:
+        asked = options is None
+        if asked:
             dialog = ImportDialog(path, mesh, self)
             if dialog.exec() != QDialog.Accepted:
                 return None
@@ -392,8 +393,11 @@ class MainWindow(QMainWindow):
         self.log(f"Imported {path.name} as {kind}: {cleaned.n_points} points, {cleaned.n_cells} triangles.")
         for line in changes:
             self.log(f"  {line}")
-        if changes and options is not None and self.isVisible():
+        if changes:
             self.statusBar().showMessage(f"{path.name}: " + " ".join(changes), 10000)
+            if asked:
+                QMessageBox.information(self, f"Imported {path.name}", "What the import changed:\n\n"
+                                        + "\n".join(changes))
         self._remember(path.parent, recent=False)
         if kind == MUSCLE:
             self.viewer.reset_camera()

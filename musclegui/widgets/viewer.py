@@ -195,8 +195,11 @@ class Viewer(QObject):
             actor = self.actors.get(item.uid, {}).get("mesh")
             if actor is None:
                 return None
+            data = actor.GetMapper().GetInput()
+            if data is None or data.GetNumberOfCells() == 0:
+                return None  # the mapper's pipeline has not run yet; the picker then tests every cell
             loc = vtk.vtkStaticCellLocator()
-            loc.SetDataSet(actor.GetMapper().GetInput())
+            loc.SetDataSet(data)
             loc.BuildLocator()
             self.locators[item.uid] = loc
         return loc

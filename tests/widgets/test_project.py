@@ -177,3 +177,28 @@ def test_command_line_screenshot(qapp, box_case, tmp_path):
     ptr = img.convertToFormat(QImage.Format_RGB888)
     arr = np.frombuffer(ptr.constBits(), np.uint8).reshape(650, ptr.bytesPerLine())[:, :900 * 3]
     assert len(np.unique(arr.reshape(-1, 3), axis=0)) > 200
+
+
+def test_import_dialog_offers_cleaning_and_reports_changes(window, tmp_path, monkeypatch):
+    from musclegui.widgets import main_window as mw
+
+    mesh = pv.Sphere(theta_resolution=200, phi_resolution=200).merge(
+        pv.Sphere(radius=0.1, center=(3, 0, 0)), merge_points=False)
+    path = tmp_path / "big.stl"
+    mesh.save(path)
+    seen = {}
+
+    def fake_exec(dialog):
+        seen["decimate"] = dialog.decimate.isChecked()
+        seen["target"] = dialog.target.value()
+        dialog.target.setValue(5000)
+        dialog.decimate.setChecked(True)
+        return mw.QDialog.Accepted
+
+    shown = []
+    monkeypatch.setattr(mw.ImportDialog, "exec", fake_exec)
+    monkeypatch.setattr(QMessageBox, "information", lambda parent, title, text: shown.append(text))
+    item = window.import_mesh(path, BONE)
+    assert mesh.n_cells > 40000 and seen == {"decimate": True, "target": 20000}  # heavy: decimation offered
+    assert item is not None and item.mesh.n_cells <= 6000
+    assert shown and "Decimated" in shown[0] and "largest of 2 shells" in shown[0]
