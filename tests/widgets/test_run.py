@@ -161,3 +161,42 @@ def test_export_round_trip(window, qtbot, box_case, tmp_path):
     assert sorted(p.name for p in written) == ["aa0.vtk", "ba0.vtk"]
     for p, o in zip(written, window.scene.outlines):
         assert pv.read(p).n_cells == o.area.n_cells
+
+
+def test_a_run_on_bad_input_reports_and_keeps_the_window(window, qtbot, box_case, monkeypatch):
+    from PySide6.QtWidgets import QMessageBox
+
+    assert window.open_case_folder(box_case)
+    shown = []
+    monkeypatch.setattr(QMessageBox, "warning", lambda parent, title, text: shown.append(text))
+    for g in list(window.scene.guides)[1:]:
+        window.delete_item(g)
+    with qtbot.waitSignal(window.runner.failed, timeout=30000):
+        window.run()
+    qtbot.waitUntil(lambda: not window.runner.busy, timeout=10000)
+    assert shown and "guide" in shown[0].lower()
+    assert window.scene.result is None
+    for _ in range(3):
+        window.undo_stack.undo()
+    dec = _run(window, qtbot)
+    assert dec.n_fibres > 0
+
+
+def test_fibres_over_the_bend_threshold_are_highlighted_and_listed(window, qtbot, box_case):
+    assert window.open_case_folder(box_case)
+    window.parameters.editors["pennation_threshold"].setValue(5.0)   # degrees: most ends bend more
+    window.parameters.editors["max_rounds"].setValue(0)
+    dec = _run(window, qtbot)
+    bad = dec.exceeding
+    assert len(bad) > 0
+    actor = window.viewer.actors[window.scene.result.uid]["exceeding"]
+    assert pv.wrap(actor.GetMapper().GetInput()).n_cells == len(bad)
+    rows = [window.log_panel.warnings.item(i) for i in range(window.log_panel.warnings.count())]
+    fibre_rows = [r for r in rows if r.text().startswith("Fibre ")]
+    assert len(fibre_rows) == min(len(bad), 200)
+    window.log_panel.warnings.itemClicked.emit(fibre_rows[0])
+    i = fibre_rows[0].data(0x0100)[1]
+    assert f"Fibre {i}" in window.inspect.picked.text()
+    f = dec.fibres[i]
+    focal = np.array(window.viewer.plotter.renderer.GetActiveCamera().GetFocalPoint())
+    assert np.linalg.norm(focal - (f.min(axis=0) + f.max(axis=0)) / 2) < 1e-6
