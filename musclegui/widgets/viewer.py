@@ -111,6 +111,7 @@ class Viewer(QObject):
         self.shown_fibres = None         # the fibre cells currently drawn
         self._closed = False
         self._render_pending = False
+        self._edited_item = None
         self.plotter.installEventFilter(self)
         self.plotter.setMouseTracking(True)
         scene.itemAdded.connect(self._on_added)
@@ -247,7 +248,15 @@ class Viewer(QObject):
 
     # ----------------------------------------------------------- tool hookup
     def set_tool(self, tool, surface: MeshItem | None) -> None:
+        old = self._edited_item
         self.tool, self.tool_surface = tool, surface
+        new = self._edited_item = tool.item if tool is not None else None
+        for item in {id(x): x for x in (old, new) if x is not None and x in self.scene}.values():
+            self._build(item)  # the edited item is drawn thicker
+        self.render()
+
+    def _editing(self, item) -> bool:
+        return self._edited_item is item
 
     def eventFilter(self, obj, event) -> bool:  # noqa: N802 (Qt API)
         if self._closed or obj is not self.plotter:
@@ -414,8 +423,8 @@ class Viewer(QObject):
         if not len(pts):
             return
         size = self.scene_size()
-        self._add(item, "line", _polyline(pts), color=item.colour, line_width=4, render_lines_as_tubes=True,
-                  pickable=False, opacity=item.opacity)
+        self._add(item, "line", _polyline(pts), color=item.colour, line_width=8 if self._editing(item) else 4,
+                  render_lines_as_tubes=True, pickable=False, opacity=item.opacity)
         self._add(item, "points", pv.PolyData(pts), color=item.colour, point_size=self._point_size(),
                   render_points_as_spheres=True, pickable=False, opacity=item.opacity)
         # The start is marked white so that the direction reads at a glance,
@@ -443,8 +452,8 @@ class Viewer(QObject):
         self._remove_actors(item.uid)
         pts = item.points
         if len(pts):
-            self._add(item, "line", _polyline(pts, closed=item.closed), color=item.colour, line_width=4,
-                      render_lines_as_tubes=True, pickable=False)
+            self._add(item, "line", _polyline(pts, closed=item.closed), color=item.colour,
+                      line_width=8 if self._editing(item) else 4, render_lines_as_tubes=True, pickable=False)
             # Rings read from files can have dozens of points; smaller handles keep the area visible.
             size = self._point_size() if len(pts) <= 16 else self._point_size() - 4
             self._add(item, "points", pv.PolyData(pts), color=item.colour, point_size=size,
