@@ -36,6 +36,7 @@ SAMPLES: dict[str, str] = {
     "four_head": "musclegui.samples.heads:make_four_head_case",
     "half_ring": "musclegui.samples.ring:make_half_ring_case",
     "pennate": "musclegui.samples.pennate:make_pennate_case",
+    "iliacus": "musclegui.samples.iliacus:make_iliacus_case",
 }
 
 

@@ -4,7 +4,7 @@ The muscle is an implicit shape, meshed by marching cubes: each head is an
 oblique bar of rounded-rectangle cross-section running from the START plane
 (x=0) towards the midline, the belly a bar of varying cross-section ending
 on the END plane (x=L), all joined by a filleted (smooth) union and cut flat
-at both ends where the bones are. Bottoms lie on z=0, the top faces +z.
+at both ends where the bones are and at the bottom (z=0); the top faces +z.
 Between the heads there is empty space from the START plane to where they
 merge, so rays cast down from a point between two heads miss the muscle:
 that is what the method's split detection looks for.
@@ -27,6 +27,8 @@ from .outlines import contact_patches, hull_outline
 #: How far (mm) the implicit shape reaches past each bone plane before the
 #: end is flattened onto it.
 _OVERSHOOT = 0.8
+#: Fillet (mm) of the union of the heads and the belly.
+FILLET = 10.0
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,8 @@ def _field(heads, belly: Belly, x_merge: float, fillet: float):
         total = fb
         for h in heads:
             total = smooth_union(total, _head_field(h, x_merge, X, Y, Z, 4.0), fillet)
+        # A flat bottom: the union's fillets would otherwise bulge below z=0.
+        total = smooth_intersection(total, -Z, 1.0)
         # Reach a little past the bone planes; flatten_beyond cuts the ends flat.
         total = smooth_intersection(total, -X - _OVERSHOOT, 1.0)
         return smooth_intersection(total, X - belly.length - _OVERSHOOT, 1.0)
@@ -138,8 +142,8 @@ def _check_empty(muscle, boxes, step: float = 0.5) -> None:
 
 
 def _multi_head_case(name, description, heads, belly, x_merge, start_bones, end_bone, blend,
-                     spacing, segments, gap_x, spread=0.75, triangles=14000):
-    field = _field(heads, belly, x_merge, fillet=6.0)
+                     spacing, segments, gap_x, spread=0.75, triangles=14000, fillet=FILLET):
+    field = _field(heads, belly, x_merge, fillet=fillet)
     ymax = max(max(abs(h.y0) + h.half_width for h in heads), max(belly.half_widths)) + 2
     zmax = max(max(2 * h.half_height for h in heads), 2 * max(belly.half_heights)) + 2
     muscle = implicit_surface(field, (0.0, belly.length, -ymax, ymax, -2.0, zmax), spacing,
@@ -177,7 +181,8 @@ def _multi_head_case(name, description, heads, belly, x_merge, start_bones, end_
         head_guides[h.name] = list(range(k, k + len(h.guides)))
         k += len(h.guides)
     split_gaps = [head_guides[h.name][-1] for h in heads[:-1]]
-    x_belly = 0.5 * (x_merge + belly.length)
+    # Off the slices' x positions, so that no fibre vertex lies exactly on it.
+    x_belly = 0.5 * (x_merge + belly.length) + 0.37
     return SampleCase(
         name=name, description=description, muscle=muscle, guides=guides, start=start, end=end,
         belly_plane=(np.array([x_belly, 0.0, float(belly.height(x_belly))]), np.array([1.0, 0.0, 0.0])),
@@ -193,9 +198,10 @@ def _multi_head_case(name, description, heads, belly, x_merge, start_bones, end_
 def make_two_head_case(segments: int = 12) -> SampleCase:
     """Y-shaped two-headed muscle: two heads on one START bone, one belly on the END bone.
 
-    Heads 18 mm wide and 14 mm thick start 22 mm apart at x=0 and merge at
-    about x=50; the belly is up to 34 mm wide and 22 mm thick and ends at
-    x=150. Six guides: 0-2 on the left (-y) head, 3-5 on the right, so the
+    Heads 18 mm wide and 14 mm thick start 22 mm apart at x=0 and converge;
+    the open gap between them closes at about x=42, and the filleted union
+    merges them into the belly, which is up to 34 mm wide and 22 mm thick
+    and ends at x=150. Six guides: 0-2 on the left (-y) head, 3-5 on the right, so the
     split falls in guide gap 2.
     """
     heads = (Head("left", -20.0, -5.0, 9.0, 7.0, (-0.55, 0.0, 0.55)),
@@ -207,7 +213,7 @@ def make_two_head_case(segments: int = 12) -> SampleCase:
     return _multi_head_case(
         "two_head",
         "Y-shaped two-headed muscle, 150 mm long: two heads (on one START bone, one area each) "
-        "separated by an open gap 22 mm wide at the START that closes at x~50, merging into one belly "
+        "separated by an open gap 22 mm wide at the START that closes at x~42, merging into one belly "
         "that ends on one END area. 6 guides: 3 per head.",
         heads, belly, x_merge=80.0, start_bones=[start_bone], end_bone=end_bone,
         blend=(35.0, 100.0), spacing=1.25, segments=segments,
@@ -233,7 +239,8 @@ def make_four_head_case(segments: int = 12) -> SampleCase:
     return _multi_head_case(
         "four_head",
         "Four-headed muscle, 170 mm long (thesis fig. 7.2): four heads on two START bones (two areas "
-        "per bone) merging into one belly on one END area. 6 guides: 1, 2, 2, 1 on the heads from -y to +y, "
+        "per bone), 16 mm apart at the START, their gaps closing at x~45, merging into one belly on one "
+        "END area. 6 guides: 1, 2, 2, 1 on the heads from -y to +y, "
         "so the outer heads get fewer fibres.",
         heads, belly, x_merge=95.0, start_bones=bones, end_bone=end_bone,
         blend=(45.0, 115.0), spacing=1.3, segments=segments, spread=0.8,

@@ -88,19 +88,38 @@ def _boundary_loops(patch: pv.PolyData) -> list[np.ndarray]:
     return loops
 
 
+def _grow(tri: np.ndarray, sel: np.ndarray, n_points: int) -> np.ndarray:
+    """Triangles sharing a vertex with the selection (one ring of dilation)."""
+    touched = np.zeros(n_points, dtype=bool)
+    touched[tri[sel].ravel()] = True
+    return touched[tri].any(axis=1)
+
+
+def _shrink(tri: np.ndarray, sel: np.ndarray, n_points: int) -> np.ndarray:
+    """Selected triangles not sharing a vertex with an unselected one (one ring of erosion)."""
+    return ~_grow(tri, ~sel, n_points)
+
+
 def region_outline(bone: pv.PolyData, muscle: pv.PolyData, dist: float, n: int,
-                   smooth_passes: int = 8, select=None) -> tuple[np.ndarray, pv.PolyData]:
+                   smooth_mm: float = 3.0, close_rings: int = 2, open_rings: int = 1,
+                   select=None) -> tuple[np.ndarray, pv.PolyData]:
     """Outline of the bone region lying within ``dist`` of the muscle.
 
     Procedure (repeatable, no randomness):
 
     1. bone triangles whose three vertices are within ``dist`` of the muscle;
-    2. their connected patches; the largest is kept (or the one ``select``
-       picks from the list of patches, largest first);
-    3. the longest boundary loop of that patch (holes inside are ignored);
-    4. Laplacian smoothing of the loop (``smooth_passes``) to remove the
-       staircase of mesh edges, resampling to ``n`` points at equal arc length;
-    5. each point moved to its closest point on the patch grown by a few
+    2. a morphological closing (``close_rings`` rings of triangles grown,
+       then as many taken off) fills notches and pinholes, and an opening
+       (``open_rings`` off, then back on) trims one-triangle tendrils;
+    3. the connected patches of that; the largest is kept (or the one
+       ``select`` picks from the list of patches, largest first);
+    4. the longest boundary loop of that patch (holes inside are ignored);
+    5. the loop resampled to 256 points at equal arc length and smoothed by
+       repeated 1-2-1 averaging, as many passes as make a Gaussian of
+       ``smooth_mm`` (about 2 (sigma / spacing)^2), which irons out the
+       staircase of mesh edges but hardly shrinks the ring; then ``n``
+       points at equal arc length;
+    6. each point moved to its closest point on the patch grown by a few
        rings of triangles, which is part of the bone. Projecting onto that
        neighbourhood rather than the whole bone keeps points on the touched
        face of a thin bone.
@@ -113,33 +132,42 @@ def region_outline(bone: pv.PolyData, muscle: pv.PolyData, dist: float, n: int,
     """
     bpts = np.asarray(bone.points, dtype=np.float64)
     tri = triangles_of(bone)
+    npts = len(bpts)
     d = distance_to(muscle, bpts)
-    near_t = (d[tri] <= dist).all(axis=1)
-    if not near_t.any():
+    sel = (d[tri] <= dist).all(axis=1)
+    if not sel.any():
         raise RuntimeError("no bone triangle is within reach of the muscle")
-    sub = make_polydata(bpts, tri[near_t]).clean()
+    for _ in range(close_rings):
+        sel = _grow(tri, sel, npts)
+    for _ in range(close_rings):
+        sel = _shrink(tri, sel, npts)
+    closed = sel
+    for _ in range(open_rings):
+        sel = _shrink(tri, sel, npts)
+    for _ in range(open_rings):
+        sel = _grow(tri, sel, npts) & closed
+    if not sel.any():
+        raise RuntimeError("the bone region near the muscle vanished when cleaned up")
+    sub = make_polydata(bpts, tri[sel]).clean()
     labelled = sub.connectivity("all")
-    ids = np.asarray(labelled.point_data["RegionId"])
     cell_ids = np.asarray(labelled.cell_data["RegionId"])
-    regions = sorted(np.unique(cell_ids), key=lambda r: -np.sum(cell_ids == r))
+    regions = sorted(np.unique(cell_ids), key=lambda r: (-np.sum(cell_ids == r), r))
     patches = []
     for r in regions:
-        sel = labelled.extract_cells(np.flatnonzero(cell_ids == r)).extract_surface(algorithm=None)
-        patches.append(make_polydata(np.asarray(sel.points, dtype=np.float64), triangles_of(sel.triangulate())))
-    del ids
+        part = labelled.extract_cells(np.flatnonzero(cell_ids == r)).extract_surface(algorithm=None)
+        patches.append(make_polydata(np.asarray(part.points, dtype=np.float64), triangles_of(part.triangulate())))
     patch = patches[0] if select is None else select(patches)
     loops = _boundary_loops(patch)
     ppts = np.asarray(patch.points)
     loop = max(loops, key=lambda l: np.linalg.norm(np.diff(ppts[np.r_[l, l[:1]]], axis=0), axis=1).sum())
-    ring = resample_closed(smooth_closed(ppts[loop], smooth_passes), n)
+    dense = resample_closed(ppts[loop], 256)
+    spacing = np.linalg.norm(dense - np.roll(dense, 1, axis=0), axis=1).mean()
+    passes = max(1, int(round(2.0 * (smooth_mm / spacing) ** 2)))
+    ring = resample_closed(smooth_closed(dense, passes), n)
     # Grow the patch by a few triangle rings so smoothed points near its edge
     # still find their own face.
-    grown = near_t.copy()
-    in_patch = np.zeros(len(bpts), dtype=bool)
-    in_patch[np.unique(tri[near_t])] = True
+    hood = sel.copy()
     for _ in range(3):
-        grown = in_patch[tri].any(axis=1)
-        in_patch[np.unique(tri[grown])] = True
-    hood = make_polydata(bpts, tri[grown]).clean()
-    ring = SurfaceLocator(hood).project(ring)
+        hood = _grow(tri, hood, npts)
+    ring = SurfaceLocator(make_polydata(bpts, tri[hood]).clean()).project(ring)
     return ring, patch

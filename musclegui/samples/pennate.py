@@ -37,13 +37,15 @@ def make_pennate_case(segments: int = 10, guides: int = 5) -> SampleCase:
     The muscle is a slab 36 mm wide and 18 mm thick whose START face (x=0)
     is square to the fibres and whose END face is cut obliquely: the top is
     110 mm long, the bottom only 76 mm, and the END bone is a plate lying
-    along that oblique face. The guides run along the top almost to its end
-    (x=103). The method stacks the layers straight below the top fibres, so
-    every layer ends within the last 7 mm of the muscle, near the top of the
-    oblique face, while the attachment points cover the whole face: deep
+    along that oblique face. The guides run along the top to x=98. The
+    method stacks the layers straight below the top fibres, so every layer
+    ends on the last slice, within 6.4 mm of the top and the upper third of
+    the oblique face, while the attachment points cover the whole face: deep
     fibres must turn back by far more than 80 degrees to reach most of them.
     That is the case the bend check and the depth-dependent shortening are
-    for: shortening pulls the deep fibres' ends back down the face.
+    for: shortening pulls the deep fibres' ends back down the face. The top
+    fibres, which are never shortened, keep enough points ahead of them on
+    the face (the guides stop 12 mm short of the tip for that).
     """
     tan = np.tan(P_ANGLE)
     x_bottom = P_LENGTH - P_HEIGHT / tan          # where the oblique face meets the bottom
@@ -62,7 +64,7 @@ def make_pennate_case(segments: int = 10, guides: int = 5) -> SampleCase:
     muscle = flatten_beyond(muscle, (0.0, 0.0, 0.0), (-1.0, 0.0, 0.0))
     muscle = flatten_beyond(muscle, face_pt, out_n)
 
-    x_end = P_LENGTH - 7.0
+    x_end = P_LENGTH - 12.0
     xs = np.linspace(5.0, x_end, segments + 1)
     ys = np.linspace(-0.75, 0.75, guides) * P_HALF_WIDTH
     guide_list = _drop_guides(muscle, [np.column_stack([xs, np.full_like(xs, y)]) for y in ys], P_HEIGHT + 20)

@@ -58,7 +58,8 @@ def make_half_ring_case(segments: int = 12, guides: int = 5) -> SampleCase:
                      "rounded section in the XY plane, cut at y=0 where its tendons are; the top is the +z face. "
                      f"{guides} guides of {segments} segments along the arc."),
         muscle=muscle, guides=guide_list, start=[areas[0]], end=[areas[1]],
-        belly_plane=(np.array([0.0, RADIUS, HALF_HEIGHT]), np.array([-1.0, 0.0, 0.0])),
+        # Just off x=0, where the middle slice's vertices lie.
+        belly_plane=(np.array([-0.37, RADIUS, HALF_HEIGHT]), np.array([-1.0, 0.0, 0.0])),
         top_direction=np.array([0.0, 0.0, 1.0]),
         extra={"ring_radius": RADIUS, "note": "thesis used parabolic-runout splines here; Catmull-Rom "
                                               "gives tauter fibres that may cut under the round section"},
