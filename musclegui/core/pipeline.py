@@ -175,7 +175,10 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     mark("sampling")
 
     # Stage 5: the volume.
-    vol = build_volume(grid.points, normals, thickness, vs, params.method, params.offset_fibers, rng_volume)
+    # The last fibre of the first half of a split gap must not be pulled towards the other head.
+    split_columns = np.unique([s.gap * ss + ss // 2 for s in split.splits]).astype(np.int64)
+    vol = build_volume(grid.points, normals, thickness, vs, params.method, params.offset_fibers, rng_volume,
+                       split_columns=split_columns)
     mark("volume")
 
     # Stage 6: attachment, bend check and shortening.

@@ -107,7 +107,8 @@ def _crowded(layers: np.ndarray, sides: np.ndarray, edge_cols: np.ndarray, limit
 
 
 def build_volume(top: np.ndarray, normals: np.ndarray, thickness: np.ndarray, vs: int, method: str,
-                 offset: bool, rng: np.random.Generator, max_redraws: int = 30) -> Volume:
+                 offset: bool, rng: np.random.Generator, max_redraws: int = 30,
+                 split_columns: np.ndarray | None = None) -> Volume:
     """Build the layers G_v = F + n * v/VS * d, the random offsets and the side fibres.
 
     With ``offset`` every inner-layer fibre gets one vertical shift in
@@ -134,6 +135,10 @@ def build_volume(top: np.ndarray, normals: np.ndarray, thickness: np.ndarray, vs
     rng : numpy.random.Generator
     max_redraws : int
         Rounds of offset redraws for too-close fibres.
+    split_columns : array of int, optional
+        Top fibres whose right-hand neighbour lies across a split between
+        heads. They are not pulled sideways: the pull would carry them into
+        the gap.
 
     Returns
     -------
@@ -145,9 +150,13 @@ def build_volume(top: np.ndarray, normals: np.ndarray, thickness: np.ndarray, vs
     inner = np.arange(1, vs)
     shift = np.zeros((vs + 1, n))
     pull = np.zeros((vs + 1, n))
+    no_pull = np.zeros(n, dtype=bool)
+    if split_columns is not None and len(split_columns):
+        no_pull[np.asarray(split_columns, dtype=np.int64)] = True
     if offset and len(inner):
         shift[inner] = rng.uniform(-0.5 * step, 0.5 * step, size=(len(inner), n))
         pull[inner] = rng.random((len(inner), n))
+        pull[:, no_pull] = 0.0
     layers = np.stack([_layer(top, normals, thickness, fracs[v], shift[v], pull[v] if offset else None)
                        for v in range(vs + 1)])  # (VS+1, N, M, 3)
     if vs > 1:
@@ -174,7 +183,7 @@ def build_volume(top: np.ndarray, normals: np.ndarray, thickness: np.ndarray, vs
                 break
             v, i = np.nonzero(bad)
             shift[v, i] = rng.uniform(-0.5 * step, 0.5 * step, size=len(v))
-            pull[v, i] = rng.random(len(v))
+            pull[v, i] = np.where(no_pull[i], 0.0, rng.random(len(v)))
             for lv in np.unique(v):
                 layers[lv] = _layer(top, normals, thickness, fracs[lv], shift[lv], pull[lv])
 

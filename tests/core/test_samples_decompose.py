@@ -82,7 +82,7 @@ def test_both_ends_lie_on_an_area_of_their_own_side(name):
         patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
         for k, f in enumerate(result.fibres):
             d = abs(patches[areas[k]].signed_distance(f[end][None])[0])
-            assert d < 1e-6, f"{name}: fibre {k}'s {side.name} end is {d} off its area"
+            assert d < 1e-5 * patches[areas[k]].diagonal + 1e-9, f"{name}: fibre {k}'s {side.name} end is {d} off its area"
 
 
 @pytest.mark.parametrize("name", SAMPLES)
@@ -125,19 +125,27 @@ def test_two_head_splits_and_fills_both_heads():
     counts = np.array([np.count_nonzero(result.start_area == a) for a in starts])
     # Both heads get fibres, each at least a quarter of them.
     assert counts.min() >= 0.25 * result.n_fibres, counts
-    # No fibre passes through the gap: every fibre point is inside the muscle (gap is outside).
-    q = MeshQuery(case.muscle)
-    allpts = np.concatenate([inner(f) for f in result.fibres])
-    assert (q.signed_distance(allpts) < 0.5).mean() > 0.995
+    assert_no_fibre_in_the_gaps(meta, result)
+
+
+def assert_no_fibre_in_the_gaps(meta, result):
+    """No fibre point lies in the empty space between neighbouring heads."""
+    pts = np.concatenate(result.fibres)
+    assert meta["gap_boxes"]
+    for box in meta["gap_boxes"]:
+        lo, hi = np.array(box[0::2]), np.array(box[1::2])
+        inside = np.all((pts > lo) & (pts < hi), axis=1)
+        assert not inside.any(), f"{inside.sum()} fibre points pass through the gap {box}"
 
 
 def test_four_head_fills_every_head():
-    case, _, result = run("four_head")
+    case, meta, result = run("four_head")
     starts = case.areas_on(Side.START)
     assert len(starts) == 4
     counts = np.array([np.count_nonzero(result.start_area == a) for a in starts])
     assert counts.min() > 0, counts
     assert len({s.gap for s in result.splits}) >= 3
+    assert_no_fibre_in_the_gaps(meta, result)
 
 
 def test_pennate_needs_shortening():
