@@ -36,8 +36,8 @@ FEMUR_TRIANGLES = 4000
 #: Guides: how many, segments each, where they lie across the muscle (fractions
 #: of its width seen from the view direction) and along it (fractions of its
 #: extent along the main axis).
-N_GUIDES, N_SEGMENTS = 6, 16
-ACROSS = (0.15, 0.85)
+N_GUIDES, N_SEGMENTS = 6, 22
+ACROSS = (0.2, 0.8)
 ALONG = (0.10, 0.86)
 #: Where the belly plane (for spacing tests) cuts the guides, as a fraction of
 #: their extent along the axis: past the middle, so that START-side fibres
@@ -80,6 +80,13 @@ PROCEDURE = f"""\
    ray (the surface facing the viewer, i.e. the top surface away from the
    bone), snapped with a closest-point query so it lies on the triangles to
    float precision. All vertices of one slice lie in one station plane.
+   Why {N_SEGMENTS} segments rather than the usual 10: the muscle curves strongly
+   where it wraps over the pelvic brim and the femoral head, and the
+   method's top and bottom fibre layers lie on the surface only at the guide
+   stations; with 10 stations (19 mm apart) about 6 % of the fibre points
+   ended more than 0.5 mm outside the muscle between them, with {N_SEGMENTS}
+   (about 8 mm apart) and the guides kept off the curled edges
+   ({ACROSS[0]:.2f}-{ACROSS[1]:.2f}) it is under 1 %.
 5. **START outline** (hip bone): the hip-bone triangles whose three
    vertices are within {START_DIST} mm of the muscle; a morphological closing
    (2 rings of triangles grown, then 2 taken off) to fill notches and an
