@@ -170,15 +170,6 @@ def bone_box(bounds, spacing: float = 2.5) -> pv.PolyData:
     return grid_box(bounds, counts)
 
 
-def transformed(poly: pv.PolyData, rotation: np.ndarray | None = None,
-                translation=(0.0, 0.0, 0.0)) -> pv.PolyData:
-    """Rigidly moved copy: ``x -> R x + t`` (winding kept, so still outward)."""
-    p = np.asarray(poly.points, dtype=np.float64)
-    if rotation is not None:
-        p = p @ np.asarray(rotation, dtype=np.float64).T
-    return make_polydata(p + np.asarray(translation, dtype=np.float64), triangles_of(poly))
-
-
 def oriented_box(origin, axes, local_bounds, spacing: float = 2.5) -> pv.PolyData:
     """A box bone in its own frame: ``world = origin + local @ axes``.
 
@@ -191,12 +182,6 @@ def oriented_box(origin, axes, local_bounds, spacing: float = 2.5) -> pv.PolyDat
     local = bone_box(local_bounds, spacing)
     pts = np.asarray(local.points) @ axes + np.asarray(origin, dtype=np.float64)
     return make_polydata(pts, triangles_of(local))
-
-
-def rotation_y(angle: float) -> np.ndarray:
-    """Rotation matrix about +y by ``angle`` radians."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 # --------------------------------------------------------------------------

@@ -23,7 +23,7 @@ import pyvista as pv
 from .case import SampleArea, SampleCase
 from .geometry import (SurfaceLocator, check_closed_manifold, decimate_to, edge_report, implicit_surface,
                        make_polydata, orient_outward, triangles_of)
-from .outlines import distance_to, region_outline
+from .outlines import region_outline
 
 CREDIT = ("BodyParts3D, Copyright(c) 2008 Life Science Integrated Database Center "
           "licensed by CC Attribution-Share Alike 2.1 Japan")
