@@ -82,6 +82,10 @@ def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS
     # Write next to the target, then rename: a crash never leaves half a file.
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
     os.close(fd)
+    # mkstemp makes the file owner-only; give it the mode any new file would get.
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         if path.suffix.lower() == ".vtk":
             writer = vtk.vtkPolyDataWriter()

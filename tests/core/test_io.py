@@ -449,3 +449,18 @@ def test_report_json(tmp_path):
     assert report["parameters"] == Parameters().to_dict()
     assert report["timings_ms"] == {"areas": 1.0, "total": 2.5}
     assert report["space"] == "LPS"
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    import pyvista as pv
+
+    from musclegui.core.io import write_polydata
+
+    umask = os.umask(0o022)
+    try:
+        path = write_polydata(tmp_path / "sphere.vtk", pv.Sphere())
+    finally:
+        os.umask(umask)
+    assert (os.stat(path).st_mode & 0o777) == 0o644
