@@ -135,3 +135,21 @@ def test_unequal_guides_are_resampled_with_a_notice():
     result = decompose(case)
     assert any(n.code == "guides-resampled" for n in result.notices)
     assert result.n_fibres == 134
+
+
+def test_a_muscle_in_metres_scales_the_constants():
+    mm = make_box_case()
+    m = make_box_case()
+    m.muscle = m.muscle.scale(1e-3)
+    m.guides = [g * 1e-3 for g in m.guides]
+    for area in m.areas:
+        area.bone = area.bone.scale(1e-3)
+        area.outline = area.outline * 1e-3
+    a = decompose(mm, Parameters(offset_fibers=False))
+    b = decompose(m, Parameters(offset_fibers=False))
+    assert any(n.code == "units-metres" for n in b.notices)
+    assert b.n_fibres == a.n_fibres
+    # The same fibres, a thousand times smaller: the minimum depth did not empty any layer.
+    assert np.allclose(b.thickness * 1e3, a.thickness, rtol=1e-6)
+    mids = lambda r: np.array([f[len(f) // 2] for f in r.fibres])
+    assert np.allclose(mids(b) * 1e3, mids(a), atol=1e-3)
