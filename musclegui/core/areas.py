@@ -279,6 +279,14 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
         mesh = _triangulate_outline(outline, None)
         return AreaCut(mesh, True, "no bone given", [Notice(
             "area-triangulated", f"{label}: no bone, the outline itself was triangulated as the area")])
+    edges = np.linalg.norm(np.diff(outline, axis=0), axis=1)
+    closing = float(np.linalg.norm(outline[0] - outline[-1]))
+    if len(edges) >= 3 and closing > 4.0 * np.median(edges):
+        reason = (f"the outline is not closed: its last point is {closing:.3g} from its first, "
+                  f"{closing / np.median(edges):.0f} times its usual point spacing")
+        mesh = _triangulate_outline(outline, bone)
+        return AreaCut(mesh, True, reason, [Notice(
+            "area-fallback", f"{label}: {reason}; the outline itself was triangulated as the area instead")])
     try:
         mesh = _cut(bone, outline)
         spanned = _planar_area(outline)

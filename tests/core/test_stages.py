@@ -337,3 +337,14 @@ def test_interpolated_top_vertices_are_laid_onto_a_curved_surface():
     assert after.max() < 1e-6 < before.max()
     assert np.array_equal(grid.points[grid.guide_column], guides)  # guides untouched
     assert np.allclose(thick, sample_thickness(q, grid.points, normals))
+
+
+def test_an_open_outline_falls_back_with_a_reason():
+    th = np.linspace(0, 1.5 * np.pi, 30)  # three quarters of a circle: not closed
+    outline = np.column_stack([15 * np.cos(th), 15 * np.sin(th), np.zeros_like(th)])
+    cut = cut_out_area(plate(level=20), outline, label="bo1.vtk")
+    assert cut.fallback and "not closed" in cut.reason
+    assert "bo1.vtk" in cut.notices[0].message
+    pts = np.asarray(cut.mesh.points)
+    assert np.allclose(pts[:, 2], 0.0, atol=1e-9)  # laid onto the bone's top face
+    assert cut.area > 0.5 * np.pi * 15 ** 2
