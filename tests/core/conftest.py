@@ -42,6 +42,27 @@ def make_box_case(level: int = 20, n_guides: int = 5, vertices: int = 11, revers
     return MuscleCase(muscle, guides, areas)
 
 
+def small_case(n_guides: int = 3, n_points: int = 9, scale: float = 1.0) -> MuscleCase:
+    """A coarse 40 x 20 x 10 box muscle (times ``scale``), guides on top, plate bones at both ends.
+
+    Small and quick: for the I/O, validation and command-line tests.
+    """
+    muscle = pv.Box(bounds=(0, 40, 0, 20, 0, 10), level=2).triangulate().clean()
+    muscle.points *= scale
+    xs = np.linspace(1, 39, n_points)
+    guides = [scale * np.column_stack([xs, np.full(n_points, y), np.full(n_points, 10.0)])
+              for y in np.linspace(2, 18, n_guides)]
+    t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    areas = []
+    for side, x in ((Side.START, -0.5), (Side.END, 40.5)):
+        bone = pv.Plane(center=(x, 10, 5), direction=(1, 0, 0), i_size=30, j_size=40,
+                        i_resolution=15, j_resolution=20).triangulate()
+        bone.points *= scale
+        outline = scale * np.column_stack([np.full(12, x), 10 + 6 * np.cos(t), 5 + 3 * np.sin(t)])
+        areas.append(AttachmentArea(side=side, index=0, bone=bone, outline=outline, name=f"{side.name} 0"))
+    return MuscleCase(muscle=muscle, guides=guides, areas=areas)
+
+
 @pytest.fixture
 def box_case() -> MuscleCase:
     return make_box_case()

@@ -18,22 +18,12 @@ from musclegui.cli import main
 from musclegui.core.io import polyline_polydata, save_case, write_polydata
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
 
+from .conftest import small_case
+
 ERROR = "musclegui-decompose: error: "
 
 
-def box_case() -> MuscleCase:
-    """A 40 x 20 x 10 box muscle, 3 guides on its top, a plate bone at each end."""
-    muscle = pv.Box(bounds=(0, 40, 0, 20, 0, 10), level=2).triangulate().clean()
-    xs = np.linspace(1, 39, 9)
-    guides = [np.column_stack([xs, np.full(9, y), np.full(9, 10.0)]) for y in (2.0, 10.0, 18.0)]
-    t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
-    areas = []
-    for side, x in ((Side.START, -0.5), (Side.END, 40.5)):
-        bone = pv.Plane(center=(x, 10, 5), direction=(1, 0, 0), i_size=30, j_size=40,
-                        i_resolution=15, j_resolution=20).triangulate()
-        outline = np.column_stack([np.full(12, x), 10 + 6 * np.cos(t), 5 + 3 * np.sin(t)])
-        areas.append(AttachmentArea(side=side, index=0, bone=bone, outline=outline, name=f"{side.name} 0"))
-    return MuscleCase(muscle=muscle, guides=guides, areas=areas)
+box_case = small_case
 
 
 @pytest.fixture

@@ -17,23 +17,12 @@ from musclegui.core.model import GROUPS, AttachmentArea, Decomposition, MuscleCa
 from musclegui.core.parameters import Parameters
 from musclegui.core.validate import face_array, surface_edges
 
+from .conftest import small_case
+
 
 # --------------------------------------------------------------------------- helpers
 
-def box_case(n_guides: int = 3, n_points: int = 9) -> MuscleCase:
-    """A 40 x 20 x 10 box muscle, guides on its top, a plate bone at each end."""
-    muscle = pv.Box(bounds=(0, 40, 0, 20, 0, 10), level=2).triangulate().clean()
-    xs = np.linspace(1, 39, n_points)
-    guides = [np.column_stack([xs, np.full(n_points, y), np.full(n_points, 10.0)])
-              for y in np.linspace(2, 18, n_guides)]
-    areas = []
-    t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
-    for side, x in ((Side.START, -0.5), (Side.END, 40.5)):
-        bone = pv.Plane(center=(x, 10, 5), direction=(1, 0, 0), i_size=30, j_size=40,
-                        i_resolution=15, j_resolution=20).triangulate()
-        outline = np.column_stack([np.full(12, x), 10 + 6 * np.cos(t), 5 + 3 * np.sin(t)])
-        areas.append(AttachmentArea(side=side, index=0, bone=bone, outline=outline, name=f"{side.name} 0"))
-    return MuscleCase(muscle=muscle, guides=guides, areas=areas)
+box_case = small_case
 
 
 def decomposition(fibres, space=None) -> Decomposition:
