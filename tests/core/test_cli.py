@@ -16,7 +16,6 @@ import pyvista as pv
 
 from musclegui.cli import main
 from musclegui.core.io import polyline_polydata, save_case, write_polydata
-from musclegui.core.model import AttachmentArea, MuscleCase, Side
 
 from .conftest import small_case
 

@@ -13,7 +13,7 @@ import vtk
 from musclegui.core.errors import InputError
 from musclegui.core.io import (append_times_csv, load_case, load_mesh, load_polyline, polyline_polydata,
                                read_space, save_case, write_fibres, write_polydata, write_report_json)
-from musclegui.core.model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
+from musclegui.core.model import GROUPS, Decomposition, Side
 from musclegui.core.parameters import Parameters
 from musclegui.core.validate import face_array, surface_edges
 

@@ -7,7 +7,7 @@ import pytest
 import pyvista as pv
 
 from musclegui.core.errors import InputError
-from musclegui.core.model import AttachmentArea, MuscleCase, Side
+from musclegui.core.model import Side
 from musclegui.core.validate import (check_case, common_guides, face_array, repair_surface, resample_polyline,
                                      surface_edges)
 
