@@ -13,6 +13,8 @@ from typing import Callable
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .errors import CancelledError, Notice
@@ -144,6 +146,10 @@ NEIGHBOURS = 24
 AUCTION_TOLERANCE = 4e-3
 #: Every how many-th end and point the coarse matching that predicts targets uses.
 COARSE_STRIDE = 8
+#: The auction hands over to shortest augmenting paths once this few ends are free.
+AUCTION_SWITCH = 8
+#: Epsilon-scaling divides epsilon by this much per phase.
+AUCTION_SCALING = 16.0
 
 
 def _edge_costs(p1, p2, points, rows, cols):
@@ -239,21 +245,108 @@ def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTre
     return cand
 
 
+class _Residual:
+    """The auction's residual graph, for shortest augmenting paths by :func:`scipy.sparse.csgraph.dijkstra`.
+
+    Nodes are the F ends, then the P points, then one sink. Every end has an
+    edge to each of its candidates (its own point included: the only way
+    into an assigned end is from its point, so that edge never shortens a
+    path); every point has one edge, to its owner or, while it is free, to
+    the sink. The structure is fixed for the whole matching and only the
+    weights and the points' targets are rewritten, so each search costs one
+    pass over the edges and one Dijkstra run in C.
+    """
+
+    def __init__(self, cand: np.ndarray, valid: np.ndarray, p: int, floor: float, cap: float):
+        f = len(cand)
+        self.f, self.p, self.valid = f, p, valid
+        counts = valid.sum(axis=1)
+        self.ne = ne = int(counts.sum())
+        indptr = np.concatenate([[0], np.cumsum(counts), ne + 1 + np.arange(p), [ne + p]])
+        indices = np.concatenate([cand[valid] + f, np.full(p, f + p)])
+        self.graph = csr_matrix((np.zeros(ne + p), indices, indptr), shape=(f + p + 1, f + p + 1))
+        # Searches stop at ``limit`` (twice the last path's length): most
+        # augmenting paths are short, and a bounded search scans far fewer nodes.
+        self.limit, self.floor, self.cap = np.inf, floor, cap
+
+    def shortest(self, reduced: np.ndarray, owner: np.ndarray, source: int):
+        """Distances and predecessors from end ``source``, or None when no free point is reachable."""
+        f, p, g = self.f, self.p, self.graph
+        # Reduced costs are >= -epsilon under epsilon-complementary slackness;
+        # clamping them at 0 keeps Dijkstra exact on a graph epsilon away.
+        g.data[:self.ne] = np.maximum(reduced[self.valid], 0.0)
+        g.indices[self.ne:] = np.where(owner >= 0, owner, f + p)
+        limit = self.limit
+        while True:
+            dist, pred = dijkstra(g, indices=source, return_predecessors=True, limit=limit)
+            if np.isfinite(dist[f + p]):
+                break
+            if not np.isfinite(limit):
+                return None
+            limit = limit * 4.0 if limit < self.cap else np.inf
+        self.limit = max(2.0 * dist[f + p], self.floor)
+        return dist, pred
+
+
+def _augment(res: _Residual, cost, cand_safe, price, owner, assigned, slot, source: int) -> bool:
+    """Give free end ``source`` a point along a shortest augmenting path (one Hungarian step).
+
+    Prices of the points scanned before the path's end rise by how much
+    nearer they were, as in the Hungarian method; that keeps every end
+    within epsilon of its best candidate, so the auction's guarantee holds.
+    """
+    f, p = res.f, res.p
+    val = cost + price[cand_safe]
+    rows = np.arange(f)
+    mine = np.where(assigned >= 0, val[rows, np.maximum(slot, 0)], val.min(axis=1))
+    out = res.shortest(val - mine[:, None], owner, source)
+    if out is None:
+        return False
+    dist, pred = out
+    dstar = dist[f + p]
+    dp = dist[f:f + p]
+    scanned = dp < dstar
+    price[scanned] += dstar - dp[scanned]
+    # Walk back from the free point: point <- end <- that end's old point <- ...
+    back, was = pred.tolist(), assigned.tolist()
+    ends, pts = [], []
+    node = back[f + p]
+    while True:
+        e = back[node]
+        ends.append(e)
+        pts.append(node - f)
+        if e == source:
+            break
+        node = was[e] + f
+    ends, pts = np.array(ends), np.array(pts)
+    owner[pts] = ends
+    assigned[ends] = pts
+    slot[ends] = np.argmax(cand_safe[ends] == pts[:, None], axis=1)
+    return True
+
+
 def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree | None = None,
                   neighbours: int = NEIGHBOURS, tolerance: float = AUCTION_TOLERANCE) -> np.ndarray | None:
-    """Near-optimal assignment on a sparse candidate graph by Bertsekas's auction algorithm.
+    """Near-optimal assignment on a sparse candidate graph: Bertsekas's auction with a Hungarian tail.
 
-    Written by hand, vectorised over all unassigned fibre ends at once
-    (Jacobi bidding), because neither of scipy's solvers scales here: the
-    dense Hungarian method grows with the cube of the fibre count (1.5 s
-    for 1,700 fibres on this machine) and its sparse LAPJV
-    (``min_weight_full_bipartite_matching``) took longer still on these
-    geometric costs. Each end may take one of its nearest points (see
-    :func:`_candidates`). The auction ends epsilon-optimal: the total cost is
-    within F * epsilon of the best assignment on the candidate graph, and
-    epsilon is chosen as ``tolerance`` times a lower bound of that cost over
-    F. With as many points as ends, epsilon-scaling speeds it up; with more
-    points than ends the prices must start from zero (one phase).
+    Written by hand because neither of scipy's solvers scales here: the
+    dense Hungarian method (``linear_sum_assignment``) grows with the cube
+    of the fibre count (1.5 s for 1,700 fibres on this machine, and a
+    10,000 x 10,000 matrix does not fit in memory), and its sparse LAPJV
+    (``min_weight_full_bipartite_matching``) took 8 s at 2,000 ends with 24
+    candidates each on these geometric costs. Each end may take one of its
+    nearest points (see :func:`_candidates`).
+
+    The auction bids for all unassigned ends at once (Jacobi bidding,
+    vectorised), with epsilon-scaling when there are as many points as
+    ends. That settles most ends in a few hundred cheap rounds, but its
+    last few ends move along long chains of displacements, one link per
+    round (thousands of rounds). So once at most :data:`AUCTION_SWITCH`
+    ends are free, each is placed by one shortest augmenting path on the
+    reduced costs, found by :func:`scipy.sparse.csgraph.dijkstra`. Both
+    keep epsilon-complementary slackness, so the total cost is within
+    F * epsilon of the best assignment on the candidate graph; epsilon is
+    ``tolerance`` times a lower bound of that cost over F.
 
     Returns
     -------
@@ -274,15 +367,17 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
     # No full assignment exists once some price climbs past what any cost could justify.
     price_cap = 4.0 * (finite_max + eps_final) * f + 1.0
     cand_safe = np.where(valid, cand, 0)
+    residual = _Residual(cand_safe, valid, p, eps_final, price_cap)
     price = np.zeros(p)
-    # Start at about the mean cost per end; each phase divides epsilon by 8.
+    # With more points than ends the free points must keep the lowest price
+    # (zero), so the prices start there and epsilon at its final value.
     eps = max(lower / f, eps_final) if p == f else eps_final
     owner = np.full(p, -1, dtype=np.int64)
     assigned = np.full(f, -1, dtype=np.int64)
     slot = np.full(f, -1, dtype=np.int64)
     free = np.arange(f)
     while True:
-        while len(free):
+        while len(free) > AUCTION_SWITCH:
             val = cost[free] + price[cand_safe[free]]
             best = np.argmin(val, axis=1)
             v1 = val[np.arange(len(free)), best]
@@ -308,9 +403,12 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
             keep = np.ones(len(free), dtype=bool)
             keep[win] = False
             free = np.concatenate([free[keep], losers])
+        for source in free:
+            if not _augment(residual, cost, cand_safe, price, owner, assigned, slot, int(source)):
+                return None
         if eps <= eps_final:
             return assigned
-        eps = max(eps / 8.0, eps_final)
+        eps = max(eps / AUCTION_SCALING, eps_final)
         # Warm start: only the ends whose assignment is no longer eps-optimal bid again.
         val = cost + price[cand_safe]
         mine = val[np.arange(f), slot]
