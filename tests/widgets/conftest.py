@@ -20,6 +20,17 @@ def box_case(tmp_path_factory) -> Path:
     return write_box_case(tmp_path_factory.mktemp("box") / "box")
 
 
+@pytest.fixture(scope="session")
+def box_sample(tmp_path_factory) -> Path:
+    """The project's box sample: the bundled folder, or built by the sample generator."""
+    bundled = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
+    if (bundled / "m0.vtk").exists():
+        return bundled
+    from musclegui.samples.generate import build, write_case
+
+    return write_case(tmp_path_factory.mktemp("sample") / "box", build("box"))
+
+
 @pytest.fixture
 def window(qtbot, tmp_path):
     from musclegui.widgets.main_window import MainWindow
