@@ -28,6 +28,24 @@ from .scene import BONE, GUIDE, MUSCLE, OUTLINE, GuideItem, MeshItem, OutlineIte
 from .tools.points import PointTool
 from .viewer import Viewer
 
+HELP_TEXT = """\
+View: left-drag rotates, right-drag or wheel zooms, middle-drag pans, R resets the camera.
+
+Guide fibre (G): left-click points on the muscle from START to END. Only the muscle
+can be picked; a click that rotates the camera places nothing. Enter or a
+double-click finishes.
+
+Outline (A for START, Shift+A for END): pick a bone in the Data tree, then click a
+ring of points on it. Enter, a double-click or a click on the first point closes
+the ring and cuts the area out.
+
+Editing (select a guide or outline in the Data tree or Guide fibres list): drag a
+point to move it along the surface, Ctrl+click inserts a point on the nearest
+segment, right-click or Delete removes one. Ctrl+Z / Ctrl+Shift+Z undo and redo.
+
+Run: F5 runs, Shift+F5 cancels, F6 toggles live re-running after each edit.
+Click a fibre to see its values; click a warning to look at what it is about."""
+
 MESH_FILTER = "Meshes (*.vtk *.vtp *.stl *.obj *.ply);;All files (*)"
 MAX_RECENT = 8
 
@@ -125,6 +143,7 @@ class MainWindow(QMainWindow):
         self.scene.itemRemoved.connect(self._on_item_removed)
         self.viewer.hovered.connect(self._show_hover)
         self.viewer.fibrePicked.connect(self._fibre_picked)
+        self.viewer.filesDropped.connect(self._files_dropped)
         self.resize(1400, 900)
         self.resizeDocks([self.log_dock], [150], Qt.Vertical)
         self.resizeDocks([self.data_dock, self.params_dock], [330, 330], Qt.Horizontal)
@@ -255,6 +274,8 @@ class MainWindow(QMainWindow):
         m.addAction(self.act_reset_camera)
         for d in (self.data_dock, self.params_dock, self.inspect_dock, self.log_dock):
             m.addAction(d.toggleViewAction())
+        m = mb.addMenu("&Help")
+        m.addAction(self._action("&Mouse and keys", self.show_help, "F1", "How to use the tools"))
 
         style = self.style()
         for action, icon in ((self.act_open, QStyle.SP_DialogOpenButton), (self.act_save, QStyle.SP_DialogSaveButton),
@@ -402,6 +423,14 @@ class MainWindow(QMainWindow):
         if kind == MUSCLE:
             self.viewer.reset_camera()
         return item
+
+    def _files_dropped(self, paths):
+        """A dropped folder opens as a case; dropped meshes become the muscle (if none yet), then bones."""
+        for p in map(Path, paths):
+            if p.is_dir():
+                self.open_case_folder(p)
+            elif p.is_file():
+                self.import_mesh(p, MUSCLE if self.scene.muscle is None else BONE)
 
     def _remember(self, path: Path, recent: bool = True):
         self.settings.setValue("last_dir", str(path if path.is_dir() else path.parent))
@@ -837,6 +866,9 @@ class MainWindow(QMainWindow):
         path, _ = QFileDialog.getSaveFileName(self, "Save screenshot", "musclegui.png", "PNG (*.png)")
         if path:
             self.log(f"Screenshot saved to {self.save_screenshot(path)}.")
+
+    def show_help(self):
+        QMessageBox.information(self, "Mouse and keys", HELP_TEXT)
 
     # ================================================================ close
     def _unsaved(self) -> bool:

@@ -91,6 +91,7 @@ class Viewer(QObject):
 
     hovered = Signal(object)
     fibrePicked = Signal(int)
+    filesDropped = Signal(list)
 
     def __init__(self, scene: Scene, parent=None):
         super().__init__(parent)
@@ -262,6 +263,13 @@ class Viewer(QObject):
         if self._closed or obj is not self.plotter:
             return False
         et = event.type()
+        if et in (QEvent.DragEnter, QEvent.DragMove, QEvent.Drop):
+            # pyvistaqt would add dropped files straight to the plotter, behind the scene's back.
+            if event.mimeData().hasUrls():
+                event.acceptProposedAction()
+                if et == QEvent.Drop:
+                    self.filesDropped.emit([u.toLocalFile() for u in event.mimeData().urls() if u.isLocalFile()])
+            return True
         if et in (QEvent.MouseButtonPress, QEvent.MouseButtonRelease, QEvent.MouseButtonDblClick,
                   QEvent.MouseMove):
             pos = event.position()
