@@ -9,8 +9,8 @@ if [ -z "$DISPLAY" ] && command -v xvfb-run >/dev/null; then
     exec xvfb-run -a "$0" "$@"
 fi
 G="${MUSCLEGUI:-musclegui}"
-$G "$S/two_head" --decompose --screenshot "$D/two_head.png" --size 1600x1000 --zoom 1.3 --elevation 15
-$G "$S/two_head" --decompose --screenshot "$D/two_head_intermediates.png" --size 1600x1000 --zoom 1.3 \
+$G "$S/two_head" --decompose --screenshot "$D/two_head.png" --size 1600x1000 --zoom 1.15 --elevation 15
+$G "$S/two_head" --decompose --screenshot "$D/two_head_intermediates.png" --size 1600x1000 --zoom 1.15 \
     --elevation 20 --hide muscle,guides --show top_grid,normals,splits --colour-by Group
 $G "$S/iliacus" --decompose --screenshot "$D/iliacus.png" --size 1600x1000 --view=xz --focus muscle --zoom 1.1
 $G "$S/pennate" --decompose --screenshot "$D/pennate_bend.png" --size 1600x1000 --zoom 1.3 --elevation 10 \
