@@ -7,7 +7,7 @@ import json
 import numpy as np
 from PySide6.QtCore import Qt
 
-from conftest import settle, surface_distance
+from .conftest import settle, surface_distance
 
 
 def test_draw_a_guide_and_run_on_the_box_sample(window, driver, qtbot, box_sample):

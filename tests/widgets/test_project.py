@@ -12,7 +12,7 @@ import pyvista as pv
 from PySide6.QtGui import QImage
 from PySide6.QtWidgets import QMessageBox
 
-from conftest import surface_distance
+from .conftest import surface_distance
 from musclegui.core import Parameters, load_case
 from musclegui.widgets import project as projects
 from musclegui.widgets.panels.parameters import field_docs

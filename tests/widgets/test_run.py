@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from conftest import settle
+from .conftest import settle
 from musclegui.core import GROUPS, decompose, load_case
 from musclegui.widgets import runner as runner_module
 

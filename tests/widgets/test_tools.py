@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from PySide6.QtCore import QEvent, QPointF, Qt
 
-from conftest import settle, surface_distance
+from .conftest import settle, surface_distance
 from musclegui.core.model import Side
 
 TOP = 10.0  # z of the box muscle's top face

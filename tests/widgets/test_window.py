@@ -6,7 +6,7 @@ import numpy as np
 from PySide6.QtCore import QEvent, QSettings, Qt
 from PySide6.QtWidgets import QMessageBox
 
-from conftest import settle
+from .conftest import settle
 from musclegui.core.errors import Notice
 
 
