@@ -8,8 +8,8 @@ import numpy as np
 from PySide6.QtCore import QPoint, QRect, QSettings, QStandardPaths, Qt, QTimer
 from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QUndoStack
 from PySide6.QtWidgets import (QCheckBox, QDialog, QDialogButtonBox, QDockWidget, QFileDialog, QFormLayout,
-                               QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QScrollArea, QSpinBox, QStyle,
-                               QTabWidget, QVBoxLayout)
+                               QInputDialog, QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton,
+                               QScrollArea, QSpinBox, QStyle, QTabWidget, QVBoxLayout)
 
 from musclegui.core.errors import InputError, MuscleGuiError
 from musclegui.core.model import Side
@@ -477,8 +477,15 @@ class MainWindow(QMainWindow):
                 bone = selected
             elif isinstance(selected, OutlineItem) and selected.bone is not None:
                 bone = selected.bone
-            elif self.scene.bones:
+            elif len(self.scene.bones) == 1:
                 bone = self.scene.bones[0]
+            elif self.scene.bones:
+                names = [f"{i}: {b.name}" for i, b in enumerate(self.scene.bones)]
+                choice, ok = QInputDialog.getItem(self, f"New {side.name} outline", "Outline on which bone?",
+                                                  names, 0, False)
+                if not ok:
+                    return None
+                bone = self.scene.bones[names.index(choice)]
         if bone is None:
             self.error("No bone", "Import a bone (or open a case with bones) before outlining an area.")
             return None
