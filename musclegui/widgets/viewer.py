@@ -16,7 +16,7 @@ from pyvistaqt import QtInteractor
 
 from musclegui.core.model import GROUPS
 
-from .scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem, ResultItem, Scene
+from .scene import GuideItem, MeshItem, OutlineItem, ResultItem, Scene
 from .tools.points import LEFT, MIDDLE, RIGHT
 
 #: What the fibres can be coloured by: label -> (cell array, scalar-bar title, categorical).

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from PySide6.QtWidgets import QMessageBox
 
 from .conftest import surface_distance
 from musclegui.core import Parameters, load_case
-from musclegui.widgets import project as projects
 from musclegui.widgets.panels.parameters import field_docs
 from musclegui.widgets.scene import BONE, MUSCLE
 
