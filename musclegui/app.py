@@ -88,6 +88,8 @@ def _screenshot(app, args) -> int:
     window.resize(*args.size)
     window.show()
     app.processEvents()
+    window.fit_docks()
+    app.processEvents()
     status = 0
     if args.path and not window.open_path(args.path):
         status = 1
@@ -133,6 +135,10 @@ def _screenshot(app, args) -> int:
     for _ in range(5):
         app.processEvents()
     out = window.save_screenshot(args.screenshot)
+    got = (window.width(), window.height())
+    if got != tuple(args.size):
+        print(f"musclegui: the window could not be made {args.size[0]}x{args.size[1]} "
+              f"(its panels need more room); the picture is {got[0]}x{got[1]}", file=sys.stderr)
     print(f"musclegui: screenshot saved to {out}")
     window.close()
     app.processEvents()

@@ -106,6 +106,8 @@ class MainWindow(QMainWindow):
         self.undo_stack = QUndoStack(self)
         self.viewer = Viewer(self.scene, self)
         self.setCentralWidget(self.viewer.widget)
+        # The docks must never squeeze the 3D view away.
+        self.viewer.widget.setMinimumSize(240, 180)
         self._closing = False
         #: Ask to save unsaved edits on close (off for tests and screenshots).
         self.confirm_close = True
@@ -145,9 +147,14 @@ class MainWindow(QMainWindow):
         self.viewer.fibrePicked.connect(self._fibre_picked)
         self.viewer.filesDropped.connect(self._files_dropped)
         self.resize(1400, 900)
-        self.resizeDocks([self.log_dock], [150], Qt.Vertical)
-        self.resizeDocks([self.data_dock, self.params_dock], [330, 330], Qt.Horizontal)
+        self.fit_docks()
         self._restore_layout()
+
+    def fit_docks(self) -> None:
+        """Give the docks a share of the window that leaves most of it to the 3D view."""
+        side = max(200, min(340, int(0.22 * self.width())))
+        self.resizeDocks([self.data_dock, self.params_dock], [side, side], Qt.Horizontal)
+        self.resizeDocks([self.log_dock], [max(90, min(170, int(0.16 * self.height())))], Qt.Vertical)
 
     # ================================================================= layout
     def _dock(self, title, widget, area, name, scroll=False):
