@@ -11,7 +11,7 @@ import numpy as np
 
 from .areas import cached_cut_out_area, sample_attachment_points
 from .attach import attach
-from .errors import CancelledError, Notice
+from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
 from .model import Decomposition, MuscleCase, Side
 from .parameters import Parameters
@@ -146,7 +146,10 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
             mesh = cut.mesh
             notices += [Notice(n.code, n.message, area=k) for n in cut.notices]
         area_meshes.append(mesh)
-        attachment_points.append(sample_attachment_points(mesh, n_fibres, area_rngs[k]))
+        try:
+            attachment_points.append(sample_attachment_points(mesh, n_fibres, area_rngs[k]))
+        except InputError as exc:
+            raise InputError(f"{area.label}: {exc.message}", area.outline_path or area.area_path, area=k) from exc
     mark("areas")
 
     # Stages 2-3: the top grid and its slice normals.

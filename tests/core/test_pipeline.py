@@ -153,3 +153,13 @@ def test_a_muscle_in_metres_scales_the_constants():
     assert np.allclose(b.thickness * 1e3, a.thickness, rtol=1e-6)
     mids = lambda r: np.array([f[len(f) // 2] for f in r.fibres])
     assert np.allclose(mids(b) * 1e3, mids(a), atol=1e-3)
+
+
+def test_an_area_without_surface_is_named():
+    import pyvista as pv
+
+    case = make_box_case()
+    flat = pv.PolyData(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), faces=[3, 0, 1, 2])
+    case.areas[1].area = flat  # a degenerate cached patch
+    with pytest.raises(InputError, match="END area 0"):
+        decompose(case)
