@@ -139,7 +139,7 @@ def cost_matrix(p1: np.ndarray, p2: np.ndarray, points: np.ndarray) -> np.ndarra
 
 
 #: Above this many fibre-point pairs the matching runs on a sparse candidate graph.
-DENSE_LIMIT = 250_000
+DENSE_LIMIT = 120_000
 #: Candidate points per fibre end (and fibre ends per point) in the sparse matching.
 NEIGHBOURS = 24
 #: Largest relative excess over the optimal cost the auction may stop at.
