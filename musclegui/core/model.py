@@ -119,6 +119,8 @@ class Split:
         Cross-spline parameters of guides g and g+1 on that slice.
     t_a, t_b : float
         Parameters of the split's edges on the guide-g and guide-(g+1) sides.
+    edge_a, edge_b : (3,) ndarray
+        The split's edges: the points of the cross-spline at t_a and t_b.
     """
 
     slice: int
@@ -127,6 +129,8 @@ class Split:
     t1: float
     t_a: float
     t_b: float
+    edge_a: np.ndarray = field(default_factory=lambda: np.full(3, np.nan), compare=False)
+    edge_b: np.ndarray = field(default_factory=lambda: np.full(3, np.nan), compare=False)
 
 
 @dataclass

@@ -174,7 +174,9 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
         grid.relocate(np.full(len(cols), j), cols, u_new)
         thickness[cols, j] = query.depths(grid.points[cols, j], normals[j])
         t0, t1 = float(knots[j, g]), float(knots[j, g + 1])
-        result.splits.append(Split(int(j), int(g), t0, t1, t0 + t_a[k] * (t1 - t0), t0 + t_b[k] * (t1 - t0)))
+        edges = evaluate_cross(grid, int(j), [g, g], [t_a[k], t_b[k]])
+        result.splits.append(Split(int(j), int(g), t0, t1, t0 + t_a[k] * (t1 - t0), t0 + t_b[k] * (t1 - t0),
+                                   edges[0], edges[1]))
     still = [(int(j), int(g)) for j, g in zip(jj, gg)
              if (thickness[g * ss + 1:(g + 1) * ss, j] < min_depth).any()]
     if still:

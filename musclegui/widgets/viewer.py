@@ -594,26 +594,11 @@ class Viewer(QObject):
                 actor.SetVisibility(False)
 
     def split_segments(self, dec) -> tuple[np.ndarray, np.ndarray]:
-        """End points of each detected split on its fibre slice.
-
-        A split's edges are given as cross-spline parameters between guides
-        g and g+1 (t0 at guide g, t1 at guide g+1); they are placed by linear
-        interpolation between the two guides' top-grid columns on that slice,
-        which is what a person needs to see where the split is.
-        """
-        grid = np.asarray(dec.top_grid)
-        ss = dec.params.surface_subdivision
-        a, b = [], []
-        for s in dec.splits:
-            c0, c1 = s.gap * ss, (s.gap + 1) * ss
-            if c1 >= grid.shape[0] or s.slice >= grid.shape[1] or s.t1 == s.t0:
-                continue
-            p0, p1 = grid[c0, s.slice], grid[c1, s.slice]
-            fa = (s.t_a - s.t0) / (s.t1 - s.t0)
-            fb = (s.t_b - s.t0) / (s.t1 - s.t0)
-            a.append(p0 + fa * (p1 - p0))
-            b.append(p0 + fb * (p1 - p0))
-        return np.array(a).reshape(-1, 3), np.array(b).reshape(-1, 3)
+        """End points of each detected split on its fibre slice (the engine's split edges)."""
+        a = np.array([s.edge_a for s in dec.splits], dtype=float).reshape(-1, 3)
+        b = np.array([s.edge_b for s in dec.splits], dtype=float).reshape(-1, 3)
+        ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+        return a[ok], b[ok]
 
     def n_visible_fibres(self) -> int:
         """Number of fibre cells currently drawn (0 when hidden)."""

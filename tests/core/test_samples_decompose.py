@@ -153,3 +153,18 @@ def test_pennate_needs_shortening():
     assert result.shortening_rounds >= 1
     # The rounds shortened deep fibres more than top ones, and bends end within the threshold or are reported.
     assert np.all((result.end_angle <= result.params.pennation_threshold) | result.end_exceeds)
+
+
+def test_split_edges_lie_on_the_heads():
+    case, _, result = run("two_head")
+    q = MeshQuery(case.muscle)
+    for s in result.splits:
+        assert s.t0 < s.t_a < s.t_b < s.t1
+        # Both edges lie near the top of a head (on the cross-spline, which may float a little),
+        # where the depth below reached 80 % of the neighbouring guide's.
+        edges = np.stack([s.edge_a, s.edge_b])
+        assert np.all(np.abs(q.signed_distance(edges)) < 2.0)
+        depth = q.depths(edges, result.slice_normals[s.slice])
+        ss = result.params.surface_subdivision
+        guide_depth = result.thickness[[s.gap * ss, (s.gap + 1) * ss], s.slice]
+        assert np.all(depth >= 0.8 * guide_depth * (1 - 1e-6))
