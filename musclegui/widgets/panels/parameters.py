@@ -30,6 +30,7 @@ LABELS = {
     "max_rounds": "Max shortening rounds",
     "seed": "Random seed",
     "direction_tests": "Direction test samples",
+    "snap_top_fibres": "Lay top fibres on the surface",
 }
 
 
