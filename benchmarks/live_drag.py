@@ -1,0 +1,209 @@
+"""Latency of the GUI's live mode after one guide point is dragged and released, on the box sample.
+
+Usage::
+
+    python benchmarks/live_drag.py [--moves N] [--gui]
+
+Three measurements, each the median over ``--moves`` different drops of one
+guide point (a vertex in the middle of the middle guide, moved 0.2-1 mm
+sideways on the top face), at the thesis defaults (IS=10, SS=5, VS=5):
+
+engine
+    :func:`musclegui.core.decompose` after the move, on the same muscle
+    object as before (the mesh locator and validation caches hit), and on
+    a fresh copy of the mesh per run (what ``Scene.to_case`` hands the
+    engine today; the caches, keyed by object, then miss).
+scene (pyvista)
+    Replacing the fibres' PolyData in a ``pyvista.Plotter(off_screen=True)``
+    that also shows the muscle, and rendering one frame.
+gui (``--gui``, needs a display: run under ``xvfb-run -a``)
+    The real path in :class:`musclegui.widgets.main_window.MainWindow`: the
+    drop's undo command, the runner's worker thread, ``show_result`` and the
+    viewer's rebuild, up to the end of the next render. The runner's
+    debounce interval is reported separately and subtracted.
+
+The budget is 100 ms from the release to the new fibres on screen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from musclegui.core import Parameters, decompose, load_case  # noqa: E402
+
+BUDGET_MS = 100.0
+
+
+def sample_folder() -> Path:
+    bundled = ROOT / "resources" / "samples" / "box"
+    if (bundled / "m0.vtk").exists():
+        return bundled
+    import tempfile
+
+    from musclegui.samples.generate import build, write_case
+    return write_case(Path(tempfile.mkdtemp(prefix="mg-drag-")) / "box", build("box"))
+
+
+def moves(n: int):
+    """(guide, vertex, dy) of each drop: sideways on the top face, alternating direction."""
+    for k in range(n):
+        yield 2, 5, (0.2 + 0.8 * (k % 5) / 4) * (1 if k % 2 == 0 else -1)
+
+
+def engine(case, n: int, copy_mesh: bool) -> list[float]:
+    params = Parameters()
+    decompose(case, params)
+    base = [g.copy() for g in case.guides]
+    muscle = case.muscle
+    out = []
+    for gi, vi, dy in moves(n):
+        guides = [g.copy() for g in base]
+        guides[gi][vi, 1] += dy
+        case.guides = guides
+        if copy_mesh:
+            case.muscle = muscle.copy()
+        t = time.perf_counter()
+        decompose(case, params)
+        out.append((time.perf_counter() - t) * 1e3)
+    case.guides, case.muscle = base, muscle
+    return out
+
+
+def scene(case, n: int) -> list[float]:
+    import pyvista as pv
+    params = Parameters()
+    results = []
+    base = [g.copy() for g in case.guides]
+    for gi, vi, dy in moves(n):
+        guides = [g.copy() for g in base]
+        guides[gi][vi, 1] += dy
+        case.guides = guides
+        results.append(decompose(case, params))
+    case.guides = base
+    pl = pv.Plotter(off_screen=True, window_size=(1200, 800))
+    pl.add_mesh(case.muscle, color="#d08070", opacity=0.25)
+    shown = results[0].to_polydata()
+    actor = pl.add_mesh(shown, scalars="layer", line_width=2)
+    pl.show(auto_close=False)
+    pl.render()
+    readd, inplace, render = [], [], []
+    for res in results:
+        # What the viewer does: a new actor for the new fibres.
+        t = time.perf_counter()
+        pl.remove_actor(actor, render=False)
+        shown = res.to_polydata()
+        actor = pl.add_mesh(shown, scalars="layer", line_width=2, reset_camera=False, show_scalar_bar=False)
+        pl.render()
+        readd.append((time.perf_counter() - t) * 1e3)
+        # The cheaper alternative: the same actor, its data replaced.
+        t = time.perf_counter()
+        shown.copy_from(res.to_polydata())
+        pl.render()
+        inplace.append((time.perf_counter() - t) * 1e3)
+        t = time.perf_counter()
+        pl.render()
+        render.append((time.perf_counter() - t) * 1e3)
+    info = pl.ren_win.ReportCapabilities().splitlines()
+    pl.close()
+    gl = next((ln.split(":", 1)[1].strip() for ln in info if "renderer string" in ln.lower()), "unknown")
+    return readd, inplace, render, gl
+
+
+def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
+    """(release-to-render ms, debounce ms, engine ms of those runs) through the real window."""
+    from PySide6.QtCore import QSettings
+    from PySide6.QtWidgets import QApplication
+
+    from musclegui.widgets.commands import SetPoints
+    from musclegui.widgets.main_window import MainWindow
+    import tempfile
+
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    tmp = Path(tempfile.mkdtemp(prefix="mg-gui-"))
+    w = MainWindow(settings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), autosave_base=False)
+    w.confirm_close = False
+    w.resize(1200, 800)
+    w.show()
+    for _ in range(20):
+        app.processEvents()
+    if not w.open_case_folder(folder):
+        raise SystemExit(f"could not open {folder}")
+    debounce = float(w.runner._timer.interval())
+    done = {"t": None, "dec": None}
+    real_render = w.viewer.render_now
+
+    def render_now():
+        real_render()
+        if done["dec"] is not None and done["t"] is None:
+            done["t"] = time.perf_counter()
+
+    w.viewer.render_now = render_now
+    w.runner.finished.connect(lambda dec: done.__setitem__("dec", dec))
+
+    def drop(gi, vi, dy):
+        item = w.scene.guides[gi]
+        new = item.points.copy()
+        new[vi, 1] += dy
+        done["t"], done["dec"] = None, None
+        t0 = time.perf_counter()
+        w.undo_stack.push(SetPoints(w.scene, item, new, "Move point"))
+        deadline = t0 + 30
+        while done["t"] is None and time.perf_counter() < deadline:
+            app.processEvents()
+            time.sleep(0.0005)
+        return (done["t"] - t0) * 1e3, done["dec"].timings["total"]
+
+    w.act_live.setChecked(True)
+    drop(2, 5, 0.3)                           # warm-up: first run, first fibre actor
+    lat, eng = [], []
+    for gi, vi, dy in moves(n):
+        a, b = drop(gi, vi, dy)
+        lat.append(a)
+        eng.append(b)
+    w.close()
+    app.processEvents()
+    return lat, debounce, eng
+
+
+def line(name: str, ms: list[float]) -> str:
+    return f"{name:42s} median {np.median(ms):7.1f} ms   min {min(ms):7.1f}   max {max(ms):7.1f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--moves", type=int, default=15)
+    ap.add_argument("--gui", action="store_true", help="also time the real window (needs a display)")
+    args = ap.parse_args(argv)
+    folder = sample_folder()
+    case = load_case(folder)
+    print(f"box sample {folder}: {case.muscle.n_cells} triangles, {len(case.guides)} guides, defaults IS=10 SS=5 VS=5")
+    e_same = engine(case, args.moves, copy_mesh=False)
+    e_copy = engine(case, args.moves, copy_mesh=True)
+    s, s_inplace, s_render, gl = scene(case, args.moves)
+    print(f"OpenGL renderer: {gl}")
+    print(line("engine, same mesh object (caches hit)", e_same))
+    print(line("engine, mesh copied per run (GUI today)", e_copy))
+    print(line("scene: new fibre actor + render (pyvista)", s))
+    print(line("scene: fibre data replaced + render", s_inplace))
+    print(line("scene: one render alone", s_render))
+    print(f"{'engine + scene (new actor)':42s} median {np.median(e_same) + np.median(s):7.1f} ms   "
+          f"budget {BUDGET_MS:.0f} ms")
+    if args.gui:
+        lat, debounce, eng = gui(folder, args.moves)
+        print(line("GUI: release -> rendered (incl. debounce)", lat))
+        print(line("GUI: engine time inside those runs", eng))
+        print(f"{'GUI: release -> rendered minus debounce':42s} median {np.median(lat) - debounce:7.1f} ms "
+              f"(runner debounce {debounce:.0f} ms)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
