@@ -12,6 +12,7 @@ import numpy as np
 import pyvista as pv
 
 from .errors import InputError
+from .validate import repair_surface
 
 
 def _describe(poly: pv.PolyData) -> str:
@@ -51,38 +52,14 @@ def clean_mesh(poly: pv.PolyData, keep_largest: bool = True, merge: bool = True,
     if mesh.n_cells == 0 or mesh.n_points == 0:
         raise InputError("the mesh has no surface cells")
 
-    if not mesh.is_all_triangles:
+    if merge or keep_largest:
+        # The same repairs load_case applies, so an imported mesh and a loaded one agree.
+        mesh, notices = repair_surface(mesh, "mesh", largest_shell=keep_largest)
+        changes += [n.message[0].upper() + n.message[1:] + "." for n in notices]
+    elif not mesh.is_all_triangles:
         before = mesh.n_cells
         mesh = mesh.triangulate()
         changes.append(f"Triangulated {before} polygons into {mesh.n_cells} triangles.")
-
-    if merge:
-        n_pts, n_cells = mesh.n_points, mesh.n_cells
-        # Tolerance relative to the size so that both mm and m meshes merge only true duplicates.
-        merged = mesh.clean(tolerance=1e-9, absolute=False, lines_to_points=False,
-                            polys_to_lines=False, strips_to_polys=False)
-        if merged.n_points != n_pts or merged.n_cells != n_cells:
-            changes.append(
-                f"Merged duplicate points: {n_pts} -> {merged.n_points} points"
-                + (f", {n_cells - merged.n_cells} degenerate triangles removed." if merged.n_cells != n_cells else "."))
-        mesh = merged
-
-    if keep_largest:
-        n_pts, n_cells = mesh.n_points, mesh.n_cells
-        labelled = mesh.connectivity("all")
-        n_regions = int(np.unique(labelled["RegionId"]).size) if labelled.n_points else 0
-        if n_regions > 1:
-            largest = mesh.connectivity("largest")
-            largest = pv.PolyData(largest.extract_surface(algorithm=None)).clean(
-                lines_to_points=False, polys_to_lines=False, strips_to_polys=False)
-            for name in ("RegionId",):
-                if name in largest.point_data:
-                    del largest.point_data[name]
-                if name in largest.cell_data:
-                    del largest.cell_data[name]
-            changes.append(f"Kept the largest of {n_regions} shells: {n_cells} -> {largest.n_cells} triangles "
-                           f"({n_pts - largest.n_points} points in {n_regions - 1} smaller shells dropped).")
-            mesh = largest
 
     if target_triangles is not None and 4 <= target_triangles < mesh.n_cells:
         before = mesh.n_cells

@@ -66,7 +66,7 @@ def test_import_cleans_the_mesh_and_says_what_changed(window, tmp_path):
     assert item.mesh.n_cells <= 2400
     assert np.ptp(item.mesh.points[:, 0]) < 1.5  # the small far sphere was dropped
     log = window.log_panel.text.toPlainText()
-    assert "largest of 2 shells" in log and "Decimated" in log
+    assert "largest of 2 separate shells" in log and "Decimated" in log
 
 
 def test_save_project_round_trip(window, box_case, tmp_path):
@@ -199,4 +199,4 @@ def test_import_dialog_offers_cleaning_and_reports_changes(window, tmp_path, mon
     item = window.import_mesh(path, BONE)
     assert mesh.n_cells > 40000 and seen == {"decimate": True, "target": 20000}  # heavy: decimation offered
     assert item is not None and item.mesh.n_cells <= 6000
-    assert shown and "Decimated" in shown[0] and "largest of 2 shells" in shown[0]
+    assert shown and "Decimated" in shown[0] and "largest of 2 separate shells" in shown[0]
