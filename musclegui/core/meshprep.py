@@ -8,7 +8,6 @@ show it to the user before the mesh is used.
 
 from __future__ import annotations
 
-import numpy as np
 import pyvista as pv
 
 from .errors import InputError
