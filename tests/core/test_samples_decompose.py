@@ -168,3 +168,31 @@ def test_split_edges_lie_on_the_heads():
         ss = result.params.surface_subdivision
         guide_depth = result.thickness[[s.gap * ss, (s.gap + 1) * ss], s.slice]
         assert np.all(depth >= 0.8 * guide_depth * (1 - 1e-6))
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_fibres_do_not_cross_in_the_belly(name):
+    """In the belly the layers stay in depth order and the columns in sideways order."""
+    case, meta, result = run(name)
+    plane = meta["belly_plane"]
+    origin, normal = np.array(plane["origin"]), np.array(plane["normal"])
+    pts = plane_crossings(result.fibres, origin, normal)
+    layered = (result.column >= 0) & np.isfinite(pts[:, 0])
+    # Depth direction: the slice normal nearest the plane; sideways: across the top grid there.
+    j = int(np.argmin(np.abs((result.top_grid.mean(axis=0) - origin) @ normal)))
+    down = result.slice_normals[j]
+    across = result.top_grid[-1, j] - result.top_grid[0, j]
+    across -= (across @ down) * down
+    across /= np.linalg.norm(across)
+    tol = 1e-6 * np.ptp(pts[layered], axis=0).max()
+    vs = result.params.volume_subdivision
+    for col in np.unique(result.column[layered]):
+        sel = layered & (result.column == col)
+        order = np.argsort(result.layer[sel])
+        depth = pts[sel][order] @ down
+        assert np.all(np.diff(depth) >= -tol), f"{name}: layers cross in column {col}"
+    for layer in range(vs + 1):
+        sel = layered & (result.layer == layer)
+        order = np.argsort(result.column[sel])
+        side = pts[sel][order] @ across
+        assert np.all(np.diff(side) >= -tol), f"{name}: columns cross in layer {layer}"
