@@ -160,9 +160,9 @@ def captured_matchings(case, params, monkeypatch):
     seen = []
     real = attach_mod.match
 
-    def spy(p1, p2, points, point_area, tree=None, sparse=None):
+    def spy(p1, p2, points, point_area, *args, **kw):
         seen.append((p1.copy(), p2.copy(), points.copy()))
-        return real(p1, p2, points, point_area, tree, sparse)
+        return real(p1, p2, points, point_area, *args, **kw)
 
     monkeypatch.setattr(attach_mod, "match", spy)
     decompose(case, params)
