@@ -146,6 +146,32 @@ def print_table(title: str, key: str, rows: list[dict]):
         print(f"{r[key]:>10} {r['fibres']:>6} " + " ".join(f"{r[p]:9.1f}" for p in STEPS))
 
 
+def markdown(results: dict[str, list[dict]], sweeps: list[Sweep]) -> str:
+    """The tables as Markdown (cumulative ms), for docs/performance.md."""
+    out = []
+    for sw in sweeps:
+        rows = results.get(sw.name)
+        if not rows:
+            continue
+        out.append(f"**{sw.title}** (thesis total: {THESIS[sw.name]})\n")
+        out.append(f"| {sw.key} | fibres | " + " | ".join(STEPS) + " |")
+        out.append("|" + "---|" * (len(STEPS) + 2))
+        for r in rows:
+            key = f"{r[sw.key]} ({r['real_triangles']})" if sw.key == "triangles" else r[sw.key]
+            out.append(f"| {key} | {r['fibres']} | " + " | ".join(f"{r[p]:.1f}" for p in STEPS) + " |")
+        out.append("")
+    if "ref" in results:
+        out.append("**Reference rows** (box 14,960 triangles, 5 guides x 10 segments)\n")
+        out.append("| IS SS VS | fibres (C++) | attachment | total | later C++ | target | speed-up |")
+        out.append("|---|---|---|---|---|---|---|")
+        for r in results["ref"]:
+            out.append(f"| {r['IS']} {r['SS']} {r['VS']} | {r['fibres']} ({r['cpp_fibres']}) | "
+                       f"{r['attachment'] - r['volume']:.1f} | {r['total']:.1f} | {r['cpp_ms']} | "
+                       f"{r['target_ms'] or '-'} | {r['speedup']}x |")
+        out.append("")
+    return "\n".join(out)
+
+
 def peak_memory(row=(10, 50, 50)) -> dict:
     """Peak resident memory (MB) of a fresh process decomposing one row of the box, and its time."""
     code = f"""
@@ -156,9 +182,13 @@ from musclegui.core import Parameters, decompose
 case = box_case(15000, 5, 10)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 p = Parameters(interpolation_subdivision={row[0]}, surface_subdivision={row[1]}, volume_subdivision={row[2]})
+import tracemalloc
+tracemalloc.start()
 t = time.perf_counter()
 res = decompose(case, p)
-print(json.dumps(dict(fibres=len(res.fibres), seconds=time.perf_counter() - t, timings=res.timings,
+seconds = time.perf_counter() - t
+traced = tracemalloc.get_traced_memory()[1] / 2**20
+print(json.dumps(dict(fibres=len(res.fibres), seconds=seconds, timings=res.timings, traced_peak_mb=traced,
                       before_mb=before / 1024, peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -242,12 +272,12 @@ def plot_reference(rows: list[dict], path: Path):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="three points per sweep, three runs each")
-    ap.add_argument("--repeats", type=int, default=None, help="timed runs per row (default 5, quick 3)")
+    ap.add_argument("--repeats", type=int, default=None, help="timed runs per row (default 7, quick 3)")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--no-memory", action="store_true")
     ap.add_argument("--only", nargs="+", default=None, help="tables to run: B1 ... B6 ref")
     args = ap.parse_args(argv)
-    repeats = args.repeats or (3 if args.quick else 5)
+    repeats = args.repeats or (3 if args.quick else 7)
     wanted = set(args.only or [s.name for s in SWEEPS] + ["ref"])
     t0 = time.perf_counter()
     info = machine()
@@ -276,11 +306,14 @@ def main(argv=None) -> int:
         results["ref"] = rows
     if not args.no_memory:
         mem = peak_memory()
-        print(f"\n10 50 50: {mem['fibres']} fibres in {mem['seconds']:.2f} s, peak RSS {mem['peak_mb']:.0f} MB "
-              f"({mem['before_mb']:.0f} MB before decomposing)")
+        print(f"\n10 50 50: {mem['fibres']} fibres in {mem['seconds']:.2f} s (under tracemalloc), peak RSS "
+              f"{mem['peak_mb']:.0f} MB ({mem['before_mb']:.0f} MB before decomposing), peak of the "
+              f"decomposition's own allocations {mem['traced_peak_mb']:.0f} MB")
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "memory.json").write_text(json.dumps(mem, indent=2) + "\n")
     (RESULTS / "machine.json").write_text(json.dumps(info, indent=2) + "\n")
+    if not args.only:
+        (RESULTS / "tables.md").write_text(markdown(results, SWEEPS))
     if not args.no_plots:
         sweeps = [s for s in SWEEPS if s.name in results]
         if len(sweeps) == len(SWEEPS):
