@@ -182,14 +182,16 @@ from musclegui.core import Parameters, decompose
 case = box_case(15000, 5, 10)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 p = Parameters(interpolation_subdivision={row[0]}, surface_subdivision={row[1]}, volume_subdivision={row[2]})
-import tracemalloc
-tracemalloc.start()
 t = time.perf_counter()
 res = decompose(case, p)
 seconds = time.perf_counter() - t
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+import tracemalloc
+tracemalloc.start()
+decompose(case, p)
 traced = tracemalloc.get_traced_memory()[1] / 2**20
 print(json.dumps(dict(fibres=len(res.fibres), seconds=seconds, timings=res.timings, traced_peak_mb=traced,
-                      before_mb=before / 1024, peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
+                      before_mb=before / 1024, peak_mb=peak)))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -306,7 +308,7 @@ def main(argv=None) -> int:
         results["ref"] = rows
     if not args.no_memory:
         mem = peak_memory()
-        print(f"\n10 50 50: {mem['fibres']} fibres in {mem['seconds']:.2f} s (under tracemalloc), peak RSS "
+        print(f"\n10 50 50: {mem['fibres']} fibres in {mem['seconds']:.2f} s, peak RSS "
               f"{mem['peak_mb']:.0f} MB ({mem['before_mb']:.0f} MB before decomposing), peak of the "
               f"decomposition's own allocations {mem['traced_peak_mb']:.0f} MB")
         RESULTS.mkdir(parents=True, exist_ok=True)
