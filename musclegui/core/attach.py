@@ -515,8 +515,9 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
                   eps, eps_final, finite_max, price_cap):
         return None
     for k in range(pricing_rounds + 1):
-        total = float(_edge_costs(p1, p2, points, np.arange(f), assigned).sum())
-        mine = _edge_costs(p1, p2, points, np.arange(f), assigned) + price[assigned]
+        own = _edge_costs(p1, p2, points, np.arange(f), assigned)
+        total = float(own.sum())
+        mine = own + price[assigned]
         # A cheap look at every 8th end first: most sides need no pricing.
         stride = PRICING_STRIDE if k == 0 else 1
         gap, new_r, new_c = _pricing(p1, p2, points, price, mine, eps_final, stride)
