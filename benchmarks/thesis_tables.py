@@ -10,7 +10,8 @@ decomposition, then ``--repeats`` timed ones. Each phase's own duration is
 the median over the timed runs; the table shows them cumulated, like the
 thesis's tables (the time at the end of each phase since the start).
 
-Writes ``benchmarks/results/<table>.csv`` and the plots ``docs/perf_sweeps.png``
+Writes ``benchmarks/results/<table>.csv`` (``benchmarks/results/partial/``
+for ``--quick`` or ``--only`` runs, which draw no plots) and the plots ``docs/perf_sweeps.png``
 (figures 7.10-7.15: stacked phases against the varied parameter) and
 ``docs/perf_reference.png``, and prints every table.
 """
@@ -280,6 +281,11 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="+", default=None, help="tables to run: B1 ... B6 ref")
     args = ap.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 7)
+    global RESULTS
+    if args.quick or args.only:
+        # A partial run must not overwrite the full results and the docs' plots.
+        RESULTS = RESULTS / "partial"
+        args.no_plots = True
     wanted = set(args.only or [s.name for s in SWEEPS] + ["ref"])
     t0 = time.perf_counter()
     info = machine()
@@ -313,9 +319,9 @@ def main(argv=None) -> int:
               f"decomposition's own allocations {mem['traced_peak_mb']:.0f} MB")
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "memory.json").write_text(json.dumps(mem, indent=2) + "\n")
+    RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "machine.json").write_text(json.dumps(info, indent=2) + "\n")
-    if not args.only:
-        (RESULTS / "tables.md").write_text(markdown(results, SWEEPS))
+    (RESULTS / "tables.md").write_text(markdown(results, SWEEPS))
     if not args.no_plots:
         sweeps = [s for s in SWEEPS if s.name in results]
         if len(sweeps) == len(SWEEPS):
