@@ -12,15 +12,16 @@ engine
     :func:`musclegui.core.decompose` after the move, on the same muscle
     object as before (the mesh locator and validation caches hit), and on
     a fresh copy of the mesh per run (what ``Scene.to_case`` hands the
-    engine today; the caches, keyed by object, then miss).
+    engine before it kept one copy per unchanged mesh; the caches, keyed
+    by object, then miss).
 scene (pyvista)
     Replacing the fibres' PolyData in a ``pyvista.Plotter(off_screen=True)``
     that also shows the muscle, and rendering one frame.
 gui (``--gui``, needs a display: run under ``xvfb-run -a``)
     The real path in :class:`musclegui.widgets.main_window.MainWindow`: the
     drop's undo command, the runner's worker thread, ``show_result`` and the
-    viewer's rebuild, up to the end of the next render. The runner's
-    debounce interval is reported separately and subtracted.
+    viewer's rebuild, up to the end of the next render. Live mode's short
+    wait after an edit (``EDIT_DELAY_MS``) is included.
 
 The budget is 100 ms from the release to the new fibres on screen.
 """
@@ -136,7 +137,8 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         app.processEvents()
     if not w.open_case_folder(folder):
         raise SystemExit(f"could not open {folder}")
-    debounce = float(w.runner._timer.interval())
+    from musclegui.widgets.main_window import EDIT_DELAY_MS
+    debounce = float(EDIT_DELAY_MS)
     done = {"t": None, "dec": None}
     real_render = w.viewer.render_now
 
@@ -190,7 +192,7 @@ def main(argv=None) -> int:
     s, s_inplace, s_render, gl = scene(case, args.moves)
     print(f"OpenGL renderer: {gl}")
     print(line("engine, same mesh object (caches hit)", e_same))
-    print(line("engine, mesh copied per run (GUI today)", e_copy))
+    print(line("engine, mesh copied per run", e_copy))
     print(line("scene: new fibre actor + render (pyvista)", s))
     print(line("scene: fibre data replaced + render", s_inplace))
     print(line("scene: one render alone", s_render))
@@ -198,10 +200,10 @@ def main(argv=None) -> int:
           f"budget {BUDGET_MS:.0f} ms")
     if args.gui:
         lat, debounce, eng = gui(folder, args.moves)
-        print(line("GUI: release -> rendered (incl. debounce)", lat))
+        print(line("GUI: release -> rendered", lat))
         print(line("GUI: engine time inside those runs", eng))
-        print(f"{'GUI: release -> rendered minus debounce':42s} median {np.median(lat) - debounce:7.1f} ms "
-              f"(runner debounce {debounce:.0f} ms)")
+        print(f"{'':42s} (live mode waits {debounce:.0f} ms after an edit to merge bursts; "
+              f"budget {BUDGET_MS:.0f} ms)")
     return 0
 
 

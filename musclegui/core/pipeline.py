@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import hashlib
 import time
-from collections import OrderedDict
 from typing import Callable
 
 import numpy as np
@@ -28,35 +26,6 @@ _PROGRESS = {"areas": 0.10, "surface": 0.15, "normals": 0.20, "sampling": 0.45, 
 
 #: A muscle whose bounding-box diagonal is below this is taken to be in metres.
 _METRES_DIAGONAL = 2.0
-
-
-_VALIDATED: "OrderedDict[tuple, bool]" = OrderedDict()
-
-
-def _mesh_key(mesh) -> tuple:
-    if mesh is None:
-        return (None,)
-    pts = mesh.GetPoints()
-    return (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0, mesh.n_points, mesh.n_cells)
-
-
-def _case_key(case: MuscleCase) -> tuple:
-    """Identity of a case's content, cheap enough to take on every run.
-
-    Validation costs milliseconds (edge topology, outline distances); the
-    GUI's live mode re-runs on an unchanged muscle and bones many times, so
-    a case already validated is not validated again.
-    """
-    h = hashlib.blake2b(digest_size=16)
-    for g in case.guides:
-        h.update(np.ascontiguousarray(g, dtype=float).tobytes())
-        h.update(b"|")
-    parts = [_mesh_key(case.muscle), h.hexdigest()]
-    for a in case.areas:
-        outline = b"" if a.outline is None else np.ascontiguousarray(a.outline, dtype=float).tobytes()
-        parts.append((a.side, a.index, _mesh_key(a.bone), _mesh_key(a.area),
-                      hashlib.blake2b(outline, digest_size=16).hexdigest()))
-    return tuple(parts)
 
 
 def decompose(case: MuscleCase, params: Parameters | None = None,
@@ -112,13 +81,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
 
     check_cancel("start")
     notices: list[Notice] = list(case.notices)
-    key = _case_key(case)
-    if key not in _VALIDATED:
-        notices += check_case(case)
-        # check_case repairs in place, so the key is taken again after it.
-        _VALIDATED[_case_key(case)] = True
-        while len(_VALIDATED) > 16:
-            _VALIDATED.popitem(last=False)
+    notices += check_case(case)  # cheap on re-runs: it remembers the meshes it has checked
     guides, guide_notices = common_guides(case.guides)
     notices += guide_notices
     query = mesh_query(case.muscle)

@@ -10,6 +10,9 @@ built in Python are treated alike.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 import pyvista as pv
 import vtk
@@ -364,10 +367,41 @@ def _finite(points, message: str, path=None, **where) -> None:
                          f"(first at index {int(np.flatnonzero(bad)[0])})", path, **where)
 
 
+def _mesh_key(mesh) -> tuple:
+    """Identity and VTK modification times of a mesh: equal while the object is unchanged."""
+    pts = mesh.GetPoints()
+    return (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0, mesh.n_points, mesh.n_cells)
+
+
+# Meshes and outlines already checked, with the notices their check gave. The
+# GUI's live mode re-runs after every guide edit on the same muscle and bones;
+# their topology and distance checks cost milliseconds each time.
+_CHECKED: "OrderedDict[tuple, tuple[Notice, ...]]" = OrderedDict()
+
+
+def _remember(key: tuple, found: list[Notice]) -> None:
+    _CHECKED[key] = tuple(found)
+    while len(_CHECKED) > 64:
+        _CHECKED.popitem(last=False)
+
+
 def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
     path = case.muscle_path
     if case.muscle is None:
         raise InputError("there is no muscle mesh", path)
+    key = ("muscle", _mesh_key(case.muscle))
+    if key in _CHECKED:
+        notices.extend(_CHECKED[key])
+        return
+    start = len(notices)
+    _check_muscle_now(case, notices)
+    # Remember the (possibly repaired) mesh with what stays true of it, not the repairs.
+    _remember(("muscle", _mesh_key(case.muscle)),
+              [n for n in notices[start:] if n.code in ("muscle-non-manifold", "units-metres")])
+
+
+def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
+    path = case.muscle_path
     repaired, found = repair_surface(case.muscle, "muscle", path=path)
     faces = face_array(repaired)
     boundary, non_manifold = surface_edges(faces)
@@ -417,7 +451,31 @@ def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
                                   f"muscle's bounding box; is it in the same coordinate frame?", guide=i))
 
 
+def _area_key(area: AttachmentArea, mm: float) -> tuple:
+    outline = b"" if area.outline is None else np.ascontiguousarray(area.outline, dtype=float).tobytes()
+    return ("area", area.side, area.index, mm,
+            None if area.bone is None else _mesh_key(area.bone),
+            None if area.area is None else _mesh_key(area.area),
+            hashlib.blake2b(outline, digest_size=16).hexdigest())
+
+
 def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
+    key = _area_key(area, mm)
+    if key in _CHECKED:
+        notices.extend(_CHECKED[key])
+        return
+    start = len(notices)
+    before = area.outline
+    _check_area_now(case, i, area, mm, notices)
+    if area.outline is before:
+        _remember(key, notices[start:])
+    else:
+        # Repaired (snapped): only the repaired outline is known good; the
+        # original must be repaired again whenever it comes back.
+        _remember(_area_key(area, mm), [])
+
+
+def _check_area_now(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
     label = area.label
     if area.area is not None:
         if area.area.n_points == 0 or area.area.GetNumberOfPolys() + area.area.GetNumberOfStrips() == 0:

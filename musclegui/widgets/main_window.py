@@ -50,6 +50,11 @@ MESH_FILTER = "Meshes (*.vtk *.vtp *.stl *.obj *.ply);;All files (*)"
 MAX_RECENT = 8
 
 
+#: Live mode's delay after a guide or outline edit (ms); parameter edits use the runner's debounce.
+EDIT_DELAY_MS = 5
+#: How long live mode holds the frame after an edit for the new result (ms).
+LIVE_HOLD_MS = 250
+
 class ImportDialog(QDialog):
     """Mesh-cleaning options shown when a mesh is imported."""
 
@@ -593,7 +598,11 @@ class MainWindow(QMainWindow):
         self._dirty = True
         self._problem_timer.start()
         if self.act_live.isChecked():
-            self.runner.request()
+            # A guide or outline edit is one discrete step (a released drag, a
+            # click): re-run almost at once, merging only a burst of edits.
+            self.runner.request(EDIT_DELAY_MS)
+            # The new result follows shortly: draw the edit and the result in one frame.
+            self.viewer.hold(LIVE_HOLD_MS)
 
     def _on_item_changed(self, item, what):
         if isinstance(item, OutlineItem) and what == "points":
@@ -681,6 +690,7 @@ class MainWindow(QMainWindow):
         self.show_result(dec)
 
     def show_result(self, dec):
+        self.viewer.release()
         self.progress.setValue(1000)
         self.progress.setFormat(f"done: {dec.n_fibres} fibres")
         self.inspect.set_result(dec)
@@ -701,6 +711,7 @@ class MainWindow(QMainWindow):
             self.log_panel.setTabText(1, self.log_panel.tabText(1))
 
     def _run_failed(self, message, details):
+        self.viewer.release()
         self.progress.setFormat("failed")
         self.log(f"Run failed: {message}", "error")
         if details:
@@ -709,6 +720,7 @@ class MainWindow(QMainWindow):
             QMessageBox.warning(self, "Decomposition failed", message)
 
     def _run_cancelled(self):
+        self.viewer.release()
         self.progress.setFormat("cancelled")
         self.log("Run cancelled.")
 

@@ -85,9 +85,18 @@ class Runner(QObject):
     def busy(self) -> bool:
         return self._worker is not None or self._pending is not None
 
-    def request(self) -> None:
-        """Run soon; later requests within the debounce interval merge into one."""
-        self._timer.start()
+    def request(self, delay_ms: int | None = None) -> None:
+        """Run soon; later requests within the delay merge into one.
+
+        Parameters
+        ----------
+        delay_ms : int, optional
+            Wait this long instead of the debounce interval. Edits that
+            arrive one at a time (a released drag) use a short delay, so the
+            live result follows at once; typing in a parameter field uses the
+            full interval.
+        """
+        self._timer.start(self._timer.interval() if delay_ms is None else int(delay_ms))
 
     def run_now(self) -> None:
         """Start a run now; a run in progress is cancelled and this one starts after it."""

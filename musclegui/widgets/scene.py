@@ -149,6 +149,8 @@ class Scene(QObject):
         self.items: list[SceneItem] = []
         self.folder: Path | None = None
         self.space: str | None = None
+        # Worker copies of meshes, reused while a mesh is unchanged (see _snapshot).
+        self._snapshots: dict[int, tuple] = {}
 
     # ----------------------------------------------------------------- queries
     def of_kind(self, kind: str) -> list:
@@ -285,6 +287,24 @@ class Scene(QObject):
     def next_guide_colour(self) -> tuple:
         return _GUIDE_PALETTE[len(self.guides) % len(_GUIDE_PALETTE)]
 
+    def _snapshot(self, mesh: pv.PolyData) -> pv.PolyData:
+        """A copy of ``mesh`` for the worker, the same copy as long as the mesh is unchanged.
+
+        Handing the engine the same object run after run lets its caches (the
+        muscle's locator, the validation, the attachment-point maps) hit in
+        live mode; a fresh copy every run made them miss.
+        """
+        cache = self._snapshots
+        pts = mesh.GetPoints()
+        key = (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0)
+        hit = cache.get(id(mesh))
+        if hit is None or hit[0] != key:
+            hit = (key, mesh.copy())
+            cache[id(mesh)] = hit
+            if len(cache) > 64:
+                cache.pop(next(iter(cache)))
+        return hit[1]
+
     def to_case(self) -> MuscleCase:
         """The scene as the engine's input (copies, so a running worker is safe).
 
@@ -293,7 +313,7 @@ class Scene(QObject):
         """
         muscle = self.muscle
         case = MuscleCase(
-            muscle=muscle.mesh.copy() if muscle is not None else pv.PolyData(),
+            muscle=self._snapshot(muscle.mesh) if muscle is not None else pv.PolyData(),
             guides=[g.points.copy() for g in self.guides if len(g.points)],
             folder=self.folder,
             space=self.space,
@@ -310,7 +330,7 @@ class Scene(QObject):
                 side=o.side, index=index,
                 bone=o.bone.mesh if o.bone is not None else None,
                 outline=o.points.copy() if has_ring else None,
-                area=o.area.copy() if o.area is not None else None,
+                area=self._snapshot(o.area) if o.area is not None else None,
                 name=o.name,
             ))
         return case

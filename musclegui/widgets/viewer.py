@@ -8,6 +8,8 @@ or not (dragging a point).
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pyvista as pv
 import vtk
@@ -110,6 +112,8 @@ class Viewer(QObject):
         self._hover_clock = QElapsedTimer()
         self._hover_clock.start()
         self.shown_fibres = None         # the fibre cells currently drawn
+        self._fibre_actor = None         # (style, actor) of the last fibres drawn, for reuse
+        self._hold_until = 0.0           # renders wait until this time (ms, monotonic); see hold()
         self._closed = False
         self._render_pending = False
         self._edited_item = None
@@ -143,14 +147,37 @@ class Viewer(QObject):
         """Schedule one render for when control returns to the event loop.
 
         A software-GL render costs ~0.1 s; a burst of scene signals (loading a
-        case, dragging) must not render once per signal.
+        case, dragging) must not render once per signal. While a hold is on
+        (:meth:`hold`), the render waits for the hold to end.
         """
         if not self._closed and not self._render_pending:
             self._render_pending = True
-            QTimer.singleShot(0, self.render_now)
+            QTimer.singleShot(max(0, int(self._hold_until - time.monotonic() * 1e3)), self.render_now)
+
+    def hold(self, ms: float) -> None:
+        """Put off renders for up to ``ms`` milliseconds, until :meth:`release`.
+
+        In live mode an edit is followed within tens of milliseconds by a new
+        result; rendering the edit first would make the result wait a whole
+        frame, so the two share one frame.
+        """
+        self._hold_until = time.monotonic() * 1e3 + ms
+
+    def release(self) -> None:
+        """End a hold; a put-off render happens at once."""
+        if self._hold_until:
+            self._hold_until = 0.0
+            if self._render_pending:
+                self._render_pending = False
+                self.render()
 
     def render_now(self) -> None:
+        if not self._render_pending:
+            return  # already rendered (a release came first)
+        if self._hold_until and time.monotonic() * 1e3 < self._hold_until:
+            return  # release() renders
         self._render_pending = False
+        self._hold_until = 0.0
         if not self._closed:
             self.plotter.render()
 
@@ -530,6 +557,29 @@ class Viewer(QObject):
         for title in list(self.plotter.scalar_bars.keys()):
             self.plotter.remove_scalar_bar(title, render=False)
 
+    def _add_fibres(self, item: ResultItem, shown: pv.PolyData, kw: dict) -> None:
+        """Show the fibres, reusing the previous result's actor when only the data changed.
+
+        In live mode every run brings a new result; a new actor costs a new
+        mapper, lookup table and (on software OpenGL) about 50 ms more per
+        frame than handing the old actor the new lines.
+        """
+        bar = dict(kw["scalar_bar_args"])
+        style = repr(sorted((k, v) for k, v in kw.items() if k != "scalar_bar_args")) + repr(sorted(bar.items()))
+        cached = self._fibre_actor
+        if cached is not None and cached[0] == style:
+            actor = cached[1]
+            actor.mapper.SetInputData(shown)
+            self.plotter.add_actor(actor, name=f"{item.uid}:fibres", reset_camera=False, pickable=True,
+                                   render=False)
+            actor.SetVisibility(bool(item.visible))
+            self.actors.setdefault(item.uid, {})["fibres"] = actor
+            self.plotter.add_scalar_bar(mapper=actor.mapper, **bar)
+            return
+        self._add(item, "fibres", shown, **kw)
+        actor = self.actors.get(item.uid, {}).get("fibres")
+        self._fibre_actor = (style, actor) if actor is not None else None
+
     def _build_result(self, item: ResultItem) -> None:
         self._remove_actors(item.uid)
         self._clear_scalar_bars()
@@ -549,7 +599,10 @@ class Viewer(QObject):
             self.shown_fibres = shown
             values = full.cell_data[array]
             bar = {"title": title, "n_labels": 5, "fmt": "%.0f", "vertical": True,
-                   "position_x": 0.88, "position_y": 0.25, "height": 0.5, "width": 0.06}
+                   "position_x": 0.88, "position_y": 0.25, "height": 0.5, "width": 0.06,
+                   # pyvista renders on adding a scalar bar to a shown plotter unless told
+                   # not to; that was a whole extra software-GL frame per result.
+                   "render": False}
             kw = dict(scalars=array, preference="cell", line_width=o.line_width, pickable=True,
                       scalar_bar_args=bar)
             if categorical:
@@ -564,7 +617,7 @@ class Viewer(QObject):
             else:
                 kw.update(cmap="viridis", clim=(0.0, max(float(np.degrees(dec.params.pennation_threshold)),
                                                          float(values.max()))))
-            self._add(item, "fibres", shown, **kw)
+            self._add_fibres(item, shown, kw)
         if o.highlight_exceeding and len(dec.exceeding):
             bad = [dec.fibres[i] for i in dec.exceeding]
             self._add(item, "exceeding", _many_polylines(bad), color="#ff2060", line_width=o.line_width + 3,

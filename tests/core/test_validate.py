@@ -249,3 +249,25 @@ def test_resample_keeps_endpoints():
     line = np.array([[0, 0, 0], [1, 0, 0], [1, 3, 0]], float)
     got = resample_polyline(line, 5)
     assert np.allclose(got, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 2, 0], [1, 3, 0]])
+
+
+def test_a_remembered_check_still_repairs_a_new_copy():
+    """Checks are remembered per mesh and outline, but a repair is applied to every case that needs it."""
+    from musclegui.core.validate import check_case
+
+    first = small_case()
+    first.areas[0].outline = first.areas[0].outline + [0.05, 0.0, 0.0]  # just off the bone: snapped
+    original = first.areas[0].outline.copy()
+    notices = check_case(first)
+    assert any(n.code == "outline-snapped" for n in notices)
+    assert not np.allclose(first.areas[0].outline, original)
+
+    second = small_case()
+    second.muscle = first.muscle       # the same, already checked muscle object
+    second.areas[0].bone = first.areas[0].bone
+    second.areas[0].outline = original.copy()
+    again = check_case(second)
+    assert any(n.code == "outline-snapped" for n in again)
+    assert np.allclose(second.areas[0].outline, first.areas[0].outline)
+    # Checking the repaired case once more changes nothing and reports no repair.
+    assert not [n for n in check_case(second) if n.code == "outline-snapped"]
