@@ -133,11 +133,11 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
                                   "either direction; the guides may not lie on the muscle's surface"))
         if test.flip:
             normals, flipped = -normals, True
-    thickness = sample_thickness(query, grid.points, normals)
-    split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, cancel)
+    thickness, entry = sample_thickness(query, grid.points, normals, entries=True)
+    split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, cancel, entry=entry)
     notices += split.notices
     if params.snap_top_fibres:
-        lay_on_surface(query, grid, normals, thickness, min_depth)
+        lay_on_surface(query, grid, normals, thickness, min_depth, entry=entry)
     mark("sampling")
 
     # Stage 5: the volume.

@@ -75,7 +75,8 @@ def direction_test(query: MeshQuery, points: np.ndarray, normals: np.ndarray, pa
     return DirectionTest(passed[1] > passed[0], passed[0], passed[1], k)
 
 
-def sample_thickness(query: MeshQuery, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+def sample_thickness(query: MeshQuery, points: np.ndarray, normals: np.ndarray,
+                     entries: bool = False):
     """Thickness below every top vertex: summed inside length of its ray along the slice normal.
 
     Parameters
@@ -83,14 +84,18 @@ def sample_thickness(query: MeshQuery, points: np.ndarray, normals: np.ndarray) 
     query : MeshQuery
     points : (N, M, 3) array
     normals : (M, 3) array
+    entries : bool
+        Also return where each normal line enters the muscle
+        (:meth:`MeshQuery.depths_and_entries`), for :func:`lay_on_surface`.
 
     Returns
     -------
-    (N, M) ndarray
+    (N, M) ndarray, or a pair of them with ``entries``
     """
     n, m, _ = points.shape
     dirs = np.broadcast_to(normals[None, :, :], (n, m, 3)).reshape(-1, 3)
-    return query.depths(points.reshape(-1, 3), dirs).reshape(n, m)
+    depth, entry = query.depths_and_entries(points.reshape(-1, 3), dirs)
+    return (depth.reshape(n, m), entry.reshape(n, m)) if entries else depth.reshape(n, m)
 
 
 @dataclass
@@ -101,7 +106,7 @@ class SplitResult:
 
 def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
                    ss: int, params: Parameters, min_depth: float,
-                   cancel: Callable[[], bool] | None = None) -> SplitResult:
+                   cancel: Callable[[], bool] | None = None, entry: np.ndarray | None = None) -> SplitResult:
     """Find splits between heads and move the fibres of each split gap apart (thesis 5.5.1).
 
     A top vertex thinner than ``min_depth`` lies over a gap between heads.
@@ -110,7 +115,8 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     parameters t_a and t_b where the depth reaches ``split_depth_fraction``
     of the guide's depth. The fibres of the gap are split into two halves,
     resampled evenly over [t0, t_a] and [t_b, t1], so each fibre stays on
-    the same side at every slice. ``grid`` and ``thickness`` are updated in
+    the same side at every slice. ``grid`` and ``thickness`` (and
+    ``entry``, the normal lines' entry distances, when given) are updated in
     place.
 
     Raises
@@ -172,7 +178,9 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
         u_new = np.concatenate([t_a[k] * np.arange(1, h1 + 1) / h1,
                                 t_b[k] + (1.0 - t_b[k]) * np.arange(h2) / max(h2, 1)])
         grid.relocate(np.full(len(cols), j), cols, u_new)
-        thickness[cols, j] = query.depths(grid.points[cols, j], normals[j])
+        thickness[cols, j], moved_entry = query.depths_and_entries(grid.points[cols, j], normals[j])
+        if entry is not None:
+            entry[cols, j] = moved_entry
         t0, t1 = float(knots[j, g]), float(knots[j, g + 1])
         edges = evaluate_cross(grid, int(j), [g, g], [t_a[k], t_b[k]])
         result.splits.append(Split(int(j), int(g), t0, t1, t0 + t_a[k] * (t1 - t0), t0 + t_b[k] * (t1 - t0),
@@ -189,7 +197,7 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
 
 
 def lay_on_surface(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
-                   min_depth: float, reach: float = 0.25) -> int:
+                   min_depth: float, reach: float = 0.25, entry: np.ndarray | None = None) -> int:
     """Move the interpolated top vertices onto the muscle's surface along their slice normal.
 
     The cross-splines run between guide vertices on the surface, so the
@@ -200,6 +208,10 @@ def lay_on_surface(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     there. Guide vertices and vertices over a split are left alone. This is
     not in the thesis (``snap_top_fibres=False`` turns it off); it keeps the
     top layer on the top surface, as the thesis intends.
+
+    ``entry`` may pass the entry distances already found by
+    :func:`sample_thickness` (kept up to date by :func:`resolve_splits`), so
+    the rays are not cast twice.
 
     Returns
     -------
@@ -212,7 +224,10 @@ def lay_on_surface(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
         return 0
     pts = grid.points[cols].reshape(-1, 3)
     dirs = np.broadcast_to(normals[None], (len(cols), m, 3)).reshape(-1, 3)
-    depth, entry = query.depths_and_entries(pts, dirs)
+    if entry is None:
+        depth, entry = query.depths_and_entries(pts, dirs)
+    else:
+        depth, entry = thickness[cols].ravel(), entry[cols].ravel()
     new_depth = depth + np.clip(-np.nan_to_num(entry), 0.0, None)
     move = np.isfinite(entry) & (depth >= min_depth) & (np.abs(entry) <= reach * new_depth)
     pts = pts + dirs * np.where(move, entry, 0.0)[:, None]
