@@ -20,7 +20,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .errors import InputError, Notice
-from .geometry import triangles
+from .geometry import triangles, zorder
 
 
 @dataclass
@@ -366,15 +366,9 @@ def cached_cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: st
 
 
 def _morton_order(centroids: np.ndarray) -> np.ndarray:
-    """Order points along a Z-order curve, so neighbours in the order are neighbours in space."""
+    """Order points along a Z-order curve over their bounding box."""
     lo = centroids.min(0)
-    span = np.maximum(centroids.max(0) - lo, 1e-30)
-    q = np.minimum(((centroids - lo) / span * 1023).astype(np.uint64), 1023)
-    code = np.zeros(len(q), dtype=np.uint64)
-    for bit in range(10):
-        for axis in range(3):
-            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
-    return np.argsort(code, kind="stable")
+    return zorder((centroids - lo) / np.maximum(centroids.max(0) - lo, 1e-30))
 
 
 _MAP_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()

@@ -18,6 +18,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .errors import CancelledError, Notice
+from .geometry import zorder
 from .model import Side
 
 
@@ -187,16 +188,6 @@ def match_dense(p1: np.ndarray, p2: np.ndarray, points: np.ndarray) -> np.ndarra
     return point
 
 
-def _zorder(unit: np.ndarray) -> np.ndarray:
-    """Indices of points in [0, 1]^3 in Z-order (Morton) order."""
-    q = np.minimum((unit * 1023).astype(np.uint64), 1023)
-    code = np.zeros(len(q), dtype=np.uint64)
-    for bit in range(10):
-        for axis in range(3):
-            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
-    return np.argsort(code, kind="stable")
-
-
 def _unit(x: np.ndarray, box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     lo, span = box
     return (x - lo) / span
@@ -214,8 +205,8 @@ def predicted_targets(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, stride
     """
     both = np.concatenate([p1, points])
     box = (both.min(0), np.maximum(np.ptp(both, axis=0), 1e-30))
-    of = _zorder(_unit(p1, box))[::stride]
-    op = _zorder(_unit(points, box))[::stride]
+    of = zorder(_unit(p1, box))[::stride]
+    op = zorder(_unit(points, box))[::stride]
     coarse = assign(p1[of], p2[of], points[op])
     disp = points[op][coarse] - p1[of]
     _, nb = cKDTree(p1[of]).query(p1, k=min(3, len(of)))
@@ -240,8 +231,8 @@ def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTre
     back = back.reshape(p, -1)
     both = np.concatenate([p1, points])
     box = (both.min(0), np.maximum(np.ptp(both, axis=0), 1e-30))
-    chain_f = _zorder(_unit(p1, box))
-    chain_p = _zorder(_unit(points, box))[np.linspace(0, p - 1, f).round().astype(np.int64)]
+    chain_f = zorder(_unit(p1, box))
+    chain_p = zorder(_unit(points, box))[np.linspace(0, p - 1, f).round().astype(np.int64)]
     rows = np.concatenate([np.repeat(np.arange(f), fwd.shape[1]), back.ravel(), chain_f])
     cols = np.concatenate([fwd.ravel(), np.repeat(np.arange(p), back.shape[1]), chain_p])
     return _pad(rows, cols, f, p)

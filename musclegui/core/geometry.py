@@ -17,6 +17,20 @@ import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 
+def zorder(unit: np.ndarray) -> np.ndarray:
+    """Indices that sort points of the unit cube [0, 1]^3 along a Z-order (Morton) curve.
+
+    Neighbours along the curve are neighbours in space: used to lay out
+    triangles for stratified sampling and to pair fibre ends with points.
+    """
+    q = np.clip((np.asarray(unit, dtype=float) * 1023).astype(np.int64), 0, 1023).astype(np.uint64)
+    code = np.zeros(len(q), dtype=np.uint64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
+    return np.argsort(code, kind="stable")
+
+
 def triangles(mesh: pv.PolyData) -> np.ndarray:
     """Return the (T, 3) vertex indices of a triangle-only PolyData."""
     if mesh.n_cells == 0:
