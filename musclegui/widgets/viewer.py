@@ -25,7 +25,7 @@ from .tools.points import LEFT, MIDDLE, RIGHT
 COLOUR_BY = {
     "Layer": ("layer", "Layer", True),
     "Group": ("group", "Group", True),
-    "Bend angle": ("bend", "Bend angle (deg)", False),
+    "Bend angle": ("bend", "Bend (°)", False),
     "Start area": ("start_area", "Start area", True),
     "End area": ("end_area", "End area", True),
 }
