@@ -53,6 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0); the same seed gives the "
                    "same fibres")
     p.add_argument("--no-offset", action="store_true", help="do not shift inner-layer fibres at random")
+    p.add_argument("--split-gaps", metavar="G[,G...]", help="look for splits between heads only in these "
+                   "guide gaps (gap g lies between f<g>.vtk and f<g+1>.vtk); default: every gap")
     p.add_argument("--no-flip", action="store_true", help="do not test and flip the normals' direction")
     p.add_argument("--force-flip", action="store_true", help="always flip the normals")
     p.add_argument("-o", "--output", metavar="PATH", type=Path, help="fibre file, .vtk (legacy 4.2) or .vtp "
@@ -96,9 +98,16 @@ def _parameters(args):
         values["pennation_threshold"] = pt
     if args.no_flip and args.force_flip:
         raise UsageError("--no-flip and --force-flip contradict each other")
+    gaps = None
+    if args.split_gaps is not None:
+        try:
+            gaps = tuple(int(g) for g in args.split_gaps.split(",") if g.strip())
+        except ValueError:
+            raise UsageError(f"--split-gaps takes guide-gap numbers such as 2 or 1,3; got {args.split_gaps!r}") from None
     try:
         return Parameters(method=args.method, seed=args.seed, offset_fibers=not args.no_offset,
-                          flip_normals=not args.no_flip, force_flip_normals=args.force_flip, **values)
+                          flip_normals=not args.no_flip, force_flip_normals=args.force_flip,
+                          split_gaps=gaps, **values)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 

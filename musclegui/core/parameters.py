@@ -54,6 +54,11 @@ class Parameters:
     snap_top_fibres : bool
         Move the interpolated top-surface vertices onto the muscle surface
         along their slice normal (not in the thesis; False reproduces it).
+    split_gaps : tuple of int or None
+        Guide gaps that may hold a split between heads (gap g lies between
+        guide g and guide g+1). None looks in every gap, as the thesis does;
+        marking the gaps by hand is the thesis's remedy when the detection
+        is unstable, e.g. for a long and a short head.
     """
 
     interpolation_subdivision: int = 10
@@ -72,6 +77,7 @@ class Parameters:
     seed: int = 0
     direction_tests: int = 15
     snap_top_fibres: bool = True
+    split_gaps: tuple[int, ...] | None = None
 
     def __post_init__(self):
         for name in ("interpolation_subdivision", "surface_subdivision", "volume_subdivision"):
@@ -94,6 +100,12 @@ class Parameters:
             raise ValueError("max_rounds must be at least 0")
         if self.direction_tests < 1:
             raise ValueError("direction_tests must be at least 1")
+        if self.split_gaps is not None:
+            gaps = tuple(self.split_gaps)
+            if not all(isinstance(g, int) and not isinstance(g, bool) and g >= 0 for g in gaps):
+                raise ValueError(f"split_gaps must be whole numbers of at least 0 (guide gaps), got {self.split_gaps!r}")
+            # Frozen: normalise through object.__setattr__ so lists from JSON compare and hash as tuples.
+            object.__setattr__(self, "split_gaps", tuple(sorted(set(gaps))))
 
     def replace(self, **changes) -> "Parameters":
         """Return a copy with some fields changed (validated again)."""

@@ -142,12 +142,24 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     h1 = ss // 2
     h2 = ss - 1 - h1
     tasks = []  # (j, g, u_first_bad, u_last_bad)
+    allowed = None if params.split_gaps is None else set(params.split_gaps)
+    ignored = []
     for g in range(n_guides - 1):
         cols = np.arange(g * ss + 1, (g + 1) * ss)
         bad = thickness[cols] < min_depth  # (ss-1, m)
+        if allowed is not None and g not in allowed:
+            if bad.any():
+                ignored.append(g)
+            continue
         for j in np.flatnonzero(bad.any(axis=0)):
             idx = np.flatnonzero(bad[:, j])
             tasks.append((int(j), g, grid.u[j, cols[idx[0]]], grid.u[j, cols[idx[-1]]]))
+    if ignored:
+        result.notices.append(Notice(
+            "split-ignored",
+            f"fibres lie over thin or empty muscle in guide gap(s) {', '.join(map(str, ignored))}, which "
+            f"are not marked as split gaps (split_gaps={tuple(sorted(allowed))}); they were left in place",
+            guide=ignored[0]))
     if not tasks:
         return result
     jj = np.array([t[0] for t in tasks])

@@ -285,3 +285,11 @@ def test_unwritable_output_is_one_line(case_dir, capsys, tmp_path):
     assert "file" in one_error_line(capsys)
     assert not (case_dir / "Times.csv").exists()
     shutil.rmtree(case_dir)
+
+
+def test_split_gaps_option(case_dir, capsys):
+    assert main([str(case_dir), "--split-gaps", "0", "-q", "--report", str(case_dir.parent / "r.json")]) == 0
+    report = json.loads((case_dir.parent / "r.json").read_text())
+    assert report["parameters"]["split_gaps"] in ([0], (0,))
+    assert main([str(case_dir), "--split-gaps", "one"]) == 2
+    assert "--split-gaps" in one_error_line(capsys)

@@ -196,3 +196,17 @@ def test_fibres_do_not_cross_in_the_belly(name):
         order = np.argsort(result.column[sel])
         side = pts[sel][order] @ across
         assert np.all(np.diff(side) >= -tol), f"{name}: columns cross in layer {layer}"
+
+
+def test_splits_only_in_the_gaps_the_user_marked():
+    case, meta, default = run("two_head")
+    marked = decompose(case, Parameters(split_gaps=tuple(meta["split_gaps"])))
+    assert all(np.array_equal(a, b) for a, b in zip(default.fibres, marked.fibres))
+    elsewhere = decompose(case, Parameters(split_gaps=(0,)))
+    assert not elsewhere.splits
+    notice = [n for n in elsewhere.notices if n.code == "split-ignored"]
+    assert notice and str(meta["split_gaps"][0]) in notice[0].message
+    # Left in place, the gap's fibres now run through the empty space between the heads.
+    pts = np.concatenate(elsewhere.fibres)
+    lo, hi = np.array(meta["gap_boxes"][0][0::2]), np.array(meta["gap_boxes"][0][1::2])
+    assert np.all((pts > lo) & (pts < hi), axis=1).any()

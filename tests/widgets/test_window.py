@@ -8,6 +8,7 @@ from PySide6.QtWidgets import QMessageBox
 
 from .conftest import settle
 from musclegui.core.errors import Notice
+from musclegui.core.parameters import Parameters
 
 
 def test_data_tree_eye_colour_opacity_rename_delete(window, box_case):
@@ -106,3 +107,20 @@ def test_closing_with_unsaved_edits_asks(window, box_case, monkeypatch):
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: QMessageBox.Discard)
     window.close()
     assert not window.isVisible()
+
+
+def test_parameters_panel_split_gaps_tooltips_and_defaults(window):
+    panel = window.parameters
+    seen = []
+    panel.changed.connect(seen.append)
+    editor = panel.editors["split_gaps"]
+    editor.setText("2, 0")
+    editor.editingFinished.emit()
+    assert panel.parameters().split_gaps == (0, 2) and seen[-1].split_gaps == (0, 2)
+    editor.setText("two")
+    editor.editingFinished.emit()
+    assert "split gaps" in panel.error.text() and panel.parameters().split_gaps == (0, 2)
+    # Every parameter explains itself, and the thesis defaults come back in one click.
+    assert all(w.toolTip() for w in panel.editors.values())
+    panel.restore_defaults()
+    assert panel.parameters() == Parameters() and editor.text() == ""

@@ -8,7 +8,7 @@ import math
 import re
 
 from PySide6.QtCore import Signal
-from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QPushButton,
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QLineEdit, QPushButton,
                                QSpinBox, QVBoxLayout, QWidget)
 
 from musclegui.core.parameters import METHODS, Parameters
@@ -31,6 +31,7 @@ LABELS = {
     "seed": "Random seed",
     "direction_tests": "Direction test samples",
     "snap_top_fibres": "Lay top fibres on the surface",
+    "split_gaps": "Split gaps (empty: all)",
 }
 
 
@@ -50,6 +51,21 @@ def field_docs(cls=Parameters) -> dict[str, str]:
         elif current and not line.strip():
             continue
     return docs
+
+
+def _gaps_text(gaps) -> str:
+    return "" if gaps is None else ", ".join(map(str, gaps))
+
+
+def _parse_gaps(text: str):
+    """"2, 4" -> (2, 4); empty -> None (every gap). Anything else raises ValueError for the panel to show."""
+    parts = [p for p in text.replace(";", ",").replace(" ", ",").split(",") if p]
+    if not parts:
+        return None
+    try:
+        return tuple(int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"split gaps must be guide-gap numbers such as 2 or 1, 3; got {text!r}") from None
 
 
 class ParametersPanel(QWidget):
@@ -92,7 +108,11 @@ class ParametersPanel(QWidget):
         layout.addStretch(1)
 
     def _make_editor(self, name, value):
-        if name == "method":
+        if name == "split_gaps":
+            w = QLineEdit(_gaps_text(value))
+            w.setPlaceholderText("all gaps (e.g. 2 or 1, 3)")
+            w.editingFinished.connect(self._edited)
+        elif name == "method":
             w = QComboBox()
             w.addItems(METHODS)
             w.setCurrentText(value)
@@ -124,7 +144,9 @@ class ParametersPanel(QWidget):
     def _read(self) -> dict:
         out = {}
         for name, w in self.editors.items():
-            if isinstance(w, QComboBox):
+            if isinstance(w, QLineEdit):
+                out[name] = _parse_gaps(w.text())
+            elif isinstance(w, QComboBox):
                 out[name] = w.currentText()
             elif isinstance(w, QCheckBox):
                 out[name] = w.isChecked()
@@ -153,7 +175,9 @@ class ParametersPanel(QWidget):
         for name, w in self.editors.items():
             w.blockSignals(True)
             value = getattr(params, name)
-            if isinstance(w, QComboBox):
+            if isinstance(w, QLineEdit):
+                w.setText(_gaps_text(value))
+            elif isinstance(w, QComboBox):
                 w.setCurrentText(value)
             elif isinstance(w, QCheckBox):
                 w.setChecked(value)
