@@ -199,25 +199,23 @@ class Scene(QObject):
             self.items.append(item)
         else:
             self.items.insert(self.items.index(same[max(index, 0)]), item)
-        self.itemAdded.emit(item)
+        self._announce(self.itemAdded, item)
+        return item
+
+    def _announce(self, signal, item: SceneItem) -> None:
+        """Emit an add/remove signal and what follows from it (guide order, an edit)."""
+        signal.emit(item)
         if item.kind == GUIDE:
             self.orderChanged.emit()
         if item.kind != RESULT:
             self.edited.emit()
-        return item
 
     def remove(self, item: SceneItem) -> int:
         """Remove an item; returns its former index among its kind."""
         index = self.index_in_kind(item)
+        # A removed bone stays referenced by its outlines, so that undo restores them whole.
         self.items = [it for it in self.items if it is not item]
-        if item.kind == BONE:
-            # Outlines keep their bone reference so that undo restores them whole.
-            pass
-        self.itemRemoved.emit(item)
-        if item.kind == GUIDE:
-            self.orderChanged.emit()
-        if item.kind != RESULT:
-            self.edited.emit()
+        self._announce(self.itemRemoved, item)
         return index
 
     def index_in_kind(self, item: SceneItem) -> int:
