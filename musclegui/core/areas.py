@@ -241,6 +241,65 @@ def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.Po
     return patch.clean()
 
 
+def _plane_coords(outline: np.ndarray) -> np.ndarray:
+    centre = outline.mean(axis=0)
+    _, _, vt = np.linalg.svd(outline - centre)
+    return (outline - centre) @ vt[:2].T
+
+
+def _first_crossing(uv: np.ndarray) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges of a closed 2D polygon that cross, or None."""
+    k = len(uv)
+    a, b = uv, np.roll(uv, -1, axis=0)
+    i, j = np.triu_indices(k, 2)
+    keep = ~((i == 0) & (j == k - 1))  # the closing edge touches the first one
+    i, j = i[keep], j[keep]
+
+    def orient(p, q, r):
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    d1, d2 = orient(a[i], b[i], a[j]), orient(a[i], b[i], b[j])
+    d3, d4 = orient(a[j], b[j], a[i]), orient(a[j], b[j], b[i])
+    cross = (d1 * d2 < 0) & (d3 * d4 < 0)
+    if not cross.any():
+        return None
+    n = int(np.argmax(cross))
+    return int(i[n]), int(j[n])
+
+
+def untangle_outline(outline: np.ndarray, label: str = "outline") -> tuple[np.ndarray, list[Notice]]:
+    """Make an outline a simple ring: reorder points that were clicked out of order.
+
+    A ring that crosses itself cannot be cut or triangulated (VTK's Delaunay
+    filter aborts the whole process on such a boundary). Points out of order
+    are sorted by angle around their centre; if the ring still crosses itself
+    (a strongly non-convex outline), its convex hull is used.
+
+    Returns
+    -------
+    outline : (k, 3) ndarray
+        The input itself when it was a simple ring.
+    notices : list of Notice
+    """
+    uv = _plane_coords(outline)
+    hit = _first_crossing(uv)
+    if hit is None:
+        return outline, []
+    i, j = hit
+    centre = uv.mean(axis=0)
+    order = np.argsort(np.arctan2(uv[:, 1] - centre[1], uv[:, 0] - centre[0]), kind="stable")
+    fixed = outline[order]
+    how = "sorted its points by angle around their centre"
+    if _first_crossing(uv[order]) is not None:
+        from scipy.spatial import ConvexHull
+
+        fixed = outline[ConvexHull(uv).vertices]
+        how = "used the convex hull of its points"
+    return fixed, [Notice("outline-untangled",
+                          f"{label}: the outline crosses itself (between its points {i}-{i + 1} and {j}-{(j + 1) % len(uv)}); "
+                          f"{how}, check the order of its points")]
+
+
 def _planar_area(outline: np.ndarray) -> float:
     centre = outline.mean(axis=0)
     _, _, vt = np.linalg.svd(outline - centre)
@@ -275,6 +334,13 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
         raise InputError(f"an outline needs at least 3 points, got {len(outline)}", label)
     if not np.isfinite(outline).all():
         raise InputError("the outline has NaN or infinite coordinates", label)
+    outline, untangled = untangle_outline(outline, label)
+    result = _cut_or_fall_back(bone, outline, label)
+    result.notices[:0] = untangled
+    return result
+
+
+def _cut_or_fall_back(bone: pv.PolyData | None, outline: np.ndarray, label: str) -> AreaCut:
     if bone is None or bone.n_cells == 0:
         mesh = _triangulate_outline(outline, None)
         return AreaCut(mesh, True, "no bone given", [Notice(

@@ -104,8 +104,69 @@ def _first_of_each_triangle(faces: np.ndarray, n_points: int) -> np.ndarray:
     return first
 
 
+def _consistent_winding(faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Wind every triangle the same way as its neighbours (per connected shell).
+
+    Two triangles agree when they run along their shared edge in opposite
+    directions. A breadth-first walk over the edge adjacency from one
+    triangle of each shell turns every triangle that disagrees with the one
+    it was reached from; the shell's majority winding is kept, so a mostly
+    good mesh changes as little as possible. The thickness rays take
+    entry and exit from each triangle's winding, so one turned triangle is
+    enough to spoil a sample.
+
+    Returns
+    -------
+    faces : (T, 3) ndarray
+    flipped : int
+        Number of triangles turned.
+    """
+    t = len(faces)
+    if t == 0:
+        return faces, 0
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    owner = np.tile(np.arange(t), 3)
+    lo, hi = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
+    forward = edges[:, 0] < edges[:, 1]
+    n = int(faces.max()) + 1
+    key = lo.astype(np.int64) * n + hi
+    order = np.argsort(key, kind="stable")
+    key, owner, forward = key[order], owner[order], forward[order]
+    pair = np.flatnonzero(key[1:] == key[:-1])
+    a, b = owner[pair], owner[pair + 1]
+    # Same direction along the shared edge means opposite windings.
+    differ = forward[pair] == forward[pair + 1]
+    # The "double cover": triangle v as it is (v) and turned (v + t). Agreeing
+    # neighbours join copies of the same kind, disagreeing ones opposite kinds;
+    # then the copies connected to a shell's first triangle as-is say which
+    # triangles to turn, all in one vectorised components pass.
+    rows = np.concatenate([a, a + t])
+    cols = np.concatenate([np.where(differ, b + t, b), np.where(differ, b, b + t)])
+    cover = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(2 * t, 2 * t))
+    _, label = connected_components(cover, directed=False)
+    plain = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(t, t))
+    _, shell = connected_components(plain, directed=False)
+    root = np.full(shell.max() + 1, t)
+    np.minimum.at(root, shell, np.arange(t))
+    reference = label[root[shell]]
+    flip = label[np.arange(t) + t] == reference
+    # A non-orientable shell has both copies in one component: leave it alone.
+    flip &= label[np.arange(t)] != reference
+    # Keep each shell's majority winding.
+    turned = np.bincount(shell, weights=flip, minlength=len(root))
+    size = np.bincount(shell, minlength=len(root))
+    majority = turned * 2 > size
+    orientable = label[np.arange(t)] != label[np.arange(t) + t]
+    flip = np.where(majority[shell] & orientable, ~flip, flip)
+    if not flip.any():
+        return faces, 0
+    faces = faces.copy()
+    faces[flip] = faces[flip][:, ::-1]
+    return faces, int(flip.sum())
+
+
 def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bool = True,
-                   path=None) -> tuple[pv.PolyData, list[Notice]]:
+                   path=None, orient: bool = False) -> tuple[pv.PolyData, list[Notice]]:
     """Triangulate, merge duplicate points and keep the largest shell.
 
     Only exactly coincident points are merged: real meshes exported as STL
@@ -122,6 +183,9 @@ def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bo
         keep every shell.
     path : str or Path, optional
         File the mesh came from, for messages.
+    orient : bool
+        Also wind every triangle consistently with its neighbours (the
+        muscle needs this; the ray caster reads inside and outside from it).
 
     Returns
     -------
@@ -218,6 +282,12 @@ def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bo
         remap = np.cumsum(used) - 1
         faces = remap[faces]
         points = points[used]
+    if orient:
+        faces, n_flipped = _consistent_winding(faces)
+        if n_flipped:
+            changed = True
+            notices.append(Notice("surface-winding",
+                                  f"{what}{where}: turned {n_flipped} triangles wound against their neighbours"))
     if not changed:
         return mesh, notices
     cells = np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
@@ -402,7 +472,7 @@ def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
 
 def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
     path = case.muscle_path
-    repaired, found = repair_surface(case.muscle, "muscle", path=path)
+    repaired, found = repair_surface(case.muscle, "muscle", path=path, orient=True)
     faces = face_array(repaired)
     boundary, non_manifold = surface_edges(faces)
     if boundary:

@@ -348,3 +348,12 @@ def test_an_open_outline_falls_back_with_a_reason():
     pts = np.asarray(cut.mesh.points)
     assert np.allclose(pts[:, 2], 0.0, atol=1e-9)  # laid onto the bone's top face
     assert cut.area > 0.5 * np.pi * 15 ** 2
+
+
+def test_an_outline_clicked_out_of_order_is_untangled():
+    outline = ring((0.0, 0.0, 0.0), 15.0, 15.0, 2, count=24)
+    shuffled = outline[np.random.default_rng(3).permutation(24)]
+    for bone in (plate(level=20), None):
+        cut = cut_out_area(bone, shuffled, label="ao0.vtk")  # used to abort the process in VTK's Delaunay
+        assert any(n.code == "outline-untangled" and "ao0.vtk" in n.message for n in cut.notices)
+        assert cut.area == pytest.approx(np.pi * 15 ** 2, rel=0.15)

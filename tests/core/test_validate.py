@@ -271,3 +271,21 @@ def test_a_remembered_check_still_repairs_a_new_copy():
     assert np.allclose(second.areas[0].outline, first.areas[0].outline)
     # Checking the repaired case once more changes nothing and reports no repair.
     assert not [n for n in check_case(second) if n.code == "outline-snapped"]
+
+
+def test_triangles_wound_against_their_neighbours_are_turned():
+    from musclegui.core.validate import _consistent_winding, check_case, face_array
+
+    case = small_case()
+    faces = face_array(case.muscle)
+    turned = np.random.default_rng(0).random(len(faces)) < 0.2
+    bad = faces.copy()
+    bad[turned] = bad[turned][:, ::-1]
+    case.muscle = pv.PolyData(np.asarray(case.muscle.points), faces=np.column_stack([np.full(len(bad), 3), bad]).ravel())
+    notices = check_case(case)
+    assert any(n.code == "surface-winding" and str(int(turned.sum())) in n.message for n in notices)
+    fixed = face_array(case.muscle)
+    assert np.array_equal(_consistent_winding(fixed)[0], fixed)  # nothing left to turn
+    # Every edge is now run in opposite directions by its two triangles.
+    directed = {tuple(e) for f in fixed for e in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0]))}
+    assert all((b, a) in directed for a, b in directed)
