@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
 import time
 from pathlib import Path
 
@@ -257,7 +258,11 @@ def main(argv: list[str] | None = None) -> int:
     from .core.errors import CancelledError, InputError
 
     try:
-        return _run(argv)
+        # numpy's overflow warnings on a damaged file's garbage coordinates say
+        # nothing a user can act on; the checks report the file itself.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return _run(argv)
     except UsageError as exc:
         _error(f"{exc} (see {PROG} --help)")
         return EXIT_USAGE

@@ -201,6 +201,18 @@ def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
     if bad.any():
         raise InputError(f"the {what} has {int(bad.sum())} point(s) with NaN or infinite coordinates "
                          f"(first: point {int(np.flatnonzero(bad)[0])})", path)
+    # A damaged file can read "fine" with cells that point at points that do not
+    # exist; any VTK filter on it then crashes the whole process (a segfault).
+    n_points = poly.n_points
+    for kind, cells in (("polygon", poly.GetPolys()), ("line", poly.GetLines()),
+                        ("vertex", poly.GetVerts()), ("strip", poly.GetStrips())):
+        if cells is None or cells.GetNumberOfCells() == 0:
+            continue
+        offsets, conn = _cells(cells)
+        if (len(offsets) == 0 or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0)
+                or (len(conn) and (conn.min() < 0 or conn.max() >= n_points))):
+            raise InputError(f"the {what} is corrupt: its {kind} cells refer to points it does not have "
+                             f"({n_points} points)", path)
     if points.dtype != np.float64:
         poly.points = points.astype(np.float64)
     poly.GetFieldData().RemoveArray("SPACE")

@@ -571,10 +571,10 @@ def _check_area_now(case: MuscleCase, i: int, area: AttachmentArea, mm: float, n
         raise InputError(f"the outline of {label} has {len(clean)} distinct points; at least 3 are needed",
                          area.outline_path, area=i)
 
-    limit = max(2.0 * mm, 0.1 * _diagonal(clean))
+    limit = max(2.0 * mm, 0.1 * min(_diagonal(clean), 10.0 * _diagonal(area.bone.points)))
     tiny = 1e-6 * max(_diagonal(area.bone.points), 1e-300)
     dist, _ = _distances_and_closest(area.bone, clean)
-    far = dist > limit
+    far = ~(dist <= limit)  # NaN (overflowing garbage coordinates) counts as far
     if far.any():
         raise InputError(
             f"the outline of {label} is not on its bone: {int(far.sum())} of {len(clean)} points are farther "

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 import vtk
+from vtk.util.numpy_support import numpy_to_vtkIdTypeArray
 
 from musclegui.core.errors import InputError
 from musclegui.core.io import (append_times_csv, load_case, load_mesh, load_polyline, polyline_polydata,
@@ -453,3 +454,28 @@ def test_written_files_get_the_usual_permissions(tmp_path):
     finally:
         os.umask(umask)
     assert (os.stat(path).st_mode & 0o777) == 0o644
+
+
+def test_cells_pointing_past_the_points_are_corrupt_not_a_crash(tmp_path):
+    """A damaged file that VTK reads 'fine' must not reach a VTK filter (that segfaults)."""
+    import pyvista as pv
+
+    from musclegui.core.errors import InputError
+    from musclegui.core.io import load_mesh, load_polyline, write_polydata
+
+    box = pv.Box(level=1).triangulate()
+    faces = box.faces.copy()
+    faces[5] = 10_000  # a corner of the second triangle
+    bad = pv.PolyData()
+    bad.points = box.points
+    cells = vtk.vtkCellArray()
+    cells.SetData(3, numpy_to_vtkIdTypeArray(faces.reshape(-1, 4)[:, 1:].ravel().astype(np.int64), deep=True))
+    bad.SetPolys(cells)
+    write_polydata(tmp_path / "m0.vtk", bad)
+    with pytest.raises(InputError, match="refer to points it does not have"):
+        load_mesh(tmp_path / "m0.vtk")
+    line = pv.PolyData(np.random.default_rng(0).random((5, 3)))
+    line.lines = np.array([5, 0, 1, 2, 3, 77])
+    write_polydata(tmp_path / "ao0.vtk", line)
+    with pytest.raises(InputError, match="refer to points it does not have"):
+        load_polyline(tmp_path / "ao0.vtk", ring=True)
