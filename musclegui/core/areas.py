@@ -20,7 +20,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .errors import InputError, Notice
-from .geometry import triangles, zorder
+from .geometry import _LOCK, triangles, zorder
 
 
 @dataclass
@@ -420,14 +420,16 @@ def _fingerprint(bone: pv.PolyData | None, outline: np.ndarray) -> str:
 def cached_cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "outline") -> AreaCut:
     """:func:`cut_out_area` with an in-memory cache keyed by the bone and outline data."""
     key = _fingerprint(bone, np.asarray(outline, dtype=float))
-    hit = _AREA_CACHE.get(key)
-    if hit is None:
-        hit = cut_out_area(bone, outline, label)
+    with _LOCK:
+        hit = _AREA_CACHE.get(key)
+        if hit is not None:
+            _AREA_CACHE.move_to_end(key)
+            return hit
+    hit = cut_out_area(bone, outline, label)
+    with _LOCK:
         _AREA_CACHE[key] = hit
         while len(_AREA_CACHE) > 32:
             _AREA_CACHE.popitem(last=False)
-    else:
-        _AREA_CACHE.move_to_end(key)
     return hit
 
 
@@ -451,7 +453,8 @@ def _stratified_map(area: pv.PolyData, count: int):
     while levels < 4 and a.max() / 4 ** levels > 2.0 * a.sum() / count:
         levels += 1
     key = (id(area), area.GetMTime(), area.n_points, area.n_cells, levels)
-    hit = _MAP_CACHE.get(key)
+    with _LOCK:
+        hit = _MAP_CACHE.get(key)
     if hit is not None:
         return hit
     if levels:
@@ -461,9 +464,10 @@ def _stratified_map(area: pv.PolyData, count: int):
     order = _morton_order(corners.mean(axis=1))
     corners = corners[order]
     cum = np.cumsum(triangle_areas(mesh)[order])
-    _MAP_CACHE[key] = (corners, cum)
-    while len(_MAP_CACHE) > 64:
-        _MAP_CACHE.popitem(last=False)
+    with _LOCK:
+        _MAP_CACHE[key] = (corners, cum)
+        while len(_MAP_CACHE) > 64:
+            _MAP_CACHE.popitem(last=False)
     return corners, cum
 
 

@@ -8,6 +8,7 @@ live mode re-runs the decomposition many times on the same mesh.
 
 from __future__ import annotations
 
+import threading
 import weakref
 from collections import OrderedDict
 
@@ -79,7 +80,6 @@ class MeshQuery:
         self._locator = vtk.vtkStaticCellLocator()
         self._locator.SetDataSet(mesh)
         self._locator.BuildLocator()
-        self._ids = vtk.vtkIdList()
         self._implicit = None
         self._eps = 1e-9 * max(self.diagonal, 1e-12)
 
@@ -88,7 +88,7 @@ class MeshQuery:
         p1 = origins - directions * reach[:, None]
         p2 = origins + directions * reach[:, None]
         tol = 1e-6 * self.diagonal
-        ids = self._ids
+        ids = vtk.vtkIdList()  # one per call: a shared list breaks when two threads cast at once
         rays, cells = [], []
         find = self._locator.FindCellsAlongLine
         # One locator query per ray (about 5 us); everything after is batched.
@@ -222,9 +222,11 @@ class MeshQuery:
         The magnitude comes from vtkImplicitPolyDataDistance, the sign from
         :meth:`contains` (more robust than the implicit function's normals).
         """
-        if self._implicit is None:
-            self._implicit = vtk.vtkImplicitPolyDataDistance()
-            self._implicit.SetInput(self.mesh)
+        with _LOCK:
+            if self._implicit is None:
+                implicit = vtk.vtkImplicitPolyDataDistance()
+                implicit.SetInput(self.mesh)
+                self._implicit = implicit
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
         vpts = vtk.vtkPoints()
         vpts.SetData(numpy_to_vtk(pts, deep=True))
@@ -236,6 +238,9 @@ class MeshQuery:
 
 _CACHE: "OrderedDict[tuple, tuple[weakref.ref, MeshQuery]]" = OrderedDict()
 _CACHE_SIZE = 8
+# The GUI decomposes in a worker thread while the main thread cuts areas: the
+# module-level caches are shared, so every look-up and insertion holds this lock.
+_LOCK = threading.RLock()
 
 
 def mesh_query(mesh: pv.PolyData) -> MeshQuery:
@@ -248,12 +253,14 @@ def mesh_query(mesh: pv.PolyData) -> MeshQuery:
     pts = mesh.GetPoints()
     key = (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0,
            mesh.n_points, mesh.n_cells)
-    hit = _CACHE.get(key)
-    if hit is not None and hit[0]() is mesh:
-        _CACHE.move_to_end(key)
-        return hit[1]
+    with _LOCK:
+        hit = _CACHE.get(key)
+        if hit is not None and hit[0]() is mesh:
+            _CACHE.move_to_end(key)
+            return hit[1]
     query = MeshQuery(mesh)
-    _CACHE[key] = (weakref.ref(mesh), query)
-    while len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
+    with _LOCK:
+        _CACHE[key] = (weakref.ref(mesh), query)
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return query

@@ -21,6 +21,7 @@ from scipy.sparse.csgraph import connected_components
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .errors import InputError, Notice
+from .geometry import _LOCK
 from .model import AttachmentArea, MuscleCase, Side
 
 #: A muscle whose bounding-box diagonal is below this is probably in metres.
@@ -450,9 +451,15 @@ _CHECKED: "OrderedDict[tuple, tuple[Notice, ...]]" = OrderedDict()
 
 
 def _remember(key: tuple, found: list[Notice]) -> None:
-    _CHECKED[key] = tuple(found)
-    while len(_CHECKED) > 64:
-        _CHECKED.popitem(last=False)
+    with _LOCK:
+        _CHECKED[key] = tuple(found)
+        while len(_CHECKED) > 64:
+            _CHECKED.popitem(last=False)
+
+
+def _recall(key: tuple) -> tuple[Notice, ...] | None:
+    with _LOCK:
+        return _CHECKED.get(key)
 
 
 def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
@@ -460,8 +467,9 @@ def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
     if case.muscle is None:
         raise InputError("there is no muscle mesh", path)
     key = ("muscle", _mesh_key(case.muscle))
-    if key in _CHECKED:
-        notices.extend(_CHECKED[key])
+    known = _recall(key)
+    if known is not None:
+        notices.extend(known)
         return
     start = len(notices)
     _check_muscle_now(case, notices)
@@ -531,8 +539,9 @@ def _area_key(area: AttachmentArea, mm: float) -> tuple:
 
 def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
     key = _area_key(area, mm)
-    if key in _CHECKED:
-        notices.extend(_CHECKED[key])
+    known = _recall(key)
+    if known is not None:
+        notices.extend(known)
         return
     start = len(notices)
     before = area.outline
