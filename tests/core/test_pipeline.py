@@ -163,3 +163,32 @@ def test_an_area_without_surface_is_named():
     case.areas[1].area = flat  # a degenerate cached patch
     with pytest.raises(InputError, match="END area 0"):
         decompose(case)
+
+
+def test_concurrent_decompositions_agree(box_case):
+    """The GUI runs the engine in a worker thread; shared caches must not mix up runs."""
+    import sys
+    import threading
+
+    reference = decompose(box_case, Parameters(seed=4))
+    results, errors = [None] * 3, []
+
+    def work(k):
+        try:
+            results[k] = decompose(box_case, Parameters(seed=4))
+        except Exception as exc:  # noqa: BLE001 - collected for the assertion
+            errors.append(exc)
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-5)
+    try:
+        threads = [threading.Thread(target=work, args=(k,)) for k in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert not errors
+    for r in results:
+        assert all(np.array_equal(a, b) for a, b in zip(reference.fibres, r.fibres))
