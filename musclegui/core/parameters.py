@@ -98,6 +98,8 @@ class Parameters:
             raise ValueError(f"max_shortening must be in [0, 1), got {self.max_shortening!r}")
         if self.max_rounds < 0:
             raise ValueError("max_rounds must be at least 0")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"seed must be a whole number of at least 0, got {self.seed!r}")
         if self.direction_tests < 1:
             raise ValueError("direction_tests must be at least 1")
         if self.split_gaps is not None:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import splines
+from .errors import InputError
 
 
 @dataclass
@@ -139,6 +140,8 @@ def slice_normals(points: np.ndarray) -> np.ndarray:
     """
     total = vertex_normals(points).sum(axis=0)
     norm = np.linalg.norm(total, axis=-1, keepdims=True)
-    if np.any(norm[:, 0] == 0):
-        raise ValueError("a fibre slice has no usable normal: its guide vertices are collinear or coincide")
+    flat = np.flatnonzero(norm[:, 0] <= 1e-12 * max(float(np.abs(points).max()), 1e-300))
+    if len(flat):
+        raise InputError(f"fibre slice {int(flat[0])} has no usable normal: the guide vertices there "
+                         "coincide or lie on one line", slice=int(flat[0]))
     return total / norm

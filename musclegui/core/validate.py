@@ -517,6 +517,16 @@ def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
             case.guides[i] = clean
             notices.append(Notice("guide-repeats", f"guide fibre {i}: removed {len(g) - len(clean)} repeated "
                                                    f"consecutive points", guide=i))
+    # Two guides on top of each other leave their gap without a cross-spline
+    # segment (and the slice without a normal): say which, instead of failing later.
+    scale = max(_diagonal(np.concatenate([np.asarray(g, dtype=float) for g in case.guides])), 1e-300)
+    for i in range(n - 1):
+        a = resample_polyline(np.asarray(case.guides[i], dtype=float), 32)
+        b = resample_polyline(np.asarray(case.guides[i + 1], dtype=float), 32)
+        if np.linalg.norm(a - b, axis=1).max() <= 1e-6 * scale:
+            path = case.guide_paths[i + 1] if i + 1 < len(case.guide_paths) else None
+            raise InputError(f"guide fibres {i} and {i + 1} lie on top of each other; "
+                             "every guide must run on its own path across the surface", path, guide=i + 1)
     # Guides in the wrong frame (RAS vs LPS, mm vs m) end up away from the muscle.
     lo, hi = np.asarray(case.muscle.bounds, dtype=float).reshape(3, 2).T
     margin = 0.1 * float(np.linalg.norm(hi - lo))

@@ -99,7 +99,9 @@ def _crowded(layers: np.ndarray, sides: np.ndarray, edge_cols: np.ndarray, limit
         for di in (-1, 0, 1):
             lo, hi = max(0, -di), n - max(0, di)
             pair = close(layers[1:, lo:hi], layers[:-1, lo + di:hi + di])
-            bad[1:, lo:hi] |= pair
+            bad[1:-1, lo:hi] |= pair[:-1]
+            # Next to the bottom layer (which stays fixed) the shallower fibre moves.
+            bad[-2, lo + di:hi + di] |= pair[-1]
     if len(sides):
         near = close(layers[:, edge_cols][:, :, None], sides[None, None])  # (V, E, S)
         bad[:, edge_cols] |= near.any(axis=-1)

@@ -192,3 +192,9 @@ def test_concurrent_decompositions_agree(box_case):
     assert not errors
     for r in results:
         assert all(np.array_equal(a, b) for a, b in zip(reference.fibres, r.fibres))
+
+
+def test_seed_is_validated():
+    for bad in (-1, 1.5, None, True):
+        with pytest.raises(ValueError, match="seed"):
+            Parameters(seed=bad)
