@@ -28,6 +28,35 @@ _PROGRESS = {"areas": 0.10, "surface": 0.15, "normals": 0.20, "sampling": 0.45, 
 _METRES_DIAGONAL = 2.0
 
 
+def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
+    centres = []
+    for i in case.areas_on(side):
+        a = case.areas[i]
+        pts = a.outline if a.outline is not None else (a.area.points if a.area is not None else None)
+        if pts is not None and len(pts):
+            centres.append(np.asarray(pts, dtype=float).mean(axis=0))
+    return np.array(centres).reshape(-1, 3)
+
+
+def _runs_backwards(case: MuscleCase, guides: np.ndarray) -> bool:
+    """Whether the guides clearly run from the END areas to the START areas.
+
+    Every fibre would then be joined to the wrong side and bend back on
+    itself at both ends; shortening cannot mend that.
+    """
+    starts, ends = _area_centres(case, Side.START), _area_centres(case, Side.END)
+    if not len(starts) or not len(ends):
+        return False
+
+    def nearest(points, centres):
+        return np.linalg.norm(points[:, None] - centres[None], axis=-1).min(axis=1).mean()
+
+    first, last = guides[:, 0], guides[:, -1]
+    keep = nearest(first, starts) + nearest(last, ends)
+    swap = nearest(first, ends) + nearest(last, starts)
+    return swap < 0.5 * keep
+
+
 def decompose(case: MuscleCase, params: Parameters | None = None,
               progress: Callable[[float, str], None] | None = None,
               cancel: Callable[[], bool] | None = None) -> Decomposition:
@@ -84,6 +113,11 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     notices += check_case(case)  # cheap on re-runs: it remembers the meshes it has checked
     guides, guide_notices = common_guides(case.guides)
     notices += guide_notices
+    if _runs_backwards(case, guides):
+        guides = np.ascontiguousarray(guides[:, ::-1])
+        notices.append(Notice("guides-reversed",
+                              "the guide fibres start at the END areas and end at the START areas; they were "
+                              "reversed for this run (reverse the guide files to silence this)"))
     query = mesh_query(case.muscle)
     scale = 1.0
     if query.diagonal < _METRES_DIAGONAL:

@@ -198,3 +198,13 @@ def test_seed_is_validated():
     for bad in (-1, 1.5, None, True):
         with pytest.raises(ValueError, match="seed"):
             Parameters(seed=bad)
+
+
+def test_guides_drawn_from_end_to_start_are_turned_round():
+    forward = decompose(make_box_case(), Parameters(seed=5))
+    case = make_box_case()
+    case.guides = [g[::-1].copy() for g in case.guides]
+    backward = decompose(case, Parameters(seed=5))
+    assert any(n.code == "guides-reversed" for n in backward.notices)
+    assert not any(n.code == "guides-reversed" for n in forward.notices)
+    assert all(np.array_equal(a, b) for a, b in zip(forward.fibres, backward.fibres))
