@@ -29,8 +29,9 @@ test-widgets: $(STAMP)
 run: $(STAMP)
 	$(VENV)/bin/musclegui $(SAMPLE)
 
+# The iliacus needs the BodyParts3D meshes: ../shared/data/bodyparts3d, or MUSCLEGUI_BODYPARTS3D=DIR.
 samples: $(STAMP)
-	$(PY) -m musclegui.samples.generate resources/samples
+	MUSCLEGUI_BODYPARTS3D="$(MUSCLEGUI_BODYPARTS3D)" $(PY) -m musclegui.samples.generate resources/samples
 
 bench: $(STAMP)
 	$(PY) benchmarks/thesis_tables.py

@@ -38,7 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog=PROG,
         usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
-              "[-o PATH] [--report PATH.json] [-q]",
+              "[--split-gaps G[,G...]] [-o PATH] [--report PATH.json] [-q]",
         description="Decompose a muscle surface into volume-filling fibres (Cholt 2013). DIR is a case folder "
                     "holding m0.vtk (muscle), f0.vtk, f1.vtk, ... (guide fibres), ab#/ao#.vtk and bb#/bo#.vtk "
                     "(bones and outlines of the START and END attachment areas) and optionally aa#/ba#.vtk "

@@ -8,6 +8,9 @@ D=$(dirname "$0")
 if [ -z "$DISPLAY" ] && command -v xvfb-run >/dev/null; then
     exec xvfb-run -a "$0" "$@"
 fi
+# The project's own venv when it exists, else whatever musclegui is on PATH.
+ROOT=$(cd "$D/../.." && pwd)
+if [ -z "$MUSCLEGUI" ] && [ -x "$ROOT/.venv/bin/musclegui" ]; then MUSCLEGUI="$ROOT/.venv/bin/musclegui"; fi
 G="${MUSCLEGUI:-musclegui}"
 $G "$S/two_head" --decompose --screenshot "$D/two_head.png" --size 1600x1000 --zoom 1.15 --elevation 15
 $G "$S/two_head" --decompose --screenshot "$D/two_head_intermediates.png" --size 1600x1000 --zoom 1.15 \
