@@ -448,6 +448,8 @@ def _mesh_key(mesh) -> tuple:
 # GUI's live mode re-runs after every guide edit on the same muscle and bones;
 # their topology and distance checks cost milliseconds each time.
 _CHECKED: "OrderedDict[tuple, tuple[Notice, ...]]" = OrderedDict()
+# Meshes that needed repair, by the original's key: (repaired mesh, notices). Few, as meshes are large.
+_REPAIRED: "OrderedDict[tuple, tuple]" = OrderedDict()
 
 
 def _remember(key: tuple, found: list[Notice]) -> None:
@@ -471,8 +473,22 @@ def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
     if known is not None:
         notices.extend(known)
         return
+    with _LOCK:
+        repaired = _REPAIRED.get(key)
+    if repaired is not None:
+        # The same unrepaired mesh again: hand out the repair made last time
+        # (and so the same object, whose locator is already cached).
+        case.muscle = repaired[0]
+        notices.extend(repaired[1])
+        return
+    original = case.muscle
     start = len(notices)
     _check_muscle_now(case, notices)
+    if case.muscle is not original:
+        with _LOCK:
+            _REPAIRED[key] = (case.muscle, tuple(notices[start:]))
+            while len(_REPAIRED) > 4:
+                _REPAIRED.popitem(last=False)
     # Remember the (possibly repaired) mesh with what stays true of it, not the repairs.
     _remember(("muscle", _mesh_key(case.muscle)),
               [n for n in notices[start:] if n.code in ("muscle-non-manifold", "units-metres")])

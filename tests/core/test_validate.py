@@ -300,3 +300,18 @@ def test_guides_on_top_of_each_other_are_named():
     with pytest.raises(InputError, match="guide fibres 1 and 2 lie on top of each other") as info:
         check_case(case)
     assert info.value.guide == 2
+
+
+def test_the_same_unrepaired_muscle_is_repaired_once():
+    from musclegui.core.validate import check_case
+
+    case = small_case()
+    # Every corner repeated per triangle, as STL exports do.
+    tri = np.asarray(case.muscle.points)[np.asarray(case.muscle.faces).reshape(-1, 4)[:, 1:]].reshape(-1, 3)
+    soup = pv.PolyData(tri, faces=np.column_stack([np.full(len(tri) // 3, 3), np.arange(len(tri)).reshape(-1, 3)]).ravel())
+    first, second = small_case(), small_case()
+    first.muscle = second.muscle = soup
+    n1 = check_case(first)
+    n2 = check_case(second)
+    assert first.muscle is second.muscle is not soup  # one repair, handed out twice
+    assert [n.code for n in n1] == [n.code for n in n2] and any(n.code == "surface-merged" for n in n1)
