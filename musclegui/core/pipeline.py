@@ -168,7 +168,14 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         if test.flip:
             normals, flipped = -normals, True
     thickness, entry = sample_thickness(query, grid.points, normals, entries=True)
-    split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, cancel, entry=entry)
+    try:
+        split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, cancel, entry=entry)
+    except InputError as exc:
+        if exc.guide is not None and exc.path is None and exc.guide < len(case.guide_paths):
+            resampled = any(n.code == "guides-resampled" for n in guide_notices)
+            raise InputError(exc.message + (" (slices count the resampled guide's vertices)" if resampled else ""),
+                             case.guide_paths[exc.guide], guide=exc.guide, slice=exc.slice) from None
+        raise
     notices += split.notices
     if params.snap_top_fibres:
         lay_on_surface(query, grid, normals, thickness, min_depth, entry=entry)

@@ -184,6 +184,17 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
         hi_b = np.where(good_b, mid_b, hi_b)
         lo_b = np.where(good_b, lo_b, mid_b)
     t_a, t_b = lo_a, hi_b
+    # A split edge right at a guide squeezes that half's fibres onto the guide.
+    squeezed = [(int(j), int(g)) for j, g, a, b in zip(jj, gg, t_a, t_b) if a < 0.5 / ss or 1 - b < 0.5 / ss]
+    if squeezed:
+        j0, g0 = squeezed[0]
+        result.notices.append(Notice(
+            "split-at-guide",
+            f"on {len(squeezed)} slice(s) a split's edge lies next to a guide (first: slice {j0}, between "
+            f"guides {g0} and {g0 + 1}): the muscle beside that guide is already thinner than "
+            f"{params.split_depth_fraction:.0%} of its depth, so that head's fibres crowd onto the guide; "
+            "move the guide onto the head's crest, or mark the split gaps by hand",
+            slice=j0, guide=g0))
     knots = grid.cross.knots
     for k, (j, g) in enumerate(zip(jj, gg)):
         cols = np.arange(g * ss + 1, (g + 1) * ss)

@@ -326,7 +326,7 @@ class Scene(QObject):
             counters[o.side] += 1
             case.areas.append(AttachmentArea(
                 side=o.side, index=index,
-                bone=o.bone.mesh if o.bone is not None else None,
+                bone=self._snapshot(o.bone.mesh) if o.bone is not None else None,
                 outline=o.points.copy() if has_ring else None,
                 area=self._snapshot(o.area) if o.area is not None else None,
                 name=o.name,

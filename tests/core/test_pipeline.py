@@ -208,3 +208,15 @@ def test_guides_drawn_from_end_to_start_are_turned_round():
     assert any(n.code == "guides-reversed" for n in backward.notices)
     assert not any(n.code == "guides-reversed" for n in forward.notices)
     assert all(np.array_equal(a, b) for a, b in zip(forward.fibres, backward.fibres))
+
+
+def test_a_guide_off_the_muscle_is_named_with_its_file(tmp_path):
+    from musclegui.core import load_case, save_case
+
+    case = make_box_case()
+    save_case(case, tmp_path / "case")
+    loaded = load_case(tmp_path / "case")
+    loaded.guides[0] = loaded.guides[0] + [0.0, -25.0, 0.0]  # beside the muscle, not on it
+    with pytest.raises(InputError, match="guide fibre 0 does not lie on the muscle") as info:
+        decompose(loaded)
+    assert info.value.path is not None and info.value.path.name == "f0.vtk"
