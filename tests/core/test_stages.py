@@ -357,3 +357,35 @@ def test_an_outline_clicked_out_of_order_is_untangled():
         cut = cut_out_area(bone, shuffled, label="ao0.vtk")  # used to abort the process in VTK's Delaunay
         assert any(n.code == "outline-untangled" and "ao0.vtk" in n.message for n in cut.notices)
         assert cut.area == pytest.approx(np.pi * 15 ** 2, rel=0.15)
+
+
+class _ProfileQuery:
+    """A stand-in ray caster whose depth depends only on y: crest, low head, gap, other head."""
+
+    @staticmethod
+    def depths(points, normals):
+        y = np.asarray(points).reshape(-1, 3)[:, 1]
+        return np.where(y <= 0.01, 10.0, np.where(y < 4, 7.0, np.where(y < 6, 0.0, 10.0)))
+
+    def depths_and_entries(self, points, normals):
+        d = self.depths(points, normals)
+        return d, np.zeros_like(d)
+
+
+def test_splits_are_found_by_bisection_and_a_squeezed_head_is_reported():
+    from musclegui.core.thickness import resolve_splits
+
+    x = np.linspace(0, 40, 5)
+    guides = np.stack([np.column_stack([x, np.full(5, y), np.zeros(5)]) for y in (0.0, 10.0)])
+    grid = top_grid(guides, 5, "catmull-rom")
+    q = _ProfileQuery()
+    th = q.depths(grid.points.reshape(-1, 3), None).reshape(grid.points.shape[:2])
+    res = resolve_splits(q, grid, np.tile([0, 0, -1.0], (5, 1)), th, 5, Parameters(), 1.0)
+    assert len(res.splits) == 5 and {s.gap for s in res.splits} == {0}
+    s = res.splits[0]
+    # t_b is where the far head reaches 80 % of guide 1's depth (y = 6), to bisection precision.
+    assert s.edge_b[1] == pytest.approx(6.0, abs=1e-4)
+    # The near side never reaches 80 % of the crest's depth: its fibres end up on the guide, and we say so.
+    assert s.edge_a[1] < 0.02
+    assert any(n.code == "split-at-guide" for n in res.notices)
+    assert np.all(th[1:5] >= 7.0)  # no fibre left over the gap
