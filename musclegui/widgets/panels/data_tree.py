@@ -87,7 +87,9 @@ class DataTree(QTreeWidget):
             bone = item.bone.name if item.bone is not None else "no bone"
             state = "area" if item.area is not None else ("open" if not item.closed else "no area")
             flag = " ⚠ fallback" if item.fallback else ""
-            return f"{item.name} [{item.side.name}] on {bone}: {state}{flag}"
+            # Names given by the loader already say the side ("START 0"); only others get a tag.
+            side = "" if item.side.name in item.name.upper() else f" [{item.side.name}]"
+            return f"{item.name}{side} on {bone}: {state}{flag}"
         if item.kind == RESULT:
             d = item.decomposition
             return f"{item.name}  ({d.n_fibres} fibres)" if d is not None else item.name
