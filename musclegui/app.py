@@ -85,6 +85,7 @@ def _screenshot(app, args) -> int:
     settings = QSettings(str(Path(tmp.name) / "settings.ini"), QSettings.IniFormat)
     window = MainWindow(settings=settings, autosave_base=False)
     window.confirm_close = False
+    window.interactive = False  # errors go to stderr: no one is there to close a dialog
     window.resize(*args.size)
     window.show()
     app.processEvents()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from pathlib import Path
 
 import numpy as np
@@ -116,6 +118,7 @@ class MainWindow(QMainWindow):
         self._closing = False
         #: Ask to save unsaved edits on close (off for tests and screenshots).
         self.confirm_close = True
+        self.interactive = True  # False: report errors on stderr, not in modal dialogs
 
         self.guide_tool = PointTool(self.scene, self.undo_stack, self.viewer.pick_surface,
                                     self.viewer.world_to_display, ring=False, on_finished=self._tool_finished)
@@ -334,8 +337,16 @@ class MainWindow(QMainWindow):
         self.log_panel.log(message, level)
 
     def error(self, title: str, message: str) -> None:
-        """Show an error dialog and log it; the window stays usable."""
+        """Show an error dialog and log it; the window stays usable.
+
+        Without a person at the window (``interactive`` False, as in the
+        ``--screenshot`` mode) the message goes to stderr instead of a modal
+        dialog that nobody would close.
+        """
         self.log(message, "error")
+        if not self.interactive:
+            print(f"musclegui: {title}: {message}", file=sys.stderr)
+            return
         QMessageBox.critical(self, title, message)
 
     # ============================================================== loading
@@ -717,7 +728,10 @@ class MainWindow(QMainWindow):
         if details:
             self.log(details, "error")
         if not self.act_live.isChecked():
-            QMessageBox.warning(self, "Decomposition failed", message)
+            if self.interactive:
+                QMessageBox.warning(self, "Decomposition failed", message)
+            else:
+                print(f"musclegui: decomposition failed: {message}", file=sys.stderr)
 
     def _run_cancelled(self):
         self.viewer.release()

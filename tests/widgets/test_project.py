@@ -177,6 +177,25 @@ def test_command_line_screenshot(qapp, box_case, tmp_path):
     assert len(np.unique(arr.reshape(-1, 3), axis=0)) > 200
 
 
+def test_command_line_screenshot_of_a_corrupt_case_fails_on_stderr(qapp, box_case, tmp_path, capsys, monkeypatch):
+    """Nobody is at the window in --screenshot mode: an error must not wait in a modal dialog."""
+    import shutil
+
+    from musclegui.app import main
+
+    def no_dialog(*a, **k):
+        raise AssertionError("a modal dialog was opened in --screenshot mode")
+
+    monkeypatch.setattr(QMessageBox, "critical", no_dialog)
+    monkeypatch.setattr(QMessageBox, "warning", no_dialog)
+    broken = tmp_path / "broken"
+    shutil.copytree(box_case, broken)
+    (broken / "m0.vtk").write_bytes(b"# vtk DataFile Version 4.2\nbroken\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 0 1 0\nPOLYGONS 1 4\n3 0 1 77\n")
+    assert main([str(broken), "--screenshot", str(tmp_path / "shot.png")]) == 1
+    err = capsys.readouterr().err
+    assert "m0.vtk" in err and "corrupt" in err
+
+
 def test_import_dialog_offers_cleaning_and_reports_changes(window, tmp_path, monkeypatch):
     from musclegui.widgets import main_window as mw
 
