@@ -87,49 +87,33 @@ def _insert_points(points: np.ndarray, faces: np.ndarray, targets: np.ndarray, c
     """Insert each target into the mesh by splitting its triangle into three.
 
     Returns the new points, faces and the vertex index of every target. A
-    target within a hair of an existing vertex reuses that vertex.
+    target within a hair of an existing vertex reuses that vertex. Several
+    targets may fall in one original triangle: each then goes into whichever
+    of that triangle's pieces contains it best.
     """
-    pts = [points]
-    faces = faces.copy()
-    extra_faces: list[np.ndarray] = []
-    children: dict[int, list[int]] = {}  # original face -> indices into the face list
+    coords = list(points)
     all_faces = list(faces)
-    n_points = len(points)
+    pieces: dict[int, list[int]] = {}  # original face -> the faces it has been split into
     scale = np.linalg.norm(points.max(0) - points.min(0)) if len(points) else 1.0
     eps = 1e-9 * scale
     vertex_of = np.empty(len(targets), dtype=np.int64)
-    new_pts = []
     for k, (q, cell) in enumerate(zip(targets, cells)):
-        candidates = children.get(int(cell), [int(cell)])
-        best, best_bary = candidates[0], None
-        for f in candidates:
-            tri = all_faces[f]
-            corners = [points[i] if i < len(points) else new_pts[i - len(points)] for i in tri]
-            bary = _barycentric(q, *corners)
-            if best_bary is None or bary.min() > best_bary.min():
-                best, best_bary = f, bary
+        group = pieces.setdefault(int(cell), [int(cell)])
+        best = max(group, key=lambda f: _barycentric(q, *(coords[i] for i in all_faces[f])).min())
         tri = all_faces[best]
-        corners = [points[i] if i < len(points) else new_pts[i - len(points)] for i in tri]
-        dists = [np.linalg.norm(q - c) for c in corners]
+        dists = [np.linalg.norm(q - coords[i]) for i in tri]
         if min(dists) <= eps:
             vertex_of[k] = tri[int(np.argmin(dists))]
             continue
-        v = n_points
-        n_points += 1
-        new_pts.append(q)
+        v = len(coords)
+        coords.append(q)
         a, b, c = tri
         all_faces[best] = np.array([a, b, v])
         all_faces.append(np.array([b, c, v]))
         all_faces.append(np.array([c, a, v]))
-        children.setdefault(int(cell), [int(cell)] if best == int(cell) else [])
-        group = children[int(cell)]
-        if best not in group:
-            group.append(best)
         group.extend([len(all_faces) - 2, len(all_faces) - 1])
         vertex_of[k] = v
-    if new_pts:
-        pts.append(np.asarray(new_pts))
-    return np.concatenate(pts), np.asarray(all_faces, dtype=np.int64), vertex_of
+    return np.asarray(coords, dtype=float), np.asarray(all_faces, dtype=np.int64), vertex_of
 
 
 def _edge_graph(points: np.ndarray, faces: np.ndarray):
