@@ -20,7 +20,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .errors import InputError, Notice
-from .geometry import _LOCK, triangles, zorder
+from .geometry import _LOCK, mesh_key, triangles, zorder
 
 
 @dataclass
@@ -436,7 +436,7 @@ def _stratified_map(area: pv.PolyData, count: int):
     # Each linear subdivision quarters the triangles; stop once none holds more than ~2 strata.
     while levels < 4 and a.max() / 4 ** levels > 2.0 * a.sum() / count:
         levels += 1
-    key = (id(area), area.GetMTime(), area.n_points, area.n_cells, levels)
+    key = mesh_key(area) + (levels,)
     with _LOCK:
         hit = _MAP_CACHE.get(key)
     if hit is not None:

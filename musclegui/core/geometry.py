@@ -243,6 +243,16 @@ _CACHE_SIZE = 8
 _LOCK = threading.RLock()
 
 
+def mesh_key(mesh: pv.PolyData) -> tuple:
+    """Identity and VTK modification times of a mesh: equal while the object is unchanged.
+
+    Every cache of per-mesh work (locators, validation, attachment-point maps,
+    the GUI's worker copies) is keyed by this.
+    """
+    pts = mesh.GetPoints()
+    return (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0, mesh.n_points, mesh.n_cells)
+
+
 def mesh_query(mesh: pv.PolyData) -> MeshQuery:
     """Return a cached :class:`MeshQuery` for this mesh object.
 
@@ -250,9 +260,7 @@ def mesh_query(mesh: pv.PolyData) -> MeshQuery:
     edited mesh gets a new locator while repeated runs on the same mesh reuse
     the old one.
     """
-    pts = mesh.GetPoints()
-    key = (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0,
-           mesh.n_points, mesh.n_cells)
+    key = mesh_key(mesh)
     with _LOCK:
         hit = _CACHE.get(key)
         if hit is not None and hit[0]() is mesh:

@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .errors import InputError, Notice
-from .geometry import _LOCK
+from .geometry import _LOCK, mesh_key
 from .model import AttachmentArea, MuscleCase, Side
 
 #: A muscle whose bounding-box diagonal is below this is probably in metres.
@@ -438,12 +438,6 @@ def _finite(points, message: str, path=None, **where) -> None:
                          f"(first at index {int(np.flatnonzero(bad)[0])})", path, **where)
 
 
-def _mesh_key(mesh) -> tuple:
-    """Identity and VTK modification times of a mesh: equal while the object is unchanged."""
-    pts = mesh.GetPoints()
-    return (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0, mesh.n_points, mesh.n_cells)
-
-
 # Meshes and outlines already checked, with the notices their check gave. The
 # GUI's live mode re-runs after every guide edit on the same muscle and bones;
 # their topology and distance checks cost milliseconds each time.
@@ -468,7 +462,7 @@ def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
     path = case.muscle_path
     if case.muscle is None:
         raise InputError("there is no muscle mesh", path)
-    key = ("muscle", _mesh_key(case.muscle))
+    key = ("muscle", mesh_key(case.muscle))
     known = _recall(key)
     if known is not None:
         notices.extend(known)
@@ -490,7 +484,7 @@ def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
             while len(_REPAIRED) > 4:
                 _REPAIRED.popitem(last=False)
     # Remember the (possibly repaired) mesh with what stays true of it, not the repairs.
-    _remember(("muscle", _mesh_key(case.muscle)),
+    _remember(("muscle", mesh_key(case.muscle)),
               [n for n in notices[start:] if n.code in ("muscle-non-manifold", "units-metres")])
 
 
@@ -558,8 +552,8 @@ def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
 def _area_key(area: AttachmentArea, mm: float) -> tuple:
     outline = b"" if area.outline is None else np.ascontiguousarray(area.outline, dtype=float).tobytes()
     return ("area", area.side, area.index, mm,
-            None if area.bone is None else _mesh_key(area.bone),
-            None if area.area is None else _mesh_key(area.area),
+            None if area.bone is None else mesh_key(area.bone),
+            None if area.area is None else mesh_key(area.area),
             hashlib.blake2b(outline, digest_size=16).hexdigest())
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import pyvista as pv
 from PySide6.QtCore import QObject, Signal
 
+from musclegui.core.geometry import mesh_key
 from musclegui.core.model import AttachmentArea, Decomposition, MuscleCase, Side
 
 MUSCLE, BONE, GUIDE, OUTLINE, RESULT = "muscle", "bone", "guide", "outline", "result"
@@ -293,8 +294,7 @@ class Scene(QObject):
         live mode; a fresh copy every run made them miss.
         """
         cache = self._snapshots
-        pts = mesh.GetPoints()
-        key = (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0)
+        key = mesh_key(mesh)
         hit = cache.get(id(mesh))
         if hit is None or hit[0] != key:
             hit = (key, mesh.copy())
