@@ -38,7 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog=PROG,
         usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
-              "[--split-gaps G[,G...]] [-o PATH] [--report PATH.json] [-q]",
+              "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] [-q]",
         description="Decompose a muscle surface into volume-filling fibres (Cholt 2013). DIR is a case folder "
                     "holding m0.vtk (muscle), f0.vtk, f1.vtk, ... (guide fibres), ab#/ao#.vtk and bb#/bo#.vtk "
                     "(bones and outlines of the START and END attachment areas) and optionally aa#/ba#.vtk "
@@ -56,6 +56,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-offset", action="store_true", help="do not shift inner-layer fibres at random")
     p.add_argument("--split-gaps", metavar="G[,G...]", help="look for splits between heads only in these "
                    "guide gaps (gap g lies between f<g>.vtk and f<g+1>.vtk); default: every gap")
+    p.add_argument("--auto-guides", metavar="N", help="decompose with N suggested guide fibres instead of "
+                   "f#.vtk (which may be missing); the suggestions are written to DIR/suggested/f#.vtk")
+    p.add_argument("--guide-segments", metavar="K", default="10", help="segments of each suggested guide "
+                   "(default 10)")
     p.add_argument("--no-flip", action="store_true", help="do not test and flip the normals' direction")
     p.add_argument("--force-flip", action="store_true", help="always flip the normals")
     p.add_argument("-o", "--output", metavar="PATH", type=Path, help="fibre file, .vtk (legacy 4.2) or .vtp "
@@ -180,6 +184,29 @@ def _input_paths(case) -> list[Path]:
     return [p for p in paths if p is not None]
 
 
+def _suggest(case, folder: Path, count: int, segments: int, quiet: bool):
+    """The case with suggested guides in place of its own; the suggestions go to DIR/suggested/f#.vtk."""
+    from dataclasses import replace
+
+    from .core.errors import Notice
+    from .core.io import polyline_polydata, write_polydata
+    from .core.suggest import suggest_guides
+
+    guides = suggest_guides(case, count=count, segments=segments)
+    where = folder / "suggested"
+    where.mkdir(exist_ok=True)
+    paths = []
+    for i, guide in enumerate(guides):
+        paths.append(write_polydata(where / f"f{i}.vtk", polyline_polydata(guide), space=case.space or "LPS"))
+    for stale in where.glob("f*.vtk"):  # an earlier suggestion of more guides: ours to remove
+        if stale.stem[1:].isdigit() and int(stale.stem[1:]) >= count:
+            stale.unlink()
+    replaced = f" in place of the folder's {len(case.guides)}" if case.guides else ""
+    notice = Notice("guides-suggested", f"decomposed with {count} suggested guide fibres{replaced}; they are "
+                                        f"in {where}")
+    return replace(case, guides=guides, guide_paths=paths, notices=[*case.notices, notice])
+
+
 def _run(argv) -> int:
     from .core.errors import Notice
     from .core.io import append_times_csv, load_case, write_fibres, write_polydata, write_report_json
@@ -191,8 +218,15 @@ def _run(argv) -> int:
     output = args.output if args.output is not None else folder / "output.vtk"
     _check_targets(folder, output, args.report, [])
 
+    auto = None
+    if args.auto_guides is not None:
+        auto = _whole("--auto-guides", args.auto_guides), _whole("--guide-segments", args.guide_segments)
+        if auto[0] < 2:
+            raise UsageError(f"--auto-guides needs at least 2 guides, got {auto[0]}")
     case = load_case(folder)
     _check_targets(folder, output, args.report, _input_paths(case))
+    if auto is not None:
+        case = _suggest(case, folder, *auto, quiet=args.quiet)
     # Fail on bad input before the engine starts; decompose() checks again, cheaply.
     case.notices.extend(check_case(case))
 
