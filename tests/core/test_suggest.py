@@ -191,7 +191,7 @@ def test_cli_auto_guides_on_a_folder_without_guides(tmp_path):
             shutil.copy(f, tmp_path / f.name)
     run = _cli(tmp_path, "--auto-guides", 6, "--report", tmp_path / "r.json", "-q")
     assert run.returncode == 0, run.stderr
-    assert json.loads((tmp_path / "r.json").read_text())["fibres"] == (5 * 5 + 1) * 6 + 8
+    assert json.loads((tmp_path / "r.json").read_text())["counts"]["fibres"] == (5 * 5 + 1) * 6 + 8
     written = sorted(p.name for p in (tmp_path / "suggested").glob("f*.vtk"))
     assert written == [f"f{i}.vtk" for i in range(6)]
     assert not list(tmp_path.glob("f*.vtk")), "suggestions must not be written as the case's own guides"
