@@ -6,34 +6,48 @@ caches the areas it cut as ``aa#.vtk``/``ba#.vtk`` for the next run. It
 never overwrites an input file.
 
 Exit codes: 0 success, 1 bad input (one line naming the file), 2 bad usage,
-130 interrupted.
+130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
+
+Every output path (``-o``, ``--report``, Times.csv, the area caches) is
+checked before the decomposition starts, and the result files are written to
+temporaries and renamed into place together only when all of them were
+written, so a failure leaves no half-done run. A symbolic link at any output
+path is refused: it may point at an input.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
+import os
+import signal
 import sys
-import warnings
 import time
+import warnings
 from pathlib import Path
 
 PROG = "musclegui-decompose"
-EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
+#: Bytes per output point in a fibre file (float64 coordinates and the cell
+#: arrays; measured 24.4 B on the samples), for the free-space check.
+_FILE_BYTES_PER_POINT = 26
 
 
 class UsageError(Exception):
     """A wrong command line (exit code 2)."""
 
 
-class _Parser(argparse.ArgumentParser):
-    # argparse prints the usage and exits; we want one line and a return code.
-    def error(self, message):
-        raise UsageError(message)
+def _parser():
+    # argparse is imported here, not at the top: until main() has installed
+    # its signal handlers, a Ctrl-C gives Python's own traceback, so the
+    # module must import in as few milliseconds as possible.
+    import argparse
 
-
-def _parser() -> argparse.ArgumentParser:
     from .core.parameters import METHODS
+
+    class _Parser(argparse.ArgumentParser):
+        # argparse prints the usage and exits; we want one line and a return code.
+        def error(self, message):
+            raise UsageError(message)
 
     p = _Parser(
         prog=PROG,
@@ -46,7 +60,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog="IS, SS, VS: interpolation, surface and volume subdivision (whole numbers >= 1; defaults 10 5 5). "
                "PT: pennation threshold in radians, in (0, pi] (default 4*pi/9). Exit codes: 0 done, "
                "1 bad input, 2 bad usage, 130 interrupted.")
-    p.add_argument("dir", metavar="DIR", help="case folder")
+    p.add_argument("dir", metavar="DIR", nargs="?", help="case folder (after -- when it starts with -)")
     p.add_argument("numbers", metavar="IS SS VS [PT]", nargs="*", default=[],
                    help="interpolation, surface and volume subdivision, and the pennation threshold")
     p.add_argument("--method", choices=METHODS, default="catmull-rom", help="spline used everywhere "
@@ -64,6 +78,24 @@ def _parser() -> argparse.ArgumentParser:
                    "and timings as JSON")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, warnings or summary")
     return p
+
+
+def _parse(argv: list[str]):
+    """Parse the command line; everything after ``--`` is DIR and the numbers.
+
+    argparse's intermixed parsing (options between the numbers) does not
+    honour ``--``, so the tail after it is taken as positionals here.
+    """
+    head, tail = argv, []
+    if "--" in argv:
+        i = argv.index("--")
+        head, tail = argv[:i], argv[i + 1:]
+    args = _parser().parse_intermixed_args(head)
+    positionals = ([args.dir] if args.dir is not None else []) + list(args.numbers) + tail
+    if not positionals:
+        raise UsageError("the following arguments are required: DIR")
+    args.dir, args.numbers = positionals[0], positionals[1:]
+    return args
 
 
 def _whole(name: str, text: str) -> int:
@@ -101,16 +133,29 @@ def _parameters(args):
         raise UsageError("--no-flip and --force-flip contradict each other")
     gaps = None
     if args.split_gaps is not None:
-        try:
-            gaps = tuple(int(g) for g in args.split_gaps.split(",") if g.strip())
-        except ValueError:
-            raise UsageError(f"--split-gaps takes guide-gap numbers such as 2 or 1,3; got {args.split_gaps!r}") from None
+        items = [g.strip() for g in args.split_gaps.split(",")]
+        # An empty item ("1,,3" or ",,,") is a typo, not "no gaps".
+        if not all(item.isdigit() for item in items):
+            raise UsageError(f"--split-gaps takes guide-gap numbers such as 2 or 1,3; got {args.split_gaps!r}")
+        gaps = tuple(int(g) for g in items)
     try:
         return Parameters(method=args.method, seed=args.seed, offset_fibers=not args.no_offset,
                           flip_normals=not args.no_flip, force_flip_normals=args.force_flip,
                           split_gaps=gaps, **values)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+
+
+def _check_gaps(params, n_guides: int, text: str | None) -> None:
+    """Refuse --split-gaps that name gaps the case does not have."""
+    if not params.split_gaps:
+        return
+    last = n_guides - 2
+    wrong = [g for g in params.split_gaps if g > last]
+    if wrong:
+        have = f"gaps 0 to {last}" if last > 0 else "only gap 0" if last == 0 else "no gaps"
+        raise UsageError(f"--split-gaps {text}: the case has {n_guides} guide fibres, so {have} "
+                         f"(gap g lies between f<g> and f<g+1>); {wrong[0]} is not one of them")
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -138,6 +183,70 @@ def _check_targets(folder: Path, output: Path, report: Path | None, inputs: list
         raise UsageError("-o and --report name the same file")
     if output.suffix.lower() not in (".vtk", ".vtp"):
         raise UsageError(f"-o {output}: the fibre file must end in .vtk or .vtp")
+
+
+def _writable(target: Path, what: str, append: bool = False) -> None:
+    """Raise InputError (one line naming ``target``) unless the run can write it.
+
+    Run before the decomposition, so that an output problem costs the user
+    seconds, not the whole run. Permissions are probed, not read off the
+    mode bits, except for an existing file's own write bits, which are
+    honoured even for root: a read-only result is the user's way of saying
+    "keep this".
+    """
+    import tempfile
+
+    from .core.errors import InputError
+
+    label = f"{what} {target}" if what else str(target)
+    if target.is_symlink():
+        raise InputError(f"{label}: is a symbolic link; musclegui never writes through or over a link in case "
+                         "it points at an input (remove it, or give the real path)")
+    if target.exists():
+        if target.is_dir():
+            raise InputError(f"{label}: is a folder, not a file")
+        if not target.is_file():
+            raise InputError(f"{label}: is not a regular file")
+        if not target.stat().st_mode & 0o222 or not os.access(target, os.W_OK):
+            raise InputError(f"{label}: the file is read-only; it is not overwritten")
+    parent = target.parent
+    while not parent.exists():
+        if parent.is_symlink():
+            raise InputError(f"{label}: {parent} is a broken symbolic link")
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{label}: {parent} is a file, not a folder")
+    if target.parent.exists():
+        if append and target.exists():
+            return
+        # mkstemp in the folder is the only test that also holds for root and for
+        # read-only mounts; the probe is deleted at once.
+        try:
+            fd, probe = tempfile.mkstemp(prefix=".musclegui-probe-", dir=parent)
+        except OSError as exc:
+            raise InputError(f"{label}: cannot write in {parent} ({exc.strerror or exc})") from None
+        os.close(fd)
+        os.unlink(probe)
+    elif not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{label}: cannot create files in {parent} (permission denied)")
+
+
+def _check_space(output: Path, points: int) -> None:
+    """Refuse a fibre file that cannot fit on its disk (a full disk found at the end loses the run)."""
+    from .core.errors import InputError
+
+    parent = output.parent
+    while not parent.exists():
+        parent = parent.parent
+    try:
+        st = os.statvfs(parent)
+    except (OSError, AttributeError):
+        return
+    free = st.f_bavail * st.f_frsize
+    need = points * _FILE_BYTES_PER_POINT
+    if need > free:
+        raise InputError(f"-o {output}: the fibre file needs about {need / 2**20:.3g} MB and only "
+                         f"{free / 2**20:.3g} MB is free on that disk")
 
 
 class _Progress:
@@ -180,48 +289,137 @@ def _input_paths(case) -> list[Path]:
     return [p for p in paths if p is not None]
 
 
-def _run(argv) -> int:
-    from .core.errors import Notice
-    from .core.io import append_times_csv, load_case, write_fibres, write_polydata, write_report_json
-    from .core.validate import check_case
+class _Signals:
+    """Ctrl-C and SIGTERM end the program at once: one line, exit 130 or 143.
 
-    args = _parser().parse_intermixed_args(argv)
+    Installed first thing by :func:`main` when it owns the process. The
+    handler runs between two Python bytecodes (a SIGINT inside VTK's C++
+    code only sets a flag there), writes its line with ``os.write``, deletes
+    this process's temporaries in the output folders and leaves with
+    ``os._exit``. No exception unwinds through half-built objects, no
+    ``__del__`` or atexit hook runs, and nothing is left for interpreter
+    teardown, where a KeyboardInterrupt used to give tracebacks and VTK's
+    destructors segfaults.
+    """
+
+    def __init__(self):
+        self.folders: set[Path] = set()
+        #: ``remove_own_temps`` of core.io, set once io is imported (no
+        #: temporaries can exist before). The handler itself imports nothing:
+        #: an import inside a signal handler that interrupted an import
+        #: finds half-initialised modules.
+        self.cleanup = None
+        self.progress = None
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, self._handle)
+
+    def _handle(self, number, frame):
+        if self.cleanup is not None:
+            for folder in self.folders:
+                self.cleanup(folder)
+        lead = "\n" if self.progress is not None and self.progress.open else ""
+        word = "interrupted" if number == signal.SIGINT else "terminated"
+        with _suppress_os_error():
+            os.write(2, f"{lead}{PROG}: {word}\n".encode())
+        os._exit(EXIT_INTERRUPTED if number == signal.SIGINT else EXIT_TERMINATED)
+
+    @staticmethod
+    def release() -> None:
+        """Ignore both signals from now on: the run is over and only the exit is left."""
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, signal.SIG_IGN)
+
+
+class _suppress_os_error:
+    # contextlib.suppress, without importing contextlib inside the signal handler.
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, tb):
+        return kind is not None and issubclass(kind, OSError)
+
+
+def _area_targets(folder: Path, case) -> list[tuple[int, Path]]:
+    """The area caches this run may write: areas cut from a bone, whose aa#/ba# file is not there yet."""
+    return [(i, folder / f"{area.side.prefix}a{area.index}.vtk") for i, area in enumerate(case.areas)
+            if area.area_path is None and not os.path.lexists(folder / f"{area.side.prefix}a{area.index}.vtk")]
+
+
+def _run(argv, signals: _Signals | None) -> int:
+    from .core import budget
+    from .core.errors import Notice
+    from .core.io import (WriteBatch, append_times_csv, load_case, remove_own_temps, remove_stale_temps,
+                          write_fibres, write_polydata, write_report_json)
+    from .core.validate import check_case, common_guides
+
+    args = _parse(argv)
     params = _parameters(args)
     folder = Path(args.dir)
     output = args.output if args.output is not None else folder / "output.vtk"
+    times = folder / "Times.csv"
     _check_targets(folder, output, args.report, [])
 
     case = load_case(folder)
     _check_targets(folder, output, args.report, _input_paths(case))
+    _check_gaps(params, len(case.guides), args.split_gaps)
+    # The size of the run, from the parameters and the guides alone: refuse
+    # what cannot fit before anything slow happens.
+    n_vertices = max(len(g) for g in case.guides)
+    estimate = budget.check(params, len(case.guides), n_vertices)
+    # Every output path, before the decomposition: a problem found after it costs the whole run.
+    areas_out = _area_targets(folder, case)
+    _writable(output, "-o")
+    if args.report is not None:
+        _writable(args.report, "--report")
+    _writable(times, "", append=True)
+    for _, target in areas_out:
+        _writable(target, "")
+    _check_space(output, estimate.points)
+    folders = {folder, output.parent} | ({args.report.parent} if args.report is not None else set())
+    if signals is not None:
+        signals.folders, signals.cleanup = folders, remove_own_temps
+    stems = (output.stem, "Times", *(t.stem for _, t in areas_out),
+             *((args.report.stem,) if args.report is not None else ()))
+    for f in folders:
+        remove_stale_temps(f, stems)
     # Fail on bad input before the engine starts; decompose() checks again, cheaply.
     case.notices.extend(check_case(case))
+    if estimate.seconds > budget.SLOW_SECONDS and not args.quiet:
+        print(f"{PROG}: warning: {budget.slow_message(params, estimate)}", file=sys.stderr)
 
     from .core.pipeline import decompose
 
     progress = _Progress(sys.stderr, not args.quiet)
+    if signals is not None:
+        signals.progress = progress
     started = time.perf_counter()
     try:
         result = decompose(case, params, progress=progress)
     finally:
         progress.close()
     space = case.space or "LPS"
-    write_fibres(result, output, space=space)
-    append_times_csv(folder / "Times.csv", result.timings)
 
+    # Write every result file to a temporary first, then add the Times.csv row
+    # (taken back if it fails), then rename them all into place: a full disk or
+    # a failing --report leaves the folder as it was.
     cached = []
+    with WriteBatch() as batch:
+        write_fibres(result, output, space=space, batch=batch)
+        for i, target in areas_out:
+            mesh = result.area_meshes[i] if i < len(result.area_meshes) else None
+            if mesh is None or mesh.n_cells == 0:
+                continue
+            write_polydata(target, mesh, space=space, batch=batch)
+            cached.append(target.name)
+        if args.report is not None:
+            write_report_json(args.report, result, case, batch=batch)
+        append_times_csv(times, result.timings)
     for i, area in enumerate(case.areas):
-        mesh = result.area_meshes[i] if i < len(result.area_meshes) else None
-        if area.area_path is not None or mesh is None or mesh.n_cells == 0:
-            continue
         target = folder / f"{area.side.prefix}a{area.index}.vtk"
-        if target.exists():  # never overwrite: it may be the user's
+        if area.area_path is None and all(t != target for _, t in areas_out):
+            # never overwrite: it may be the user's
             result.notices.append(Notice("area-cache-kept", f"{target.name} exists and was not overwritten",
                                          area=i))
-            continue
-        write_polydata(target, mesh, space=space)
-        cached.append(target.name)
-    if args.report is not None:
-        write_report_json(args.report, result, case)
 
     if not args.quiet:
         seen = set()
@@ -243,47 +441,73 @@ def main(argv: list[str] | None = None) -> int:
     Parameters
     ----------
     argv : list of str, optional
-        Arguments without the program name; defaults to ``sys.argv[1:]``.
+        Arguments without the program name. Without them (the console
+        script, ``python -m musclegui.cli``) main owns the process: it
+        installs the Ctrl-C/SIGTERM handlers first thing and ends the
+        process with ``os._exit`` after flushing, so that no signal can land
+        in interpreter teardown. With them (tests, other programs) it only
+        returns the code.
 
     Returns
     -------
     int
-        The exit code: 0 done, 1 bad input, 2 bad usage, 130 interrupted.
+        The exit code: 0 done, 1 bad input, 2 bad usage, 130 interrupted,
+        143 terminated.
     """
-    if argv is None:
-        argv = sys.argv[1:]
-    if any(a in ("-h", "--help") for a in argv):
+    signals = _Signals() if argv is None else None
+    code = _main(sys.argv[1:] if argv is None else argv, signals)
+    if signals is None:
+        return code
+    signals.release()
+    with _suppress_os_error():
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(code)
+
+
+def _main(argv: list[str], signals: _Signals | None) -> int:
+    if "--" not in argv and any(a in ("-h", "--help") for a in argv) or (
+            "--" in argv and any(a in ("-h", "--help") for a in argv[:argv.index("--")])):
         _parser().print_help()
         return EXIT_OK
     from .core.errors import CancelledError, InputError
+    from .core.parameters import ParameterError
 
     try:
         # numpy's overflow warnings on a damaged file's garbage coordinates say
         # nothing a user can act on; the checks report the file itself.
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            return _run(argv)
+            return _run(argv, signals)
     except UsageError as exc:
         _error(f"{exc} (see {PROG} --help)")
         return EXIT_USAGE
+    except ParameterError as exc:
+        # A parameter too large for this case (core.budget) or of the wrong kind.
+        _error(exc)
+        return EXIT_USAGE
     except InputError as exc:
         _error(exc)
+        return EXIT_INPUT
+    except MemoryError:
+        _error("out of memory; lower IS, SS or VS")
         return EXIT_INPUT
     except ValueError as exc:
         # Bad input the checks did not foresee, raised inside the engine.
         _error(exc)
         return EXIT_INPUT
     except OSError as exc:
-        # A file we could not read or write.
+        # A file we could not read or write; the message names the user's path, never a temporary.
         _error(f"{exc.filename}: {exc.strerror}" if exc.filename else exc)
         return EXIT_INPUT
     except CancelledError as exc:
         _error(exc)
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:
+        # Only in-process (main(argv)): the console script's handler exits before this.
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    main()

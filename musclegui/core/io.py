@@ -19,13 +19,17 @@ wins when both exist.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import json
 import math
 import os
 import re
 import tempfile
+import time
 from contextlib import contextmanager
+from io import StringIO
 from pathlib import Path
 
 import numpy as np
@@ -52,52 +56,204 @@ _LAYOUT_RE = re.compile(rf"^(?:m0|f{_NUMBER}|[ab][abo]{_NUMBER})$")
 
 # --------------------------------------------------------------------------- writing
 
-def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS",
-                   header: str = "musclegui") -> Path:
-    """Write a PolyData atomically, choosing the format by extension.
+#: Our temporary files: ``.<name>.partial-<pid>-<random><suffix>`` beside the
+#: target. The pid lets a later run tell a dead writer's leftovers from a live
+#: one's; the suffix keeps the extension, which VTK and pyvista choose the
+#: format by.
+_TEMP_RE = re.compile(r"^\.(?P<stem>.+)\.partial-(?P<pid>[0-9]+)-[a-z0-9_]{8}(?P<suffix>\.[^.]*)?$")
+#: Temporaries of musclegui before 0.2 (``.output-7z71iqk9.vtk``): recognised
+#: only for the stems it wrote, since the pattern alone is too loose.
+_LEGACY_TEMP_RE = re.compile(r"^\.(?P<stem>.+)-[a-z0-9_]{8}(?P<suffix>\.[^.]*)$")
+#: A temporary untouched for this long is no longer being written.
+STALE_TEMP_SECONDS = 300.0
+
+
+def _temp_prefix(path: Path) -> str:
+    return f".{path.stem}.partial-{os.getpid()}-"
+
+
+class WriteBatch:
+    """Files written to temporaries and renamed over their targets together.
+
+    :func:`atomic_write` with a batch leaves its temporary in place;
+    :meth:`commit` renames them all, :meth:`discard` deletes them. As a
+    context manager it commits on success and discards on an exception, so
+    that a failure while writing the last file (a full disk, say) leaves
+    every target as it was.
+    """
+
+    def __init__(self):
+        self._staged: list[tuple[Path, Path]] = []
+
+    def add(self, tmp: Path, path: Path) -> None:
+        """Take over a written temporary ``tmp`` that is to become ``path``."""
+        self._staged.append((tmp, path))
+
+    def commit(self) -> None:
+        """Rename every temporary over its target, in the order they were written."""
+        while self._staged:
+            tmp, path = self._staged[0]
+            try:
+                os.replace(tmp, path)
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror, str(path)) from None
+            self._staged.pop(0)
+
+    def discard(self) -> None:
+        """Delete every temporary not yet committed."""
+        for tmp, _ in self._staged:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        self._staged.clear()
+
+    def __enter__(self) -> "WriteBatch":
+        return self
+
+    def __exit__(self, kind, value, tb) -> None:
+        if kind is None:
+            self.commit()
+        self.discard()
+
+
+@contextmanager
+def atomic_write(path: str | Path, batch: WriteBatch | None = None):
+    """Write a file through a temporary beside it, renamed over it when done.
+
+    A crash, a kill or a full disk therefore never leaves half a file under
+    the target's name, and a symbolic link at the target is replaced, never
+    written through. This is the one atomic writer of the package (the GUI's
+    project file uses it too).
 
     Parameters
     ----------
     path : str or Path
-        Target file. ``.vtk`` is written as legacy VTK file version 4.2
-        (binary), so that older readers and 3D Slicer open it; any other
-        extension goes through pyvista (``.vtp``, ``.stl``, ``.ply``, ``.obj``).
-    poly : pyvista.PolyData
-        The data to write.
-    space : str or None
-        Coordinate-system tag (``"LPS"`` or ``"RAS"``) put in the legacy
-        header as ``SPACE=...``, which 3D Slicer reads. In a ``.vtp`` it goes
-        into a one-value string field array ``SPACE``, where Slicer looks for
-        it. ``None`` writes no tag.
-    header : str
-        Start of the legacy header line.
+        The target. Missing parent folders are created.
+    batch : WriteBatch, optional
+        Leave the temporary to ``batch`` (renamed by its ``commit()``)
+        instead of renaming it at once.
+
+    Yields
+    ------
+    Path
+        The temporary to write into (same folder and extension as ``path``).
+
+    Raises
+    ------
+    OSError
+        Any failure, with ``filename`` set to ``path``, never to the
+        temporary's name, which means nothing to a user.
+    """
+    path = Path(path)
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=path.suffix, dir=path.parent)
+        os.close(fd)
+        tmp = Path(name)
+        # mkstemp makes the file owner-only; give it the mode any new file would get.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        yield tmp
+        with open(tmp, "rb+") as fh:  # durable before it replaces the old file
+            os.fsync(fh.fileno())
+        if batch is not None:
+            batch.add(tmp, path)
+            tmp = None
+        else:
+            os.replace(tmp, path)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
+def remove_own_temps(folder: str | Path, pid: int | None = None) -> None:
+    """Delete the temporaries process ``pid`` (default: this one) left in ``folder``.
+
+    Safe to call from a signal handler that is about to end the process.
+    """
+    pid = os.getpid() if pid is None else pid
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(folder):
+            match = _TEMP_RE.match(entry.name)
+            if match and int(match["pid"]) == pid:
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True  # someone else's live process, or not a pid at all: keep
+    return True
+
+
+def remove_stale_temps(folder: str | Path, stems: tuple[str, ...] = (),
+                       older_than: float = STALE_TEMP_SECONDS) -> list[Path]:
+    """Delete temporaries a killed run left in ``folder``.
+
+    A file is removed only when it matches our pattern, has not been
+    modified for ``older_than`` seconds and the process named in it is not
+    alive (a writer on another machine sharing the folder is protected by
+    the age alone). Temporaries of older versions (``.output-7z71iqk9.vtk``)
+    carry no pid and are removed by age, only for the given target ``stems``.
+
+    Parameters
+    ----------
+    folder : str or Path
+    stems : tuple of str
+        Target names without extension (``"output"``, ``"aa0"``) whose
+        old-style temporaries may be removed.
+    older_than : float
+        Seconds.
 
     Returns
     -------
-    Path
-        The path written.
+    list of Path
+        The files removed.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Write next to the target, then rename: a crash never leaves half a file.
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    # mkstemp makes the file owner-only; give it the mode any new file would get.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+    removed = []
+    now = time.time()
     try:
-        if path.suffix.lower() == ".vtk":
-            writer = vtk.vtkPolyDataWriter()
-            writer.SetFileName(tmp)
-            writer.SetInputData(poly)
-            writer.SetFileVersion(42)
-            writer.SetFileTypeToBinary()
-            writer.SetHeader(f"{header} SPACE={space}" if space else header)
-            if not writer.Write():
-                raise OSError(f"{path}: VTK could not write the file")
-        else:
-            if path.suffix.lower() == ".vtp":
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        if not entry.name.startswith("."):
+            continue
+        ours = _TEMP_RE.match(entry.name)
+        legacy = None if ours else _LEGACY_TEMP_RE.match(entry.name)
+        if not ours and not (legacy and legacy["stem"] in stems):
+            continue
+        try:
+            if not entry.is_file(follow_symlinks=False) or now - entry.stat(follow_symlinks=False).st_mtime < older_than:
+                continue
+            if ours and _alive(int(ours["pid"])):
+                continue
+            os.unlink(entry.path)
+            removed.append(Path(entry.path))
+        except OSError:
+            continue
+    return removed
+
+
+def _write_vtk_file(tmp: Path, poly: pv.PolyData, path: Path, space: str | None, header: str) -> None:
+    """Write ``poly`` into ``tmp`` in the format of ``path``'s extension, VTK's log kept quiet."""
+    suffix = path.suffix.lower()
+    with _quiet_vtk() as window:
+        if suffix in (".vtk", ".vtp"):
+            if suffix == ".vtk":
+                writer = vtk.vtkPolyDataWriter()
+                writer.SetFileVersion(42)
+                writer.SetFileTypeToBinary()
+                writer.SetHeader(f"{header} SPACE={space}" if space else header)
+            else:
                 tagged = pv.PolyData()
                 tagged.shallow_copy(poly)
                 tagged.GetFieldData().RemoveArray("SPACE")
@@ -107,11 +263,74 @@ def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS
                     tag.InsertNextValue(space)
                     tagged.GetFieldData().AddArray(tag)
                 poly = tagged
-            poly.save(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+                writer = vtk.vtkXMLPolyDataWriter()
+                writer.SetDataModeToAppended()
+            writer.SetFileName(str(tmp))
+            writer.SetInputData(poly)
+            ok = writer.Write() == 1
+        else:
+            try:
+                poly.save(tmp)
+                ok = True
+            except (OSError, RuntimeError, ValueError):
+                ok = False
+    text = window.GetOutput()
+    text = text.decode("utf-8", "replace") if isinstance(text, bytes) else text
+    if "ERROR" in text:
+        ok = False
+    if not ok:
+        # VTK says "Ran out of disk space" (legacy) or "Error writing" (XML) and sets no errno.
+        if "disk space" in text.lower() or _disk_full(tmp):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        reason = _vtk_reason(window)
+        raise OSError(errno.EIO, "VTK could not write the file" + (f" ({reason})" if reason else ""), str(path))
+
+
+def _disk_full(path: Path) -> bool:
+    try:
+        st = os.statvfs(path.parent)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < 64 * 1024
+
+
+def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS",
+                   header: str = "musclegui", batch: WriteBatch | None = None) -> Path:
+    """Write a PolyData atomically, choosing the format by extension.
+
+    Parameters
+    ----------
+    path : str or Path
+        Target file. ``.vtk`` is written as legacy VTK file version 4.2
+        (binary), so that older readers and 3D Slicer open it; ``.vtp`` as
+        VTK XML; any other extension goes through pyvista (``.stl``,
+        ``.ply``, ``.obj``).
+    poly : pyvista.PolyData
+        The data to write.
+    space : str or None
+        Coordinate-system tag (``"LPS"`` or ``"RAS"``) put in the legacy
+        header as ``SPACE=...``, which 3D Slicer reads. In a ``.vtp`` it goes
+        into a one-value string field array ``SPACE``, where Slicer looks for
+        it. ``None`` writes no tag.
+    header : str
+        Start of the legacy header line.
+    batch : WriteBatch, optional
+        Rename into place with the batch's other files (see :func:`atomic_write`).
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Raises
+    ------
+    OSError
+        Naming ``path``; a full disk has ``errno.ENOSPC``. VTK's own
+        messages never reach the terminal.
+    """
+    path = Path(path)
+    with atomic_write(path, batch) as tmp:
+        _write_vtk_file(tmp, poly, path, space, header)
     return path
 
 
@@ -642,7 +861,8 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False) -> 
 
 # --------------------------------------------------------------------------- results
 
-def write_fibres(decomposition_or_polydata, path: str | Path, space: str | None = None) -> Path:
+def write_fibres(decomposition_or_polydata, path: str | Path, space: str | None = None,
+                 batch: WriteBatch | None = None) -> Path:
     """Write the fibres as polylines with per-fibre cell data.
 
     Parameters
@@ -656,6 +876,8 @@ def write_fibres(decomposition_or_polydata, path: str | Path, space: str | None 
         ``"LPS"`` or ``"RAS"``. Defaults to the decomposition's own ``space``
         (the inputs' tag), else ``"LPS"``: 3D Slicer reads untagged files as
         LPS, so untagged input must never come out tagged RAS.
+    batch : WriteBatch, optional
+        Rename into place with the batch's other files.
 
     Returns
     -------
@@ -665,6 +887,8 @@ def write_fibres(decomposition_or_polydata, path: str | Path, space: str | None 
     ------
     ValueError
         For another extension or an unknown space.
+    OSError
+        Naming ``path`` (see :func:`write_polydata`).
     """
     path = Path(path)
     if path.suffix.lower() not in (".vtk", ".vtp"):
@@ -677,7 +901,7 @@ def write_fibres(decomposition_or_polydata, path: str | Path, space: str | None 
     space = (space or "LPS").upper()
     if space not in SPACES:
         raise ValueError(f"space must be one of {', '.join(SPACES)}, got {space!r}")
-    return write_polydata(path, poly, space=space, header="musclegui fibres")
+    return write_polydata(path, poly, space=space, header="musclegui fibres", batch=batch)
 
 
 def append_times_csv(path: str | Path, timings: dict[str, float]) -> Path:
@@ -686,6 +910,12 @@ def append_times_csv(path: str | Path, timings: dict[str, float]) -> Path:
     The file has a header line of phase names and one row per run of
     cumulative milliseconds. The header is written when the file is new, and
     again before the row when the last header in the file names other phases.
+
+    The row goes in with one ``write`` to a file opened with ``O_APPEND``, so
+    concurrent runs each add a whole row; ``O_NOFOLLOW`` refuses a symbolic
+    link, which could point at an input. When the write fails (a full disk)
+    the file is put back as it was: a file this call created is removed, so
+    no 0-byte Times.csv is left behind.
 
     Parameters
     ----------
@@ -696,20 +926,48 @@ def append_times_csv(path: str | Path, timings: dict[str, float]) -> Path:
     Returns
     -------
     Path
+
+    Raises
+    ------
+    OSError
+        Naming ``path``; ``errno.ELOOP`` for a symbolic link.
     """
     path = Path(path)
     header = [str(k) for k in timings]
-    last_header = None
-    if path.exists():
-        with open(path, newline="") as fh:
-            for row in csv.reader(fh):
-                if row and not _numeric(row):
-                    last_header = row
-    with open(path, "a", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+    try:
+        if path.is_symlink():
+            raise OSError(errno.ELOOP, "is a symbolic link; it is never written through", str(path))
+        last_header = None
+        if path.exists():
+            with open(path, newline="") as fh:
+                for row in csv.reader(fh):
+                    if row and not _numeric(row):
+                        last_header = row
+        text = StringIO()
+        writer = csv.writer(text, lineterminator="\n")
         if last_header != header:
             writer.writerow(header)
         writer.writerow([f"{float(v):.3f}" for v in timings.values()])
+        data = text.getvalue().encode()
+        created = not os.path.lexists(path)
+        fd = os.open(path, flags, 0o666)
+        try:
+            start = os.fstat(fd).st_size
+            try:
+                if os.write(fd, data) != len(data):
+                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+                os.fsync(fd)
+            except OSError:
+                if created:
+                    os.unlink(path)
+                else:
+                    os.ftruncate(fd, start)
+                raise
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
     return path
 
 
@@ -789,7 +1047,8 @@ def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
     })
 
 
-def write_report_json(path: str | Path, decomposition: Decomposition, case: MuscleCase) -> Path:
+def write_report_json(path: str | Path, decomposition: Decomposition, case: MuscleCase,
+                      batch: WriteBatch | None = None) -> Path:
     """Write a JSON summary of a run.
 
     It holds the counts (fibres; per group, per area; splits; fibres whose
@@ -801,16 +1060,15 @@ def write_report_json(path: str | Path, decomposition: Decomposition, case: Musc
     path : str or Path
     decomposition : Decomposition
     case : MuscleCase
+    batch : WriteBatch, optional
+        Rename into place with the batch's other files (see :func:`atomic_write`).
 
     Returns
     -------
     Path
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(report_dict(decomposition, case), indent=2)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=".json", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text + "\n")
-    os.replace(tmp, path)
+    with atomic_write(path, batch) as tmp:
+        tmp.write_text(text + "\n")
     return path

@@ -3,10 +3,80 @@
 from __future__ import annotations
 
 import math
+import numbers
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, fields, replace
+
+import numpy as np
+
+from .errors import InputError
 
 #: Interpolation methods accepted everywhere a spline is fitted.
 METHODS = ("catmull-rom", "natural", "parabolic-runout", "cubic-runout", "constrained")
+
+
+class ParameterError(InputError):
+    """A parameter of the wrong type or out of its range.
+
+    Parameters
+    ----------
+    name : str
+        The parameter's field name, put in front of the message.
+    message : str
+        What is wrong with its value.
+    """
+
+    def __init__(self, name: str, message: str):
+        self.parameter = name
+        super().__init__(f"{name} {message}")
+
+
+#: Whole-number fields and their inclusive ranges (None: no upper bound).
+#: The upper bounds of the three subdivisions are left to core.budget, which
+#: knows the case; the others are far above any useful value and only stop a
+#: typo from running for hours (2**-64 is below double precision, so more
+#: bisection steps cannot move a split's edge).
+_WHOLE = {"interpolation_subdivision": (1, None), "surface_subdivision": (1, None),
+          "volume_subdivision": (1, None), "bisection_steps": (1, 64), "max_rounds": (0, 1000),
+          "seed": (0, None), "direction_tests": (1, 100_000)}
+_FLAGS = ("offset_fibers", "flip_normals", "force_flip_normals", "snap_top_fibres")
+_REALS = ("pennation_threshold", "min_depth", "split_depth_fraction", "max_shortening")
+
+
+def _whole(name: str, value, low: int, high: int | None) -> int:
+    # bool is an int to Python, and 2.0 would silently pass int(): both are refused.
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise ParameterError(name, f"must be a whole number, got {value!r}")
+    value = int(value)
+    if value < low or (high is not None and value > high):
+        span = f"at least {low}" if high is None else f"from {low} to {high}"
+        raise ParameterError(name, f"must be a whole number {span}, got {value}")
+    return value
+
+
+def _flag(name: str, value) -> bool:
+    # "no" or 0.5 must not count as True: only real booleans are taken.
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(name, f"must be True or False, got {value!r}")
+    return bool(value)
+
+
+def _real(name: str, value) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ParameterError(name, f"must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(name, f"must be a finite number, got {value!r}")
+    return value
+
+
+def _gaps(value) -> tuple[int, ...]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        raise ParameterError("split_gaps", f"must be a list of guide-gap numbers or None, got {value!r}")
+    gaps = tuple(value)
+    if not all(isinstance(g, numbers.Integral) and not isinstance(g, (bool, np.bool_)) and g >= 0 for g in gaps):
+        raise ParameterError("split_gaps", f"must be whole numbers of at least 0 (guide gaps), got {value!r}")
+    return tuple(sorted({int(g) for g in gaps}))
 
 
 @dataclass(frozen=True)
@@ -80,34 +150,27 @@ class Parameters:
     split_gaps: tuple[int, ...] | None = None
 
     def __post_init__(self):
-        for name in ("interpolation_subdivision", "surface_subdivision", "volume_subdivision"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be a whole number of at least 1, got {value!r}")
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {', '.join(METHODS)}; got {self.method!r}")
+        # Normalise through object.__setattr__ (the dataclass is frozen) so that
+        # numpy scalars, lists from JSON and integral floats compare and hash as
+        # plain Python values.
+        for name, (low, high) in _WHOLE.items():
+            object.__setattr__(self, name, _whole(name, getattr(self, name), low, high))
+        for name in _FLAGS:
+            object.__setattr__(self, name, _flag(name, getattr(self, name)))
+        for name in _REALS:
+            object.__setattr__(self, name, _real(name, getattr(self, name)))
+        if not isinstance(self.method, str) or self.method not in METHODS:
+            raise ParameterError("method", f"must be one of {', '.join(METHODS)}; got {self.method!r}")
         if not (0 < self.pennation_threshold <= math.pi):
-            raise ValueError(f"pennation_threshold must be in (0, pi] radians, got {self.pennation_threshold!r}")
-        if not (self.min_depth > 0 and math.isfinite(self.min_depth)):
-            raise ValueError(f"min_depth must be positive, got {self.min_depth!r}")
+            raise ParameterError("pennation_threshold", f"must be in (0, pi] radians, got {self.pennation_threshold!r}")
+        if not self.min_depth > 0:
+            raise ParameterError("min_depth", f"must be positive, got {self.min_depth!r}")
         if not (0 < self.split_depth_fraction <= 1):
-            raise ValueError(f"split_depth_fraction must be in (0, 1], got {self.split_depth_fraction!r}")
-        if self.bisection_steps < 1:
-            raise ValueError("bisection_steps must be at least 1")
+            raise ParameterError("split_depth_fraction", f"must be in (0, 1], got {self.split_depth_fraction!r}")
         if not (0 <= self.max_shortening < 1):
-            raise ValueError(f"max_shortening must be in [0, 1), got {self.max_shortening!r}")
-        if self.max_rounds < 0:
-            raise ValueError("max_rounds must be at least 0")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be a whole number of at least 0, got {self.seed!r}")
-        if self.direction_tests < 1:
-            raise ValueError("direction_tests must be at least 1")
+            raise ParameterError("max_shortening", f"must be in [0, 1), got {self.max_shortening!r}")
         if self.split_gaps is not None:
-            gaps = tuple(self.split_gaps)
-            if not all(isinstance(g, int) and not isinstance(g, bool) and g >= 0 for g in gaps):
-                raise ValueError(f"split_gaps must be whole numbers of at least 0 (guide gaps), got {self.split_gaps!r}")
-            # Frozen: normalise through object.__setattr__ so lists from JSON compare and hash as tuples.
-            object.__setattr__(self, "split_gaps", tuple(sorted(set(gaps))))
+            object.__setattr__(self, "split_gaps", _gaps(self.split_gaps))
 
     def replace(self, **changes) -> "Parameters":
         """Return a copy with some fields changed (validated again)."""
@@ -119,5 +182,42 @@ class Parameters:
     @classmethod
     def from_dict(cls, data: dict) -> "Parameters":
         """Build from a dict, ignoring unknown keys (forward compatibility)."""
+        if not isinstance(data, dict):
+            raise ParameterError("parameters", f"must be a mapping of names to values, got {type(data).__name__}")
         known = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in data.items() if k in known})
+
+
+def checked_cancel(cancel):
+    """Wrap a ``cancel()`` callback of :func:`~musclegui.core.decompose` so that its answer is checked.
+
+    Parameters
+    ----------
+    cancel : callable or None
+        Returns True to stop the run. None, False and 0 go on.
+
+    Returns
+    -------
+    callable or None
+        None when ``cancel`` is None; else a callable returning a plain bool.
+
+    Raises
+    ------
+    ParameterError
+        When ``cancel`` is not callable, or (at call time) returns something
+        that is not a yes or no, e.g. an array, whose truth value Python
+        would call ambiguous.
+    """
+    if cancel is None:
+        return None
+    if not callable(cancel):
+        raise ParameterError("cancel", f"must be a function returning True or False, got {type(cancel).__name__}")
+
+    def checked() -> bool:
+        answer = cancel()
+        if answer is None or isinstance(answer, (bool, np.bool_)) or (
+                isinstance(answer, numbers.Integral) and answer in (0, 1)):
+            return bool(answer)
+        raise ParameterError("cancel", f"must return True or False, got {type(answer).__name__} {answer!r:.60}")
+
+    return checked

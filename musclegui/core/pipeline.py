@@ -12,7 +12,8 @@ from .attach import attach
 from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
 from .model import Decomposition, MuscleCase, Side
-from .parameters import Parameters
+from .parameters import ParameterError, Parameters, checked_cancel
+from .budget import check as check_budget
 from .smooth import assemble, smooth
 from .surface import slice_normals, top_grid
 from .thickness import direction_test, lay_on_surface, resolve_splits, sample_thickness
@@ -94,7 +95,10 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     >>> result = decompose(case, Parameters(seed=1))          # doctest: +SKIP
     >>> result.to_polydata().save("fibres.vtp")               # doctest: +SKIP
     """
-    params = params or Parameters()
+    params = Parameters() if params is None else params
+    if not isinstance(params, Parameters):
+        raise ParameterError("params", f"must be a Parameters, got {type(params).__name__}")
+    cancel = checked_cancel(cancel)  # an array's answer would be "ambiguous" deep inside a stage
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
 
@@ -113,6 +117,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     notices += check_case(case)  # cheap on re-runs: it remembers the meshes it has checked
     guides, guide_notices = common_guides(case.guides)
     notices += guide_notices
+    check_budget(params, len(guides), guides.shape[1])  # refuse a run that cannot fit before it starts
     if _runs_backwards(case, guides):
         guides = np.ascontiguousarray(guides[:, ::-1])
         notices.append(Notice("guides-reversed",
