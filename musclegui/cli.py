@@ -350,7 +350,7 @@ def _run(argv, signals: _Signals | None) -> int:
     from .core.errors import Notice
     from .core.io import (WriteBatch, append_times_csv, load_case, remove_own_temps, remove_stale_temps,
                           write_fibres, write_polydata, write_report_json)
-    from .core.validate import check_case, common_guides
+    from .core.validate import check_case
 
     args = _parse(argv)
     params = _parameters(args)
@@ -364,7 +364,7 @@ def _run(argv, signals: _Signals | None) -> int:
     _check_gaps(params, len(case.guides), args.split_gaps)
     # The size of the run, from the parameters and the guides alone: refuse
     # what cannot fit before anything slow happens.
-    n_vertices = max(len(g) for g in case.guides)
+    n_vertices = max((len(g) for g in case.guides), default=0)
     estimate = budget.check(params, len(case.guides), n_vertices)
     # Every output path, before the decomposition: a problem found after it costs the whole run.
     areas_out = _area_targets(folder, case)

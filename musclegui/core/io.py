@@ -23,6 +23,7 @@ import contextlib
 import csv
 import errno
 import json
+import logging
 import math
 import os
 import re
@@ -276,6 +277,9 @@ def _write_vtk_file(tmp: Path, poly: pv.PolyData, path: Path, space: str | None,
                 ok = False
     text = window.GetOutput()
     text = text.decode("utf-8", "replace") if isinstance(text, bytes) else text
+    if text.strip():
+        # Kept out of the terminal, but not lost: a debug log shows it.
+        logging.getLogger(__name__).debug("VTK while writing %s: %s", path, text.strip())
     if "ERROR" in text:
         ok = False
     if not ok:

@@ -25,7 +25,7 @@ import pytest
 from musclegui import cli
 from musclegui.core import budget
 from musclegui.core import io as mio
-from musclegui.core.io import load_case, save_case
+from musclegui.core.io import save_case
 from musclegui.core.parameters import ParameterError, Parameters
 from musclegui.core.pipeline import decompose
 
