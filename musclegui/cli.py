@@ -183,6 +183,7 @@ def _input_paths(case) -> list[Path]:
 def _run(argv) -> int:
     from .core.errors import Notice
     from .core.io import append_times_csv, load_case, write_fibres, write_polydata, write_report_json
+    from .core.cache import EngineCache
     from .core.validate import check_case
 
     args = _parser().parse_intermixed_args(argv)
@@ -193,15 +194,16 @@ def _run(argv) -> int:
 
     case = load_case(folder)
     _check_targets(folder, output, args.report, _input_paths(case))
-    # Fail on bad input before the engine starts; decompose() checks again, cheaply.
-    case.notices.extend(check_case(case))
+    # Fail on bad input before the engine starts; decompose() checks again, from the same cache.
+    cache = EngineCache()
+    case.notices.extend(check_case(case, cache).notices)
 
     from .core.pipeline import decompose
 
     progress = _Progress(sys.stderr, not args.quiet)
     started = time.perf_counter()
     try:
-        result = decompose(case, params, progress=progress)
+        result = decompose(case, params, progress=progress, cache=cache)
     finally:
         progress.close()
     space = case.space or "LPS"

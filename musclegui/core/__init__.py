@@ -8,6 +8,7 @@ Examples
 >>> write_fibres(result, "fibres.vtk")                       # doctest: +SKIP
 """
 
+from .cache import EngineCache
 from .errors import CancelledError, InputError, MuscleGuiError, Notice
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side, Split
 from .parameters import METHODS, Parameters
@@ -15,7 +16,7 @@ from .pipeline import PHASES, decompose
 from .io import load_case, save_case, write_fibres
 
 __all__ = [
-    "AttachmentArea", "CancelledError", "Decomposition", "GROUPS", "InputError", "METHODS",
+    "AttachmentArea", "CancelledError", "Decomposition", "EngineCache", "GROUPS", "InputError", "METHODS",
     "MuscleCase", "MuscleGuiError", "Notice", "PHASES", "Parameters", "Side", "Split",
     "decompose", "load_case", "save_case", "write_fibres",
 ]

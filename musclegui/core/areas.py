@@ -9,9 +9,7 @@ the area) the outline itself is triangulated instead, as the thesis suggests.
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pyvista as pv
@@ -20,7 +18,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from .errors import InputError, Notice
-from .geometry import _LOCK, mesh_key, triangles, zorder
+from .cache import EngineCache, array_key, mesh_key
+from .geometry import triangles, zorder
 
 
 @dataclass
@@ -389,32 +388,19 @@ def _cut(bone: pv.PolyData, outline: np.ndarray) -> pv.PolyData:
     return pv.PolyData(points[used], faces=cells_out)
 
 
-_AREA_CACHE: "OrderedDict[str, AreaCut]" = OrderedDict()
+def cached_cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "outline",
+                        cache: EngineCache | None = None) -> AreaCut:
+    """:func:`cut_out_area`, kept in ``cache`` (its ``cut`` store) by the content of bone and outline.
 
-
-def _fingerprint(bone: pv.PolyData | None, outline: np.ndarray) -> str:
-    h = hashlib.blake2b(digest_size=16)
-    h.update(np.ascontiguousarray(outline, dtype=float).tobytes())
-    if bone is not None:
-        h.update(np.ascontiguousarray(bone.points, dtype=float).tobytes())
-        h.update(np.ascontiguousarray(bone.faces).tobytes() if bone.n_cells else b"")
-    return h.hexdigest()
-
-
-def cached_cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "outline") -> AreaCut:
-    """:func:`cut_out_area` with an in-memory cache keyed by the bone and outline data."""
-    key = _fingerprint(bone, np.asarray(outline, dtype=float))
-    with _LOCK:
-        hit = _AREA_CACHE.get(key)
-        if hit is not None:
-            _AREA_CACHE.move_to_end(key)
-            return hit
-    hit = cut_out_area(bone, outline, label)
-    with _LOCK:
-        _AREA_CACHE[key] = hit
-        while len(_AREA_CACHE) > 32:
-            _AREA_CACHE.popitem(last=False)
-    return hit
+    The label is part of the key because it is part of the notices. The
+    patch handed out is a copy, so a caller who edits it does not change
+    what the next run is given.
+    """
+    if cache is None:
+        return cut_out_area(bone, outline, label)
+    key = (mesh_key(bone), array_key(np.asarray(outline, dtype=float)), label)
+    kept = cache.get("cut", key, lambda: cut_out_area(bone, outline, label))
+    return replace(kept, mesh=kept.mesh.copy(deep=True), notices=list(kept.notices))
 
 
 def _morton_order(centroids: np.ndarray) -> np.ndarray:
@@ -423,11 +409,11 @@ def _morton_order(centroids: np.ndarray) -> np.ndarray:
     return zorder((centroids - lo) / np.maximum(centroids.max(0) - lo, 1e-30))
 
 
-_MAP_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
+def _stratified_map(area: pv.PolyData, count: int, cache: EngineCache | None = None):
+    """Triangle corners in Z-order and their cumulative areas, kept in ``cache`` per area and density.
 
-
-def _stratified_map(area: pv.PolyData, count: int):
-    """Triangle corners in Z-order and their cumulative areas, cached per area and density."""
+    The arrays are read-only: they are shared by every run that hits.
+    """
     mesh = area if area.is_all_triangles else area.triangulate()
     levels = 0
     a = triangle_areas(mesh)
@@ -436,11 +422,12 @@ def _stratified_map(area: pv.PolyData, count: int):
     # Each linear subdivision quarters the triangles; stop once none holds more than ~2 strata.
     while levels < 4 and a.max() / 4 ** levels > 2.0 * a.sum() / count:
         levels += 1
-    key = mesh_key(area) + (levels,)
-    with _LOCK:
-        hit = _MAP_CACHE.get(key)
-    if hit is not None:
-        return hit
+    if cache is None:
+        return _build_map(mesh, levels)
+    return cache.get("map", (mesh_key(area), levels), lambda: _build_map(mesh, levels))
+
+
+def _build_map(mesh: pv.PolyData, levels: int):
     if levels:
         mesh = mesh.subdivide(levels, "linear")
     faces = triangles(mesh)
@@ -448,14 +435,12 @@ def _stratified_map(area: pv.PolyData, count: int):
     order = _morton_order(corners.mean(axis=1))
     corners = corners[order]
     cum = np.cumsum(triangle_areas(mesh)[order])
-    with _LOCK:
-        _MAP_CACHE[key] = (corners, cum)
-        while len(_MAP_CACHE) > 64:
-            _MAP_CACHE.popitem(last=False)
+    corners.flags.writeable = cum.flags.writeable = False
     return corners, cum
 
 
-def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Generator) -> np.ndarray:
+def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Generator,
+                             cache: EngineCache | None = None) -> np.ndarray:
     """Area-weighted stratified attachment points (thesis 5.2).
 
     Every triangle owns a share of a map in proportion to its area; the map
@@ -473,6 +458,8 @@ def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Gener
     count : int
         Number of points.
     rng : numpy.random.Generator
+    cache : EngineCache, optional
+        Keeps the triangle map between calls (its ``map`` store).
 
     Returns
     -------
@@ -480,7 +467,7 @@ def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Gener
     """
     if count <= 0:
         return np.empty((0, 3))
-    corners, cum = _stratified_map(area, count)
+    corners, cum = _stratified_map(area, count, cache)
     starts = np.arange(count) * (cum[-1] / count)
     chosen = np.minimum(np.searchsorted(cum, starts, side="right"), len(cum) - 1)
     r1, r2 = rng.random(count), rng.random(count)

@@ -2,20 +2,21 @@
 
 The ray caster and the inside test are what stages 4 (sampling) and the
 tests need. Building the locator is the only costly part, so
-:func:`mesh_query` caches one :class:`MeshQuery` per mesh object; the GUI's
-live mode re-runs the decomposition many times on the same mesh.
+:func:`mesh_query` keeps one :class:`MeshQuery` per mesh content in the
+caller's :class:`~musclegui.core.cache.EngineCache`; the GUI's live mode
+re-runs the decomposition many times on the same mesh.
 """
 
 from __future__ import annotations
 
 import threading
-import weakref
-from collections import OrderedDict
 
 import numpy as np
 import pyvista as pv
 import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+
+from .cache import EngineCache, mesh_key
 
 
 def zorder(unit: np.ndarray) -> np.ndarray:
@@ -60,10 +61,12 @@ class MeshQuery:
     """
 
     def __init__(self, mesh: pv.PolyData):
-        if not mesh.is_all_triangles:
-            mesh = mesh.triangulate()
+        # Our own copy: the query outlives the call (it is cached by content), and
+        # an edit of the caller's mesh must not reach the locator built on it.
+        mesh = mesh.triangulate() if not mesh.is_all_triangles else mesh.copy(deep=True)
         self.mesh = mesh
-        self.points = np.asarray(mesh.points, dtype=float)
+        self.points = np.array(mesh.points, dtype=float)
+        self.points.flags.writeable = False
         self.faces = triangles(mesh)
         bounds = np.asarray(mesh.bounds, dtype=float).reshape(3, 2)
         self.diagonal = float(np.linalg.norm(bounds[:, 1] - bounds[:, 0]))
@@ -81,6 +84,8 @@ class MeshQuery:
         self._locator.SetDataSet(mesh)
         self._locator.BuildLocator()
         self._implicit = None
+        # vtkImplicitPolyDataDistance keeps per-call state: one evaluation at a time.
+        self._implicit_lock = threading.Lock()
         self._eps = 1e-9 * max(self.diagonal, 1e-12)
 
     def _candidates(self, origins: np.ndarray, directions: np.ndarray):
@@ -222,53 +227,39 @@ class MeshQuery:
         The magnitude comes from vtkImplicitPolyDataDistance, the sign from
         :meth:`contains` (more robust than the implicit function's normals).
         """
-        with _LOCK:
-            if self._implicit is None:
-                implicit = vtk.vtkImplicitPolyDataDistance()
-                implicit.SetInput(self.mesh)
-                self._implicit = implicit
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
         vpts = vtk.vtkPoints()
         vpts.SetData(numpy_to_vtk(pts, deep=True))
         values = vtk.vtkDoubleArray()
-        self._implicit.FunctionValue(vpts.GetData(), values)
+        with self._implicit_lock:
+            if self._implicit is None:
+                implicit = vtk.vtkImplicitPolyDataDistance()
+                implicit.SetInput(self.mesh)
+                self._implicit = implicit
+            self._implicit.FunctionValue(vpts.GetData(), values)
         dist = np.abs(vtk_to_numpy(values))
         return np.where(self.contains(pts), -dist, dist)
 
 
-_CACHE: "OrderedDict[tuple, tuple[weakref.ref, MeshQuery]]" = OrderedDict()
-_CACHE_SIZE = 8
-# The GUI decomposes in a worker thread while the main thread cuts areas: the
-# module-level caches are shared, so every look-up and insertion holds this lock.
-_LOCK = threading.RLock()
+def mesh_query(mesh: pv.PolyData, cache: EngineCache | None = None, key: tuple | None = None) -> MeshQuery:
+    """Return the :class:`MeshQuery` of this mesh, from ``cache`` when it has one.
 
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+        Closed triangle surface.
+    cache : EngineCache, optional
+        Where queries are kept between calls (its ``locator`` store). Without
+        one a new query is built.
+    key : tuple, optional
+        ``mesh_key(mesh)`` when the caller has it already (it hashes the mesh).
 
-def mesh_key(mesh: pv.PolyData) -> tuple:
-    """Identity and VTK modification times of a mesh: equal while the object is unchanged.
-
-    Every cache of per-mesh work (locators, validation, attachment-point maps,
-    the GUI's worker copies) is keyed by this.
+    Returns
+    -------
+    MeshQuery
+        Built on a copy of the mesh, so it stays right whatever happens to
+        ``mesh`` afterwards; an edited mesh has another key and gets its own.
     """
-    pts = mesh.GetPoints()
-    return (id(mesh), mesh.GetMTime(), pts.GetMTime() if pts is not None else 0, mesh.n_points, mesh.n_cells)
-
-
-def mesh_query(mesh: pv.PolyData) -> MeshQuery:
-    """Return a cached :class:`MeshQuery` for this mesh object.
-
-    The cache is keyed by the object and its VTK modification times, so an
-    edited mesh gets a new locator while repeated runs on the same mesh reuse
-    the old one.
-    """
-    key = mesh_key(mesh)
-    with _LOCK:
-        hit = _CACHE.get(key)
-        if hit is not None and hit[0]() is mesh:
-            _CACHE.move_to_end(key)
-            return hit[1]
-    query = MeshQuery(mesh)
-    with _LOCK:
-        _CACHE[key] = (weakref.ref(mesh), query)
-        while len(_CACHE) > _CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    return query
+    if cache is None:
+        return MeshQuery(mesh)
+    return cache.get("locator", key if key is not None else mesh_key(mesh), lambda: MeshQuery(mesh))

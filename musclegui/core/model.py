@@ -178,6 +178,10 @@ class Decomposition:
     params : Parameters
     space : str or None
         Coordinate-system tag to write with the fibres.
+    checked_case : MuscleCase or None
+        The checked and repaired copy of the input that the fibres were built
+        from (repaired muscle, guides without repeats, snapped outlines); the
+        caller's case is left as it was.
     """
 
     fibres: list[np.ndarray]
@@ -203,6 +207,7 @@ class Decomposition:
     notices: list[Notice]
     params: Parameters
     space: str | None = None
+    checked_case: MuscleCase | None = None
 
     @property
     def n_fibres(self) -> int:

@@ -9,8 +9,10 @@ import numpy as np
 
 from .areas import cached_cut_out_area, sample_attachment_points
 from .attach import attach
+from .cache import EngineCache
 from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
+from .guides import reversed_problem
 from .model import Decomposition, MuscleCase, Side
 from .parameters import Parameters
 from .smooth import assemble, smooth
@@ -38,29 +40,15 @@ def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
     return np.array(centres).reshape(-1, 3)
 
 
-def _runs_backwards(case: MuscleCase, guides: np.ndarray) -> bool:
-    """Whether the guides clearly run from the END areas to the START areas.
-
-    Every fibre would then be joined to the wrong side and bend back on
-    itself at both ends; shortening cannot mend that.
-    """
-    starts, ends = _area_centres(case, Side.START), _area_centres(case, Side.END)
-    if not len(starts) or not len(ends):
-        return False
-
-    def nearest(points, centres):
-        return np.linalg.norm(points[:, None] - centres[None], axis=-1).min(axis=1).mean()
-
-    first, last = guides[:, 0], guides[:, -1]
-    keep = nearest(first, starts) + nearest(last, ends)
-    swap = nearest(first, ends) + nearest(last, starts)
-    return swap < 0.5 * keep
-
-
 def decompose(case: MuscleCase, params: Parameters | None = None,
               progress: Callable[[float, str], None] | None = None,
-              cancel: Callable[[], bool] | None = None) -> Decomposition:
+              cancel: Callable[[], bool] | None = None,
+              cache: EngineCache | None = None) -> Decomposition:
     """Decompose a muscle into fibres.
+
+    Nothing given is changed: the case is checked and repaired as a copy
+    (:func:`~musclegui.core.validate.check_case`), kept in
+    ``Decomposition.checked_case``.
 
     Parameters
     ----------
@@ -74,6 +62,11 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     cancel : callable, optional
         Polled between phases and inside long loops; returning True raises
         :class:`~musclegui.core.errors.CancelledError`.
+    cache : EngineCache, optional
+        Work kept between runs: the muscle's locator, the checks, cut areas and
+        attachment-point maps, all keyed by content. Pass the same cache to
+        runs that share meshes (the GUI's live mode); None uses a fresh
+        private cache for this run, so nothing is shared.
 
     Returns
     -------
@@ -108,17 +101,20 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
             progress(_PROGRESS[phase], phase)
         check_cancel(phase)
 
+    cache = cache if cache is not None else EngineCache()
     check_cancel("start")
     notices: list[Notice] = list(case.notices)
-    notices += check_case(case)  # cheap on re-runs: it remembers the meshes it has checked
+    checked = check_case(case, cache)  # cheap on re-runs with the same cache
+    case = checked.case  # from here on only the repaired copy is used
+    notices += checked.notices
     guides, guide_notices = common_guides(case.guides)
     notices += guide_notices
-    if _runs_backwards(case, guides):
+    turned = reversed_problem(guides, _area_centres(case, Side.START), _area_centres(case, Side.END))
+    if turned is not None:
         guides = np.ascontiguousarray(guides[:, ::-1])
-        notices.append(Notice("guides-reversed",
-                              "the guide fibres start at the END areas and end at the START areas; they were "
-                              "reversed for this run (reverse the guide files to silence this)"))
-    query = mesh_query(case.muscle)
+        notices.append(Notice("guides-reversed", f"{turned.message}; they were reversed for this run "
+                              "(reverse the guide files to silence this)"))
+    query = mesh_query(case.muscle, cache, key=checked.muscle_key)
     scale = 1.0
     if query.diagonal < _METRES_DIAGONAL:
         scale = 1e-3
@@ -139,12 +135,12 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         if area.area is not None and area.area.n_cells > 0:
             mesh = area.area
         else:
-            cut = cached_cut_out_area(area.bone, area.outline, area.label)
+            cut = cached_cut_out_area(area.bone, area.outline, area.label, cache)
             mesh = cut.mesh
             notices += [Notice(n.code, n.message, area=k) for n in cut.notices]
         area_meshes.append(mesh)
         try:
-            attachment_points.append(sample_attachment_points(mesh, n_fibres, area_rngs[k]))
+            attachment_points.append(sample_attachment_points(mesh, n_fibres, area_rngs[k], cache))
         except InputError as exc:
             raise InputError(f"{area.label}: {exc.message}", area.outline_path or area.area_path, area=k) from exc
     mark("areas")
@@ -215,4 +211,4 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         top_grid=grid.points, slice_normals=normals, thickness=thickness, splits=split.splits,
         attachment_points=attachment_points, area_meshes=area_meshes,
         shortening_rounds=att.rounds, normals_flipped=flipped, timings=timings, notices=notices,
-        params=params, space=case.space)
+        params=params, space=case.space, checked_case=case)

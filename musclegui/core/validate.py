@@ -10,8 +10,7 @@ built in Python are treated alike.
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pyvista as pv
@@ -20,8 +19,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
+from .cache import EngineCache, array_key, mesh_key
 from .errors import InputError, Notice
-from .geometry import _LOCK, mesh_key
+from .guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
 from .model import AttachmentArea, MuscleCase, Side
 
 #: A muscle whose bounding-box diagonal is below this is probably in metres.
@@ -297,34 +297,6 @@ def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bo
 
 # --------------------------------------------------------------------------- polylines
 
-def drop_repeats(points: np.ndarray, ring: bool = False) -> np.ndarray:
-    """Remove consecutive duplicate points.
-
-    Parameters
-    ----------
-    points : (k, 3) array_like
-    ring : bool
-        Also drop a last point that repeats the first.
-
-    Returns
-    -------
-    (m, 3) ndarray
-        Points closer than 1e-9 of the polyline's size to their predecessor
-        are dropped.
-    """
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    if len(points) < 2:
-        return points
-    scale = float(np.linalg.norm(np.ptp(points, axis=0))) if np.isfinite(points).all() else 0.0
-    tol = 1e-9 * max(scale, 1e-300)
-    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    keep = np.concatenate([[True], step > tol])
-    points = points[keep]
-    if ring and len(points) > 1 and np.linalg.norm(points[-1] - points[0]) <= tol:
-        points = points[:-1]
-    return points
-
-
 def _arc_length(guide: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(guide, axis=0), axis=1))])
 
@@ -438,54 +410,29 @@ def _finite(points, message: str, path=None, **where) -> None:
                          f"(first at index {int(np.flatnonzero(bad)[0])})", path, **where)
 
 
-# Meshes and outlines already checked, with the notices their check gave. The
-# GUI's live mode re-runs after every guide edit on the same muscle and bones;
-# their topology and distance checks cost milliseconds each time.
-_CHECKED: "OrderedDict[tuple, tuple[Notice, ...]]" = OrderedDict()
-# Meshes that needed repair, by the original's key: (repaired mesh, notices). Few, as meshes are large.
-_REPAIRED: "OrderedDict[tuple, tuple]" = OrderedDict()
+def _check_muscle(case: MuscleCase, notices: list[Notice], cache: EngineCache) -> tuple:
+    """Check (and repair) ``case.muscle``, rebinding it on ``case``, a working copy.
 
-
-def _remember(key: tuple, found: list[Notice]) -> None:
-    with _LOCK:
-        _CHECKED[key] = tuple(found)
-        while len(_CHECKED) > 64:
-            _CHECKED.popitem(last=False)
-
-
-def _recall(key: tuple) -> tuple[Notice, ...] | None:
-    with _LOCK:
-        return _CHECKED.get(key)
-
-
-def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
-    path = case.muscle_path
+    Returns the content key of the checked muscle, for the locator look-up.
+    """
     if case.muscle is None:
-        raise InputError("there is no muscle mesh", path)
-    key = ("muscle", mesh_key(case.muscle))
-    known = _recall(key)
-    if known is not None:
-        notices.extend(known)
-        return
-    with _LOCK:
-        repaired = _REPAIRED.get(key)
+        raise InputError("there is no muscle mesh", case.muscle_path)
+    key = mesh_key(case.muscle)
+
+    def check():
+        work = replace(case)  # _check_muscle_now rebinds .muscle: only on this throwaway copy
+        found: list[Notice] = []
+        _check_muscle_now(work, found)
+        repaired = work.muscle if work.muscle is not case.muscle else None
+        return repaired, (key if repaired is None else mesh_key(repaired)), tuple(found)
+
+    # The GUI's live mode re-runs after every guide edit on the same muscle;
+    # repairing and checking a real muscle costs far more than hashing it.
+    repaired, checked_key, found = cache.get("check", ("muscle", case.muscle_path, key), check)
+    notices.extend(found)
     if repaired is not None:
-        # The same unrepaired mesh again: hand out the repair made last time
-        # (and so the same object, whose locator is already cached).
-        case.muscle = repaired[0]
-        notices.extend(repaired[1])
-        return
-    original = case.muscle
-    start = len(notices)
-    _check_muscle_now(case, notices)
-    if case.muscle is not original:
-        with _LOCK:
-            _REPAIRED[key] = (case.muscle, tuple(notices[start:]))
-            while len(_REPAIRED) > 4:
-                _REPAIRED.popitem(last=False)
-    # Remember the (possibly repaired) mesh with what stays true of it, not the repairs.
-    _remember(("muscle", mesh_key(case.muscle)),
-              [n for n in notices[start:] if n.code in ("muscle-non-manifold", "units-metres")])
+        case.muscle = repaired.copy(deep=True)  # the cache's copy stays as it was made
+    return checked_key
 
 
 def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
@@ -511,67 +458,54 @@ def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
 
 
 def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
-    n = len(case.guides)
-    if n < 2:
-        raise InputError(f"at least 2 guide fibres are needed (f0.vtk, f1.vtk, ...); found {n}", case.folder)
+    """Refuse guides that cannot work, drop repeated points (rebinding ``case.guides[i]``), note doubts."""
+    paths = case.guide_paths
+
+    def path_of(i):
+        return paths[i] if i is not None and i < len(paths) else None
+
+    if len(case.guides) < 2:
+        raise InputError(f"at least 2 guide fibres are needed (f0.vtk, f1.vtk, ...); found {len(case.guides)}",
+                         case.folder)
     for i, guide in enumerate(case.guides):
-        path = case.guide_paths[i] if i < len(case.guide_paths) else None
         g = np.asarray(guide, dtype=float)
         if g.ndim != 2 or g.shape[1] != 3:
-            raise InputError(f"guide fibre {i} is not a (k, 3) array of points (shape {g.shape})", path, guide=i)
-        _finite(g, f"guide fibre {i}", path, guide=i)
-        clean = drop_repeats(g)
-        if len(clean) < 2:
-            raise InputError(f"guide fibre {i} has fewer than 2 distinct points ({len(g)} given)", path, guide=i)
-        if len(clean) != len(g):
-            case.guides[i] = clean
-            notices.append(Notice("guide-repeats", f"guide fibre {i}: removed {len(g) - len(clean)} repeated "
-                                                   f"consecutive points", guide=i))
+            raise InputError(f"guide fibre {i} is not a (k, 3) array of points (shape {g.shape})", path_of(i),
+                             guide=i)
+        _finite(g, f"guide fibre {i}", path_of(i), guide=i)
+    for p in count_problems(case.guides):
+        if p.fatal:
+            raise InputError(p.message, path_of(p.guide) if p.guide is not None else case.folder, guide=p.guide)
+        if p.code == "repeats":
+            case.guides[p.guide] = drop_repeats(case.guides[p.guide])
+            notices.append(Notice("guide-repeats", f"guide fibre {p.guide}: removed {len(p.points)} repeated "
+                                                   "consecutive points", guide=p.guide))
     # Two guides on top of each other leave their gap without a cross-spline
     # segment (and the slice without a normal): say which, instead of failing later.
-    scale = max(_diagonal(np.concatenate([np.asarray(g, dtype=float) for g in case.guides])), 1e-300)
-    for i in range(n - 1):
-        a = resample_polyline(np.asarray(case.guides[i], dtype=float), 32)
-        b = resample_polyline(np.asarray(case.guides[i + 1], dtype=float), 32)
-        if np.linalg.norm(a - b, axis=1).max() <= 1e-6 * scale:
-            path = case.guide_paths[i + 1] if i + 1 < len(case.guide_paths) else None
-            raise InputError(f"guide fibres {i} and {i + 1} lie on top of each other; "
-                             "every guide must run on its own path across the surface", path, guide=i + 1)
+    for p in on_top_problems(case.guides):
+        raise InputError(p.message, path_of(p.guide), guide=p.guide)
     # Guides in the wrong frame (RAS vs LPS, mm vs m) end up away from the muscle.
-    lo, hi = np.asarray(case.muscle.bounds, dtype=float).reshape(3, 2).T
-    margin = 0.1 * float(np.linalg.norm(hi - lo))
-    for i, guide in enumerate(case.guides):
-        g = np.asarray(guide, dtype=float)
-        outside = ((g < lo - margin) | (g > hi + margin)).any(axis=1)
-        if outside.any():
-            notices.append(Notice("guide-outside-muscle",
-                                  f"guide fibre {i} has {int(outside.sum())} of {len(g)} points outside the "
-                                  f"muscle's bounding box; is it in the same coordinate frame?", guide=i))
+    for p in outside_box_problems(case.guides, case.muscle.bounds):
+        notices.append(Notice("guide-outside-muscle", p.message, guide=p.guide))
 
 
-def _area_key(area: AttachmentArea, mm: float) -> tuple:
-    outline = b"" if area.outline is None else np.ascontiguousarray(area.outline, dtype=float).tobytes()
-    return ("area", area.side, area.index, mm,
-            None if area.bone is None else mesh_key(area.bone),
-            None if area.area is None else mesh_key(area.area),
-            hashlib.blake2b(outline, digest_size=16).hexdigest())
+def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice],
+                cache: EngineCache) -> None:
+    """Check ``area`` (an entry of ``case.areas``, a working copy), rebinding its outline when snapped."""
+    # The label and index are part of the notices, so part of the key.
+    key = ("area", i, area.label, area.side, mm, mesh_key(area.bone), mesh_key(area.area),
+           None if area.outline is None else array_key(np.asarray(area.outline, dtype=float)))
 
+    def check():
+        work = replace(area)  # _check_area_now rebinds .outline: only on this throwaway copy
+        found: list[Notice] = []
+        _check_area_now(case, i, work, mm, found)
+        return (work.outline if work.outline is not area.outline else None), tuple(found)
 
-def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
-    key = _area_key(area, mm)
-    known = _recall(key)
-    if known is not None:
-        notices.extend(known)
-        return
-    start = len(notices)
-    before = area.outline
-    _check_area_now(case, i, area, mm, notices)
-    if area.outline is before:
-        _remember(key, notices[start:])
-    else:
-        # Repaired (snapped): only the repaired outline is known good; the
-        # original must be repaired again whenever it comes back.
-        _remember(_area_key(area, mm), [])
+    outline, found = cache.get("check", key, check)
+    notices.extend(found)
+    if outline is not None:
+        area.outline = outline.copy()
 
 
 def _check_area_now(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
@@ -621,50 +555,81 @@ def _check_area_now(case: MuscleCase, i: int, area: AttachmentArea, mm: float, n
         area.outline = clean
 
 
-def check_case(case: MuscleCase) -> list[Notice]:
-    """Check that a case can be decomposed; repair what can be repaired.
+@dataclass
+class CheckedCase:
+    """What :func:`check_case` gives back: the case to decompose, and what was found.
 
-    The case is modified **in place** where it is repaired: ``case.muscle``
-    is replaced by a repaired surface (triangulated, duplicate points merged,
-    largest shell kept) when it needed that, guides lose repeated consecutive
-    points, and an outline's array is replaced by one with its points snapped
-    onto the bone. The arrays given are never written into; the attributes
-    are re-bound to new ones. A case that needs no repair is left untouched,
-    so calling this twice is cheap and the second call reports no repairs.
+    Attributes
+    ----------
+    case : MuscleCase
+        A new case, never the one given. Members that needed no repair are
+        the caller's own objects (shared, not copied); repaired ones are new:
+        the repaired muscle, guides without repeated points, outlines snapped
+        onto their bones. ``case.notices`` is a copy of the given list.
+    notices : list of Notice
+        What was repaired or looks doubtful (not added to ``case.notices``).
+    muscle_key : tuple
+        :func:`~musclegui.core.cache.mesh_key` of ``case.muscle``, so that the
+        locator can be looked up without hashing the muscle again.
+    """
 
-    The notices are returned, not appended to ``case.notices``.
+    case: MuscleCase
+    notices: list[Notice] = field(default_factory=list)
+    muscle_key: tuple = ()
+
+
+def _working_copy(case: MuscleCase) -> MuscleCase:
+    """A new case whose lists are new and whose areas are new objects, sharing every array and mesh."""
+    return replace(case, guides=list(case.guides), areas=[replace(a) for a in case.areas],
+                   guide_paths=list(case.guide_paths), notices=list(case.notices))
+
+
+def check_case(case: MuscleCase, cache: EngineCache | None = None) -> CheckedCase:
+    """Check that a case can be decomposed; repair a copy where it can be repaired.
+
+    The case given is not changed, nor any array or mesh in it: repairs go
+    into the returned :attr:`CheckedCase.case`. Repairs are: a repaired
+    muscle (triangulated, duplicate points merged, largest shell kept,
+    consistently wound) when it needed that; guides without repeated
+    consecutive points; outlines with their points snapped onto the bone.
+    Checking the returned case again finds nothing more to repair.
 
     Parameters
     ----------
     case : MuscleCase
+    cache : EngineCache, optional
+        Keeps the checks of muscles and areas (its ``check`` store) by content,
+        so a re-run on the same meshes does not repair or measure them again.
+        Without one, everything is checked afresh.
 
     Returns
     -------
-    list of Notice
-        What was repaired or looks doubtful.
+    CheckedCase
 
     Raises
     ------
     InputError
         For what cannot work, with ``path`` (and ``guide`` or ``area``) set:
         a missing, empty or open muscle; fewer than 2 guide fibres; a guide
-        with fewer than 2 distinct points; NaN or infinite coordinates
-        anywhere; no area on the START or on the END side; an area with
-        neither an outline nor a cut patch, or an outline without a bone; an
-        outline with fewer than 3 points; an outline not on its bone (a point
-        farther than max(2 mm, 10 % of the outline's bounding-box diagonal)
-        from the bone surface).
+        with fewer than 2 distinct points; two guides on top of each other;
+        NaN or infinite coordinates anywhere; no area on the START or on the
+        END side; an area with neither an outline nor a cut patch, or an
+        outline without a bone; an outline with fewer than 3 points; an
+        outline not on its bone (a point farther than max(2 mm, 10 % of the
+        outline's bounding-box diagonal) from the bone surface).
     """
+    cache = cache if cache is not None else EngineCache()
+    work = _working_copy(case)
     notices: list[Notice] = []
-    _check_muscle(case, notices)
-    _check_guides(case, notices)
+    muscle_key = _check_muscle(work, notices, cache)
+    _check_guides(work, notices)
     for side in (Side.START, Side.END):
-        if not case.areas_on(side):
+        if not work.areas_on(side):
             p = side.prefix
             raise InputError(f"there is no attachment area on the {side.name} side "
-                             f"(files {p}b#.vtk + {p}o#.vtk, or {p}a#.vtk)", case.folder)
+                             f"(files {p}b#.vtk + {p}o#.vtk, or {p}a#.vtk)", work.folder)
     # The 2 mm of the spec means 0.002 for a muscle in metres.
     mm = 1e-3 if any(n.code == "units-metres" for n in notices) else 1.0
-    for i, area in enumerate(case.areas):
-        _check_area(case, i, area, mm, notices)
-    return notices
+    for i, area in enumerate(work.areas):
+        _check_area(work, i, area, mm, notices, cache)
+    return CheckedCase(work, notices, muscle_key)

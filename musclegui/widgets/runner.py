@@ -14,11 +14,19 @@ from PySide6.QtCore import QObject, QThread, QTimer, Signal
 from musclegui.core.errors import CancelledError, MuscleGuiError
 
 
-def _decompose(case, params, progress=None, cancel=None):
+def _decompose(case, params, progress=None, cancel=None, cache=None):
     # Imported late so that the window opens even when the engine cannot be imported;
     # the error then shows on the first run instead.
     from musclegui.core.pipeline import decompose
-    return decompose(case, params, progress=progress, cancel=cancel)
+    return decompose(case, params, progress=progress, cancel=cancel, cache=cache)
+
+
+def _engine_cache():
+    try:
+        from musclegui.core.cache import EngineCache
+    except Exception:  # noqa: BLE001 - as above: the first run reports it
+        return None
+    return EngineCache()
 
 
 class _Worker(QThread):
@@ -27,16 +35,16 @@ class _Worker(QThread):
     failed = Signal(int, str, str)
     cancelled = Signal(int)
 
-    def __init__(self, rid: int, case, params, parent=None):
+    def __init__(self, rid: int, case, params, cache=None, parent=None):
         super().__init__(parent)
-        self.rid, self.case, self.params = rid, case, params
+        self.rid, self.case, self.params, self.cache = rid, case, params, cache
         self.cancel_requested = False
 
     def run(self):  # runs in the worker thread: no widget or plotter access here
         try:
             result = _decompose(self.case, self.params,
                                 progress=lambda f, phase: self.progressed.emit(self.rid, float(f), str(phase)),
-                                cancel=lambda: self.cancel_requested)
+                                cancel=lambda: self.cancel_requested, cache=self.cache)
         except CancelledError:
             self.cancelled.emit(self.rid)
         except MuscleGuiError as exc:
@@ -80,6 +88,8 @@ class Runner(QObject):
         self._worker: _Worker | None = None
         self._pending = None
         self._retired: list[_Worker] = []
+        #: The engine's cache (locator, checks, cut areas), shared by this runner's runs; thread-safe.
+        self.cache = _engine_cache()
 
     @property
     def busy(self) -> bool:
@@ -120,7 +130,7 @@ class Runner(QObject):
             self._worker.cancel_requested = True
 
     def _start(self, rid, case, params) -> None:
-        worker = _Worker(rid, case, params, self)
+        worker = _Worker(rid, case, params, self.cache, self)
         worker.progressed.connect(self._on_progress)
         worker.succeeded.connect(self._on_success)
         worker.failed.connect(self._on_failed)
@@ -166,7 +176,7 @@ class Runner(QObject):
     def run_sync(self):
         """Run on the calling thread (command-line screenshots); returns the Decomposition."""
         case, params = self.make_input()
-        return _decompose(case, params, progress=lambda f, p: self.progress.emit(f, p))
+        return _decompose(case, params, progress=lambda f, p: self.progress.emit(f, p), cache=self.cache)
 
     def shutdown(self, timeout_ms: int = 10000) -> None:
         """Cancel and wait for the worker (call before the window goes away)."""

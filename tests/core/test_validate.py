@@ -22,9 +22,11 @@ box_case = small_case
 def test_good_case_passes_untouched():
     case = box_case()
     muscle, guides, outline = case.muscle, list(case.guides), case.areas[0].outline
-    assert check_case(case) == []
-    assert case.muscle is muscle and all(a is b for a, b in zip(case.guides, guides))
-    assert case.areas[0].outline is outline
+    checked = check_case(case)
+    assert checked.notices == [] and checked.case is not case
+    got = checked.case
+    assert got.muscle is muscle and all(a is b for a, b in zip(got.guides, guides))
+    assert got.areas[0].outline is outline
 
 
 # --------------------------------------------------------------------------- rejected
@@ -106,7 +108,7 @@ def test_outline_without_bone_or_area():
         check_case(case)
     # A cut patch alone is enough.
     case.areas[1].area = pv.Plane(center=(40.5, 10, 5), direction=(1, 0, 0)).triangulate()
-    assert check_case(case) == []
+    assert check_case(case).notices == []
 
 
 # --------------------------------------------------------------------------- outline on its bone
@@ -129,13 +131,14 @@ def test_outline_slightly_off_bone_is_snapped():
     given[::3, 0] += 1.9  # 4 points 1.9 off the plate x = 40.5, just inside the 2 mm limit
     given[1, 0] -= 0.5
     area.outline = given
-    notices = check_case(case)
+    checked = check_case(case)
+    notices, snapped = checked.notices, checked.case.areas[1].outline
     assert [n.code for n in notices] == ["outline-snapped"]
     assert "snapped 5 of 12 points" in notices[0].message and notices[0].area == 1
-    assert np.allclose(area.outline[:, 0], 40.5)  # now exactly on the plate
-    assert np.allclose(area.outline[:, 1:], given[:, 1:])  # moved straight onto it
-    assert area.outline is not given and given[0, 0] == pytest.approx(42.4)  # the caller's array is untouched
-    assert check_case(case) == []  # nothing left to snap
+    assert np.allclose(snapped[:, 0], 40.5)  # now exactly on the plate
+    assert np.allclose(snapped[:, 1:], given[:, 1:])  # moved straight onto it
+    assert area.outline is given and given[0, 0] == pytest.approx(42.4)  # the caller's case is untouched
+    assert check_case(checked.case).notices == []  # nothing left to snap
 
 
 def test_limit_grows_with_a_large_outline():
@@ -145,7 +148,7 @@ def test_limit_grows_with_a_large_outline():
     # A 24 x 24 ring (diagonal 33.9): 10 % is 3.39, so 3 off is snapped, 4 off is not.
     ring = np.column_stack([np.full(16, -0.5), 10 + 12 * np.cos(t), 5 + 12 * np.sin(t)])
     area.outline = ring + [3.0, 0, 0]
-    assert [n.code for n in check_case(case)] == ["outline-snapped"]
+    assert [n.code for n in check_case(case).notices] == ["outline-snapped"]
     area.outline = ring + [4.0, 0, 0]
     with pytest.raises(InputError, match="farther than 3.39"):
         check_case(case)
@@ -153,11 +156,11 @@ def test_limit_grows_with_a_large_outline():
 
 def test_metres():
     case = box_case(scale=1e-3)
-    codes = [n.code for n in check_case(case)]
+    codes = [n.code for n in check_case(case).notices]
     assert codes == ["units-metres"]
     # The 2 mm limit is 0.002 in metres: 1.5 mm off is snapped, 3 mm off is rejected.
     case.areas[0].outline = case.areas[0].outline + [0.0015, 0, 0]
-    assert "outline-snapped" in [n.code for n in check_case(case)]
+    assert "outline-snapped" in [n.code for n in check_case(case).notices]
     case.areas[0].outline = case.areas[0].outline + [0.003, 0, 0]
     with pytest.raises(InputError, match="not on its bone"):
         check_case(case)
@@ -165,7 +168,7 @@ def test_metres():
 
 # --------------------------------------------------------------------------- repairs
 
-def test_unmerged_muscle_is_repaired_in_place():
+def test_unmerged_muscle_is_repaired_in_a_copy():
     case = box_case()
     box = case.muscle
     faces = face_array(box)
@@ -173,12 +176,13 @@ def test_unmerged_muscle_is_repaired_in_place():
                        faces=np.column_stack([np.full(len(faces), 3), np.arange(faces.size).reshape(-1, 3)]).ravel())
     assert surface_edges(face_array(soup))[0] == 3 * len(faces)  # looks open until merged
     case.muscle = soup
-    notices = check_case(case)
-    assert [n.code for n in notices] == ["surface-merged"]
-    assert case.muscle is not soup and case.muscle.n_points == box.n_points
-    assert surface_edges(face_array(case.muscle)) == (0, 0)
-    repaired = case.muscle
-    assert check_case(case) == [] and case.muscle is repaired
+    checked = check_case(case)
+    assert [n.code for n in checked.notices] == ["surface-merged"]
+    repaired = checked.case.muscle
+    assert case.muscle is soup and repaired.n_points == box.n_points
+    assert surface_edges(face_array(repaired)) == (0, 0)
+    again = check_case(checked.case)
+    assert again.notices == [] and again.case.muscle is repaired
 
 
 def test_repair_surface_keeps_largest_shell_by_area():
@@ -195,9 +199,11 @@ def test_repair_surface_keeps_largest_shell_by_area():
 def test_repeated_guide_points_are_dropped():
     case = box_case()
     case.guides[0] = np.repeat(case.guides[0], 2, axis=0)
-    notices = check_case(case)
+    checked = check_case(case)
+    notices = checked.notices
     assert [n.code for n in notices] == ["guide-repeats"] and notices[0].guide == 0
-    assert len(case.guides[0]) == 9
+    assert "removed 9 repeated" in notices[0].message
+    assert len(checked.case.guides[0]) == 9 and len(case.guides[0]) == 18
 
 
 # --------------------------------------------------------------------------- common_guides
@@ -252,25 +258,33 @@ def test_resample_keeps_endpoints():
 
 
 def test_a_remembered_check_still_repairs_a_new_copy():
-    """Checks are remembered per mesh and outline, but a repair is applied to every case that needs it."""
+    """Checks are remembered per mesh and outline content, and a repair reaches every case that needs it."""
+    from musclegui.core.cache import EngineCache
     from musclegui.core.validate import check_case
 
+    cache = EngineCache()
     first = small_case()
     first.areas[0].outline = first.areas[0].outline + [0.05, 0.0, 0.0]  # just off the bone: snapped
     original = first.areas[0].outline.copy()
-    notices = check_case(first)
-    assert any(n.code == "outline-snapped" for n in notices)
-    assert not np.allclose(first.areas[0].outline, original)
+    checked = check_case(first, cache)
+    assert any(n.code == "outline-snapped" for n in checked.notices)
+    snapped = checked.case.areas[0].outline
+    assert not np.allclose(snapped, original) and np.array_equal(first.areas[0].outline, original)
 
     second = small_case()
     second.muscle = first.muscle       # the same, already checked muscle object
     second.areas[0].bone = first.areas[0].bone
     second.areas[0].outline = original.copy()
-    again = check_case(second)
-    assert any(n.code == "outline-snapped" for n in again)
-    assert np.allclose(second.areas[0].outline, first.areas[0].outline)
+    misses = cache.stats()["check"].misses
+    again = check_case(second, cache)
+    assert cache.stats()["check"].misses == misses  # nothing checked afresh
+    assert any(n.code == "outline-snapped" for n in again.notices)
+    assert np.allclose(again.case.areas[0].outline, snapped)
+    # Editing the outline handed out does not change what the cache hands out next.
+    again.case.areas[0].outline[:] = 0.0
+    assert np.allclose(check_case(second, cache).case.areas[0].outline, snapped)
     # Checking the repaired case once more changes nothing and reports no repair.
-    assert not [n for n in check_case(second) if n.code == "outline-snapped"]
+    assert not [n for n in check_case(checked.case, cache).notices if n.code == "outline-snapped"]
 
 
 def test_triangles_wound_against_their_neighbours_are_turned():
@@ -282,9 +296,10 @@ def test_triangles_wound_against_their_neighbours_are_turned():
     bad = faces.copy()
     bad[turned] = bad[turned][:, ::-1]
     case.muscle = pv.PolyData(np.asarray(case.muscle.points), faces=np.column_stack([np.full(len(bad), 3), bad]).ravel())
-    notices = check_case(case)
-    assert any(n.code == "surface-winding" and str(int(turned.sum())) in n.message for n in notices)
-    fixed = face_array(case.muscle)
+    checked = check_case(case)
+    assert any(n.code == "surface-winding" and str(int(turned.sum())) in n.message for n in checked.notices)
+    assert np.array_equal(face_array(case.muscle), bad)  # the caller's mesh keeps its triangles
+    fixed = face_array(checked.case.muscle)
     assert np.array_equal(_consistent_winding(fixed)[0], fixed)  # nothing left to turn
     # Every edge is now run in opposite directions by its two triangles.
     directed = {tuple(e) for f in fixed for e in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0]))}
@@ -303,6 +318,7 @@ def test_guides_on_top_of_each_other_are_named():
 
 
 def test_the_same_unrepaired_muscle_is_repaired_once():
+    from musclegui.core.cache import EngineCache
     from musclegui.core.validate import check_case
 
     case = small_case()
@@ -310,8 +326,14 @@ def test_the_same_unrepaired_muscle_is_repaired_once():
     tri = np.asarray(case.muscle.points)[np.asarray(case.muscle.faces).reshape(-1, 4)[:, 1:]].reshape(-1, 3)
     soup = pv.PolyData(tri, faces=np.column_stack([np.full(len(tri) // 3, 3), np.arange(len(tri)).reshape(-1, 3)]).ravel())
     first, second = small_case(), small_case()
-    first.muscle = second.muscle = soup
-    n1 = check_case(first)
-    n2 = check_case(second)
-    assert first.muscle is second.muscle is not soup  # one repair, handed out twice
-    assert [n.code for n in n1] == [n.code for n in n2] and any(n.code == "surface-merged" for n in n1)
+    first.muscle, second.muscle = soup, soup.copy()  # equal content, different objects
+    cache = EngineCache()
+    n1 = check_case(first, cache)
+    n2 = check_case(second, cache)
+    assert cache.stats()["check"].hits >= 1  # the second muscle was not repaired again
+    assert first.muscle is soup and n1.case.muscle is not soup
+    assert np.array_equal(n1.case.muscle.points, n2.case.muscle.points)
+    assert np.array_equal(face_array(n1.case.muscle), face_array(n2.case.muscle))
+    assert n1.case.muscle is not n2.case.muscle  # each case gets its own copy to keep
+    assert [n.code for n in n1.notices] == [n.code for n in n2.notices]
+    assert any(n.code == "surface-merged" for n in n1.notices)

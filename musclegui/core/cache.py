@@ -1,0 +1,220 @@
+"""One explicit cache for the engine's reusable work, and the content keys it is keyed by.
+
+The GUI's live mode re-runs the decomposition after every edit, mostly on the
+same muscle and bones. Four kinds of work are worth keeping between runs:
+
+``locator``
+    The muscle's :class:`~musclegui.core.geometry.MeshQuery` (cell locator and
+    triangle arrays).
+``check``
+    What :func:`~musclegui.core.validate.check_case` found (and repaired) on a
+    muscle or an attachment area.
+``cut``
+    Areas cut out of bones (:func:`~musclegui.core.areas.cached_cut_out_area`).
+``map``
+    The stratified triangle maps that attachment points are drawn from.
+
+An :class:`EngineCache` is an object its owner creates, passes to
+:func:`~musclegui.core.decompose` and can :meth:`~EngineCache.clear`; nothing
+is cached at module level. Every key is built from the *content* of the
+arrays (a SHA-1 of their bytes), never from object identity or VTK's
+modification time: an in-place edit through ``np.asarray(mesh.points)`` does
+not bump the modification time, and a new object with the same content may
+reuse a freed object's ``id``. See docs/decisions.md ("Caching and inputs").
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, TypeVar
+
+import numpy as np
+import pyvista as pv
+from vtk.util.numpy_support import vtk_to_numpy
+
+T = TypeVar("T")
+
+#: Stores and how many entries each keeps (least recently used dropped first).
+#: Locators and checks of large meshes are big; cut patches and maps are small.
+DEFAULT_SIZES: Mapping[str, int] = {"locator": 8, "check": 64, "cut": 32, "map": 64}
+
+
+def _digest(*arrays: np.ndarray) -> str:
+    # SHA-1 over the raw bytes: ~1.4 GB/s here with the CPU's SHA extensions,
+    # faster than blake2b (0.9 GB/s) and md5 (0.7 GB/s), and it releases the
+    # GIL, so the GUI thread keeps running while the worker hashes
+    # (benchmarks/cache_keys.py). Not for security: only to tell contents apart.
+    h = hashlib.sha1(usedforsecurity=False)
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape};".encode())
+        h.update(a.reshape(-1).view(np.uint8))
+    return h.hexdigest()
+
+
+def array_key(array) -> tuple:
+    """A key equal for two arrays exactly when their dtype, shape and bytes are equal.
+
+    Parameters
+    ----------
+    array : array_like or None
+
+    Returns
+    -------
+    tuple
+    """
+    if array is None:
+        return ("none",)
+    a = np.asarray(array)
+    return ("array", a.shape, _digest(a))
+
+
+def _cell_arrays(cells) -> list[np.ndarray]:
+    if cells is None or cells.GetNumberOfCells() == 0:
+        return [np.empty(0, dtype=np.int64)]
+    return [vtk_to_numpy(cells.GetOffsetsArray()), vtk_to_numpy(cells.GetConnectivityArray())]
+
+
+def mesh_key(mesh: pv.PolyData | None) -> tuple:
+    """A key equal for two surfaces exactly when their points and cells are equal.
+
+    Points, polygons, strips, lines and vertices are hashed (zero-copy views of
+    VTK's arrays). Point and cell data are not: no cached work reads them.
+    Every cache of per-mesh work (locators, checks, cut areas, attachment-point
+    maps, the GUI's worker copies) is keyed by this, so an edit in place gives a
+    new key whether or not VTK noticed it.
+
+    Parameters
+    ----------
+    mesh : pyvista.PolyData or None
+
+    Returns
+    -------
+    tuple
+    """
+    if mesh is None:
+        return ("none",)
+    points = mesh.GetPoints()
+    pts = vtk_to_numpy(points.GetData()) if points is not None else np.empty((0, 3))
+    cells = []
+    for get in (mesh.GetPolys, mesh.GetStrips, mesh.GetLines, mesh.GetVerts):
+        cells += _cell_arrays(get())
+    return ("mesh", mesh.n_points, mesh.n_cells, _digest(pts, *cells))
+
+
+@dataclass(frozen=True)
+class StoreStats:
+    """Counts of one store of an :class:`EngineCache`.
+
+    Attributes
+    ----------
+    hits, misses : int
+        Look-ups since the cache was made (``clear()`` does not reset them).
+    size, capacity : int
+        Entries held now, and the most it holds.
+    """
+
+    hits: int
+    misses: int
+    size: int
+    capacity: int
+
+
+class EngineCache:
+    """Bounded least-recently-used stores of the engine's reusable work, safe across threads.
+
+    Create one per owner (the GUI's window, a script) and pass it to
+    :func:`~musclegui.core.decompose`; ``decompose(..., cache=None)`` uses a
+    fresh private cache for that run only.
+
+    Values are computed outside the lock, so two threads asking for the same
+    missing entry may both compute it (the first to finish is kept); a run
+    never waits for another run's work. Cached values are never handed to
+    callers to edit: the functions that use the cache return copies of what
+    a caller could change.
+
+    Parameters
+    ----------
+    sizes : mapping of str to int, optional
+        Capacity per store; the stores are those of :data:`DEFAULT_SIZES`.
+
+    Examples
+    --------
+    >>> from musclegui.core import decompose, load_case
+    >>> from musclegui.core.cache import EngineCache
+    >>> cache = EngineCache()
+    >>> case = load_case("resources/samples/box")      # doctest: +SKIP
+    >>> first = decompose(case, cache=cache)           # doctest: +SKIP
+    >>> again = decompose(case, cache=cache)           # doctest: +SKIP  (reuses the locator, checks, cuts)
+    >>> cache.clear()
+    """
+
+    def __init__(self, sizes: Mapping[str, int] | None = None):
+        capacity = dict(DEFAULT_SIZES)
+        if sizes is not None:
+            unknown = set(sizes) - set(capacity)
+            if unknown:
+                raise ValueError(f"unknown cache store(s) {sorted(unknown)}; the stores are {sorted(capacity)}")
+            capacity.update(sizes)
+        for kind, n in capacity.items():
+            if int(n) < 1:
+                raise ValueError(f"the {kind!r} store must hold at least 1 entry, got {n!r}")
+        self._capacity = {k: int(n) for k, n in capacity.items()}
+        self._stores: dict[str, OrderedDict] = {k: OrderedDict() for k in self._capacity}
+        self._hits = dict.fromkeys(self._capacity, 0)
+        self._misses = dict.fromkeys(self._capacity, 0)
+        self._lock = threading.Lock()
+
+    def _store(self, kind: str) -> OrderedDict:
+        try:
+            return self._stores[kind]
+        except KeyError:
+            raise ValueError(f"unknown cache store {kind!r}; the stores are {sorted(self._stores)}") from None
+
+    def get(self, kind: str, key: tuple, make: Callable[[], T]) -> T:
+        """The value stored under ``key``, made by ``make()`` and stored on a miss.
+
+        An exception from ``make`` propagates and nothing is stored.
+        """
+        store = self._store(kind)
+        with self._lock:
+            if key in store:
+                store.move_to_end(key)
+                self._hits[kind] += 1
+                return store[key]
+            self._misses[kind] += 1
+        value = make()
+        self.put(kind, key, value)
+        return value
+
+    def put(self, kind: str, key: tuple, value: Any) -> None:
+        """Store ``value`` under ``key``, dropping the least recently used entries beyond capacity."""
+        store = self._store(kind)
+        with self._lock:
+            store[key] = value
+            store.move_to_end(key)
+            while len(store) > self._capacity[kind]:
+                store.popitem(last=False)
+
+    def clear(self, kind: str | None = None) -> None:
+        """Drop every entry (of one store, or of all)."""
+        with self._lock:
+            for k in ([kind] if kind is not None else list(self._stores)):
+                self._store(k).clear()
+
+    def stats(self) -> dict[str, StoreStats]:
+        """Hits, misses, size and capacity of every store."""
+        with self._lock:
+            return {k: StoreStats(self._hits[k], self._misses[k], len(s), self._capacity[k])
+                    for k, s in self._stores.items()}
+
+    def __len__(self) -> int:
+        with self._lock:
+            return sum(len(s) for s in self._stores.values())
+
+    def __repr__(self) -> str:
+        parts = ", ".join(f"{k}={s.size}/{s.capacity}" for k, s in self.stats().items())
+        return f"EngineCache({parts})"
