@@ -310,8 +310,9 @@ def order_problems(guides: Sequence) -> list[GuideProblem]:
     axis = np.linalg.svd(centred, full_matrices=False)[2][0]
     steps = np.sign(np.diff(centred @ axis))
     major = np.sign(steps.sum()) or 1.0
+    # A zero step is two guides in one place: on_top_problems says that.
     return [GuideProblem("order", f"guide fibre {usable[k + 1]} is out of order across the surface", usable[k + 1])
-            for k in np.flatnonzero(steps != major)]
+            for k in np.flatnonzero((steps != major) & (steps != 0))]
 
 
 def reversed_problem(guides: Sequence, start_centres, end_centres) -> GuideProblem | None:
@@ -358,13 +359,15 @@ def guide_problems(guides: Sequence, muscle: pv.PolyData | None = None, surface_
 
     Counts, vertex counts, distance to the muscle (when given), crossings,
     guides on top of each other, direction, order, and the direction
-    relative to the areas (when their centres are given).
+    relative to the areas (when their centres are given). Fewer than two
+    guides is not listed: while drawing, that is not a mistake yet.
     """
     problems = count_problems(guides)
     problems += vertex_count_problems(guides)
     if muscle is not None:
         problems += off_surface_problems(guides, muscle, surface_tolerance)
     problems += crossing_problems(guides)
+    problems += on_top_problems(guides)
     problems += direction_problems(guides)
     problems += order_problems(guides)
     if start_centres is not None and end_centres is not None:

@@ -24,7 +24,7 @@ class Problem:
     code : str
         A :class:`~musclegui.core.guides.GuideProblem` code: ``crossing``,
         ``vertex-count``, ``off-surface``, ``order``, ``direction``, ``too-few``,
-        ``repeats`` or ``reversed``.
+        ``repeats``, ``on-top`` or ``reversed``.
     message : str
         A sentence for the Warnings list.
     guide : int
