@@ -69,8 +69,8 @@ def test_vertex_counts_direction_and_order():
     back[1] = back[1][::-1].copy()
     assert [(p.guide, p.code) for p in g.direction_problems(back)] == [(1, "direction")]
     shuffled = straight(5)
-    shuffled[1], shuffled[3] = shuffled[3], shuffled[1]
-    assert {p.guide for p in g.order_problems(shuffled)} == {2, 3}  # the steps after position 1 go backwards
+    shuffled[2], shuffled[3] = shuffled[3], shuffled[2]
+    assert [p.guide for p in g.order_problems(shuffled)] == [3]  # the one step backwards ends at position 3
     assert g.order_problems(straight(5)) == []
 
 
