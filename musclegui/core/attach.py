@@ -17,6 +17,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from .angles import to_degrees
 from .errors import CancelledError, Notice
 from .geometry import zorder
 from .model import Side
@@ -641,7 +642,7 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
         shown = ", ".join(map(str, bad[:20])) + (" ..." if len(bad) > 20 else "")
         notices.append(Notice(
             "bend-exceeds",
-            f"{len(bad)} fibre(s) still bend more than {np.degrees(threshold):.0f} degrees at an attachment "
+            f"{len(bad)} fibre(s) still bend more than {to_degrees(threshold):.0f} degrees at an attachment "
             f"after {max(rounds.values())} shortening round(s): fibres {shown}",
             fibres=tuple(int(b) for b in bad)))
     return Attachment(window, results[Side.START], results[Side.END], max(rounds.values()), ex_s, ex_e, notices)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
+from .angles import to_degrees
 from .errors import Notice
 from .parameters import Parameters
 
@@ -245,7 +246,7 @@ class Decomposition:
         poly.cell_data["column"] = self.column.astype(np.int32)
         poly.cell_data["start_area"] = self.start_area.astype(np.int32)
         poly.cell_data["end_area"] = self.end_area.astype(np.int32)
-        poly.cell_data["start_angle"] = np.degrees(self.start_angle)
-        poly.cell_data["end_angle"] = np.degrees(self.end_angle)
+        poly.cell_data["start_angle"] = to_degrees(self.start_angle)
+        poly.cell_data["end_angle"] = to_degrees(self.end_angle)
         poly.cell_data["exceeds"] = (self.start_exceeds | self.end_exceeds).astype(np.int32)
         return poly

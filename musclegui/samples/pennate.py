@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from ..core.angles import to_degrees, to_radians
 from .case import SampleArea, SampleCase
 from .geometry import (SurfaceLocator, bone_box, flatten_beyond, implicit_surface, oriented_box,
                        rounded_box_2d, smooth_intersection)
@@ -28,7 +29,7 @@ def _drop_guides(muscle, plans, z_above: float):
 
 #: Pennate slab: top length, half width, height (mm) and the END face's angle to the top.
 P_LENGTH, P_HALF_WIDTH, P_HEIGHT = 110.0, 18.0, 18.0
-P_ANGLE = np.radians(28.0)
+P_ANGLE = to_radians(28.0)
 
 
 def make_pennate_case(segments: int = 10, guides: int = 5) -> SampleCase:
@@ -79,7 +80,7 @@ def make_pennate_case(segments: int = 10, guides: int = 5) -> SampleCase:
     start = [SampleArea(start_bone, hull_outline(start_bone, patch_s, 2.0, 24, normal=(1, 0, 0)),
                         note="START: the square x=0 face on a block bone")]
     end = [SampleArea(end_bone, hull_outline(end_bone, patch_e, 2.0, 28, normal=out_n),
-                      note=f"END: the oblique face ({np.degrees(P_ANGLE):.0f} deg to the fibres) on a plate "
+                      note=f"END: the oblique face ({to_degrees(P_ANGLE):.0f} deg to the fibres) on a plate "
                            "bone/aponeurosis lying along it")]
     return SampleCase(
         name="pennate",
@@ -90,7 +91,7 @@ def make_pennate_case(segments: int = 10, guides: int = 5) -> SampleCase:
         muscle=muscle, guides=guide_list, start=start, end=end,
         belly_plane=(np.array([40.0, 0.0, P_HEIGHT / 2]), np.array([1.0, 0.0, 0.0])),
         top_direction=np.array([0.0, 0.0, 1.0]),
-        extra={"pennation_angle_deg": float(np.degrees(P_ANGLE)),
+        extra={"pennation_angle_deg": float(to_degrees(P_ANGLE)),
                "top_length": P_LENGTH, "bottom_length": float(x_bottom),
                "guide_end_thickness": float((P_LENGTH - x_end) * tan),
                "expect_shortening": True},

@@ -25,6 +25,7 @@ from .panels.inspect import InspectPanel
 from .panels.log import LogPanel
 from .panels.parameters import ParametersPanel
 from .problems import guide_problems
+from musclegui.core.angles import to_degrees
 from .runner import Runner
 from .scene import BONE, GUIDE, MUSCLE, OUTLINE, GuideItem, MeshItem, OutlineItem, Scene
 from .tools.points import PointTool
@@ -713,9 +714,9 @@ class MainWindow(QMainWindow):
         for n in dec.notices:
             self.log(str(n), "warning")
             entries.append((n.message, ("notice", n)))
-        thr = np.degrees(dec.params.pennation_threshold)
+        thr = to_degrees(dec.params.pennation_threshold)
         for i in dec.exceeding[:200]:
-            a = np.degrees(max(dec.start_angle[i], dec.end_angle[i]))
+            a = to_degrees(max(dec.start_angle[i], dec.end_angle[i]))
             entries.append((f"Fibre {int(i)} bends {a:.0f}° (threshold {thr:.0f}°)", ("fibre", int(i))))
         self.log_panel.set_warnings("result", entries)
         if entries:

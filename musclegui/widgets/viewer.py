@@ -16,6 +16,7 @@ import vtk
 from PySide6.QtCore import QElapsedTimer, QEvent, QObject, Qt, QTimer, Signal
 from pyvistaqt import QtInteractor
 
+from musclegui.core.angles import to_degrees
 from musclegui.core.model import GROUPS
 
 from .scene import GuideItem, MeshItem, OutlineItem, ResultItem, Scene
@@ -615,7 +616,7 @@ class Viewer(QObject):
                                      for v in range(lo, hi + 1)}
                 bar["n_labels"] = 0
             else:
-                kw.update(cmap="viridis", clim=(0.0, max(float(np.degrees(dec.params.pennation_threshold)),
+                kw.update(cmap="viridis", clim=(0.0, max(to_degrees(dec.params.pennation_threshold),
                                                          float(values.max()))))
             self._add_fibres(item, shown, kw)
         if o.highlight_exceeding and len(dec.exceeding):

@@ -7,6 +7,7 @@ from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QFormLayout, QGroupBox, QLabel, QListWidget,
                                QListWidgetItem, QVBoxLayout, QWidget)
 
+from musclegui.core.angles import to_degrees
 from musclegui.core.model import GROUPS
 
 from ..viewer import COLOUR_BY
@@ -116,9 +117,9 @@ class InspectPanel(QWidget):
         text = (f"<b>Fibre {i}</b><br>group {GROUPS[int(dec.group[i])]}, layer {int(dec.layer[i])}, "
                 f"depth {float(dec.depth[i]):.2f}<br>"
                 f"start area {int(dec.start_area[i])}, end area {int(dec.end_area[i])}<br>"
-                f"bend at start {np.degrees(dec.start_angle[i]):.1f}°"
+                f"bend at start {to_degrees(dec.start_angle[i]):.1f}°"
                 f"{' (over threshold)' if dec.start_exceeds[i] else ''}, "
-                f"at end {np.degrees(dec.end_angle[i]):.1f}°{' (over threshold)' if dec.end_exceeds[i] else ''}<br>"
+                f"at end {to_degrees(dec.end_angle[i]):.1f}°{' (over threshold)' if dec.end_exceeds[i] else ''}<br>"
                 f"{len(f)} points, length {length:.2f}")
         self.picked.setText(text)
         return text

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-import math
 import re
 
 from PySide6.QtCore import Signal
@@ -12,6 +11,7 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout
                                QSpinBox, QVBoxLayout, QWidget)
 
 from musclegui.core.parameters import METHODS, Parameters
+from musclegui.core.angles import to_degrees, to_radians
 
 #: Labels shown in the form (the thesis's names in brackets).
 LABELS = {
@@ -132,7 +132,7 @@ class ParametersPanel(QWidget):
                 w.setRange(1.0, 180.0)
                 w.setDecimals(1)
                 w.setSuffix(" °")
-                w.setValue(math.degrees(value))
+                w.setValue(to_degrees(value))
             else:
                 w.setDecimals(3)
                 w.setRange(0.0, 1e6 if name == "min_depth" else 1.0)
@@ -153,7 +153,7 @@ class ParametersPanel(QWidget):
             elif isinstance(w, QSpinBox):
                 out[name] = int(w.value())
             else:
-                out[name] = math.radians(w.value()) if name == "pennation_threshold" else float(w.value())
+                out[name] = to_radians(w.value()) if name == "pennation_threshold" else float(w.value())
         return out
 
     def _edited(self, *_):
@@ -184,7 +184,7 @@ class ParametersPanel(QWidget):
             elif isinstance(w, QSpinBox):
                 w.setValue(int(value))
             else:
-                w.setValue(math.degrees(value) if name == "pennation_threshold" else float(value))
+                w.setValue(to_degrees(value) if name == "pennation_threshold" else float(value))
             w.blockSignals(False)
         self._edited()
 
