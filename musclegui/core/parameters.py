@@ -11,7 +11,7 @@ METHODS = ("catmull-rom", "natural", "parabolic-runout", "cubic-runout", "constr
 
 @dataclass(frozen=True)
 class Parameters:
-    """Every parameter of the method (method.md), with the thesis's defaults.
+    """Every parameter of the method (docs/method.md, "Parameters"), with the thesis's defaults.
 
     Parameters
     ----------

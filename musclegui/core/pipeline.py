@@ -1,4 +1,4 @@
-"""The whole method: :func:`decompose` runs stages 1-7 on a :class:`MuscleCase`."""
+"""The whole method: :func:`decompose` runs stages 1-7 (docs/method.md) on a :class:`MuscleCase`."""
 
 from __future__ import annotations
 

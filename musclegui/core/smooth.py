@@ -1,4 +1,4 @@
-"""Stage 7 (thesis 5.8): assemble each fibre with its attachment points and smooth it."""
+"""Stage 7 (thesis 5.8; docs/method.md): assemble each fibre with its attachment points and smooth it."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Parametric interpolation splines through polylines (thesis 6.1).
+"""Parametric interpolation splines through polylines (thesis 6.1; docs/method.md "Splines").
 
 Every stage that interpolates (the cross-splines over the guide fibres, the
 lengthwise smoothing of the final fibres) calls :func:`fit` and then samples

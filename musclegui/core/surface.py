@@ -1,4 +1,4 @@
-"""Stages 2 and 3 (thesis 5.3, 5.4): the top-surface fibre grid and its slice normals."""
+"""Stages 2 and 3 (thesis 5.3, 5.4; docs/method.md): the top-surface fibre grid and its slice normals."""
 
 from __future__ import annotations
 

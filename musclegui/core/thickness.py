@@ -1,4 +1,4 @@
-"""Stage 4 (thesis 5.5): the normal direction test, thickness samples and splits."""
+"""Stage 4 (thesis 5.5; docs/method.md): the normal direction test, thickness samples and splits."""
 
 from __future__ import annotations
 

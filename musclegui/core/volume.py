@@ -1,4 +1,4 @@
-"""Stage 5 (thesis 5.6): fibre layers through the depth, their offsets, and side fibres."""
+"""Stage 5 (thesis 5.6; docs/method.md): fibre layers through the depth, their offsets, and side fibres."""
 
 from __future__ import annotations
 
