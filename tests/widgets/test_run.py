@@ -89,12 +89,12 @@ def test_picking_a_fibre_shows_its_values(window, qtbot, driver, box_case):
 def _slow(monkeypatch, delay=0.4):
     real = runner_module._decompose
 
-    def slow(case, params, progress=None, cancel=None):
+    def slow(case, params, progress=None, cancel=None, **engine):
         def slow_progress(f, phase):
             time.sleep(delay)
             if progress:
                 progress(f, phase)
-        return real(case, params, progress=slow_progress, cancel=cancel)
+        return real(case, params, progress=slow_progress, cancel=cancel, **engine)
 
     monkeypatch.setattr(runner_module, "_decompose", slow)
 
