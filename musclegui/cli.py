@@ -350,6 +350,7 @@ def _run(argv, signals: _Signals | None) -> int:
     from .core.errors import Notice
     from .core.io import (WriteBatch, append_times_csv, load_case, remove_own_temps, remove_stale_temps,
                           write_fibres, write_polydata, write_report_json)
+    from .core.cache import EngineCache
     from .core.validate import check_case
 
     args = _parse(argv)
@@ -383,7 +384,8 @@ def _run(argv, signals: _Signals | None) -> int:
     for f in folders:
         remove_stale_temps(f, stems)
     # Fail on bad input before the engine starts; decompose() checks again, cheaply.
-    case.notices.extend(check_case(case))
+    cache = EngineCache()
+    case.notices.extend(check_case(case, cache).notices)
     if estimate.seconds > budget.SLOW_SECONDS and not args.quiet:
         print(f"{PROG}: warning: {budget.slow_message(params, estimate)}", file=sys.stderr)
 
@@ -394,7 +396,7 @@ def _run(argv, signals: _Signals | None) -> int:
         signals.progress = progress
     started = time.perf_counter()
     try:
-        result = decompose(case, params, progress=progress)
+        result = decompose(case, params, progress=progress, cache=cache)
     finally:
         progress.close()
     space = case.space or "LPS"

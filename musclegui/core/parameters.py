@@ -81,7 +81,7 @@ def _gaps(value) -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class Parameters:
-    """Every parameter of the method (method.md), with the thesis's defaults.
+    """Every parameter of the method (docs/method.md, "Parameters"), with the thesis's defaults.
 
     Parameters
     ----------
