@@ -38,7 +38,8 @@ from vtk.util.numpy_support import vtk_to_numpy
 
 from .errors import InputError, Notice
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
-from .validate import drop_repeats, face_array, repair_surface, surface_edges
+from .repair import repair_mesh
+from .validate import drop_repeats
 
 #: File extensions the readers accept, in order of preference within a case folder.
 MESH_EXTENSIONS = (".vtk", ".vtp", ".stl", ".ply", ".obj")
@@ -452,23 +453,25 @@ def is_layout_name(path: str | Path) -> bool:
     return path.suffix.lower() in MESH_EXTENSIONS and bool(_LAYOUT_RE.match(path.stem))
 
 
-def _clean_bone(mesh: pv.PolyData, what: str, path: Path) -> tuple[pv.PolyData, list[Notice]]:
-    # The cut runs along mesh edges, so unmerged STL copies must be merged; every shell is kept.
-    return repair_surface(mesh, what, largest_shell=False, path=path)
+def _clean_bone(mesh: pv.PolyData, what: str, path: Path, outline=None) -> tuple[pv.PolyData, list[Notice]]:
+    # The cut runs along mesh edges, so unmerged STL copies must be merged; every shell but tiny
+    # crumbs is kept, and so is any shell the outline lies on. Holes are the cut's business.
+    return repair_mesh(mesh, what, path=path, kind="bone", anchor_points=outline)
 
 
 def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
     """Read a case folder (the thesis's layout, see the module docstring).
 
-    The muscle is repaired on the way in (triangulated, exact duplicate points
-    merged, only its largest shell kept) and bones and cut areas are
-    triangulated and merged; each repair is a notice in ``case.notices``.
+    The muscle, its bones and cut areas are repaired on the way in by
+    :func:`musclegui.core.repair.repair_mesh` (the muscle keeps the shell its
+    guides lie on and has its small holes filled; a bone keeps every shell
+    but tiny crumbs); each repair is a notice in ``case.notices``.
 
     Parameters
     ----------
     folder : str or Path
     strict : bool
-        Reject a muscle with open boundary edges (holes). ``False`` loads it
+        Reject a muscle with a hole too large to fill. ``False`` loads it
         with a notice instead, e.g. for a GUI that offers to fill the holes;
         :func:`musclegui.core.validate.check_case` still rejects it.
 
@@ -498,18 +501,6 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
     if muscle_path is None:
         raise InputError("muscle file not found (the case folder must hold m0.vtk)", folder / "m0.vtk")
     raw = load_mesh(muscle_path)
-    muscle, found = repair_surface(raw, "muscle", path=muscle_path)
-    notices += found
-    boundary, non_manifold = surface_edges(face_array(muscle))
-    if boundary:
-        message = f"the muscle is not closed: it has {boundary} open boundary edges (holes)"
-        if strict:
-            raise InputError(message, muscle_path)
-        notices.append(Notice("muscle-open", f"{muscle_path.name}: {message}"))
-    if non_manifold:
-        notices.append(Notice("muscle-non-manifold",
-                              f"{muscle_path.name}: {non_manifold} non-manifold edges (shared by more than two "
-                              f"triangles)"))
     space = read_space(muscle_path)
 
     guides, guide_paths = [], []
@@ -522,6 +513,9 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
     if later:
         names = ", ".join(files[f"f{k}"].name for k in later)
         notices.append(Notice("guides-gap", f"f{n}.vtk is missing, so the guides after it were ignored: {names}"))
+    # Repaired once the guides are read: they say which shell is the muscle (issue 8.11).
+    muscle, found = repair_mesh(raw, "muscle", path=muscle_path, kind="muscle", anchor_points=guides, strict=strict)
+    notices[:0] = found
 
     areas: list[AttachmentArea] = []
     for side in (Side.START, Side.END):
@@ -534,11 +528,12 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
             if outline_path is not None and bone_path is None and area_path is None:
                 raise InputError(f"this outline of {side.name} area {k} has no bone file "
                                  f"{p}b{k}.vtk (and no cut area {p}a{k}.vtk)", outline_path)
-            if bone_path is not None:
-                area.bone, found = _clean_bone(load_mesh(bone_path), f"bone of {side.name} area {k}", bone_path)
-                notices += found
             if outline_path is not None:
                 area.outline = load_polyline(outline_path, ring=True)
+            if bone_path is not None:
+                area.bone, found = _clean_bone(load_mesh(bone_path), f"bone of {side.name} area {k}", bone_path,
+                                               area.outline)
+                notices += found
             if area_path is not None:
                 area.area, found = _clean_bone(load_mesh(area_path), f"cut area of {side.name} area {k}",
                                                area_path)

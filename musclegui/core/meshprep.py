@@ -11,7 +11,7 @@ from __future__ import annotations
 import pyvista as pv
 
 from .errors import InputError
-from .validate import repair_surface
+from .repair import repair_mesh
 
 
 def _describe(poly: pv.PolyData) -> str:
@@ -19,7 +19,8 @@ def _describe(poly: pv.PolyData) -> str:
 
 
 def clean_mesh(poly: pv.PolyData, keep_largest: bool = True, merge: bool = True,
-               target_triangles: int | None = None) -> tuple[pv.PolyData, list[str]]:
+               target_triangles: int | None = None, kind: str | None = None,
+               anchor_points=None) -> tuple[pv.PolyData, list[str]]:
     """Clean a surface mesh for use as a muscle or bone.
 
     Parameters
@@ -27,12 +28,20 @@ def clean_mesh(poly: pv.PolyData, keep_largest: bool = True, merge: bool = True,
     poly : pyvista.PolyData
         The mesh as read from the file. It is not modified.
     keep_largest : bool
-        Keep only the largest connected shell (drops loose fragments).
+        Repair it as a muscle: keep only one shell (the one ``anchor_points``
+        lie on, else the largest) and fill its small holes. Otherwise it is
+        repaired as a bone (tiny fragments dropped, holes left).
     merge : bool
-        Merge duplicate (coincident) points and drop degenerate cells.
+        Repair at all (:func:`musclegui.core.repair.repair_mesh`: merge
+        coincident points, drop degenerate, repeated and fin triangles, wind
+        outward). ``False`` with ``keep_largest=False`` only triangulates.
     target_triangles : int or None
         Decimate down to about this many triangles. ``None`` or a number not
         below the current count leaves the resolution alone.
+    kind : {"muscle", "bone"}, optional
+        Overrides what ``keep_largest`` implies.
+    anchor_points : (k, 3) array_like or list of them, optional
+        Points on the shell to keep (guides for a muscle, an outline for a bone).
 
     Returns
     -------
@@ -52,8 +61,10 @@ def clean_mesh(poly: pv.PolyData, keep_largest: bool = True, merge: bool = True,
         raise InputError("the mesh has no surface cells")
 
     if merge or keep_largest:
-        # The same repairs load_case applies, so an imported mesh and a loaded one agree.
-        mesh, notices = repair_surface(mesh, "mesh", largest_shell=keep_largest)
+        # The same repairs load_case applies, so an imported mesh and a loaded one agree. A hole
+        # too large to fill is a line in the changes, not a refusal: the run refuses it later.
+        kind = kind or ("muscle" if keep_largest else "bone")
+        mesh, notices = repair_mesh(mesh, "mesh", kind=kind, anchor_points=anchor_points, strict=False)
         changes += [n.message[0].upper() + n.message[1:] + "." for n in notices]
     elif not mesh.is_all_triangles:
         before = mesh.n_cells

@@ -2,10 +2,10 @@
 
 :func:`check_case` is the gate every decomposition passes first: it raises
 :class:`~musclegui.core.errors.InputError` for what cannot work and repairs,
-with a :class:`~musclegui.core.errors.Notice`, what can. The surface helpers
-(:func:`surface_edges`, :func:`repair_surface`) are shared with the case
-reader in :mod:`musclegui.core.io`, so that a case read from disk and a case
-built in Python are treated alike.
+with a :class:`~musclegui.core.errors.Notice`, what can. Surfaces are
+repaired by :func:`musclegui.core.repair.repair_mesh`, the same function the
+case reader in :mod:`musclegui.core.io` and the GUI's import use, so that a
+case read from disk and a case built in Python are treated alike.
 """
 
 from __future__ import annotations
@@ -16,13 +16,13 @@ from collections import OrderedDict
 import numpy as np
 import pyvista as pv
 import vtk
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .errors import InputError, Notice
 from .geometry import _LOCK, mesh_key
 from .model import AttachmentArea, MuscleCase, Side
+# The surface helpers live with the repair; imported here for the callers of this module.
+from .repair import _consistent_winding, face_array, repair_mesh, surface_edges  # noqa: F401
 
 #: A muscle whose bounding-box diagonal is below this is probably in metres.
 METRES_DIAGONAL = 2.0
@@ -30,269 +30,16 @@ METRES_DIAGONAL = 2.0
 
 # --------------------------------------------------------------------------- surfaces
 
-def face_array(mesh: pv.PolyData) -> np.ndarray:
-    """The vertex indices of the triangles of a surface.
-
-    Parameters
-    ----------
-    mesh : pyvista.PolyData
-        Polygons and strips are triangulated first; lines and vertices are
-        ignored. The mesh is not modified.
-
-    Returns
-    -------
-    (T, 3) int64 ndarray
-    """
-    if mesh.n_cells == 0:
-        return np.empty((0, 3), dtype=np.int64)
-    if mesh.GetNumberOfLines() or mesh.GetNumberOfVerts() or not mesh.is_all_triangles:
-        surf = pv.PolyData()
-        surf.SetPoints(mesh.GetPoints())
-        surf.SetPolys(mesh.GetPolys())
-        surf.SetStrips(mesh.GetStrips())
-        mesh = surf.triangulate() if surf.n_cells else surf
-    if mesh.n_cells == 0:
-        return np.empty((0, 3), dtype=np.int64)
-    return np.asarray(mesh.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
-
-
-def surface_edges(faces: np.ndarray) -> tuple[int, int]:
-    """Count the open and the non-manifold edges of a triangle surface.
-
-    Parameters
-    ----------
-    faces : (T, 3) int ndarray
-
-    Returns
-    -------
-    boundary : int
-        Edges used by exactly one triangle (the rims of holes).
-    non_manifold : int
-        Edges shared by more than two triangles.
-    """
-    if len(faces) == 0:
-        return 0, 0
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    edges.sort(axis=1)
-    n = int(faces.max()) + 1
-    # One int64 key per undirected edge: far faster than np.unique on rows.
-    _, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_counts=True)
-    return int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
-
-
-def _triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
-    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-
-
-def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique rows and the inverse map; lexsort is ~3x faster than np.unique(axis=0)."""
-    order = np.lexsort(points.T[::-1])
-    ordered = points[order]
-    new = np.concatenate([[True], (ordered[1:] != ordered[:-1]).any(axis=1)])
-    inverse = np.empty(len(points), dtype=np.int64)
-    inverse[order] = np.cumsum(new) - 1
-    return ordered[new], inverse
-
-
-def _first_of_each_triangle(faces: np.ndarray, n_points: int) -> np.ndarray:
-    """Indices of the first occurrence of every distinct triangle (any vertex order)."""
-    key = np.sort(faces, axis=1)
-    if n_points ** 3 < 2 ** 62:
-        _, first = np.unique((key[:, 0] * n_points + key[:, 1]) * n_points + key[:, 2], return_index=True)
-    else:
-        _, first = np.unique(key, axis=0, return_index=True)
-    return first
-
-
-def _consistent_winding(faces: np.ndarray) -> tuple[np.ndarray, int]:
-    """Wind every triangle the same way as its neighbours (per connected shell).
-
-    Two triangles agree when they run along their shared edge in opposite
-    directions. A breadth-first walk over the edge adjacency from one
-    triangle of each shell turns every triangle that disagrees with the one
-    it was reached from; the shell's majority winding is kept, so a mostly
-    good mesh changes as little as possible. The thickness rays take
-    entry and exit from each triangle's winding, so one turned triangle is
-    enough to spoil a sample.
-
-    Returns
-    -------
-    faces : (T, 3) ndarray
-    flipped : int
-        Number of triangles turned.
-    """
-    t = len(faces)
-    if t == 0:
-        return faces, 0
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    owner = np.tile(np.arange(t), 3)
-    lo, hi = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
-    forward = edges[:, 0] < edges[:, 1]
-    n = int(faces.max()) + 1
-    key = lo.astype(np.int64) * n + hi
-    order = np.argsort(key, kind="stable")
-    key, owner, forward = key[order], owner[order], forward[order]
-    pair = np.flatnonzero(key[1:] == key[:-1])
-    a, b = owner[pair], owner[pair + 1]
-    # Same direction along the shared edge means opposite windings.
-    differ = forward[pair] == forward[pair + 1]
-    # The "double cover": triangle v as it is (v) and turned (v + t). Agreeing
-    # neighbours join copies of the same kind, disagreeing ones opposite kinds;
-    # then the copies connected to a shell's first triangle as-is say which
-    # triangles to turn, all in one vectorised components pass.
-    rows = np.concatenate([a, a + t])
-    cols = np.concatenate([np.where(differ, b + t, b), np.where(differ, b, b + t)])
-    cover = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(2 * t, 2 * t))
-    _, label = connected_components(cover, directed=False)
-    plain = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(t, t))
-    _, shell = connected_components(plain, directed=False)
-    root = np.full(shell.max() + 1, t)
-    np.minimum.at(root, shell, np.arange(t))
-    reference = label[root[shell]]
-    flip = label[np.arange(t) + t] == reference
-    # A non-orientable shell has both copies in one component: leave it alone.
-    flip &= label[np.arange(t)] != reference
-    # Keep each shell's majority winding.
-    turned = np.bincount(shell, weights=flip, minlength=len(root))
-    size = np.bincount(shell, minlength=len(root))
-    majority = turned * 2 > size
-    orientable = label[np.arange(t)] != label[np.arange(t) + t]
-    flip = np.where(majority[shell] & orientable, ~flip, flip)
-    if not flip.any():
-        return faces, 0
-    faces = faces.copy()
-    faces[flip] = faces[flip][:, ::-1]
-    return faces, int(flip.sum())
-
-
 def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bool = True,
-                   path=None, orient: bool = False) -> tuple[pv.PolyData, list[Notice]]:
-    """Triangulate, merge duplicate points and keep the largest shell.
+                   path=None, orient: bool = True, anchor_points=None) -> tuple[pv.PolyData, list[Notice]]:
+    """The old name of :func:`musclegui.core.repair.repair_mesh`.
 
-    Only exactly coincident points are merged: real meshes exported as STL
-    repeat every corner once per triangle, and such copies are bit-identical.
-
-    Parameters
-    ----------
-    mesh : pyvista.PolyData
-        The surface as read. It is not modified.
-    what : str
-        Name used in the notices ("muscle", "bone of START area 0", ...).
-    largest_shell : bool
-        Keep only the connected shell with the largest area (the muscle). Bones
-        keep every shell.
-    path : str or Path, optional
-        File the mesh came from, for messages.
-    orient : bool
-        Also wind every triangle consistently with its neighbours (the
-        muscle needs this; the ray caster reads inside and outside from it).
-
-    Returns
-    -------
-    mesh : pyvista.PolyData
-        The input object itself when nothing had to change, else a new
-        triangle-only surface with float64 points (point and cell data dropped).
-    notices : list of Notice
-        One notice per kind of repair, saying what changed.
-
-    Raises
-    ------
-    InputError
-        If the surface has no points or no polygons, or non-finite coordinates.
+    ``largest_shell=True`` is ``kind="muscle"`` (one shell, small holes
+    filled, larger ones refused), ``False`` is ``kind="bone"``. Every
+    surface is now wound consistently and outward, so ``orient`` is ignored.
     """
-    where = f" ({path.name})" if hasattr(path, "name") else (f" ({path})" if path else "")
-    if mesh is None or mesh.n_points == 0:
-        raise InputError(f"the {what} mesh is empty (no points)", path)
-    points = np.asarray(mesh.points, dtype=float)
-    bad = ~np.isfinite(points).all(axis=1)
-    if bad.any():
-        raise InputError(f"the {what} mesh has {int(bad.sum())} point(s) with NaN or infinite coordinates", path)
-    n_polys = mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips()
-    if n_polys == 0:
-        raise InputError(f"the {what} mesh has no polygons, so it is not a surface "
-                         f"({mesh.GetNumberOfLines()} lines, {mesh.GetNumberOfVerts()} vertices)", path)
-
-    notices: list[Notice] = []
-    changed = False
-    extra = mesh.GetNumberOfLines() + mesh.GetNumberOfVerts()
-    if extra:
-        changed = True
-        notices.append(Notice("surface-extra-cells",
-                              f"{what}{where}: dropped {extra} line and vertex cells that are not part of the surface"))
-    if not mesh.is_all_triangles or mesh.GetNumberOfStrips():
-        changed = True
-        notices.append(Notice("surface-triangulated",
-                              f"{what}{where}: split {n_polys} polygons and strips into triangles"))
-    faces = face_array(mesh)
-
-    # Merge exact duplicates of points.
-    uniq, inverse = _unique_rows(points)
-    n_dup = len(points) - len(uniq)
-    if n_dup:
-        changed = True
-        faces = inverse[faces]
-        points = uniq
-    degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
-    n_degenerate = int(degenerate.sum())
-    if n_degenerate:
-        changed = True
-        faces = faces[~degenerate]
-    # The same triangle twice makes every edge of it non-manifold.
-    first = _first_of_each_triangle(faces, len(points))
-    n_twice = len(faces) - len(first)
-    if n_twice:
-        changed = True
-        faces = faces[np.sort(first)]
-    if n_dup or n_degenerate or n_twice:
-        parts = []
-        if n_dup:
-            parts.append(f"merged {n_dup} duplicate points")
-        if n_degenerate:
-            parts.append(f"removed {n_degenerate} triangles that collapsed to a line or point")
-        if n_twice:
-            parts.append(f"removed {n_twice} repeated triangles")
-        notices.append(Notice("surface-merged", f"{what}{where}: " + ", ".join(parts)))
-    if len(faces) == 0:
-        raise InputError(f"the {what} mesh has no triangles with an area", path)
-
-    if largest_shell:
-        n_pts = len(points)
-        rows = np.concatenate([faces[:, 0], faces[:, 1]])
-        cols = np.concatenate([faces[:, 1], faces[:, 2]])
-        graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_pts, n_pts))
-        _, labels = connected_components(graph, directed=False)
-        face_label = labels[faces[:, 0]]
-        shells, face_label = np.unique(face_label, return_inverse=True)
-        if len(shells) > 1:
-            changed = True
-            area = np.bincount(face_label, weights=_triangle_areas(points, faces))
-            keep = int(np.argmax(area))
-            dropped = int(np.count_nonzero(face_label != keep))
-            faces = faces[face_label == keep]
-            notices.append(Notice(
-                "surface-shells",
-                f"{what}{where}: kept the largest of {len(shells)} separate shells; dropped "
-                f"{len(shells) - 1} smaller shell{'s' if len(shells) > 2 else ''} with {dropped} triangles "
-                f"({100 * (area.sum() - area[keep]) / area.sum():.2g}% of the area)"))
-
-    used = np.zeros(len(points), dtype=bool)
-    used[faces.ravel()] = True
-    if not used.all():
-        changed = True
-        remap = np.cumsum(used) - 1
-        faces = remap[faces]
-        points = points[used]
-    if orient:
-        faces, n_flipped = _consistent_winding(faces)
-        if n_flipped:
-            changed = True
-            notices.append(Notice("surface-winding",
-                                  f"{what}{where}: turned {n_flipped} triangles wound against their neighbours"))
-    if not changed:
-        return mesh, notices
-    cells = np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
-    return pv.PolyData(np.ascontiguousarray(points, dtype=float), faces=cells), notices
+    return repair_mesh(mesh, what, path=path, kind="muscle" if largest_shell else "bone",
+                       anchor_points=anchor_points)
 
 
 # --------------------------------------------------------------------------- polylines
@@ -489,20 +236,11 @@ def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
 
 
 def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
-    path = case.muscle_path
-    repaired, found = repair_surface(case.muscle, "muscle", path=path, orient=True)
-    faces = face_array(repaired)
-    boundary, non_manifold = surface_edges(faces)
-    if boundary:
-        raise InputError(f"the muscle is not closed: it has {boundary} open boundary edges (holes); "
-                         f"rays through a hole give wrong thicknesses", path)
-    if repaired is not case.muscle:
-        case.muscle = repaired
-        notices.extend(found)
-    if non_manifold:
-        notices.append(Notice("muscle-non-manifold",
-                              f"the muscle has {non_manifold} non-manifold edges (shared by more than "
-                              f"two triangles); thickness near them may be wrong"))
+    # The guides say which shell is the muscle when there are several (issue 8.11).
+    repaired, found = repair_mesh(case.muscle, "muscle", path=case.muscle_path, kind="muscle",
+                                  anchor_points=case.guides)
+    case.muscle = repaired
+    notices.extend(found)
     diag = _diagonal(repaired.points)
     if diag < METRES_DIAGONAL:
         notices.append(Notice("units-metres",

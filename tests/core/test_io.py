@@ -354,8 +354,10 @@ def test_non_manifold_muscle_is_a_notice(tmp_path):
     mesh = pv.PolyData(pts, faces=np.column_stack([np.full(8, 3), faces]).ravel())
     write_polydata(tmp_path / "m0.vtk", mesh)
     got = load_case(tmp_path)
+    # One line that says what and where: the shared edge runs from (0, 0, 0) to (0, 0, 10).
     assert [n.message for n in got.notices if n.code == "muscle-non-manifold"] == \
-        ["m0.vtk: 1 non-manifold edges (shared by more than two triangles)"]
+        ["muscle (m0.vtk): 1 edge is shared by more than two triangles (non-manifold), first at (0, 0, 5) mm; "
+         "thickness near them may be wrong"]
 
 
 # --------------------------------------------------------------------------- fibres

@@ -1,0 +1,644 @@
+"""Repairing triangle surfaces as real exports bring them.
+
+:func:`repair_mesh` is the one repair every surface goes through: the case
+reader (:func:`musclegui.core.io.load_case`, muscle and bones), the check
+before a run (:func:`musclegui.core.validate.check_case`) and the GUI's
+import (:func:`musclegui.core.meshprep.clean_mesh`). It merges coincident
+points, drops degenerate and repeated triangles and "fins" (coincident
+triangles wound opposite ways), drops small extra shells (keeping the shell
+the guide fibres lie on), winds every triangle consistently and outward and,
+for a muscle, fills small holes. Each repair is one
+:class:`~musclegui.core.errors.Notice` with its counts; what cannot be
+repaired raises :class:`~musclegui.core.errors.InputError` in one line that
+says what and where.
+
+Most steps are hand-written numpy/scipy rather than VTK filters; each says
+why. ``benchmarks/repair.py`` measures both on BodyParts3D meshes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+import vtk
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .errors import InputError, Notice
+
+#: Kinds of surface :func:`repair_mesh` knows.
+KINDS = ("muscle", "bone")
+#: A bone shell smaller than this fraction of the bone's largest shell (by
+#: area) is a loose fragment and is dropped, unless an outline lies on it.
+TINY_SHELL_FRACTION = 0.01
+#: A shell is kept for the muscle when at least this fraction of the guide
+#: points lie on it (so one guide point near a stray crumb does not keep it).
+ANCHOR_SHARE = 0.1
+#: At most this many guide or outline points are located on the shells.
+MAX_ANCHORS = 256
+
+
+# --------------------------------------------------------------------------- small helpers
+
+def face_array(mesh: pv.PolyData) -> np.ndarray:
+    """The vertex indices of the triangles of a surface.
+
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+        Polygons and strips are triangulated first; lines and vertices are
+        ignored. The mesh is not modified.
+
+    Returns
+    -------
+    (T, 3) int64 ndarray
+    """
+    if mesh.n_cells == 0:
+        return np.empty((0, 3), dtype=np.int64)
+    if mesh.GetNumberOfLines() or mesh.GetNumberOfVerts() or not mesh.is_all_triangles:
+        surf = pv.PolyData()
+        surf.SetPoints(mesh.GetPoints())
+        surf.SetPolys(mesh.GetPolys())
+        surf.SetStrips(mesh.GetStrips())
+        mesh = surf.triangulate() if surf.n_cells else surf
+    if mesh.n_cells == 0:
+        return np.empty((0, 3), dtype=np.int64)
+    return np.asarray(mesh.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
+
+
+def _edge_keys(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Directed edges of every triangle (a->b, b->c, c->a) and one int64 key per undirected edge."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    lo, hi = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
+    # One int64 key per edge: far faster than np.unique on rows.
+    return edges, lo.astype(np.int64) * n_points + hi
+
+
+def surface_edges(faces: np.ndarray) -> tuple[int, int]:
+    """Count the open and the non-manifold edges of a triangle surface.
+
+    Parameters
+    ----------
+    faces : (T, 3) int ndarray
+
+    Returns
+    -------
+    boundary : int
+        Edges used by exactly one triangle (the rims of holes).
+    non_manifold : int
+        Edges shared by more than two triangles.
+    """
+    if len(faces) == 0:
+        return 0, 0
+    _, key = _edge_keys(faces, int(faces.max()) + 1)
+    _, counts = np.unique(key, return_counts=True)
+    return int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
+
+
+def triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area of each triangle, ``(T,)``."""
+    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+
+def _signed_volumes(points: np.ndarray, faces: np.ndarray, label: np.ndarray, n: int) -> np.ndarray:
+    """Signed volume enclosed by each labelled shell (positive when wound outward)."""
+    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
+    # About the mesh's centre: the sum is the same, the rounding far smaller far from the origin.
+    centre = points.mean(axis=0)
+    v = np.einsum("ij,ij->i", a - centre, np.cross(b - centre, c - centre)) / 6.0
+    return np.bincount(label, weights=v, minlength=n)
+
+
+def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique rows and the inverse map.
+
+    Hand-written instead of vtkCleanPolyData: lexsort is ~3x faster than
+    np.unique(axis=0), and vtkCleanPolyData with tolerance 0 is slower still
+    on 100k-triangle meshes and also reorders and drops cells on its own
+    terms, so its counts would not match the notices (benchmarks/repair.py).
+    """
+    order = np.lexsort(points.T[::-1])
+    ordered = points[order]
+    new = np.concatenate([[True], (ordered[1:] != ordered[:-1]).any(axis=1)])
+    inverse = np.empty(len(points), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return ordered[new], inverse
+
+
+def _consistent_winding(faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Wind every triangle the same way as its neighbours (per connected shell).
+
+    Two triangles agree when they run along their shared edge in opposite
+    directions. The thickness rays take entry and exit from each triangle's
+    winding, so one turned triangle is enough to spoil a sample.
+
+    Hand-written instead of vtkPolyDataNormals (ConsistencyOn): that filter
+    walks the mesh cell by cell and also needs a second pass to report what
+    it turned; this is one sparse connected-components pass over a "double
+    cover" of the triangles and keeps each shell's majority winding, so a
+    mostly good mesh changes as little as possible.
+
+    Returns
+    -------
+    faces : (T, 3) ndarray
+    flipped : int
+        Number of triangles turned.
+    """
+    t = len(faces)
+    if t == 0:
+        return faces, 0
+    edges, key = _edge_keys(faces, int(faces.max()) + 1)
+    owner = np.tile(np.arange(t), 3)
+    forward = edges[:, 0] < edges[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, owner, forward = key[order], owner[order], forward[order]
+    pair = np.flatnonzero(key[1:] == key[:-1])
+    a, b = owner[pair], owner[pair + 1]
+    # Same direction along the shared edge means opposite windings.
+    differ = forward[pair] == forward[pair + 1]
+    # The "double cover": triangle v as it is (v) and turned (v + t). Agreeing
+    # neighbours join copies of the same kind, disagreeing ones opposite kinds;
+    # then the copies connected to a shell's first triangle as-is say which
+    # triangles to turn, all in one vectorised components pass.
+    rows = np.concatenate([a, a + t])
+    cols = np.concatenate([np.where(differ, b + t, b), np.where(differ, b, b + t)])
+    cover = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(2 * t, 2 * t))
+    _, label = connected_components(cover, directed=False)
+    plain = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(t, t))
+    _, shell = connected_components(plain, directed=False)
+    root = np.full(shell.max() + 1, t)
+    np.minimum.at(root, shell, np.arange(t))
+    reference = label[root[shell]]
+    flip = label[np.arange(t) + t] == reference
+    # A non-orientable shell has both copies in one component: leave it alone.
+    flip &= label[np.arange(t)] != reference
+    # Keep each shell's majority winding.
+    turned = np.bincount(shell, weights=flip, minlength=len(root))
+    size = np.bincount(shell, minlength=len(root))
+    majority = turned * 2 > size
+    orientable = label[np.arange(t)] != label[np.arange(t) + t]
+    flip = np.where(majority[shell] & orientable, ~flip, flip)
+    if not flip.any():
+        return faces, 0
+    faces = faces.copy()
+    faces[flip] = faces[flip][:, ::-1]
+    return faces, int(flip.sum())
+
+
+def _xyz(p) -> str:
+    p = np.asarray(p, dtype=float)
+    # Rounding noise (1e-15 for a coordinate that is 0) would only distract.
+    p = np.where(np.abs(p) < 1e-9 * max(float(np.abs(p).max()), 1e-300), 0.0, p)
+    return "(" + ", ".join(f"{v:.4g}" for v in p) + ")"
+
+
+def _plural(n: int, word: str, many: str | None = None) -> str:
+    return f"{n} {word if n == 1 else (many or word + 's')}"
+
+
+# --------------------------------------------------------------------------- the steps
+
+def _triangle_groups(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int]:
+    """Label triangles with the same three vertices (in any order) alike."""
+    key = np.sort(faces, axis=1)
+    if n_points ** 3 < 2 ** 62:
+        flat = (key[:, 0] * n_points + key[:, 1]) * n_points + key[:, 2]
+        uniq, group = np.unique(flat, return_inverse=True)
+    else:
+        uniq, group = np.unique(key, axis=0, return_inverse=True)
+    return group.ravel(), len(uniq)
+
+
+def _drop_repeats_and_fins(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int, int]:
+    """Drop repeated triangles and pairs of coincident triangles wound opposite ways.
+
+    Within each set of triangles on the same three vertices, a pair wound
+    opposite ways cancels (a zero-thickness "fin": both go); of what is left,
+    all wound the same way, one is kept. A muscle triangle doubled by a
+    reversed copy thus leaves a one-triangle hole, which the hole filling
+    closes with the right winding.
+
+    Returns
+    -------
+    faces : (T', 3) ndarray
+        In their original order.
+    repeated : int
+        Copies dropped that had the same winding as the one kept.
+    fins : int
+        Pairs dropped.
+    """
+    group, n_groups = _triangle_groups(faces, n_points)
+    if n_groups == len(faces):
+        return faces, 0, 0
+    f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
+    # A rotation of ascending order has two cyclic ascents; a reversed one has one.
+    positive = ((f0 < f1).astype(np.int8) + (f1 < f2) + (f2 < f0)) == 2
+    n_pos = np.bincount(group, weights=positive, minlength=n_groups).astype(np.int64)
+    n_all = np.bincount(group, minlength=n_groups)
+    n_neg = n_all - n_pos
+    pairs = np.minimum(n_pos, n_neg)
+    net = np.sign(n_pos - n_neg)  # the winding that survives, 0 when all cancel
+    candidate = np.where(positive, 1, -1) == net[group]
+    idx = np.flatnonzero(candidate)
+    _, first = np.unique(group[idx], return_index=True)
+    keep = np.sort(idx[first])
+    repeated = int(np.maximum(np.abs(n_pos - n_neg) - 1, 0).sum())
+    return faces[keep], repeated, int(pairs.sum())
+
+
+def _shell_labels(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int]:
+    """Connected shell of each triangle (triangles sharing a vertex are connected).
+
+    scipy's connected components on the vertex graph instead of
+    vtkPolyDataConnectivityFilter: that filter gives region ids but sizes
+    only in triangles, while shells are compared by area; here the labels
+    come out in one sparse pass and feed straight into the area sums.
+    """
+    rows = np.concatenate([faces[:, 0], faces[:, 1]])
+    cols = np.concatenate([faces[:, 1], faces[:, 2]])
+    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_points, n_points))
+    _, labels = connected_components(graph, directed=False)
+    shells, label = np.unique(labels[faces[:, 0]], return_inverse=True)
+    return label.ravel(), len(shells)
+
+
+def _anchor_cells(points: np.ndarray, faces: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """Index of the triangle closest to each anchor point (one VTK locator query each)."""
+    mesh = pv.PolyData(points, faces=np.column_stack([np.full(len(faces), 3), faces]).ravel())
+    locator = vtk.vtkStaticCellLocator()
+    locator.SetDataSet(mesh)
+    locator.BuildLocator()
+    cell = vtk.vtkGenericCell()
+    cid, sub, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
+    closest = [0.0, 0.0, 0.0]
+    out = np.empty(len(anchors), dtype=np.int64)
+    # At most MAX_ANCHORS queries, and only when there are several shells.
+    for k, p in enumerate(anchors):
+        locator.FindClosestPoint(p, closest, cell, cid, sub, d2)
+        out[k] = int(cid)
+    return out
+
+
+def _clean_anchors(anchor_points) -> np.ndarray | None:
+    """Finite (k, 3) points from an array or a list of polylines, thinned to MAX_ANCHORS."""
+    if anchor_points is None:
+        return None
+    if isinstance(anchor_points, np.ndarray):
+        pieces = [anchor_points]
+    else:
+        pieces = list(anchor_points)
+    parts = []
+    for piece in pieces:
+        try:
+            arr = np.asarray(piece, dtype=float)
+        except (TypeError, ValueError):
+            continue  # the guide checks name such a guide; here it is just no help
+        if arr.ndim >= 1 and arr.size and arr.size % 3 == 0:
+            arr = arr.reshape(-1, 3)
+            parts.append(arr[np.isfinite(arr).all(axis=1)])
+    if not parts:
+        return None
+    pts = np.concatenate(parts)
+    if len(pts) == 0:
+        return None
+    if len(pts) > MAX_ANCHORS:
+        pts = pts[np.linspace(0, len(pts) - 1, MAX_ANCHORS).round().astype(np.int64)]
+    return pts
+
+
+def _choose_shells(points, faces, label, n_shells, kind, anchors):
+    """Which shells to keep, and how the choice is described."""
+    area = np.bincount(label, weights=triangle_areas(points, faces), minlength=n_shells)
+    largest = int(np.argmax(area))
+    on = np.zeros(n_shells, dtype=np.int64)
+    if anchors is not None:
+        np.add.at(on, label[_anchor_cells(points, faces, anchors)], 1)
+    if kind == "muscle":
+        if on.any():
+            keep = on >= max(1, int(np.ceil(ANCHOR_SHARE * len(anchors))))
+            keep[int(np.argmax(on))] = True
+            how = "the guides lie on"
+        else:
+            keep = np.zeros(n_shells, dtype=bool)
+            keep[largest] = True
+            how = None
+    else:
+        keep = (area >= TINY_SHELL_FRACTION * area[largest]) | (on > 0)
+        how = "not tiny"
+    return keep, area, largest, how
+
+
+def _describe_shells(keep, area, largest, how, label, faces, points, kind) -> str:
+    dropped = np.flatnonzero(~keep)
+    n = len(keep)
+    tri = np.bincount(label, minlength=n)
+    a = triangle_areas(points, faces)
+    centres = np.stack([np.bincount(label, weights=a * points[faces].mean(axis=1)[:, k], minlength=n)
+                        for k in range(3)], axis=1) / np.maximum(area, 1e-300)[:, None]
+    share = 100 * area[dropped].sum() / area.sum()
+    if kind == "muscle":
+        kept = np.flatnonzero(keep)
+        is_largest = keep[largest] and (len(kept) == 1) and \
+            np.count_nonzero(area >= area[largest] * (1 - 1e-9)) == 1
+        if is_largest:
+            head = f"kept the largest of {n} separate shells" + (f" (the one {how})" if how else "")
+        elif len(kept) == 1:
+            head = (f"kept the shell {how} ({tri[kept[0]]} triangles around {_xyz(centres[kept[0]])} mm) "
+                    f"of {n} separate shells")
+        else:
+            head = f"kept the {len(kept)} shells {how} of {n} separate shells"
+        smaller = "smaller " if is_largest else ""
+    else:
+        head = f"kept {int(keep.sum())} of {n} separate shells"
+        smaller = "tiny "
+    text = (f"{head}; dropped {_plural(len(dropped), smaller + 'shell')} with "
+            f"{int(tri[dropped].sum())} triangles ({share:.2g}% of the area)")
+    biggest = dropped[np.argsort(-area[dropped], kind="stable")][:3]
+    listing = ", ".join(f"{tri[s]} triangles around {_xyz(centres[s])} mm" for s in biggest)
+    more = f" and {len(dropped) - 3} more" if len(dropped) > 3 else ""
+    return f"{text}: {listing}{more}"
+
+
+def _boundary_loops(faces: np.ndarray, n_points: int):
+    """The open edges, directed as their triangle runs them, grouped into holes.
+
+    Returns
+    -------
+    directed : (B, 2) ndarray
+    hole : (B,) int ndarray
+        Hole of each edge (edges sharing a vertex are one hole).
+    n_holes : int
+    owner : (B,) int ndarray
+        Triangle each open edge belongs to.
+    """
+    edges, key = _edge_keys(faces, n_points)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    open_ = np.flatnonzero(counts[inverse.ravel()] == 1)
+    directed = edges[open_]
+    owner = open_ % len(faces)
+    if len(directed) == 0:
+        return directed, np.empty(0, dtype=np.int64), 0, owner
+    used, local = np.unique(directed.ravel(), return_inverse=True)
+    local = local.reshape(-1, 2)
+    m = len(used)
+    graph = coo_matrix((np.ones(len(local), dtype=np.int8), (local[:, 0], local[:, 1])), shape=(m, m))
+    n_holes, vertex_hole = connected_components(graph, directed=False)
+    return directed, vertex_hole[local[:, 0]], n_holes, owner
+
+
+def _fill_holes(points, faces, label, hole_edges, hole_area_fraction):
+    """Fan-fill the small holes of a surface.
+
+    Hand-written instead of vtkFillHolesFilter: that filter picks holes by
+    the radius of a bounding sphere only (not by edge count and area), says
+    nothing about what it filled, and (VTK 9) winds its new triangles
+    against their neighbours. The holes are needed here anyway, for the
+    decision and for the message that names a hole too large to fill.
+    Each hole gets a fan of triangles to its centroid (a new point), a
+    three-edge hole one triangle; every new triangle runs its rim edge
+    opposite to the triangle already there, so the winding stays consistent.
+
+    Returns
+    -------
+    points, faces, label : arrays with the fills appended
+    filled : list of (edges, area) per filled hole
+    refused : list of (edges, area, centre) per hole left open, largest first
+    """
+    directed, hole, n_holes, owner = _boundary_loops(faces, len(points))
+    if n_holes == 0:
+        return points, faces, label, [], []
+    total = float(triangle_areas(points, faces).sum())
+    size = np.bincount(hole, minlength=n_holes)
+    centre = np.stack([np.bincount(hole, weights=points[directed[:, 0], k], minlength=n_holes)
+                       for k in range(3)], axis=1) / size[:, None]
+    a, b = directed[:, 0], directed[:, 1]
+    fan_area = np.bincount(hole, weights=0.5 * np.linalg.norm(
+        np.cross(points[a] - centre[hole], points[b] - centre[hole]), axis=1), minlength=n_holes)
+    small = (size <= hole_edges) & (fan_area < hole_area_fraction * total)
+    refused = [(int(size[h]), float(fan_area[h]), centre[h]) for h in np.flatnonzero(~small)]
+    refused.sort(key=lambda r: -r[0])
+    if not small.any():
+        return points, faces, label, [], refused
+    new_faces, new_label = [], []
+    # Three-edge holes: one triangle over the rim, reversed.
+    three = small & (size == 3)
+    sel = three[hole]
+    if sel.any():
+        order = np.argsort(hole[sel], kind="stable")
+        rim = directed[sel][order].reshape(-1, 3, 2)
+        # The rim a->b, b->c, c->a as its triangles run it: (b, a, c) runs b->a, a->c, c->b.
+        a3, b3 = rim[:, 0, 0], rim[:, 0, 1]
+        c3 = rim[:, :, 0].sum(axis=1) - a3 - b3
+        new_faces.append(np.column_stack([b3, a3, c3]))
+        new_label.append(label[owner[sel][order][::3]])
+    fan = small & (size > 3)
+    sel = fan[hole]
+    if sel.any():
+        holes = np.flatnonzero(fan)
+        index = np.full(n_holes, -1)
+        index[holes] = len(points) + np.arange(len(holes))
+        points = np.concatenate([points, centre[holes]])
+        new_faces.append(np.column_stack([b[sel], a[sel], index[hole[sel]]]))
+        new_label.append(label[owner[sel]])
+    faces = np.concatenate([faces] + new_faces)
+    label = np.concatenate([label] + new_label)
+    filled = [(int(size[h]), float(fan_area[h])) for h in np.flatnonzero(small)]
+    return points, faces, label, filled, refused
+
+
+# --------------------------------------------------------------------------- the repair
+
+def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str = "muscle",
+                anchor_points=None, hole_edges: int = 50, hole_area_fraction: float = 0.01,
+                strict: bool = True) -> tuple[pv.PolyData, list[Notice]]:
+    """Repair a triangle surface as real exports break it.
+
+    In this order: triangulate (dropping line and vertex cells); merge
+    exactly coincident points (STL repeats every corner once per triangle,
+    and such copies are bit-identical); drop triangles that collapsed to a
+    line or a point; drop repeated triangles and pairs of coincident
+    triangles wound opposite ways ("fins"); drop extra shells; wind every
+    triangle consistently with its neighbours; fill small holes (muscle
+    only); turn closed shells wound inward.
+
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+        The surface as read. It is never modified.
+    what : str
+        Name used in the messages ("muscle", "bone of START area 0", ...).
+    path : str or Path, optional
+        File the mesh came from, for messages.
+    kind : {"muscle", "bone"}
+        A muscle keeps only the shell the guides lie on (``anchor_points``),
+        or its largest shell without guides; its small holes are filled and
+        larger ones refused. A bone keeps every shell of at least
+        :data:`TINY_SHELL_FRACTION` of its largest shell's area (and any
+        shell its outline lies on); its holes are left (the cut deals with
+        them).
+    anchor_points : (k, 3) array_like or sequence of them, optional
+        Points that lie on the shell(s) to keep: the guide fibres for a
+        muscle, the outline for a bone. Only used when there are several
+        shells; non-finite points are ignored.
+    hole_edges : int
+        A muscle's hole is filled when its rim has at most this many edges...
+    hole_area_fraction : float
+        ... and the fill's area is below this fraction of the surface area.
+    strict : bool
+        Refuse a muscle with a hole too large to fill. ``False`` returns it
+        open with a ``muscle-open`` notice instead (the GUI's import).
+
+    Returns
+    -------
+    mesh : pyvista.PolyData
+        The input object itself when nothing had to change, else a new
+        triangle-only surface with float64 points (point and cell data dropped).
+    notices : list of Notice
+        One per repair made, with its counts: ``surface-extra-cells``,
+        ``surface-triangulated``, ``surface-merged``, ``surface-degenerate``,
+        ``surface-repeated``, ``surface-fins``, ``surface-shells``,
+        ``surface-winding``, ``surface-holes``, ``surface-outward``; and
+        ``muscle-non-manifold`` (edges shared by more than two triangles
+        that no repair removed) and ``muscle-open`` (non-strict only).
+
+    Raises
+    ------
+    InputError
+        An empty surface, no polygons, NaN or infinite coordinates, no
+        triangle with an area, or (``strict``) a muscle hole too large to
+        fill, naming its size and where it is.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, not {kind!r}")
+    name = Path(path).name if path is not None else None
+    where = f" ({name})" if name else ""
+    if mesh is None or mesh.n_points == 0:
+        raise InputError(f"the {what} mesh is empty (no points)", path)
+    points = np.asarray(mesh.points, dtype=float)
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        raise InputError(f"the {what} mesh has {int(bad.sum())} point(s) with NaN or infinite coordinates", path)
+    n_polys = mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips()
+    if n_polys == 0:
+        raise InputError(f"the {what} mesh has no polygons, so it is not a surface "
+                         f"({mesh.GetNumberOfLines()} lines, {mesh.GetNumberOfVerts()} vertices)", path)
+
+    notices: list[Notice] = []
+
+    def note(code: str, text: str) -> None:
+        notices.append(Notice(code, f"{what}{where}: {text}"))
+
+    changed = False
+    extra = mesh.GetNumberOfLines() + mesh.GetNumberOfVerts()
+    if extra:
+        changed = True
+        note("surface-extra-cells", f"dropped {extra} line and vertex cells that are not part of the surface")
+    if not mesh.is_all_triangles or mesh.GetNumberOfStrips():
+        changed = True
+        note("surface-triangulated", f"split {n_polys} polygons and strips into triangles")
+    faces = face_array(mesh)
+
+    uniq, inverse = _unique_rows(points)
+    if len(uniq) < len(points):
+        changed = True
+        note("surface-merged", f"merged {len(points) - len(uniq)} duplicate points")
+        faces = inverse[faces]
+        points = uniq
+    degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    if degenerate.any():
+        changed = True
+        note("surface-degenerate", f"removed {int(degenerate.sum())} triangles that collapsed to a line or point")
+        faces = faces[~degenerate]
+    if len(faces) == 0:
+        raise InputError(f"the {what} mesh has no triangles with an area", path)
+    faces, repeated, fins = _drop_repeats_and_fins(faces, len(points))
+    if repeated:
+        changed = True
+        note("surface-repeated", f"removed {repeated} repeated triangles")
+    if fins:
+        changed = True
+        note("surface-fins", f"removed {_plural(fins, 'pair')} of coincident triangles wound opposite ways "
+                             f"({2 * fins} triangles, a zero-thickness fin)")
+    if len(faces) == 0:
+        raise InputError(f"the {what} mesh has no triangles left once its coincident pairs are removed", path)
+
+    label, n_shells = _shell_labels(faces, len(points))
+    if n_shells > 1:
+        keep, area, largest, how = _choose_shells(points, faces, label, n_shells, kind,
+                                                  _clean_anchors(anchor_points))
+        if not keep.all():
+            changed = True
+            note("surface-shells", _describe_shells(keep, area, largest, how, label, faces, points, kind))
+            sel = keep[label]
+            faces = faces[sel]
+            remap = np.cumsum(keep) - 1
+            label, n_shells = remap[label[sel]], int(keep.sum())
+
+    used = np.zeros(len(points), dtype=bool)
+    used[faces.ravel()] = True
+    if not used.all():
+        changed = True
+        faces = (np.cumsum(used) - 1)[faces]
+        points = points[used]
+
+    # Only when some edge is run twice the same way is there anything to turn.
+    edges, key = _edge_keys(faces, len(points))
+    directed = edges[:, 0].astype(np.int64) * len(points) + edges[:, 1]
+    directed.sort()
+    if (directed[1:] == directed[:-1]).any():
+        faces, n_flipped = _consistent_winding(faces)
+        if n_flipped:
+            changed = True
+            note("surface-winding", f"turned {n_flipped} triangles wound against their neighbours")
+
+    if kind == "muscle":
+        points, faces, label, filled, refused = _fill_holes(points, faces, label, hole_edges, hole_area_fraction)
+        if filled:
+            changed = True
+            sizes = sorted((e for e, _ in filled), reverse=True)
+            total = float(triangle_areas(points, faces).sum())
+            filled_area = sum(a for _, a in filled)
+            listing = ", ".join(str(s) for s in sizes[:10]) + (", ..." if len(sizes) > 10 else "")
+            note("surface-holes", f"filled {_plural(len(filled), 'hole')} ({listing} edges; "
+                                  f"{filled_area:.3g} mm² in all, {100 * filled_area / total:.2g}% of the surface)")
+        if refused:
+            open_edges = sum(e for e, _, _ in refused)
+            edges_, area_, centre_ = refused[0]
+            total = float(triangle_areas(points, faces).sum())
+            many = f"; {len(refused)} holes are too large to fill, the largest" if len(refused) > 1 else "; a hole"
+            message = (f"the {what} is not closed: it has {open_edges} open boundary edges{many} of {edges_} edges "
+                       f"around {_xyz(centre_)} mm encloses about {100 * area_ / (total + area_):.2g}% of its surface "
+                       f"(holes of at most {hole_edges} edges and {100 * hole_area_fraction:.3g}% are filled); "
+                       f"rays through a hole give wrong thicknesses")
+            if strict:
+                raise InputError(message, path)
+            notices.append(Notice("muscle-open", f"{name}: {message}" if name else message))
+
+    # Wound inward as a whole: turn each closed shell whose enclosed volume is negative.
+    _, key = _edge_keys(faces, len(points))
+    uk, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    edge_count = counts[inverse.ravel()].reshape(3, -1).T
+    shell_open = np.bincount(label, weights=(edge_count == 1).any(axis=1), minlength=n_shells) > 0
+    volume = _signed_volumes(points, faces, label, n_shells)
+    inward = (volume < 0) & ~shell_open
+    if inward.any():
+        changed = True
+        turn = inward[label]
+        faces = faces.copy()
+        faces[turn] = faces[turn][:, ::-1]
+        note("surface-outward", f"turned {_plural(int(inward.sum()), 'closed shell')} ({int(turn.sum())} "
+                                f"triangles) that {'was' if inward.sum() == 1 else 'were'} wound inward")
+    over = np.flatnonzero(counts > 2)
+    if len(over):
+        first = uk[over[0]]
+        mid = 0.5 * (points[first // len(points)] + points[first % len(points)])
+        note("muscle-non-manifold" if kind == "muscle" else "surface-non-manifold",
+             f"{_plural(len(over), 'edge is', 'edges are')} shared by more than two triangles (non-manifold), "
+             f"first at {_xyz(mid)} mm; thickness near them may be wrong")
+    if not changed:
+        return mesh, notices
+    cells = np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
+    return pv.PolyData(np.ascontiguousarray(points, dtype=float), faces=cells), notices
