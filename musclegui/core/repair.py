@@ -212,14 +212,15 @@ def _triangle_groups(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int]
     return group.ravel(), len(uniq)
 
 
-def _drop_repeats_and_fins(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int, int]:
+def _drop_repeats_and_fins(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int, int, int]:
     """Drop repeated triangles and pairs of coincident triangles wound opposite ways.
 
     Within each set of triangles on the same three vertices, a pair wound
-    opposite ways cancels (a zero-thickness "fin": both go); of what is left,
-    all wound the same way, one is kept. A muscle triangle doubled by a
-    reversed copy thus leaves a one-triangle hole, which the hole filling
-    closes with the right winding.
+    opposite ways cancels; of what is left, all wound the same way, one is
+    kept. A set that cancels entirely is a zero-thickness "fin" standing out
+    of the surface, and goes, unless each of its three edges is an edge of
+    the remaining surface: then it is a surface triangle stored a second
+    time reversed, and one copy stays (the winding pass turns it if needed).
 
     Returns
     -------
@@ -228,11 +229,13 @@ def _drop_repeats_and_fins(faces: np.ndarray, n_points: int) -> tuple[np.ndarray
     repeated : int
         Copies dropped that had the same winding as the one kept.
     fins : int
-        Pairs dropped.
+        Pairs dropped (with both their triangles).
+    doubled : (int, int)
+        Surface triangles stored both ways, and the copies of them dropped.
     """
     group, n_groups = _triangle_groups(faces, n_points)
     if n_groups == len(faces):
-        return faces, 0, 0
+        return faces, 0, 0, (0, 0)
     f0, f1, f2 = faces[:, 0], faces[:, 1], faces[:, 2]
     # A rotation of ascending order has two cyclic ascents; a reversed one has one.
     positive = ((f0 < f1).astype(np.int8) + (f1 < f2) + (f2 < f0)) == 2
@@ -241,12 +244,25 @@ def _drop_repeats_and_fins(faces: np.ndarray, n_points: int) -> tuple[np.ndarray
     n_neg = n_all - n_pos
     pairs = np.minimum(n_pos, n_neg)
     net = np.sign(n_pos - n_neg)  # the winding that survives, 0 when all cancel
-    candidate = np.where(positive, 1, -1) == net[group]
+    candidate = (np.where(positive, 1, -1) == net[group]) | (net[group] == 0)
     idx = np.flatnonzero(candidate)
-    _, first = np.unique(group[idx], return_index=True)
-    keep = np.sort(idx[first])
+    groups, first = np.unique(group[idx], return_index=True)
+    chosen = idx[first]
+    cancelled = net[groups] == 0
     repeated = int(np.maximum(np.abs(n_pos - n_neg) - 1, 0).sum())
-    return faces[keep], repeated, int(pairs.sum())
+    doubled, copies, fins = 0, 0, int(pairs.sum())
+    if cancelled.any():
+        _, kept_keys = _edge_keys(faces[chosen[~cancelled]], n_points)
+        _, keys = _edge_keys(faces[chosen[cancelled]], n_points)
+        in_surface = np.isin(keys, kept_keys).reshape(3, -1).all(axis=0)
+        surface_groups = groups[cancelled][in_surface]
+        doubled = len(surface_groups)
+        copies = int(n_all[surface_groups].sum()) - doubled
+        fins -= int(pairs[surface_groups].sum())
+        drop = np.zeros(len(chosen), dtype=bool)
+        drop[np.flatnonzero(cancelled)[~in_surface]] = True
+        chosen = chosen[~drop]
+    return faces[np.sort(chosen)], repeated, fins, (doubled, copies)
 
 
 def _shell_labels(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int]:
@@ -499,7 +515,7 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
     notices : list of Notice
         One per repair made, with its counts: ``surface-extra-cells``,
         ``surface-triangulated``, ``surface-merged``, ``surface-degenerate``,
-        ``surface-repeated``, ``surface-fins``, ``surface-shells``,
+        ``surface-repeated``, ``surface-fins``, ``surface-doubled``, ``surface-shells``,
         ``surface-winding``, ``surface-holes``, ``surface-outward``; and
         ``muscle-non-manifold`` (edges shared by more than two triangles
         that no repair removed) and ``muscle-open`` (non-strict only).
@@ -554,7 +570,7 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
         faces = faces[~degenerate]
     if len(faces) == 0:
         raise InputError(f"the {what} mesh has no triangles with an area", path)
-    faces, repeated, fins = _drop_repeats_and_fins(faces, len(points))
+    faces, repeated, fins, doubled = _drop_repeats_and_fins(faces, len(points))
     if repeated:
         changed = True
         note("surface-repeated", f"removed {repeated} repeated triangles")
@@ -562,6 +578,10 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
         changed = True
         note("surface-fins", f"removed {_plural(fins, 'pair')} of coincident triangles wound opposite ways "
                              f"({2 * fins} triangles, a zero-thickness fin)")
+    if doubled[0]:
+        changed = True
+        note("surface-doubled", f"removed {_plural(doubled[1], 'copy', 'copies')} of {_plural(doubled[0], 'triangle')} "
+                                f"stored both ways round, keeping one copy of each")
     if len(faces) == 0:
         raise InputError(f"the {what} mesh has no triangles left once its coincident pairs are removed", path)
 

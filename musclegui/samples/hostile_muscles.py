@@ -160,7 +160,9 @@ def two_shells(case: SampleCase, offset: float = 60.0) -> SampleCase:
     """The muscle and an identical copy ``offset`` mm higher; the guides stay on the lower one."""
     points, tri = _arrays(case)
     copy = points + offset * _top(case)
-    return _with(case, np.concatenate([points, copy]), np.concatenate([tri, tri + len(points)]), "two_shells",
+    # The copy comes first, so that a repair that ignored the guides (equal areas: the first
+    # shell wins a tie) would keep the wrong one.
+    return _with(case, np.concatenate([copy, points]), np.concatenate([tri, tri + len(points)]), "two_shells",
                  f"an identical copy of the muscle {offset:g} mm higher",
                  {"copy_offset": (offset * _top(case)).tolist(), "copy_centre": copy.mean(axis=0).tolist()})
 
