@@ -76,6 +76,39 @@ def _edge_keys(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray
     return edges, lo.astype(np.int64) * n_points + hi
 
 
+def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``np.unique(keys, return_inverse=True, return_counts=True)`` for int64 keys.
+
+    One argsort; numpy 2's np.unique takes a hash-table path here that is
+    several times slower on 100k-triangle meshes (benchmarks/repair.py).
+    """
+    order = np.argsort(keys)
+    ordered = keys[order]
+    new = np.empty(len(keys), dtype=bool)
+    new[:1] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=new[1:])
+    inverse = np.empty(len(keys), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    starts = np.flatnonzero(new)
+    counts = np.diff(np.append(starts, len(keys)))
+    return ordered[starts], inverse, counts
+
+
+def _edge_table(faces: np.ndarray, n_points: int):
+    """Every undirected edge once, with how many triangles use it, in one sort.
+
+    Returns
+    -------
+    keys : (E,) int64 ndarray
+        ``lo * n_points + hi`` per edge.
+    inverse : (3T,) int ndarray
+        Edge of each triangle side, sides ordered as :func:`_edge_keys` gives them.
+    counts : (E,) int ndarray
+    """
+    _, key = _edge_keys(faces, n_points)
+    return _group(key)
+
+
 def surface_edges(faces: np.ndarray) -> tuple[int, int]:
     """Count the open and the non-manifold edges of a triangle surface.
 
@@ -103,26 +136,29 @@ def triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
 
 
-def _signed_volumes(points: np.ndarray, faces: np.ndarray, label: np.ndarray, n: int) -> np.ndarray:
-    """Signed volume enclosed by each labelled shell (positive when wound outward)."""
-    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
-    # About the mesh's centre: the sum is the same, the rounding far smaller far from the origin.
-    centre = points.mean(axis=0)
-    v = np.einsum("ij,ij->i", a - centre, np.cross(b - centre, c - centre)) / 6.0
-    return np.bincount(label, weights=v, minlength=n)
+def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Unique rows and the inverse map, or None when every row is already unique.
 
-
-def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique rows and the inverse map.
-
-    Hand-written instead of vtkCleanPolyData: lexsort is ~3x faster than
-    np.unique(axis=0), and vtkCleanPolyData with tolerance 0 is slower still
-    on 100k-triangle meshes and also reorders and drops cells on its own
-    terms, so its counts would not match the notices (benchmarks/repair.py).
+    Hand-written instead of vtkCleanPolyData: that filter (tolerance 0) is
+    about as fast on a soup, but also drops unused points and reorders and
+    removes cells on its own terms, so its counts would not be the notices'
+    (benchmarks/repair.py). Most meshes arrive merged: one sort of a 64-bit
+    hash of each row's bits tells, far faster than a three-column lexsort,
+    and only equal hashes are then compared exactly.
     """
+    points = points + 0.0  # -0.0 becomes 0.0, which compares equal to it
+    bits = points.view(np.uint64).reshape(-1, 3)
+    with np.errstate(over="ignore"):
+        h = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
+            ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
+    h.sort()
+    if not (h[1:] == h[:-1]).any():
+        return None
     order = np.lexsort(points.T[::-1])
     ordered = points[order]
     new = np.concatenate([[True], (ordered[1:] != ordered[:-1]).any(axis=1)])
+    if new.all():
+        return None
     inverse = np.empty(len(points), dtype=np.int64)
     inverse[order] = np.cumsum(new) - 1
     return ordered[new], inverse
@@ -206,7 +242,10 @@ def _triangle_groups(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int]
     key = np.sort(faces, axis=1)
     if n_points ** 3 < 2 ** 62:
         flat = (key[:, 0] * n_points + key[:, 1]) * n_points + key[:, 2]
-        uniq, group = np.unique(flat, return_inverse=True)
+        ordered = np.sort(flat)
+        if not (ordered[1:] == ordered[:-1]).any():
+            return None, len(faces)  # the usual case, a plain sort is cheaper than unique's argsort
+        uniq, group, _ = _group(flat)
     else:
         uniq, group = np.unique(key, axis=0, return_inverse=True)
     return group.ravel(), len(uniq)
@@ -246,14 +285,23 @@ def _drop_repeats_and_fins(faces: np.ndarray, n_points: int) -> tuple[np.ndarray
     net = np.sign(n_pos - n_neg)  # the winding that survives, 0 when all cancel
     candidate = (np.where(positive, 1, -1) == net[group]) | (net[group] == 0)
     idx = np.flatnonzero(candidate)
-    groups, first = np.unique(group[idx], return_index=True)
-    chosen = idx[first]
+    # The first candidate of each group: written in reverse, the smallest index is written last.
+    # (np.unique(..., return_index=True) does the same ~10x slower on numpy 2.)
+    first = np.full(n_groups, -1, dtype=np.int64)
+    first[group[idx][::-1]] = idx[::-1]
+    groups = np.flatnonzero(first >= 0)
+    chosen = first[groups]
     cancelled = net[groups] == 0
     repeated = int(np.maximum(np.abs(n_pos - n_neg) - 1, 0).sum())
     doubled, copies, fins = 0, 0, int(pairs.sum())
     if cancelled.any():
-        _, kept_keys = _edge_keys(faces[chosen[~cancelled]], n_points)
-        _, keys = _edge_keys(faces[chosen[cancelled]], n_points)
+        reps = faces[chosen[cancelled]]
+        # Only the kept triangles touching these few need their edges compared.
+        mark = np.zeros(n_points, dtype=bool)
+        mark[reps.ravel()] = True
+        kept = faces[chosen[~cancelled]]
+        _, kept_keys = _edge_keys(kept[mark[kept].any(axis=1)], n_points)
+        _, keys = _edge_keys(reps, n_points)
         in_surface = np.isin(keys, kept_keys).reshape(3, -1).all(axis=0)
         surface_groups = groups[cancelled][in_surface]
         doubled = len(surface_groups)
@@ -351,9 +399,14 @@ def _describe_shells(keep, area, largest, how, label, faces, points, kind) -> st
     dropped = np.flatnonzero(~keep)
     n = len(keep)
     tri = np.bincount(label, minlength=n)
-    a = triangle_areas(points, faces)
-    centres = np.stack([np.bincount(label, weights=a * points[faces].mean(axis=1)[:, k], minlength=n)
-                        for k in range(3)], axis=1) / np.maximum(area, 1e-300)[:, None]
+    # Only the dropped shells' centres are named: a few, however many triangles the muscle has.
+    sel = ~keep[label]
+    a = triangle_areas(points, faces[sel])
+    centroid = points[faces[sel]].mean(axis=1)
+    centres = np.zeros((n, 3))
+    for k in range(3):
+        centres[:, k] = np.bincount(label[sel], weights=a * centroid[:, k], minlength=n)
+    centres /= np.maximum(np.where(keep, 1.0, area), 1e-300)[:, None]
     share = 100 * area[dropped].sum() / area.sum()
     if kind == "muscle":
         kept = np.flatnonzero(keep)
@@ -362,7 +415,11 @@ def _describe_shells(keep, area, largest, how, label, faces, points, kind) -> st
         if is_largest:
             head = f"kept the largest of {n} separate shells" + (f" (the one {how})" if how else "")
         elif len(kept) == 1:
-            head = (f"kept the shell {how} ({tri[kept[0]]} triangles around {_xyz(centres[kept[0]])} mm) "
+            # Named by its centre too, when it is not simply the largest.
+            on_kept = label == kept[0]
+            ka = triangle_areas(points, faces[on_kept])
+            centre = (ka @ points[faces[on_kept]].mean(axis=1)) / max(ka.sum(), 1e-300)
+            head = (f"kept the shell {how} ({tri[kept[0]]} triangles around {_xyz(centre)} mm) "
                     f"of {n} separate shells")
         else:
             head = f"kept the {len(kept)} shells {how} of {n} separate shells"
@@ -378,7 +435,7 @@ def _describe_shells(keep, area, largest, how, label, faces, points, kind) -> st
     return f"{text}: {listing}{more}"
 
 
-def _boundary_loops(faces: np.ndarray, n_points: int):
+def _boundary_loops(faces: np.ndarray, n_points: int, table):
     """The open edges, directed as their triangle runs them, grouped into holes.
 
     Returns
@@ -390,13 +447,14 @@ def _boundary_loops(faces: np.ndarray, n_points: int):
     owner : (B,) int ndarray
         Triangle each open edge belongs to.
     """
-    edges, key = _edge_keys(faces, n_points)
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    open_ = np.flatnonzero(counts[inverse.ravel()] == 1)
-    directed = edges[open_]
-    owner = open_ % len(faces)
-    if len(directed) == 0:
-        return directed, np.empty(0, dtype=np.int64), 0, owner
+    _, inverse, counts = table
+    open_ = np.flatnonzero(counts[inverse] == 1)
+    if len(open_) == 0:
+        return np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=np.int64), 0, open_
+    t = len(faces)
+    side = open_ // t
+    owner = open_ % t
+    directed = np.column_stack([faces[owner, side], faces[owner, (side + 1) % 3]])
     used, local = np.unique(directed.ravel(), return_inverse=True)
     local = local.reshape(-1, 2)
     m = len(used)
@@ -405,7 +463,7 @@ def _boundary_loops(faces: np.ndarray, n_points: int):
     return directed, vertex_hole[local[:, 0]], n_holes, owner
 
 
-def _fill_holes(points, faces, label, hole_edges, hole_area_fraction):
+def _fill_holes(points, faces, label, hole_edges, hole_area_fraction, table, total):
     """Fan-fill the small holes of a surface.
 
     Hand-written instead of vtkFillHolesFilter: that filter picks holes by
@@ -417,16 +475,17 @@ def _fill_holes(points, faces, label, hole_edges, hole_area_fraction):
     three-edge hole one triangle; every new triangle runs its rim edge
     opposite to the triangle already there, so the winding stays consistent.
 
+    ``table`` is :func:`_edge_table` of ``faces``; ``total`` their area.
+
     Returns
     -------
     points, faces, label : arrays with the fills appended
     filled : list of (edges, area) per filled hole
     refused : list of (edges, area, centre) per hole left open, largest first
     """
-    directed, hole, n_holes, owner = _boundary_loops(faces, len(points))
+    directed, hole, n_holes, owner = _boundary_loops(faces, len(points), table)
     if n_holes == 0:
         return points, faces, label, [], []
-    total = float(triangle_areas(points, faces).sum())
     size = np.bincount(hole, minlength=n_holes)
     centre = np.stack([np.bincount(hole, weights=points[directed[:, 0], k], minlength=n_holes)
                        for k in range(3)], axis=1) / size[:, None]
@@ -557,8 +616,9 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
         note("surface-triangulated", f"split {n_polys} polygons and strips into triangles")
     faces = face_array(mesh)
 
-    uniq, inverse = _unique_rows(points)
-    if len(uniq) < len(points):
+    merged = _unique_rows(points)
+    if merged is not None:
+        uniq, inverse = merged
         changed = True
         note("surface-merged", f"merged {len(points) - len(uniq)} duplicate points")
         faces = inverse[faces]
@@ -604,30 +664,40 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
         faces = (np.cumsum(used) - 1)[faces]
         points = points[used]
 
+    # One sort of the edges serves the winding check, the holes and the non-manifold count.
+    table = _edge_table(faces, len(points))
+    keys, inverse, counts = table
     # Only when some edge is run twice the same way is there anything to turn.
-    edges, key = _edge_keys(faces, len(points))
-    directed = edges[:, 0].astype(np.int64) * len(points) + edges[:, 1]
-    directed.sort()
-    if (directed[1:] == directed[:-1]).any():
+    t = len(faces)
+    sides = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    forward = np.bincount(inverse, weights=sides[:, 0] < sides[:, 1], minlength=len(keys))
+    if (forward > 1).any() or (counts - forward > 1).any():
         faces, n_flipped = _consistent_winding(faces)
         if n_flipped:
             changed = True
             note("surface-winding", f"turned {n_flipped} triangles wound against their neighbours")
 
-    if kind == "muscle":
-        points, faces, label, filled, refused = _fill_holes(points, faces, label, hole_edges, hole_area_fraction)
+    corners = points[faces]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    total = 0.5 * float(np.linalg.norm(cross, axis=1).sum())
+    if kind == "muscle" and (counts == 1).any():
+        points, faces, label, filled, refused = _fill_holes(points, faces, label, hole_edges, hole_area_fraction,
+                                                            table, total)
         if filled:
             changed = True
             sizes = sorted((e for e, _ in filled), reverse=True)
-            total = float(triangle_areas(points, faces).sum())
             filled_area = sum(a for _, a in filled)
             listing = ", ".join(str(s) for s in sizes[:10]) + (", ..." if len(sizes) > 10 else "")
             note("surface-holes", f"filled {_plural(len(filled), 'hole')} ({listing} edges; "
-                                  f"{filled_area:.3g} mm² in all, {100 * filled_area / total:.2g}% of the surface)")
+                                  f"{filled_area:.3g} mm² in all, "
+                                  f"{100 * filled_area / (total + filled_area):.2g}% of the surface)")
+            table = _edge_table(faces, len(points))
+            keys, inverse, counts = table
+            corners = points[faces]
+            cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
         if refused:
             open_edges = sum(e for e, _, _ in refused)
             edges_, area_, centre_ = refused[0]
-            total = float(triangle_areas(points, faces).sum())
             many = f"; {len(refused)} holes are too large to fill, the largest" if len(refused) > 1 else "; a hole"
             message = (f"the {what} is not closed: it has {open_edges} open boundary edges{many} of {edges_} edges "
                        f"around {_xyz(centre_)} mm encloses about {100 * area_ / (total + area_):.2g}% of its surface "
@@ -637,12 +707,13 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
                 raise InputError(message, path)
             notices.append(Notice("muscle-open", f"{name}: {message}" if name else message))
 
-    # Wound inward as a whole: turn each closed shell whose enclosed volume is negative.
-    _, key = _edge_keys(faces, len(points))
-    uk, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    edge_count = counts[inverse.ravel()].reshape(3, -1).T
-    shell_open = np.bincount(label, weights=(edge_count == 1).any(axis=1), minlength=n_shells) > 0
-    volume = _signed_volumes(points, faces, label, n_shells)
+    # Wound inward as a whole: turn each closed shell whose enclosed volume is negative. The
+    # volume is taken about the mesh's centre: the same sum, far less rounding far from the origin.
+    t = len(faces)
+    open_side = (counts[inverse] == 1).reshape(3, t).any(axis=0)
+    shell_open = np.bincount(label, weights=open_side, minlength=n_shells) > 0
+    centre = corners[:, 0].mean(axis=0)
+    volume = np.bincount(label, weights=np.einsum("ij,ij->i", corners[:, 0] - centre, cross), minlength=n_shells)
     inward = (volume < 0) & ~shell_open
     if inward.any():
         changed = True
@@ -653,7 +724,7 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
                                 f"triangles) that {'was' if inward.sum() == 1 else 'were'} wound inward")
     over = np.flatnonzero(counts > 2)
     if len(over):
-        first = uk[over[0]]
+        first = keys[over[0]]
         mid = 0.5 * (points[first // len(points)] + points[first % len(points)])
         note("muscle-non-manifold" if kind == "muscle" else "surface-non-manifold",
              f"{_plural(len(over), 'edge is', 'edges are')} shared by more than two triangles (non-manifold), "
