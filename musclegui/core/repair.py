@@ -139,26 +139,32 @@ def triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Unique rows and the inverse map, or None when every row is already unique.
 
-    Hand-written instead of vtkCleanPolyData: that filter (tolerance 0) is
-    about as fast on a soup, but also drops unused points and reorders and
-    removes cells on its own terms, so its counts would not be the notices'
-    (benchmarks/repair.py). Most meshes arrive merged: one sort of a 64-bit
-    hash of each row's bits tells, far faster than a three-column lexsort,
-    and only equal hashes are then compared exactly.
+    Exactly equal rows only. One argsort of a 64-bit hash of each row's bits
+    groups equal rows; the groups are then checked exactly, and only a hash
+    collision between different rows (never seen in practice) falls back to
+    a three-column lexsort. Hand-written instead of vtkCleanPolyData: that
+    filter also drops unused points and degenerate cells on its own terms,
+    so its counts would not be the notices', and it is no faster than this
+    (benchmarks/repair.py).
     """
     points = points + 0.0  # -0.0 becomes 0.0, which compares equal to it
     bits = points.view(np.uint64).reshape(-1, 3)
     with np.errstate(over="ignore"):
         h = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
             ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
-    h.sort()
-    if not (h[1:] == h[:-1]).any():
+    order = np.argsort(h)
+    hs = h[order]
+    same = hs[1:] == hs[:-1]
+    if not same.any():
         return None
-    order = np.lexsort(points.T[::-1])
     ordered = points[order]
-    new = np.concatenate([[True], (ordered[1:] != ordered[:-1]).any(axis=1)])
-    if new.all():
-        return None
+    if not (ordered[1:][same] == ordered[:-1][same]).all():
+        order = np.lexsort(points.T[::-1])  # a collision: sort by the coordinates themselves
+        ordered = points[order]
+        same = (ordered[1:] == ordered[:-1]).all(axis=1)
+        if not same.any():
+            return None
+    new = np.concatenate([[True], ~same])
     inverse = np.empty(len(points), dtype=np.int64)
     inverse[order] = np.cumsum(new) - 1
     return ordered[new], inverse
@@ -504,12 +510,17 @@ def _fill_holes(points, faces, label, hole_edges, hole_area_fraction, table, tot
     if sel.any():
         order = np.argsort(hole[sel], kind="stable")
         rim = directed[sel][order].reshape(-1, 3, 2)
-        # The rim a->b, b->c, c->a as its triangles run it: (b, a, c) runs b->a, a->c, c->b.
-        a3, b3 = rim[:, 0, 0], rim[:, 0, 1]
-        c3 = rim[:, :, 0].sum(axis=1) - a3 - b3
+        # A rim a->b, b->c, c->a: three distinct starts that are also the three ends.
+        starts, ends = np.sort(rim[:, :, 0], axis=1), np.sort(rim[:, :, 1], axis=1)
+        cycle = (starts == ends).all(axis=1) & (starts[:, 0] != starts[:, 1]) & (starts[:, 1] != starts[:, 2])
+        # (b, a, c) runs b->a, a->c, c->b: each rim edge the other way round.
+        a3, b3 = rim[cycle, 0, 0], rim[cycle, 0, 1]
+        c3 = rim[cycle, :, 0].sum(axis=1) - a3 - b3
         new_faces.append(np.column_stack([b3, a3, c3]))
-        new_label.append(label[owner[sel][order][::3]])
-    fan = small & (size > 3)
+        new_label.append(label[owner[sel][order][::3][cycle]])
+        # Anything else (rims run inconsistently) gets a fan, which needs no order.
+        three[np.flatnonzero(three)[~cycle]] = False
+    fan = small & ~three
     sel = fan[hole]
     if sel.any():
         holes = np.flatnonzero(fan)
@@ -676,6 +687,9 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
         if n_flipped:
             changed = True
             note("surface-winding", f"turned {n_flipped} triangles wound against their neighbours")
+            # A turned triangle lists its sides in another order: the holes need them in this one.
+            table = _edge_table(faces, len(points))
+            keys, inverse, counts = table
 
     corners = points[faces]
     cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])

@@ -178,6 +178,33 @@ def test_a_hole_with_too_many_edges_or_too_much_area_is_refused_in_one_line(tmp_
     assert "a hole of" in codes(notices)["muscle-open"]
 
 
+def test_holes_in_a_surface_with_turned_triangles_are_filled_the_right_way():
+    # The winding pass reorders the sides of the triangles it turns; the hole rims must follow.
+    mesh = box(level=6)
+    points, faces = arrays(mesh)
+    rng = np.random.default_rng(5)
+    gone = rng.choice(len(faces), 12, replace=False)
+    kept = np.delete(faces, gone, axis=0)
+    turned = rng.random(len(kept)) < 0.1
+    kept[turned] = kept[turned][:, ::-1]
+    got, notices = repair_mesh(make_polydata(points, kept))
+    found = codes(notices)
+    assert "surface-winding" in found and "surface-holes" in found
+    assert_closed_outward(got)
+    assert np.isclose(got.volume, mesh.volume) and np.isclose(got.area, mesh.area)
+
+
+def test_negative_zero_is_merged_with_zero():
+    mesh = box()
+    points, faces = arrays(mesh)
+    soup_points = points[faces.ravel()]
+    soup_points[::2] = np.where(soup_points[::2] == 0, -0.0, soup_points[::2])  # equal as numbers, not as bits
+    assert np.signbit(soup_points[soup_points == 0]).any()
+    got, _ = repair_mesh(make_polydata(soup_points, np.arange(faces.size).reshape(-1, 3)))
+    assert got.n_points == mesh.n_points
+    assert_closed_outward(got)
+
+
 def test_the_edge_limit_and_the_area_limit_both_count():
     mesh = pv.Sphere(radius=10, theta_resolution=64, phi_resolution=32)
     points, faces = arrays(mesh)
