@@ -17,9 +17,10 @@ damaged
     ``repair_mesh`` on a copy with every corner unmerged (STL soup), 10 % of
     the triangles turned, two fins, 20 one-triangle holes and a stray shell.
 
-and, on the largest real mesh, each hand-written step against the VTK
-filter that could do it (same input, back to back): point merging
-(``vtkCleanPolyData``, tolerance 0), winding (``vtkPolyDataNormals`` with
+and, on the largest real mesh, each step against the VTK filter that could
+do it (same input, back to back): the repeated-point check against always
+running ``vtkCleanPolyData`` (tolerance 0), our merge (that filter plus the
+counts) against the bare filter, winding (``vtkPolyDataNormals`` with
 consistency and auto-orientation), shells (``vtkPolyDataConnectivityFilter``,
 all regions) and hole filling (``vtkFillHolesFilter``).
 
@@ -43,8 +44,8 @@ sys.path.insert(0, str(ROOT))
 import pyvista as pv  # noqa: E402
 import vtk  # noqa: E402
 
-from musclegui.core.repair import (_consistent_winding, _edge_table, _fill_holes, _shell_labels,  # noqa: E402
-                                   _unique_rows, face_array, repair_mesh)
+from musclegui.core.repair import (_consistent_winding, _edge_table, _fill_holes, _has_repeated_rows,  # noqa: E402
+                                   _merge_points, _shell_labels, face_array, repair_mesh)
 from musclegui.samples.geometry import make_polydata  # noqa: E402
 
 DATA = Path(os.environ.get("MUSCLEGUI_BODYPARTS3D", "/work/shared/data/bodyparts3d"))
@@ -87,14 +88,20 @@ def compare_steps(mesh: pv.PolyData, repeat: int) -> list[str]:
     soup = make_polydata(points[faces.ravel()], np.arange(faces.size).reshape(-1, 3))
     soup_points = np.asarray(soup.points)
 
-    def vtk_clean():
-        f = vtk.vtkCleanPolyData()
-        f.SetTolerance(0.0)
-        f.PointMergingOn()
-        return vtk_filter(f, soup)
+    def vtk_clean(poly):
+        def run():
+            f = vtk.vtkCleanPolyData()  # a new filter each time: a second Update() would do nothing
+            f.SetTolerance(0.0)
+            f.PointMergingOn()
+            return vtk_filter(f, poly)
+        return run
 
-    lines.append(("merge points", median_ms(lambda: _unique_rows(soup_points), repeat),
-                  median_ms(vtk_clean, repeat), "vtkCleanPolyData"))
+    # The repair runs vtkCleanPolyData only when a hash check finds repeated points.
+    lines.append(("merge check (clean)", median_ms(lambda: _has_repeated_rows(points), repeat),
+                  median_ms(vtk_clean(clean), repeat), "vtkCleanPolyData"))
+    soup_faces = np.arange(faces.size).reshape(-1, 3)
+    lines.append(("merge (STL soup)", median_ms(lambda: _merge_points(soup_points, soup_faces), repeat),
+                  median_ms(vtk_clean(soup), repeat), "vtkCleanPolyData"))
 
     turned = faces.copy()
     flip = np.random.default_rng(1).random(len(faces)) < 0.1

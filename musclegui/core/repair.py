@@ -12,8 +12,10 @@ for a muscle, fills small holes. Each repair is one
 repaired raises :class:`~musclegui.core.errors.InputError` in one line that
 says what and where.
 
-Most steps are hand-written numpy/scipy rather than VTK filters; each says
-why. ``benchmarks/repair.py`` measures both on BodyParts3D meshes.
+Points are merged by ``vtkCleanPolyData`` (run only when a cheap hash check
+finds repeated points); the other steps are numpy/scipy, each saying why
+VTK's filter was not used. ``benchmarks/repair.py`` measures both on
+BodyParts3D meshes.
 """
 
 from __future__ import annotations
@@ -136,38 +138,50 @@ def triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
 
 
-def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Unique rows and the inverse map, or None when every row is already unique.
+def _has_repeated_rows(points: np.ndarray) -> bool:
+    """Whether two rows may be equal: one sort of a 64-bit hash of each row's bits.
 
-    Exactly equal rows only. One argsort of a 64-bit hash of each row's bits
-    groups equal rows; the groups are then checked exactly, and only a hash
-    collision between different rows (never seen in practice) falls back to
-    a three-column lexsort. Hand-written instead of vtkCleanPolyData: that
-    filter also drops unused points and degenerate cells on its own terms,
-    so its counts would not be the notices', and it is no faster than this
-    (benchmarks/repair.py).
+    Most meshes arrive merged, and this is several times cheaper than any
+    merge; a hash collision only costs a merge that finds nothing.
     """
-    points = points + 0.0  # -0.0 becomes 0.0, which compares equal to it
-    bits = points.view(np.uint64).reshape(-1, 3)
+    bits = (points + 0.0).view(np.uint64).reshape(-1, 3)  # + 0.0 turns -0.0 into 0.0, equal to it
     with np.errstate(over="ignore"):
         h = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) \
             ^ (bits[:, 2] * np.uint64(0x165667B19E3779F9))
-    order = np.argsort(h)
-    hs = h[order]
-    same = hs[1:] == hs[:-1]
-    if not same.any():
-        return None
-    ordered = points[order]
-    if not (ordered[1:][same] == ordered[:-1][same]).all():
-        order = np.lexsort(points.T[::-1])  # a collision: sort by the coordinates themselves
-        ordered = points[order]
-        same = (ordered[1:] == ordered[:-1]).all(axis=1)
-        if not same.any():
-            return None
-    new = np.concatenate([[True], ~same])
-    inverse = np.empty(len(points), dtype=np.int64)
-    inverse[order] = np.cumsum(new) - 1
-    return ordered[new], inverse
+    h.sort()
+    return bool((h[1:] == h[:-1]).any())
+
+
+def _merge_points(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Merge exactly coincident points with vtkCleanPolyData (tolerance 0: vtkMergePoints).
+
+    It also drops the triangles that collapse and the points no triangle
+    uses, and keeps the triangles' order; the counts are taken around it.
+
+    Returns
+    -------
+    points, faces : the merged surface
+    merged : int
+        Used points that were copies of another.
+    collapsed : int
+        Triangles dropped because two of their corners became one.
+    """
+    used = np.zeros(len(points), dtype=bool)
+    used[faces.ravel()] = True
+    mesh = pv.PolyData(points, faces=np.column_stack([np.full(len(faces), 3), faces]).ravel())
+    clean = vtk.vtkCleanPolyData()
+    clean.SetTolerance(0.0)
+    clean.PointMergingOn()
+    clean.ConvertPolysToLinesOff()
+    clean.ConvertLinesToPointsOff()
+    clean.ConvertStripsToPolysOff()
+    clean.SetOutputPointsPrecision(vtk.vtkAlgorithm.DOUBLE_PRECISION)
+    clean.SetInputData(mesh)
+    clean.Update()
+    out = pv.wrap(clean.GetOutput())
+    new_faces = face_array(out)
+    return (np.asarray(out.points, dtype=float), new_faces, int(used.sum()) - out.n_points,
+            len(faces) - len(new_faces))
 
 
 def _consistent_winding(faces: np.ndarray) -> tuple[np.ndarray, int]:
@@ -177,11 +191,17 @@ def _consistent_winding(faces: np.ndarray) -> tuple[np.ndarray, int]:
     directions. The thickness rays take entry and exit from each triangle's
     winding, so one turned triangle is enough to spoil a sample.
 
-    Hand-written instead of vtkPolyDataNormals (ConsistencyOn): that filter
-    walks the mesh cell by cell and also needs a second pass to report what
-    it turned; this is one sparse connected-components pass over a "double
-    cover" of the triangles and keeps each shell's majority winding, so a
-    mostly good mesh changes as little as possible.
+    Hand-written instead of vtkPolyDataNormals (ConsistencyOn,
+    AutoOrientNormalsOn). That filter is about 20 % faster on 83k triangles
+    with a tenth of them turned (benchmarks/repair.py), but this runs only
+    when the edge check has found a wrong winding, and it does what the
+    filter does not: it keeps each shell's majority winding (so a mostly good
+    mesh changes as little as possible), says how many triangles it turned,
+    and leaves a non-orientable shell alone instead of half-turning it. The
+    outward test is then the signed volume of each closed shell, which holds
+    for any shape, where the filter's auto-orientation looks at one extreme
+    point per region. One sparse connected-components pass over a "double
+    cover" of the triangles does it.
 
     Returns
     -------
@@ -627,17 +647,17 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
         note("surface-triangulated", f"split {n_polys} polygons and strips into triangles")
     faces = face_array(mesh)
 
-    merged = _unique_rows(points)
-    if merged is not None:
-        uniq, inverse = merged
-        changed = True
-        note("surface-merged", f"merged {len(points) - len(uniq)} duplicate points")
-        faces = inverse[faces]
-        points = uniq
+    collapsed = 0
+    if _has_repeated_rows(points):
+        points, faces, merged, collapsed = _merge_points(points, faces)
+        if merged:
+            changed = True
+            note("surface-merged", f"merged {merged} duplicate points")
     degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
-    if degenerate.any():
+    if degenerate.any() or collapsed:
         changed = True
-        note("surface-degenerate", f"removed {int(degenerate.sum())} triangles that collapsed to a line or point")
+        note("surface-degenerate", f"removed {int(degenerate.sum()) + collapsed} triangles that collapsed to "
+                                   f"a line or point")
         faces = faces[~degenerate]
     if len(faces) == 0:
         raise InputError(f"the {what} mesh has no triangles with an area", path)
