@@ -153,7 +153,9 @@ def with_everything(case: SampleCase) -> SampleCase:
     damaged = case
     for damage in (with_holes, with_fin, with_repeated, with_stray_shell, wound_inward):
         damaged = damage(damaged)
-    return replace(damaged, name=f"{case.name}_everything")
+    return replace(damaged, name=f"{case.name}_everything",
+                   description=f"{case.description} Damaged: a fin, repeated triangles, a 1- and a 6-triangle "
+                               "hole and a stray shell, all wound inward")
 
 
 def two_shells(case: SampleCase, offset: float = 60.0) -> SampleCase:
@@ -208,5 +210,27 @@ def hostile_cases(base: SampleCase | None = None) -> dict[str, SampleCase]:
     return {name: damage(base) for name, damage in HOSTILE.items()}
 
 
+def main(argv: list[str] | None = None) -> int:
+    """Write every damaged box as a case folder: ``python -m musclegui.samples.hostile_muscles OUTDIR``."""
+    import argparse
+    from pathlib import Path
+
+    from .case import write_case
+
+    parser = argparse.ArgumentParser(prog="python -m musclegui.samples.hostile_muscles",
+                                     description="Write damaged copies of the box sample, one folder each.")
+    parser.add_argument("outdir", type=Path)
+    args = parser.parse_args(argv)
+    for name, case in hostile_cases().items():
+        print(f"{name:10s} -> {write_case(args.outdir / name, case)}  ({case.description.split('Damaged: ')[-1]})")
+    return 0
+
+
 __all__ = ["HOSTILE", "hostile_cases", "with_fin", "with_repeated", "with_holes", "with_stray_shell",
-           "wound_inward", "with_everything", "two_shells", "missing_surface"]
+           "wound_inward", "with_everything", "two_shells", "missing_surface", "main"]
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
