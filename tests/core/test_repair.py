@@ -347,7 +347,10 @@ def run(name, tmp_path_factory, how="folder", seed=0):
             case = load_case(write_case(tmp_path_factory.mktemp(name), sample))
         else:
             case = in_memory(sample)
+        before = np.array(sample.muscle.points), np.array(sample.muscle.faces)
         _RUNS[key] = (case, decompose(case, Parameters(seed=seed)))
+        # The damaged mesh handed in is never written into.
+        assert np.array_equal(sample.muscle.points, before[0]) and np.array_equal(sample.muscle.faces, before[1])
     return _RUNS[key]
 
 
@@ -384,6 +387,16 @@ def test_hostile_muscle_is_repaired_and_decomposed(name, how, tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", REPAIRED)
+def test_a_repaired_hostile_muscle_needs_no_second_repair(name):
+    sample = hostile_case(name)
+    once, notices = repair_mesh(sample.muscle, anchor_points=sample.guides)
+    assert EXPECTED_NOTICES[name] <= {n.code for n in notices}
+    again, more = repair_mesh(once, anchor_points=sample.guides)
+    assert again is once and more == []
+    assert_closed_outward(once)
+
+
+@pytest.mark.parametrize("name", REPAIRED)
 def test_hostile_muscle_same_seed_same_result(name, tmp_path_factory):
     case, first = run(name, tmp_path_factory)
     again = decompose(load_case(case.folder), Parameters(seed=0))
@@ -397,6 +410,26 @@ def test_the_clean_box_gives_the_same_fibres_as_every_repaired_copy(tmp_path_fac
     for name in ("fin", "repeated", "stray", "inward", "two_shells"):
         _, result = run(name, tmp_path_factory, "memory")
         assert all(np.allclose(a, b) for a, b in zip(clean.fibres, result.fibres)), name
+
+
+def test_bones_are_repaired_on_load_too(tmp_path):
+    sample = base_case()
+    folder = write_case(tmp_path, sample)
+    bone = sample.start[0].bone
+    points, faces = arrays(bone)
+    crumb = pv.Icosphere(radius=0.2, center=points.min(axis=0) - 20.0, nsub=1)
+    soup = np.concatenate([points[faces.ravel()], np.asarray(crumb.points)])
+    tri = np.concatenate([np.arange(faces.size).reshape(-1, 3), face_array(crumb) + faces.size])
+    from musclegui.core.io import write_polydata
+    write_polydata(folder / "ab0.vtk", make_polydata(soup, tri))
+    case = load_case(folder)
+    found = {n.code: n.message for n in case.notices if "bone of START area 0" in n.message}
+    assert f"merged {faces.size - bone.n_points} duplicate points" in found["surface-merged"]
+    assert "dropped 1 tiny shell" in found["surface-shells"]
+    got = case.areas[case.areas_on(Side.START)[0]].bone
+    assert got.n_cells == bone.n_cells and got.n_points == bone.n_points
+    result = decompose(case, Parameters(seed=0))
+    assert result.n_fibres == expected_fibres(len(sample.guides))
 
 
 def test_two_shells_keep_the_lower_one_and_say_which_was_dropped(tmp_path_factory):
