@@ -156,7 +156,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "repair.txt")
     args = parser.parse_args(argv)
     meshes = [(p.name, pv.read(p)) for p in sorted(DATA.glob("*.stl"))]
-    meshes += [(f"sample {p.parent.name}", pv.read(p)) for p in sorted((ROOT / "resources" / "samples").glob("*/m0.vtk"))]
+    samples = sorted((ROOT / "resources" / "samples").glob("*/m0.vtk"))
+    meshes += [(f"sample {p.parent.name}", pv.read(p)) for p in samples]
     out = [f"repair_mesh, median of {args.repeat} runs (ms); load average {os.getloadavg()[0]:.2f} on "
            f"{os.cpu_count()} cores", f"{'mesh':22s} {'triangles':>9s} {'as read':>9s} {'clean':>9s} {'damaged':>9s}"]
     for name, mesh in meshes:

@@ -290,7 +290,8 @@ def test_bones_keep_their_holes_and_shells_but_lose_crumbs_and_fins():
     got, notices = repair_mesh(bone, "bone", kind="bone")
     found = codes(notices)
     assert "removed 2 pairs" in found["surface-fins"]
-    assert f"kept 2 of 3 separate shells; dropped 1 tiny shell with {crumb.n_cells} triangles" in found["surface-shells"]
+    assert f"kept 2 of 3 separate shells; dropped 1 tiny shell with {crumb.n_cells} triangles" \
+        in found["surface-shells"]
     assert "surface-holes" not in found  # the open plate stays open: the cut deals with bone holes
     assert got.n_cells == plate.n_cells + block.n_cells
     assert surface_edges(face_array(got))[0] == surface_edges(face_array(plate))[0]
