@@ -445,8 +445,8 @@ def _describe_shells(keep, area, largest, how, label, faces, points, kind) -> st
             on_kept = label == kept[0]
             ka = triangle_areas(points, faces[on_kept])
             centre = (ka @ points[faces[on_kept]].mean(axis=1)) / max(ka.sum(), 1e-300)
-            head = (f"kept the shell {how} ({tri[kept[0]]} triangles around {_xyz(centre)} mm) "
-                    f"of {n} separate shells")
+            which = f"the shell {how}" if how else "one of the equally large shells (no guides to choose by)"
+            head = f"kept {which} ({tri[kept[0]]} triangles around {_xyz(centre)} mm) of {n} separate shells"
         else:
             head = f"kept the {len(kept)} shells {how} of {n} separate shells"
         smaller = "smaller " if is_largest else ""

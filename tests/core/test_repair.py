@@ -263,6 +263,9 @@ def test_two_equal_shells_keep_the_one_under_the_guides():
     assert "kept the shell the guides lie on" in message and "around (20, 10, 5) mm" in message
     assert f"dropped 1 shell with {upper.n_cells} triangles (50% of the area): " \
            f"{upper.n_cells} triangles around (20, 10, 65) mm" in message
+    # Without guides (the GUI's import) one is kept, and the notice says it was a tie.
+    got, notices = repair_mesh(both)
+    assert "kept one of the equally large shells (no guides to choose by)" in codes(notices)["surface-shells"]
     # Guides on the upper copy keep that one.
     got, _ = repair_mesh(both, anchor_points=[g + [0, 0, 60] for g in on_lower])
     assert np.allclose(got.bounds, upper.bounds)
