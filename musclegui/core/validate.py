@@ -176,6 +176,11 @@ def _check_muscle(case: MuscleCase, notices: list[Notice], cache: EngineCache) -
     # The GUI's live mode re-runs after every guide edit on the same muscle;
     # repairing and checking a real muscle costs far more than hashing it.
     repaired, checked_key, found = cache.get("check", ("muscle", case.muscle_path, key), check)
+    if any(n.code == "surface-shells" for n in found):
+        # Several shells: which one is the muscle depends on where the guides lie, so the
+        # guides are part of the key (live mode then re-checks only such muscles on guide edits).
+        guides_key = tuple(array_key(np.asarray(g, dtype=float)) for g in case.guides)
+        repaired, checked_key, found = cache.get("check", ("muscle", case.muscle_path, key, guides_key), check)
     notices.extend(found)
     if repaired is not None:
         case.muscle = repaired.copy(deep=True)  # the cache's copy stays as it was made

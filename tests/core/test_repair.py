@@ -471,3 +471,23 @@ def test_a_muscle_missing_15_percent_is_refused_in_one_line(how, tmp_path):
     assert np.linalg.norm(where - sample.extra["damage"]["missing_at"]) < 10.0
     if how == "folder":
         assert err.value.path == tmp_path / "m0.vtk"
+
+
+def test_a_shared_cache_follows_the_guides_from_one_shell_to_the_other():
+    """The shell choice depends on the guides: a cached check must not hand back the other shell."""
+    from dataclasses import replace
+
+    from musclegui.core import EngineCache
+
+    case = in_memory(hostile_case("two_shells"))
+    cache = EngineCache()
+    lower = decompose(case, Parameters(seed=0), cache=cache)
+    up = np.array([0.0, 0.0, 60.0])
+    moved = replace(case, guides=[np.asarray(g) + up for g in case.guides],
+                    areas=[replace(a, outline=np.asarray(a.outline) + up,
+                                   bone=a.bone.translate(up, inplace=False)) for a in case.areas])
+    upper = decompose(moved, Parameters(seed=0), cache=cache)
+    zs = [np.concatenate(r.fibres)[:, 2] for r in (lower, upper)]
+    assert zs[1].min() > zs[0].max(), "the second run kept the first run's shell"
+    fresh = decompose(moved, Parameters(seed=0))
+    assert all(np.allclose(a, b) for a, b in zip(upper.fibres, fresh.fibres))
