@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
+from .angles import to_degrees
 from .errors import Notice
 from .parameters import Parameters
 
@@ -178,6 +179,10 @@ class Decomposition:
     params : Parameters
     space : str or None
         Coordinate-system tag to write with the fibres.
+    checked_case : MuscleCase or None
+        The checked and repaired copy of the input that the fibres were built
+        from (repaired muscle, guides without repeats, snapped outlines); the
+        caller's case is left as it was.
     """
 
     fibres: list[np.ndarray]
@@ -203,6 +208,7 @@ class Decomposition:
     notices: list[Notice]
     params: Parameters
     space: str | None = None
+    checked_case: MuscleCase | None = None
 
     @property
     def n_fibres(self) -> int:
@@ -240,7 +246,7 @@ class Decomposition:
         poly.cell_data["column"] = self.column.astype(np.int32)
         poly.cell_data["start_area"] = self.start_area.astype(np.int32)
         poly.cell_data["end_area"] = self.end_area.astype(np.int32)
-        poly.cell_data["start_angle"] = np.degrees(self.start_angle)
-        poly.cell_data["end_angle"] = np.degrees(self.end_angle)
+        poly.cell_data["start_angle"] = to_degrees(self.start_angle)
+        poly.cell_data["end_angle"] = to_degrees(self.end_angle)
         poly.cell_data["exceeds"] = (self.start_exceeds | self.end_exceeds).astype(np.int32)
         return poly

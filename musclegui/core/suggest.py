@@ -140,18 +140,21 @@ def harmonic_field(points: np.ndarray, faces: np.ndarray, zero: np.ndarray, one:
 
 
 def _area_points(area) -> np.ndarray:
-    """Points standing for an attachment area: its patch's vertices and centroids, or its outline."""
+    """Points standing for an attachment area: its outline and the disc it bounds, or its cut patch.
+
+    The outline the user clicked comes first, so a suggestion does not change
+    once a run has cached the cut area beside it.
+    """
+    if area.outline is not None and len(area.outline):
+        ring = np.asarray(area.outline, dtype=float)
+        centre = ring.mean(axis=0)
+        t = np.linspace(0.0, 1.0, 5)[:, None, None]
+        return (centre + t * (ring - centre)).reshape(-1, 3)
     if area.area is not None and area.area.n_points:
         patch = area.area
         faces = triangles(patch)
         pts = np.asarray(patch.points, dtype=float)
         return np.concatenate([pts, pts[faces].mean(axis=1)]) if len(faces) else pts
-    if area.outline is not None and len(area.outline):
-        ring = np.asarray(area.outline, dtype=float)
-        # The ring and its centre: the patch it encloses lies between them.
-        centre = ring.mean(axis=0)
-        t = np.linspace(0.0, 1.0, 5)[:, None, None]
-        return (centre + t * (ring - centre)).reshape(-1, 3)
     raise InputError(f"{area.label} has neither an outline nor a cut area, so guides cannot be suggested")
 
 

@@ -2,27 +2,27 @@
 
 :func:`check_case` is the gate every decomposition passes first: it raises
 :class:`~musclegui.core.errors.InputError` for what cannot work and repairs,
-with a :class:`~musclegui.core.errors.Notice`, what can. The surface helpers
-(:func:`surface_edges`, :func:`repair_surface`) are shared with the case
-reader in :mod:`musclegui.core.io`, so that a case read from disk and a case
-built in Python are treated alike.
+with a :class:`~musclegui.core.errors.Notice`, what can. Surfaces are
+repaired by :func:`musclegui.core.repair.repair_mesh`, the same function the
+case reader in :mod:`musclegui.core.io` and the GUI's import use, so that a
+case read from disk and a case built in Python are treated alike.
 """
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pyvista as pv
 import vtk
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
+from .cache import EngineCache, array_key, mesh_key
 from .errors import InputError, Notice
-from .geometry import _LOCK, mesh_key
+from .guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
 from .model import AttachmentArea, MuscleCase, Side
+# The surface helpers live with the repair; imported here for the callers of this module.
+from .repair import _consistent_winding, face_array, repair_mesh, surface_edges  # noqa: F401
 
 #: A muscle whose bounding-box diagonal is below this is probably in metres.
 METRES_DIAGONAL = 2.0
@@ -30,300 +30,19 @@ METRES_DIAGONAL = 2.0
 
 # --------------------------------------------------------------------------- surfaces
 
-def face_array(mesh: pv.PolyData) -> np.ndarray:
-    """The vertex indices of the triangles of a surface.
-
-    Parameters
-    ----------
-    mesh : pyvista.PolyData
-        Polygons and strips are triangulated first; lines and vertices are
-        ignored. The mesh is not modified.
-
-    Returns
-    -------
-    (T, 3) int64 ndarray
-    """
-    if mesh.n_cells == 0:
-        return np.empty((0, 3), dtype=np.int64)
-    if mesh.GetNumberOfLines() or mesh.GetNumberOfVerts() or not mesh.is_all_triangles:
-        surf = pv.PolyData()
-        surf.SetPoints(mesh.GetPoints())
-        surf.SetPolys(mesh.GetPolys())
-        surf.SetStrips(mesh.GetStrips())
-        mesh = surf.triangulate() if surf.n_cells else surf
-    if mesh.n_cells == 0:
-        return np.empty((0, 3), dtype=np.int64)
-    return np.asarray(mesh.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
-
-
-def surface_edges(faces: np.ndarray) -> tuple[int, int]:
-    """Count the open and the non-manifold edges of a triangle surface.
-
-    Parameters
-    ----------
-    faces : (T, 3) int ndarray
-
-    Returns
-    -------
-    boundary : int
-        Edges used by exactly one triangle (the rims of holes).
-    non_manifold : int
-        Edges shared by more than two triangles.
-    """
-    if len(faces) == 0:
-        return 0, 0
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    edges.sort(axis=1)
-    n = int(faces.max()) + 1
-    # One int64 key per undirected edge: far faster than np.unique on rows.
-    _, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_counts=True)
-    return int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
-
-
-def _triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
-    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-
-
-def _unique_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique rows and the inverse map; lexsort is ~3x faster than np.unique(axis=0)."""
-    order = np.lexsort(points.T[::-1])
-    ordered = points[order]
-    new = np.concatenate([[True], (ordered[1:] != ordered[:-1]).any(axis=1)])
-    inverse = np.empty(len(points), dtype=np.int64)
-    inverse[order] = np.cumsum(new) - 1
-    return ordered[new], inverse
-
-
-def _first_of_each_triangle(faces: np.ndarray, n_points: int) -> np.ndarray:
-    """Indices of the first occurrence of every distinct triangle (any vertex order)."""
-    key = np.sort(faces, axis=1)
-    if n_points ** 3 < 2 ** 62:
-        _, first = np.unique((key[:, 0] * n_points + key[:, 1]) * n_points + key[:, 2], return_index=True)
-    else:
-        _, first = np.unique(key, axis=0, return_index=True)
-    return first
-
-
-def _consistent_winding(faces: np.ndarray) -> tuple[np.ndarray, int]:
-    """Wind every triangle the same way as its neighbours (per connected shell).
-
-    Two triangles agree when they run along their shared edge in opposite
-    directions. A breadth-first walk over the edge adjacency from one
-    triangle of each shell turns every triangle that disagrees with the one
-    it was reached from; the shell's majority winding is kept, so a mostly
-    good mesh changes as little as possible. The thickness rays take
-    entry and exit from each triangle's winding, so one turned triangle is
-    enough to spoil a sample.
-
-    Returns
-    -------
-    faces : (T, 3) ndarray
-    flipped : int
-        Number of triangles turned.
-    """
-    t = len(faces)
-    if t == 0:
-        return faces, 0
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    owner = np.tile(np.arange(t), 3)
-    lo, hi = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
-    forward = edges[:, 0] < edges[:, 1]
-    n = int(faces.max()) + 1
-    key = lo.astype(np.int64) * n + hi
-    order = np.argsort(key, kind="stable")
-    key, owner, forward = key[order], owner[order], forward[order]
-    pair = np.flatnonzero(key[1:] == key[:-1])
-    a, b = owner[pair], owner[pair + 1]
-    # Same direction along the shared edge means opposite windings.
-    differ = forward[pair] == forward[pair + 1]
-    # The "double cover": triangle v as it is (v) and turned (v + t). Agreeing
-    # neighbours join copies of the same kind, disagreeing ones opposite kinds;
-    # then the copies connected to a shell's first triangle as-is say which
-    # triangles to turn, all in one vectorised components pass.
-    rows = np.concatenate([a, a + t])
-    cols = np.concatenate([np.where(differ, b + t, b), np.where(differ, b, b + t)])
-    cover = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(2 * t, 2 * t))
-    _, label = connected_components(cover, directed=False)
-    plain = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(t, t))
-    _, shell = connected_components(plain, directed=False)
-    root = np.full(shell.max() + 1, t)
-    np.minimum.at(root, shell, np.arange(t))
-    reference = label[root[shell]]
-    flip = label[np.arange(t) + t] == reference
-    # A non-orientable shell has both copies in one component: leave it alone.
-    flip &= label[np.arange(t)] != reference
-    # Keep each shell's majority winding.
-    turned = np.bincount(shell, weights=flip, minlength=len(root))
-    size = np.bincount(shell, minlength=len(root))
-    majority = turned * 2 > size
-    orientable = label[np.arange(t)] != label[np.arange(t) + t]
-    flip = np.where(majority[shell] & orientable, ~flip, flip)
-    if not flip.any():
-        return faces, 0
-    faces = faces.copy()
-    faces[flip] = faces[flip][:, ::-1]
-    return faces, int(flip.sum())
-
-
 def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bool = True,
-                   path=None, orient: bool = False) -> tuple[pv.PolyData, list[Notice]]:
-    """Triangulate, merge duplicate points and keep the largest shell.
+                   path=None, orient: bool = True, anchor_points=None) -> tuple[pv.PolyData, list[Notice]]:
+    """The old name of :func:`musclegui.core.repair.repair_mesh`.
 
-    Only exactly coincident points are merged: real meshes exported as STL
-    repeat every corner once per triangle, and such copies are bit-identical.
-
-    Parameters
-    ----------
-    mesh : pyvista.PolyData
-        The surface as read. It is not modified.
-    what : str
-        Name used in the notices ("muscle", "bone of START area 0", ...).
-    largest_shell : bool
-        Keep only the connected shell with the largest area (the muscle). Bones
-        keep every shell.
-    path : str or Path, optional
-        File the mesh came from, for messages.
-    orient : bool
-        Also wind every triangle consistently with its neighbours (the
-        muscle needs this; the ray caster reads inside and outside from it).
-
-    Returns
-    -------
-    mesh : pyvista.PolyData
-        The input object itself when nothing had to change, else a new
-        triangle-only surface with float64 points (point and cell data dropped).
-    notices : list of Notice
-        One notice per kind of repair, saying what changed.
-
-    Raises
-    ------
-    InputError
-        If the surface has no points or no polygons, or non-finite coordinates.
+    ``largest_shell=True`` is ``kind="muscle"`` (one shell, small holes
+    filled, larger ones refused), ``False`` is ``kind="bone"``. Every
+    surface is now wound consistently and outward, so ``orient`` is ignored.
     """
-    where = f" ({path.name})" if hasattr(path, "name") else (f" ({path})" if path else "")
-    if mesh is None or mesh.n_points == 0:
-        raise InputError(f"the {what} mesh is empty (no points)", path)
-    points = np.asarray(mesh.points, dtype=float)
-    bad = ~np.isfinite(points).all(axis=1)
-    if bad.any():
-        raise InputError(f"the {what} mesh has {int(bad.sum())} point(s) with NaN or infinite coordinates", path)
-    n_polys = mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips()
-    if n_polys == 0:
-        raise InputError(f"the {what} mesh has no polygons, so it is not a surface "
-                         f"({mesh.GetNumberOfLines()} lines, {mesh.GetNumberOfVerts()} vertices)", path)
-
-    notices: list[Notice] = []
-    changed = False
-    extra = mesh.GetNumberOfLines() + mesh.GetNumberOfVerts()
-    if extra:
-        changed = True
-        notices.append(Notice("surface-extra-cells",
-                              f"{what}{where}: dropped {extra} line and vertex cells that are not part of the surface"))
-    if not mesh.is_all_triangles or mesh.GetNumberOfStrips():
-        changed = True
-        notices.append(Notice("surface-triangulated",
-                              f"{what}{where}: split {n_polys} polygons and strips into triangles"))
-    faces = face_array(mesh)
-
-    # Merge exact duplicates of points.
-    uniq, inverse = _unique_rows(points)
-    n_dup = len(points) - len(uniq)
-    if n_dup:
-        changed = True
-        faces = inverse[faces]
-        points = uniq
-    degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
-    n_degenerate = int(degenerate.sum())
-    if n_degenerate:
-        changed = True
-        faces = faces[~degenerate]
-    # The same triangle twice makes every edge of it non-manifold.
-    first = _first_of_each_triangle(faces, len(points))
-    n_twice = len(faces) - len(first)
-    if n_twice:
-        changed = True
-        faces = faces[np.sort(first)]
-    if n_dup or n_degenerate or n_twice:
-        parts = []
-        if n_dup:
-            parts.append(f"merged {n_dup} duplicate points")
-        if n_degenerate:
-            parts.append(f"removed {n_degenerate} triangles that collapsed to a line or point")
-        if n_twice:
-            parts.append(f"removed {n_twice} repeated triangles")
-        notices.append(Notice("surface-merged", f"{what}{where}: " + ", ".join(parts)))
-    if len(faces) == 0:
-        raise InputError(f"the {what} mesh has no triangles with an area", path)
-
-    if largest_shell:
-        n_pts = len(points)
-        rows = np.concatenate([faces[:, 0], faces[:, 1]])
-        cols = np.concatenate([faces[:, 1], faces[:, 2]])
-        graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_pts, n_pts))
-        _, labels = connected_components(graph, directed=False)
-        face_label = labels[faces[:, 0]]
-        shells, face_label = np.unique(face_label, return_inverse=True)
-        if len(shells) > 1:
-            changed = True
-            area = np.bincount(face_label, weights=_triangle_areas(points, faces))
-            keep = int(np.argmax(area))
-            dropped = int(np.count_nonzero(face_label != keep))
-            faces = faces[face_label == keep]
-            notices.append(Notice(
-                "surface-shells",
-                f"{what}{where}: kept the largest of {len(shells)} separate shells; dropped "
-                f"{len(shells) - 1} smaller shell{'s' if len(shells) > 2 else ''} with {dropped} triangles "
-                f"({100 * (area.sum() - area[keep]) / area.sum():.2g}% of the area)"))
-
-    used = np.zeros(len(points), dtype=bool)
-    used[faces.ravel()] = True
-    if not used.all():
-        changed = True
-        remap = np.cumsum(used) - 1
-        faces = remap[faces]
-        points = points[used]
-    if orient:
-        faces, n_flipped = _consistent_winding(faces)
-        if n_flipped:
-            changed = True
-            notices.append(Notice("surface-winding",
-                                  f"{what}{where}: turned {n_flipped} triangles wound against their neighbours"))
-    if not changed:
-        return mesh, notices
-    cells = np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
-    return pv.PolyData(np.ascontiguousarray(points, dtype=float), faces=cells), notices
+    return repair_mesh(mesh, what, path=path, kind="muscle" if largest_shell else "bone",
+                       anchor_points=anchor_points)
 
 
 # --------------------------------------------------------------------------- polylines
-
-def drop_repeats(points: np.ndarray, ring: bool = False) -> np.ndarray:
-    """Remove consecutive duplicate points.
-
-    Parameters
-    ----------
-    points : (k, 3) array_like
-    ring : bool
-        Also drop a last point that repeats the first.
-
-    Returns
-    -------
-    (m, 3) ndarray
-        Points closer than 1e-9 of the polyline's size to their predecessor
-        are dropped.
-    """
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    if len(points) < 2:
-        return points
-    scale = float(np.linalg.norm(np.ptp(points, axis=0))) if np.isfinite(points).all() else 0.0
-    tol = 1e-9 * max(scale, 1e-300)
-    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    keep = np.concatenate([[True], step > tol])
-    points = points[keep]
-    if ring and len(points) > 1 and np.linalg.norm(points[-1] - points[0]) <= tol:
-        points = points[:-1]
-    return points
-
 
 def _arc_length(guide: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(guide, axis=0), axis=1))])
@@ -438,71 +157,42 @@ def _finite(points, message: str, path=None, **where) -> None:
                          f"(first at index {int(np.flatnonzero(bad)[0])})", path, **where)
 
 
-# Meshes and outlines already checked, with the notices their check gave. The
-# GUI's live mode re-runs after every guide edit on the same muscle and bones;
-# their topology and distance checks cost milliseconds each time.
-_CHECKED: "OrderedDict[tuple, tuple[Notice, ...]]" = OrderedDict()
-# Meshes that needed repair, by the original's key: (repaired mesh, notices). Few, as meshes are large.
-_REPAIRED: "OrderedDict[tuple, tuple]" = OrderedDict()
+def _check_muscle(case: MuscleCase, notices: list[Notice], cache: EngineCache) -> tuple:
+    """Check (and repair) ``case.muscle``, rebinding it on ``case``, a working copy.
 
-
-def _remember(key: tuple, found: list[Notice]) -> None:
-    with _LOCK:
-        _CHECKED[key] = tuple(found)
-        while len(_CHECKED) > 64:
-            _CHECKED.popitem(last=False)
-
-
-def _recall(key: tuple) -> tuple[Notice, ...] | None:
-    with _LOCK:
-        return _CHECKED.get(key)
-
-
-def _check_muscle(case: MuscleCase, notices: list[Notice]) -> None:
-    path = case.muscle_path
+    Returns the content key of the checked muscle, for the locator look-up.
+    """
     if case.muscle is None:
-        raise InputError("there is no muscle mesh", path)
-    key = ("muscle", mesh_key(case.muscle))
-    known = _recall(key)
-    if known is not None:
-        notices.extend(known)
-        return
-    with _LOCK:
-        repaired = _REPAIRED.get(key)
+        raise InputError("there is no muscle mesh", case.muscle_path)
+    key = mesh_key(case.muscle)
+
+    def check():
+        work = replace(case)  # _check_muscle_now rebinds .muscle: only on this throwaway copy
+        found: list[Notice] = []
+        _check_muscle_now(work, found)
+        repaired = work.muscle if work.muscle is not case.muscle else None
+        return repaired, (key if repaired is None else mesh_key(repaired)), tuple(found)
+
+    # The GUI's live mode re-runs after every guide edit on the same muscle;
+    # repairing and checking a real muscle costs far more than hashing it.
+    repaired, checked_key, found = cache.get("check", ("muscle", case.muscle_path, key), check)
+    if any(n.code == "surface-shells" for n in found):
+        # Several shells: which one is the muscle depends on where the guides lie, so the
+        # guides are part of the key (live mode then re-checks only such muscles on guide edits).
+        guides_key = tuple(array_key(np.asarray(g, dtype=float)) for g in case.guides)
+        repaired, checked_key, found = cache.get("check", ("muscle", case.muscle_path, key, guides_key), check)
+    notices.extend(found)
     if repaired is not None:
-        # The same unrepaired mesh again: hand out the repair made last time
-        # (and so the same object, whose locator is already cached).
-        case.muscle = repaired[0]
-        notices.extend(repaired[1])
-        return
-    original = case.muscle
-    start = len(notices)
-    _check_muscle_now(case, notices)
-    if case.muscle is not original:
-        with _LOCK:
-            _REPAIRED[key] = (case.muscle, tuple(notices[start:]))
-            while len(_REPAIRED) > 4:
-                _REPAIRED.popitem(last=False)
-    # Remember the (possibly repaired) mesh with what stays true of it, not the repairs.
-    _remember(("muscle", mesh_key(case.muscle)),
-              [n for n in notices[start:] if n.code in ("muscle-non-manifold", "units-metres")])
+        case.muscle = repaired.copy(deep=True)  # the cache's copy stays as it was made
+    return checked_key
 
 
 def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
-    path = case.muscle_path
-    repaired, found = repair_surface(case.muscle, "muscle", path=path, orient=True)
-    faces = face_array(repaired)
-    boundary, non_manifold = surface_edges(faces)
-    if boundary:
-        raise InputError(f"the muscle is not closed: it has {boundary} open boundary edges (holes); "
-                         f"rays through a hole give wrong thicknesses", path)
-    if repaired is not case.muscle:
-        case.muscle = repaired
-        notices.extend(found)
-    if non_manifold:
-        notices.append(Notice("muscle-non-manifold",
-                              f"the muscle has {non_manifold} non-manifold edges (shared by more than "
-                              f"two triangles); thickness near them may be wrong"))
+    # The guides say which shell is the muscle when there are several (issue 8.11).
+    repaired, found = repair_mesh(case.muscle, "muscle", path=case.muscle_path, kind="muscle",
+                                  anchor_points=case.guides)
+    case.muscle = repaired
+    notices.extend(found)
     diag = _diagonal(repaired.points)
     if diag < METRES_DIAGONAL:
         notices.append(Notice("units-metres",
@@ -511,67 +201,54 @@ def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
 
 
 def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
-    n = len(case.guides)
-    if n < 2:
-        raise InputError(f"at least 2 guide fibres are needed (f0.vtk, f1.vtk, ...); found {n}", case.folder)
+    """Refuse guides that cannot work, drop repeated points (rebinding ``case.guides[i]``), note doubts."""
+    paths = case.guide_paths
+
+    def path_of(i):
+        return paths[i] if i is not None and i < len(paths) else None
+
+    if len(case.guides) < 2:
+        raise InputError(f"at least 2 guide fibres are needed (f0.vtk, f1.vtk, ...); found {len(case.guides)}",
+                         case.folder)
     for i, guide in enumerate(case.guides):
-        path = case.guide_paths[i] if i < len(case.guide_paths) else None
         g = np.asarray(guide, dtype=float)
         if g.ndim != 2 or g.shape[1] != 3:
-            raise InputError(f"guide fibre {i} is not a (k, 3) array of points (shape {g.shape})", path, guide=i)
-        _finite(g, f"guide fibre {i}", path, guide=i)
-        clean = drop_repeats(g)
-        if len(clean) < 2:
-            raise InputError(f"guide fibre {i} has fewer than 2 distinct points ({len(g)} given)", path, guide=i)
-        if len(clean) != len(g):
-            case.guides[i] = clean
-            notices.append(Notice("guide-repeats", f"guide fibre {i}: removed {len(g) - len(clean)} repeated "
-                                                   f"consecutive points", guide=i))
+            raise InputError(f"guide fibre {i} is not a (k, 3) array of points (shape {g.shape})", path_of(i),
+                             guide=i)
+        _finite(g, f"guide fibre {i}", path_of(i), guide=i)
+    for p in count_problems(case.guides):
+        if p.fatal:
+            raise InputError(p.message, path_of(p.guide) if p.guide is not None else case.folder, guide=p.guide)
+        if p.code == "repeats":
+            case.guides[p.guide] = drop_repeats(case.guides[p.guide])
+            notices.append(Notice("guide-repeats", f"guide fibre {p.guide}: removed {len(p.points)} repeated "
+                                                   "consecutive points", guide=p.guide))
     # Two guides on top of each other leave their gap without a cross-spline
     # segment (and the slice without a normal): say which, instead of failing later.
-    scale = max(_diagonal(np.concatenate([np.asarray(g, dtype=float) for g in case.guides])), 1e-300)
-    for i in range(n - 1):
-        a = resample_polyline(np.asarray(case.guides[i], dtype=float), 32)
-        b = resample_polyline(np.asarray(case.guides[i + 1], dtype=float), 32)
-        if np.linalg.norm(a - b, axis=1).max() <= 1e-6 * scale:
-            path = case.guide_paths[i + 1] if i + 1 < len(case.guide_paths) else None
-            raise InputError(f"guide fibres {i} and {i + 1} lie on top of each other; "
-                             "every guide must run on its own path across the surface", path, guide=i + 1)
+    for p in on_top_problems(case.guides):
+        raise InputError(p.message, path_of(p.guide), guide=p.guide)
     # Guides in the wrong frame (RAS vs LPS, mm vs m) end up away from the muscle.
-    lo, hi = np.asarray(case.muscle.bounds, dtype=float).reshape(3, 2).T
-    margin = 0.1 * float(np.linalg.norm(hi - lo))
-    for i, guide in enumerate(case.guides):
-        g = np.asarray(guide, dtype=float)
-        outside = ((g < lo - margin) | (g > hi + margin)).any(axis=1)
-        if outside.any():
-            notices.append(Notice("guide-outside-muscle",
-                                  f"guide fibre {i} has {int(outside.sum())} of {len(g)} points outside the "
-                                  f"muscle's bounding box; is it in the same coordinate frame?", guide=i))
+    for p in outside_box_problems(case.guides, case.muscle.bounds):
+        notices.append(Notice("guide-outside-muscle", p.message, guide=p.guide))
 
 
-def _area_key(area: AttachmentArea, mm: float) -> tuple:
-    outline = b"" if area.outline is None else np.ascontiguousarray(area.outline, dtype=float).tobytes()
-    return ("area", area.side, area.index, mm,
-            None if area.bone is None else mesh_key(area.bone),
-            None if area.area is None else mesh_key(area.area),
-            hashlib.blake2b(outline, digest_size=16).hexdigest())
+def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice],
+                cache: EngineCache) -> None:
+    """Check ``area`` (an entry of ``case.areas``, a working copy), rebinding its outline when snapped."""
+    # The label and index are part of the notices, so part of the key.
+    key = ("area", i, area.label, area.side, mm, mesh_key(area.bone), mesh_key(area.area),
+           None if area.outline is None else array_key(np.asarray(area.outline, dtype=float)))
 
+    def check():
+        work = replace(area)  # _check_area_now rebinds .outline: only on this throwaway copy
+        found: list[Notice] = []
+        _check_area_now(case, i, work, mm, found)
+        return (work.outline if work.outline is not area.outline else None), tuple(found)
 
-def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
-    key = _area_key(area, mm)
-    known = _recall(key)
-    if known is not None:
-        notices.extend(known)
-        return
-    start = len(notices)
-    before = area.outline
-    _check_area_now(case, i, area, mm, notices)
-    if area.outline is before:
-        _remember(key, notices[start:])
-    else:
-        # Repaired (snapped): only the repaired outline is known good; the
-        # original must be repaired again whenever it comes back.
-        _remember(_area_key(area, mm), [])
+    outline, found = cache.get("check", key, check)
+    notices.extend(found)
+    if outline is not None:
+        area.outline = outline.copy()
 
 
 def _check_area_now(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice]) -> None:
@@ -621,50 +298,81 @@ def _check_area_now(case: MuscleCase, i: int, area: AttachmentArea, mm: float, n
         area.outline = clean
 
 
-def check_case(case: MuscleCase) -> list[Notice]:
-    """Check that a case can be decomposed; repair what can be repaired.
+@dataclass
+class CheckedCase:
+    """What :func:`check_case` gives back: the case to decompose, and what was found.
 
-    The case is modified **in place** where it is repaired: ``case.muscle``
-    is replaced by a repaired surface (triangulated, duplicate points merged,
-    largest shell kept) when it needed that, guides lose repeated consecutive
-    points, and an outline's array is replaced by one with its points snapped
-    onto the bone. The arrays given are never written into; the attributes
-    are re-bound to new ones. A case that needs no repair is left untouched,
-    so calling this twice is cheap and the second call reports no repairs.
+    Attributes
+    ----------
+    case : MuscleCase
+        A new case, never the one given. Members that needed no repair are
+        the caller's own objects (shared, not copied); repaired ones are new:
+        the repaired muscle, guides without repeated points, outlines snapped
+        onto their bones. ``case.notices`` is a copy of the given list.
+    notices : list of Notice
+        What was repaired or looks doubtful (not added to ``case.notices``).
+    muscle_key : tuple
+        :func:`~musclegui.core.cache.mesh_key` of ``case.muscle``, so that the
+        locator can be looked up without hashing the muscle again.
+    """
 
-    The notices are returned, not appended to ``case.notices``.
+    case: MuscleCase
+    notices: list[Notice] = field(default_factory=list)
+    muscle_key: tuple = ()
+
+
+def _working_copy(case: MuscleCase) -> MuscleCase:
+    """A new case whose lists are new and whose areas are new objects, sharing every array and mesh."""
+    return replace(case, guides=list(case.guides), areas=[replace(a) for a in case.areas],
+                   guide_paths=list(case.guide_paths), notices=list(case.notices))
+
+
+def check_case(case: MuscleCase, cache: EngineCache | None = None) -> CheckedCase:
+    """Check that a case can be decomposed; repair a copy where it can be repaired.
+
+    The case given is not changed, nor any array or mesh in it: repairs go
+    into the returned :attr:`CheckedCase.case`. Repairs are: a repaired
+    muscle (triangulated, duplicate points merged, largest shell kept,
+    consistently wound) when it needed that; guides without repeated
+    consecutive points; outlines with their points snapped onto the bone.
+    Checking the returned case again finds nothing more to repair.
 
     Parameters
     ----------
     case : MuscleCase
+    cache : EngineCache, optional
+        Keeps the checks of muscles and areas (its ``check`` store) by content,
+        so a re-run on the same meshes does not repair or measure them again.
+        Without one, everything is checked afresh.
 
     Returns
     -------
-    list of Notice
-        What was repaired or looks doubtful.
+    CheckedCase
 
     Raises
     ------
     InputError
         For what cannot work, with ``path`` (and ``guide`` or ``area``) set:
         a missing, empty or open muscle; fewer than 2 guide fibres; a guide
-        with fewer than 2 distinct points; NaN or infinite coordinates
-        anywhere; no area on the START or on the END side; an area with
-        neither an outline nor a cut patch, or an outline without a bone; an
-        outline with fewer than 3 points; an outline not on its bone (a point
-        farther than max(2 mm, 10 % of the outline's bounding-box diagonal)
-        from the bone surface).
+        with fewer than 2 distinct points; two guides on top of each other;
+        NaN or infinite coordinates anywhere; no area on the START or on the
+        END side; an area with neither an outline nor a cut patch, or an
+        outline without a bone; an outline with fewer than 3 points; an
+        outline not on its bone (a point farther than max(2 mm, 10 % of the
+        outline's bounding-box diagonal) from the bone surface).
     """
+    cache = cache if cache is not None else EngineCache()
+    work = _working_copy(case)
     notices: list[Notice] = []
-    _check_muscle(case, notices)
-    _check_guides(case, notices)
+    muscle_key = _check_muscle(work, notices, cache)
+    _check_guides(work, notices)
     for side in (Side.START, Side.END):
-        if not case.areas_on(side):
+        if not work.areas_on(side):
             p = side.prefix
             raise InputError(f"there is no attachment area on the {side.name} side "
-                             f"(files {p}b#.vtk + {p}o#.vtk, or {p}a#.vtk)", case.folder)
+                             f"(files {p}b#.vtk + {p}o#.vtk, or {p}a#.vtk)", work.folder)
     # The 2 mm of the spec means 0.002 for a muscle in metres.
     mm = 1e-3 if any(n.code == "units-metres" for n in notices) else 1.0
-    for i, area in enumerate(case.areas):
-        _check_area(case, i, area, mm, notices)
-    return notices
+    for i, area in enumerate(work.areas):
+        _check_area(work, i, area, mm, notices, cache)
+    return CheckedCase(work, notices, muscle_key)
