@@ -135,7 +135,8 @@ def harmonic_field(points: np.ndarray, faces: np.ndarray, zero: np.ndarray, one:
         # A tiny diagonal shift keeps shells that touch neither set solvable (they come out ~0).
         a = a + 1e-12 * abs(a).max() * coo_matrix((np.ones(len(free)), (np.arange(len(free)),) * 2),
                                                    shape=a.shape).tocsr()
-        u[free] = spsolve(a.tocsc(), rhs)
+        # The matrix is symmetric: a symmetric fill-reducing ordering beats SuperLU's default (COLAMD).
+        u[free] = spsolve(a.tocsc(), rhs, permc_spec="MMD_AT_PLUS_A")
     return np.clip(u, 0.0, 1.0)
 
 
@@ -551,17 +552,17 @@ def suggest_guides(case: MuscleCase, count: int = 5, segments: int = 10,
         top = np.asarray(top, dtype=float).reshape(3)
         if not np.isfinite(top).all() or np.linalg.norm(top) == 0:
             raise InputError(f"the top direction {top.tolist()} is not a direction")
-        paths = _trace(case, surface, start_pts, end_pts, top / np.linalg.norm(top), count, segments)[0]
+        paths = _trace(case, surface, start_pts, end_pts, top / np.linalg.norm(top), count, segments, {})[0]
     else:
         # Both broad faces are candidates. Keep the one whose guides run deep over more of the muscle;
         # where both do, the one the method fills better in a quick trial. On a tie (a box) the face
         # away from the bones wins; it is tried first.
         first = _choose_top(case, np.asarray(surface.points, dtype=float), triangles(surface),
                             np.asarray(surface.point_data["Normals"], dtype=float))
-        tried = []
+        tried, fields = [], {}
         for candidate in (first, -first):
             try:
-                tried.append(_trace(case, surface, start_pts, end_pts, candidate, count, segments))
+                tried.append(_trace(case, surface, start_pts, end_pts, candidate, count, segments, fields))
             except InputError as exc:
                 tried.append(exc)
         good = [t for t in tried if not isinstance(t, InputError)]
@@ -619,7 +620,7 @@ def _trial_score(case: MuscleCase, guides: list[np.ndarray], mm: float) -> float
 
 
 def _trace(case: MuscleCase, surface: pv.PolyData, start_pts: np.ndarray, end_pts: np.ndarray,
-           top: np.ndarray, count: int, segments: int) -> tuple[np.ndarray, float]:
+           top: np.ndarray, count: int, segments: int, fields: dict) -> tuple[np.ndarray, float]:
     """Guide paths over the face that ``top`` looks at, and the fraction of the levels they keep."""
     surface = surface.copy(deep=False)
     points = np.asarray(surface.points, dtype=float)
@@ -634,8 +635,10 @@ def _trace(case: MuscleCase, surface: pv.PolyData, start_pts: np.ndarray, end_pt
     one = np.setdiff1d(one, zero)
     if not len(one):
         raise InputError("the START and END areas touch the same part of the muscle; guides cannot be suggested")
-    surface.point_data["u"] = harmonic_field(points, faces, zero, one)
-    u = surface.point_data["u"]
+    key = (zero.tobytes(), one.tobytes())
+    if key not in fields:  # both faces usually share their anchors: one solve serves both
+        fields[key] = harmonic_field(points, faces, zero, one)
+    surface.point_data["u"] = u = fields[key]
 
     along = end_pts.mean(axis=0) - start_pts.mean(axis=0)
     width_axis = np.cross(top, along)
