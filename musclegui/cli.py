@@ -52,7 +52,7 @@ def _parser():
     p = _Parser(
         prog=PROG,
         usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
-              "[--split-gaps G[,G...]] [-o PATH] [--report PATH.json] [-q]",
+              "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] [-q]",
         description="Decompose a muscle surface into volume-filling fibres (Cholt 2013). DIR is a case folder "
                     "holding m0.vtk (muscle), f0.vtk, f1.vtk, ... (guide fibres), ab#/ao#.vtk and bb#/bo#.vtk "
                     "(bones and outlines of the START and END attachment areas) and optionally aa#/ba#.vtk "
@@ -70,6 +70,10 @@ def _parser():
     p.add_argument("--no-offset", action="store_true", help="do not shift inner-layer fibres at random")
     p.add_argument("--split-gaps", metavar="G[,G...]", help="look for splits between heads only in these "
                    "guide gaps (gap g lies between f<g>.vtk and f<g+1>.vtk); default: every gap")
+    p.add_argument("--auto-guides", metavar="N", help="decompose with N suggested guide fibres instead of "
+                   "f#.vtk (which may be missing); the suggestions are written to DIR/suggested/f#.vtk")
+    p.add_argument("--guide-segments", metavar="K", default="10", help="segments of each suggested guide "
+                   "(default 10)")
     p.add_argument("--no-flip", action="store_true", help="do not test and flip the normals' direction")
     p.add_argument("--force-flip", action="store_true", help="always flip the normals")
     p.add_argument("-o", "--output", metavar="PATH", type=Path, help="fibre file, .vtk (legacy 4.2) or .vtp "
@@ -289,6 +293,35 @@ def _input_paths(case) -> list[Path]:
     return [p for p in paths if p is not None]
 
 
+def _suggest(case, folder: Path, count: int, segments: int):
+    """The case with suggested guides in place of its own, and their files (DIR/suggested/f#.vtk), not yet written."""
+    from dataclasses import replace
+
+    from .core.errors import Notice
+    from .core.suggest import suggest_guides
+
+    guides = suggest_guides(case, count=count, segments=segments)
+    where = folder / "suggested"
+    paths = [where / f"f{i}.vtk" for i in range(count)]
+    replaced = f" in place of the folder's {len(case.guides)}" if case.guides else ""
+    notice = Notice("guides-suggested", f"decomposed with {count} suggested guide fibres{replaced}; they are "
+                                        f"in {where}")
+    return replace(case, guides=guides, guide_paths=paths, notices=[*case.notices, notice])
+
+
+def _write_suggestions(case) -> None:
+    """Write the suggested guides to their files; remove older suggestions of more guides (ours)."""
+    from .core.io import polyline_polydata, write_polydata
+
+    where = case.guide_paths[0].parent
+    where.mkdir(exist_ok=True)
+    for guide, path in zip(case.guides, case.guide_paths):
+        write_polydata(path, polyline_polydata(guide), space=case.space or "LPS")
+    for stale in where.glob("f*.vtk"):
+        if stale.stem[1:].isdigit() and int(stale.stem[1:]) >= len(case.guides):
+            stale.unlink()
+
+
 class _Signals:
     """Ctrl-C and SIGTERM end the program at once: one line, exit 130 or 143.
 
@@ -360,8 +393,15 @@ def _run(argv, signals: _Signals | None) -> int:
     times = folder / "Times.csv"
     _check_targets(folder, output, args.report, [])
 
+    auto = None
+    if args.auto_guides is not None:
+        auto = _whole("--auto-guides", args.auto_guides), _whole("--guide-segments", args.guide_segments)
+        if auto[0] < 2:
+            raise UsageError(f"--auto-guides needs at least 2 guides, got {auto[0]}")
     case = load_case(folder)
     _check_targets(folder, output, args.report, _input_paths(case))
+    if auto is not None:
+        case = _suggest(case, folder, *auto)
     _check_gaps(params, len(case.guides), args.split_gaps)
     # The size of the run, from the parameters and the guides alone: refuse
     # what cannot fit before anything slow happens.
@@ -375,6 +415,9 @@ def _run(argv, signals: _Signals | None) -> int:
     _writable(times, "", append=True)
     for _, target in areas_out:
         _writable(target, "")
+    if auto is not None:
+        for target in case.guide_paths:
+            _writable(target, "--auto-guides")
     _check_space(output, estimate.points)
     folders = {folder, output.parent} | ({args.report.parent} if args.report is not None else set())
     if signals is not None:
@@ -383,6 +426,8 @@ def _run(argv, signals: _Signals | None) -> int:
              *((args.report.stem,) if args.report is not None else ()))
     for f in folders:
         remove_stale_temps(f, stems)
+    if auto is not None:
+        _write_suggestions(case)  # before the run: worth editing even if this run fails
     # Fail on bad input before the engine starts; decompose() checks again, cheaply.
     cache = EngineCache()
     case.notices.extend(check_case(case, cache).notices)
