@@ -1,10 +1,12 @@
 """Stage 1 (thesis 5.2): cut attachment areas out of bones, sample attachment points.
 
-The cut-out follows the thesis's filter: insert the outline points into the
-bone mesh, join them by shortest edge paths (Dijkstra), flood-fill the
-triangles on both sides of that loop and keep the smaller part. When the
-outline does not separate the bone (an open outline, a bone with a hole in
-the area) the outline itself is triangulated instead, as the thesis suggests.
+The thesis cuts along shortest mesh-edge paths between the outline points and
+keeps the smaller side. We keep its flood fill (smaller side wins) but cut
+along the ring itself: the triangles the ring crosses are refined near it and
+clipped at zero of a signed distance to the ring, so the patch boundary follows
+the clicked polyline on any mesh, slivers included (see :func:`_cut`). A hole
+of the bone inside the area is filled for the cut. Only an outline that is not
+closed is triangulated instead, as the thesis suggests.
 """
 
 from __future__ import annotations
@@ -17,10 +19,15 @@ import numpy as np
 import pyvista as pv
 import vtk
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from .errors import InputError, Notice
 from .geometry import _LOCK, mesh_key, triangles, zorder
+from .rings import untangle_outline
+
+__all__ = ["AreaCut", "cut_out_area", "cached_cut_out_area", "sample_attachment_points", "triangle_areas",
+           "untangle_outline"]
 
 
 @dataclass
@@ -56,10 +63,24 @@ def triangle_areas(mesh: pv.PolyData) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), axis=1)
 
 
-def _closest_points(mesh: pv.PolyData, points: np.ndarray):
+def _locator(mesh: pv.PolyData):
     locator = vtk.vtkStaticCellLocator()
     locator.SetDataSet(mesh)
     locator.BuildLocator()
+    return locator
+
+
+def _closest_points(mesh: pv.PolyData, points: np.ndarray):
+    return _closest(_locator(mesh), points)
+
+
+def _closest(locator, points: np.ndarray):
+    """Closest point on the located mesh and its cell, for every point.
+
+    A Python loop over VTK's locator: VTK has no vectorised closest-point
+    query on cells (vtkImplicitPolyDataDistance gives the distance only).
+    """
+    points = np.asarray(points, dtype=float)
     closest = np.empty_like(points)
     cells = np.empty(len(points), dtype=np.int64)
     c = [0.0, 0.0, 0.0]
@@ -69,113 +90,6 @@ def _closest_points(mesh: pv.PolyData, points: np.ndarray):
         closest[k] = c
         cells[k] = int(cell_id)
     return closest, cells
-
-
-def _barycentric(p, a, b, c):
-    v0, v1, v2 = b - a, c - a, p - a
-    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
-    d20, d21 = v2 @ v0, v2 @ v1
-    den = d00 * d11 - d01 * d01
-    if den <= 0:
-        return np.array([1.0, 0.0, 0.0])
-    v = (d11 * d20 - d01 * d21) / den
-    w = (d00 * d21 - d01 * d20) / den
-    return np.array([1.0 - v - w, v, w])
-
-
-def _insert_points(points: np.ndarray, faces: np.ndarray, targets: np.ndarray, cells: np.ndarray):
-    """Insert each target into the mesh by splitting its triangle into three.
-
-    Returns the new points, faces and the vertex index of every target. A
-    target within a hair of an existing vertex reuses that vertex. Several
-    targets may fall in one original triangle: each then goes into whichever
-    of that triangle's pieces contains it best.
-    """
-    coords = list(points)
-    all_faces = list(faces)
-    pieces: dict[int, list[int]] = {}  # original face -> the faces it has been split into
-    scale = np.linalg.norm(points.max(0) - points.min(0)) if len(points) else 1.0
-    eps = 1e-9 * scale
-    vertex_of = np.empty(len(targets), dtype=np.int64)
-    for k, (q, cell) in enumerate(zip(targets, cells)):
-        group = pieces.setdefault(int(cell), [int(cell)])
-        best = max(group, key=lambda f: _barycentric(q, *(coords[i] for i in all_faces[f])).min())
-        tri = all_faces[best]
-        dists = [np.linalg.norm(q - coords[i]) for i in tri]
-        if min(dists) <= eps:
-            vertex_of[k] = tri[int(np.argmin(dists))]
-            continue
-        v = len(coords)
-        coords.append(q)
-        a, b, c = tri
-        all_faces[best] = np.array([a, b, v])
-        all_faces.append(np.array([b, c, v]))
-        all_faces.append(np.array([c, a, v]))
-        group.extend([len(all_faces) - 2, len(all_faces) - 1])
-        vertex_of[k] = v
-    return np.asarray(coords, dtype=float), np.asarray(all_faces, dtype=np.int64), vertex_of
-
-
-def _edge_graph(points: np.ndarray, faces: np.ndarray):
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    e = np.unique(e, axis=0)
-    w = np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)
-    w = np.maximum(w, 1e-12)  # zero-length edges from inserted points must stay edges
-    n = len(points)
-    graph = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
-    return graph
-
-
-def _loop_edges(graph, ring: np.ndarray) -> set[tuple[int, int]]:
-    """Edges of the closed shortest-path loop through the ring vertices."""
-    sources = np.unique(ring)
-    _, pred = dijkstra(graph, directed=False, indices=sources, return_predecessors=True)
-    row_of = {int(s): r for r, s in enumerate(sources)}
-    edges: set[tuple[int, int]] = set()
-    k = len(ring)
-    for i in range(k):
-        a, b = int(ring[i]), int(ring[(i + 1) % k])
-        if a == b:
-            continue
-        row = pred[row_of[a]]
-        v = b
-        steps = 0
-        while v != a:
-            u = int(row[v])
-            if u < 0:
-                raise _CutFailed("the bone's surface does not connect two outline points")
-            edges.add((min(u, v), max(u, v)))
-            v = u
-            steps += 1
-            if steps > len(row):
-                raise _CutFailed("shortest path did not terminate")
-    return edges
-
-
-class _CutFailed(Exception):
-    pass
-
-
-def _face_components(faces: np.ndarray, barrier: set[tuple[int, int]]):
-    """Label triangles connected through edges that are not in ``barrier``."""
-    t = len(faces)
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    owner = np.tile(np.arange(t), 3)
-    n = int(faces.max()) + 1
-    key = e[:, 0] * n + e[:, 1]
-    order = np.argsort(key, kind="stable")
-    key, owner, e = key[order], owner[order], e[order]
-    same = key[1:] == key[:-1]
-    if barrier:
-        bar = np.array(sorted(barrier), dtype=np.int64)
-        bar_keys = bar[:, 0] * n + bar[:, 1]
-        blocked = np.isin(key[1:], bar_keys)
-        same &= ~blocked
-    a, b = owner[:-1][same], owner[1:][same]
-    adj = coo_matrix((np.ones(len(a)), (a, b)), shape=(t, t))
-    return connected_components(adj, directed=False)
 
 
 def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.PolyData:
@@ -225,71 +139,271 @@ def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.Po
     return patch.clean()
 
 
-def _plane_coords(outline: np.ndarray) -> np.ndarray:
-    centre = outline.mean(axis=0)
-    _, _, vt = np.linalg.svd(outline - centre)
-    return (outline - centre) @ vt[:2].T
+# The soup near the ring is refined until its edges are at most perimeter / this:
+# the clipped boundary then stays within a small fraction of that of the ring at
+# the ring's corners (it is exact along straight stretches of the ring).
+_RING_DIVISIONS = 100
+# The cut first works on the triangles within this many ring-box diagonals of the ring.
+_CROP_MARGIN = 0.5
+# Rounds of filling gaps between ring samples that fall in non-neighbouring triangles.
+_GAP_ROUNDS = 12
 
 
-def _first_crossing(uv: np.ndarray) -> tuple[int, int] | None:
-    """The first pair of non-adjacent edges of a closed 2D polygon that cross, or None."""
-    k = len(uv)
-    a, b = uv, np.roll(uv, -1, axis=0)
-    i, j = np.triu_indices(k, 2)
-    keep = ~((i == 0) & (j == k - 1))  # the closing edge touches the first one
-    i, j = i[keep], j[keep]
-
-    def orient(p, q, r):
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
-
-    d1, d2 = orient(a[i], b[i], a[j]), orient(a[i], b[i], b[j])
-    d3, d4 = orient(a[j], b[j], a[i]), orient(a[j], b[j], b[i])
-    cross = (d1 * d2 < 0) & (d3 * d4 < 0)
-    if not cross.any():
-        return None
-    n = int(np.argmax(cross))
-    return int(i[n]), int(j[n])
+def _face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    n = np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
-def untangle_outline(outline: np.ndarray, label: str = "outline") -> tuple[np.ndarray, list[Notice]]:
-    """Make an outline a simple ring: reorder points that were clicked out of order.
+def _ring_at(ring: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Points on the closed polyline ``ring`` at parameters ``tau`` (segment index + fraction)."""
+    k = len(ring)
+    i = np.floor(tau).astype(np.int64) % k
+    f = (tau - np.floor(tau))[:, None]
+    return ring[i] + f * (ring[(i + 1) % k] - ring[i])
 
-    A ring that crosses itself cannot be cut or triangulated (VTK's Delaunay
-    filter aborts the whole process on such a boundary). Points out of order
-    are sorted by angle around their centre; if the ring still crosses itself
-    (a strongly non-convex outline), its convex hull is used.
 
-    Returns
-    -------
-    outline : (k, 3) ndarray
-        The input itself when it was a simple ring.
-    notices : list of Notice
+def _shares_edge(fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    return (fa[:, :, None] == fb[:, None, :]).sum(axis=(1, 2)) >= 2
+
+
+def _ring_samples(locator, faces: np.ndarray, ring: np.ndarray, step: float):
+    """Dense samples of the ring moved onto the bone, and the triangle of each.
+
+    Consecutive samples end up in the same triangle or in two triangles sharing
+    an edge (gaps are halved until they do, up to ``_GAP_ROUNDS`` times), so
+    the triangles they fall in form a closed strip along the ring whatever the
+    triangles' shape: thin slivers cannot be jumped over.
     """
-    uv = _plane_coords(outline)
-    hit = _first_crossing(uv)
-    if hit is None:
-        return outline, []
-    i, j = hit
-    centre = uv.mean(axis=0)
-    order = np.argsort(np.arctan2(uv[:, 1] - centre[1], uv[:, 0] - centre[0]), kind="stable")
-    fixed = outline[order]
-    how = "sorted its points by angle around their centre"
-    if _first_crossing(uv[order]) is not None:
-        from scipy.spatial import ConvexHull
+    k = len(ring)
+    seg = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)
+    n = np.maximum(np.ceil(seg / step).astype(np.int64), 1)
+    tau = np.repeat(np.arange(k), n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+    pos, cells = _closest(locator, _ring_at(ring, tau))
+    for _ in range(_GAP_ROUNDS):
+        nxt = np.roll(cells, -1)
+        ok = (cells == nxt) | _shares_edge(faces[cells], faces[nxt])
+        if ok.all():
+            break
+        bad = np.flatnonzero(~ok)
+        t2 = np.roll(tau, -1)
+        t2[-1] += k
+        mid = ((tau[bad] + t2[bad]) / 2) % k
+        p_mid, c_mid = _closest(locator, _ring_at(ring, mid))
+        tau = np.concatenate([tau, mid])
+        order = np.argsort(tau, kind="stable")
+        tau, pos, cells = tau[order], np.concatenate([pos, p_mid])[order], np.concatenate([cells, c_mid])[order]
+    return pos, cells
 
-        fixed = outline[ConvexHull(uv).vertices]
-        how = "used the convex hull of its points"
-    return fixed, [Notice("outline-untangled",
-                          f"{label}: the outline crosses itself (between its points {i}-{i + 1} and {j}-{(j + 1) % len(uv)}); "
-                          f"{how}, check the order of its points")]
+
+def _refine_near(tris: np.ndarray, tree: cKDTree, size: float, max_rounds: int = 48) -> np.ndarray:
+    """Bisect the longest edge of every triangle near the ring until it is at most ``size``.
+
+    Works on a triangle soup, so it need not keep the mesh conforming: only
+    the triangles the ring passes near are split, and a sliver much longer
+    than the ring costs splits along the ring only. Hand-written because VTK's
+    subdivision filters refine whole triangles (a sliver 100 times the ring's
+    size would become millions of triangles) and take no region.
+    """
+    done = []
+    for _ in range(max_rounds):
+        lens = np.linalg.norm(tris[:, [1, 2, 0]] - tris, axis=2)  # edge i runs from vertex i to i+1
+        centre = tris.mean(axis=1)
+        radius = np.linalg.norm(tris - centre[:, None], axis=2).max(axis=1)
+        dist, _ = tree.query(centre)
+        split = (lens.max(axis=1) > size) & (dist < radius + size)
+        if not split.any():
+            break
+        done.append(tris[~split])
+        t = tris[split]
+        roll = (np.argmax(lens[split], axis=1)[:, None] + np.arange(3)) % 3
+        t = np.take_along_axis(t, roll[:, :, None], axis=1)  # longest edge is now 0 -> 1
+        mid = 0.5 * (t[:, 0] + t[:, 1])
+        tris = np.concatenate([np.stack([t[:, 0], mid, t[:, 2]], axis=1), np.stack([mid, t[:, 1], t[:, 2]], axis=1)])
+    return np.concatenate(done + [tris])
 
 
-def _planar_area(outline: np.ndarray) -> float:
-    centre = outline.mean(axis=0)
-    _, _, vt = np.linalg.svd(outline - centre)
-    uv = (outline - centre) @ vt[:2].T
-    x, y = uv[:, 0], uv[:, 1]
-    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+def _clip_below_zero(tris: np.ndarray, values: np.ndarray) -> pv.PolyData:
+    """The part of a triangle soup where the per-vertex ``values`` are negative (vtkClipPolyData)."""
+    m = len(tris)
+    soup = pv.PolyData(tris.reshape(-1, 3), faces=np.column_stack([np.full(m, 3), np.arange(3 * m).reshape(-1, 3)]).ravel())
+    soup.point_data.set_scalars(np.asarray(values, dtype=float), "side")
+    clip = vtk.vtkClipPolyData()
+    clip.SetInputData(soup)
+    clip.SetValue(0.0)
+    clip.InsideOutOn()
+    clip.Update()
+    return pv.wrap(clip.GetOutput())
+
+
+def _boundary_loops(edges: np.ndarray, n_points: int):
+    """Label each boundary edge with the loop (connected chain of edges) it belongs to."""
+    used, inv = np.unique(edges.ravel(), return_inverse=True)
+    inv = inv.reshape(-1, 2)
+    adj = coo_matrix((np.ones(len(inv)), (inv[:, 0], inv[:, 1])), shape=(len(used), len(used)))
+    n, lab = connected_components(adj, directed=False)
+    return n, lab[inv[:, 0]]
+
+
+def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyData, list[Notice]]:
+    """Cut the area bounded by ``outline`` out of ``bone``; the patch boundary follows the ring.
+
+    1. The ring is sampled densely on the bone; the triangles it passes
+       through, and their neighbours, form a closed strip (the band).
+    2. The triangles off the band fall into connected parts; the parts on
+       the far side of the band from the rest of the bone (the smaller side,
+       as in the thesis) are inside and kept whole.
+    3. Holes of the bone inside the area are filled (fan triangles).
+    4. The band is refined near the ring and clipped at zero of a signed
+       distance to the ring, measured in the bone's tangent plane; the
+       triangles that face away from the ring's surface count as outside.
+
+    The work is done on the triangles near the ring; only when the inside
+    reaches beyond them (a ring around a bone's end) is the whole bone used.
+    """
+    tri = bone if bone.is_all_triangles else bone.triangulate()
+    points = np.asarray(tri.points, dtype=float)
+    faces = triangles(tri)
+    if not len(faces):
+        raise _CutFailed("the bone has no triangles")
+    perimeter = float(np.linalg.norm(np.roll(outline, -1, axis=0) - outline, axis=1).sum())
+    lo, hi = outline.min(axis=0), outline.max(axis=0)
+    margin = _CROP_MARGIN * float(np.linalg.norm(hi - lo)) + 2.0 * perimeter / _RING_DIVISIONS
+    corners = points[faces]
+    crop = np.all(corners.max(axis=1) >= lo - margin, axis=1) & np.all(corners.min(axis=1) <= hi + margin, axis=1)
+    if crop.any() and not crop.all():
+        done = _cut_region(points, faces, crop, outline, perimeter, margin, label)
+        if done is not None:
+            return done
+    return _cut_region(points, faces, np.ones(len(faces), dtype=bool), outline, perimeter, np.inf, label)
+
+
+def _cut_region(points, faces, crop, outline, perimeter, margin, label):
+    """:func:`_cut` on the triangles ``crop``; None when the answer needs the whole bone."""
+    partial = not crop.all()
+    F = faces[crop]
+    nf, npts = len(F), len(points)
+    outer = np.zeros(npts, dtype=bool)  # vertices on the crop's cut, where the rest of the bone goes on
+    if partial:
+        outer[faces[~crop]] = True
+    region = pv.PolyData(points, faces=np.column_stack([np.full(nf, 3), F]).ravel())
+    locator = _locator(region)
+    ring, _ = _closest(locator, outline)
+    if partial and np.linalg.norm(ring - outline, axis=1).max() > 0.5 * margin:
+        return None  # the outline is far from the bone: its closest points may lie outside the crop
+    size = perimeter / _RING_DIVISIONS
+    edge = float(np.median(np.linalg.norm(points[F[:, 0]] - points[F[:, 1]], axis=1)))
+    step = max(min(size, 0.5 * edge), perimeter / 20000.0)
+    samples, cells = _ring_samples(locator, F, ring, step)
+
+    # 1. The band: the triangles the ring passes through and their neighbours.
+    touched = np.zeros(npts, dtype=bool)
+    touched[F[np.unique(cells)]] = True
+    band = touched[F].any(axis=1)
+
+    # 2. Parts of the rest, connected through edges off the band.
+    e_dir = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    e = np.sort(e_dir, axis=1)
+    owner = np.tile(np.arange(nf), 3)
+    key = e[:, 0] * npts + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, owner, e, e_dir = key[order], owner[order], e[order], e_dir[order]
+    same = key[1:] == key[:-1]
+    a, b = owner[:-1][same], owner[1:][same]
+    off = ~band[a] & ~band[b]
+    n_comp, labels = connected_components(coo_matrix((np.ones(off.sum()), (a[off], b[off])), shape=(nf, nf)),
+                                          directed=False)
+    mixed = band[a] != band[b]
+    touching = np.unique(labels[np.where(band[a], b, a)[mixed]])
+    areas = 0.5 * np.linalg.norm(np.cross(points[F[:, 1]] - points[F[:, 0]], points[F[:, 2]] - points[F[:, 0]]), axis=1)
+    comp_area = np.bincount(labels, weights=areas, minlength=n_comp)
+    reach = np.zeros(n_comp, dtype=bool)
+    if partial:
+        reach[labels[outer[F].any(axis=1) & ~band]] = True
+    if partial and reach[touching].all():
+        return None  # both sides of the ring go on beyond the crop: decide on the whole bone
+    if reach[touching].any():
+        inside = touching[~reach[touching]]
+    elif len(touching) >= 2:
+        inside = np.setdiff1d(touching, [touching[np.argmax(comp_area[touching])]])
+    else:
+        inside = touching[:0]  # the area lies within the band
+    kept = np.isin(labels, inside) & ~band
+
+    # 3. Holes of the bone inside the area (all their edges on kept or band triangles).
+    notices: list[Notice] = []
+    fills = np.empty((0, 3, 3))
+    single = np.ones(len(key), dtype=bool)
+    single[1:] &= ~same
+    single[:-1] &= ~same
+    single &= ~outer[e].any(axis=1)
+    if single.any():
+        n_loops, loop = _boundary_loops(e[single], npts)
+        own = owner[single]
+        ok_edge = kept[own] | band[own]
+        ok_loop = np.bincount(loop, weights=~ok_edge, minlength=n_loops) == 0
+        fill = ok_loop[loop]
+        if fill.any():
+            d = e_dir[single][fill]
+            lp = loop[fill]
+            count = np.bincount(lp, minlength=n_loops)
+            centre = np.column_stack([np.bincount(lp, weights=points[d[:, 0], c], minlength=n_loops)
+                                      for c in range(3)]) / np.maximum(count, 1)[:, None]
+            # Reversed edge + loop centre: the fan is wound like the triangles around it.
+            fills = np.stack([points[d[:, 1]], points[d[:, 0]], centre[lp]], axis=1)
+            fan_area = 0.5 * np.linalg.norm(np.cross(fills[:, 1] - fills[:, 0], fills[:, 2] - fills[:, 0]), axis=1)
+            for h in np.flatnonzero(count):
+                x, y, z = centre[h]
+                notices.append(Notice("area-hole-filled",
+                                      f"{label}: the bone has a hole of {count[h]} edges inside the area around "
+                                      f"({x:.1f}, {y:.1f}, {z:.1f}); it was filled for the cut "
+                                      f"({fan_area[lp == h].sum():.3g} of surface)"))
+
+    # 4. The signed distance to the ring, in the bone's tangent plane at the ring.
+    normal = _face_normals(points, F[cells])
+    tangent = np.roll(samples, -1, axis=0) - np.roll(samples, 1, axis=0)
+    side = np.cross(tangent, normal)  # points to the right of the ring seen from outside the bone
+    side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-300)
+    tree = cKDTree(samples)
+
+    def signed(p):
+        _, j = tree.query(p)
+        return np.einsum("ij,ij->i", p - samples[j], side[j]), j
+
+    inner = np.zeros(npts, dtype=bool)  # vertices between the kept part and the band
+    inner[F[kept]] = True
+    on_band = np.zeros(npts, dtype=bool)
+    on_band[F[band]] = True
+    inner &= on_band
+    vote = 0.0
+    if inner.any():
+        vote = float(np.sign(signed(points[inner])[0]).sum())
+    if vote == 0.0:  # no inside part off the band: a ring seen counter-clockwise from outside encloses its left
+        swept = np.cross(samples, np.roll(samples, -1, axis=0)).sum(axis=0)
+        vote = -1.0 if swept @ normal.sum(axis=0) > 0 else 1.0
+    inside_sign = -np.sign(vote)
+
+    soup = _refine_near(np.concatenate([points[F[band]], fills]), tree, perimeter / _RING_DIVISIONS)
+    flat = soup.reshape(-1, 3)
+    value, j = signed(flat)
+    value *= inside_sign
+    tri_normal = np.repeat(_face_normals(flat, np.arange(len(flat)).reshape(-1, 3)), 3, axis=0)
+    away = np.einsum("ij,ij->i", tri_normal, normal[j]) < 0.0
+    value[away] = np.abs(value[away]) + perimeter  # another face of the bone, not the area
+    rim = _clip_below_zero(soup, value)
+
+    whole = F[kept]
+    used, inv = np.unique(whole, return_inverse=True)
+    rim_faces = triangles(rim) + len(used) if rim.n_cells else np.empty((0, 3), dtype=np.int64)
+    all_points = np.vstack([points[used], np.asarray(rim.points, dtype=float).reshape(-1, 3)])
+    all_faces = np.vstack([inv.reshape(-1, 3), rim_faces])
+    if not len(all_faces):
+        raise _CutFailed("the ring encloses no part of the bone")
+    patch = pv.PolyData(all_points, faces=np.column_stack([np.full(len(all_faces), 3), all_faces]).ravel())
+    return patch, notices
+
+
+class _CutFailed(Exception):
+    pass
 
 
 def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "outline") -> AreaCut:
@@ -300,16 +414,18 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
     bone : pyvista.PolyData or None
         Bone surface. ``None`` triangulates the outline directly.
     outline : (k, 3) array
-        Ordered ring of points on the bone (implicitly closed; a repeated
-        first point at the end is ignored).
+        Ring of points on the bone (implicitly closed; a repeated first point
+        at the end is ignored). Points out of order along the ring are put
+        in order along the bone's surface, with a notice.
     label : str
         Name used in notices, e.g. the outline's file name.
 
     Returns
     -------
     AreaCut
-        The patch; ``fallback`` is True when the outline had to be
-        triangulated, and ``reason`` says why.
+        The patch, whose boundary follows the ring; ``fallback`` is True when
+        the outline had to be triangulated instead (no bone, or an outline
+        that is not closed), and ``reason`` says why.
     """
     outline = np.asarray(outline, dtype=float).reshape(-1, 3)
     if len(outline) > 3 and np.allclose(outline[0], outline[-1]):
@@ -338,55 +454,16 @@ def _cut_or_fall_back(bone: pv.PolyData | None, outline: np.ndarray, label: str)
         return AreaCut(mesh, True, reason, [Notice(
             "area-fallback", f"{label}: {reason}; the outline itself was triangulated as the area instead")])
     try:
-        mesh = _cut(bone, outline)
-        spanned = _planar_area(outline)
-        got = float(triangle_areas(mesh).sum())
-        # A cut far larger or smaller than the ring spans means the loop leaked
-        # (an open outline, a hole in the bone) or collapsed.
-        if spanned > 0 and not (0.2 <= got / spanned <= 5.0):
-            raise _CutFailed(f"the cut area ({got:.3g}) is {got / spanned:.2g} times the area the outline spans ({spanned:.3g})")
-        return AreaCut(mesh)
+        mesh, notices = _cut(bone, outline, label)
+        return AreaCut(mesh, notices=notices)
     except _CutFailed as exc:
+        # Not expected for a closed ring on a bone (there is no known case);
+        # kept so that a surprise still gives an area and says so.
         reason = str(exc)
         mesh = _triangulate_outline(outline, bone)
         return AreaCut(mesh, True, reason, [Notice(
             "area-fallback", f"{label}: could not cut the area out of the bone ({reason}); "
             "the outline itself was triangulated as the area instead")])
-
-
-def _cut(bone: pv.PolyData, outline: np.ndarray) -> pv.PolyData:
-    bone = bone.triangulate() if not bone.is_all_triangles else bone
-    points = np.asarray(bone.points, dtype=float)
-    faces = triangles(bone)
-    closest, cells = _closest_points(bone, outline)
-    points, faces, ring = _insert_points(points, faces, closest, cells)
-    graph = _edge_graph(points, faces)
-    barrier = _loop_edges(graph, ring)
-    if len(barrier) < 3:
-        raise _CutFailed("the outline collapses to fewer than three mesh edges")
-    n_comp, labels = _face_components(faces, barrier)
-    p = points
-    areas = 0.5 * np.linalg.norm(np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), axis=1)
-    # Only the components that touch the loop matter: other shells of the bone do not.
-    loop_vertices = np.unique(np.array(sorted(barrier)).ravel())
-    touching = np.unique(labels[np.isin(faces, loop_vertices).any(axis=1)])
-    if len(touching) < 2:
-        raise _CutFailed("the outline does not split the bone into two parts "
-                         "(it may be open, or the bone has a hole inside the area)")
-    comp_area = np.bincount(labels, weights=areas, minlength=n_comp)
-    outside = touching[np.argmax(comp_area[touching])]
-    inside = np.setdiff1d(touching, [outside])
-    keep = np.isin(labels, inside)
-    sub = faces[keep]
-    # Boundary edges of the patch that are not on the loop mean a hole in the bone inside the area.
-    e = np.sort(np.concatenate([sub[:, [0, 1]], sub[:, [1, 2]], sub[:, [2, 0]]]), axis=1)
-    uniq, counts = np.unique(e, axis=0, return_counts=True)
-    open_edges = {tuple(x) for x in uniq[counts == 1].tolist()} - barrier
-    if open_edges:
-        raise _CutFailed(f"the bone has a hole inside the area ({len(open_edges)} open edges)")
-    used, inverse = np.unique(sub, return_inverse=True)
-    cells_out = np.column_stack([np.full(len(sub), 3), inverse.reshape(-1, 3)]).ravel()
-    return pv.PolyData(points[used], faces=cells_out)
 
 
 _AREA_CACHE: "OrderedDict[str, AreaCut]" = OrderedDict()
