@@ -142,7 +142,11 @@ def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.Po
 # The soup near the ring is refined until its edges are at most perimeter / this:
 # the clipped boundary then stays within a small fraction of that of the ring at
 # the ring's corners (it is exact along straight stretches of the ring).
-_RING_DIVISIONS = 100
+_RING_DIVISIONS = 60
+# At a ring corner turning by t radians the clip rounds the corner off by about
+# the triangle size times t: triangles there are refined until that is at most
+# this fraction of the size above.
+_CORNER_TOLERANCE = 1.0 / 8.0
 # The cut first works on the triangles within this many ring-box diagonals of the ring.
 _CROP_MARGIN = 0.5
 # Rounds of filling gaps between ring samples that fall in non-neighbouring triangles.
@@ -151,6 +155,11 @@ _GAP_ROUNDS = 12
 
 def _face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     n = np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def _soup_normals(tris: np.ndarray) -> np.ndarray:
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
@@ -195,22 +204,31 @@ def _ring_samples(locator, faces: np.ndarray, ring: np.ndarray, step: float):
     return pos, cells
 
 
-def _refine_near(tris: np.ndarray, tree: cKDTree, size: float, max_rounds: int = 48) -> np.ndarray:
+def _refine_near(tris: np.ndarray, tree: cKDTree, size: float, corners: cKDTree | None = None,
+                 corner_size: np.ndarray | None = None, max_rounds: int = 64) -> np.ndarray:
     """Bisect the longest edge of every triangle near the ring until it is at most ``size``.
 
-    Works on a triangle soup, so it need not keep the mesh conforming: only
-    the triangles the ring passes near are split, and a sliver much longer
-    than the ring costs splits along the ring only. Hand-written because VTK's
-    subdivision filters refine whole triangles (a sliver 100 times the ring's
-    size would become millions of triangles) and take no region.
+    Near the ring's ``corners`` the triangles are refined further, to
+    ``corner_size`` (one per corner): the signed distance has a kink there
+    that linear interpolation over a triangle rounds off by about the
+    triangle's size times the turn. Works on a triangle soup, so it need not keep the mesh
+    conforming: only the triangles the ring passes near are split, and a
+    sliver much longer than the ring costs splits along the ring only.
+    Hand-written because VTK's subdivision filters refine whole triangles
+    (a sliver 100 times the ring's size would become millions of triangles)
+    and take no region.
     """
     done = []
     for _ in range(max_rounds):
         lens = np.linalg.norm(tris[:, [1, 2, 0]] - tris, axis=2)  # edge i runs from vertex i to i+1
+        longest = lens.max(axis=1)
         centre = tris.mean(axis=1)
         radius = np.linalg.norm(tris - centre[:, None], axis=2).max(axis=1)
         dist, _ = tree.query(centre)
-        split = (lens.max(axis=1) > size) & (dist < radius + size)
+        split = (longest > size) & (dist < radius + size)
+        if corners is not None:
+            d_corner, which = corners.query(centre)
+            split |= (longest > corner_size[which]) & (d_corner < radius + corner_size[which])
         if not split.any():
             break
         done.append(tris[~split])
@@ -244,6 +262,55 @@ def _boundary_loops(edges: np.ndarray, n_points: int):
     return n, lab[inv[:, 0]]
 
 
+def _signed_distance(samples: np.ndarray, normal: np.ndarray):
+    """A function giving, for points near the ring, their signed distance to it in the bone's tangent plane.
+
+    ``samples`` is the ring on the bone (closed polyline), ``normal`` the
+    bone's normal at each sample. The distance is to the closest of the two
+    ring segments at the nearest sample; its sign comes from that segment's
+    side (or from the average of both sides when the closest point is the
+    sample itself, the pseudo-normal that makes the sign exact at corners).
+    Positive is to the right of the ring seen from outside the bone. The
+    normal component is dropped so that a ring lying a little off a curved
+    bone still has its zero on the bone.
+
+    Returns
+    -------
+    signed : callable
+        ``signed(points) -> (values, nearest sample index)``.
+    tree : scipy.spatial.cKDTree
+        The samples' tree.
+    """
+    m = len(samples)
+    nxt = np.roll(samples, -1, axis=0)
+    seg_side = np.cross(nxt - samples, 0.5 * (normal + np.roll(normal, -1, axis=0)))
+    seg_side /= np.maximum(np.linalg.norm(seg_side, axis=1, keepdims=True), 1e-300)
+    vert_side = seg_side + np.roll(seg_side, 1, axis=0)
+    vert_side /= np.maximum(np.linalg.norm(vert_side, axis=1, keepdims=True), 1e-300)
+    tree = cKDTree(samples)
+
+    def signed(p):
+        _, j = tree.query(p)
+        best = np.full(len(p), np.inf)
+        value = np.zeros(len(p))
+        for s in ((j - 1) % m, j):  # the segments ending and starting at sample j
+            a, b = samples[s], nxt[s]
+            d = b - a
+            t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+            off = p - (a + t[:, None] * d)
+            off -= np.einsum("ij,ij->i", off, normal[j])[:, None] * normal[j]
+            dist = np.linalg.norm(off, axis=1)
+            at_vertex = (t <= 0.0) | (t >= 1.0)
+            side = np.where(at_vertex[:, None], vert_side[np.where(t <= 0.0, s, (s + 1) % m)], seg_side[s])
+            sign = np.where(np.einsum("ij,ij->i", off, side) >= 0.0, 1.0, -1.0)
+            closer = dist < best
+            best = np.where(closer, dist, best)
+            value = np.where(closer, sign * dist, value)
+        return value, j
+
+    return signed, tree
+
+
 def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyData, list[Notice]]:
     """Cut the area bounded by ``outline`` out of ``bone``; the patch boundary follows the ring.
 
@@ -268,8 +335,11 @@ def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyDat
     perimeter = float(np.linalg.norm(np.roll(outline, -1, axis=0) - outline, axis=1).sum())
     lo, hi = outline.min(axis=0), outline.max(axis=0)
     margin = _CROP_MARGIN * float(np.linalg.norm(hi - lo)) + 2.0 * perimeter / _RING_DIVISIONS
-    corners = points[faces]
-    crop = np.all(corners.max(axis=1) >= lo - margin, axis=1) & np.all(corners.min(axis=1) <= hi + margin, axis=1)
+    a, b, c = (np.take(points, faces[:, i], axis=0) for i in range(3))  # take: 5x faster than fancy indexing
+    # Triangles whose boxes meet the ring's box grown by the margin (elementwise
+    # min/max: three times faster than reducing a (T, 3, 3) array).
+    near = (np.maximum(np.maximum(a, b), c) >= lo - margin) & (np.minimum(np.minimum(a, b), c) <= hi + margin)
+    crop = near[:, 0] & near[:, 1] & near[:, 2]
     if crop.any() and not crop.all():
         done = _cut_region(points, faces, crop, outline, perimeter, margin, label)
         if done is not None:
@@ -319,9 +389,9 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     reach = np.zeros(n_comp, dtype=bool)
     if partial:
         reach[labels[outer[F].any(axis=1) & ~band]] = True
-    if partial and reach[touching].all():
+    if partial and len(touching) >= 2 and reach[touching].all():
         return None  # both sides of the ring go on beyond the crop: decide on the whole bone
-    if reach[touching].any():
+    if len(touching) >= 2 and reach[touching].any():
         inside = touching[~reach[touching]]
     elif len(touching) >= 2:
         inside = np.setdiff1d(touching, [touching[np.argmax(comp_area[touching])]])
@@ -360,15 +430,7 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
 
     # 4. The signed distance to the ring, in the bone's tangent plane at the ring.
     normal = _face_normals(points, F[cells])
-    tangent = np.roll(samples, -1, axis=0) - np.roll(samples, 1, axis=0)
-    side = np.cross(tangent, normal)  # points to the right of the ring seen from outside the bone
-    side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-300)
-    tree = cKDTree(samples)
-
-    def signed(p):
-        _, j = tree.query(p)
-        return np.einsum("ij,ij->i", p - samples[j], side[j]), j
-
+    signed, tree = _signed_distance(samples, normal)
     inner = np.zeros(npts, dtype=bool)  # vertices between the kept part and the band
     inner[F[kept]] = True
     on_band = np.zeros(npts, dtype=bool)
@@ -382,20 +444,35 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
         vote = -1.0 if swept @ normal.sum(axis=0) > 0 else 1.0
     inside_sign = -np.sign(vote)
 
-    soup = _refine_near(np.concatenate([points[F[band]], fills]), tree, perimeter / _RING_DIVISIONS)
-    flat = soup.reshape(-1, 3)
+    seg = np.roll(ring, -1, axis=0) - ring
+    seg /= np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-300)
+    turn = np.arccos(np.clip(np.einsum("ij,ij->i", seg, np.roll(seg, 1, axis=0)), -1.0, 1.0))
+    corner_size = size * _CORNER_TOLERANCE / np.maximum(turn, 1e-12)
+    sharp = corner_size < size
+    soup = _refine_near(np.concatenate([points[F[band]], fills]), tree, size,
+                        cKDTree(ring[sharp]) if sharp.any() else None, corner_size[sharp])
+    # Only the soup triangles the ring may pass through are clipped; the others
+    # are wholly on one side, told by their centre.
+    centre = soup.mean(axis=1)
+    reach = np.linalg.norm(soup - centre[:, None], axis=2).max(axis=1)
+    crossing = tree.query(centre)[0] <= reach + step
+    value, j = signed(centre[~crossing])
+    facing = np.einsum("ij,ij->i", _soup_normals(soup[~crossing]), normal[j]) >= 0.0
+    whole_soup = soup[~crossing][(inside_sign * value < 0.0) & facing]
+    near = soup[crossing]
+    flat = near.reshape(-1, 3)
     value, j = signed(flat)
     value *= inside_sign
-    tri_normal = np.repeat(_face_normals(flat, np.arange(len(flat)).reshape(-1, 3)), 3, axis=0)
-    away = np.einsum("ij,ij->i", tri_normal, normal[j]) < 0.0
+    away = np.einsum("ij,ij->i", np.repeat(_soup_normals(near), 3, axis=0), normal[j]) < 0.0
     value[away] = np.abs(value[away]) + perimeter  # another face of the bone, not the area
-    rim = _clip_below_zero(soup, value)
+    rim = _clip_below_zero(near, value) if len(near) else pv.PolyData()
 
     whole = F[kept]
     used, inv = np.unique(whole, return_inverse=True)
-    rim_faces = triangles(rim) + len(used) if rim.n_cells else np.empty((0, 3), dtype=np.int64)
-    all_points = np.vstack([points[used], np.asarray(rim.points, dtype=float).reshape(-1, 3)])
-    all_faces = np.vstack([inv.reshape(-1, 3), rim_faces])
+    n0, n1 = len(used), len(used) + 3 * len(whole_soup)
+    rim_faces = triangles(rim) + n1 if rim.n_cells else np.empty((0, 3), dtype=np.int64)
+    all_points = np.vstack([points[used], whole_soup.reshape(-1, 3), np.asarray(rim.points, dtype=float).reshape(-1, 3)])
+    all_faces = np.vstack([inv.reshape(-1, 3), np.arange(n0, n1).reshape(-1, 3), rim_faces])
     if not len(all_faces):
         raise _CutFailed("the ring encloses no part of the bone")
     patch = pv.PolyData(all_points, faces=np.column_stack([np.full(len(all_faces), 3), all_faces]).ravel())

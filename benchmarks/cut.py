@@ -1,0 +1,140 @@
+"""Time the area cut: the ring-following cut against the edge-path cut it replaced.
+
+Usage::
+
+    python benchmarks/cut.py [--repeats N] [--old COMMIT]
+
+Bones: a 90k-triangle femur (BodyParts3D FMA24474, subdivided and decimated
+back to 90,000 triangles, not timed), the plate of the review (20k
+triangles), the coarse hip bone (9.7k) and the sliver cylinder and coarse
+plate of the hostile samples. Each cut runs ``--repeats`` times, old and new
+alternating back to back (the machine is shared: compare the two columns,
+not the absolute figures); the table shows medians. The old cut is
+``musclegui/core/areas.py`` at ``--old`` (default: the commit before the
+ring-following cut), imported from git. The iliacus sample's first run
+(both cuts included) is timed in a fresh process.
+
+The BodyParts3D meshes are found as in :func:`musclegui.samples.iliacus.data_folder`
+(set ``MUSCLEGUI_BODYPARTS3D=/work/shared/data/bodyparts3d`` in a worktree).
+
+Writes ``benchmarks/results/cut.txt``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from musclegui.core.areas import cut_out_area  # noqa: E402
+from musclegui.samples import hostile_bones  # noqa: E402
+from musclegui.samples.geometry import decimate_to  # noqa: E402
+from musclegui.samples.iliacus import data_folder  # noqa: E402
+
+OLD = "a36c859"
+
+
+def old_cut(commit: str):
+    """``cut_out_area`` of ``musclegui/core/areas.py`` at ``commit``."""
+    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:musclegui/core/areas.py"],
+                            check=True, capture_output=True, text=True).stdout
+    spec = importlib.util.spec_from_loader("musclegui.core._areas_before", loader=None)
+    module = importlib.util.module_from_spec(spec)
+    module.__package__ = "musclegui.core"
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    exec(compile(source, f"areas.py@{commit}", "exec"), module.__dict__)
+    return module.cut_out_area
+
+
+def femur(triangles: int = 90000) -> pv.PolyData:
+    bone = pv.read(data_folder() / "FMA24474.stl").clean().triangulate()
+    return decimate_to(bone.subdivide(2, "linear"), triangles)
+
+
+def surface_ring(bone: pv.PolyData, centre, radius: float, count: int = 40) -> np.ndarray:
+    """A circle of ``radius`` in the tangent plane at the bone point nearest ``centre``, laid on the bone."""
+    normals = bone.compute_normals(cell_normals=False, auto_orient_normals=False)
+    i = bone.find_closest_point(centre)
+    p, n = np.asarray(bone.points[i]), np.asarray(normals.point_data["Normals"][i])
+    u = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    th = np.linspace(0, 2 * np.pi, count, endpoint=False)
+    ring = p + radius * (np.cos(th)[:, None] * u + np.sin(th)[:, None] * v)
+    _, closest = bone.find_closest_cell(ring, return_closest_point=True)
+    return np.asarray(closest)
+
+
+def cases():
+    fem = femur()
+    mid = np.asarray(fem.center)
+    hip = pv.read(data_folder() / "FMA16586.stl").clean().triangulate()
+    plate = pv.Box(bounds=(-50, 50, -50, 50, -10, 0), level=40).triangulate().clean()
+    th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    circle = np.column_stack([5 + 15 * np.cos(th), -3 + 15 * np.sin(th), np.zeros_like(th)])
+    sliver = hostile_bones.sliver_cylinder()
+    coarse = hostile_bones.coarse_plate()
+    return [
+        (f"femur {fem.n_cells} tri, ring r=10 mm", fem, surface_ring(fem, mid + [30, 0, 0], 10.0)),
+        (f"femur {fem.n_cells} tri, ring r=4 mm", fem, surface_ring(fem, mid + [30, 0, 0], 4.0)),
+        (f"plate {plate.n_cells} tri, circle r=15", plate, circle),
+        (f"hip bone {hip.n_cells} tri, ring r=12 mm", hip, surface_ring(hip, np.asarray(hip.center), 12.0)),
+        (f"sliver cylinder {sliver.bone.n_cells} tri", sliver.bone, sliver.outline),
+        (f"coarse plate {coarse.bone.n_cells} tri", coarse.bone, coarse.outline),
+    ]
+
+
+def median_time(fn, repeats: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)), out
+
+
+def iliacus_first_run() -> str:
+    code = ("import time; t=time.perf_counter(); from musclegui.core import Parameters, decompose, load_case; "
+            "c=load_case('resources/samples/iliacus'); t1=time.perf_counter(); decompose(c, Parameters()); "
+            "print(f'{time.perf_counter()-t1:.3f}')")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    return out.stdout.strip() or out.stderr.strip().splitlines()[-1]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--old", default=OLD)
+    args = ap.parse_args(argv)
+    before = old_cut(args.old)
+    lines = [f"{'case':40s} {'new ms':>8s} {'old ms':>8s} {'new area':>10s} {'old area':>10s}  old fell back"]
+    for name, bone, ring in cases():
+        t_new, t_old = [], []
+        for _ in range(args.repeats):  # alternate, so that both see the same load
+            a, new = median_time(lambda: cut_out_area(bone, ring, "ring"), 1)
+            b, old = median_time(lambda: before(bone, ring, "ring"), 1)
+            t_new.append(a)
+            t_old.append(b)
+        assert not new.fallback, f"{name}: the new cut fell back: {new.reason}"
+        lines.append(f"{name:40s} {1e3 * np.median(t_new):8.1f} {1e3 * np.median(t_old):8.1f} "
+                     f"{new.area:10.1f} {old.area:10.1f}  {old.fallback}")
+    lines.append(f"iliacus sample, first decompose() in a fresh process (both cuts): {iliacus_first_run()} s")
+    text = "\n".join(lines)
+    print(text)
+    (ROOT / "benchmarks" / "results" / "cut.txt").write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
