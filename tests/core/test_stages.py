@@ -38,11 +38,11 @@ def test_cut_out_area_of_a_circle_has_the_circle_area():
     outline = ring((5.0, -3.0, 0.0), 15.0, 15.0, 2, count=40)
     cut = cut_out_area(plate(), outline)
     assert not cut.fallback
-    # Edge paths zig-zag around the circle by up to one edge (2.4 mm here).
-    assert cut.area == pytest.approx(np.pi * 15 ** 2, rel=0.12)
+    # The patch follows the 40-gon itself, not the mesh's edges (2.4 mm here).
+    assert cut.area == pytest.approx(np.pi * 15 ** 2, rel=0.03)
     pts = np.asarray(cut.mesh.points)
     assert np.allclose(pts[:, 2], 0.0)
-    assert np.linalg.norm(pts[:, :2] - [5, -3], axis=1).max() < 15 + 2 * 2.5
+    assert np.linalg.norm(pts[:, :2] - [5, -3], axis=1).max() < 15 + 0.05
 
 
 def test_cut_out_takes_the_smaller_part():
@@ -50,18 +50,18 @@ def test_cut_out_takes_the_smaller_part():
     outline = ring((0.0, 0.0, 0.0), 40.0, 40.0, 2, count=48)
     cut = cut_out_area(plate(level=30), outline)
     assert not cut.fallback
-    assert cut.area == pytest.approx(np.pi * 40 ** 2, rel=0.1)
+    assert cut.area == pytest.approx(np.pi * 40 ** 2, rel=0.03)
 
 
-def test_cut_out_falls_back_to_the_outline_when_the_bone_has_a_hole():
+def test_cut_out_fills_a_hole_of_the_bone_inside_the_area():
     outline = ring((0.0, 0.0, 0.0), 15.0, 15.0, 2, count=32)
     bone = plate(hole=((0.0, 0.0), 5.0))
     assert bone.n_open_edges > 0
     cut = cut_out_area(bone, outline, label="ao0.vtk")
-    assert cut.fallback
-    assert cut.notices and "ao0.vtk" in cut.notices[0].message
-    # The triangulated outline still covers the disc.
-    assert cut.area == pytest.approx(np.pi * 15 ** 2, rel=0.05)
+    assert not cut.fallback  # the edge-path cut fell back here
+    assert [n.code for n in cut.notices] == ["area-hole-filled"] and "ao0.vtk" in cut.notices[0].message
+    # The patch covers the whole disc, hole included.
+    assert cut.area == pytest.approx(np.pi * 15 ** 2, rel=0.03)
 
 
 def test_cut_out_rejects_too_few_points():
@@ -355,7 +355,7 @@ def test_an_outline_clicked_out_of_order_is_untangled():
     shuffled = outline[np.random.default_rng(3).permutation(24)]
     for bone in (plate(level=20), None):
         cut = cut_out_area(bone, shuffled, label="ao0.vtk")  # used to abort the process in VTK's Delaunay
-        assert any(n.code == "outline-untangled" and "ao0.vtk" in n.message for n in cut.notices)
+        assert any(n.code == "outline-reordered" and "ao0.vtk" in n.message for n in cut.notices)
         assert cut.area == pytest.approx(np.pi * 15 ** 2, rel=0.15)
 
 
