@@ -92,21 +92,36 @@ def _closest(locator, points: np.ndarray):
     return closest, cells
 
 
+# The fallback triangulation keeps at most this many outline points and about this many grid points.
+_TRIANGULATED_POINTS = 400
+_TRIANGULATED_GRID = 4000
+
+
+def thinned(outline: np.ndarray) -> np.ndarray:
+    """Every n-th point of an outline, so that at most :data:`_TRIANGULATED_POINTS` remain."""
+    step = int(np.ceil(len(outline) / _TRIANGULATED_POINTS))
+    return outline if step <= 1 else outline[::step]
+
+
 def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.PolyData:
     """Triangulate the outline's own polygon, then lay it onto the bone.
 
     The polygon is projected onto its best-fit plane, filled with a regular
     grid of interior points so the patch can follow a curved bone, Delaunay
     triangulated with the outline as its boundary, and each vertex is moved
-    to the closest point on the bone.
+    to the closest point on the bone. The winding test costs grid points
+    times outline points, so a dense outline is thinned to
+    :data:`_TRIANGULATED_POINTS` points first (see :func:`thinned`) and the
+    grid kept to about :data:`_TRIANGULATED_GRID` points.
     """
+    outline = thinned(outline)
     centre = outline.mean(axis=0)
-    _, _, vt = np.linalg.svd(outline - centre)
+    _, _, vt = np.linalg.svd(outline - centre, full_matrices=False)
     axes = vt[:2]
     uv = (outline - centre) @ axes.T
     edge = np.linalg.norm(np.diff(np.vstack([uv, uv[:1]]), axis=0), axis=1)
-    step = max(np.median(edge), 1e-9)
     lo, hi = uv.min(0), uv.max(0)
+    step = max(np.median(edge), float(np.sqrt(np.prod(hi - lo) / _TRIANGULATED_GRID)), 1e-9)
     gu, gv = np.meshgrid(np.arange(lo[0] + step / 2, hi[0], step), np.arange(lo[1] + step / 2, hi[1], step))
     grid = np.column_stack([gu.ravel(), gv.ravel()])
     if len(grid):
@@ -517,11 +532,17 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
     return result
 
 
+def _thinned_note(outline: np.ndarray) -> str:
+    kept = len(thinned(outline))
+    return "" if kept == len(outline) else f" (thinned from {len(outline)} to {kept} points for that)"
+
+
 def _cut_or_fall_back(bone: pv.PolyData | None, outline: np.ndarray, label: str) -> AreaCut:
     if bone is None or bone.n_cells == 0:
         mesh = _triangulate_outline(outline, None)
         return AreaCut(mesh, True, "no bone given", [Notice(
-            "area-triangulated", f"{label}: no bone, the outline itself was triangulated as the area")])
+            "area-triangulated", f"{label}: no bone, the outline itself was triangulated as the area"
+            + _thinned_note(outline))])
     edges = np.linalg.norm(np.diff(outline, axis=0), axis=1)
     closing = float(np.linalg.norm(outline[0] - outline[-1]))
     if len(edges) >= 3 and closing > 4.0 * np.median(edges):
@@ -529,7 +550,8 @@ def _cut_or_fall_back(bone: pv.PolyData | None, outline: np.ndarray, label: str)
                   f"{closing / np.median(edges):.0f} times its usual point spacing")
         mesh = _triangulate_outline(outline, bone)
         return AreaCut(mesh, True, reason, [Notice(
-            "area-fallback", f"{label}: {reason}; the outline itself was triangulated as the area instead")])
+            "area-fallback", f"{label}: {reason}; the outline itself was triangulated as the area instead"
+            + _thinned_note(outline))])
     try:
         mesh, notices = _cut(bone, outline, label)
         return AreaCut(mesh, notices=notices)

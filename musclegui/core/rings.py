@@ -177,8 +177,7 @@ def _same_cycle(order: np.ndarray) -> bool:
     return bool(np.all(step == 1) or np.all(step == k - 1))
 
 
-def untangle_outline(outline: np.ndarray, label: str = "outline",
-                     surface_points: np.ndarray | None = None) -> tuple[np.ndarray, list[Notice]]:
+def untangle_outline(outline: np.ndarray, label: str = "outline") -> tuple[np.ndarray, list[Notice]]:
     """Make an outline a simple ring: put points given out of order back in order.
 
     A ring that crosses itself (seen along the normal of its best-fit plane)
@@ -191,8 +190,6 @@ def untangle_outline(outline: np.ndarray, label: str = "outline",
     outline : (k, 3) ndarray
     label : str
         Name used in notices.
-    surface_points : (k, 3) ndarray, optional
-        The outline's points moved onto the bone; the order is found on them.
 
     Returns
     -------
@@ -205,8 +202,7 @@ def untangle_outline(outline: np.ndarray, label: str = "outline",
     if hit is None:
         return outline, []
     i, j = hit
-    on = outline if surface_points is None else surface_points
-    order = surface_tour(on)
+    order = surface_tour(outline)
     k = len(outline)
     where = f"between its points {i}-{i + 1} and {j}-{(j + 1) % k}"
     if _same_cycle(order):

@@ -365,3 +365,19 @@ def test_dense_outline_with_two_points_swapped_is_reordered():
     assert [n.code for n in notices] == ["outline-reordered"]
     assert first_crossing(view_coords(fixed)) is None
     assert polygon_area(fixed[:, :2]) == pytest.approx(polygon_area(outline[:, :2]), rel=1e-6)
+
+
+def test_dense_open_outline_falls_back_thinned_with_a_notice():
+    th = np.linspace(0, 1.5 * np.pi, 11200)
+    outline = np.column_stack([15 * np.cos(th), 15 * np.sin(th), np.zeros_like(th)])
+    tracemalloc.start()
+    try:
+        cut = cut_out_area(plate(20), outline, label="bo0.vtk")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert cut.fallback and "not closed" in cut.reason
+    assert "thinned from 11200" in cut.notices[0].message and "bo0.vtk" in cut.notices[0].message
+    # The three-quarter disc closed by its chord.
+    assert cut.area == pytest.approx(polygon_area(outline[:, :2]), rel=0.03)
+    assert peak < 500e6
