@@ -94,13 +94,11 @@ def cases():
     ]
 
 
-def median_time(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times)), out
+def timed(fn) -> tuple[float, float, object]:
+    """Wall and CPU seconds of one call (CPU time is less inflated by the other helpers' load)."""
+    t, c = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - t, time.process_time() - c, out
 
 
 def iliacus_first_run() -> str:
@@ -118,17 +116,19 @@ def main(argv=None) -> int:
     ap.add_argument("--old", default=OLD)
     args = ap.parse_args(argv)
     before = old_cut(args.old)
-    lines = [f"{'case':40s} {'new ms':>8s} {'old ms':>8s} {'new area':>10s} {'old area':>10s}  old fell back"]
+    lines = [f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
+             f"{'case (medians, ms)':40s} {'new wall':>8s} {'new cpu':>8s} {'old wall':>8s} {'old cpu':>8s} "
+             f"{'new area':>9s} {'old area':>9s}  old fell back"]
     for name, bone, ring in cases():
         t_new, t_old = [], []
         for _ in range(args.repeats):  # alternate, so that both see the same load
-            a, new = median_time(lambda: cut_out_area(bone, ring, "ring"), 1)
-            b, old = median_time(lambda: before(bone, ring, "ring"), 1)
+            *a, new = timed(lambda: cut_out_area(bone, ring, "ring"))
+            *b, old = timed(lambda: before(bone, ring, "ring"))
             t_new.append(a)
             t_old.append(b)
         assert not new.fallback, f"{name}: the new cut fell back: {new.reason}"
-        lines.append(f"{name:40s} {1e3 * np.median(t_new):8.1f} {1e3 * np.median(t_old):8.1f} "
-                     f"{new.area:10.1f} {old.area:10.1f}  {old.fallback}")
+        (nw, nc), (ow, oc) = 1e3 * np.median(t_new, axis=0), 1e3 * np.median(t_old, axis=0)
+        lines.append(f"{name:40s} {nw:8.1f} {nc:8.1f} {ow:8.1f} {oc:8.1f} {new.area:9.1f} {old.area:9.1f}  {old.fallback}")
     lines.append(f"iliacus sample, first decompose() in a fresh process (both cuts): {iliacus_first_run()} s")
     text = "\n".join(lines)
     print(text)

@@ -367,9 +367,11 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     partial = not crop.all()
     F = faces[crop]
     nf, npts = len(F), len(points)
-    outer = np.zeros(npts, dtype=bool)  # vertices on the crop's cut, where the rest of the bone goes on
+    # Vertices on the crop's cut, where the rest of the bone goes on: used by
+    # more triangles of the bone than of the crop (bincount: no (T, 3) copy).
+    outer = np.zeros(npts, dtype=bool)
     if partial:
-        outer[faces[~crop]] = True
+        outer = np.bincount(faces.ravel(), minlength=npts) > np.bincount(F.ravel(), minlength=npts)
     region = pv.PolyData(points, faces=np.column_stack([np.full(nf, 3), F]).ravel())
     locator = _locator(region)
     ring, _ = _closest(locator, outline)
