@@ -645,6 +645,8 @@ class MainWindow(QMainWindow):
             self.statusBar().showMessage(f"{item.name}: fallback area: {cut.reason}", 10000)
         else:
             self.log(f"{item.name}: area cut out ({cut.mesh.n_cells} triangles, area {cut.area:.4g}).")
+            for notice in cut.notices:  # a hole filled, points reordered: the user should know
+                self.log(notice.message, "warning")
 
     def check_guides(self):
         """Recompute the live guide problems and mark them on the fibres."""

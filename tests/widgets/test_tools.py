@@ -154,14 +154,14 @@ def test_outline_on_a_bone_shows_its_area(window, driver, box_case):
     assert abs(area3 - area) < 1e-9
 
 
-def test_outline_that_cannot_be_cut_says_why_and_shows_the_fallback(window, driver, box_case, tmp_path):
+def test_ring_round_a_hole_in_the_bone_is_cut_with_the_hole_filled(window, driver, box_case, tmp_path):
     import pyvista as pv
 
     from musclegui.core.io import write_polydata
     from musclegui.widgets.scene import BONE
 
     _top_view(window, box_case)
-    # A bone plate with a hole in the middle of its top face: the ring around it cannot be cut.
+    # A bone plate with a hole in the middle of its top face: the ring round it is cut, the hole filled.
     plate = pv.Box(bounds=(-8, 0, -5, 25, -5, 15), level=10, quads=False).triangulate().clean()
     centres = plate.cell_centers().points
     hole = np.linalg.norm(centres[:, :2] - [-4, 10], axis=1) < 1.5
@@ -178,9 +178,9 @@ def test_outline_that_cannot_be_cut_says_why_and_shows_the_fallback(window, driv
     for p in ([-7, 5, 15], [-1, 5, 15], [-1, 15, 15], [-7, 15, 15]):
         driver.click(p)
     driver.key(Qt.Key_Return)
-    assert outline.closed and outline.fallback
-    assert "hole" in outline.reason
-    assert outline.area is not None and outline.area.n_cells > 0
+    assert outline.closed and not outline.fallback and outline.reason is None
+    area = outline.area.compute_cell_sizes(length=False, volume=False)["Area"].sum()
+    assert abs(area - 6 * 10) < 0.03 * 60  # the clicked 6 x 10 mm rectangle, hole included
     assert "area" in window.viewer.actors[outline.uid]
-    assert "fallback" in window.data_tree.row_for(outline).text(0)
-    assert outline.reason in window.log_panel.text.toPlainText()
+    assert "fallback" not in window.data_tree.row_for(outline).text(0)
+    assert "filled for the cut" in window.log_panel.text.toPlainText()
