@@ -164,6 +164,9 @@ _RING_DIVISIONS = 60
 _CORNER_TOLERANCE = 1.0 / 8.0
 # The cut first works on the triangles within this many ring-box diagonals of the ring.
 _CROP_MARGIN = 0.5
+# A soup triangle whose normal is more than ~120 degrees from the bone's normal
+# at the ring belongs to another face (a thin plate's far side), not the area.
+_FACING_AWAY = -0.5
 # Rounds of filling gaps between ring samples that fall in non-neighbouring triangles.
 _GAP_ROUNDS = 12
 
@@ -176,6 +179,10 @@ def _face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def _soup_normals(tris: np.ndarray) -> np.ndarray:
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def _soup_area(tris: np.ndarray) -> float:
+    return float(0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1).sum())
 
 
 def _ring_at(ring: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -456,10 +463,19 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     vote = 0.0
     if inner.any():
         vote = float(np.sign(signed(points[inner])[0]).sum())
-    if vote == 0.0:  # no inside part off the band: a ring seen counter-clockwise from outside encloses its left
+    if vote == 0.0 and len(touching) < 2:
+        # No inside part off the band. A ring seen counter-clockwise from
+        # outside the bone encloses its left, if "seen from outside" means
+        # something: not for a ring round a bone, whose normals cancel out.
         swept = np.cross(samples, np.roll(samples, -1, axis=0)).sum(axis=0)
-        vote = -1.0 if swept @ normal.sum(axis=0) > 0 else 1.0
-    inside_sign = -np.sign(vote)
+        mean_normal = normal.mean(axis=0)
+        agree = swept @ mean_normal / max(np.linalg.norm(swept) * np.linalg.norm(mean_normal), 1e-300)
+        if np.linalg.norm(mean_normal) > 0.5 and abs(agree) > 0.5:
+            vote = -1.0 if agree > 0 else 1.0
+        elif partial:
+            return None  # decide on the whole bone, where both sides are whole
+    elif vote == 0.0:
+        vote = 1.0  # the inner vertices sit on the ring itself: any side is the same
 
     seg = np.roll(ring, -1, axis=0) - ring
     seg /= np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-300)
@@ -473,16 +489,25 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     centre = soup.mean(axis=1)
     reach = np.linalg.norm(soup - centre[:, None], axis=2).max(axis=1)
     crossing = tree.query(centre)[0] <= reach + step
-    value, j = signed(centre[~crossing])
-    facing = np.einsum("ij,ij->i", _soup_normals(soup[~crossing]), normal[j]) >= 0.0
-    whole_soup = soup[~crossing][(inside_sign * value < 0.0) & facing]
+    far_value, j = signed(centre[~crossing])
+    far_facing = np.einsum("ij,ij->i", _soup_normals(soup[~crossing]), normal[j]) >= _FACING_AWAY
     near = soup[crossing]
     flat = near.reshape(-1, 3)
-    value, j = signed(flat)
-    value *= inside_sign
-    away = np.einsum("ij,ij->i", np.repeat(_soup_normals(near), 3, axis=0), normal[j]) < 0.0
-    value[away] = np.abs(value[away]) + perimeter  # another face of the bone, not the area
-    rim = _clip_below_zero(near, value) if len(near) else pv.PolyData()
+    near_value, j = signed(flat)
+    away = np.einsum("ij,ij->i", np.repeat(_soup_normals(near), 3, axis=0), normal[j]) < _FACING_AWAY
+
+    def side(inside_sign: float):
+        whole_soup = soup[~crossing][(inside_sign * far_value < 0.0) & far_facing]
+        value = inside_sign * near_value
+        value[away] = np.abs(value[away]) + perimeter  # another face of the bone, not the area
+        rim = _clip_below_zero(near, value) if len(near) else pv.PolyData()
+        return whole_soup, rim
+
+    if vote != 0.0:
+        whole_soup, rim = side(-np.sign(vote))
+    else:  # the smaller side wins, as for the parts off the band
+        options = [side(sign) for sign in (1.0, -1.0)]
+        whole_soup, rim = min(options, key=lambda o: _soup_area(o[0]) + float(triangle_areas(o[1]).sum()))
 
     whole = F[kept]
     used, inv = np.unique(whole, return_inverse=True)

@@ -381,3 +381,34 @@ def test_dense_open_outline_falls_back_thinned_with_a_notice():
     # The three-quarter disc closed by its chord.
     assert cut.area == pytest.approx(polygon_area(outline[:, :2]), rel=0.03)
     assert peak < 500e6
+
+
+@pytest.mark.parametrize("subdivide", [0, 2], ids=["slivers", "subdivided"])
+def test_ring_round_a_bone_end_keeps_the_end(subdivide):
+    # A ring round a cylinder 5 mm below its top cap: the inside is the cap and
+    # the 5 mm band, which leave the ring's own box (normals cancel round it).
+    n, radius = 64, 10.0
+    cyl = pv.Cylinder(radius=radius, height=60, resolution=n, direction=(0, 0, 1), capping=True).triangulate().clean()
+    if subdivide:
+        cyl = cyl.subdivide(subdivide, "linear")
+    th = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    _, outline = cyl.find_closest_cell(np.column_stack([radius * np.cos(th), radius * np.sin(th),
+                                                        np.full_like(th, 25.0)]), return_closest_point=True)
+    cut = cut_out_area(cyl, outline)
+    assert not cut.fallback
+    cap = 0.5 * n * radius ** 2 * np.sin(2 * np.pi / n)
+    band = n * 2 * radius * np.sin(np.pi / n) * 5.0
+    assert cut.area == pytest.approx(cap + band, rel=0.03)
+    assert np.asarray(cut.mesh.points)[:, 2].min() > 25.0 - 0.05
+
+
+def test_ring_enclosing_most_of_a_sphere_keeps_the_smaller_side():
+    radius, polar = 20.0, 2.0  # the ring lies below the equator
+    sphere = pv.Sphere(radius=radius, theta_resolution=60, phi_resolution=60)
+    th = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    _, outline = sphere.find_closest_cell(radius * np.column_stack([
+        np.sin(polar) * np.cos(th), np.sin(polar) * np.sin(th), np.full_like(th, np.cos(polar))]),
+        return_closest_point=True)
+    cut = cut_out_area(sphere, outline)
+    assert cut.area == pytest.approx(2 * np.pi * radius ** 2 * (1 + np.cos(polar)), rel=0.03)
+    assert np.asarray(cut.mesh.points)[:, 2].max() < radius * np.cos(polar) + 0.05
