@@ -357,11 +357,15 @@ def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyDat
     perimeter = float(np.linalg.norm(np.roll(outline, -1, axis=0) - outline, axis=1).sum())
     lo, hi = outline.min(axis=0), outline.max(axis=0)
     margin = _CROP_MARGIN * float(np.linalg.norm(hi - lo)) + 2.0 * perimeter / _RING_DIVISIONS
-    a, b, c = (np.take(points, faces[:, i], axis=0) for i in range(3))  # take: 5x faster than fancy indexing
-    # Triangles whose boxes meet the ring's box grown by the margin (elementwise
-    # min/max: three times faster than reducing a (T, 3, 3) array).
-    near = (np.maximum(np.maximum(a, b), c) >= lo - margin) & (np.minimum(np.minimum(a, b), c) <= hi + margin)
-    crop = near[:, 0] & near[:, 1] & near[:, 2]
+    # Triangles whose boxes meet the ring's box grown by the margin. Each vertex
+    # gets a bit per axis and side it lies beyond; a triangle misses the box
+    # when its three vertices share a bit. One byte a vertex: much less memory
+    # traffic than gathering the (T, 3, 3) corners.
+    beyond = np.zeros(len(points), dtype=np.uint8)
+    for axis in range(3):
+        beyond |= (points[:, axis] < lo[axis] - margin).astype(np.uint8) << (2 * axis)
+        beyond |= (points[:, axis] > hi[axis] + margin).astype(np.uint8) << (2 * axis + 1)
+    crop = (beyond[faces[:, 0]] & beyond[faces[:, 1]] & beyond[faces[:, 2]]) == 0
     if crop.any() and not crop.all():
         done = _cut_region(points, faces, crop, outline, perimeter, margin, label)
         if done is not None:
