@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from .errors import InputError, Notice
 from .geometry import _LOCK, mesh_key, triangles, zorder
-from .rings import untangle_outline
+from .rings import untangle_outline, view_coords
 
 __all__ = ["AreaCut", "cut_out_area", "cached_cut_out_area", "sample_attachment_points", "triangle_areas",
            "untangle_outline"]
@@ -557,6 +557,16 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
         raise InputError(f"an outline needs at least 3 points, got {len(outline)}", label)
     if not np.isfinite(outline).all():
         raise InputError("the outline has NaN or infinite coordinates", label)
+    # A point clicked twice in a row is one point (it would make a zero-length edge).
+    step = np.linalg.norm(np.diff(outline, axis=0), axis=1)
+    outline = outline[np.concatenate([[True], step > 1e-12 * max(float(np.ptp(outline, axis=0).max()), 1e-300)])]
+    if len(outline) < 3:
+        raise InputError(f"an outline needs at least 3 distinct points, got {len(outline)}", label)
+    uv = view_coords(outline)
+    perimeter = float(np.linalg.norm(np.roll(uv, -1, axis=0) - uv, axis=1).sum())
+    x, y = uv[:, 0], uv[:, 1]
+    if 0.5 * abs(x @ np.roll(y, -1) - y @ np.roll(x, -1)) <= 1e-9 * perimeter ** 2:
+        raise InputError(f"the outline encloses no area: its {len(outline)} points lie on a line", label)
     outline, untangled = untangle_outline(outline, label)
     result = _cut_or_fall_back(bone, outline, label)
     result.notices[:0] = untangled

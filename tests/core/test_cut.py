@@ -412,3 +412,18 @@ def test_ring_enclosing_most_of_a_sphere_keeps_the_smaller_side():
     cut = cut_out_area(sphere, outline)
     assert cut.area == pytest.approx(2 * np.pi * radius ** 2 * (1 + np.cos(polar)), rel=0.03)
     assert np.asarray(cut.mesh.points)[:, 2].max() < radius * np.cos(polar) + 0.05
+
+
+def test_points_clicked_twice_in_a_row_count_once():
+    square = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0.0]])
+    cut = cut_out_area(plate(10), np.repeat(square, 3, axis=0), label="ao0.vtk")
+    assert not cut.fallback and not cut.notices  # was: "not closed ... inf times its spacing"
+    assert cut.area == pytest.approx(100.0, rel=0.03)
+
+
+@pytest.mark.parametrize("points", [np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0.0]]), np.zeros((5, 3))],
+                         ids=["on-a-line", "one-point"])
+def test_outline_without_area_is_an_input_error_naming_it(points):
+    with pytest.raises(InputError) as err:
+        cut_out_area(plate(10), points, label="bo2.vtk")
+    assert "bo2.vtk" in str(err.value)
