@@ -102,9 +102,11 @@ def timed(fn) -> tuple[float, float, object]:
 
 
 def iliacus_first_run() -> str:
-    code = ("import time; t=time.perf_counter(); from musclegui.core import Parameters, decompose, load_case; "
-            "c=load_case('resources/samples/iliacus'); t1=time.perf_counter(); decompose(c, Parameters()); "
-            "print(f'{time.perf_counter()-t1:.3f}')")
+    code = ("import time; from musclegui.core import Parameters, decompose, load_case; "
+            "c=load_case('resources/samples/iliacus'); t, u = time.perf_counter(), time.process_time(); "
+            "r = decompose(c, Parameters()); "
+            "print(f'{time.perf_counter()-t:.3f} s wall, {time.process_time()-u:.3f} s cpu, "
+            "areas phase {r.timings[\"areas\"]:.0f} ms wall')")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(ROOT)})
     return out.stdout.strip() or out.stderr.strip().splitlines()[-1]
@@ -129,7 +131,7 @@ def main(argv=None) -> int:
         assert not new.fallback, f"{name}: the new cut fell back: {new.reason}"
         (nw, nc), (ow, oc) = 1e3 * np.median(t_new, axis=0), 1e3 * np.median(t_old, axis=0)
         lines.append(f"{name:40s} {nw:8.1f} {nc:8.1f} {ow:8.1f} {oc:8.1f} {new.area:9.1f} {old.area:9.1f}  {old.fallback}")
-    lines.append(f"iliacus sample, first decompose() in a fresh process (both cuts): {iliacus_first_run()} s")
+    lines.append(f"iliacus sample, first decompose() in a fresh process (both cuts): {iliacus_first_run()}")
     text = "\n".join(lines)
     print(text)
     (ROOT / "benchmarks" / "results" / "cut.txt").write_text(text + "\n")
