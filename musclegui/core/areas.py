@@ -275,7 +275,7 @@ def _clip_below_zero(tris: np.ndarray, values: np.ndarray) -> pv.PolyData:
     return pv.wrap(clip.GetOutput())
 
 
-def _boundary_loops(edges: np.ndarray, n_points: int):
+def _boundary_loops(edges: np.ndarray):
     """Label each boundary edge with the loop (connected chain of edges) it belongs to."""
     used, inv = np.unique(edges.ravel(), return_inverse=True)
     inv = inv.reshape(-1, 2)
@@ -346,8 +346,12 @@ def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyDat
        distance to the ring, measured in the bone's tangent plane; the
        triangles that face away from the ring's surface count as outside.
 
-    The work is done on the triangles near the ring; only when the inside
-    reaches beyond them (a ring around a bone's end) is the whole bone used.
+    The inside side of the ring's distance is the side of the kept parts;
+    with none (an area within the band), a ring seen counter-clockwise from
+    outside the bone encloses its left, and a ring round a bone (its normals
+    cancel out) keeps the smaller of its two sides. The work is done on the
+    triangles near the ring; only when the inside reaches beyond them (a ring
+    round a bone's end) is the whole bone used.
     """
     tri = bone if bone.is_all_triangles else bone.triangulate()
     points = np.asarray(tri.points, dtype=float)
@@ -435,7 +439,7 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     single[:-1] &= ~same
     single &= ~outer[e].any(axis=1)
     if single.any():
-        n_loops, loop = _boundary_loops(e[single], npts)
+        n_loops, loop = _boundary_loops(e[single])
         own = owner[single]
         ok_edge = kept[own] | band[own]
         ok_loop = np.bincount(loop, weights=~ok_edge, minlength=n_loops) == 0
