@@ -226,9 +226,12 @@ def _ring_samples(locator, faces: np.ndarray, ring: np.ndarray, step: float):
     return pos, cells
 
 
-def _refine_near(tris: np.ndarray, tree: cKDTree, size: float, corners: cKDTree | None = None,
+def _refine_near(tris: np.ndarray, tree: cKDTree, size: float, gap: float, corners: cKDTree | None = None,
                  corner_size: np.ndarray | None = None, max_rounds: int = 64) -> np.ndarray:
-    """Bisect the longest edge of every triangle near the ring until it is at most ``size``.
+    """Bisect the longest edge of every triangle the ring may cross until it is at most ``size``.
+
+    ``tree`` holds the ring's samples, ``gap`` their spacing: a triangle may
+    hold the ring if a sample lies within its radius plus ``gap``.
 
     Near the ring's ``corners`` the triangles are refined further, to
     ``corner_size`` (one per corner): the signed distance has a kink there
@@ -247,7 +250,7 @@ def _refine_near(tris: np.ndarray, tree: cKDTree, size: float, corners: cKDTree 
         centre = tris.mean(axis=1)
         radius = np.linalg.norm(tris - centre[:, None], axis=2).max(axis=1)
         dist, _ = tree.query(centre)
-        split = (longest > size) & (dist < radius + size)
+        split = (longest > size) & (dist < radius + gap)  # the ring may pass through it
         if corners is not None:
             d_corner, which = corners.query(centre)
             split |= (longest > corner_size[which]) & (d_corner < radius + corner_size[which])
@@ -490,7 +493,7 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     turn = np.arccos(np.clip(np.einsum("ij,ij->i", seg, np.roll(seg, 1, axis=0)), -1.0, 1.0))
     corner_size = size * _CORNER_TOLERANCE / np.maximum(turn, 1e-12)
     sharp = corner_size < size
-    soup = _refine_near(np.concatenate([points[F[band]], fills]), tree, size,
+    soup = _refine_near(np.concatenate([points[F[band]], fills]), tree, size, step,
                         cKDTree(ring[sharp]) if sharp.any() else None, corner_size[sharp])
     # Only the soup triangles the ring may pass through are clipped; the others
     # are wholly on one side, told by their centre.
