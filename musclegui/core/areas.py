@@ -1,10 +1,12 @@
 """Stage 1 (thesis 5.2): cut attachment areas out of bones, sample attachment points.
 
-The cut-out follows the thesis's filter: insert the outline points into the
-bone mesh, join them by shortest edge paths (Dijkstra), flood-fill the
-triangles on both sides of that loop and keep the smaller part. When the
-outline does not separate the bone (an open outline, a bone with a hole in
-the area) the outline itself is triangulated instead, as the thesis suggests.
+The thesis cuts along shortest mesh-edge paths between the outline points and
+keeps the smaller side. We keep its flood fill (smaller side wins) but cut
+along the ring itself: the triangles the ring crosses are refined near it and
+clipped at zero of a signed distance to the ring, so the patch boundary follows
+the clicked polyline on any mesh, slivers included (see :func:`_cut`). A hole
+of the bone inside the area is filled for the cut. Only an outline that is not
+closed is triangulated instead, as the thesis suggests.
 """
 
 from __future__ import annotations
@@ -15,11 +17,16 @@ import numpy as np
 import pyvista as pv
 import vtk
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from .errors import InputError, Notice
 from .cache import EngineCache, array_key, mesh_key
 from .geometry import triangles, zorder
+from .rings import untangle_outline, view_coords
+
+__all__ = ["AreaCut", "cut_out_area", "cached_cut_out_area", "sample_attachment_points", "triangle_areas",
+           "untangle_outline"]
 
 
 @dataclass
@@ -55,10 +62,24 @@ def triangle_areas(mesh: pv.PolyData) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), axis=1)
 
 
-def _closest_points(mesh: pv.PolyData, points: np.ndarray):
+def _locator(mesh: pv.PolyData):
     locator = vtk.vtkStaticCellLocator()
     locator.SetDataSet(mesh)
     locator.BuildLocator()
+    return locator
+
+
+def _closest_points(mesh: pv.PolyData, points: np.ndarray):
+    return _closest(_locator(mesh), points)
+
+
+def _closest(locator, points: np.ndarray):
+    """Closest point on the located mesh and its cell, for every point.
+
+    A Python loop over VTK's locator: VTK has no vectorised closest-point
+    query on cells (vtkImplicitPolyDataDistance gives the distance only).
+    """
+    points = np.asarray(points, dtype=float)
     closest = np.empty_like(points)
     cells = np.empty(len(points), dtype=np.int64)
     c = [0.0, 0.0, 0.0]
@@ -70,111 +91,15 @@ def _closest_points(mesh: pv.PolyData, points: np.ndarray):
     return closest, cells
 
 
-def _barycentric(p, a, b, c):
-    v0, v1, v2 = b - a, c - a, p - a
-    d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
-    d20, d21 = v2 @ v0, v2 @ v1
-    den = d00 * d11 - d01 * d01
-    if den <= 0:
-        return np.array([1.0, 0.0, 0.0])
-    v = (d11 * d20 - d01 * d21) / den
-    w = (d00 * d21 - d01 * d20) / den
-    return np.array([1.0 - v - w, v, w])
+# The fallback triangulation keeps at most this many outline points and about this many grid points.
+_TRIANGULATED_POINTS = 400
+_TRIANGULATED_GRID = 4000
 
 
-def _insert_points(points: np.ndarray, faces: np.ndarray, targets: np.ndarray, cells: np.ndarray):
-    """Insert each target into the mesh by splitting its triangle into three.
-
-    Returns the new points, faces and the vertex index of every target. A
-    target within a hair of an existing vertex reuses that vertex. Several
-    targets may fall in one original triangle: each then goes into whichever
-    of that triangle's pieces contains it best.
-    """
-    coords = list(points)
-    all_faces = list(faces)
-    pieces: dict[int, list[int]] = {}  # original face -> the faces it has been split into
-    scale = np.linalg.norm(points.max(0) - points.min(0)) if len(points) else 1.0
-    eps = 1e-9 * scale
-    vertex_of = np.empty(len(targets), dtype=np.int64)
-    for k, (q, cell) in enumerate(zip(targets, cells)):
-        group = pieces.setdefault(int(cell), [int(cell)])
-        best = max(group, key=lambda f: _barycentric(q, *(coords[i] for i in all_faces[f])).min())
-        tri = all_faces[best]
-        dists = [np.linalg.norm(q - coords[i]) for i in tri]
-        if min(dists) <= eps:
-            vertex_of[k] = tri[int(np.argmin(dists))]
-            continue
-        v = len(coords)
-        coords.append(q)
-        a, b, c = tri
-        all_faces[best] = np.array([a, b, v])
-        all_faces.append(np.array([b, c, v]))
-        all_faces.append(np.array([c, a, v]))
-        group.extend([len(all_faces) - 2, len(all_faces) - 1])
-        vertex_of[k] = v
-    return np.asarray(coords, dtype=float), np.asarray(all_faces, dtype=np.int64), vertex_of
-
-
-def _edge_graph(points: np.ndarray, faces: np.ndarray):
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    e = np.unique(e, axis=0)
-    w = np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)
-    w = np.maximum(w, 1e-12)  # zero-length edges from inserted points must stay edges
-    n = len(points)
-    graph = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
-    return graph
-
-
-def _loop_edges(graph, ring: np.ndarray) -> set[tuple[int, int]]:
-    """Edges of the closed shortest-path loop through the ring vertices."""
-    sources = np.unique(ring)
-    _, pred = dijkstra(graph, directed=False, indices=sources, return_predecessors=True)
-    row_of = {int(s): r for r, s in enumerate(sources)}
-    edges: set[tuple[int, int]] = set()
-    k = len(ring)
-    for i in range(k):
-        a, b = int(ring[i]), int(ring[(i + 1) % k])
-        if a == b:
-            continue
-        row = pred[row_of[a]]
-        v = b
-        steps = 0
-        while v != a:
-            u = int(row[v])
-            if u < 0:
-                raise _CutFailed("the bone's surface does not connect two outline points")
-            edges.add((min(u, v), max(u, v)))
-            v = u
-            steps += 1
-            if steps > len(row):
-                raise _CutFailed("shortest path did not terminate")
-    return edges
-
-
-class _CutFailed(Exception):
-    pass
-
-
-def _face_components(faces: np.ndarray, barrier: set[tuple[int, int]]):
-    """Label triangles connected through edges that are not in ``barrier``."""
-    t = len(faces)
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    owner = np.tile(np.arange(t), 3)
-    n = int(faces.max()) + 1
-    key = e[:, 0] * n + e[:, 1]
-    order = np.argsort(key, kind="stable")
-    key, owner, e = key[order], owner[order], e[order]
-    same = key[1:] == key[:-1]
-    if barrier:
-        bar = np.array(sorted(barrier), dtype=np.int64)
-        bar_keys = bar[:, 0] * n + bar[:, 1]
-        blocked = np.isin(key[1:], bar_keys)
-        same &= ~blocked
-    a, b = owner[:-1][same], owner[1:][same]
-    adj = coo_matrix((np.ones(len(a)), (a, b)), shape=(t, t))
-    return connected_components(adj, directed=False)
+def thinned(outline: np.ndarray) -> np.ndarray:
+    """Every n-th point of an outline, so that at most :data:`_TRIANGULATED_POINTS` remain."""
+    step = int(np.ceil(len(outline) / _TRIANGULATED_POINTS))
+    return outline if step <= 1 else outline[::step]
 
 
 def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.PolyData:
@@ -183,15 +108,19 @@ def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.Po
     The polygon is projected onto its best-fit plane, filled with a regular
     grid of interior points so the patch can follow a curved bone, Delaunay
     triangulated with the outline as its boundary, and each vertex is moved
-    to the closest point on the bone.
+    to the closest point on the bone. The winding test costs grid points
+    times outline points, so a dense outline is thinned to
+    :data:`_TRIANGULATED_POINTS` points first (see :func:`thinned`) and the
+    grid kept to about :data:`_TRIANGULATED_GRID` points.
     """
+    outline = thinned(outline)
     centre = outline.mean(axis=0)
-    _, _, vt = np.linalg.svd(outline - centre)
+    _, _, vt = np.linalg.svd(outline - centre, full_matrices=False)
     axes = vt[:2]
     uv = (outline - centre) @ axes.T
     edge = np.linalg.norm(np.diff(np.vstack([uv, uv[:1]]), axis=0), axis=1)
-    step = max(np.median(edge), 1e-9)
     lo, hi = uv.min(0), uv.max(0)
+    step = max(np.median(edge), float(np.sqrt(np.prod(hi - lo) / _TRIANGULATED_GRID)), 1e-9)
     gu, gv = np.meshgrid(np.arange(lo[0] + step / 2, hi[0], step), np.arange(lo[1] + step / 2, hi[1], step))
     grid = np.column_stack([gu.ravel(), gv.ravel()])
     if len(grid):
@@ -224,71 +153,386 @@ def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.Po
     return patch.clean()
 
 
-def _plane_coords(outline: np.ndarray) -> np.ndarray:
-    centre = outline.mean(axis=0)
-    _, _, vt = np.linalg.svd(outline - centre)
-    return (outline - centre) @ vt[:2].T
+# The soup near the ring is refined until its edges are at most perimeter / this:
+# the clipped boundary then stays within a small fraction of that of the ring at
+# the ring's corners (it is exact along straight stretches of the ring).
+_RING_DIVISIONS = 60
+# At a ring corner turning by t radians the clip rounds the corner off by about
+# the triangle size times t: triangles there are refined until that is at most
+# this fraction of the size above.
+_CORNER_TOLERANCE = 1.0 / 8.0
+# The cut first works on the triangles within this many ring-box diagonals of the ring.
+_CROP_MARGIN = 0.5
+# A soup triangle whose normal is more than ~120 degrees from the bone's normal
+# at the ring belongs to another face (a thin plate's far side), not the area.
+_FACING_AWAY = -0.5
+# Rounds of filling gaps between ring samples that fall in non-neighbouring triangles.
+_GAP_ROUNDS = 12
 
 
-def _first_crossing(uv: np.ndarray) -> tuple[int, int] | None:
-    """The first pair of non-adjacent edges of a closed 2D polygon that cross, or None."""
-    k = len(uv)
-    a, b = uv, np.roll(uv, -1, axis=0)
-    i, j = np.triu_indices(k, 2)
-    keep = ~((i == 0) & (j == k - 1))  # the closing edge touches the first one
-    i, j = i[keep], j[keep]
-
-    def orient(p, q, r):
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
-
-    d1, d2 = orient(a[i], b[i], a[j]), orient(a[i], b[i], b[j])
-    d3, d4 = orient(a[j], b[j], a[i]), orient(a[j], b[j], b[i])
-    cross = (d1 * d2 < 0) & (d3 * d4 < 0)
-    if not cross.any():
-        return None
-    n = int(np.argmax(cross))
-    return int(i[n]), int(j[n])
+def _face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    n = np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
-def untangle_outline(outline: np.ndarray, label: str = "outline") -> tuple[np.ndarray, list[Notice]]:
-    """Make an outline a simple ring: reorder points that were clicked out of order.
+def _soup_normals(tris: np.ndarray) -> np.ndarray:
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
-    A ring that crosses itself cannot be cut or triangulated (VTK's Delaunay
-    filter aborts the whole process on such a boundary). Points out of order
-    are sorted by angle around their centre; if the ring still crosses itself
-    (a strongly non-convex outline), its convex hull is used.
+
+def _soup_area(tris: np.ndarray) -> float:
+    return float(0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1).sum())
+
+
+def _ring_at(ring: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Points on the closed polyline ``ring`` at parameters ``tau`` (segment index + fraction)."""
+    k = len(ring)
+    i = np.floor(tau).astype(np.int64) % k
+    f = (tau - np.floor(tau))[:, None]
+    return ring[i] + f * (ring[(i + 1) % k] - ring[i])
+
+
+def _shares_edge(fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    return (fa[:, :, None] == fb[:, None, :]).sum(axis=(1, 2)) >= 2
+
+
+def _ring_samples(locator, faces: np.ndarray, ring: np.ndarray, step: float):
+    """Dense samples of the ring moved onto the bone, and the triangle of each.
+
+    Consecutive samples end up in the same triangle or in two triangles sharing
+    an edge (gaps are halved until they do, up to ``_GAP_ROUNDS`` times), so
+    the triangles they fall in form a closed strip along the ring whatever the
+    triangles' shape: thin slivers cannot be jumped over.
+    """
+    k = len(ring)
+    seg = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)
+    n = np.maximum(np.ceil(seg / step).astype(np.int64), 1)
+    tau = np.repeat(np.arange(k), n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+    pos, cells = _closest(locator, _ring_at(ring, tau))
+    for _ in range(_GAP_ROUNDS):
+        nxt = np.roll(cells, -1)
+        ok = (cells == nxt) | _shares_edge(faces[cells], faces[nxt])
+        if ok.all():
+            break
+        bad = np.flatnonzero(~ok)
+        t2 = np.roll(tau, -1)
+        t2[-1] += k
+        mid = ((tau[bad] + t2[bad]) / 2) % k
+        p_mid, c_mid = _closest(locator, _ring_at(ring, mid))
+        tau = np.concatenate([tau, mid])
+        order = np.argsort(tau, kind="stable")
+        tau, pos, cells = tau[order], np.concatenate([pos, p_mid])[order], np.concatenate([cells, c_mid])[order]
+    return pos, cells
+
+
+def _refine_near(tris: np.ndarray, tree: cKDTree, size: float, gap: float, corners: cKDTree | None = None,
+                 corner_size: np.ndarray | None = None, max_rounds: int = 64) -> np.ndarray:
+    """Bisect the longest edge of every triangle the ring may cross until it is at most ``size``.
+
+    ``tree`` holds the ring's samples, ``gap`` their spacing: a triangle may
+    hold the ring if a sample lies within its radius plus ``gap``.
+
+    Near the ring's ``corners`` the triangles are refined further, to
+    ``corner_size`` (one per corner): the signed distance has a kink there
+    that linear interpolation over a triangle rounds off by about the
+    triangle's size times the turn. Works on a triangle soup, so it need not keep the mesh
+    conforming: only the triangles the ring passes near are split, and a
+    sliver much longer than the ring costs splits along the ring only.
+    Hand-written because VTK's subdivision filters refine whole triangles
+    (a sliver 100 times the ring's size would become millions of triangles)
+    and take no region.
+    """
+    done = []
+    for _ in range(max_rounds):
+        lens = np.linalg.norm(tris[:, [1, 2, 0]] - tris, axis=2)  # edge i runs from vertex i to i+1
+        longest = lens.max(axis=1)
+        centre = tris.mean(axis=1)
+        radius = np.linalg.norm(tris - centre[:, None], axis=2).max(axis=1)
+        dist, _ = tree.query(centre)
+        split = (longest > size) & (dist < radius + gap)  # the ring may pass through it
+        if corners is not None:
+            d_corner, which = corners.query(centre)
+            split |= (longest > corner_size[which]) & (d_corner < radius + corner_size[which])
+        if not split.any():
+            break
+        done.append(tris[~split])
+        t = tris[split]
+        roll = (np.argmax(lens[split], axis=1)[:, None] + np.arange(3)) % 3
+        t = np.take_along_axis(t, roll[:, :, None], axis=1)  # longest edge is now 0 -> 1
+        mid = 0.5 * (t[:, 0] + t[:, 1])
+        tris = np.concatenate([np.stack([t[:, 0], mid, t[:, 2]], axis=1), np.stack([mid, t[:, 1], t[:, 2]], axis=1)])
+    return np.concatenate(done + [tris])
+
+
+def _clip_below_zero(tris: np.ndarray, values: np.ndarray) -> pv.PolyData:
+    """The part of a triangle soup where the per-vertex ``values`` are negative (vtkClipPolyData)."""
+    m = len(tris)
+    soup = pv.PolyData(tris.reshape(-1, 3), faces=np.column_stack([np.full(m, 3), np.arange(3 * m).reshape(-1, 3)]).ravel())
+    soup.point_data.set_scalars(np.asarray(values, dtype=float), "side")
+    clip = vtk.vtkClipPolyData()
+    clip.SetInputData(soup)
+    clip.SetValue(0.0)
+    clip.InsideOutOn()
+    clip.Update()
+    return pv.wrap(clip.GetOutput())
+
+
+def _boundary_loops(edges: np.ndarray):
+    """Label each boundary edge with the loop (connected chain of edges) it belongs to."""
+    used, inv = np.unique(edges.ravel(), return_inverse=True)
+    inv = inv.reshape(-1, 2)
+    adj = coo_matrix((np.ones(len(inv)), (inv[:, 0], inv[:, 1])), shape=(len(used), len(used)))
+    n, lab = connected_components(adj, directed=False)
+    return n, lab[inv[:, 0]]
+
+
+def _signed_distance(samples: np.ndarray, normal: np.ndarray):
+    """A function giving, for points near the ring, their signed distance to it in the bone's tangent plane.
+
+    ``samples`` is the ring on the bone (closed polyline), ``normal`` the
+    bone's normal at each sample. The distance is to the closest of the two
+    ring segments at the nearest sample; its sign comes from that segment's
+    side (or from the average of both sides when the closest point is the
+    sample itself, the pseudo-normal that makes the sign exact at corners).
+    Positive is to the right of the ring seen from outside the bone. The
+    normal component is dropped so that a ring lying a little off a curved
+    bone still has its zero on the bone.
 
     Returns
     -------
-    outline : (k, 3) ndarray
-        The input itself when it was a simple ring.
-    notices : list of Notice
+    signed : callable
+        ``signed(points) -> (values, nearest sample index)``.
+    tree : scipy.spatial.cKDTree
+        The samples' tree.
     """
-    uv = _plane_coords(outline)
-    hit = _first_crossing(uv)
-    if hit is None:
-        return outline, []
-    i, j = hit
-    centre = uv.mean(axis=0)
-    order = np.argsort(np.arctan2(uv[:, 1] - centre[1], uv[:, 0] - centre[0]), kind="stable")
-    fixed = outline[order]
-    how = "sorted its points by angle around their centre"
-    if _first_crossing(uv[order]) is not None:
-        from scipy.spatial import ConvexHull
+    m = len(samples)
+    nxt = np.roll(samples, -1, axis=0)
+    seg_side = np.cross(nxt - samples, 0.5 * (normal + np.roll(normal, -1, axis=0)))
+    seg_side /= np.maximum(np.linalg.norm(seg_side, axis=1, keepdims=True), 1e-300)
+    vert_side = seg_side + np.roll(seg_side, 1, axis=0)
+    vert_side /= np.maximum(np.linalg.norm(vert_side, axis=1, keepdims=True), 1e-300)
+    tree = cKDTree(samples)
 
-        fixed = outline[ConvexHull(uv).vertices]
-        how = "used the convex hull of its points"
-    return fixed, [Notice("outline-untangled",
-                          f"{label}: the outline crosses itself (between its points {i}-{i + 1} and {j}-{(j + 1) % len(uv)}); "
-                          f"{how}, check the order of its points")]
+    def signed(p):
+        _, j = tree.query(p)
+        best = np.full(len(p), np.inf)
+        value = np.zeros(len(p))
+        for s in ((j - 1) % m, j):  # the segments ending and starting at sample j
+            a, b = samples[s], nxt[s]
+            d = b - a
+            t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+            off = p - (a + t[:, None] * d)
+            off -= np.einsum("ij,ij->i", off, normal[j])[:, None] * normal[j]
+            dist = np.linalg.norm(off, axis=1)
+            at_vertex = (t <= 0.0) | (t >= 1.0)
+            side = np.where(at_vertex[:, None], vert_side[np.where(t <= 0.0, s, (s + 1) % m)], seg_side[s])
+            sign = np.where(np.einsum("ij,ij->i", off, side) >= 0.0, 1.0, -1.0)
+            closer = dist < best
+            best = np.where(closer, dist, best)
+            value = np.where(closer, sign * dist, value)
+        return value, j
+
+    return signed, tree
 
 
-def _planar_area(outline: np.ndarray) -> float:
-    centre = outline.mean(axis=0)
-    _, _, vt = np.linalg.svd(outline - centre)
-    uv = (outline - centre) @ vt[:2].T
-    x, y = uv[:, 0], uv[:, 1]
-    return 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyData, list[Notice]]:
+    """Cut the area bounded by ``outline`` out of ``bone``; the patch boundary follows the ring.
+
+    1. The ring is sampled densely on the bone; the triangles it passes
+       through, and their neighbours, form a closed strip (the band).
+    2. The triangles off the band fall into connected parts; the parts on
+       the far side of the band from the rest of the bone (the smaller side,
+       as in the thesis) are inside and kept whole.
+    3. Holes of the bone inside the area are filled (fan triangles).
+    4. The band is refined near the ring and clipped at zero of a signed
+       distance to the ring, measured in the bone's tangent plane; the
+       triangles that face away from the ring's surface count as outside.
+
+    The inside side of the ring's distance is the side of the kept parts;
+    with none (an area within the band), a ring seen counter-clockwise from
+    outside the bone encloses its left, and a ring round a bone (its normals
+    cancel out) keeps the smaller of its two sides. The work is done on the
+    triangles near the ring; only when the inside reaches beyond them (a ring
+    round a bone's end) is the whole bone used.
+    """
+    tri = bone if bone.is_all_triangles else bone.triangulate()
+    points = np.asarray(tri.points, dtype=float)
+    faces = triangles(tri)
+    if not len(faces):
+        raise _CutFailed("the bone has no triangles")
+    perimeter = float(np.linalg.norm(np.roll(outline, -1, axis=0) - outline, axis=1).sum())
+    lo, hi = outline.min(axis=0), outline.max(axis=0)
+    margin = _CROP_MARGIN * float(np.linalg.norm(hi - lo)) + 2.0 * perimeter / _RING_DIVISIONS
+    # Triangles whose boxes meet the ring's box grown by the margin. Each vertex
+    # gets a bit per axis and side it lies beyond; a triangle misses the box
+    # when its three vertices share a bit. One byte a vertex: much less memory
+    # traffic than gathering the (T, 3, 3) corners.
+    beyond = np.zeros(len(points), dtype=np.uint8)
+    for axis in range(3):
+        beyond |= (points[:, axis] < lo[axis] - margin).astype(np.uint8) << (2 * axis)
+        beyond |= (points[:, axis] > hi[axis] + margin).astype(np.uint8) << (2 * axis + 1)
+    crop = (beyond[faces[:, 0]] & beyond[faces[:, 1]] & beyond[faces[:, 2]]) == 0
+    if crop.any() and not crop.all():
+        done = _cut_region(points, faces, crop, outline, perimeter, margin, label)
+        if done is not None:
+            return done
+    return _cut_region(points, faces, np.ones(len(faces), dtype=bool), outline, perimeter, np.inf, label)
+
+
+def _cut_region(points, faces, crop, outline, perimeter, margin, label):
+    """:func:`_cut` on the triangles ``crop``; None when the answer needs the whole bone."""
+    partial = not crop.all()
+    F = faces[crop]
+    nf, npts = len(F), len(points)
+    # Vertices on the crop's cut, where the rest of the bone goes on: used by
+    # more triangles of the bone than of the crop (bincount: no (T, 3) copy).
+    outer = np.zeros(npts, dtype=bool)
+    if partial:
+        outer = np.bincount(faces.ravel(), minlength=npts) > np.bincount(F.ravel(), minlength=npts)
+    region = pv.PolyData(points, faces=np.column_stack([np.full(nf, 3), F]).ravel())
+    locator = _locator(region)
+    ring, _ = _closest(locator, outline)
+    if partial and np.linalg.norm(ring - outline, axis=1).max() > 0.5 * margin:
+        return None  # the outline is far from the bone: its closest points may lie outside the crop
+    size = perimeter / _RING_DIVISIONS
+    edge = float(np.median(np.linalg.norm(points[F[:, 0]] - points[F[:, 1]], axis=1)))
+    step = max(min(size, 0.5 * edge), perimeter / 20000.0)
+    samples, cells = _ring_samples(locator, F, ring, step)
+
+    # 1. The band: the triangles the ring passes through and their neighbours.
+    touched = np.zeros(npts, dtype=bool)
+    touched[F[np.unique(cells)]] = True
+    band = touched[F].any(axis=1)
+
+    # 2. Parts of the rest, connected through edges off the band.
+    e_dir = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    e = np.sort(e_dir, axis=1)
+    owner = np.tile(np.arange(nf), 3)
+    key = e[:, 0] * npts + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, owner, e, e_dir = key[order], owner[order], e[order], e_dir[order]
+    same = key[1:] == key[:-1]
+    a, b = owner[:-1][same], owner[1:][same]
+    off = ~band[a] & ~band[b]
+    n_comp, labels = connected_components(coo_matrix((np.ones(off.sum()), (a[off], b[off])), shape=(nf, nf)),
+                                          directed=False)
+    mixed = band[a] != band[b]
+    touching = np.unique(labels[np.where(band[a], b, a)[mixed]])
+    areas = 0.5 * np.linalg.norm(np.cross(points[F[:, 1]] - points[F[:, 0]], points[F[:, 2]] - points[F[:, 0]]), axis=1)
+    comp_area = np.bincount(labels, weights=areas, minlength=n_comp)
+    reach = np.zeros(n_comp, dtype=bool)
+    if partial:
+        reach[labels[outer[F].any(axis=1) & ~band]] = True
+    if partial and len(touching) >= 2 and reach[touching].all():
+        return None  # both sides of the ring go on beyond the crop: decide on the whole bone
+    if len(touching) >= 2 and reach[touching].any():
+        inside = touching[~reach[touching]]
+    elif len(touching) >= 2:
+        inside = np.setdiff1d(touching, [touching[np.argmax(comp_area[touching])]])
+    else:
+        inside = touching[:0]  # the area lies within the band
+    kept = np.isin(labels, inside) & ~band
+
+    # 3. Holes of the bone inside the area (all their edges on kept or band triangles).
+    notices: list[Notice] = []
+    fills = np.empty((0, 3, 3))
+    single = np.ones(len(key), dtype=bool)
+    single[1:] &= ~same
+    single[:-1] &= ~same
+    single &= ~outer[e].any(axis=1)
+    if single.any():
+        n_loops, loop = _boundary_loops(e[single])
+        own = owner[single]
+        ok_edge = kept[own] | band[own]
+        ok_loop = np.bincount(loop, weights=~ok_edge, minlength=n_loops) == 0
+        fill = ok_loop[loop]
+        if fill.any():
+            d = e_dir[single][fill]
+            lp = loop[fill]
+            count = np.bincount(lp, minlength=n_loops)
+            centre = np.column_stack([np.bincount(lp, weights=points[d[:, 0], c], minlength=n_loops)
+                                      for c in range(3)]) / np.maximum(count, 1)[:, None]
+            # Reversed edge + loop centre: the fan is wound like the triangles around it.
+            fills = np.stack([points[d[:, 1]], points[d[:, 0]], centre[lp]], axis=1)
+            fan_area = 0.5 * np.linalg.norm(np.cross(fills[:, 1] - fills[:, 0], fills[:, 2] - fills[:, 0]), axis=1)
+            for h in np.flatnonzero(count):
+                x, y, z = centre[h]
+                notices.append(Notice("area-hole-filled",
+                                      f"{label}: the bone has a hole of {count[h]} edges inside the area around "
+                                      f"({x:.1f}, {y:.1f}, {z:.1f}); it was filled for the cut "
+                                      f"({fan_area[lp == h].sum():.3g} of surface)"))
+
+    # 4. The signed distance to the ring, in the bone's tangent plane at the ring.
+    normal = _face_normals(points, F[cells])
+    signed, tree = _signed_distance(samples, normal)
+    inner = np.zeros(npts, dtype=bool)  # vertices between the kept part and the band
+    inner[F[kept]] = True
+    on_band = np.zeros(npts, dtype=bool)
+    on_band[F[band]] = True
+    inner &= on_band
+    vote = 0.0
+    if inner.any():
+        vote = float(np.sign(signed(points[inner])[0]).sum())
+    if vote == 0.0 and len(touching) < 2:
+        # No inside part off the band. A ring seen counter-clockwise from
+        # outside the bone encloses its left, if "seen from outside" means
+        # something: not for a ring round a bone, whose normals cancel out.
+        swept = np.cross(samples, np.roll(samples, -1, axis=0)).sum(axis=0)
+        mean_normal = normal.mean(axis=0)
+        agree = swept @ mean_normal / max(np.linalg.norm(swept) * np.linalg.norm(mean_normal), 1e-300)
+        if np.linalg.norm(mean_normal) > 0.5 and abs(agree) > 0.5:
+            vote = -1.0 if agree > 0 else 1.0
+        elif partial:
+            return None  # decide on the whole bone, where both sides are whole
+    elif vote == 0.0:
+        vote = 1.0  # the inner vertices sit on the ring itself: any side is the same
+
+    seg = np.roll(ring, -1, axis=0) - ring
+    seg /= np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-300)
+    turn = np.arccos(np.clip(np.einsum("ij,ij->i", seg, np.roll(seg, 1, axis=0)), -1.0, 1.0))
+    corner_size = size * _CORNER_TOLERANCE / np.maximum(turn, 1e-12)
+    sharp = corner_size < size
+    soup = _refine_near(np.concatenate([points[F[band]], fills]), tree, size, step,
+                        cKDTree(ring[sharp]) if sharp.any() else None, corner_size[sharp])
+    # Only the soup triangles the ring may pass through are clipped; the others
+    # are wholly on one side, told by their centre.
+    centre = soup.mean(axis=1)
+    reach = np.linalg.norm(soup - centre[:, None], axis=2).max(axis=1)
+    crossing = tree.query(centre)[0] <= reach + step
+    far_value, j = signed(centre[~crossing])
+    far_facing = np.einsum("ij,ij->i", _soup_normals(soup[~crossing]), normal[j]) >= _FACING_AWAY
+    near = soup[crossing]
+    flat = near.reshape(-1, 3)
+    near_value, j = signed(flat)
+    away = np.einsum("ij,ij->i", np.repeat(_soup_normals(near), 3, axis=0), normal[j]) < _FACING_AWAY
+
+    def side(inside_sign: float):
+        whole_soup = soup[~crossing][(inside_sign * far_value < 0.0) & far_facing]
+        value = inside_sign * near_value
+        value[away] = np.abs(value[away]) + perimeter  # another face of the bone, not the area
+        rim = _clip_below_zero(near, value) if len(near) else pv.PolyData()
+        return whole_soup, rim
+
+    if vote != 0.0:
+        whole_soup, rim = side(-np.sign(vote))
+    else:  # the smaller side wins, as for the parts off the band
+        options = [side(sign) for sign in (1.0, -1.0)]
+        whole_soup, rim = min(options, key=lambda o: _soup_area(o[0]) + float(triangle_areas(o[1]).sum()))
+
+    whole = F[kept]
+    used, inv = np.unique(whole, return_inverse=True)
+    n0, n1 = len(used), len(used) + 3 * len(whole_soup)
+    rim_faces = triangles(rim) + n1 if rim.n_cells else np.empty((0, 3), dtype=np.int64)
+    all_points = np.vstack([points[used], whole_soup.reshape(-1, 3), np.asarray(rim.points, dtype=float).reshape(-1, 3)])
+    all_faces = np.vstack([inv.reshape(-1, 3), np.arange(n0, n1).reshape(-1, 3), rim_faces])
+    if not len(all_faces):
+        raise _CutFailed("the ring encloses no part of the bone")
+    patch = pv.PolyData(all_points, faces=np.column_stack([np.full(len(all_faces), 3), all_faces]).ravel())
+    return patch, notices
+
+
+class _CutFailed(Exception):
+    pass
 
 
 def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "outline") -> AreaCut:
@@ -299,16 +543,18 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
     bone : pyvista.PolyData or None
         Bone surface. ``None`` triangulates the outline directly.
     outline : (k, 3) array
-        Ordered ring of points on the bone (implicitly closed; a repeated
-        first point at the end is ignored).
+        Ring of points on the bone (implicitly closed; a repeated first point
+        at the end is ignored). Points out of order along the ring are put
+        in order along the bone's surface, with a notice.
     label : str
         Name used in notices, e.g. the outline's file name.
 
     Returns
     -------
     AreaCut
-        The patch; ``fallback`` is True when the outline had to be
-        triangulated, and ``reason`` says why.
+        The patch, whose boundary follows the ring; ``fallback`` is True when
+        the outline had to be triangulated instead (no bone, or an outline
+        that is not closed), and ``reason`` says why.
     """
     outline = np.asarray(outline, dtype=float).reshape(-1, 3)
     if len(outline) > 3 and np.allclose(outline[0], outline[-1]):
@@ -317,17 +563,33 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
         raise InputError(f"an outline needs at least 3 points, got {len(outline)}", label)
     if not np.isfinite(outline).all():
         raise InputError("the outline has NaN or infinite coordinates", label)
+    # A point clicked twice in a row is one point (it would make a zero-length edge).
+    step = np.linalg.norm(np.diff(outline, axis=0), axis=1)
+    outline = outline[np.concatenate([[True], step > 1e-12 * max(float(np.ptp(outline, axis=0).max()), 1e-300)])]
+    if len(outline) < 3:
+        raise InputError(f"an outline needs at least 3 distinct points, got {len(outline)}", label)
+    uv = view_coords(outline)
+    perimeter = float(np.linalg.norm(np.roll(uv, -1, axis=0) - uv, axis=1).sum())
+    x, y = uv[:, 0], uv[:, 1]
+    if 0.5 * abs(x @ np.roll(y, -1) - y @ np.roll(x, -1)) <= 1e-9 * perimeter ** 2:
+        raise InputError(f"the outline encloses no area: its {len(outline)} points lie on a line", label)
     outline, untangled = untangle_outline(outline, label)
     result = _cut_or_fall_back(bone, outline, label)
     result.notices[:0] = untangled
     return result
 
 
+def _thinned_note(outline: np.ndarray) -> str:
+    kept = len(thinned(outline))
+    return "" if kept == len(outline) else f" (thinned from {len(outline)} to {kept} points for that)"
+
+
 def _cut_or_fall_back(bone: pv.PolyData | None, outline: np.ndarray, label: str) -> AreaCut:
     if bone is None or bone.n_cells == 0:
         mesh = _triangulate_outline(outline, None)
         return AreaCut(mesh, True, "no bone given", [Notice(
-            "area-triangulated", f"{label}: no bone, the outline itself was triangulated as the area")])
+            "area-triangulated", f"{label}: no bone, the outline itself was triangulated as the area"
+            + _thinned_note(outline))])
     edges = np.linalg.norm(np.diff(outline, axis=0), axis=1)
     closing = float(np.linalg.norm(outline[0] - outline[-1]))
     if len(edges) >= 3 and closing > 4.0 * np.median(edges):
@@ -335,57 +597,19 @@ def _cut_or_fall_back(bone: pv.PolyData | None, outline: np.ndarray, label: str)
                   f"{closing / np.median(edges):.0f} times its usual point spacing")
         mesh = _triangulate_outline(outline, bone)
         return AreaCut(mesh, True, reason, [Notice(
-            "area-fallback", f"{label}: {reason}; the outline itself was triangulated as the area instead")])
+            "area-fallback", f"{label}: {reason}; the outline itself was triangulated as the area instead"
+            + _thinned_note(outline))])
     try:
-        mesh = _cut(bone, outline)
-        spanned = _planar_area(outline)
-        got = float(triangle_areas(mesh).sum())
-        # A cut far larger or smaller than the ring spans means the loop leaked
-        # (an open outline, a hole in the bone) or collapsed.
-        if spanned > 0 and not (0.2 <= got / spanned <= 5.0):
-            raise _CutFailed(f"the cut area ({got:.3g}) is {got / spanned:.2g} times the area the outline spans ({spanned:.3g})")
-        return AreaCut(mesh)
+        mesh, notices = _cut(bone, outline, label)
+        return AreaCut(mesh, notices=notices)
     except _CutFailed as exc:
+        # Not expected for a closed ring on a bone (there is no known case);
+        # kept so that a surprise still gives an area and says so.
         reason = str(exc)
         mesh = _triangulate_outline(outline, bone)
         return AreaCut(mesh, True, reason, [Notice(
             "area-fallback", f"{label}: could not cut the area out of the bone ({reason}); "
             "the outline itself was triangulated as the area instead")])
-
-
-def _cut(bone: pv.PolyData, outline: np.ndarray) -> pv.PolyData:
-    bone = bone.triangulate() if not bone.is_all_triangles else bone
-    points = np.asarray(bone.points, dtype=float)
-    faces = triangles(bone)
-    closest, cells = _closest_points(bone, outline)
-    points, faces, ring = _insert_points(points, faces, closest, cells)
-    graph = _edge_graph(points, faces)
-    barrier = _loop_edges(graph, ring)
-    if len(barrier) < 3:
-        raise _CutFailed("the outline collapses to fewer than three mesh edges")
-    n_comp, labels = _face_components(faces, barrier)
-    p = points
-    areas = 0.5 * np.linalg.norm(np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), axis=1)
-    # Only the components that touch the loop matter: other shells of the bone do not.
-    loop_vertices = np.unique(np.array(sorted(barrier)).ravel())
-    touching = np.unique(labels[np.isin(faces, loop_vertices).any(axis=1)])
-    if len(touching) < 2:
-        raise _CutFailed("the outline does not split the bone into two parts "
-                         "(it may be open, or the bone has a hole inside the area)")
-    comp_area = np.bincount(labels, weights=areas, minlength=n_comp)
-    outside = touching[np.argmax(comp_area[touching])]
-    inside = np.setdiff1d(touching, [outside])
-    keep = np.isin(labels, inside)
-    sub = faces[keep]
-    # Boundary edges of the patch that are not on the loop mean a hole in the bone inside the area.
-    e = np.sort(np.concatenate([sub[:, [0, 1]], sub[:, [1, 2]], sub[:, [2, 0]]]), axis=1)
-    uniq, counts = np.unique(e, axis=0, return_counts=True)
-    open_edges = {tuple(x) for x in uniq[counts == 1].tolist()} - barrier
-    if open_edges:
-        raise _CutFailed(f"the bone has a hole inside the area ({len(open_edges)} open edges)")
-    used, inverse = np.unique(sub, return_inverse=True)
-    cells_out = np.column_stack([np.full(len(sub), 3), inverse.reshape(-1, 3)]).ravel()
-    return pv.PolyData(points[used], faces=cells_out)
 
 
 def cached_cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "outline",
