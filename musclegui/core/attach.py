@@ -17,9 +17,10 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from .errors import CancelledError, Notice
+from .errors import Notice
 from .geometry import zorder
 from .model import Side
+from .progress import Progress, polling
 
 
 @dataclass
@@ -33,7 +34,8 @@ class SideMatch:
     target : (F, 3) ndarray
         Attachment point of each fibre.
     area : (F,) int ndarray
-        Index into ``case.areas`` of each fibre's area.
+        Index into ``case.areas`` of each fibre's area (the pipeline turns it
+        into the number within the side for :class:`Decomposition`).
     angle : (F,) ndarray
         Bend angle (radians) between the last segment and the segment to the point.
     cost : float
@@ -57,7 +59,9 @@ class Attachment:
         Arc-length window [a, b] kept of every fibre.
     start, end : SideMatch
     rounds : int
-        Rounds that shortened fibres (both sides together, the larger count).
+        Shortening rounds kept (the larger count of the two sides).
+    tried : int
+        Shortening rounds tried (both sides together), kept or not.
     exceeds_start, exceeds_end : (F,) bool ndarray
     notices : list of Notice
     """
@@ -69,6 +73,7 @@ class Attachment:
     exceeds_start: np.ndarray
     exceeds_end: np.ndarray
     notices: list[Notice] = field(default_factory=list)
+    tried: int = 0
 
 
 def arc_lengths(fibres: np.ndarray) -> np.ndarray:
@@ -193,7 +198,8 @@ def _unit(x: np.ndarray, box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     return (x - lo) / span
 
 
-def predicted_targets(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, stride: int = COARSE_STRIDE) -> np.ndarray:
+def predicted_targets(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, stride: int = COARSE_STRIDE,
+                      progress: Progress | None = None) -> np.ndarray:
     """Where each fibre end will roughly attach, from a coarse version of the same matching.
 
     Every ``stride``-th end and point along a Z-order curve are matched
@@ -207,14 +213,15 @@ def predicted_targets(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, stride
     box = (both.min(0), np.maximum(np.ptp(both, axis=0), 1e-30))
     of = zorder(_unit(p1, box))[::stride]
     op = zorder(_unit(points, box))[::stride]
-    coarse = assign(p1[of], p2[of], points[op])
+    coarse = assign(p1[of], p2[of], points[op], progress=progress)
     disp = points[op][coarse] - p1[of]
     _, nb = cKDTree(p1[of]).query(p1, k=min(3, len(of)))
     nb = nb.reshape(len(p1), -1)
     return p1 + disp[nb].mean(axis=1)
 
 
-def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree, neighbours: int):
+def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree, neighbours: int,
+                progress: Progress | None = None):
     """Candidate points of every fibre end, padded with -1 into an (F, W) array.
 
     Each end gets the points nearest its predicted target, and each point
@@ -224,7 +231,7 @@ def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTre
     graph always has one.
     """
     f, p = len(p1), len(points)
-    pred = predicted_targets(p1, p2, points)
+    pred = predicted_targets(p1, p2, points, progress=progress)
     _, fwd = tree.query(pred, k=min(neighbours, p))
     fwd = fwd.reshape(f, -1)
     _, back = cKDTree(pred).query(points, k=min(neighbours, f))
@@ -354,7 +361,8 @@ def _cost_rows(p1: np.ndarray, p2: np.ndarray, points: np.ndarray) -> np.ndarray
     return c
 
 
-def _pricing(p1, p2, points, price, mine, eps, stride: int = 1, per_row: int = PRICING_EDGES):
+def _pricing(p1, p2, points, price, mine, eps, stride: int = 1, per_row: int = PRICING_EDGES,
+             poll: Progress | None = None):
     """Duality gap bound and improving pairs of the full problem, from the auction's prices.
 
     End i, attached at reduced value ``mine[i]`` (its cost plus its point's
@@ -379,6 +387,8 @@ def _pricing(p1, p2, points, price, mine, eps, stride: int = 1, per_row: int = P
     gap = 0.0
     out_r, out_c = [], []
     for lo in range(0, len(ends), block):
+        if poll is not None:
+            poll()
         e = ends[lo:lo + block]
         gain = _cost_rows(p1[e], p2[e], points)
         gain += price[None, :]
@@ -400,13 +410,20 @@ def _pricing(p1, p2, points, price, mine, eps, stride: int = 1, per_row: int = P
     return gap, np.concatenate(out_r), np.concatenate(out_c)
 
 
-def _solve(cost, cand_safe, valid, price, owner, assigned, slot, eps, eps_final, finite_max, price_cap) -> bool:
-    """Run the auction from the current state down to ``eps_final``; False when no full assignment exists."""
+def _solve(cost, cand_safe, valid, price, owner, assigned, slot, eps, eps_final, finite_max, price_cap,
+           progress: Progress | None = None) -> bool:
+    """Run the auction from the current state down to ``eps_final``; False when no full assignment exists.
+
+    ``progress`` is polled every bidding round and every augmenting path,
+    and told the share of ends assigned (it only ever moves forward).
+    """
     f, p = len(cost), len(price)
+    progress = polling(progress)
     residual = _Residual(cand_safe, valid, p, eps_final, price_cap)
     free = np.flatnonzero(assigned < 0)
     while True:
         while len(free) > AUCTION_SWITCH:
+            progress(1.0 - len(free) / f)
             val = cost[free] + price[cand_safe[free]]
             best = np.argmin(val, axis=1)
             v1 = val[np.arange(len(free)), best]
@@ -433,6 +450,7 @@ def _solve(cost, cand_safe, valid, price, owner, assigned, slot, eps, eps_final,
             keep[win] = False
             free = np.concatenate([free[keep], losers])
         for source in free:
+            progress()
             if not _augment(residual, cost, cand_safe, price, owner, assigned, slot, int(source)):
                 return False
         if eps <= eps_final:
@@ -448,7 +466,8 @@ def _solve(cost, cand_safe, valid, price, owner, assigned, slot, eps, eps_final,
 
 def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree | None = None,
                   neighbours: int = NEIGHBOURS, tolerance: float = AUCTION_TOLERANCE,
-                  pricing_rounds: int = PRICING_ROUNDS) -> np.ndarray | None:
+                  pricing_rounds: int = PRICING_ROUNDS,
+                  progress: Progress | None = None) -> np.ndarray | None:
     """Near-optimal assignment on a sparse candidate graph: Bertsekas's auction with a Hungarian tail.
 
     Written by hand because neither of scipy's solvers scales here: the
@@ -477,6 +496,9 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
        miss up to a few percent of cost on pennate muscles; with pricing
        the result is within F * epsilon of the full problem's optimum.
 
+    ``progress`` (a :class:`~musclegui.core.progress.Progress`) is polled
+    for cancel inside every loop and told how far the matching is.
+
     Returns
     -------
     (F,) int ndarray or None
@@ -484,8 +506,9 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
         full assignment (the caller then solves the dense problem).
     """
     f, p = len(p1), len(points)
+    progress = polling(progress)
     tree = tree if tree is not None else cKDTree(points)
-    cand = _candidates(p1, p2, points, tree, neighbours)
+    cand = _candidates(p1, p2, points, tree, neighbours, progress.sub(0.0, 0.2))
     valid = cand >= 0
     rows = np.repeat(np.arange(f), cand.shape[1]).reshape(cand.shape)
     cost = np.full(cand.shape, np.inf)
@@ -503,19 +526,21 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
     assigned = np.full(f, -1, dtype=np.int64)
     slot = np.full(f, -1, dtype=np.int64)
     if not _solve(cost, np.where(valid, cand, 0), valid, price, owner, assigned, slot,
-                  eps, eps_final, finite_max, price_cap):
+                  eps, eps_final, finite_max, price_cap, progress.sub(0.2, 0.6)):
         return None
+    pricing = progress.sub(0.6, 1.0).steps(pricing_rounds + 1)
     for k in range(pricing_rounds + 1):
+        pricing[k](0.0)
         own = _edge_costs(p1, p2, points, np.arange(f), assigned)
         total = float(own.sum())
         mine = own + price[assigned]
         # A cheap look at every 8th end first: most sides need no pricing.
         stride = PRICING_STRIDE if k == 0 else 1
-        gap, new_r, new_c = _pricing(p1, p2, points, price, mine, eps_final, stride)
+        gap, new_r, new_c = _pricing(p1, p2, points, price, mine, eps_final, stride, poll=pricing[k])
         if gap <= PRICING_GAP * total or k == pricing_rounds:
             break
         if stride > 1:
-            gap, new_r, new_c = _pricing(p1, p2, points, price, mine, eps_final)
+            gap, new_r, new_c = _pricing(p1, p2, points, price, mine, eps_final, poll=pricing[k])
             if gap <= PRICING_GAP * total:
                 break
         if not len(new_r):
@@ -544,21 +569,28 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
         finite_max = max(finite_max, float(cost[valid].max()))
         price_cap = 4.0 * (finite_max + eps_final) * f + 1.0
         if not _solve(cost, cand_safe, valid, price, owner, assigned, slot,
-                      eps_final, eps_final, finite_max, price_cap):
+                      eps_final, eps_final, finite_max, price_cap, pricing[k].sub(0.3, 1.0)):
             return None
+    progress(1.0)
     return assigned
 
 
 def assign(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTree | None = None,
-           sparse: bool | None = None) -> np.ndarray:
+           sparse: bool | None = None, progress: Progress | None = None) -> np.ndarray:
     """Point index of every fibre end: the full Hungarian method, or the sparse auction when large."""
+    progress = polling(progress)
     use_sparse = len(p1) * len(points) > DENSE_LIMIT if sparse is None else sparse
-    point = match_auction(p1, p2, points, tree) if use_sparse else None
-    return match_dense(p1, p2, points) if point is None else point
+    point = match_auction(p1, p2, points, tree, progress=progress) if use_sparse else None
+    if point is None:
+        # One call into scipy: it cannot be interrupted, but below DENSE_LIMIT pairs it takes milliseconds.
+        progress()
+        point = match_dense(p1, p2, points)
+    return point
 
 
 def match(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, point_area: np.ndarray,
-          tree: cKDTree | None = None, sparse: bool | None = None) -> SideMatch:
+          tree: cKDTree | None = None, sparse: bool | None = None,
+          progress: Progress | None = None) -> SideMatch:
     """Assign fibre ends to attachment points at the least total cost.
 
     Parameters
@@ -575,17 +607,42 @@ def match(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, point_area: np.nda
         Force the sparse auction (True) or the full Hungarian method
         (False); by default the auction is used above :data:`DENSE_LIMIT`
         pairs.
+    progress : Progress, optional
+        Polled for cancel inside the matching's loops and told how far it is.
     """
-    point = assign(p1, p2, points, tree, sparse)
+    point = assign(p1, p2, points, tree, sparse, progress)
     target = points[point]
     cost = _edge_costs(p1, p2, points, np.arange(len(p1)), point)
     return SideMatch(point, target, point_area[point], bend_angles(p1, p2, target), float(cost.sum()))
 
 
+#: Shortening stops after this many rounds in a row that do not reduce the excess bend (see :func:`attach`).
+PATIENCE = 2
+
+
+def excess_bend(angle: np.ndarray, threshold: float) -> float:
+    """How far a side's bends are over the threshold, summed over its fibres (radians)."""
+    return float(np.clip(np.asarray(angle) - threshold, 0.0, None).sum())
+
+
 def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[np.ndarray, np.ndarray]],
            threshold: float, max_shortening: float, max_rounds: int,
-           cancel: Callable[[], bool] | None = None) -> Attachment:
-    """Match both ends, then shorten and re-match until no bend is over the threshold.
+           cancel: Progress | Callable[[], bool] | None = None) -> Attachment:
+    """Match both ends, then shorten and re-match while that brings the bends under the threshold.
+
+    Each round shortens every fibre of the side by its depth (the thesis's
+    rule) and matches again. The thesis runs rounds until no bend is over the
+    threshold or ``max_rounds`` are spent; on real muscles the last rounds
+    often fix nothing (the iliacus's pelvic side: 3, 3, 1, then 7 fibres over
+    after rounds 7 to 10), and every round costs every deep fibre another
+    tenth of its length. So rounds stop once :data:`PATIENCE` rounds in a row
+    have not reduced the excess bend (:func:`excess_bend`), and the side keeps
+    the round with the least excess, not the last one. The excess is the
+    measure, not the number of fibres over the threshold: the first rounds
+    often raise that number while they bring every bend closer (the iliacus:
+    134, then 140, then 135 fibres over, with the excess falling from 170 to
+    131 radians), and one round of patience lets a re-matching that only
+    reshuffles which fibre bends (the bipennate: 1, 1, then 0) go on.
 
     Parameters
     ----------
@@ -600,30 +657,38 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
     max_shortening : float
         Shortening of the bottom layer per round (0.1).
     max_rounds : int
-        Rounds before giving up.
-    cancel : callable, optional
+        Most rounds per side.
+    cancel : Progress or callable, optional
+        A :class:`~musclegui.core.progress.Progress` (polled inside every
+        matching loop and told how far the stage is) or a bare cancel callable.
 
     Returns
     -------
     Attachment
     """
+    progress = polling(cancel)
     lengths = arc_lengths(fibres)
     window = np.column_stack([np.zeros(len(fibres)), lengths[:, -1]])
     keep = 1.0 - max_shortening * np.clip(depth, 0.0, 1.0)
-    results = {}
-    rounds = {}
-    for side in (Side.START, Side.END):
+    results, rounds, tried, stalled = {}, {}, 0, False
+    for k, side in enumerate((Side.START, Side.END)):
+        share = progress.sub(k / 2, (k + 1) / 2)
+        steps = share.steps(max_rounds + 1)
         points, area = side_points[side]
         tree = cKDTree(points)
         from_end = side is Side.END
         col = 1 if from_end else 0
-        r = 0
+        best, misses, r = None, 0, 0
         while True:
-            if cancel is not None and cancel():
-                raise CancelledError("cancelled while attaching fibres")
+            steps[r](0.0)
             p1, p2, _ = point_at(fibres, lengths, window[:, col], from_end)
-            res = match(p1, p2, points, area, tree)
-            if r >= max_rounds or not (res.angle > threshold).any():
+            res = match(p1, p2, points, area, tree, progress=steps[r])
+            excess = excess_bend(res.angle, threshold)
+            if best is None or excess < best[0]:
+                best, misses = (excess, r, res, window[:, col].copy()), 0
+            else:
+                misses += 1
+            if excess == 0.0 or r >= max_rounds or misses >= PATIENCE:
                 break
             # Shorten every fibre of this side by its depth, then match again.
             span = window[:, 1] - window[:, 0]
@@ -632,7 +697,10 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
             else:
                 window[:, 0] = window[:, 1] - span * keep
             r += 1
-        results[side], rounds[side] = res, r
+        tried += r
+        stalled |= misses >= PATIENCE and excess > 0.0
+        _, rounds[side], results[side], window[:, col] = best
+        share(1.0)
     ex_s = results[Side.START].angle > threshold
     ex_e = results[Side.END].angle > threshold
     notices = []
@@ -642,6 +710,8 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
         notices.append(Notice(
             "bend-exceeds",
             f"{len(bad)} fibre(s) still bend more than {np.degrees(threshold):.0f} degrees at an attachment "
-            f"after {max(rounds.values())} shortening round(s): fibres {shown}",
+            f"after {max(rounds.values())} shortening round(s)"
+            f"{' (further rounds did not bring the bends down)' if stalled else ''}: fibres {shown}",
             fibres=tuple(int(b) for b in bad)))
-    return Attachment(window, results[Side.START], results[Side.END], max(rounds.values()), ex_s, ex_e, notices)
+    return Attachment(window, results[Side.START], results[Side.END], max(rounds.values()), ex_s, ex_e, notices,
+                      tried)

@@ -82,8 +82,67 @@ class MeshQuery:
         self._locator.BuildLocator()
         self._implicit = None
         self._eps = 1e-9 * max(self.diagonal, 1e-12)
+        self._bins = {}  # direction -> triangles binned in the plane across it (see _parallel_candidates)
+
+    def _parallel_candidates(self, origins: np.ndarray, d: np.ndarray):
+        """Candidate triangles of many parallel lines, without a locator query per line.
+
+        Projected along ``d``, a line is a point and a triangle a 2-D
+        triangle; the triangles' 2-D bounding boxes are binned once into a
+        uniform grid of about one triangle's size (kept per direction), and
+        each line takes the triangles of its cell. That is a superset of the
+        triangles the line crosses, as the locator's answer is, found by
+        sorting and searching in numpy instead of one VTK call per line
+        (the inside test of the quality check asks for tens of thousands).
+        """
+        key = tuple(np.round(d, 12))
+        bins = self._bins.get(key)
+        if bins is None:
+            helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+            u = np.cross(d, helper)
+            u /= np.linalg.norm(u)
+            plane = np.column_stack([u, np.cross(d, u)])
+            flat = (self.points @ plane)[self.faces]                  # (T, 3, 2)
+            pad = 1e-6 * self.diagonal
+            lo, hi = flat.min(axis=1) - pad, flat.max(axis=1) + pad
+            # Half a triangle: about four cells per triangle, few triangles per cell.
+            size = max(0.5 * float(np.median((hi - lo).max(axis=1))), 1e-4 * self.diagonal)
+            corner = lo.min(axis=0)
+            c0 = np.floor((lo - corner) / size).astype(np.int64)
+            c1 = np.floor((hi - corner) / size).astype(np.int64)
+            span = c1 - c0 + 1
+            rows = int(c1[:, 1].max()) + 1
+            per = span[:, 0] * span[:, 1]
+            tri = np.repeat(np.arange(len(flat)), per)
+            local = np.arange(len(tri)) - np.repeat(np.cumsum(per) - per, per)
+            cx = c0[tri, 0] + local // span[tri, 1]
+            cy = c0[tri, 1] + local % span[tri, 1]
+            cells = cx * rows + cy
+            order = np.argsort(cells, kind="stable")
+            bins = (plane, corner, size, rows, int(c1[:, 0].max()) + 1, cells[order], tri[order], lo, hi)
+            self._bins[key] = bins
+        plane, corner, size, rows, cols, cells, tri, lo, hi = bins
+        q = origins @ plane
+        c = np.floor((q - corner) / size).astype(np.int64)
+        inside = (c >= 0).all(axis=1) & (c[:, 0] < cols) & (c[:, 1] < rows)
+        want = np.where(inside, c[:, 0] * rows + c[:, 1], -1)
+        # Searching sorted keys runs through the table once instead of jumping about in it.
+        order = np.argsort(want, kind="stable")
+        first, last = np.empty_like(want), np.empty_like(want)
+        first[order] = np.searchsorted(cells, want[order], side="left")
+        last[order] = np.searchsorted(cells, want[order], side="right")
+        count = np.where(inside, last - first, 0)
+        ray = np.repeat(np.arange(len(origins)), count)
+        offset = np.arange(len(ray)) - np.repeat(np.cumsum(count) - count, count)
+        cell = tri[np.repeat(first, count) + offset]
+        # The cell's triangles whose box holds the line: most of the rest miss it.
+        qr = q[ray]
+        keep = np.all((qr >= lo[cell]) & (qr <= hi[cell]), axis=1)
+        return ray[keep], cell[keep]
 
     def _candidates(self, origins: np.ndarray, directions: np.ndarray):
+        if len(origins) >= 16 and np.all(directions == directions[0]):
+            return self._parallel_candidates(origins, directions[0])
         reach = self.diagonal * 1.5 + np.linalg.norm(origins - self.center, axis=1)
         p1 = origins - directions * reach[:, None]
         p2 = origins + directions * reach[:, None]
@@ -204,8 +263,15 @@ class MeshQuery:
             entry[r[firsts]] = t[run_start[ahead[firsts]]]
         return out, entry
 
-    def contains(self, points: np.ndarray) -> np.ndarray:
-        """Whether each point is inside the closed surface."""
+    def contains(self, points: np.ndarray, reach: bool = False):
+        """Whether each point is inside the closed surface.
+
+        With ``reach``, also return, for each point, the distance along the
+        test ray to the nearest surface crossing (inf when the ray meets
+        none): an upper bound of the point's distance to the surface that
+        costs nothing more, so a caller can skip the exact distance of points
+        that lie on the surface.
+        """
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         # A fixed oblique direction keeps clear of the edges of axis-aligned models.
         d = np.array([0.3141, 0.5926, 0.7412])
@@ -214,7 +280,11 @@ class MeshQuery:
         ahead = t > 0
         # Inside when more exits than entries lie ahead.
         balance = np.bincount(ray[ahead], weights=sign[ahead], minlength=len(pts))
-        return balance > 0
+        if not reach:
+            return balance > 0
+        gap = np.full(len(pts), np.inf)
+        np.minimum.at(gap, ray, np.abs(t))
+        return balance > 0, gap
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance to the surface, negative inside.

@@ -750,12 +750,18 @@ def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
     -------
     dict
         Keys ``case``, ``counts``, ``areas``, ``splits``, ``exceeding_fibres``,
-        ``normals_flipped``, ``parameters``, ``notices``, ``timings_ms``, ``space``.
+        ``normals_flipped``, ``parameters``, ``notices``, ``timings_ms``,
+        ``space`` and ``quality`` (:class:`~musclegui.core.quality.Quality`
+        as a dict, or None). An area's ``number`` is its number within its
+        side (0 for ab0/bb0), as in the fibres' ``start_area``/``end_area``;
+        its ``index`` is its place in ``case.areas``.
     """
     d = decomposition
     areas = []
     for i, area in enumerate(case.areas):
-        ends = d.start_area if area.side is Side.START else d.end_area
+        start = d.start_area_global if d.start_area_global is not None else d.start_area
+        end = d.end_area_global if d.end_area_global is not None else d.end_area
+        ends = start if area.side is Side.START else end
         areas.append({"index": i, "name": area.name or area.label, "side": area.side.name,
                       "number": area.index, "fibres": int(np.count_nonzero(np.asarray(ends) == i)),
                       "bone": area.bone_path, "outline": area.outline_path, "area": area.area_path})
@@ -785,6 +791,7 @@ def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
         "parameters": d.params.to_dict(),
         "notices": notices,
         "timings_ms": d.timings,
+        "quality": d.quality.to_dict() if d.quality is not None else None,
         "space": d.space or case.space or "LPS",
     })
 
@@ -794,7 +801,9 @@ def write_report_json(path: str | Path, decomposition: Decomposition, case: Musc
 
     It holds the counts (fibres; per group, per area; splits; fibres whose
     bend exceeds the threshold), the splits, the parameters, every notice
-    (the case's and the run's, without repeats) and the phase timings.
+    (the case's and the run's, without repeats, ``area-far`` and
+    ``fibres-outside`` among them), the phase timings and the ``quality``
+    figures.
 
     Parameters
     ----------

@@ -152,7 +152,11 @@ class Decomposition:
     column : (F,) int ndarray
         Index of the top-grid fibre the fibre was built from (-1 for side fibres).
     start_area, end_area : (F,) int ndarray
-        Index into ``case.areas`` of the area each end is attached to.
+        Number, within its side, of the area each end is attached to: the
+        area's :attr:`AttachmentArea.index`, the ``#`` of ``ab#``/``ao#``
+        (START) or ``bb#``/``bo#`` (END). "START area 0" is ab0/ao0 and
+        "END area 0" is bb0/bo0, as in the Data tree, the legends and the
+        exported cell data.
     start_angle, end_angle : (F,) float ndarray
         Bend angle (radians) at each end after the last round.
     start_exceeds, end_exceeds : (F,) bool ndarray
@@ -164,6 +168,9 @@ class Decomposition:
     thickness : (N, m+1) ndarray
         Depth sampled below each top-grid vertex.
     splits : list of Split
+    start_area_global, end_area_global : (F,) int ndarray
+        The same areas as indices into ``case.areas`` (and into
+        :attr:`attachment_points` and :attr:`area_meshes`).
     attachment_points : list of (P, 3) ndarray
         Points sampled on each area, aligned with ``case.areas``.
     area_meshes : list of pyvista.PolyData
@@ -178,6 +185,9 @@ class Decomposition:
     params : Parameters
     space : str or None
         Coordinate-system tag to write with the fibres.
+    quality : Quality or None
+        The figures a user checks before trusting the result
+        (:mod:`musclegui.core.quality`); None when it was not computed.
     """
 
     fibres: list[np.ndarray]
@@ -203,6 +213,9 @@ class Decomposition:
     notices: list[Notice]
     params: Parameters
     space: str | None = None
+    start_area_global: np.ndarray | None = None
+    end_area_global: np.ndarray | None = None
+    quality: object | None = None
 
     @property
     def n_fibres(self) -> int:
@@ -217,7 +230,8 @@ class Decomposition:
         """All fibres as one PolyData of polylines with per-fibre cell data.
 
         Cell arrays: ``layer``, ``depth``, ``group``, ``column``, ``start_area``,
-        ``end_area``, ``start_angle``, ``end_angle`` (degrees), ``exceeds``
+        ``end_area`` (the area's number within its side: 0 for ab0/bb0),
+        ``start_angle``, ``end_angle`` (degrees), ``exceeds``
         (0/1) and ``fibre`` (index).
         """
         if not self.fibres:

@@ -54,6 +54,13 @@ class Parameters:
     snap_top_fibres : bool
         Move the interpolated top-surface vertices onto the muscle surface
         along their slice normal (not in the thesis; False reproduces it).
+    area_far_tolerance : float
+        How far (mm; scaled for meshes in metres) an attachment area's
+        outline may lie outside the muscle before the run warns
+        ``area-far`` (the median distance of its points outside the muscle).
+        Real insertion outlines sit a few mm off where the tendon runs (the
+        bundled iliacus: up to 2.4 mm); an outline on the far face of a bone
+        lies its thickness away.
     split_gaps : tuple of int or None
         Guide gaps that may hold a split between heads (gap g lies between
         guide g and guide g+1). None looks in every gap, as the thesis does;
@@ -77,6 +84,7 @@ class Parameters:
     seed: int = 0
     direction_tests: int = 15
     snap_top_fibres: bool = True
+    area_far_tolerance: float = 5.0
     split_gaps: tuple[int, ...] | None = None
 
     def __post_init__(self):
@@ -100,6 +108,8 @@ class Parameters:
             raise ValueError("max_rounds must be at least 0")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ValueError(f"seed must be a whole number of at least 0, got {self.seed!r}")
+        if not (self.area_far_tolerance > 0 and math.isfinite(self.area_far_tolerance)):
+            raise ValueError(f"area_far_tolerance must be positive, got {self.area_far_tolerance!r}")
         if self.direction_tests < 1:
             raise ValueError("direction_tests must be at least 1")
         if self.split_gaps is not None:

@@ -13,6 +13,8 @@ from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
 from .model import Decomposition, MuscleCase, Side
 from .parameters import Parameters
+from .progress import Progress
+from .quality import assess
 from .smooth import assemble, smooth
 from .surface import slice_normals, top_grid
 from .thickness import direction_test, lay_on_surface, resolve_splits, sample_thickness
@@ -20,9 +22,9 @@ from .validate import check_case, common_guides
 from .volume import build_volume, fibre_count
 
 #: Phase names, in order, as they appear in ``Decomposition.timings`` and Times.csv.
-PHASES = ("areas", "surface", "normals", "sampling", "volume", "attachment", "smoothing", "total")
-_PROGRESS = {"areas": 0.10, "surface": 0.15, "normals": 0.20, "sampling": 0.45, "volume": 0.55,
-             "attachment": 0.90, "smoothing": 1.0}
+PHASES = ("areas", "surface", "normals", "sampling", "volume", "attachment", "smoothing", "quality", "total")
+_PROGRESS = {"areas": 0.08, "surface": 0.10, "normals": 0.12, "sampling": 0.22, "volume": 0.26,
+             "attachment": 0.92, "smoothing": 0.96, "quality": 1.0}
 
 #: A muscle whose bounding-box diagonal is below this is taken to be in metres.
 _METRES_DIAGONAL = 2.0
@@ -69,11 +71,14 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     params : Parameters, optional
         Defaults to the thesis's parameters.
     progress : callable, optional
-        ``progress(fraction, phase_name)``, called after each phase from the
-        calling thread.
+        ``progress(fraction, phase_name)`` from the calling thread: inside the
+        long phases (areas, sampling, attachment) with fractions that grow
+        within the phase (at most every 0.05 s), and once at the end of each
+        phase. Fractions never go down.
     cancel : callable, optional
-        Polled between phases and inside long loops; returning True raises
-        :class:`~musclegui.core.errors.CancelledError`.
+        Polled between phases and inside every long loop (the cuts, the
+        split bisection, each matching round and the auction inside it);
+        returning True raises :class:`~musclegui.core.errors.CancelledError`.
 
     Returns
     -------
@@ -108,6 +113,11 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
             progress(_PROGRESS[phase], phase)
         check_cancel(phase)
 
+    def within(phase: str) -> Progress:
+        """The share of the bar from the previous phase's end to this one's, for the phase's own loops."""
+        lo = max([v for v in _PROGRESS.values() if v < _PROGRESS[phase]], default=0.0)
+        return Progress(progress, cancel, lo, _PROGRESS[phase], phase)
+
     check_cancel("start")
     notices: list[Notice] = list(case.notices)
     notices += check_case(case)  # cheap on re-runs: it remembers the meshes it has checked
@@ -135,7 +145,9 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
 
     # Stage 1: areas and attachment points.
     area_meshes, attachment_points = [], []
+    area_steps = within("areas").steps(len(case.areas))
     for k, area in enumerate(case.areas):
+        area_steps[k](0.0)
         if area.area is not None and area.area.n_cells > 0:
             mesh = area.area
         else:
@@ -169,7 +181,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
             normals, flipped = -normals, True
     thickness, entry = sample_thickness(query, grid.points, normals, entries=True)
     try:
-        split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, cancel, entry=entry)
+        split = resolve_splits(query, grid, normals, thickness, ss, params, min_depth, within("sampling"), entry=entry)
     except InputError as exc:
         if exc.guide is not None and exc.path is None and exc.guide < len(case.guide_paths):
             resampled = any(n.code == "guides-resampled" for n in guide_notices)
@@ -195,7 +207,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         side_points[side] = (np.concatenate([attachment_points[i] for i in ids]),
                              np.concatenate([np.full(len(attachment_points[i]), i) for i in ids]))
     att = attach(vol.fibres, vol.depth, side_points, params.pennation_threshold,
-                 params.max_shortening, params.max_rounds, cancel)
+                 params.max_shortening, params.max_rounds, within("attachment"))
     notices += att.notices
     mark("attachment")
 
@@ -203,16 +215,25 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     polylines = assemble(vol.fibres, att.window, att.start.target, att.end.target)
     fibres = smooth(polylines, params.interpolation_subdivision, params.method)
     mark("smoothing")
-    timings["total"] = timings["smoothing"]
+    # Within-side numbers (ab0 -> 0) for users and files; the global indices stay for the arrays aligned with case.areas.
+    number = np.array([a.index for a in case.areas], dtype=np.int64)
+    start_global, end_global = att.start.area, att.end.area
 
     # The command line checks the case itself before calling us; say each thing once.
     notices = list(dict.fromkeys(notices))
-    return Decomposition(
+    result = Decomposition(
         fibres=fibres, layer=vol.layer, depth=vol.depth, group=vol.group, column=vol.column,
-        start_area=att.start.area, end_area=att.end.area,
+        start_area=number[start_global], end_area=number[end_global],
+        start_area_global=start_global, end_area_global=end_global,
         start_angle=att.start.angle, end_angle=att.end.angle,
         start_exceeds=att.exceeds_start, end_exceeds=att.exceeds_end,
         top_grid=grid.points, slice_normals=normals, thickness=thickness, splits=split.splits,
         attachment_points=attachment_points, area_meshes=area_meshes,
         shortening_rounds=att.rounds, normals_flipped=flipped, timings=timings, notices=notices,
         params=params, space=case.space)
+    # Stage 8 (ours): the figures and notices that say whether the result can be trusted.
+    result.quality, trust = assess(case, result, query, scale, within("quality"))
+    result.notices += [n for n in trust if n not in result.notices]
+    mark("quality")
+    timings["total"] = timings["quality"]
+    return result

@@ -7,10 +7,11 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import CancelledError, InputError, Notice
+from .errors import InputError, Notice
 from .geometry import MeshQuery
 from .model import Split
 from .parameters import Parameters
+from .progress import Progress, polling
 from .surface import TopGrid, evaluate_cross
 
 
@@ -106,7 +107,8 @@ class SplitResult:
 
 def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
                    ss: int, params: Parameters, min_depth: float,
-                   cancel: Callable[[], bool] | None = None, entry: np.ndarray | None = None) -> SplitResult:
+                   cancel: Progress | Callable[[], bool] | None = None,
+                   entry: np.ndarray | None = None) -> SplitResult:
     """Find splits between heads and move the fibres of each split gap apart (thesis 5.5.1).
 
     A top vertex thinner than ``min_depth`` lies over a gap between heads.
@@ -117,13 +119,16 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     resampled evenly over [t0, t_a] and [t_b, t1], so each fibre stays on
     the same side at every slice. ``grid`` and ``thickness`` (and
     ``entry``, the normal lines' entry distances, when given) are updated in
-    place.
+    place. ``cancel`` (a :class:`~musclegui.core.progress.Progress` or a bare
+    cancel callable) is polled at every bisection step and every moved
+    slice, and told how far the bisection is.
 
     Raises
     ------
     InputError
         A guide vertex has no valid depth: the guide does not lie on the muscle.
     """
+    progress = polling(cancel)
     result = SplitResult()
     n_top, m = thickness.shape
     n_guides = len(grid.guide_column)
@@ -170,9 +175,8 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     # Bisection on both sides at once: [lo, hi] always brackets good -> bad.
     lo_a, hi_a = np.zeros(len(tasks)), np.array([t[2] for t in tasks])
     lo_b, hi_b = np.array([t[3] for t in tasks]), np.ones(len(tasks))
-    for _ in range(params.bisection_steps):
-        if cancel is not None and cancel():
-            raise CancelledError("cancelled while locating splits")
+    for step in range(params.bisection_steps):
+        progress(0.8 * step / params.bisection_steps)
         mid_a, mid_b = 0.5 * (lo_a + hi_a), 0.5 * (lo_b + hi_b)
         pa = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_a)])
         pb = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_b)])
@@ -197,6 +201,7 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
             slice=j0, guide=g0))
     knots = grid.cross.knots
     for k, (j, g) in enumerate(zip(jj, gg)):
+        progress(0.8 + 0.2 * k / len(jj))
         cols = np.arange(g * ss + 1, (g + 1) * ss)
         u_new = np.concatenate([t_a[k] * np.arange(1, h1 + 1) / h1,
                                 t_b[k] + (1.0 - t_b[k]) * np.arange(h2) / max(h2, 1)])

@@ -34,7 +34,7 @@ def test_box_decomposition_geometry(box_case):
     assert mid[:, 2].min() < 1.0 and mid[:, 2].max() > 19.0
     assert np.ptp(mid[:, 1]) > 0.6 * 30
     # Both ends sit on an area of their own side.
-    for end, attr in ((0, "start_area"), (-1, "end_area")):
+    for end, attr in ((0, "start_area_global"), (-1, "end_area_global")):
         areas = getattr(result, attr)
         for k, f in enumerate(result.fibres):
             area = box_case.areas[areas[k]]
@@ -96,7 +96,8 @@ def test_progress_and_timings(box_case):
     result = decompose(box_case, progress=lambda f, p: seen.append((f, p)))
     fractions = [f for f, _ in seen]
     assert fractions == sorted(fractions) and fractions[-1] == 1.0
-    assert [p for _, p in seen] == list(PHASES[:-1])
+    # Phases come in order (long ones report inside themselves too), each ending the bar's share it owns.
+    assert list(dict.fromkeys(p for _, p in seen)) == list(PHASES[:-1])
     times = [result.timings[p] for p in PHASES]
     assert times == sorted(times)
 

@@ -76,7 +76,7 @@ def test_fibres_lie_inside_the_muscle(name):
 @pytest.mark.parametrize("name", SAMPLES)
 def test_both_ends_lie_on_an_area_of_their_own_side(name):
     case, _, result = run(name)
-    for attr, end, side in (("start_area", 0, Side.START), ("end_area", -1, Side.END)):
+    for attr, end, side in (("start_area_global", 0, Side.START), ("end_area_global", -1, Side.END)):
         areas = getattr(result, attr)
         assert all(case.areas[a].side is side for a in areas)
         patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
@@ -122,7 +122,7 @@ def test_two_head_splits_and_fills_both_heads():
     assert gaps <= set(meta["split_gaps"]) and gaps
     starts = case.areas_on(Side.START)
     assert len(starts) == 2
-    counts = np.array([np.count_nonzero(result.start_area == a) for a in starts])
+    counts = np.array([np.count_nonzero(result.start_area_global == a) for a in starts])
     # Both heads get fibres, each at least a quarter of them.
     assert counts.min() >= 0.25 * result.n_fibres, counts
     assert_no_fibre_in_the_gaps(meta, result)
@@ -142,7 +142,7 @@ def test_four_head_fills_every_head():
     case, meta, result = run("four_head")
     starts = case.areas_on(Side.START)
     assert len(starts) == 4
-    counts = np.array([np.count_nonzero(result.start_area == a) for a in starts])
+    counts = np.array([np.count_nonzero(result.start_area_global == a) for a in starts])
     assert counts.min() > 0, counts
     assert len({s.gap for s in result.splits}) >= 3
     assert_no_fibre_in_the_gaps(meta, result)

@@ -1,0 +1,432 @@
+"""Stage 8 (ours, not the thesis's): say whether a decomposition can be trusted.
+
+Every run ends here. :func:`assess` measures the figures a user checks
+before trusting the fibres (:class:`Quality`) and raises two notices:
+
+``area-far``
+    An attachment area's outline lies outside the muscle, farther than
+    ``Parameters.area_far_tolerance``: the outline was probably drawn on the
+    wrong face or the wrong bone, and the fibres will run out of the muscle
+    to reach it.
+``fibres-outside``
+    Fibres leave the muscle by more than :data:`OUTSIDE_TOLERANCE` over their
+    inner 90 %.
+
+Everything is vectorised: the inside test is :meth:`MeshQuery.contains`
+(parallel rays, binned once per mesh), distances come from
+:meth:`MeshQuery.signed_distance` on the few points found outside, and the
+nearest-fibre searches use :class:`scipy.spatial.cKDTree`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import Notice
+from .geometry import MeshQuery
+from .model import Decomposition, MuscleCase, Side
+from .progress import Progress, polling
+
+#: Fibre points leaving the muscle by more than this (mm) make a ``fibres-outside`` notice.
+OUTSIDE_TOLERANCE = 0.5
+#: Share of each fibre's length, at each end, left out of the inside checks (the ends run to the bone).
+END_SHARE = 0.05
+#: Fewest fibre points the checks may be cut down to (or 12 per fibre, if more); see :func:`assess`.
+MAX_POINTS = 8000
+#: Parallel lines cast through the muscle, and points sampled on their inside parts, for coverage.
+COVERAGE_LINES = 2000
+COVERAGE_POINTS = 2000
+#: Fibres shown by name in a notice.
+SHOWN = 10
+
+
+@dataclass
+class Quality:
+    """The figures a user checks before trusting a decomposition.
+
+    Lengths and distances are in the muscle's units (mm, or m for a muscle
+    in metres); angles in degrees.
+
+    Attributes
+    ----------
+    inside_fraction : float
+        Share of the fibre points inside the muscle or within
+        :data:`OUTSIDE_TOLERANCE` of its surface (the top and bottom layers
+        lie on it), over each fibre's inner 90 % of length (the ends run out
+        to the bone by design).
+    points_checked : int
+        Fibre points the inside test looked at: the smoothed fibres'
+        vertices and the middles of their segments (fewer for runs of more
+        than :data:`MAX_POINTS` such points and 12 per fibre).
+    ends_in_ring : dict of str to float or None
+        Per side (``"START"``, ``"END"``), the share of the fibre ends that lie
+        inside their own area's outline, both projected onto the outline's
+        best-fit plane. None for a side with no outline (areas given as patches).
+    spacing_min, spacing_median : float
+        Nearest-neighbour distances between the fibres where they cross the
+        belly (each fibre's point at half its length).
+    crossing_pairs : int
+        Neighbouring fibres of the grid that swap sides over their inner
+        90 % (:func:`crossing_pairs`).
+    coverage_p95 : float
+        95th percentile of the distance from a seeded uniform sample of points
+        inside the muscle to the nearest fibre (its polyline through the
+        points looked at).
+    length_min, length_median, length_max : float
+        Fibre lengths, attachment segments included.
+    bend_max : float
+        Largest bend at an attachment (degrees).
+    bends_over_threshold : int
+        Fibres whose bend at either attachment is over the pennation threshold.
+    inner_bend_max : float
+        Largest turn between two consecutive segments inside a fibre (degrees).
+    """
+
+    inside_fraction: float
+    points_checked: int
+    ends_in_ring: dict
+    spacing_min: float
+    spacing_median: float
+    crossing_pairs: int
+    coverage_p95: float
+    length_min: float
+    length_median: float
+    length_max: float
+    bend_max: float
+    bends_over_threshold: int
+    inner_bend_max: float
+
+    def to_dict(self) -> dict:
+        """Plain, JSON-ready values."""
+        def plain(v):
+            if isinstance(v, dict):
+                return {k: plain(x) for k, x in v.items()}
+            if isinstance(v, (float, np.floating)):
+                return float(v) if np.isfinite(v) else None  # JSON has no NaN
+            return v
+        return {k: plain(v) for k, v in asdict(self).items()}
+
+
+def _flatten(fibres: list[np.ndarray]):
+    """All fibre points, the fibre of each and its arc-length fraction along that fibre."""
+    sizes = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=len(fibres))
+    pts = np.concatenate(fibres).astype(float)
+    fid = np.repeat(np.arange(len(fibres)), sizes)
+    first = np.cumsum(sizes) - sizes
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    seg = np.concatenate([[0.0], seg])
+    seg[first] = 0.0  # no segment joins one fibre's last point to the next one's first
+    cum = np.cumsum(seg)
+    cum -= np.repeat(cum[first], sizes)
+    length = np.maximum(np.repeat(cum[first + sizes - 1], sizes), 1e-300)
+    return pts, fid, cum / length, sizes, first, cum[first + sizes - 1]
+
+
+def _in_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Whether points, projected onto the ring's best-fit plane, lie inside the ring's polygon.
+
+    Crossing-number test, vectorised over points and edges (rings have tens
+    of points, so the (points x edges) arrays stay small).
+    """
+    centre = ring.mean(axis=0)
+    _, _, vt = np.linalg.svd(ring - centre)
+    uv = (ring - centre) @ vt[:2].T
+    q = (points - centre) @ vt[:2].T
+    a, b = uv, np.roll(uv, -1, axis=0)
+    ya, yb = a[None, :, 1], b[None, :, 1]
+    y = q[:, None, 1]
+    straddle = (ya > y) != (yb > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[None, :, 0] + (y - ya) * (b[None, :, 0] - a[None, :, 0]) / (yb - ya)
+    return (np.count_nonzero(straddle & (q[:, None, 0] < x_cross), axis=1) % 2) == 1
+
+
+def points_at(fibres: list[np.ndarray], fractions: np.ndarray) -> np.ndarray:
+    """Each fibre's point at the given fractions of its arc length, (F, len(fractions), 3)."""
+    pts, fid, frac, *_ = _flatten(fibres)
+    # fibre index * 2 + fraction grows along the flattened points, so one interpolation serves every fibre.
+    key = 2.0 * fid + frac
+    want = (2.0 * np.arange(len(fibres))[:, None] + np.asarray(fractions)[None, :]).ravel()
+    out = np.column_stack([np.interp(want, key, pts[:, k]) for k in range(3)])
+    return out.reshape(len(fibres), len(fractions), 3)
+
+
+def grid_neighbours(layer: np.ndarray, column: np.ndarray) -> np.ndarray:
+    """Pairs of fibres next to each other in the volume's grid: same layer and next column, or same column and next layer."""
+    layer, column = np.asarray(layer), np.asarray(column)
+    ok = column >= 0
+    if not ok.any():
+        return np.empty((0, 2), dtype=np.int64)
+    grid = np.full((int(layer[ok].max()) + 1, int(column[ok].max()) + 1), -1, dtype=np.int64)
+    grid[layer[ok], column[ok]] = np.flatnonzero(ok)
+    pairs = [np.column_stack([grid[:, :-1].ravel(), grid[:, 1:].ravel()]),
+             np.column_stack([grid[:-1, :].ravel(), grid[1:, :].ravel()])]
+    pairs = np.concatenate(pairs)
+    return pairs[(pairs >= 0).all(axis=1)]
+
+
+def crossing_pairs(fibres: list[np.ndarray], layer: np.ndarray, column: np.ndarray,
+                   samples: int = 19) -> np.ndarray:
+    """Neighbouring fibres of the grid that pass through each other over their inner 90 %.
+
+    Two fibres next to each other in the grid (:func:`grid_neighbours`) are
+    compared at ``samples`` fractions of their lengths (5 % apart by
+    default), by the part across them of the vector from one to the other.
+    Where one passes through the other, that vector
+    reverses from one sample to the next, swinging through or next to zero
+    (the chord between the two vectors passes within a quarter of their
+    length of zero), so the pair crosses there. A pair that only twists
+    round each other turns its vector round zero and is not counted. Fibres
+    that are not grid neighbours are not compared: the volume is built
+    layer by layer, so a fibre reaches a non-neighbour only by first
+    crossing a neighbour, which this catches.
+
+    Returns
+    -------
+    (C, 2) int ndarray
+        The crossing pairs.
+    """
+    pairs = grid_neighbours(layer, column)
+    if not len(pairs):
+        return pairs
+    fractions = np.linspace(END_SHARE, 1 - END_SHARE, samples)
+    at = points_at(fibres, fractions)                             # (F, S, 3)
+    sep = at[pairs[:, 1]] - at[pairs[:, 0]]                       # (C, S, 3)
+    # Only the part across the fibres counts: at the same fraction of their
+    # lengths two fibres may also be a little apart along their run.
+    tangent = np.gradient(at, axis=1)
+    tangent = tangent[pairs[:, 0]] + tangent[pairs[:, 1]]
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=-1, keepdims=True), 1e-300)
+    sep -= np.einsum("csk,csk->cs", sep, tangent)[..., None] * tangent
+    # A pass-through: between two samples the vector swings through (or next to)
+    # zero, i.e. the chord from one to the next passes within a quarter of their
+    # length of the origin. A pair that twists turns the vector round instead.
+    a, b = sep[:, :-1], sep[:, 1:]
+    ab = b - a
+    t = np.clip(-np.einsum("csk,csk->cs", a, ab) / np.maximum(np.einsum("csk,csk->cs", ab, ab), 1e-300), 0, 1)
+    closest = np.linalg.norm(a + t[..., None] * ab, axis=-1)
+    size = np.maximum(np.linalg.norm(a, axis=-1), np.linalg.norm(b, axis=-1))
+    swapped = ((np.einsum("csk,csk->cs", a, b) < 0) & (closest < 0.25 * size)).any(axis=1)
+    return pairs[swapped]
+
+
+def interior_sample(query: MeshQuery, count: int, lines: int, rng: np.random.Generator) -> np.ndarray:
+    """Points spread uniformly through the muscle's volume.
+
+    Parallel lines with uniformly random origins across the muscle's
+    bounding box are cast through it; points are drawn uniformly along the
+    lines' inside parts, so each line gets points in proportion to its
+    inside length and the sample is uniform in volume. Cheaper and exact
+    compared to rejection sampling with an inside test.
+    """
+    lo = query.points.min(axis=0)
+    hi = query.points.max(axis=0)
+    d = np.array([0.5926, 0.7412, 0.3141])  # oblique, clear of axis-aligned edges
+    d /= np.linalg.norm(d)
+    helper = np.array([1.0, 0.0, 0.0])
+    u = np.cross(d, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    corners = np.array(np.meshgrid(*zip(lo, hi))).T.reshape(-1, 3) - query.center
+    cu, cv = corners @ u, corners @ v
+    origins = (query.center + np.outer(rng.uniform(cu.min(), cu.max(), lines), u)
+               + np.outer(rng.uniform(cv.min(), cv.max(), lines), v))
+    ray, t, sign = query.cast(origins, d)
+    if len(ray) < 2:
+        return np.empty((0, 3))
+    level = np.cumsum(-sign)
+    starts = np.flatnonzero(np.concatenate([[True], ray[1:] != ray[:-1]]))
+    level -= np.repeat(np.concatenate([[0], level[starts[1:] - 1]]), np.diff(np.append(starts, len(ray))))
+    inside = (ray[1:] == ray[:-1]) & (level[:-1] > 0)
+    seg_lo, seg_len, seg_ray = t[:-1][inside], (t[1:] - t[:-1])[inside], ray[:-1][inside]
+    if not len(seg_len) or seg_len.sum() <= 0:
+        return np.empty((0, 3))
+    cum = np.cumsum(seg_len)
+    s = rng.uniform(0.0, cum[-1], count)
+    k = np.searchsorted(cum, s, side="right").clip(0, len(cum) - 1)
+    along = seg_lo[k] + (s - (cum[k] - seg_len[k]))
+    return origins[seg_ray[k]] + np.outer(along, d)
+
+
+def distance_to_fibres(points: np.ndarray, fibre_points: np.ndarray, fibre: np.ndarray, k: int = 8) -> np.ndarray:
+    """Distance from each point to the nearest fibre segment.
+
+    Segments join consecutive points of the same fibre; the ``k`` segments
+    with the nearest midpoints are measured exactly.
+    """
+    same = fibre[1:] == fibre[:-1]
+    a, b = fibre_points[:-1][same], fibre_points[1:][same]
+    if not len(a):
+        return cKDTree(fibre_points).query(points)[0]
+    k = min(k, len(a))
+    _, idx = cKDTree(0.5 * (a + b)).query(points, k=k)
+    idx = idx.reshape(len(points), k)
+    sa, sb = a[idx], b[idx]                                       # (N, k, 3)
+    ab = sb - sa
+    t = np.einsum("nkj,nkj->nk", points[:, None] - sa, ab) / np.maximum(np.einsum("nkj,nkj->nk", ab, ab), 1e-300)
+    foot = sa + np.clip(t, 0.0, 1.0)[..., None] * ab
+    return np.linalg.norm(points[:, None] - foot, axis=-1).min(axis=1)
+
+
+def _turns(pts: np.ndarray, fid: np.ndarray) -> np.ndarray:
+    """Turning angle (radians) at every interior vertex of the flattened fibres."""
+    seg = np.diff(pts, axis=0)
+    ok = fid[1:] == fid[:-1]
+    s0, s1 = seg[:-1], seg[1:]
+    both = ok[:-1] & ok[1:]
+    s0, s1 = s0[both], s1[both]
+    n = np.linalg.norm(s0, axis=1) * np.linalg.norm(s1, axis=1)
+    good = n > 0
+    cos = np.einsum("ij,ij->i", s0[good], s1[good]) / n[good]
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def _area_distance(query: MeshQuery, pts: np.ndarray) -> tuple[float, float]:
+    """Median and largest distance outside the muscle of an outline's points outside it (0 when none is)."""
+    d = query.signed_distance(pts)
+    out = d[d > 0]
+    return (float(np.median(out)), float(out.max())) if len(out) else (0.0, 0.0)
+
+
+def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: float = 1.0,
+           progress: Progress | None = None) -> tuple[Quality, list[Notice]]:
+    """Measure a decomposition and say where it cannot be trusted.
+
+    Parameters
+    ----------
+    case : MuscleCase
+        The case it was made from (its areas' outlines and labels).
+    result : Decomposition
+        Fibres, their areas (``start_area_global``/``end_area_global``), angles.
+    query : MeshQuery
+        Of the muscle the run used.
+    scale : float
+        1 for a muscle in mm, 1e-3 for one in metres (the tolerances are in mm).
+    progress : Progress, optional
+        Polled for cancel between the checks.
+
+    Returns
+    -------
+    quality : Quality
+    notices : list of Notice
+        ``area-far`` and ``fibres-outside``, when they apply.
+    """
+    progress = polling(progress)
+    params = result.params
+    notices: list[Notice] = []
+    fibres = result.fibres
+    n = len(fibres)
+
+    # Areas whose outline lies off the muscle.
+    far_tol = params.area_far_tolerance * scale
+    for k, area in enumerate(case.areas):
+        pts = area.outline if area.outline is not None and len(area.outline) else None
+        if pts is None and k < len(result.area_meshes) and result.area_meshes[k].n_points:
+            pts = np.asarray(result.area_meshes[k].points)[:: max(1, result.area_meshes[k].n_points // 200)]
+        if pts is None:
+            continue
+        median, largest = _area_distance(query, np.asarray(pts, dtype=float))
+        if median > far_tol:
+            notices.append(Notice(
+                "area-far",
+                f"{area.label}: its outline lies {median:.3g} {'m' if scale != 1.0 else 'mm'} outside the muscle "
+                f"(median of the outline points outside it; farthest {largest:.3g}), more than the tolerance "
+                f"{far_tol:.3g}: the outline may be on the wrong face or the wrong bone, and fibres run outside "
+                "the muscle to reach it", area=k))
+    progress(0.15)
+
+    if n == 0:
+        nan = float("nan")
+        empty = Quality(nan, 0, {"START": None, "END": None}, nan, nan, 0, nan, nan, nan, nan, nan, 0, nan)
+        return empty, notices
+
+    pts, fid, frac, sizes, first, length = _flatten(fibres)
+    # The smoothed fibres' vertices and the middles of their segments (IS points
+    # apart): the smoothing passes through the vertices, and a fibre that bulges
+    # out of the muscle does it between them. Large runs take fewer.
+    step = max(1, params.interpolation_subdivision // 2)
+    limit = max(MAX_POINTS, 12 * n)
+    stride = step * max(1, int(np.ceil(len(pts) / step / limit)))
+    if stride > step and params.interpolation_subdivision % stride == 0:
+        stride += 1  # never only the vertices
+    local = np.arange(len(pts)) - np.repeat(first, sizes)
+    # Every stride-th point of each fibre and its last one: the polyline the checks below look at.
+    coarse = (local % stride == 0) | (local == np.repeat(sizes - 1, sizes))
+    inner = coarse & (frac >= END_SHARE) & (frac <= 1 - END_SHARE)
+    check, check_fid = pts[inner], fid[inner]
+    inside, gap = query.contains(check, reach=True)
+    progress(0.4)
+
+    # Fibres that leave the muscle. A point whose test ray meets the surface
+    # within the tolerance is at most that far from it; only the others need
+    # an exact distance (the top and bottom layers lie on the surface).
+    out_tol = OUTSIDE_TOLERANCE * scale
+    worst = np.zeros(n)
+    near = inside | (gap <= out_tol)
+    far = np.flatnonzero(~near)
+    if len(far):
+        dist = query.signed_distance(check[far])
+        np.maximum.at(worst, check_fid[far], dist)
+        near[far] = dist <= out_tol
+    leaving = np.flatnonzero(worst > out_tol)
+    if len(leaving):
+        unit = "m" if scale != 1.0 else "mm"
+        shown = ", ".join(map(str, leaving[:SHOWN])) + (" ..." if len(leaving) > SHOWN else "")
+        notices.append(Notice(
+            "fibres-outside",
+            f"{len(leaving)} fibre(s) leave the muscle by more than {out_tol:.3g} {unit} over their inner 90 %, "
+            f"by up to {worst.max():.3g} {unit} (fibre {int(np.argmax(worst))}): fibres {shown}",
+            fibres=tuple(int(i) for i in leaving)))
+    progress(0.5)
+
+    # Ends inside their own ring, per side.
+    ends_in_ring = {}
+    for side, areas, end in ((Side.START, result.start_area_global, 0), (Side.END, result.end_area_global, -1)):
+        tips = pts[first] if end == 0 else pts[first + sizes - 1]
+        hits, total = 0, 0
+        for k in (np.unique(areas) if areas is not None else []):
+            ring = case.areas[k].outline
+            if ring is None or len(ring) < 3:
+                continue
+            mine = areas == k
+            hits += int(_in_ring(tips[mine], np.asarray(ring, dtype=float)).sum())
+            total += int(mine.sum())
+        ends_in_ring[side.name] = hits / total if total else None
+    progress(0.6)
+
+    # Spacing in the belly and crossings.
+    past = np.flatnonzero(frac >= 0.5)
+    _, at = np.unique(fid[past], return_index=True)
+    mid = pts[past[at]]
+    if n > 1:
+        nn = cKDTree(mid).query(mid, k=2)[0][:, 1]
+        spacing_min, spacing_median = float(nn.min()), float(np.median(nn))
+    else:
+        spacing_min = spacing_median = float("nan")
+    crossings = crossing_pairs(fibres, result.layer, result.column)
+    progress(0.8)
+
+    # Coverage of the volume.
+    rng = np.random.default_rng(np.random.SeedSequence([params.seed, 8]))
+    sample = interior_sample(query, COVERAGE_POINTS, COVERAGE_LINES, rng)
+    coverage = float(np.percentile(distance_to_fibres(sample, pts[coarse], fid[coarse]), 95)) \
+        if len(sample) else float("nan")
+    progress(0.95)
+
+    angles = np.maximum(result.start_angle, result.end_angle)
+    turns = _turns(pts[coarse], fid[coarse])
+    quality = Quality(
+        inside_fraction=float(near.mean()) if len(near) else float("nan"),
+        points_checked=int(len(check)),
+        ends_in_ring=ends_in_ring,
+        spacing_min=spacing_min, spacing_median=spacing_median,
+        crossing_pairs=int(len(crossings)),
+        coverage_p95=coverage,
+        length_min=float(length.min()), length_median=float(np.median(length)), length_max=float(length.max()),
+        bend_max=float(np.degrees(angles.max())),
+        bends_over_threshold=int(np.count_nonzero(result.start_exceeds | result.end_exceeds)),
+        inner_bend_max=float(np.degrees(turns.max())) if len(turns) else 0.0)
+    return quality, notices

@@ -1,0 +1,248 @@
+"""The trust checks at the end of every run: area-far, fibres-outside and the quality figures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from musclegui.core import Parameters, decompose
+from musclegui.core.geometry import MeshQuery
+from musclegui.core.io import report_dict, write_report_json
+from musclegui.core.model import AttachmentArea, MuscleCase, Side
+from musclegui.core.quality import OUTSIDE_TOLERANCE, assess, crossing_pairs, distance_to_fibres, interior_sample
+from musclegui.samples.box import make_box_case as make_box_sample
+
+from .conftest import make_box_case
+from .test_samples_decompose import SAMPLES, run
+
+
+def sample_case(sample) -> MuscleCase:
+    """A MuscleCase from a generated sample, in memory."""
+    areas = [AttachmentArea(side, k, a.bone, np.asarray(a.outline, float))
+             for side, group in ((Side.START, sample.start), (Side.END, sample.end)) for k, a in enumerate(group)]
+    return MuscleCase(sample.muscle, [np.asarray(g, float) for g in sample.guides], areas)
+
+
+def codes(result, code):
+    return [n for n in result.notices if n.code == code]
+
+
+def inner_points(fibre: np.ndarray, keep: float = 0.9) -> np.ndarray:
+    """The points of a fibre's inner ``keep`` of its arc length."""
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(fibre, axis=0), axis=1))])
+    s /= s[-1]
+    return fibre[(s >= (1 - keep) / 2) & (s <= 1 - (1 - keep) / 2)]
+
+
+# ----------------------------------------------------------------------------- area-far
+
+def test_area_far_fires_for_an_outline_10_mm_off_a_20_mm_thick_muscle():
+    case = make_box_case()                       # 20 mm thick, START plate 10 mm thick behind x = 0
+    case.areas[0].outline = case.areas[0].outline + [-10.0, 0.0, 0.0]   # onto the plate's far face
+    result = decompose(case, Parameters(seed=1))
+    far = codes(result, "area-far")
+    assert len(far) == 1 and far[0].area == 0
+    assert "START area 0" in far[0].message and "10 mm" in far[0].message
+    # The misplaced area makes fibres run outside the muscle to reach it, and that is said too.
+    assert codes(result, "fibres-outside")
+
+
+def test_area_far_fires_for_the_box_samples_outline_on_its_bones_far_face():
+    sample = make_box_sample(triangles=4000)
+    case = sample_case(sample)
+    end = case.areas[1]
+    end.outline = end.outline.copy()
+    end.outline[:, 0] = end.bone.bounds[1]       # the END block's far face, 12 mm beyond the muscle
+    result = decompose(case, Parameters(seed=0))
+    far = codes(result, "area-far")
+    assert [n.area for n in far] == [1] and "END area 0" in far[0].message
+
+
+def test_an_outline_dipping_into_the_muscle_does_not_count():
+    case = make_box_case()
+    # Half the ring pushed 3 mm into the muscle, the rest on the plate: the inside half is ignored,
+    # the rest lies on the surface.
+    ring = case.areas[0].outline.copy()
+    ring[::2, 0] += 3.0
+    case.areas[0].outline = ring
+    quality, notices = assess(case, decompose(case, Parameters(seed=1)), MeshQuery(case.muscle))
+    assert not [n for n in notices if n.code == "area-far"]
+
+
+def test_area_far_tolerance_is_a_parameter_scaled_for_metres():
+    case = make_box_case()
+    start = case.areas[0]
+    start.bone = start.bone.translate((-4.0, 0.0, 0.0), inplace=False)      # a 4 mm gap to the muscle
+    start.outline = start.outline + [-4.0, 0.0, 0.0]
+    assert not codes(decompose(case, Parameters(seed=1)), "area-far")           # 4 mm < 5 mm
+    assert codes(decompose(case, Parameters(seed=1, area_far_tolerance=3.0)), "area-far")
+    with pytest.raises(ValueError, match="area_far_tolerance"):
+        Parameters(area_far_tolerance=0.0)
+    # The same case in metres: the tolerance scales with the units.
+    metres = make_box_case()
+    metres.muscle = metres.muscle.scale(1e-3, inplace=False)
+    metres.guides = [g * 1e-3 for g in metres.guides]
+    for area, shift in zip(metres.areas, (-12.0, 0.0)):
+        area.bone = area.bone.translate((shift, 0.0, 0.0), inplace=False).scale(1e-3, inplace=False)
+        area.outline = (area.outline + [shift, 0.0, 0.0]) * 1e-3
+    far = codes(decompose(metres, Parameters(seed=1)), "area-far")
+    assert [n.area for n in far] == [0] and " m " in far[0].message
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_no_bundled_sample_has_a_far_area(name):
+    case, _, result = run(name)
+    assert not codes(result, "area-far"), codes(result, "area-far")
+    # The margin behind the default: every outline point outside the muscle lies within half the tolerance.
+    q = MeshQuery(case.muscle)
+    for area in case.areas:
+        d = q.signed_distance(area.outline)
+        assert d.max() < 0.5 * result.params.area_far_tolerance, (area.label, d.max())
+
+
+# ----------------------------------------------------------------------------- fibres-outside
+
+def test_fibres_outside_fires_when_the_end_area_is_far_outside():
+    case = make_box_case()
+    end = case.areas[1]
+    # Move the END bone and its outline 15 mm away from the muscle: fibres must bridge the gap.
+    end.bone = end.bone.translate((15.0, 0.0, 0.0), inplace=False)
+    end.outline = end.outline + [15.0, 0.0, 0.0]
+    result = decompose(case, Parameters(seed=1))
+    out = codes(result, "fibres-outside")
+    assert len(out) == 1
+    q = MeshQuery(case.muscle)
+    named = out[0].fibres
+    assert len(named) >= 0.5 * result.n_fibres
+    for i in named[:20]:
+        assert q.signed_distance(inner_points(result.fibres[i])).max() > OUTSIDE_TOLERANCE
+    assert result.quality.inside_fraction < 0.99
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_fibres_outside_names_only_fibres_that_really_leave(name):
+    case, _, result = run(name)
+    q = MeshQuery(case.muscle)
+    for notice in codes(result, "fibres-outside"):
+        for i in notice.fibres:
+            d = q.signed_distance(inner_points(result.fibres[i]))
+            assert d.max() > OUTSIDE_TOLERANCE, f"{name}: fibre {i} is named but stays within the tolerance"
+
+
+@pytest.mark.parametrize("name", ["box", "pennate", "half_ring"])
+def test_fibres_outside_is_silent_where_every_fibre_stays_in(name):
+    case, _, result = run(name)
+    q = MeshQuery(case.muscle)
+    worst = max(q.signed_distance(inner_points(f)).max() for f in result.fibres)
+    assert worst <= OUTSIDE_TOLERANCE
+    assert not codes(result, "fibres-outside")
+
+
+# ----------------------------------------------------------------------------- the figures
+
+def convex_contains(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Inside a convex planar ring: on the inner side of every edge (an independent test)."""
+    centre = ring.mean(axis=0)
+    normal = np.cross(ring, np.roll(ring, -1, axis=0)).sum(axis=0)     # Newell's normal: fine with collinear runs
+    edge = np.roll(ring, -1, axis=0) - ring
+    side = np.einsum("ij,ij->i", np.cross(edge, centre - ring), np.broadcast_to(normal, edge.shape))
+    rel = points[:, None, :] - ring[None]
+    s = np.einsum("pij,ij->pi", np.cross(edge[None], rel), np.broadcast_to(normal, edge.shape))
+    return np.all(s * side[None] >= 0, axis=1)
+
+
+def closest_approach(a: np.ndarray, b: np.ndarray) -> float:
+    """Smallest distance between the inner 90 % of two fibres, densely resampled (brute force)."""
+    from musclegui.core.quality import points_at
+    fr = np.linspace(0.05, 0.95, 1500)
+    pa, pb = points_at([a, b], fr)
+    return float(np.linalg.norm(pa[:, None] - pb[None], axis=-1).min())
+
+
+def test_quality_figures_on_the_box_sample():
+    case, meta, result = run("box")
+    quality = result.quality
+    assert quality.inside_fraction >= 0.99
+    assert quality.points_checked >= 10 * result.n_fibres
+    # Crossings are rare, and every pair counted really passes through the other's place (the offsets
+    # of the inner layers can swap two neighbours near an end): they come far closer than the spacing.
+    found = crossing_pairs(result.fibres, result.layer, result.column)
+    assert quality.crossing_pairs == len(found) <= 2
+    for i, j in found:
+        assert closest_approach(result.fibres[i], result.fibres[j]) < 0.5 * quality.spacing_median
+    # Every fibre spans the box from the START bone (x = 0) to the END bone (x = 120).
+    assert 120.0 <= quality.length_min <= quality.length_median <= quality.length_max < 140.0
+    # The fibres fill the box: 134 fibres in 40 x 20 mm leave no interior point far from a fibre.
+    assert 0 < quality.coverage_p95 < 4.0
+    assert 0 < quality.spacing_min <= quality.spacing_median < 4.0
+    assert quality.bends_over_threshold == len(result.exceeding) == 0
+    assert quality.bend_max == pytest.approx(np.degrees(max(result.start_angle.max(), result.end_angle.max())))
+    # Ends in their ring: the box's rings are convex and planar, so an edge-by-edge test checks the figure.
+    for side, end, areas in (("START", 0, result.start_area_global), ("END", -1, result.end_area_global)):
+        tips = np.array([f[end] for f in result.fibres])
+        expected = np.mean([convex_contains(tips[k:k + 1], case.areas[a].outline)[0] for k, a in enumerate(areas)])
+        assert quality.ends_in_ring[side] == pytest.approx(expected)
+
+
+@pytest.mark.xfail(reason="the cut follows the bone's edges, not the ring, until issue 7.2 lands (cut branch)",
+                   strict=False)
+def test_box_sample_ends_lie_inside_their_ring():
+    _, _, result = run("box")
+    assert min(result.quality.ends_in_ring.values()) >= 0.99
+
+
+def test_a_hand_made_crossing_is_counted():
+    _, _, result = run("box")
+    before = {tuple(p) for p in crossing_pairs(result.fibres, result.layer, result.column)}
+    # Two neighbours in the middle layer swap their second halves: an X through the belly.
+    a = int(np.flatnonzero((result.layer == 2) & (result.column == 7))[0])
+    b = int(np.flatnonzero((result.layer == 2) & (result.column == 8))[0])
+    fibres = [f.copy() for f in result.fibres]
+    fa, fb = fibres[a], fibres[b]
+    n = len(fa)
+    w = np.clip((np.arange(n) - 0.6 * n) / (0.2 * n), 0, 1)[:, None]      # blend from one to the other
+    fibres[a], fibres[b] = (1 - w) * fa + w * fb, (1 - w) * fb + w * fa
+    found = crossing_pairs(fibres, result.layer, result.column)
+    assert {tuple(p) for p in found} - before == {(a, b)}
+    assert (a, b) not in before
+
+
+def test_coverage_grows_when_fibres_are_missing():
+    case, _, result = run("box")
+    q = MeshQuery(case.muscle)
+    rng = np.random.default_rng(3)
+    sample = interior_sample(q, 2000, 2000, rng)
+    assert q.contains(sample).all()
+    # Uniform in volume: the sample's mean is the box's centre, its spread that of a uniform box.
+    assert np.allclose(sample.mean(axis=0), [60, 0, 10], atol=[3, 1.5, 0.8])
+    assert np.std(sample[:, 2]) == pytest.approx(20 / np.sqrt(12), rel=0.1)
+    pts = np.concatenate(result.fibres)
+    fid = np.repeat(np.arange(result.n_fibres), [len(f) for f in result.fibres])
+    full = np.percentile(distance_to_fibres(sample, pts, fid), 95)
+    top = result.layer[fid] == 0
+    only_top = np.percentile(distance_to_fibres(sample, pts[top], fid[top]), 95)
+    assert full < 4.0 and only_top > 10.0   # the top layer alone leaves the bottom half uncovered
+
+
+def test_report_json_has_the_quality_block_and_the_notices(tmp_path):
+    case = make_box_case()
+    case.areas[0].outline = case.areas[0].outline + [-10.0, 0.0, 0.0]
+    result = decompose(case, Parameters(seed=1))
+    path = write_report_json(tmp_path / "report.json", result, case)
+    data = json.loads(path.read_text())            # strict JSON: no NaN slipped in
+    assert data == json.loads(json.dumps(report_dict(result, case)))
+    q = data["quality"]
+    assert set(q) >= {"inside_fraction", "ends_in_ring", "spacing_min", "spacing_median", "crossing_pairs",
+                      "coverage_p95", "length_min", "length_median", "length_max", "bend_max",
+                      "bends_over_threshold"}
+    assert set(q["ends_in_ring"]) == {"START", "END"}
+    assert {"area-far", "fibres-outside"} <= {n["code"] for n in data["notices"]}
+
+
+def test_second_run_gives_the_same_figures():
+    case = make_box_case()
+    a = decompose(case, Parameters(seed=4)).quality.to_dict()
+    b = decompose(case, Parameters(seed=4)).quality.to_dict()
+    assert a == b
