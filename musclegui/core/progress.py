@@ -42,9 +42,8 @@ class Progress:
         The share of the whole bar this object covers.
     phase : str
         Phase name passed to ``report`` and named in the cancel message.
-    interval : float
-        Fewest seconds between two reports (a report that ends a phase is
-        never held back).
+    interval : float, optional
+        Fewest seconds between two reports; :data:`REPORT_INTERVAL` by default.
 
     Notes
     -----
@@ -55,8 +54,10 @@ class Progress:
 
     def __init__(self, report: Callable[[float, str], None] | None = None,
                  cancel: Callable[[], bool] | None = None, lo: float = 0.0, hi: float = 1.0,
-                 phase: str = "", interval: float = REPORT_INTERVAL, _bar: _Bar | None = None):
-        self._bar = _bar if _bar is not None else _Bar(report, cancel, interval)
+                 phase: str = "", interval: float | None = None, _bar: _Bar | None = None):
+        if _bar is None:
+            _bar = _Bar(report, cancel, REPORT_INTERVAL if interval is None else interval)
+        self._bar = _bar
         self.lo, self.hi, self.phase = float(lo), float(hi), phase
 
     def check(self) -> None:

@@ -37,8 +37,8 @@ END_SHARE = 0.05
 #: Fewest fibre points the checks may be cut down to (or 12 per fibre, if more); see :func:`assess`.
 MAX_POINTS = 8000
 #: Parallel lines cast through the muscle, and points sampled on their inside parts, for coverage.
-COVERAGE_LINES = 2000
-COVERAGE_POINTS = 2000
+COVERAGE_LINES = 300
+COVERAGE_POINTS = 600
 #: Fibres shown by name in a notice.
 SHOWN = 10
 
@@ -58,9 +58,10 @@ class Quality:
         lie on it), over each fibre's inner 90 % of length (the ends run out
         to the bone by design).
     points_checked : int
-        Fibre points the inside test looked at: the smoothed fibres'
-        vertices and the middles of their segments (fewer for runs of more
-        than :data:`MAX_POINTS` such points and 12 per fibre).
+        Fibre points the inside test looked at: the middles of the smoothed
+        fibres' segments, where a fibre bulges out of the muscle (every
+        k-th point instead for runs of more than :data:`MAX_POINTS` points
+        and 12 per fibre).
     ends_in_ring : dict of str to float or None
         Per side (``"START"``, ``"END"``), the share of the fibre ends that lie
         inside their own area's outline, both projected onto the outline's
@@ -110,19 +111,30 @@ class Quality:
         return {k: plain(v) for k, v in asdict(self).items()}
 
 
+def _fractions(pts: np.ndarray, fid: np.ndarray, n: int):
+    """Arc-length fraction of every point along its fibre, and each fibre's length.
+
+    ``pts`` are the fibres' points one fibre after the other, ``fid`` the fibre of each.
+    """
+    seg = np.zeros(len(pts))
+    seg[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    starts = np.flatnonzero(np.concatenate([[True], fid[1:] != fid[:-1]]))
+    seg[starts] = 0.0  # no segment joins one fibre's last point to the next one's first
+    cum = np.cumsum(seg)
+    sizes = np.diff(np.append(starts, len(pts)))
+    cum -= np.repeat(cum[starts], sizes)
+    length = np.zeros(n)
+    length[fid[starts + sizes - 1]] = cum[starts + sizes - 1]
+    return cum / np.maximum(length[fid], 1e-300), length
+
+
 def _flatten(fibres: list[np.ndarray]):
-    """All fibre points, the fibre of each and its arc-length fraction along that fibre."""
+    """All fibre points, the fibre of each, its arc-length fraction, the fibres' sizes, first points and lengths."""
     sizes = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=len(fibres))
     pts = np.concatenate(fibres).astype(float)
     fid = np.repeat(np.arange(len(fibres)), sizes)
-    first = np.cumsum(sizes) - sizes
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    seg = np.concatenate([[0.0], seg])
-    seg[first] = 0.0  # no segment joins one fibre's last point to the next one's first
-    cum = np.cumsum(seg)
-    cum -= np.repeat(cum[first], sizes)
-    length = np.maximum(np.repeat(cum[first + sizes - 1], sizes), 1e-300)
-    return pts, fid, cum / length, sizes, first, cum[first + sizes - 1]
+    frac, length = _fractions(pts, fid, len(fibres))
+    return pts, fid, frac, sizes, np.cumsum(sizes) - sizes, length
 
 
 def _in_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
@@ -147,11 +159,15 @@ def _in_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
 def points_at(fibres: list[np.ndarray], fractions: np.ndarray) -> np.ndarray:
     """Each fibre's point at the given fractions of its arc length, (F, len(fractions), 3)."""
     pts, fid, frac, *_ = _flatten(fibres)
+    return _points_at(pts, fid, frac, len(fibres), fractions)
+
+
+def _points_at(pts, fid, frac, n, fractions) -> np.ndarray:
     # fibre index * 2 + fraction grows along the flattened points, so one interpolation serves every fibre.
     key = 2.0 * fid + frac
-    want = (2.0 * np.arange(len(fibres))[:, None] + np.asarray(fractions)[None, :]).ravel()
+    want = (2.0 * np.arange(n)[:, None] + np.asarray(fractions)[None, :]).ravel()
     out = np.column_stack([np.interp(want, key, pts[:, k]) for k in range(3)])
-    return out.reshape(len(fibres), len(fractions), 3)
+    return out.reshape(n, len(fractions), 3)
 
 
 def grid_neighbours(layer: np.ndarray, column: np.ndarray) -> np.ndarray:
@@ -169,7 +185,7 @@ def grid_neighbours(layer: np.ndarray, column: np.ndarray) -> np.ndarray:
 
 
 def crossing_pairs(fibres: list[np.ndarray], layer: np.ndarray, column: np.ndarray,
-                   samples: int = 19) -> np.ndarray:
+                   samples: int = 19, _flat=None) -> np.ndarray:
     """Neighbouring fibres of the grid that pass through each other over their inner 90 %.
 
     Two fibres next to each other in the grid (:func:`grid_neighbours`) are
@@ -193,7 +209,7 @@ def crossing_pairs(fibres: list[np.ndarray], layer: np.ndarray, column: np.ndarr
     if not len(pairs):
         return pairs
     fractions = np.linspace(END_SHARE, 1 - END_SHARE, samples)
-    at = points_at(fibres, fractions)                             # (F, S, 3)
+    at = points_at(fibres, fractions) if _flat is None else _points_at(*_flat, len(fibres), fractions)  # (F, S, 3)
     sep = at[pairs[:, 1]] - at[pairs[:, 0]]                       # (C, S, 3)
     # Only the part across the fibres counts: at the same fraction of their
     # lengths two fibres may also be a little apart along their run.
@@ -251,7 +267,7 @@ def interior_sample(query: MeshQuery, count: int, lines: int, rng: np.random.Gen
     return origins[seg_ray[k]] + np.outer(along, d)
 
 
-def distance_to_fibres(points: np.ndarray, fibre_points: np.ndarray, fibre: np.ndarray, k: int = 8) -> np.ndarray:
+def distance_to_fibres(points: np.ndarray, fibre_points: np.ndarray, fibre: np.ndarray, k: int = 4) -> np.ndarray:
     """Distance from each point to the nearest fibre segment.
 
     Segments join consecutive points of the same fibre; the ``k`` segments
@@ -284,13 +300,6 @@ def _turns(pts: np.ndarray, fid: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def _area_distance(query: MeshQuery, pts: np.ndarray) -> tuple[float, float]:
-    """Median and largest distance outside the muscle of an outline's points outside it (0 when none is)."""
-    d = query.signed_distance(pts)
-    out = d[d > 0]
-    return (float(np.median(out)), float(out.max())) if len(out) else (0.0, 0.0)
-
-
 def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: float = 1.0,
            progress: Progress | None = None) -> tuple[Quality, list[Notice]]:
     """Measure a decomposition and say where it cannot be trusted.
@@ -320,22 +329,30 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     fibres = result.fibres
     n = len(fibres)
 
-    # Areas whose outline lies off the muscle.
+    # Areas whose outline lies off the muscle (every area's points in one call).
     far_tol = params.area_far_tolerance * scale
+    rings, owners = [], []
     for k, area in enumerate(case.areas):
         pts = area.outline if area.outline is not None and len(area.outline) else None
         if pts is None and k < len(result.area_meshes) and result.area_meshes[k].n_points:
             pts = np.asarray(result.area_meshes[k].points)[:: max(1, result.area_meshes[k].n_points // 200)]
-        if pts is None:
-            continue
-        median, largest = _area_distance(query, np.asarray(pts, dtype=float))
-        if median > far_tol:
+        if pts is not None:
+            rings.append(np.asarray(pts, dtype=float))
+            owners.append(np.full(len(pts), k))
+    if rings:
+        owner = np.concatenate(owners)
+        away = query.signed_distance(np.concatenate(rings))
+        for k in np.unique(owner):
+            out = away[(owner == k) & (away > 0)]
+            if not len(out) or np.median(out) <= far_tol:
+                continue
+            unit = "m" if scale != 1.0 else "mm"
             notices.append(Notice(
                 "area-far",
-                f"{area.label}: its outline lies {median:.3g} {'m' if scale != 1.0 else 'mm'} outside the muscle "
-                f"(median of the outline points outside it; farthest {largest:.3g}), more than the tolerance "
-                f"{far_tol:.3g}: the outline may be on the wrong face or the wrong bone, and fibres run outside "
-                "the muscle to reach it", area=k))
+                f"{case.areas[k].label}: its outline lies {np.median(out):.3g} {unit} outside the muscle "
+                f"(median of the outline points outside it; farthest {out.max():.3g} {unit}), more than the "
+                f"tolerance {far_tol:.3g} {unit}: the outline may be on the wrong face or the wrong bone, and "
+                "fibres run outside the muscle to reach it", area=int(k)))
     progress(0.15)
 
     if n == 0:
@@ -343,19 +360,32 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         empty = Quality(nan, 0, {"START": None, "END": None}, nan, nan, 0, nan, nan, nan, nan, nan, 0, nan)
         return empty, notices
 
-    pts, fid, frac, sizes, first, length = _flatten(fibres)
+    sizes = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=n)
+    every = np.concatenate(fibres).astype(float)
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(every, axis=0), axis=1))])
+    ends = np.cumsum(sizes)
+    length = along[ends - 1] - along[ends - sizes]
     # The smoothed fibres' vertices and the middles of their segments (IS points
     # apart): the smoothing passes through the vertices, and a fibre that bulges
-    # out of the muscle does it between them. Large runs take fewer.
+    # out of the muscle does it between them. Large runs take fewer. Everything
+    # below looks at these points only.
     step = max(1, params.interpolation_subdivision // 2)
     limit = max(MAX_POINTS, 12 * n)
-    stride = step * max(1, int(np.ceil(len(pts) / step / limit)))
+    stride = step * max(1, int(np.ceil(len(every) / step / limit)))
     if stride > step and params.interpolation_subdivision % stride == 0:
         stride += 1  # never only the vertices
-    local = np.arange(len(pts)) - np.repeat(first, sizes)
-    # Every stride-th point of each fibre and its last one: the polyline the checks below look at.
+    first = np.cumsum(sizes) - sizes
+    local = np.arange(len(every)) - np.repeat(first, sizes)
     coarse = (local % stride == 0) | (local == np.repeat(sizes - 1, sizes))
-    inner = coarse & (frac >= END_SHARE) & (frac <= 1 - END_SHARE)
+    # The inside test, the costly part, looks at the middles only: the vertices are
+    # where stage 5 put the fibres inside, and the curve leaves the muscle between them.
+    is_ = params.interpolation_subdivision
+    middle = (local % is_ != 0)[coarse] if stride == step and is_ > 1 else np.ones(int(coarse.sum()), dtype=bool)
+    pts, fid = every[coarse], np.repeat(np.arange(n), sizes)[coarse]
+    frac, _ = _fractions(pts, fid, n)
+    first = np.flatnonzero(np.concatenate([[True], fid[1:] != fid[:-1]]))
+    sizes = np.diff(np.append(first, len(pts)))
+    inner = (frac >= END_SHARE) & (frac <= 1 - END_SHARE) & middle
     check, check_fid = pts[inner], fid[inner]
     inside, gap = query.contains(check, reach=True)
     progress(0.4)
@@ -406,18 +436,18 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         spacing_min, spacing_median = float(nn.min()), float(np.median(nn))
     else:
         spacing_min = spacing_median = float("nan")
-    crossings = crossing_pairs(fibres, result.layer, result.column)
+    crossings = crossing_pairs(fibres, result.layer, result.column, _flat=(pts, fid, frac))
     progress(0.8)
 
     # Coverage of the volume.
     rng = np.random.default_rng(np.random.SeedSequence([params.seed, 8]))
     sample = interior_sample(query, COVERAGE_POINTS, COVERAGE_LINES, rng)
-    coverage = float(np.percentile(distance_to_fibres(sample, pts[coarse], fid[coarse]), 95)) \
+    coverage = float(np.percentile(distance_to_fibres(sample, pts, fid), 95)) \
         if len(sample) else float("nan")
     progress(0.95)
 
     angles = np.maximum(result.start_angle, result.end_angle)
-    turns = _turns(pts[coarse], fid[coarse])
+    turns = _turns(pts, fid)
     quality = Quality(
         inside_fraction=float(near.mean()) if len(near) else float("nan"),
         points_checked=int(len(check)),
