@@ -39,6 +39,8 @@ MAX_POINTS = 8000
 #: Parallel lines cast through the muscle, and points sampled on their inside parts, for coverage.
 COVERAGE_LINES = 300
 COVERAGE_POINTS = 600
+#: Points per inside-test call, between two cancel polls.
+CHUNK = 4000
 #: Fibres shown by name in a notice.
 SHOWN = 10
 
@@ -387,7 +389,12 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     sizes = np.diff(np.append(first, len(pts)))
     inner = (frac >= END_SHARE) & (frac <= 1 - END_SHARE) & middle
     check, check_fid = pts[inner], fid[inner]
-    inside, gap = query.contains(check, reach=True)
+    inside, gap = np.zeros(len(check), dtype=bool), np.zeros(len(check))
+    chunks = range(0, len(check), CHUNK)
+    for c, lo in enumerate(chunks):
+        # In pieces, so that a large run can still be cancelled here.
+        progress(0.15 + 0.25 * c / len(chunks))
+        inside[lo:lo + CHUNK], gap[lo:lo + CHUNK] = query.contains(check[lo:lo + CHUNK], reach=True)
     progress(0.4)
 
     # Fibres that leave the muscle. A point whose test ray meets the surface
@@ -398,7 +405,10 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     near = inside | (gap <= out_tol)
     far = np.flatnonzero(~near)
     if len(far):
-        dist = query.signed_distance(check[far])
+        dist = np.empty(len(far))
+        for lo in range(0, len(far), CHUNK):
+            progress()
+            dist[lo:lo + CHUNK] = query.signed_distance(check[far[lo:lo + CHUNK]])
         np.maximum.at(worst, check_fid[far], dist)
         near[far] = dist <= out_tol
     leaving = np.flatnonzero(worst > out_tol)
