@@ -383,7 +383,8 @@ def _pricing(p1, p2, points, price, mine, eps, stride: int = 1, per_row: int = P
     """
     f, p = len(p1), len(points)
     ends = np.arange(0, f, stride)
-    block = max(1, 1_000_000 // max(p, 1))
+    # Blocks of about 250,000 pairs: small in memory, and a cancel poll every few tens of milliseconds.
+    block = max(1, 250_000 // max(p, 1))
     gap = 0.0
     out_r, out_c = [], []
     for lo in range(0, len(ends), block):
@@ -419,7 +420,9 @@ def _solve(cost, cand_safe, valid, price, owner, assigned, slot, eps, eps_final,
     """
     f, p = len(cost), len(price)
     progress = polling(progress)
+    progress()
     residual = _Residual(cand_safe, valid, p, eps_final, price_cap)
+    progress()
     free = np.flatnonzero(assigned < 0)
     while True:
         while len(free) > AUCTION_SWITCH:
@@ -513,6 +516,7 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
     rows = np.repeat(np.arange(f), cand.shape[1]).reshape(cand.shape)
     cost = np.full(cand.shape, np.inf)
     cost[valid] = _edge_costs(p1, p2, points, rows[valid], cand[valid])
+    progress(0.2)
     finite_max = float(cost[valid].max())
     lower = float(np.min(cost, axis=1).sum())
     eps_final = max(tolerance * lower / f, 1e-12 * (finite_max + 1.0))
@@ -537,6 +541,7 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
         # A cheap look at every 8th end first: most sides need no pricing.
         stride = PRICING_STRIDE if k == 0 else 1
         gap, new_r, new_c = _pricing(p1, p2, points, price, mine, eps_final, stride, poll=pricing[k])
+        pricing[k](0.1)
         if gap <= PRICING_GAP * total or k == pricing_rounds:
             break
         if stride > 1:
@@ -547,12 +552,15 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
             break
         r_old, s_old = np.nonzero(valid)
         cand = _pad(np.concatenate([r_old, new_r]), np.concatenate([cand[r_old, s_old], new_c]), f, p)
+        pricing[k](0.15)
         valid = cand >= 0
         rows = np.repeat(np.arange(f), cand.shape[1]).reshape(cand.shape)
         cost = np.full(cand.shape, np.inf)
         cost[valid] = _edge_costs(p1, p2, points, rows[valid], cand[valid])
+        pricing[k](0.2)
         cand_safe = np.where(valid, cand, 0)
         slot = np.argmax(cand_safe == assigned[:, None], axis=1)
+        pricing[k](0.25)
         if p == f:
             # The ends that would gain bid again, from the prices reached so far.
             loose = np.unique(new_r)

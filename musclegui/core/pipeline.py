@@ -76,8 +76,9 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         within the phase (at most every 0.05 s), and once at the end of each
         phase. Fractions never go down.
     cancel : callable, optional
-        Polled between phases and inside every long loop (the cuts, the
-        split bisection, each matching round and the auction inside it);
+        Polled between phases and inside every long loop (between the
+        areas' cuts, the split bisection, each matching round and the
+        auction and pricing inside it, the quality checks);
         returning True raises :class:`~musclegui.core.errors.CancelledError`.
 
     Returns
