@@ -5,12 +5,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyvista as pv
 
 from .errors import Notice
 from .parameters import Parameters
+
+if TYPE_CHECKING:  # quality.py imports this module
+    from .quality import Quality
 
 
 class Side(str, Enum):
@@ -215,7 +219,7 @@ class Decomposition:
     space: str | None = None
     start_area_global: np.ndarray | None = None
     end_area_global: np.ndarray | None = None
-    quality: object | None = None
+    quality: "Quality | None" = None
 
     @property
     def n_fibres(self) -> int:
