@@ -231,17 +231,22 @@ def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTre
     graph always has one.
     """
     f, p = len(p1), len(points)
+    poll = polling(progress)
     pred = predicted_targets(p1, p2, points, progress=progress)
+    poll()
     _, fwd = tree.query(pred, k=min(neighbours, p))
     fwd = fwd.reshape(f, -1)
+    poll()
     _, back = cKDTree(pred).query(points, k=min(neighbours, f))
     back = back.reshape(p, -1)
+    poll()
     both = np.concatenate([p1, points])
     box = (both.min(0), np.maximum(np.ptp(both, axis=0), 1e-30))
     chain_f = zorder(_unit(p1, box))
     chain_p = zorder(_unit(points, box))[np.linspace(0, p - 1, f).round().astype(np.int64)]
     rows = np.concatenate([np.repeat(np.arange(f), fwd.shape[1]), back.ravel(), chain_f])
     cols = np.concatenate([fwd.ravel(), np.repeat(np.arange(p), back.shape[1]), chain_p])
+    poll()
     return _pad(rows, cols, f, p)
 
 
@@ -515,6 +520,7 @@ def match_auction(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDT
     progress = polling(progress)
     tree = tree if tree is not None else cKDTree(points)
     cand = _candidates(p1, p2, points, tree, neighbours, progress.sub(0.0, 0.2))
+    progress()
     valid = cand >= 0
     rows = np.repeat(np.arange(f), cand.shape[1]).reshape(cand.shape)
     cost = np.full(cand.shape, np.inf)

@@ -364,6 +364,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
 
     sizes = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=n)
     every = np.concatenate(fibres).astype(float)
+    progress()
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(every, axis=0), axis=1))])
     ends = np.cumsum(sizes)
     length = along[ends - 1] - along[ends - sizes]
@@ -384,6 +385,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     is_ = params.interpolation_subdivision
     middle = (local % is_ != 0)[coarse] if stride == step and is_ > 1 else np.ones(int(coarse.sum()), dtype=bool)
     pts, fid = every[coarse], np.repeat(np.arange(n), sizes)[coarse]
+    progress()
     frac, _ = _fractions(pts, fid, n)
     first = np.flatnonzero(np.concatenate([[True], fid[1:] != fid[:-1]]))
     sizes = np.diff(np.append(first, len(pts)))
