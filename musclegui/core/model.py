@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyvista as pv
@@ -12,6 +13,9 @@ import pyvista as pv
 from .angles import to_degrees
 from .errors import Notice
 from .parameters import Parameters
+
+if TYPE_CHECKING:  # quality.py imports this module
+    from .quality import Quality
 
 
 class Side(str, Enum):
@@ -153,7 +157,11 @@ class Decomposition:
     column : (F,) int ndarray
         Index of the top-grid fibre the fibre was built from (-1 for side fibres).
     start_area, end_area : (F,) int ndarray
-        Index into ``case.areas`` of the area each end is attached to.
+        Number, within its side, of the area each end is attached to: the
+        area's :attr:`AttachmentArea.index`, the ``#`` of ``ab#``/``ao#``
+        (START) or ``bb#``/``bo#`` (END). "START area 0" is ab0/ao0 and
+        "END area 0" is bb0/bo0, as in the Data tree, the legends and the
+        exported cell data.
     start_angle, end_angle : (F,) float ndarray
         Bend angle (radians) at each end after the last round.
     start_exceeds, end_exceeds : (F,) bool ndarray
@@ -165,6 +173,9 @@ class Decomposition:
     thickness : (N, m+1) ndarray
         Depth sampled below each top-grid vertex.
     splits : list of Split
+    start_area_global, end_area_global : (F,) int ndarray
+        The same areas as indices into ``case.areas`` (and into
+        :attr:`attachment_points` and :attr:`area_meshes`).
     attachment_points : list of (P, 3) ndarray
         Points sampled on each area, aligned with ``case.areas``.
     area_meshes : list of pyvista.PolyData
@@ -183,6 +194,9 @@ class Decomposition:
         The checked and repaired copy of the input that the fibres were built
         from (repaired muscle, guides without repeats, snapped outlines); the
         caller's case is left as it was.
+    quality : Quality or None
+        The figures a user checks before trusting the result
+        (:mod:`musclegui.core.quality`); None when it was not computed.
     """
 
     fibres: list[np.ndarray]
@@ -209,6 +223,9 @@ class Decomposition:
     params: Parameters
     space: str | None = None
     checked_case: MuscleCase | None = None
+    start_area_global: np.ndarray | None = None
+    end_area_global: np.ndarray | None = None
+    quality: "Quality | None" = None
 
     @property
     def n_fibres(self) -> int:
@@ -223,7 +240,8 @@ class Decomposition:
         """All fibres as one PolyData of polylines with per-fibre cell data.
 
         Cell arrays: ``layer``, ``depth``, ``group``, ``column``, ``start_area``,
-        ``end_area``, ``start_angle``, ``end_angle`` (degrees), ``exceeds``
+        ``end_area`` (the area's number within its side: 0 for ab0/bb0),
+        ``start_angle``, ``end_angle`` (degrees), ``exceeds``
         (0/1) and ``fibre`` (index).
         """
         if not self.fibres:

@@ -124,6 +124,13 @@ class Parameters:
     snap_top_fibres : bool
         Move the interpolated top-surface vertices onto the muscle surface
         along their slice normal (not in the thesis; False reproduces it).
+    area_far_tolerance : float
+        How far (mm; scaled for meshes in metres) an attachment area's
+        outline may lie outside the muscle before the run warns
+        ``area-far`` (the median distance of its points outside the muscle).
+        Real insertion outlines sit a few mm off where the tendon runs (the
+        bundled iliacus: up to 2.4 mm); an outline on the far face of a bone
+        lies its thickness away.
     split_gaps : tuple of int or None
         Guide gaps that may hold a split between heads (gap g lies between
         guide g and guide g+1). None looks in every gap, as the thesis does;
@@ -147,6 +154,7 @@ class Parameters:
     seed: int = 0
     direction_tests: int = 15
     snap_top_fibres: bool = True
+    area_far_tolerance: float = 5.0
     split_gaps: tuple[int, ...] | None = None
 
     def __post_init__(self):
@@ -169,6 +177,8 @@ class Parameters:
             raise ParameterError("split_depth_fraction", f"must be in (0, 1], got {self.split_depth_fraction!r}")
         if not (0 <= self.max_shortening < 1):
             raise ParameterError("max_shortening", f"must be in [0, 1), got {self.max_shortening!r}")
+        if not (self.area_far_tolerance > 0 and math.isfinite(self.area_far_tolerance)):
+            raise ParameterError("area_far_tolerance", f"must be positive, got {self.area_far_tolerance!r}")
         if self.split_gaps is not None:
             object.__setattr__(self, "split_gaps", _gaps(self.split_gaps))
 

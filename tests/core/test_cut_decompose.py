@@ -33,7 +33,7 @@ def ends_inside(case, result, rings=None) -> dict:
     the one in the case (a shuffled ring's own order means nothing).
     """
     out = {}
-    for side, attr, end in ((Side.START, "start_area", 0), (Side.END, "end_area", -1)):
+    for side, attr, end in ((Side.START, "start_area_global", 0), (Side.END, "end_area_global", -1)):
         ids = getattr(result, attr)
         ok = []
         for k in np.unique(ids):
@@ -78,9 +78,13 @@ def test_hostile_bones_say_what_was_done(hostile_dir):
     _, _, shuffled = hostile("out_of_order", str(hostile_dir / "out_of_order"))
     reordered = [n for n in shuffled.notices if n.code == "outline-reordered"]
     assert len(reordered) == 1 and "bo0.vtk" in reordered[0].message
-    for kind in ("sliver_cylinder", "coarse_plate", "far_face"):
+    for kind in ("sliver_cylinder", "coarse_plate"):
         _, _, result = hostile(kind, str(hostile_dir / kind))
         assert not [n for n in result.notices if n.code.startswith(("area-", "outline-"))], kind
+    # The outline on the far face of its bone is cut as clicked, and the trust check says it is misplaced.
+    _, case, result = hostile("far_face", str(hostile_dir / "far_face"))
+    far = [n for n in result.notices if n.code.startswith(("area-", "outline-"))]
+    assert [n.code for n in far] == ["area-far"] and case.areas[far[0].area].outline_path.name in far[0].message
 
 
 def test_hostile_runs_are_reproducible(hostile_dir):

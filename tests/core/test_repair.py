@@ -381,7 +381,7 @@ def test_hostile_muscle_is_repaired_and_decomposed(name, how, tmp_path_factory):
     pts = np.concatenate([inner(f) for f in result.fibres])
     inside = q.signed_distance(pts) < 0.5
     assert inside.mean() >= 0.99, f"{name}: only {inside.mean():.2%} of the fibre points are inside"
-    for attr, end, side in (("start_area", 0, Side.START), ("end_area", -1, Side.END)):
+    for attr, end, side in (("start_area_global", 0, Side.START), ("end_area_global", -1, Side.END)):
         areas = getattr(result, attr)
         assert all(case.areas[a].side is side for a in areas)
         patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}

@@ -137,7 +137,7 @@ def test_decomposition_on_suggested_guides_lies_inside_the_muscle(name):
 @pytest.mark.parametrize("name", SAMPLES)
 def test_decomposition_on_suggested_guides_ends_on_its_own_areas(name):
     case, _, result = suggested(name)
-    for attr, end, side in (("start_area", 0, Side.START), ("end_area", -1, Side.END)):
+    for attr, end, side in (("start_area_global", 0, Side.START), ("end_area_global", -1, Side.END)):
         areas = getattr(result, attr)
         patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
         assert all(case.areas[a].side is side for a in areas)
@@ -166,7 +166,7 @@ def test_decomposition_on_suggested_guides_keeps_its_spacing_and_bends(name):
 
 def test_two_head_suggestion_fills_both_heads():
     case, _, result = suggested("two_head")
-    counts = np.bincount(result.start_area, minlength=len(case.areas))
+    counts = np.bincount(result.start_area_global, minlength=len(case.areas))
     heads = counts[case.areas_on(Side.START)]
     assert len(heads) == 2 and heads.min() >= 0.25 * result.n_fibres, f"fibres per head: {heads.tolist()}"
     assert result.splits, "the split between the heads was not found"
