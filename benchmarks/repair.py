@@ -44,7 +44,8 @@ sys.path.insert(0, str(ROOT))
 import pyvista as pv  # noqa: E402
 import vtk  # noqa: E402
 
-from musclegui.core.repair import (_consistent_winding, _edge_table, _fill_holes, _has_repeated_rows,  # noqa: E402
+from musclegui.core.meshdata import edge_table  # noqa: E402
+from musclegui.core.repair import (_consistent_winding, _fill_holes, _has_repeated_rows,  # noqa: E402
                                    _merge_points, _shell_labels, face_array, repair_mesh)
 from musclegui.samples.geometry import make_polydata  # noqa: E402
 
@@ -138,7 +139,7 @@ def compare_steps(mesh: pv.PolyData, repeat: int) -> list[str]:
 
     def ours_fill():
         # The edge table is part of what the fill costs here (the repair shares it with other steps).
-        return _fill_holes(points, holed_faces, label, 50, 0.01, _edge_table(holed_faces, len(points)), total)
+        return _fill_holes(points, holed_faces, label, 50, 0.01, edge_table(holed_faces, len(points)), total)
 
     def vtk_fill():
         f = vtk.vtkFillHolesFilter()

@@ -17,6 +17,8 @@ import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .cache import EngineCache, mesh_key
+from .meshdata import faces_of
+from .meshdata import faces_of as triangles  # noqa: F401  (tests import it from here)
 
 
 def zorder(unit: np.ndarray) -> np.ndarray:
@@ -31,15 +33,6 @@ def zorder(unit: np.ndarray) -> np.ndarray:
         for axis in range(3):
             code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
     return np.argsort(code, kind="stable")
-
-
-def triangles(mesh: pv.PolyData) -> np.ndarray:
-    """Return the (T, 3) vertex indices of a triangle-only PolyData."""
-    if mesh.n_cells == 0:
-        return np.empty((0, 3), dtype=np.int64)
-    if not mesh.is_all_triangles:
-        mesh = mesh.triangulate()
-    return mesh.faces.reshape(-1, 4)[:, 1:].astype(np.int64)
 
 
 class MeshQuery:
@@ -67,7 +60,7 @@ class MeshQuery:
         self.mesh = mesh
         self.points = np.array(mesh.points, dtype=float)
         self.points.flags.writeable = False
-        self.faces = triangles(mesh)
+        self.faces = faces_of(mesh)
         bounds = np.asarray(mesh.bounds, dtype=float).reshape(3, 2)
         self.diagonal = float(np.linalg.norm(bounds[:, 1] - bounds[:, 0]))
         self.center = bounds.mean(axis=1)

@@ -29,6 +29,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from .errors import InputError, Notice
+from .meshdata import edge_keys, edge_table, group_keys, surface_edges, triangle_areas  # noqa: F401
+from .meshdata import faces_of as face_array  # noqa: F401  (tests and validate import it from here)
 
 #: Kinds of surface :func:`repair_mesh` knows.
 KINDS = ("muscle", "bone")
@@ -43,100 +45,6 @@ MAX_ANCHORS = 256
 
 
 # --------------------------------------------------------------------------- small helpers
-
-def face_array(mesh: pv.PolyData) -> np.ndarray:
-    """The vertex indices of the triangles of a surface.
-
-    Parameters
-    ----------
-    mesh : pyvista.PolyData
-        Polygons and strips are triangulated first; lines and vertices are
-        ignored. The mesh is not modified.
-
-    Returns
-    -------
-    (T, 3) int64 ndarray
-    """
-    if mesh.n_cells == 0:
-        return np.empty((0, 3), dtype=np.int64)
-    if mesh.GetNumberOfLines() or mesh.GetNumberOfVerts() or not mesh.is_all_triangles:
-        surf = pv.PolyData()
-        surf.SetPoints(mesh.GetPoints())
-        surf.SetPolys(mesh.GetPolys())
-        surf.SetStrips(mesh.GetStrips())
-        mesh = surf.triangulate() if surf.n_cells else surf
-    if mesh.n_cells == 0:
-        return np.empty((0, 3), dtype=np.int64)
-    return np.asarray(mesh.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
-
-
-def _edge_keys(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Directed edges of every triangle (a->b, b->c, c->a) and one int64 key per undirected edge."""
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    lo, hi = np.minimum(edges[:, 0], edges[:, 1]), np.maximum(edges[:, 0], edges[:, 1])
-    # One int64 key per edge: far faster than np.unique on rows.
-    return edges, lo.astype(np.int64) * n_points + hi
-
-
-def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``np.unique(keys, return_inverse=True, return_counts=True)`` for int64 keys.
-
-    One argsort; numpy 2's np.unique takes a hash-table path here that is
-    several times slower on 100k-triangle meshes (benchmarks/repair.py).
-    """
-    order = np.argsort(keys)
-    ordered = keys[order]
-    new = np.empty(len(keys), dtype=bool)
-    new[:1] = True
-    np.not_equal(ordered[1:], ordered[:-1], out=new[1:])
-    inverse = np.empty(len(keys), dtype=np.int64)
-    inverse[order] = np.cumsum(new) - 1
-    starts = np.flatnonzero(new)
-    counts = np.diff(np.append(starts, len(keys)))
-    return ordered[starts], inverse, counts
-
-
-def _edge_table(faces: np.ndarray, n_points: int):
-    """Every undirected edge once, with how many triangles use it, in one sort.
-
-    Returns
-    -------
-    keys : (E,) int64 ndarray
-        ``lo * n_points + hi`` per edge.
-    inverse : (3T,) int ndarray
-        Edge of each triangle side, sides ordered as :func:`_edge_keys` gives them.
-    counts : (E,) int ndarray
-    """
-    _, key = _edge_keys(faces, n_points)
-    return _group(key)
-
-
-def surface_edges(faces: np.ndarray) -> tuple[int, int]:
-    """Count the open and the non-manifold edges of a triangle surface.
-
-    Parameters
-    ----------
-    faces : (T, 3) int ndarray
-
-    Returns
-    -------
-    boundary : int
-        Edges used by exactly one triangle (the rims of holes).
-    non_manifold : int
-        Edges shared by more than two triangles.
-    """
-    if len(faces) == 0:
-        return 0, 0
-    _, key = _edge_keys(faces, int(faces.max()) + 1)
-    _, counts = np.unique(key, return_counts=True)
-    return int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
-
-
-def triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area of each triangle, ``(T,)``."""
-    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
-    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-
 
 def _has_repeated_rows(points: np.ndarray) -> bool:
     """Whether two rows may be equal: one sort of a 64-bit hash of each row's bits.
@@ -212,7 +120,7 @@ def _consistent_winding(faces: np.ndarray) -> tuple[np.ndarray, int]:
     t = len(faces)
     if t == 0:
         return faces, 0
-    edges, key = _edge_keys(faces, int(faces.max()) + 1)
+    edges, key = edge_keys(faces, int(faces.max()) + 1)
     owner = np.tile(np.arange(t), 3)
     forward = edges[:, 0] < edges[:, 1]
     order = np.argsort(key, kind="stable")
@@ -271,7 +179,7 @@ def _triangle_groups(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int]
         ordered = np.sort(flat)
         if not (ordered[1:] == ordered[:-1]).any():
             return None, len(faces)  # the usual case, a plain sort is cheaper than unique's argsort
-        uniq, group, _ = _group(flat)
+        uniq, group, _ = group_keys(flat)
     else:
         uniq, group = np.unique(key, axis=0, return_inverse=True)
     return group.ravel(), len(uniq)
@@ -326,8 +234,8 @@ def _drop_repeats_and_fins(faces: np.ndarray, n_points: int) -> tuple[np.ndarray
         mark = np.zeros(n_points, dtype=bool)
         mark[reps.ravel()] = True
         kept = faces[chosen[~cancelled]]
-        _, kept_keys = _edge_keys(kept[mark[kept].any(axis=1)], n_points)
-        _, keys = _edge_keys(reps, n_points)
+        _, kept_keys = edge_keys(kept[mark[kept].any(axis=1)], n_points)
+        _, keys = edge_keys(reps, n_points)
         in_surface = np.isin(keys, kept_keys).reshape(3, -1).all(axis=0)
         surface_groups = groups[cancelled][in_surface]
         doubled = len(surface_groups)
@@ -501,7 +409,7 @@ def _fill_holes(points, faces, label, hole_edges, hole_area_fraction, table, tot
     three-edge hole one triangle; every new triangle runs its rim edge
     opposite to the triangle already there, so the winding stays consistent.
 
-    ``table`` is :func:`_edge_table` of ``faces``; ``total`` their area.
+    ``table`` is :func:`edge_table` of ``faces``; ``total`` their area.
 
     Returns
     -------
@@ -696,7 +604,7 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
         points = points[used]
 
     # One sort of the edges serves the winding check, the holes and the non-manifold count.
-    table = _edge_table(faces, len(points))
+    table = edge_table(faces, len(points))
     keys, inverse, counts = table
     # Only when some edge is run twice the same way is there anything to turn.
     t = len(faces)
@@ -708,7 +616,7 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
             changed = True
             note("surface-winding", f"turned {n_flipped} triangles wound against their neighbours")
             # A turned triangle lists its sides in another order: the holes need them in this one.
-            table = _edge_table(faces, len(points))
+            table = edge_table(faces, len(points))
             keys, inverse, counts = table
 
     corners = points[faces]
@@ -725,7 +633,7 @@ def repair_mesh(mesh: pv.PolyData, what: str = "muscle", *, path=None, kind: str
             note("surface-holes", f"filled {_plural(len(filled), 'hole')} ({listing} edges; "
                                   f"{filled_area:.3g} mm² in all, "
                                   f"{100 * filled_area / (total + filled_area):.2g}% of the surface)")
-            table = _edge_table(faces, len(points))
+            table = edge_table(faces, len(points))
             keys, inverse, counts = table
             corners = points[faces]
             cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
