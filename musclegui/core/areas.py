@@ -22,10 +22,12 @@ from scipy.spatial import cKDTree
 
 from .errors import InputError, Notice
 from .cache import EngineCache, array_key, mesh_key
-from .geometry import triangles, zorder
+from .geometry import zorder
+from .meshdata import edge_keys, face_normals, faces_of, surface_arrays, triangle_areas
+from .planefit import principal_axes
 from .rings import untangle_outline, view_coords
 
-__all__ = ["AreaCut", "cut_out_area", "cached_cut_out_area", "sample_attachment_points", "triangle_areas",
+__all__ = ["AreaCut", "cut_out_area", "cached_cut_out_area", "sample_attachment_points",
            "untangle_outline"]
 
 
@@ -52,14 +54,7 @@ class AreaCut:
 
     @property
     def area(self) -> float:
-        return float(triangle_areas(self.mesh).sum())
-
-
-def triangle_areas(mesh: pv.PolyData) -> np.ndarray:
-    """Area of every triangle of a PolyData."""
-    faces = triangles(mesh)
-    p = np.asarray(mesh.points, dtype=float)
-    return 0.5 * np.linalg.norm(np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]), axis=1)
+        return float(triangle_areas(*surface_arrays(self.mesh)).sum())
 
 
 def _locator(mesh: pv.PolyData):
@@ -114,9 +109,8 @@ def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.Po
     grid kept to about :data:`_TRIANGULATED_GRID` points.
     """
     outline = thinned(outline)
-    centre = outline.mean(axis=0)
-    _, _, vt = np.linalg.svd(outline - centre, full_matrices=False)
-    axes = vt[:2]
+    centre, axes = principal_axes(outline)
+    axes = axes[:2]
     uv = (outline - centre) @ axes.T
     edge = np.linalg.norm(np.diff(np.vstack([uv, uv[:1]]), axis=0), axis=1)
     lo, hi = uv.min(0), uv.max(0)
@@ -170,18 +164,17 @@ _FACING_AWAY = -0.5
 _GAP_ROUNDS = 12
 
 
-def _face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    n = np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+def _soup(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points and faces of a triangle soup given as (T, 3, 3) corners, for :mod:`.meshdata`."""
+    return tris.reshape(-1, 3), np.arange(3 * len(tris)).reshape(-1, 3)
 
 
 def _soup_normals(tris: np.ndarray) -> np.ndarray:
-    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return face_normals(*_soup(tris))
 
 
 def _soup_area(tris: np.ndarray) -> float:
-    return float(0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1).sum())
+    return float(triangle_areas(*_soup(tris)).sum())
 
 
 def _ring_at(ring: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -357,7 +350,7 @@ def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyDat
     """
     tri = bone if bone.is_all_triangles else bone.triangulate()
     points = np.asarray(tri.points, dtype=float)
-    faces = triangles(tri)
+    faces = faces_of(tri)
     if not len(faces):
         raise _CutFailed("the bone has no triangles")
     perimeter = float(np.linalg.norm(np.roll(outline, -1, axis=0) - outline, axis=1).sum())
@@ -405,10 +398,9 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     band = touched[F].any(axis=1)
 
     # 2. Parts of the rest, connected through edges off the band.
-    e_dir = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    e_dir, key = edge_keys(F, npts)
     e = np.sort(e_dir, axis=1)
     owner = np.tile(np.arange(nf), 3)
-    key = e[:, 0] * npts + e[:, 1]
     order = np.argsort(key, kind="stable")
     key, owner, e, e_dir = key[order], owner[order], e[order], e_dir[order]
     same = key[1:] == key[:-1]
@@ -418,7 +410,7 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
                                           directed=False)
     mixed = band[a] != band[b]
     touching = np.unique(labels[np.where(band[a], b, a)[mixed]])
-    areas = 0.5 * np.linalg.norm(np.cross(points[F[:, 1]] - points[F[:, 0]], points[F[:, 2]] - points[F[:, 0]]), axis=1)
+    areas = triangle_areas(points, F)
     comp_area = np.bincount(labels, weights=areas, minlength=n_comp)
     reach = np.zeros(n_comp, dtype=bool)
     if partial:
@@ -454,7 +446,7 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
                                       for c in range(3)]) / np.maximum(count, 1)[:, None]
             # Reversed edge + loop centre: the fan is wound like the triangles around it.
             fills = np.stack([points[d[:, 1]], points[d[:, 0]], centre[lp]], axis=1)
-            fan_area = 0.5 * np.linalg.norm(np.cross(fills[:, 1] - fills[:, 0], fills[:, 2] - fills[:, 0]), axis=1)
+            fan_area = triangle_areas(*_soup(fills))
             for h in np.flatnonzero(count):
                 x, y, z = centre[h]
                 notices.append(Notice("area-hole-filled",
@@ -463,7 +455,7 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
                                       f"({fan_area[lp == h].sum():.3g} of surface)"))
 
     # 4. The signed distance to the ring, in the bone's tangent plane at the ring.
-    normal = _face_normals(points, F[cells])
+    normal = face_normals(points, F[cells])
     signed, tree = _signed_distance(samples, normal)
     inner = np.zeros(npts, dtype=bool)  # vertices between the kept part and the band
     inner[F[kept]] = True
@@ -517,12 +509,12 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
         whole_soup, rim = side(-np.sign(vote))
     else:  # the smaller side wins, as for the parts off the band
         options = [side(sign) for sign in (1.0, -1.0)]
-        whole_soup, rim = min(options, key=lambda o: _soup_area(o[0]) + float(triangle_areas(o[1]).sum()))
+        whole_soup, rim = min(options, key=lambda o: _soup_area(o[0]) + float(triangle_areas(*surface_arrays(o[1])).sum()))
 
     whole = F[kept]
     used, inv = np.unique(whole, return_inverse=True)
     n0, n1 = len(used), len(used) + 3 * len(whole_soup)
-    rim_faces = triangles(rim) + n1 if rim.n_cells else np.empty((0, 3), dtype=np.int64)
+    rim_faces = faces_of(rim) + n1 if rim.n_cells else np.empty((0, 3), dtype=np.int64)
     all_points = np.vstack([points[used], whole_soup.reshape(-1, 3), np.asarray(rim.points, dtype=float).reshape(-1, 3)])
     all_faces = np.vstack([inv.reshape(-1, 3), np.arange(n0, n1).reshape(-1, 3), rim_faces])
     if not len(all_faces):
@@ -640,7 +632,7 @@ def _stratified_map(area: pv.PolyData, count: int, cache: EngineCache | None = N
     """
     mesh = area if area.is_all_triangles else area.triangulate()
     levels = 0
-    a = triangle_areas(mesh)
+    a = triangle_areas(*surface_arrays(mesh))
     if a.size == 0 or a.sum() <= 0:
         raise InputError("the attachment area has no surface")
     # Each linear subdivision quarters the triangles; stop once none holds more than ~2 strata.
@@ -654,11 +646,11 @@ def _stratified_map(area: pv.PolyData, count: int, cache: EngineCache | None = N
 def _build_map(mesh: pv.PolyData, levels: int):
     if levels:
         mesh = mesh.subdivide(levels, "linear")
-    faces = triangles(mesh)
-    corners = np.asarray(mesh.points, dtype=float)[faces]
+    points, faces = surface_arrays(mesh)
+    corners = points[faces]
     order = _morton_order(corners.mean(axis=1))
     corners = corners[order]
-    cum = np.cumsum(triangle_areas(mesh)[order])
+    cum = np.cumsum(triangle_areas(points, faces)[order])
     corners.flags.writeable = cum.flags.writeable = False
     return corners, cum
 

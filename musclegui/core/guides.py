@@ -21,6 +21,9 @@ from typing import Sequence
 import numpy as np
 import pyvista as pv
 
+from .planefit import principal_axes
+from .polyline import arc_length, point_at, resample
+
 
 @dataclass(frozen=True)
 class GuideProblem:
@@ -139,9 +142,6 @@ def on_top_problems(guides: Sequence) -> list[GuideProblem]:
     are resampled to 32 points by arc length and compared point by point
     (tolerance 1e-6 of the guides' size).
     """
-    # Imported here: validate imports this module for its own checks.
-    from .validate import resample_polyline
-
     usable = _usable(guides)
     if len(usable) < 2:
         return []
@@ -151,7 +151,7 @@ def on_top_problems(guides: Sequence) -> list[GuideProblem]:
     for (i, a), (j, b) in zip(zip(usable, pts), zip(usable[1:], pts[1:])):
         if j != i + 1:
             continue
-        if np.linalg.norm(resample_polyline(a, 32) - resample_polyline(b, 32), axis=1).max() <= 1e-6 * scale:
+        if np.linalg.norm(resample(a, 32) - resample(b, 32), axis=1).max() <= 1e-6 * scale:
             problems.append(GuideProblem("on-top", f"guide fibres {i} and {j} lie on top of each other; every "
                                          "guide must run on its own path across the surface", j, other=i,
                                          fatal=True))
@@ -292,8 +292,8 @@ def direction_problems(guides: Sequence) -> list[GuideProblem]:
 
 
 def _midpoint(g: np.ndarray) -> np.ndarray:
-    cum = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(g, axis=0), axis=1))])
-    return np.array([np.interp(cum[-1] / 2, cum, g[:, k]) for k in range(3)])
+    arc = arc_length(g)
+    return point_at(g, arc[-1] / 2, arc)[0]
 
 
 def order_problems(guides: Sequence) -> list[GuideProblem]:
@@ -306,8 +306,9 @@ def order_problems(guides: Sequence) -> list[GuideProblem]:
     if len(usable) < 3:
         return []
     mids = np.array([_midpoint(_as_points(guides[i])) for i in usable])
-    centred = mids - mids.mean(axis=0)
-    axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+    centre, axes = principal_axes(mids)
+    centred = mids - centre
+    axis = axes[0]
     steps = np.sign(np.diff(centred @ axis))
     major = np.sign(steps.sum()) or 1.0
     # A zero step is two guides in one place: on_top_problems says that.

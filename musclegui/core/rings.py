@@ -12,13 +12,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .errors import Notice
+from .planefit import principal_axes
 
 
 def view_coords(ring: np.ndarray) -> np.ndarray:
     """2D coordinates of a ring seen along the normal of its best-fit plane."""
-    centre = ring.mean(axis=0)
-    _, _, vt = np.linalg.svd(ring - centre, full_matrices=False)
-    return (ring - centre) @ vt[:2].T
+    centre, axes = principal_axes(ring)
+    return (ring - centre) @ axes[:2].T
 
 
 def _orient(p, q, r):

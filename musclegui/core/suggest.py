@@ -46,8 +46,10 @@ from scipy.sparse.linalg import spsolve
 from scipy.spatial import cKDTree
 
 from .errors import InputError
-from .geometry import MeshQuery, triangles
+from .geometry import MeshQuery
+from .meshdata import faces_of, triangle_areas
 from .model import MuscleCase, Side
+from .polyline import arc_length, point_at, resample
 
 #: Fraction of the field's range on the top face left out at each end.
 LEVEL_INSET = 0.04
@@ -153,7 +155,7 @@ def _area_points(area) -> np.ndarray:
         return (centre + t * (ring - centre)).reshape(-1, 3)
     if area.area is not None and area.area.n_points:
         patch = area.area
-        faces = triangles(patch)
+        faces = faces_of(patch)
         pts = np.asarray(patch.points, dtype=float)
         return np.concatenate([pts, pts[faces].mean(axis=1)]) if len(faces) else pts
     raise InputError(f"{area.label} has neither an outline nor a cut area, so guides cannot be suggested")
@@ -295,7 +297,7 @@ def _keep_pieces(pieces: list[np.ndarray], width_axis: np.ndarray) -> list[np.nd
     """Drop slivers (shorter than ``MIN_PIECE`` of the longest) and order the rest across."""
     if not pieces:
         return []
-    lengths = np.array([_arc(p)[-1] for p in pieces])
+    lengths = np.array([arc_length(p)[-1] for p in pieces])
     keep = lengths >= MIN_PIECE * lengths.max()
     pieces = [p for p, k in zip(pieces, keep) if k]
     pieces.sort(key=lambda p: float(p[:, :3].mean(axis=0) @ width_axis))
@@ -313,7 +315,7 @@ def _top_run(points: np.ndarray, on_top: np.ndarray, ids: np.ndarray) -> np.ndar
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     if not len(starts):
         return None
-    arc = _arc(points)
+    arc = arc_length(points)
     perimeter = arc[-1] + np.linalg.norm(points[-1] - points[0])
     merged = [[starts[0], stops[0]]]
     for a, b in zip(starts[1:], stops[1:]):
@@ -324,16 +326,6 @@ def _top_run(points: np.ndarray, on_top: np.ndarray, ids: np.ndarray) -> np.ndar
     lengths = [arc[b - 1] - arc[a] for a, b in merged]
     a, b = merged[int(np.argmax(lengths))]
     return ids[a:b] if b - a >= 2 else None
-
-
-def _arc(p: np.ndarray) -> np.ndarray:
-    """Cumulative arc length along the first three columns (points; further columns ride along)."""
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p[:, :3], axis=0), axis=1))])
-
-
-def _point_at(p: np.ndarray, s: np.ndarray) -> np.ndarray:
-    arc = _arc(p)
-    return np.column_stack([np.interp(s, arc, p[:, k]) for k in range(p.shape[1])])
 
 
 def _apportion(count: int, widths: np.ndarray) -> np.ndarray:
@@ -419,12 +411,12 @@ def _place(pieces: list, centres: np.ndarray, share: np.ndarray, width_axis: np.
             mine = np.flatnonzero(owners[i] == j)
             if not len(mine):
                 continue
-            arc = _arc(p)
+            arc = arc_length(p)
             across = np.maximum.accumulate(p[:, :3] @ width_axis)
             inner = np.interp(bounds[i, mine[:-1]], across, arc) if len(mine) > 1 else np.empty(0)
             cuts = np.maximum.accumulate(np.concatenate([[0.0], inner, [arc[-1]]]))
             for h, a, b in zip(mine, cuts[:-1], cuts[1:]):
-                row.append(_point_at(p, a + (b - a) * _positions(int(share[h]))))
+                row.append(point_at(p, a + (b - a) * _positions(int(share[h])), arc))
         rows.append(np.concatenate(row))
     return rows
 
@@ -472,11 +464,6 @@ def _deep_enough(paths: np.ndarray, query: MeshQuery, mm: float, case: MuscleCas
     return paths[:, starts[best]:stops[best]], (stops[best] - starts[best]) / k
 
 
-def _resample(points: np.ndarray, count: int) -> np.ndarray:
-    arc = _arc(points)
-    return _point_at(points, np.linspace(0.0, arc[-1], count))
-
-
 def _levels(u: np.ndarray, points: np.ndarray, faces: np.ndarray, on_top: np.ndarray, count: int) -> np.ndarray:
     """Field values whose level sets split the top face into bands of equal area.
 
@@ -486,8 +473,7 @@ def _levels(u: np.ndarray, points: np.ndarray, faces: np.ndarray, on_top: np.nda
     steps of u would crowd the guides' vertices at one end; area quantiles
     space them about evenly along the muscle whatever the field's profile.
     """
-    a, b, c = points[faces[:, 0]], points[faces[:, 1]], points[faces[:, 2]]
-    tri_area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    tri_area = triangle_areas(points, faces)
     vertex_area = np.bincount(faces.ravel(), weights=np.repeat(tri_area / 3.0, 3), minlength=len(points))
     values, weights = u[on_top], vertex_area[on_top]
     order = np.argsort(values, kind="stable")
@@ -541,7 +527,7 @@ def suggest_guides(case: MuscleCase, count: int = 5, segments: int = 10,
         if not ids:
             raise InputError(f"guides cannot be suggested without an area on the {side.name} side", case.folder)
 
-    tri = triangles(case.muscle)
+    tri = faces_of(case.muscle)
     surface = pv.PolyData(np.asarray(case.muscle.points, dtype=float),
                           faces=np.column_stack([np.full(len(tri), 3), tri]).ravel())
     surface = surface.compute_normals(cell_normals=False, point_normals=True, consistent_normals=True,
@@ -557,7 +543,7 @@ def suggest_guides(case: MuscleCase, count: int = 5, segments: int = 10,
         # Both broad faces are candidates. Keep the one whose guides run deep over more of the muscle;
         # where both do, the one the method fills better in a quick trial. On a tie (a box) the face
         # away from the bones wins; it is tried first.
-        first = _choose_top(case, np.asarray(surface.points, dtype=float), triangles(surface),
+        first = _choose_top(case, np.asarray(surface.points, dtype=float), faces_of(surface),
                             np.asarray(surface.point_data["Normals"], dtype=float))
         tried, fields = [], {}
         for candidate in (first, -first):
@@ -586,7 +572,7 @@ def _mm(surface: pv.PolyData) -> float:
 
 def _finish(surface: pv.PolyData, paths: np.ndarray, segments: int) -> list[np.ndarray]:
     """Guides of ``segments + 1`` vertices by arc length, laid exactly onto the surface."""
-    guides = [_resample(path[:, :3], segments + 1) for path in paths]
+    guides = [resample(path[:, :3], segments + 1) for path in paths]
     snapped = _snap(surface, np.concatenate(guides)).reshape(len(paths), segments + 1, 3)
     return [np.ascontiguousarray(g) for g in snapped]
 
@@ -624,7 +610,7 @@ def _trace(case: MuscleCase, surface: pv.PolyData, start_pts: np.ndarray, end_pt
     """Guide paths over the face that ``top`` looks at, and the fraction of the levels they keep."""
     surface = surface.copy(deep=False)
     points = np.asarray(surface.points, dtype=float)
-    faces = triangles(surface)
+    faces = faces_of(surface)
     normals = np.asarray(surface.point_data["Normals"], dtype=float)
     diagonal = float(np.linalg.norm(np.ptp(points, axis=0)))
     mm = _mm(surface)
@@ -660,7 +646,7 @@ def _trace(case: MuscleCase, surface: pv.PolyData, start_pts: np.ndarray, end_pt
     most = max(len(p) for p in pieces)
     ref = [k for k, p in enumerate(pieces) if len(p) == most]
     ref_pieces = pieces[ref[len(ref) // 2]][:count]
-    widths = np.array([_arc(p)[-1] for p in ref_pieces])
+    widths = np.array([arc_length(p)[-1] for p in ref_pieces])
     centres = np.array([p[:, :3].mean(axis=0) @ width_axis for p in ref_pieces])
     share = _apportion(count, widths)
     heads = np.flatnonzero(share)

@@ -22,6 +22,8 @@ from .errors import InputError, Notice
 from .guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
 from .model import AttachmentArea, MuscleCase, Side
 # The surface helpers live with the repair; imported here for the callers of this module.
+from .polyline import arc_length
+from .polyline import resample as resample_polyline  # noqa: F401  (tests import it from here)
 from .repair import _consistent_winding, face_array, repair_mesh, surface_edges  # noqa: F401
 
 #: A muscle whose bounding-box diagonal is below this is probably in metres.
@@ -43,35 +45,6 @@ def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bo
 
 
 # --------------------------------------------------------------------------- polylines
-
-def _arc_length(guide: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(guide, axis=0), axis=1))])
-
-
-def resample_polyline(points: np.ndarray, count: int) -> np.ndarray:
-    """Resample a polyline to points evenly spaced by arc length.
-
-    Parameters
-    ----------
-    points : (k, 3) array_like
-        At least 2 points with a non-zero length.
-    count : int
-        Number of points wanted (at least 2).
-
-    Returns
-    -------
-    (count, 3) ndarray
-        The end points are kept exactly; the others lie on the polyline.
-    """
-    points = np.asarray(points, dtype=float)
-    s = _arc_length(points)
-    targets = np.linspace(0.0, s[-1], count)
-    out = np.empty((count, 3))
-    for axis in range(3):
-        out[:, axis] = np.interp(targets, s, points[:, axis])
-    out[0], out[-1] = points[0], points[-1]
-    return out
-
 
 def common_guides(guides, min_vertices: int = 5) -> tuple[np.ndarray, list[Notice]]:
     """Stack the guide fibres into one array, resampling them when needed.
@@ -101,7 +74,7 @@ def common_guides(guides, min_vertices: int = 5) -> tuple[np.ndarray, list[Notic
     if not guides:
         raise InputError("there are no guide fibres")
     for i, g in enumerate(guides):
-        if len(g) < 2 or _arc_length(g)[-1] <= 0:
+        if len(g) < 2 or arc_length(g)[-1] <= 0:
             raise InputError(f"guide fibre {i} has fewer than 2 distinct points", guide=i)
     counts = [len(g) for g in guides]
     if len(set(counts)) == 1 and counts[0] >= min_vertices:
