@@ -14,18 +14,12 @@ import pyvista as pv
 import vtk
 from vtk.util import numpy_support as nps
 
+from musclegui.core.meshdata import edge_keys, face_normals, faces_of, triangle_areas
+
 
 # --------------------------------------------------------------------------
 # small mesh utilities
 # --------------------------------------------------------------------------
-
-def triangles_of(poly: pv.PolyData) -> np.ndarray:
-    """The (T, 3) vertex indices of an all-triangle PolyData."""
-    faces = np.asarray(poly.faces).reshape(-1, 4)
-    if not np.all(faces[:, 0] == 3):
-        raise ValueError("mesh is not all triangles")
-    return faces[:, 1:].astype(np.int64)
-
 
 def make_polydata(points: np.ndarray, triangles: np.ndarray) -> pv.PolyData:
     """A float64 triangle PolyData from points and (T, 3) indices."""
@@ -65,7 +59,7 @@ def orient_outward(poly: pv.PolyData) -> pv.PolyData:
     f.Update()
     out = pv.PolyData(f.GetOutput())
     pts = np.asarray(out.points, dtype=np.float64)
-    tri = triangles_of(out)
+    tri = faces_of(out)
     if signed_volume(pts, tri) < 0:
         tri = tri[:, ::-1]
     return make_polydata(pts, tri)
@@ -73,11 +67,12 @@ def orient_outward(poly: pv.PolyData) -> pv.PolyData:
 
 def edge_report(poly: pv.PolyData) -> dict:
     """Topology figures of a triangle surface (boundary/non-manifold edges, shells...)."""
-    tri = triangles_of(poly)
-    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    und = np.sort(e, axis=1)
-    _, counts = np.unique(und, axis=0, return_counts=True)
-    _, dcounts = np.unique(e, axis=0, return_counts=True)
+    tri = faces_of(poly)
+    n = max(poly.n_points, 1)
+    e, key = edge_keys(tri, n)
+    # One int64 key per edge: np.unique over rows (axis=0) is ~50x slower (benchmarks/meshdata.py).
+    _, counts = np.unique(key, return_counts=True)
+    _, dcounts = np.unique(e[:, 0].astype(np.int64) * n + e[:, 1], return_counts=True)
     labelled = poly.connectivity("all")
     return {
         "triangles": int(len(tri)),
@@ -181,7 +176,7 @@ def oriented_box(origin, axes, local_bounds, spacing: float = 2.5) -> pv.PolyDat
         raise ValueError("oriented_box needs a right-handed frame")
     local = bone_box(local_bounds, spacing)
     pts = np.asarray(local.points) @ axes + np.asarray(origin, dtype=np.float64)
-    return make_polydata(pts, triangles_of(local))
+    return make_polydata(pts, faces_of(local))
 
 
 # --------------------------------------------------------------------------
@@ -296,7 +291,7 @@ def _level_set(field: Field, bounds, spacing: float, smooth_iterations: int) -> 
         surf = sm.GetOutput()
     poly = pv.PolyData(surf)
     return orient_outward(drop_degenerate(make_polydata(np.asarray(poly.points, dtype=np.float64),
-                                                        triangles_of(poly))))
+                                                        faces_of(poly))))
 
 
 def flatten_beyond(poly: pv.PolyData, origin, normal) -> pv.PolyData:
@@ -312,14 +307,14 @@ def flatten_beyond(poly: pv.PolyData, origin, normal) -> pv.PolyData:
     n = n / np.linalg.norm(n)
     d = (p - np.asarray(origin, dtype=np.float64)) @ n
     p[d > 0] -= d[d > 0, None] * n
-    return make_polydata(p, triangles_of(poly))
+    return make_polydata(p, faces_of(poly))
 
 
 def drop_degenerate(poly: pv.PolyData, min_area: float = 1e-10) -> pv.PolyData:
     """Remove zero-area triangles (they carry no surface and confuse ray tests)."""
     pts = np.asarray(poly.points, dtype=np.float64)
-    tri = triangles_of(poly)
-    area = 0.5 * np.linalg.norm(np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]]), axis=1)
+    tri = faces_of(poly)
+    area = triangle_areas(pts, tri)
     keep = area > min_area
     if keep.all():
         return poly
@@ -344,11 +339,11 @@ def decimate_to(poly: pv.PolyData, triangles: int) -> pv.PolyData:
     dec.VolumePreservationOn()
     dec.Update()
     out = pv.PolyData(dec.GetOutput())
-    out = orient_outward(drop_degenerate(make_polydata(np.asarray(out.points, dtype=np.float64), triangles_of(out))))
+    out = orient_outward(drop_degenerate(make_polydata(np.asarray(out.points, dtype=np.float64), faces_of(out))))
     rep = edge_report(out)
     if rep["boundary_edges"] or rep["nonmanifold_edges"] or rep["shells"] != 1:
         out = pv.PolyData(poly).decimate_pro(reduction, preserve_topology=True, boundary_vertex_deletion=False)
-        out = orient_outward(make_polydata(np.asarray(out.points, dtype=np.float64), triangles_of(out)))
+        out = orient_outward(make_polydata(np.asarray(out.points, dtype=np.float64), faces_of(out)))
     return out
 
 
@@ -365,9 +360,8 @@ class SurfaceLocator:
         self.locator.SetDataSet(poly)
         self.locator.BuildLocator()
         pts = np.asarray(poly.points, dtype=np.float64)
-        tri = triangles_of(poly)
-        n = np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]])
-        self.cell_normals = n / np.linalg.norm(n, axis=1, keepdims=True)
+        tri = faces_of(poly)
+        self.cell_normals = face_normals(pts, tri)
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest surface points, their cell ids and distances to the query points."""
@@ -430,25 +424,6 @@ class SurfaceLocator:
 # --------------------------------------------------------------------------
 # curves
 # --------------------------------------------------------------------------
-
-def resample_closed(points: np.ndarray, n: int) -> np.ndarray:
-    """``n`` points at equal arc length around a closed polygon (first not repeated)."""
-    p = np.asarray(points, dtype=np.float64)
-    q = np.vstack([p, p[:1]])
-    seg = np.linalg.norm(np.diff(q, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    t = np.linspace(0.0, s[-1], n, endpoint=False)
-    return np.column_stack([np.interp(t, s, q[:, k]) for k in range(3)])
-
-
-def resample_open(points: np.ndarray, n: int) -> np.ndarray:
-    """``n`` points at equal arc length along an open polyline, ends kept."""
-    p = np.asarray(points, dtype=np.float64)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    t = np.linspace(0.0, s[-1], n)
-    return np.column_stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])])
-
 
 def smooth_closed(points: np.ndarray, passes: int) -> np.ndarray:
     """Laplacian smoothing of a closed polygon (``passes`` rounds of 1-2-1 averaging)."""

@@ -25,9 +25,11 @@ from __future__ import annotations
 import numpy as np
 import pyvista as pv
 
+from musclegui.core.meshdata import faces_of
+
 from .box import HEIGHT, LENGTH, WIDTH, make_box_case
 from .case import SampleArea, SampleCase
-from .geometry import bone_box, grid_box, make_polydata, orient_outward, triangles_of
+from .geometry import bone_box, grid_box, make_polydata, orient_outward
 from .outlines import hull_outline
 
 #: The START block of the box sample and the muscle face it touches (x = 0).
@@ -58,7 +60,7 @@ def sliver_cylinder() -> SampleArea:
     cyl = pv.Cylinder(center=(-CYLINDER_RADIUS, 0.0, HEIGHT / 2), direction=(0.0, 1.0, 0.0),
                       radius=CYLINDER_RADIUS, height=64.0, resolution=CYLINDER_RESOLUTION, capping=True)
     cyl = cyl.triangulate().clean()
-    bone = orient_outward(make_polydata(np.asarray(cyl.points, dtype=float), triangles_of(cyl)))
+    bone = orient_outward(make_polydata(np.asarray(cyl.points, dtype=float), faces_of(cyl)))
     return SampleArea(bone, _ring_on(bone),
                       note="START: capped cylinder with one segment along its height; its side slivers "
                            "(64 x 3.9 mm) are longer than the ring (44 x 24 mm)")
@@ -74,7 +76,7 @@ def coarse_plate() -> SampleArea:
 def holed_bone() -> SampleArea:
     """The START block with a round hole in the face the muscle touches, inside the ring."""
     block = bone_box(START_BLOCK)
-    tri = triangles_of(block)
+    tri = faces_of(block)
     pts = np.asarray(block.points, dtype=float)
     centre = pts[tri].mean(axis=1)
     hole = (np.abs(centre[:, 0]) < 1e-9) & (np.linalg.norm(centre[:, 1:] - [0.0, HEIGHT / 2], axis=1) < HOLE_RADIUS)

@@ -21,8 +21,11 @@ from typing import Callable
 import numpy as np
 import pyvista as pv
 
+from musclegui.core.meshdata import face_normals, faces_of, triangle_areas
+from musclegui.core.planefit import principal_axes
+
 from .case import SampleCase
-from .geometry import make_polydata, triangles_of
+from .geometry import make_polydata
 
 #: Where along the underside (fraction of the muscle's longest horizontal extent) each damage goes.
 SITES = {"fin": 0.30, "repeated": 0.42, "hole1": 0.54, "hole6": 0.66, "stray": 0.78, "missing": 0.5}
@@ -33,23 +36,18 @@ def _top(case: SampleCase) -> np.ndarray:
     return top / np.linalg.norm(top)
 
 
-def _normals(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    n = np.cross(points[tri[:, 1]] - points[tri[:, 0]], points[tri[:, 2]] - points[tri[:, 0]])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-
-
 def _site(case: SampleCase, fraction: float, axis_too: bool = False):
     """The underside triangle nearest the given fraction along the muscle's long axis (and that axis)."""
     points = np.asarray(case.muscle.points, dtype=float)
-    tri = triangles_of(case.muscle)
+    tri = faces_of(case.muscle)
     top = _top(case)
     centres = points[tri].mean(axis=1)
-    down = _normals(points, tri) @ top < -0.9
+    down = face_normals(points, tri) @ top < -0.9
     if not down.any():
         raise ValueError(f"{case.name}: the muscle has no triangle facing away from its top direction")
     # The longest extent across the top direction.
     flat = centres[down] - np.outer(centres[down] @ top, top)
-    axis = np.linalg.svd(flat - flat.mean(axis=0), full_matrices=False)[2][0]
+    axis = principal_axes(flat)[1][0]
     s = flat @ axis
     target = s.min() + fraction * (s.max() - s.min())
     middle = np.linalg.norm(flat - flat.mean(axis=0) - np.outer(s - s.mean(), axis), axis=1)
@@ -68,7 +66,7 @@ def _with(case: SampleCase, points: np.ndarray, tri: np.ndarray, name: str, desc
 
 
 def _arrays(case: SampleCase) -> tuple[np.ndarray, np.ndarray]:
-    return np.array(case.muscle.points, dtype=float), triangles_of(case.muscle).copy()
+    return np.array(case.muscle.points, dtype=float), faces_of(case.muscle).copy()
 
 
 def with_fin(case: SampleCase, height: float = 3.0) -> SampleCase:
@@ -80,7 +78,7 @@ def with_fin(case: SampleCase, height: float = 3.0) -> SampleCase:
     points, tri = _arrays(case)
     t = _site(case, SITES["fin"])
     a, b = tri[t, 0], tri[t, 1]
-    normal = _normals(points, tri[t:t + 1])[0]
+    normal = face_normals(points, tri[t:t + 1])[0]
     d, e = len(points), len(points) + 1
     points = np.concatenate([points, [points[a] + height * normal, points[b] + height * normal]])
     flap = np.array([[a, b, e], [a, e, d]])
@@ -103,7 +101,7 @@ def with_repeated(case: SampleCase, count: int = 8) -> SampleCase:
 def _fan_vertex(points: np.ndarray, tri: np.ndarray, t: int, valence: int) -> int:
     """The vertex nearest triangle ``t`` with exactly ``valence`` triangles around it, all facing alike."""
     counts = np.bincount(tri.ravel(), minlength=len(points))
-    normal = _normals(points, tri)
+    normal = face_normals(points, tri)
     ok = np.flatnonzero(counts == valence)
     # Closest candidates first; the first whose fan is flat (one face of the muscle) wins.
     order = ok[np.argsort(np.linalg.norm(points[ok] - points[tri[t]].mean(axis=0), axis=1))]
@@ -123,8 +121,7 @@ def with_holes(case: SampleCase) -> SampleCase:
     drop = np.zeros(len(tri), dtype=bool)
     drop[fan] = True
     drop[one] = True
-    area = 0.5 * np.linalg.norm(np.cross(points[tri[:, 1]] - points[tri[:, 0]],
-                                         points[tri[:, 2]] - points[tri[:, 0]]), axis=1)
+    area = triangle_areas(points, tri)
     return _with(case, points, tri[~drop], "holes", "a 1-triangle hole and a 6-triangle hole",
                  {"holes": [3, 6], "hole_areas": [float(area[one]), float(area[fan].sum())],
                   "hole_at": [points[tri[one]].mean(axis=0).tolist(), points[v].tolist()]})
@@ -136,7 +133,7 @@ def with_stray_shell(case: SampleCase, radius: float = 1.0, gap: float = 5.0) ->
     t = _site(case, SITES["stray"])
     centre = points[tri[t]].mean(axis=0) - (gap + radius) * _top(case)
     crumb = pv.Icosphere(radius=radius, center=centre, nsub=1)
-    crumb_tri = triangles_of(crumb) + len(points)
+    crumb_tri = faces_of(crumb) + len(points)
     return _with(case, np.concatenate([points, np.asarray(crumb.points, float)]), np.concatenate([tri, crumb_tri]),
                  "stray", f"a stray {radius:g} mm shell {gap:g} mm below the muscle",
                  {"stray_triangles": int(crumb.n_cells), "stray_at": centre.tolist()})
@@ -174,8 +171,7 @@ def missing_surface(case: SampleCase, fraction: float = 0.15) -> SampleCase:
     points, tri = _arrays(case)
     t, axis = _site(case, SITES["missing"], axis_too=True)
     centres = points[tri].mean(axis=1)
-    area = 0.5 * np.linalg.norm(np.cross(points[tri[:, 1]] - points[tri[:, 0]],
-                                         points[tri[:, 2]] - points[tri[:, 0]]), axis=1)
+    area = triangle_areas(points, tri)
     # Three times as long along the muscle as across, so that the patch stays on the underside
     # and its sides and leaves one hole, not a band around the muscle with a rim at each end.
     offset = centres - centres[t]

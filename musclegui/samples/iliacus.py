@@ -20,9 +20,12 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
+from musclegui.core.meshdata import faces_of
+from musclegui.core.planefit import principal_axes
+
 from .case import SampleArea, SampleCase
 from .geometry import (SurfaceLocator, check_closed_manifold, decimate_to, edge_report, implicit_surface,
-                       make_polydata, orient_outward, triangles_of)
+                       make_polydata, orient_outward)
 from .outlines import region_outline
 
 CREDIT = ("BodyParts3D, Copyright(c) 2008 Life Science Integrated Database Center "
@@ -121,12 +124,12 @@ def _read(path: Path) -> pv.PolyData:
     mesh = pv.read(path)
     mesh = mesh.triangulate().clean(tolerance=0.0, lines_to_points=False, polys_to_lines=False,
                                     strips_to_polys=False)
-    return make_polydata(np.asarray(mesh.points, dtype=np.float64), triangles_of(mesh))
+    return make_polydata(np.asarray(mesh.points, dtype=np.float64), faces_of(mesh))
 
 
 def _largest_shell(mesh: pv.PolyData) -> pv.PolyData:
     big = mesh.connectivity("largest").extract_surface(algorithm=None).clean()
-    return make_polydata(np.asarray(big.points, dtype=np.float64), triangles_of(big))
+    return make_polydata(np.asarray(big.points, dtype=np.float64), faces_of(big))
 
 
 def _close_holes(mesh: pv.PolyData, max_size: float = 20.0) -> pv.PolyData:
@@ -139,7 +142,7 @@ def _close_holes(mesh: pv.PolyData, max_size: float = 20.0) -> pv.PolyData:
     f.SetHoleSize(max_size)
     f.Update()
     out = pv.PolyData(f.GetOutput()).triangulate().clean()
-    return make_polydata(np.asarray(out.points, dtype=np.float64), triangles_of(out))
+    return make_polydata(np.asarray(out.points, dtype=np.float64), faces_of(out))
 
 
 #: Marching-cubes triangles per (surface area / grid step squared), measured on
@@ -170,9 +173,7 @@ def _remesh(mesh: pv.PolyData, triangles: int) -> pv.PolyData:
 
 def _frame(muscle: pv.PolyData, hip_contact: np.ndarray, femur: pv.PolyData):
     """Main axis (START->END) and view direction (away from the bone) from the principal axes."""
-    p = np.asarray(muscle.points)
-    c = p.mean(axis=0)
-    axes = np.linalg.svd(p - c, full_matrices=False)[2]
+    c, axes = principal_axes(muscle.points)
     axis, view = axes[0], axes[2]
     if np.dot(axis, np.asarray(femur.center) - c) < 0:
         axis = -axis
@@ -227,7 +228,7 @@ def make_iliacus_case() -> SampleCase:
     # and the distal END_PART along the main axis.
     mp = np.asarray(muscle.points)
     s = (mp - c) @ axis
-    tri = triangles_of(muscle)
+    tri = faces_of(muscle)
     if START_PART < 1.0:
         cut = s.min() + START_PART * np.ptp(s)
         proximal = make_polydata(mp, tri[(s[tri] <= cut).all(axis=1)]).clean()

@@ -6,7 +6,11 @@ import numpy as np
 import pyvista as pv
 from scipy.spatial import ConvexHull
 
-from .geometry import SurfaceLocator, make_polydata, resample_closed, smooth_closed, triangles_of
+from musclegui.core.meshdata import edge_keys, faces_of, group_keys
+from musclegui.core.planefit import principal_axes
+from musclegui.core.polyline import resample
+
+from .geometry import SurfaceLocator, make_polydata, smooth_closed
 
 
 def distance_to(surface: pv.PolyData, points: np.ndarray) -> np.ndarray:
@@ -22,7 +26,7 @@ def contact_patches(muscle: pv.PolyData, bone: pv.PolyData, tol: float) -> list[
     """
     pts = np.asarray(muscle.points, dtype=np.float64)
     near = distance_to(bone, pts) <= tol
-    tri = triangles_of(muscle)
+    tri = faces_of(muscle)
     keep = near[tri].all(axis=1)
     if not keep.any():
         raise RuntimeError("the muscle does not touch the bone")
@@ -44,9 +48,9 @@ def hull_outline(bone: pv.PolyData, points: np.ndarray, margin: float, n: int,
     then moved to its closest point on the bone.
     """
     p = np.asarray(points, dtype=np.float64)
-    c = p.mean(axis=0)
+    c, axes = principal_axes(p)
     if normal is None:
-        normal = np.linalg.svd(p - c, full_matrices=False)[2][2]
+        normal = axes[2]
     nrm = np.asarray(normal, dtype=np.float64)
     nrm = nrm / np.linalg.norm(nrm)
     u = np.cross(nrm, [1.0, 0.0, 0.0] if abs(nrm[0]) < 0.9 else [0.0, 1.0, 0.0])
@@ -59,16 +63,16 @@ def hull_outline(bone: pv.PolyData, points: np.ndarray, margin: float, n: int,
     hull = ConvexHull(grown)
     ring2 = grown[hull.vertices]
     ring3 = c + ring2[:, :1] * u + ring2[:, 1:] * v
-    ring = resample_closed(ring3, n)
+    ring = resample(ring3, n, closed=True)
     return SurfaceLocator(bone).project(ring)
 
 
 def _boundary_loops(patch: pv.PolyData) -> list[np.ndarray]:
     """Ordered vertex loops (indices into ``patch.points``) of a patch's boundary."""
-    tri = triangles_of(patch)
-    e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    und = np.sort(e, axis=1)
-    uniq, inv, counts = np.unique(und, axis=0, return_inverse=True, return_counts=True)
+    tri = faces_of(patch)
+    e, key = edge_keys(tri, max(patch.n_points, 1))
+    # One int64 key per edge: np.unique over rows (axis=0) is ~50x slower (benchmarks/meshdata.py).
+    _, inv, counts = group_keys(key)
     # Boundary edges keep the direction they have in their one triangle, so
     # that following "next" walks each loop once, consistently.
     bnd = e[counts[inv.ravel()] == 1]
@@ -131,7 +135,7 @@ def region_outline(bone: pv.PolyData, muscle: pv.PolyData, dist: float, n: int,
         The selected bone region (for inspection).
     """
     bpts = np.asarray(bone.points, dtype=np.float64)
-    tri = triangles_of(bone)
+    tri = faces_of(bone)
     npts = len(bpts)
     d = distance_to(muscle, bpts)
     sel = (d[tri] <= dist).all(axis=1)
@@ -155,15 +159,15 @@ def region_outline(bone: pv.PolyData, muscle: pv.PolyData, dist: float, n: int,
     patches = []
     for r in regions:
         part = labelled.extract_cells(np.flatnonzero(cell_ids == r)).extract_surface(algorithm=None)
-        patches.append(make_polydata(np.asarray(part.points, dtype=np.float64), triangles_of(part.triangulate())))
+        patches.append(make_polydata(np.asarray(part.points, dtype=np.float64), faces_of(part.triangulate())))
     patch = patches[0] if select is None else select(patches)
     loops = _boundary_loops(patch)
     ppts = np.asarray(patch.points)
     loop = max(loops, key=lambda l: np.linalg.norm(np.diff(ppts[np.r_[l, l[:1]]], axis=0), axis=1).sum())
-    dense = resample_closed(ppts[loop], 256)
+    dense = resample(ppts[loop], 256, closed=True)
     spacing = np.linalg.norm(dense - np.roll(dense, 1, axis=0), axis=1).mean()
     passes = max(1, int(round(2.0 * (smooth_mm / spacing) ** 2)))
-    ring = resample_closed(smooth_closed(dense, passes), n)
+    ring = resample(smooth_closed(dense, passes), n, closed=True)
     # Grow the patch by a few triangle rings so smoothed points near its edge
     # still find their own face.
     hood = sel.copy()
