@@ -509,7 +509,8 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
         whole_soup, rim = side(-np.sign(vote))
     else:  # the smaller side wins, as for the parts off the band
         options = [side(sign) for sign in (1.0, -1.0)]
-        whole_soup, rim = min(options, key=lambda o: _soup_area(o[0]) + float(triangle_areas(*surface_arrays(o[1])).sum()))
+        whole_soup, rim = min(options,
+                              key=lambda o: _soup_area(o[0]) + float(triangle_areas(*surface_arrays(o[1])).sum()))
 
     whole = F[kept]
     used, inv = np.unique(whole, return_inverse=True)
