@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from .angles import to_degrees
 from .errors import Notice
+from .polyline import arc_length as arc_lengths
 from .geometry import zorder
 from .model import Side
 from .progress import Progress, polling
@@ -75,12 +76,6 @@ class Attachment:
     exceeds_end: np.ndarray
     notices: list[Notice] = field(default_factory=list)
     tried: int = 0
-
-
-def arc_lengths(fibres: np.ndarray) -> np.ndarray:
-    """Cumulative arc length at every vertex, (F, M)."""
-    seg = np.linalg.norm(np.diff(fibres, axis=1), axis=-1)
-    return np.concatenate([np.zeros((len(fibres), 1)), np.cumsum(seg, axis=1)], axis=1)
 
 
 def point_at(fibres: np.ndarray, lengths: np.ndarray, s: np.ndarray, from_end: bool):
