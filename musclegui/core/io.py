@@ -25,6 +25,7 @@ import math
 import os
 import re
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -34,10 +35,12 @@ import vtk
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
-from vtk.util.numpy_support import vtk_to_numpy
+from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
 
+from .declared import check_declared
 from .errors import InputError, Notice
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
+from .safe_read import IsolatedReader, RawMesh, ReadFailed
 from .validate import drop_repeats, face_array, repair_surface, surface_edges
 
 #: File extensions the readers accept, in order of preference within a case folder.
@@ -117,50 +120,72 @@ def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS
 
 # --------------------------------------------------------------------------- reading
 
+# VTK's output window and logger verbosity are process-wide (one instance for
+# all threads), so the lock that guards swapping them is process-wide too: it
+# protects a global resource of VTK's, not state of ours.
+_VTK_OUTPUT_LOCK = threading.RLock()
+
+#: The reader every loader of this module uses. It owns the child process that
+#: runs VTK's readers (started on the first read, restarted after a crash) and
+#: the lock that serialises reads from several threads; ``READER.close()``
+#: ends the child (it also ends on its own when this process exits).
+READER = IsolatedReader()
+
+
 @contextmanager
 def _quiet_vtk():
     """Collect VTK's error and warning text instead of letting it reach stderr.
 
-    Yields the :class:`vtkStringOutputWindow` that receives the text. VTK's
-    output window and logger are process-wide, so this is not thread-safe:
-    read files from one thread at a time.
+    Yields the :class:`vtkStringOutputWindow` that receives the text (read it
+    with :func:`_vtk_reason`, or ``GetOutput()`` for all of it). Threads
+    that enter at once take turns (one lock around the process-global
+    output window); a VTK call made at that time by a thread outside the
+    block also lands in this window, never on the terminal. Re-entrant.
     """
-    window = vtk.vtkStringOutputWindow()
-    previous = vtk.vtkOutputWindow.GetInstance()
-    vtk.vtkOutputWindow.SetInstance(window)
-    try:
-        with pv.vtk_verbosity("off"):
-            yield window
-    finally:
-        vtk.vtkOutputWindow.SetInstance(previous)
+    with _VTK_OUTPUT_LOCK:
+        window = vtk.vtkStringOutputWindow()
+        previous = vtk.vtkOutputWindow.GetInstance()
+        vtk.vtkOutputWindow.SetInstance(window)
+        try:
+            with pv.vtk_verbosity("off"):
+                yield window
+        finally:
+            vtk.vtkOutputWindow.SetInstance(previous)
 
 
-def _vtk_reason(window) -> str:
-    """The first VTK error message, if it is clean enough to show a user."""
-    text = window.GetOutput()
+_VTK_MESSAGE = re.compile(r"(ERROR|[Ww]arning): In [^\n]*\n([^\n]*)")
+
+
+def _vtk_reason(text) -> str:
+    """The first VTK error (else warning) message, cleaned up to show a user.
+
+    Parameters
+    ----------
+    text : str, bytes or vtkStringOutputWindow
+        VTK's collected output.
+    """
+    if hasattr(text, "GetOutput"):
+        text = text.GetOutput()
     if isinstance(text, bytes):
         text = text.decode("utf-8", "replace")
-    for block in text.split("ERROR:")[1:]:
-        lines = block.strip().splitlines()
-        if len(lines) < 2:
-            continue
-        message = lines[1].split("): ", 1)[-1].strip()
+    found = sorted(_VTK_MESSAGE.findall(text or ""), key=lambda m: m[0] != "ERROR")
+    for _, line in found:
+        message = line.split("): ", 1)[-1].strip()
         # Messages that quote the file's bytes are noise for a user.
         printable = re.match(r"[ -~]*", message).group(0)
-        message = printable.split(" for file:")[0].rstrip(" :.")
+        message = printable.split(" for file:")[0].rstrip(" :.!")
         if message:
             return message[:120]
     return ""
 
 
-def _reader_for(suffix: str):
-    return {".vtk": vtk.vtkDataSetReader, ".vtp": vtk.vtkXMLPolyDataReader, ".stl": vtk.vtkSTLReader,
-            ".ply": vtk.vtkPLYReader, ".obj": vtk.vtkOBJReader}.get(suffix)
-
-
 def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
     """Read any PolyData file, with every problem turned into an InputError.
 
+    The sizes the header declares are checked first
+    (:func:`~musclegui.core.declared.check_declared`); VTK then reads the
+    file in :data:`READER`'s child process, so a file that crashes VTK is an
+    error here. Any error or warning VTK reports means the file is corrupt.
     Points come back as float64. A ``SPACE`` field array (a Slicer tag in a
     ``.vtp``) is removed, as Slicer itself does, so it is not written twice.
     """
@@ -169,53 +194,91 @@ def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
         raise InputError(f"{what} not found", path)
     if not path.is_file():
         raise InputError(f"{what} is not a file", path)
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot open this {what}: {exc.strerror}", path) from None
     suffix = path.suffix.lower()
-    reader_class = _reader_for(suffix)
-    with _quiet_vtk() as window:
-        try:
-            if reader_class is None:
-                data = pv.read(path)
-            else:
-                reader = reader_class()
-                reader.SetFileName(str(path))
-                reader.Update()
-                data = reader.GetOutputDataObject(0)
-        except (OSError, ValueError, RuntimeError, TypeError) as exc:
-            raise InputError(f"cannot read this {what}: {exc}", path) from None
-    reason = _vtk_reason(window)
-    if data is None:
-        raise InputError(f"cannot read this {what}: it is corrupt or not a {suffix or 'mesh'} file"
-                         + (f" (VTK: {reason})" if reason else ""), path)
-    if not isinstance(data, vtk.vtkPolyData):
-        kind = type(data).__name__.removeprefix("vtk")
+    problem = check_declared(path)
+    if problem:
+        raise InputError(f"the {what} is corrupt: {problem}", path)
+    try:
+        raw = READER.read(path)
+    except ReadFailed as exc:
+        raise InputError(f"cannot read this {what}: {exc.reason}", path) from None
+    if raw.error:
+        raise InputError(f"cannot read this {what}: {raw.error}", path)
+    reason = _vtk_reason(raw.messages)
+    if raw.messages:
+        raise InputError(f"the {what} is corrupt or not a {suffix or 'mesh'} file"
+                         + (f": VTK reported \"{reason}\"" if reason else " (VTK reported a problem reading it)"),
+                         path)
+    if not raw.kind:
+        raise InputError(f"cannot read this {what}: it is corrupt or not a {suffix or 'mesh'} file", path)
+    if raw.kind != "vtkPolyData":
+        kind = raw.kind.removeprefix("vtk")
         raise InputError(f"the {what} holds a {kind}, not polygonal data (PolyData)", path)
-    poly = pv.wrap(data)
-    if poly.n_points == 0:
-        if reason:
-            raise InputError(f"cannot read this {what}: it is corrupt or not a {suffix} file (VTK: {reason})",
-                             path)
+    if raw.points is None or len(raw.points) == 0:
         raise InputError(f"the {what} is empty (no points); it may also be corrupt or not a {suffix} file",
                          path)
-    points = np.asarray(poly.points)
+    points = raw.points.reshape(-1, 3)
     bad = ~np.isfinite(points).all(axis=1)
     if bad.any():
         raise InputError(f"the {what} has {int(bad.sum())} point(s) with NaN or infinite coordinates "
                          f"(first: point {int(np.flatnonzero(bad)[0])})", path)
-    # A damaged file can read "fine" with cells that point at points that do not
-    # exist; any VTK filter on it then crashes the whole process (a segfault).
-    n_points = poly.n_points
-    for kind, cells in (("polygon", poly.GetPolys()), ("line", poly.GetLines()),
-                        ("vertex", poly.GetVerts()), ("strip", poly.GetStrips())):
-        if cells is None or cells.GetNumberOfCells() == 0:
+    return _polydata(raw, points, what, path)
+
+
+def _polydata(raw: RawMesh, points: np.ndarray, what: str, path: Path) -> pv.PolyData:
+    """Build the PolyData from what the child read, checking the cells first.
+
+    A damaged file can read "fine" with cells that point at points that do
+    not exist; any VTK filter on it then crashes the whole process.
+    """
+    n_points = len(points)
+    poly = pv.PolyData()
+    poly.points = points.astype(np.float64)
+    for kind, word, setter in (("polys", "polygon", poly.SetPolys), ("lines", "line", poly.SetLines),
+                               ("verts", "vertex", poly.SetVerts), ("strips", "strip", poly.SetStrips)):
+        if kind not in raw.cells:
             continue
-        offsets, conn = _cells(cells)
-        if (len(offsets) == 0 or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0)
-                or (len(conn) and (conn.min() < 0 or conn.max() >= n_points))):
-            raise InputError(f"the {what} is corrupt: its {kind} cells refer to points it does not have "
-                             f"({n_points} points)", path)
-    if points.dtype != np.float64:
-        poly.points = points.astype(np.float64)
-    poly.GetFieldData().RemoveArray("SPACE")
+        offsets, conn = raw.cells[kind]
+        if len(offsets) == 0 or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0):
+            raise InputError(f"the {what} is corrupt: its {word} cells do not fit their point list", path)
+        out = (conn < 0) | (conn >= n_points)
+        if out.any():
+            raise InputError(f"the {what} is corrupt: a {word} refers to point {int(conn[out][0])} but the "
+                             f"file has {n_points} points", path)
+        cells = vtk.vtkCellArray()
+        cells.SetData(numpy_to_vtkIdTypeArray(offsets.astype(np.int64), deep=True),
+                      numpy_to_vtkIdTypeArray(conn.astype(np.int64), deep=True))
+        setter(cells)
+    for where, arrays, attrs in (("point", raw.point_data, poly.GetPointData()),
+                                 ("cell", raw.cell_data, poly.GetCellData())):
+        size = n_points if where == "point" else poly.n_cells
+        for name, values in arrays.items():
+            if len(values) == size:  # VTK's readers keep what the header says; never attach a short array
+                arr = numpy_to_vtk(np.ascontiguousarray(values), deep=True)
+                arr.SetName(name)
+                attrs.AddArray(arr)
+        active = raw.active.get(where, {})
+        for kind, setter in (("scalars", attrs.SetActiveScalars), ("vectors", attrs.SetActiveVectors),
+                             ("normals", attrs.SetActiveNormals), ("tcoords", attrs.SetActiveTCoords)):
+            if active.get(kind) in arrays:
+                setter(active[kind])
+    for name, values in raw.field_data.items():
+        arr = numpy_to_vtk(np.ascontiguousarray(values), deep=True)
+        arr.SetName(name)
+        poly.GetFieldData().AddArray(arr)
+    for name, values in raw.strings.items():
+        if name == "SPACE":
+            continue
+        arr = vtk.vtkStringArray()
+        arr.SetName(name)
+        for value in values:
+            arr.InsertNextValue(value)
+        poly.GetFieldData().AddArray(arr)
     return poly
 
 
@@ -273,14 +336,12 @@ def read_space(path: str | Path) -> str | None:
         lines = head.split(b"\n")
         found = _SPACE_RE.search(lines[1]) if len(lines) > 1 else None
     elif suffix == ".vtp":
-        with _quiet_vtk():
-            reader = vtk.vtkXMLPolyDataReader()
-            reader.SetFileName(str(path))
-            reader.Update()
-        out = reader.GetOutput()
-        tag = out.GetFieldData().GetAbstractArray("SPACE") if out is not None else None
-        value = tag.GetValue(0) if isinstance(tag, vtk.vtkStringArray) and tag.GetNumberOfValues() else ""
-        found = _SPACE_RE.search(f"SPACE={value}".encode())
+        # Read in the child like any other file: a corrupt .vtp must not crash us here either.
+        try:
+            tag = [] if check_declared(path) else READER.read(path).strings.get("SPACE", [])
+        except ReadFailed:
+            tag = []
+        found = _SPACE_RE.search(f"SPACE={tag[0] if tag else ''}".encode())
     elif suffix == ".stl":
         found = _SPACE_RE.search(head[:80] if not head.startswith(b"solid") else head.split(b"\n")[0])
     elif suffix == ".ply":

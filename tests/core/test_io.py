@@ -472,10 +472,10 @@ def test_cells_pointing_past_the_points_are_corrupt_not_a_crash(tmp_path):
     cells.SetData(3, numpy_to_vtkIdTypeArray(faces.reshape(-1, 4)[:, 1:].ravel().astype(np.int64), deep=True))
     bad.SetPolys(cells)
     write_polydata(tmp_path / "m0.vtk", bad)
-    with pytest.raises(InputError, match="refer to points it does not have"):
+    with pytest.raises(InputError, match="a polygon refers to point 10000 but the file has 26 points"):
         load_mesh(tmp_path / "m0.vtk")
     line = pv.PolyData(np.random.default_rng(0).random((5, 3)))
     line.lines = np.array([5, 0, 1, 2, 3, 77])
     write_polydata(tmp_path / "ao0.vtk", line)
-    with pytest.raises(InputError, match="refer to points it does not have"):
+    with pytest.raises(InputError, match="a line refers to point 77 but the file has 5 points"):
         load_polyline(tmp_path / "ao0.vtk", ring=True)
