@@ -393,11 +393,16 @@ def _ply(data, size: int) -> None:
         csize, isize = np.dtype(count_type).itemsize, np.dtype(id_type).itemsize
         k = int(np.frombuffer(data, dtype=order + count_type, count=1, offset=pos)[0])
         row = csize + k * isize + fixed
-        if k < 0 or pos + count * row > size:
-            return  # not every face has k corners (or a damaged first count): left to VTK
-        block = np.frombuffer(data, dtype=np.uint8, count=count * row, offset=pos).reshape(count, row).copy()
+        fits = min(count, (size - pos) // row) if k >= 0 else 0
+        block = np.frombuffer(data, dtype=np.uint8, count=fits * row, offset=pos).reshape(fits, row).copy()
         counts = block[:, :csize].copy().view(order + count_type).ravel()
-        if not np.all(counts == k):
+        if k < 0 or not np.all(counts == k):
+            _ply_walk(data, size, pos, count, name, order, count_type, id_type, fixed)
+            return  # rows of mixed sizes: the walk checked the length; the ids are checked after reading
+        if fits < count:
+            if size - pos - fits * row < (count - fits) * csize:  # even empty lists would not fit
+                raise _ends_early(pos + count * row, size, f"the PLY header declares {what}")
+            _ply_walk(data, size, pos, count, name, order, count_type, id_type, fixed)
             return
         if name == "face" and n_vertices is not None and prop in ("vertex_indices", "vertex_index") and k:
             ids = block[:, csize:csize + k * isize].copy().view(order + id_type).ravel()
@@ -406,6 +411,24 @@ def _ply(data, size: int) -> None:
             if problems:
                 raise Problem(problems[0])
         pos += count * row
+
+
+def _ply_walk(data, size: int, pos: int, count: int, name: str, order: str, count_type: str, id_type: str,
+              fixed: int) -> None:
+    """Step over rows of mixed list lengths (a Python loop: each row's start depends on the one before)."""
+    if count > MAX_WALKED_CELLS:
+        return
+    csize, isize = np.dtype(count_type).itemsize, np.dtype(id_type).itemsize
+    reader = np.dtype(order + count_type)
+    for row in range(count):
+        if pos + csize > size:
+            raise _ends_early(pos + csize, size, f"the PLY file stops in {name} row {row} of {count}")
+        k = int(np.frombuffer(data, dtype=reader, count=1, offset=pos)[0])
+        if k < 0:
+            raise Problem(f"{name} row {row} of the PLY file says its list has {k} entries")
+        pos += csize + k * isize + fixed
+    if pos > size:
+        raise _ends_early(pos, size, f"the PLY header declares {count} {name} rows")
 
 
 # --------------------------------------------------------------------------- STL
