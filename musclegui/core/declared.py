@@ -171,7 +171,7 @@ def _old_cells(key: bytes, d: np.ndarray, n: int) -> np.ndarray | None:
         raise Problem(f"the {key.decode()} line declares {n} {many} but an empty cell list")
     k = int(d[0])
     if k >= 0 and len(d) == n * (k + 1) and np.all(d[:: k + 1] == k):
-        return d.reshape(n, k + 1)[:, 1:].ravel()
+        return d.reshape(n, k + 1)[:, 1:]  # a view: _in_range needs only its min and max
     if n > MAX_WALKED_CELLS:
         return None  # mixed sizes and many cells: left to VTK in the child
     values = d.tolist()
@@ -206,8 +206,9 @@ def _new_cells(key: bytes, offsets: np.ndarray, conn: np.ndarray) -> np.ndarray:
 
 
 def _in_range(ids: np.ndarray, n_points: int, one: str, points: str, problems: list[str]) -> None:
-    if len(ids) == 0:
+    if ids.size == 0 or (ids.min() >= 0 and ids.max() < n_points):
         return
+    ids = ids.ravel()
     bad = (ids < 0) | (ids >= n_points)
     if bad.any():
         first = int(ids[bad][0]) if not (ids[bad] >= n_points).any() else int(ids[ids >= n_points].max())
@@ -248,7 +249,7 @@ class _BinaryScan:
     def ints(self, count: int, section: str, what: str) -> np.ndarray:
         start = self._take(count * 4, f"{section} declares {what}")
         # Copies, never views: a view would keep the mmap from closing.
-        return np.frombuffer(self.data, dtype=">i4", count=count, offset=start).astype(np.int64)
+        return np.frombuffer(self.data, dtype=">i4", count=count, offset=start).astype(np.int32)
 
     def array(self, word: bytes, count: int, section: str) -> np.ndarray:
         words = self.keyword()
@@ -330,9 +331,13 @@ class _AsciiScan:
 # --------------------------------------------------------------------------- PLY
 
 def _ply(data, size: int) -> None:
-    end = data.find(b"end_header", 0, 65536)
-    if end < 0 or not data[:3] == b"ply":
+    if not data[:3] == b"ply":
         return
+    end = data.find(b"end_header", 0, 65536)
+    if end < 0:
+        # ply.c reads on past the end into memory it never filled: its result varies from run to run.
+        raise Problem("the file ends inside its PLY header (no end_header line)" if size < 65536 else
+                      "the PLY header has no end_header line in its first 64 kB")
     nl = data.find(b"\n", end)
     if nl < 0:
         raise Problem("the file ends inside its PLY header")
@@ -453,8 +458,8 @@ _ATTR = re.compile(rb'(\w+)\s*=\s*"([^"]*)"')
 
 def _xml(data, size: int) -> None:
     head_end = data.find(b"<AppendedData", 0, min(size, 1 << 24))
-    head = bytes(data[:head_end if head_end >= 0 else min(size, 1 << 24)])
-    top = re.search(rb"<VTKFile\b([^>]*)>", head)
+    head_end = head_end if head_end >= 0 else min(size, 1 << 24)
+    top = re.compile(rb"<VTKFile\b([^>]*)>").search(data, 0, min(head_end, 65536))
     if top is None:
         return
     compressed = b"compressor" in dict(_ATTR.findall(top.group(1)))
@@ -462,7 +467,7 @@ def _xml(data, size: int) -> None:
     if b"LZMA" in compressor:
         return  # LZMA can shrink data by far more than any sane bound; the child's memory limit holds
     limit = size * (_ZLIB_RATIO if compressed else 1)
-    for m in _PIECE.finditer(head):
+    for m in _PIECE.finditer(data, 0, head_end):  # on the mmap: no copy of a big inline file
         attrs = dict(_ATTR.findall(m.group(1)))
         need = 0
         for key, per in ((b"NumberOfPoints", 12), (b"NumberOfVerts", 1), (b"NumberOfLines", 1),

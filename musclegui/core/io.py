@@ -238,7 +238,7 @@ def _polydata(raw: RawMesh, points: np.ndarray, what: str, path: Path) -> pv.Pol
     """
     n_points = len(points)
     poly = pv.PolyData()
-    poly.points = points.astype(np.float64)
+    poly.points = points.astype(np.float64, copy=False)
     for kind, word, setter in (("polys", "polygon", poly.SetPolys), ("lines", "line", poly.SetLines),
                                ("verts", "vertex", poly.SetVerts), ("strips", "strip", poly.SetStrips)):
         if kind not in raw.cells:
@@ -246,13 +246,14 @@ def _polydata(raw: RawMesh, points: np.ndarray, what: str, path: Path) -> pv.Pol
         offsets, conn = raw.cells[kind]
         if len(offsets) == 0 or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0):
             raise InputError(f"the {what} is corrupt: its {word} cells do not fit their point list", path)
-        out = (conn < 0) | (conn >= n_points)
-        if out.any():
+        if len(conn) and (conn.min() < 0 or conn.max() >= n_points):
+            out = (conn < 0) | (conn >= n_points)
             raise InputError(f"the {what} is corrupt: a {word} refers to point {int(conn[out][0])} but the "
                              f"file has {n_points} points", path)
+        # Deep copies (~10 ms per million cells): VTK then owns its memory outright.
         cells = vtk.vtkCellArray()
-        cells.SetData(numpy_to_vtkIdTypeArray(offsets.astype(np.int64), deep=True),
-                      numpy_to_vtkIdTypeArray(conn.astype(np.int64), deep=True))
+        cells.SetData(numpy_to_vtkIdTypeArray(np.ascontiguousarray(offsets, dtype=np.int64), deep=True),
+                      numpy_to_vtkIdTypeArray(np.ascontiguousarray(conn, dtype=np.int64), deep=True))
         setter(cells)
     for where, arrays, attrs in (("point", raw.point_data, poly.GetPointData()),
                                  ("cell", raw.cell_data, poly.GetCellData())):
@@ -459,6 +460,13 @@ def load_polyline(path: str | Path, ring: bool = False) -> np.ndarray:
         branch, fall into pieces, or close into a loop for a guide).
     """
     poly = _read_polydata(path, "polyline file")
+    # Finite but huge coordinates (a damaged file) overflow the length measures; their
+    # warnings say nothing a user can act on, and would reach the terminal.
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _polyline(poly, ring, Path(path))
+
+
+def _polyline(poly: pv.PolyData, ring: bool, path: Path) -> np.ndarray:
     points = np.asarray(poly.points, dtype=float)
     if poly.GetNumberOfLines():
         offsets, conn = _cells(poly.GetLines())

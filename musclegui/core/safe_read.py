@@ -204,6 +204,11 @@ class IsolatedReader:
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr,
                                       env=env, bufsize=0)
         self.starts += 1
+        try:  # Linux: a 1 MB pipe sends a big mesh in 16 times fewer system calls than the default 64 kB
+            import fcntl
+            fcntl.fcntl(self._proc.stdout.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+        except (ImportError, OSError):
+            pass
 
     def _stop(self) -> None:
         proc, self._proc = self._proc, None
