@@ -135,8 +135,14 @@ def _legacy(data, size: int) -> None:
         elif key == b"FIELD":
             if not scan.field(_count(words, 2, "FIELD")):
                 break
+        elif key in (b"POINT_DATA", b"CELL_DATA", b"METADATA"):
+            break  # the geometry is checked; VTK reads the rest
         else:
-            break  # POINT_DATA, CELL_DATA, METADATA...: the geometry is checked; VTK reads the rest
+            # VTK stops at an unknown keyword without a word, keeping what it read so far:
+            # a file cut inside "LINES" would come back as bare points.
+            end = " where the file ends" if scan.at_end() else ""
+            raise Problem(f"unknown section {words[0].decode('latin-1')[:30]!r}{end} "
+                          f"(expected POINTS, LINES, POLYGONS, POINT_DATA...)")
     for key, a, b, new in cell_lists:
         ids = _new_cells(key, a, b) if new else _old_cells(key, a, b)
         if ids is not None and n_points is not None:
@@ -235,6 +241,9 @@ class _BinaryScan:
             return None  # not a keyword line: VTK's reader will report it
         return words
 
+    def at_end(self) -> bool:
+        return self.pos >= self.size
+
     def _take(self, nbytes: int, what: str) -> int:
         start = self.pos
         if start + nbytes > self.size:
@@ -277,7 +286,9 @@ class _BinaryScan:
         return True
 
 
-_KEYWORD_LINE = re.compile(rb"^[ \t]*([A-Z][A-Z_]*)\b[^\n]*$", re.M)
+# VTK reads keywords in any case; these are the ones a POLYDATA file can hold.
+_KEYWORD_LINE = re.compile(rb"^[ \t]*(POINTS|VERTICES|LINES|POLYGONS|TRIANGLE_STRIPS|POINT_DATA|CELL_DATA|FIELD|"
+                           rb"METADATA|OFFSETS|CONNECTIVITY)\b[^\n]*$", re.M | re.I)
 
 
 class _AsciiScan:
@@ -297,16 +308,23 @@ class _AsciiScan:
         self.pos = m.end()
         return bytes(m.group(0)).split()
 
+    def at_end(self) -> bool:
+        return self.next is None and not self._block().strip()
+
     def _block(self) -> bytes:
         end = self.next.start() if self.next is not None else self.size
         return bytes(self.data[self.pos:end])
 
     def skip(self, count: int, kind: bytes, section: str, what: str) -> int:
-        found = len(self._block().split())
-        if found < count:
-            raise Problem(f"the file ends early: {section} declares {what} but only {found} of its "
+        tokens = self._block().split()
+        if len(tokens) < count:
+            raise Problem(f"the file ends early: {section} declares {what} but only {len(tokens)} of its "
                           f"{count} numbers are there")
-        return found
+        extra = next((t for t in tokens[count:] if not re.fullmatch(rb"[-+.0-9eEnNaAiIfF]+", t)), None)
+        if extra is not None:
+            raise Problem(f"unexpected {extra.decode('latin-1')[:30]!r} after the {section} data"
+                          f"{' where the file ends' if extra == tokens[-1] and self.next is None else ''}")
+        return len(tokens)
 
     def ints(self, count: int, section: str, what: str) -> np.ndarray:
         tokens = self._block().split()
