@@ -19,6 +19,7 @@ wins when both exist.
 
 from __future__ import annotations
 
+import atexit
 import csv
 import json
 import math
@@ -130,6 +131,7 @@ _VTK_OUTPUT_LOCK = threading.RLock()
 #: the lock that serialises reads from several threads; ``READER.close()``
 #: ends the child (it also ends on its own when this process exits).
 READER = IsolatedReader()
+atexit.register(READER.close)
 
 
 @contextmanager

@@ -138,6 +138,7 @@ class IsolatedReader:
         self._lock = threading.Lock()
         self._proc: subprocess.Popen | None = None
         self._stderr = None
+        self._pid = os.getpid()
         self.starts = 0  # how many children were started: tells tests a crash restarted one
 
     def __enter__(self) -> IsolatedReader:
@@ -191,6 +192,9 @@ class IsolatedReader:
     # ------------------------------------------------------------------ internals (lock held)
 
     def _start(self) -> None:
+        if self._pid != os.getpid():
+            # A forked copy of this process: the child and its pipes are the parent's, leave them alone.
+            self._proc, self._stderr, self._pid = None, None, os.getpid()
         if self._proc is not None and self._proc.poll() is None:
             return
         self._stop()
@@ -211,6 +215,8 @@ class IsolatedReader:
             pass
 
     def _stop(self) -> None:
+        if self._pid != os.getpid():
+            return
         proc, self._proc = self._proc, None
         if proc is not None:
             try:

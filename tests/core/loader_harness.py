@@ -7,6 +7,7 @@ one JSON line on stdout: ``{"outcome": "loaded"|"error"|"bug", ...}``. A loaded 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 
@@ -50,10 +51,13 @@ def main() -> None:
             if loader == "mesh":
                 result = load_mesh(path)
                 problem, size = check_mesh(result), [int(result.n_points), int(result.n_cells)]
+                content = [np.asarray(result.points), np.asarray(result.faces)]
             else:
                 result = load_polyline(path, ring=loader == "ring")
                 problem, size = check_line(result), [int(len(result))]
-            answer = {"outcome": "bug" if problem else "loaded", "problem": problem, "size": size}
+                content = [result]
+            digest = hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes() for a in content)).hexdigest()
+            answer = {"outcome": "bug" if problem else "loaded", "problem": problem, "size": size, "digest": digest}
         except InputError as exc:
             text = str(exc)
             answer = {"outcome": "error", "message": text, "path": str(exc.path)}

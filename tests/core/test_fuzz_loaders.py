@@ -177,7 +177,10 @@ def test_damaged_files_give_a_clean_error_or_a_sound_result(harness, bases, name
         assert answer["path"] == str(path), answer
         assert "\n" not in answer["message"] and len(answer["message"]) < 400, answer
     elif strict and cut_data:
-        raise AssertionError(f"{name} cut at {how[1]:.3f} loaded without an error: {answer}")
+        # A cut exactly between two sections can leave a valid smaller file (a ring's points without
+        # its LINES section are the same ring); anything else cut short must be an error.
+        whole = harness.load(base_dir / name, loader)
+        assert answer["digest"] == whole["digest"], f"{name} cut at {how[1]:.3f} loaded as something else: {answer}"
 
 
 def test_the_bases_load(harness, bases):
