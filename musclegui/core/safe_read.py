@@ -239,13 +239,17 @@ class IsolatedReader:
         except subprocess.TimeoutExpired:
             proc.kill()
             code = proc.wait()
-        tail = ""
+        tail, text = "", ""
         if self._stderr is not None:
             self._stderr.seek(0)
             text = self._stderr.read()[-4000:].decode("utf-8", "replace")
             if "bad_alloc" in text or "MemoryError" in text:
                 tail = "it declares more data than fits in memory"
         self._stop()
+        if code > 0 and not tail:
+            # A Python error in the child (it could not start, say): not the file's fault.
+            last = next((line.strip() for line in reversed(text.splitlines()) if line.strip()), "")
+            return f"the reader process failed (exit status {code}{': ' + last[:200] if last else ''})"
         if code < 0:
             try:
                 name = signal.Signals(-code).name

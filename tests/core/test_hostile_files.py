@@ -340,3 +340,13 @@ def test_quiet_vtk_is_thread_safe_and_restores_the_window():
 def test_reader_can_be_closed_and_reused():
     READER.close()
     assert load_mesh(BOX / "m0.vtk").n_cells > 0
+
+
+def test_a_child_that_cannot_start_does_not_blame_the_file():
+    """Too little memory to import VTK: the message says the reader failed, with Python's reason."""
+    from musclegui.core.safe_read import IsolatedReader, ReadFailed
+    with IsolatedReader(memory_limit=50_000_000) as reader:
+        with pytest.raises(ReadFailed) as err:
+            reader.read(BOX / "m0.vtk")
+    assert err.value.reason.startswith("the reader process failed (exit status 1: ")
+    assert "corrupt" not in err.value.reason
