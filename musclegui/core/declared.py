@@ -8,7 +8,8 @@ read runs in a child process anyway (:mod:`musclegui.core.safe_read`), so
 these checks are not what keeps the process alive; they are what turns "VTK
 crashed" into a sentence that says what is wrong with the file ("polygon 0
 says it has 16711683 corners but the POLYGONS list has 575 numbers left",
-"the file ends early: 75% of the declared data is there").
+"the file ends early: POINTS declares 11 points (264 bytes) but the file
+holds only 221 bytes of it (83%)").
 
 Hand-written because no library parses these headers without reading the
 data (which is exactly what crashes). Only what is cheap is checked: counts
@@ -83,9 +84,12 @@ def check_declared(path: str | Path) -> str | None:
     return None
 
 
-def _ends_early(declared_end: int, size: int, what: str) -> Problem:
-    pct = int(100 * size / declared_end) if declared_end else 0
-    return Problem(f"the file ends early: {min(pct, 99)}% of the declared data is there ({what})")
+def _ends_early(start: int, end: int, size: int, what: str) -> Problem:
+    """The data of one section runs from ``start`` to ``end`` but the file stops at ``size``."""
+    needed, present = end - start, max(0, size - start)
+    pct = min(99, int(100 * present / needed)) if needed else 0
+    return Problem(f"the file ends early: {what} ({_bytes(needed)}) but the file holds only "
+                   f"{_bytes(present)} of it ({pct}%)")
 
 
 # --------------------------------------------------------------------------- legacy .vtk
@@ -247,7 +251,7 @@ class _BinaryScan:
     def _take(self, nbytes: int, what: str) -> int:
         start = self.pos
         if start + nbytes > self.size:
-            raise _ends_early(start + nbytes, self.size, what)
+            raise _ends_early(start, start + nbytes, self.size, what)
         self.pos = start + nbytes
         return start
 
@@ -401,7 +405,7 @@ def _ply(data, size: int) -> None:
         what = _plural(count, f"{name} row", f"{name} rows")
         if not lists:
             if pos + count * fixed > size:
-                raise _ends_early(pos + count * fixed, size, f"the PLY header declares {what}")
+                raise _ends_early(pos, pos + count * fixed, size, f"the PLY header declares {what}")
             pos += count * fixed
             if name == "vertex":
                 n_vertices = count
@@ -409,7 +413,7 @@ def _ply(data, size: int) -> None:
         # Every list holds at least its count: the least the element can take.
         least = count * (fixed + sum(np.dtype(c).itemsize for _, _, c, _ in lists))
         if pos + least > size:
-            raise _ends_early(pos + least, size, f"the PLY header declares {what}")
+            raise _ends_early(pos, pos + least, size, f"the PLY header declares {what} (at least)")
         if len(lists) != 1 or props[0][0] != "list" or count == 0:
             return  # several lists: each row's size depends on all of them; left to VTK
         _, id_type, count_type, prop = props[0]
@@ -424,7 +428,7 @@ def _ply(data, size: int) -> None:
             return  # rows of mixed sizes: the walk checked the length; the ids are checked after reading
         if fits < count:
             if size - pos - fits * row < (count - fits) * csize:  # even empty lists would not fit
-                raise _ends_early(pos + count * row, size, f"the PLY header declares {what}")
+                raise _ends_early(pos, pos + count * row, size, f"the PLY header declares {what}")
             _ply_walk(data, size, pos, count, name, order, count_type, id_type, fixed)
             return
         if name == "face" and n_vertices is not None and prop in ("vertex_indices", "vertex_index") and k:
@@ -443,15 +447,16 @@ def _ply_walk(data, size: int, pos: int, count: int, name: str, order: str, coun
         return
     csize, isize = np.dtype(count_type).itemsize, np.dtype(id_type).itemsize
     reader = np.dtype(order + count_type)
+    begin = pos
     for row in range(count):
         if pos + csize > size:
-            raise _ends_early(pos + csize, size, f"the PLY file stops in {name} row {row} of {count}")
+            raise _ends_early(begin, pos + csize, size, f"the PLY file stops in {name} row {row} of {count}")
         k = int(np.frombuffer(data, dtype=reader, count=1, offset=pos)[0])
         if k < 0:
             raise Problem(f"{name} row {row} of the PLY file says its list has {k} entries")
         pos += csize + k * isize + fixed
     if pos > size:
-        raise _ends_early(pos, size, f"the PLY header declares {count} {name} rows")
+        raise _ends_early(begin, pos, size, f"the PLY header declares {count} {name} rows")
 
 
 # --------------------------------------------------------------------------- STL
@@ -465,7 +470,7 @@ def _stl(data, size: int) -> None:
     if bytes(data[:5]).lower() == b"solid" and size != 84 + 50 * n:
         return  # ASCII STL (binary ones may start with "solid" too, but then the size matches)
     if size < 84 + 50 * n:
-        raise _ends_early(84 + 50 * n, size, f"its header declares {n} triangles")
+        raise _ends_early(84, 84 + 50 * n, size, f"its header declares {_plural(n, 'triangle', 'triangles')}")
 
 
 # --------------------------------------------------------------------------- XML .vtp

@@ -182,7 +182,8 @@ def _guide(tmp_path: Path) -> tuple[Path, bytes]:
 def test_truncated_guide_is_corrupt_not_bare_points(tmp_path, percent):
     path, full = _guide(tmp_path)
     path.write_bytes(full[:len(full) * percent // 100])
-    with pytest.raises(InputError, match=r"the file ends early: \d+% of the declared data is there") as err:
+    early = r"the file ends early: (POINTS|LINES) declares .* but the file holds only .* of it \(\d+%\)"
+    with pytest.raises(InputError, match=early) as err:
         load_polyline(path)
     assert err.value.path == path
     assert "\n" not in str(err.value)
