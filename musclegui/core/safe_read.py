@@ -188,6 +188,14 @@ class IsolatedReader:
                 self._stop()
                 raise ReadFailed(f"VTK did not finish reading it within {timeout:.0f} s; "
                                  f"the file is probably corrupt") from None
+            except (ValueError, KeyError, TypeError):
+                self._stop()
+                raise ReadFailed("the reader process sent a garbled answer") from None
+            except BaseException:
+                # Ctrl-C (or anything else) mid-answer: the rest of that answer would be read as the
+                # next one, so this child is done.
+                self._stop()
+                raise
 
     # ------------------------------------------------------------------ internals (lock held)
 
@@ -321,6 +329,9 @@ def _child_main() -> None:  # pragma: no cover - runs in the child process
     # anything C++ code prints can never corrupt a frame.
     proto = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
+    # Ctrl-C in a terminal reaches the whole process group: the parent decides what it means
+    # (and ends this child); a traceback here would say nothing.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     limit = int(os.environ.get("MUSCLEGUI_READ_MEMORY", "0") or 0)
     if limit > 0:
         try:

@@ -351,3 +351,24 @@ def test_a_child_that_cannot_start_does_not_blame_the_file():
             reader.read(BOX / "m0.vtk")
     assert err.value.reason.startswith("the reader process failed (exit status 1: ")
     assert "corrupt" not in err.value.reason
+
+
+def test_an_interrupted_read_does_not_leave_half_an_answer(tmp_path):
+    """Ctrl-C while the answer is on its way: the next read gets its own answer, not the rest of the last one."""
+    import threading
+
+    from musclegui.core.safe_read import IsolatedReader
+    big = tmp_path / "big.vtk"
+    write_polydata(big, pv.Sphere(theta_resolution=300, phi_resolution=300))
+    with IsolatedReader() as reader:
+        reader.read(BOX / "f0.vtk")
+        timer = threading.Timer(0.05, lambda: __import__("_thread").interrupt_main())
+        timer.start()
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                while True:  # until the interrupt lands inside a read
+                    reader.read(big)
+        finally:
+            timer.cancel()
+        raw = reader.read(BOX / "f0.vtk")
+    assert raw.kind == "vtkPolyData" and len(raw.points) == len(load_polyline(BOX / "f0.vtk"))
