@@ -14,7 +14,12 @@ The case folder layout is the thesis's (section 6.4)::
     aa#.vtk, ba#.vtk  cut-out areas, used instead of cutting again
 
 Any of these may also be ``.vtp``, ``.stl``, ``.ply`` or ``.obj``; ``.vtk``
-wins when both exist.
+wins when both exist. Guides and outlines may also be 3D Slicer markups,
+``f#.mrk.json`` (a Curve) and ``ao#``/``bo#.mrk.json`` (a ClosedCurve), used
+when no mesh-format file of that name exists.
+
+Coordinates are LPS inside musclegui (:mod:`musclegui.core.coords`): an
+untagged file is LPS, a ``SPACE=RAS`` file or a RAS markup is converted.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from vtk.util.numpy_support import vtk_to_numpy
 
+from . import coords, markups
 from .errors import InputError, Notice
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
 from .repair import repair_mesh
@@ -54,6 +60,10 @@ SPACES = ("LPS", "RAS")
 _SPACE_RE = re.compile(rb"SPACE=([A-Za-z]+)")
 _NUMBER = r"(0|[1-9][0-9]*)"
 _LAYOUT_RE = re.compile(rf"^(?:m0|f{_NUMBER}|[ab][abo]{_NUMBER})$")
+#: Layout names that may be a Slicer markups file instead (guides and outlines).
+_MARKUPS_LAYOUT_RE = re.compile(rf"^(?:f{_NUMBER}|[ab]o{_NUMBER})$")
+#: Extension of Slicer markups files; ranked after every mesh format.
+MARKUPS_EXTENSION = ".mrk.json"
 
 
 # --------------------------------------------------------------------------- writing
@@ -649,14 +659,23 @@ def load_polyline(path: str | Path, ring: bool = False) -> np.ndarray:
 def _layout_files(folder: Path) -> dict[str, Path]:
     """Stem -> path of the case-layout files in a folder, preferring ``.vtk``."""
     found: dict[str, Path] = {}
-    rank = {ext: k for k, ext in enumerate(MESH_EXTENSIONS)}
+    rank = {ext: k for k, ext in enumerate(MESH_EXTENSIONS + (MARKUPS_EXTENSION,))}
     for entry in sorted(folder.iterdir()):
-        ext = entry.suffix.lower()
-        if ext in rank and _LAYOUT_RE.match(entry.stem) and entry.is_file():
-            old = found.get(entry.stem)
-            if old is None or rank[ext] < rank[old.suffix.lower()]:
-                found[entry.stem] = entry
+        ext, stem = _layout_key(entry)
+        if ext in rank and entry.is_file():
+            old = found.get(stem)
+            if old is None or rank[ext] < rank[_layout_key(old)[0]]:
+                found[stem] = entry
     return found
+
+
+def _layout_key(path: Path) -> tuple[str | None, str]:
+    """(extension, layout stem) of a case-layout file name, or (None, stem)."""
+    if markups.is_markups_path(path):
+        stem = markups.markups_stem(path)
+        return (MARKUPS_EXTENSION if _MARKUPS_LAYOUT_RE.match(stem) else None), stem
+    ext = path.suffix.lower()
+    return (ext if ext in MESH_EXTENSIONS and _LAYOUT_RE.match(path.stem) else None), path.stem
 
 
 def is_layout_name(path: str | Path) -> bool:
@@ -670,16 +689,46 @@ def is_layout_name(path: str | Path) -> bool:
     -------
     bool
         True for ``m0``, ``f#``, ``ab#``, ``ao#``, ``aa#``, ``bb#``, ``bo#``,
-        ``ba#`` with a mesh extension (``#`` without leading zeros).
+        ``ba#`` with a mesh extension (``#`` without leading zeros), and for
+        ``f#``, ``ao#``, ``bo#`` with ``.mrk.json``.
     """
-    path = Path(path)
-    return path.suffix.lower() in MESH_EXTENSIONS and bool(_LAYOUT_RE.match(path.stem))
+    return _layout_key(Path(path))[0] is not None
 
 
 def _clean_bone(mesh: pv.PolyData, what: str, path: Path, outline=None) -> tuple[pv.PolyData, list[Notice]]:
     # The cut runs along mesh edges, so unmerged STL copies must be merged; every shell but tiny
     # crumbs is kept, and so is any shell the outline lies on. Holes are the cut's business.
     return repair_mesh(mesh, what, path=path, kind="bone", anchor_points=outline)
+
+
+class _Spaces:
+    """Reads case files into LPS and remembers which were converted (the coordinate rule)."""
+
+    def __init__(self):
+        self.found: dict[Path, str] = {}
+
+    def mesh(self, path: Path, mesh: pv.PolyData) -> pv.PolyData:
+        space = read_space(path) or coords.LPS  # untagged is LPS, as Slicer assumes
+        self.found[path] = space
+        return coords.mesh_to_lps(mesh, space)
+
+    def polyline(self, path: Path, ring: bool = False) -> np.ndarray:
+        if markups.is_markups_path(path):
+            points, space = markups.read_markup_polyline(path, ring=ring)
+            self.found[path] = space
+            return drop_repeats(points, ring=ring)
+        space = read_space(path) or coords.LPS
+        self.found[path] = space
+        return coords.points_to_lps(load_polyline(path, ring=ring), space)
+
+    def notices(self) -> list[Notice]:
+        """One notice when the case mixes systems, naming what was converted."""
+        converted = sorted(p.name for p, s in self.found.items() if s == coords.RAS)
+        if not converted or len(converted) == len(self.found):
+            return []
+        return [Notice("space-converted", f"the case mixes coordinate systems: converted RAS to LPS "
+                                          f"(x and y negated): {', '.join(converted)}; the other files are LPS "
+                                          f"(tagged, or untagged, which means LPS)")]
 
 
 def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
@@ -701,8 +750,10 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
     Returns
     -------
     MuscleCase
-        With file paths, ``space`` (the muscle's ``SPACE`` tag, or None), and
-        ``notices``. Guides are read from ``f0``, ``f1``, ... up to the first
+        In LPS (``space`` is ``"LPS"``): files tagged ``SPACE=RAS`` and RAS
+        markups are converted, untagged files are LPS; a case that mixes
+        systems gets a ``space-converted`` notice naming the converted files.
+        With file paths and ``notices``. Guides are read from ``f0``, ``f1``, ... up to the first
         missing number. Areas are named like ``"START 0"``.
 
     Raises
@@ -723,14 +774,14 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
     muscle_path = files.get("m0")
     if muscle_path is None:
         raise InputError("muscle file not found (the case folder must hold m0.vtk)", folder / "m0.vtk")
-    raw = load_mesh(muscle_path)
-    space = read_space(muscle_path)
+    spaces = _Spaces()
+    raw = spaces.mesh(muscle_path, load_mesh(muscle_path))
 
     guides, guide_paths = [], []
     n = 0
     while f"f{n}" in files:
         guide_paths.append(files[f"f{n}"])
-        guides.append(load_polyline(files[f"f{n}"]))
+        guides.append(spaces.polyline(files[f"f{n}"]))
         n += 1
     later = sorted(int(s[1:]) for s in files if s.startswith("f") and int(s[1:]) > n)
     if later:
@@ -752,14 +803,14 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
                 raise InputError(f"this outline of {side.name} area {k} has no bone file "
                                  f"{p}b{k}.vtk (and no cut area {p}a{k}.vtk)", outline_path)
             if outline_path is not None:
-                area.outline = load_polyline(outline_path, ring=True)
+                area.outline = spaces.polyline(outline_path, ring=True)
             if bone_path is not None:
-                area.bone, found = _clean_bone(load_mesh(bone_path), f"bone of {side.name} area {k}", bone_path,
-                                               area.outline)
+                area.bone, found = _clean_bone(spaces.mesh(bone_path, load_mesh(bone_path)),
+                                               f"bone of {side.name} area {k}", bone_path, area.outline)
                 notices += found
             if area_path is not None:
-                area.area, found = _clean_bone(load_mesh(area_path), f"cut area of {side.name} area {k}",
-                                               area_path)
+                area.area, found = _clean_bone(spaces.mesh(area_path, load_mesh(area_path)),
+                                               f"cut area of {side.name} area {k}", area_path)
                 notices += found
                 newer = [q for q in (bone_path, outline_path)
                          if q is not None and q.stat().st_mtime > area_path.stat().st_mtime]
@@ -768,18 +819,8 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
                                           f"{area_path.name} is older than {', '.join(q.name for q in newer)} "
                                           f"but is used instead of cutting again; delete it to cut anew"))
             areas.append(area)
-    for i, area in enumerate(areas):
-        for q in (area.bone_path, area.outline_path, area.area_path):
-            other = read_space(q) if q is not None else None
-            if other is not None and space is not None and other != space:
-                notices.append(Notice("space-mismatch", f"{q.name} declares SPACE={other} but the muscle "
-                                                        f"{muscle_path.name} declares SPACE={space}", area=i))
-    for q in guide_paths:
-        other = read_space(q)
-        if other is not None and space is not None and other != space:
-            notices.append(Notice("space-mismatch", f"{q.name} declares SPACE={other} but the muscle "
-                                                    f"{muscle_path.name} declares SPACE={space}"))
-    return MuscleCase(muscle=muscle, guides=guides, areas=areas, folder=folder, space=space,
+    notices += spaces.notices()
+    return MuscleCase(muscle=muscle, guides=guides, areas=areas, folder=folder, space=coords.LPS,
                       muscle_path=muscle_path, guide_paths=guide_paths, notices=notices)
 
 
@@ -800,7 +841,8 @@ def polyline_polydata(points: np.ndarray) -> pv.PolyData:
     return pv.PolyData(points, lines=lines)
 
 
-def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False) -> list[Path]:
+def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False,
+              markups_too: bool = False) -> list[Path]:
     """Write a case in the folder layout, so that :func:`load_case` reads it back.
 
     Guides are written as one polyline each and outlines as one polyline
@@ -817,6 +859,11 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False) -> 
         (say ``f7.vtk`` when the case now has 5 guides) are then deleted, so
         the folder holds exactly this case. Without it, nothing is written
         when any case-layout file is already there.
+    markups_too : bool
+        Also write each guide as ``f#.mrk.json`` (a Slicer Curve) and each
+        outline as ``ao#``/``bo#.mrk.json`` (a ClosedCurve) beside the
+        ``.vtk`` files, in the case's coordinate system, so that a 3D Slicer
+        user can open and edit them (the ``.vtk`` files win on loading).
 
     Returns
     -------
@@ -850,10 +897,19 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False) -> 
     if existing and not overwrite:
         first = sorted(existing.values())[0]
         raise InputError("a case file already exists here; pass overwrite=True to replace the case", first)
+    marks: list[tuple[Path, dict]] = []
+    if markups_too:
+        marks += [(folder / f"f{i}{MARKUPS_EXTENSION}", markups.markup_dict(g, "Curve", f"f{i}", space))
+                  for i, g in enumerate(case.guides)]
+        marks += [(folder / f"{a.side.prefix}o{a.index}{MARKUPS_EXTENSION}",
+                   markups.markup_dict(a.outline, "ClosedCurve", f"{a.side.prefix}o{a.index}", space))
+                  for a in case.areas if a.outline is not None]
     written = [write_polydata(target, poly, space=space) for target, poly in plan]
-    targets = {t.resolve() for t, _ in plan}
-    for stale in existing.values():
-        if stale.resolve() not in targets:
+    written += [markups.write_markups(target, [mark]) for target, mark in marks]
+    targets = {t.resolve() for t in written}
+    # Every layout file, not only those that win on loading: a stale f7.mrk.json behind no f7.vtk would be read.
+    for stale in (sorted(folder.iterdir()) if existing else []):
+        if _layout_key(stale)[0] is not None and stale.is_file() and stale.resolve() not in targets:
             stale.unlink()
     return written
 

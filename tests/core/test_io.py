@@ -222,15 +222,16 @@ def test_save_and_load_case_round_trip(tmp_path):
     assert sorted(p.name for p in written) == sorted(
         ["m0.vtk", "f0.vtk", "f1.vtk", "f2.vtk", "ab0.vtk", "ao0.vtk", "bb0.vtk", "bo0.vtk"])
     back = load_case(tmp_path / "c")
-    assert back.notices == []
-    assert back.space == "RAS"
+    assert back.notices == []  # all RAS: converted by the rule, nothing mixed to report
+    assert back.space == "LPS"
+    ras = np.diag([-1.0, -1.0, 1.0])
     assert back.muscle.n_cells == case.muscle.n_cells
-    assert np.allclose(back.muscle.points, case.muscle.points)
-    assert len(back.guides) == 3 and all(np.array_equal(a, b) for a, b in zip(back.guides, case.guides))
+    assert np.allclose(back.muscle.points, case.muscle.points @ ras)
+    assert len(back.guides) == 3 and all(np.allclose(a, b @ ras) for a, b in zip(back.guides, case.guides))
     assert [a.name for a in back.areas] == ["START 0", "END 0"]
     assert [a.side for a in back.areas] == [Side.START, Side.END]
     for a, b in zip(back.areas, case.areas):
-        assert np.array_equal(a.outline, b.outline)  # ring, first point not repeated
+        assert np.allclose(a.outline, b.outline @ ras)  # ring, first point not repeated
         assert a.bone.n_cells == b.bone.n_cells
         assert a.bone_path.name == f"{a.side.prefix}b0.vtk" and a.area_path is None
     assert back.muscle_path == tmp_path / "c" / "m0.vtk"
@@ -239,11 +240,14 @@ def test_save_and_load_case_round_trip(tmp_path):
     assert ring.n_lines == 1 and ring.n_points == 12
 
 
-def test_untagged_muscle_has_no_space(tmp_path):
+def test_untagged_muscle_is_lps(tmp_path):
     case = box_case()
     save_case(case, tmp_path)
     write_polydata(tmp_path / "m0.vtk", case.muscle, space=None)
-    assert load_case(tmp_path).space is None
+    back = load_case(tmp_path)
+    assert back.space == "LPS"  # untagged means LPS
+    assert np.allclose(back.muscle.points, case.muscle.points)
+    assert back.notices == []
 
 
 def test_save_case_refuses_to_overwrite(tmp_path):

@@ -1,0 +1,250 @@
+"""3D Slicer Markups JSON (``.mrk.json``): guides and outlines in and out.
+
+Slicer 5 writes one JSON object ``{"@schema": ..., "markups": [...]}`` whose
+markups each have a ``type`` (``Curve`` for a guide, ``ClosedCurve`` for an
+outline), a ``coordinateSystem`` (``LPS``, the default, or ``RAS``),
+``coordinateUnits`` (``"mm"``, ``"um"`` or a coded entry such as
+``["mm", "UCUM", "millimeter"]``), ``controlPoints`` in order (each with a
+``position`` and a ``positionStatus``: ``defined``, ``preview``,
+``undefined`` or ``missing``), and a ``display`` block and ``measurements``
+that musclegui does not need. The schema is Slicer's
+``Modules/Loadable/Markups/Resources/Schema/markups-schema-v1.0.3.json``.
+
+Written by hand with :mod:`json`: no permissively licensed library reads
+this format outside Slicer (slicerio's reader needs Slicer's conventions
+re-implemented anyway and adds a dependency for twenty lines).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .coords import LPS, SPACES, points_to_lps
+from .errors import InputError
+
+#: The schema URL Slicer 5 writes (the newest version this module was checked against).
+SCHEMA = ("https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/Resources/"
+          "Schema/markups-schema-v1.0.3.json#")
+#: Markup types that are an ordered open polyline: a guide.
+OPEN_TYPES = ("Curve", "Line")
+#: Markup types that are a ring: an outline.
+RING_TYPES = ("ClosedCurve",)
+#: Control points with one of these statuses have no position yet (Slicer skips them too).
+_UNPLACED = ("undefined", "missing", "preview")
+#: Length units Slicer writes, to millimetres.
+_UNITS = {"mm": 1.0, "um": 1e-3}
+
+
+@dataclass(frozen=True)
+class Markup:
+    """One markup of a ``.mrk.json`` file, in LPS millimetres.
+
+    Attributes
+    ----------
+    type : str
+        Slicer's type name (``"Curve"``, ``"ClosedCurve"``, ...).
+    name : str
+        The markup's name ("" when the file has none).
+    points : (k, 3) ndarray
+        Placed control points in file order, converted to LPS millimetres.
+    space : str
+        The ``coordinateSystem`` the file stored them in (``"LPS"`` or ``"RAS"``).
+    index : int
+        Position of the markup in the file's ``markups`` list.
+    """
+
+    type: str
+    name: str
+    points: np.ndarray
+    space: str
+    index: int
+
+
+def is_markups_path(path: str | Path) -> bool:
+    """Whether a file name ends in ``.mrk.json`` (any case)."""
+    return Path(path).name.lower().endswith(".mrk.json")
+
+
+def markups_stem(path: str | Path) -> str:
+    """``"f0"`` for ``f0.mrk.json`` (Path.stem would give ``"f0.mrk"``)."""
+    name = Path(path).name
+    return name[: -len(".mrk.json")] if is_markups_path(name) else Path(name).stem
+
+
+def _units(value, path: Path, where: str) -> float:
+    if value is None:
+        return 1.0
+    code = value[0] if isinstance(value, list) and value else value
+    if not isinstance(code, str) or code not in _UNITS:
+        raise InputError(f"{where}: coordinateUnits {value!r} is not one Slicer writes (mm or um)", path)
+    return _UNITS[code]
+
+
+def _points(markup: dict, path: Path, where: str) -> np.ndarray:
+    points = markup.get("controlPoints", [])
+    if not isinstance(points, list):
+        raise InputError(f"{where}: controlPoints is not a list", path)
+    placed = []
+    for k, cp in enumerate(points):
+        if not isinstance(cp, dict):
+            raise InputError(f"{where}: control point {k + 1} is not an object", path)
+        status = cp.get("positionStatus", "defined")
+        if status in _UNPLACED:
+            continue
+        if status != "defined":
+            raise InputError(f"{where}: control point {k + 1} has an unknown positionStatus {status!r}", path)
+        pos = cp.get("position")
+        if (not isinstance(pos, list) or len(pos) != 3
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                           for v in pos)):
+            raise InputError(f"{where}: control point {k + 1} ({cp.get('label', '')!s}) has no valid "
+                             f"position (expected three finite numbers, got {pos!r})", path)
+        placed.append(pos)
+    return np.asarray(placed, dtype=float).reshape(-1, 3)
+
+
+def read_markups(path: str | Path) -> list[Markup]:
+    """Every markup of a ``.mrk.json`` file, points in LPS millimetres.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    list of Markup
+        In file order; control points that are not placed (``positionStatus``
+        undefined, missing or preview) are left out.
+
+    Raises
+    ------
+    InputError
+        Naming the file: unreadable, not JSON, no ``markups`` list, an
+        unknown coordinate system or unit, or a control point without three
+        finite coordinates.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("markups file not found", path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the markups file ({exc})", path) from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not a valid JSON file (line {exc.lineno}: {exc.msg})", path) from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("markups"), list):
+        raise InputError("not a Slicer markups file: it has no \"markups\" list", path)
+    out = []
+    for i, markup in enumerate(doc["markups"]):
+        where = f"markup {i + 1}"
+        if not isinstance(markup, dict):
+            raise InputError(f"{where} is not an object", path)
+        name = str(markup.get("name", ""))
+        if name:
+            where += f" ({name})"
+        space = markup.get("coordinateSystem", LPS)
+        if space not in SPACES:
+            raise InputError(f"{where}: coordinateSystem {space!r} is neither LPS nor RAS", path)
+        scale = _units(markup.get("coordinateUnits"), path, where)
+        points = points_to_lps(_points(markup, path, where) * scale, space)
+        out.append(Markup(type=str(markup.get("type", "")), name=name, points=points, space=space, index=i))
+    return out
+
+
+def read_markup_polyline(path: str | Path, ring: bool = False) -> tuple[np.ndarray, str]:
+    """The one guide (``Curve``) or outline (``ClosedCurve``) of a case file.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``f#.mrk.json`` (guide) or ``ao#``/``bo#.mrk.json`` (outline).
+    ring : bool
+        Read an outline.
+
+    Returns
+    -------
+    points : (k, 3) ndarray
+        LPS millimetres, in control-point order.
+    space : str
+        The coordinate system the file stored (``"LPS"`` or ``"RAS"``).
+
+    Raises
+    ------
+    InputError
+        Naming the file when it holds no markup of the right type, or more
+        than one, or too few placed points.
+    """
+    wanted = RING_TYPES if ring else OPEN_TYPES
+    what = "outline (ClosedCurve)" if ring else "guide (Curve)"
+    markups = read_markups(path)
+    found = [m for m in markups if m.type in wanted]
+    if not found:
+        types = ", ".join(sorted({m.type or "no type" for m in markups})) or "no markups"
+        raise InputError(f"holds no {what} markup (found: {types})", path)
+    if len(found) > 1:
+        names = ", ".join(m.name or f"markup {m.index + 1}" for m in found)
+        raise InputError(f"holds {len(found)} {what} markups ({names}); a case file holds one "
+                         f"(import the file in the GUI to take them all)", path)
+    points = found[0].points
+    need = 3 if ring else 2
+    if len(points) < need:
+        raise InputError(f"the {what} markup has {len(points)} placed control points; it needs at least {need}",
+                         path)
+    return points, found[0].space
+
+
+def _control_points(points: np.ndarray, name: str) -> list[dict]:
+    return [{"id": str(k + 1), "label": f"{name}-{k + 1}", "description": "", "associatedNodeID": "",
+             "position": [float(v) for v in p], "orientation": [-1.0, -0.0, -0.0, -0.0, -1.0, -0.0, 0.0, 0.0, 1.0],
+             "selected": True, "locked": False, "visibility": True, "positionStatus": "defined"}
+            for k, p in enumerate(points)]
+
+
+def markup_dict(points, type: str, name: str, space: str = LPS) -> dict:
+    """One markup as Slicer 5 writes it, ``points`` stored as given and labelled ``space``."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    return {
+        "type": type, "coordinateSystem": space, "coordinateUnits": "mm", "locked": False,
+        "fixedNumberOfControlPoints": False, "labelFormat": "%N-%d", "lastUsedControlPointNumber": len(points),
+        "controlPoints": _control_points(points, name), "measurements": [],
+        "display": {"visibility": True, "opacity": 1.0, "color": [0.4, 1.0, 1.0],
+                    "selectedColor": [1.0, 0.5, 0.5], "propertiesLabelVisibility": True,
+                    "pointLabelsVisibility": False, "textScale": 3.0, "glyphType": "Sphere3D",
+                    "glyphScale": 1.0, "glyphSize": 5.0, "useGlyphScale": True, "sliceProjection": False,
+                    "lineThickness": 0.2, "snapMode": "toVisibleSurface"},
+        "name": name,
+    }
+
+
+def markups_text(markups: list[dict]) -> str:
+    """The text of a ``.mrk.json`` file holding these markup dicts (see :func:`markup_dict`)."""
+    return json.dumps({"@schema": SCHEMA, "markups": markups}, indent=4) + "\n"
+
+
+def write_markups(path: str | Path, markups: list[dict], batch=None) -> Path:
+    """Write markup dicts (see :func:`markup_dict`) as one ``.mrk.json``, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    markups : list of dict
+    batch : musclegui.core.io.WriteBatch, optional
+        Rename into place with the batch's other files.
+
+    Returns
+    -------
+    Path
+    """
+    from .io import atomic_write  # io imports this module to read case folders
+
+    path = Path(path)
+    with atomic_write(path, batch) as tmp:
+        Path(tmp).write_text(markups_text(markups), encoding="utf-8")
+    return path
