@@ -52,11 +52,13 @@ def _parser():
     p = _Parser(
         prog=PROG,
         usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
-              "[--split-gaps G[,G...]] [-o PATH] [--report PATH.json] [-q]",
+              "[--split-gaps G[,G...]] [-o PATH] [--report PATH.json] [--directions OUT.vti|OUT.vtu "
+              "[--grid-step MM] [--mesh IN.vtu]] [--tubes OUT.stl|.obj|.ply [--tube-radius MM]] [-q]",
         description="Decompose a muscle surface into volume-filling fibres (Cholt 2013). DIR is a case folder "
                     "holding m0.vtk (muscle), f0.vtk, f1.vtk, ... (guide fibres), ab#/ao#.vtk and bb#/bo#.vtk "
                     "(bones and outlines of the START and END attachment areas) and optionally aa#/ba#.vtk "
-                    "(areas cut by an earlier run).",
+                    "(areas cut by an earlier run). Guides and outlines may be 3D Slicer markups "
+                    "(f#.mrk.json, ao#/bo#.mrk.json). Input is LPS unless tagged SPACE=RAS; output is LPS.",
         epilog="IS, SS, VS: interpolation, surface and volume subdivision (whole numbers >= 1; defaults 10 5 5). "
                "PT: pennation threshold in radians, in (0, pi] (default 4*pi/9). Exit codes: 0 done, "
                "1 bad input, 2 bad usage, 130 interrupted.")
@@ -76,6 +78,16 @@ def _parser():
                    "(default DIR/output.vtk)")
     p.add_argument("--report", metavar="PATH.json", type=Path, help="also write counts, parameters, warnings "
                    "and timings as JSON")
+    p.add_argument("--directions", metavar="OUT", type=Path, help="also write the fibre direction field for FE "
+                   "models: .vti (a grid over the muscle with fibre_direction and inside arrays) or .vtu (the "
+                   "cells of --mesh with a fibre_direction cell array)")
+    p.add_argument("--grid-step", metavar="MM", type=float, help="grid spacing of a .vti --directions in mm "
+                   "(default 1)")
+    p.add_argument("--mesh", metavar="IN.vtu", type=Path, help="volume mesh (e.g. from Gmsh) whose cells a .vtu "
+                   "--directions gets")
+    p.add_argument("--tubes", metavar="OUT", type=Path, help="also write the fibres as closed tubes, .stl, .obj "
+                   "or .ply")
+    p.add_argument("--tube-radius", metavar="MM", type=float, help="tube radius in mm (default 0.25)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, warnings or summary")
     return p
 
@@ -183,6 +195,47 @@ def _check_targets(folder: Path, output: Path, report: Path | None, inputs: list
         raise UsageError("-o and --report name the same file")
     if output.suffix.lower() not in (".vtk", ".vtp"):
         raise UsageError(f"-o {output}: the fibre file must end in .vtk or .vtp")
+
+
+#: Default --grid-step and --tube-radius, in mm.
+GRID_STEP_MM, TUBE_RADIUS_MM = 1.0, 0.25
+
+
+def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
+    """Usage checks of --directions/--grid-step/--mesh/--tubes/--tube-radius (one line each)."""
+    from .core.fibre_field import DIRECTION_EXTENSIONS, TUBE_EXTENSIONS
+    from .core.io import is_layout_name
+
+    d, t = args.directions, args.tubes
+    if d is not None and d.suffix.lower() not in DIRECTION_EXTENSIONS:
+        raise UsageError(f"--directions {d}: the direction field must end in .vti (grid) or .vtu (with --mesh)")
+    vtu = d is not None and d.suffix.lower() == ".vtu"
+    if vtu and args.mesh is None:
+        raise UsageError(f"--directions {d}: a .vtu direction field needs the volume mesh, --mesh IN.vtu")
+    if args.mesh is not None and not vtu:
+        raise UsageError("--mesh is used only with a .vtu --directions")
+    if args.grid_step is not None:
+        if d is None or vtu:
+            raise UsageError("--grid-step is used only with a .vti --directions")
+        if not math.isfinite(args.grid_step) or args.grid_step <= 0:
+            raise UsageError(f"--grid-step {args.grid_step}: must be a positive number of mm")
+    if t is not None and t.suffix.lower() not in TUBE_EXTENSIONS:
+        raise UsageError(f"--tubes {t}: the tube file must end in .stl, .obj or .ply")
+    if args.tube_radius is not None:
+        if t is None:
+            raise UsageError("--tube-radius is used only with --tubes")
+        if not math.isfinite(args.tube_radius) or args.tube_radius <= 0:
+            raise UsageError(f"--tube-radius {args.tube_radius}: must be a positive number of mm")
+    others = [("-o", output), ("--report", args.report), ("--mesh", args.mesh)]
+    for what, target in (("--directions", d), ("--tubes", t)):
+        if target is None:
+            continue
+        if any(_same(target, q) for q in inputs) or (_same(target.parent, folder) and is_layout_name(target)):
+            raise UsageError(f"{what} {target}: that is an input file of the case; it is never overwritten")
+        for other, path in others:
+            if path is not None and _same(target, path):
+                raise UsageError(f"{what} and {other} name the same file")
+        others.append((what, target))
 
 
 def _writable(target: Path, what: str, append: bool = False) -> None:
@@ -359,9 +412,24 @@ def _run(argv, signals: _Signals | None) -> int:
     output = args.output if args.output is not None else folder / "output.vtk"
     times = folder / "Times.csv"
     _check_targets(folder, output, args.report, [])
+    _check_extras(args, folder, output, [])
 
     case = load_case(folder)
     _check_targets(folder, output, args.report, _input_paths(case))
+    _check_extras(args, folder, output, _input_paths(case))
+    fe_mesh = None
+    if args.mesh is not None:
+        from .core.fibre_field import load_volume_mesh
+
+        fe_mesh = load_volume_mesh(args.mesh)  # before the run: a bad mesh costs seconds
+    if args.directions is not None and fe_mesh is None:
+        from .core.errors import InputError
+        from .core.fibre_field import MAX_GRID_POINTS, grid_points
+
+        n = grid_points(case.muscle.bounds, args.grid_step or GRID_STEP_MM)
+        if n > MAX_GRID_POINTS:
+            raise InputError(f"--directions {args.directions}: a grid step of {args.grid_step or GRID_STEP_MM} mm "
+                             f"gives {n:,} grid points over the muscle; choose a larger --grid-step")
     _check_gaps(params, len(case.guides), args.split_gaps)
     # The size of the run, from the parameters and the guides alone: refuse
     # what cannot fit before anything slow happens.
@@ -375,12 +443,17 @@ def _run(argv, signals: _Signals | None) -> int:
     _writable(times, "", append=True)
     for _, target in areas_out:
         _writable(target, "")
+    if args.directions is not None:
+        _writable(args.directions, "--directions")
+    if args.tubes is not None:
+        _writable(args.tubes, "--tubes")
     _check_space(output, estimate.points)
-    folders = {folder, output.parent} | ({args.report.parent} if args.report is not None else set())
+    folders = {folder, output.parent} | {q.parent for q in (args.report, args.directions, args.tubes)
+                                         if q is not None}
     if signals is not None:
         signals.folders, signals.cleanup = folders, remove_own_temps
     stems = (output.stem, "Times", *(t.stem for _, t in areas_out),
-             *((args.report.stem,) if args.report is not None else ()))
+             *(q.stem for q in (args.report, args.directions, args.tubes) if q is not None))
     for f in folders:
         remove_stale_temps(f, stems)
     # Fail on bad input before the engine starts; decompose() checks again, cheaply.
@@ -415,6 +488,7 @@ def _run(argv, signals: _Signals | None) -> int:
             cached.append(target.name)
         if args.report is not None:
             write_report_json(args.report, result, case, batch=batch)
+        _write_extras(args, result, fe_mesh, space, batch)
         append_times_csv(times, result.timings)
     for i, area in enumerate(case.areas):
         target = folder / f"{area.side.prefix}a{area.index}.vtk"
@@ -435,6 +509,22 @@ def _run(argv, signals: _Signals | None) -> int:
             line += f"; cut areas cached as {', '.join(cached)}"
         print(line)
     return EXIT_OK
+
+
+def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
+    """The --directions and --tubes files, into the run's write batch."""
+    from .core import fibre_field
+    from .core.io import write_polydata
+
+    if args.directions is not None:
+        if fe_mesh is not None:
+            data = fibre_field.direction_mesh(result, fe_mesh)
+        else:
+            data = fibre_field.direction_grid(result, args.grid_step or GRID_STEP_MM)
+        fibre_field.write_directions(args.directions, data, space=space, batch=batch)
+    if args.tubes is not None:
+        tubes = fibre_field.fibre_tubes(result, args.tube_radius or TUBE_RADIUS_MM)
+        write_polydata(args.tubes, tubes, space=space, batch=batch)
 
 
 def main(argv: list[str] | None = None) -> int:

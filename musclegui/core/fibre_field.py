@@ -1,0 +1,297 @@
+"""Fibre direction fields for finite-element models, and fibre tubes for renderers.
+
+FE tools (FEBio, Abaqus, opendihu) want one fibre direction per element or
+per grid point, not polylines. :func:`direction_field` interpolates the unit
+tangents of the nearby fibre segments at any points; the grid and mesh
+helpers put that field on a ``.vti`` image clipped to the muscle or on the
+cells of a user's volume mesh.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyvista as pv
+from scipy.spatial import cKDTree
+
+from .errors import InputError
+
+#: Fibre segments averaged at each query point.
+NEIGHBOURS = 8
+
+
+@dataclass(frozen=True)
+class FibreSegments:
+    """Midpoints and unit tangents of every fibre segment, oriented START -> END.
+
+    Attributes
+    ----------
+    midpoints : (s, 3) ndarray
+    tangents : (s, 3) ndarray
+        Unit vectors.
+    tree : scipy.spatial.cKDTree
+        Over ``midpoints``.
+    """
+
+    midpoints: np.ndarray
+    tangents: np.ndarray
+    tree: cKDTree
+
+
+def fibre_segments(fibres) -> FibreSegments:
+    """The segments of a decomposition's fibres (or of a list of (k, 3) polylines).
+
+    Each fibre is oriented START -> END first (the Decomposition's fibres
+    already are, but a polyline list from elsewhere may not be: a fibre is
+    flipped when its chord points against the mean chord), so that
+    neighbouring tangents never cancel when averaged.
+
+    Raises
+    ------
+    InputError
+        When there are no fibres with two distinct points.
+    """
+    fibres = getattr(fibres, "fibres", fibres)
+    lines = [np.asarray(f, dtype=float).reshape(-1, 3) for f in fibres]
+    lines = [f for f in lines if len(f) >= 2]
+    if not lines:
+        raise InputError("no fibres to take directions from")
+    chords = np.array([f[-1] - f[0] for f in lines])
+    mean = chords.sum(axis=0)
+    if np.linalg.norm(mean) > 0:
+        lines = [f[::-1] if c @ mean < 0 else f for f, c in zip(lines, chords)]
+    points = np.concatenate(lines)
+    sizes = np.array([len(f) for f in lines])
+    # Segment i joins point i and i + 1 unless i is the last point of a fibre.
+    last = np.cumsum(sizes) - 1
+    keep = np.ones(len(points) - 1, dtype=bool)
+    keep[last[:-1]] = False
+    a, b = points[:-1][keep], points[1:][keep]
+    d = b - a
+    length = np.linalg.norm(d, axis=1)
+    ok = length > 0
+    if not ok.any():
+        raise InputError("the fibres have no segments of non-zero length")
+    mid = 0.5 * (a[ok] + b[ok])
+    return FibreSegments(midpoints=mid, tangents=d[ok] / length[ok, None], tree=cKDTree(mid))
+
+
+def direction_field(result, points, neighbours: int = NEIGHBOURS,
+                    segments: FibreSegments | None = None) -> np.ndarray:
+    """Unit fibre directions at arbitrary points, interpolated from the nearby fibres.
+
+    Parameters
+    ----------
+    result : Decomposition or sequence of (k, 3) array_like
+        The fibres.
+    points : (n, 3) array_like
+        Where to evaluate (normally inside the muscle; outside, the nearest
+        fibres still answer).
+    neighbours : int
+        How many nearest fibre segments are averaged, weighted by inverse
+        distance.
+    segments : FibreSegments, optional
+        Reuse segments built once by :func:`fibre_segments`.
+
+    Returns
+    -------
+    (n, 3) ndarray
+        Unit vectors, pointing from the START towards the END attachment.
+    """
+    seg = segments if segments is not None else fibre_segments(result)
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    k = int(max(1, min(neighbours, len(seg.midpoints))))
+    dist, idx = seg.tree.query(points, k=k)
+    dist, idx = dist.reshape(len(points), k), idx.reshape(len(points), k)
+    weight = 1.0 / np.maximum(dist, 1e-9)
+    summed = np.einsum("nk,nkj->nj", weight, seg.tangents[idx])
+    norm = np.linalg.norm(summed, axis=1)
+    # Opposite neighbours can cancel only where fibres fold back on themselves; the nearest one then decides.
+    flat = norm < 1e-9
+    summed[flat] = seg.tangents[idx[flat, 0]]
+    norm[flat] = 1.0
+    return summed / norm[:, None]
+
+
+def _muscle(result, muscle):
+    if muscle is not None:
+        return muscle
+    case = getattr(result, "checked_case", None)
+    if case is None:
+        raise InputError("no muscle surface to clip the grid to (pass muscle=)")
+    return case.muscle
+
+
+def direction_grid(result, step: float, muscle: pv.PolyData | None = None) -> pv.ImageData:
+    """A regular grid over the muscle with ``fibre_direction`` and ``inside`` point arrays.
+
+    Parameters
+    ----------
+    result : Decomposition
+    step : float
+        Grid spacing in millimetres.
+    muscle : pyvista.PolyData, optional
+        Closed surface to clip to; the decomposition's checked muscle by default.
+
+    Returns
+    -------
+    pyvista.ImageData
+        ``inside`` is 1 for grid points inside the muscle, else 0; their
+        ``fibre_direction`` is a unit vector, (0, 0, 0) outside.
+
+    Raises
+    ------
+    InputError
+        For a step that is not a positive number or gives over 50 million
+        points.
+    """
+    if not np.isfinite(step) or step <= 0:
+        raise InputError(f"the grid step must be a positive number of millimetres, not {step}")
+    surface = _muscle(result, muscle)
+    lo, hi = np.array(surface.bounds[::2]), np.array(surface.bounds[1::2])
+    dims = np.floor((hi - lo) / step).astype(int) + 1
+    if np.prod(dims.astype(float)) > 5e7:
+        raise InputError(f"a grid step of {step} mm gives {int(np.prod(dims.astype(float))):,} points over the "
+                         f"muscle; choose a larger step")
+    # Centred on the muscle so that both ends are equally covered.
+    origin = lo + 0.5 * ((hi - lo) - (dims - 1) * step)
+    grid = pv.ImageData(dimensions=dims, spacing=(step,) * 3, origin=origin)
+    inside = _inside(grid.points, surface)
+    field = np.zeros((grid.n_points, 3))
+    field[inside] = direction_field(result, grid.points[inside])
+    grid.point_data["fibre_direction"] = field
+    grid.point_data["inside"] = inside.astype(np.uint8)
+    return grid
+
+
+def _inside(points: np.ndarray, surface: pv.PolyData) -> np.ndarray:
+    import vtk
+
+    # VTK's ray-casting enclosed-points test: it needs no consistent normals (pyvista's wrapper changed
+    # its name and default method between versions, so the filter is used directly).
+    select = vtk.vtkSelectEnclosedPoints()
+    select.SetInputData(pv.PolyData(points))
+    select.SetSurfaceData(surface.triangulate())
+    select.SetTolerance(1e-6)
+    select.Update()
+    out = pv.wrap(select.GetOutput())
+    return np.asarray(out.point_data["SelectedPoints"]).astype(bool)
+
+
+def direction_mesh(result, mesh: pv.DataSet) -> pv.UnstructuredGrid:
+    """A copy of a volume mesh with a unit ``fibre_direction`` per cell, taken at the cell centroids.
+
+    Parameters
+    ----------
+    result : Decomposition
+    mesh : pyvista.DataSet
+        For example a tetrahedral ``.vtu`` from Gmsh; left unchanged.
+
+    Raises
+    ------
+    InputError
+        When the mesh has no cells.
+    """
+    if mesh.n_cells == 0:
+        raise InputError("the volume mesh has no cells")
+    out = mesh.cast_to_unstructured_grid() if not isinstance(mesh, pv.UnstructuredGrid) else mesh.copy(deep=True)
+    centres = np.asarray(out.cell_centers().points)
+    out.cell_data["fibre_direction"] = direction_field(result, centres)
+    return out
+
+
+def fibre_tubes(result, radius: float, sides: int = 8) -> pv.PolyData:
+    """The fibres as closed triangulated tubes (for renderers and 3D printing).
+
+    Parameters
+    ----------
+    result : Decomposition or pyvista.PolyData of polylines
+    radius : float
+        Tube radius in millimetres.
+    sides : int
+        Facets around each tube.
+
+    Returns
+    -------
+    pyvista.PolyData
+        Triangles only, capped at both ends and merged, so each tube is a
+        closed manifold; cell array ``fibre`` says which fibre each triangle
+        belongs to.
+    """
+    if not np.isfinite(radius) or radius <= 0:
+        raise InputError(f"the tube radius must be a positive number of millimetres, not {radius}")
+    lines = result.to_polydata() if hasattr(result, "to_polydata") else result
+    if lines.n_cells == 0:
+        raise InputError("no fibres to make tubes of")
+    tubes = lines.tube(radius=radius, n_sides=sides, capping=True)
+    # The caps come with their own copies of the ring points: merged, each tube is watertight.
+    return tubes.triangulate().clean()
+
+
+#: Extensions :func:`write_directions` writes.
+DIRECTION_EXTENSIONS = (".vti", ".vtu")
+#: Extensions :func:`musclegui.core.io.write_polydata` writes tubes as.
+TUBE_EXTENSIONS = (".stl", ".obj", ".ply")
+#: Most grid points a ``.vti`` direction field may have.
+MAX_GRID_POINTS = 5e7
+
+
+def grid_points(bounds, step: float) -> int:
+    """How many points :func:`direction_grid` makes over ``bounds`` at ``step`` (checked before a run)."""
+    lo, hi = np.array(bounds[::2], dtype=float), np.array(bounds[1::2], dtype=float)
+    return int(np.prod(np.floor((hi - lo) / step) + 1))
+
+
+def load_volume_mesh(path) -> pv.UnstructuredGrid:
+    """Read a volume mesh (``.vtu``, or a legacy ``.vtk`` unstructured grid) for :func:`direction_mesh`.
+
+    Raises
+    ------
+    InputError
+        Naming the file: missing, unreadable, or without 3-D cells.
+    """
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("volume mesh not found", path)
+    try:
+        mesh = pv.read(path)
+    except Exception as exc:  # VTK and pyvista raise many kinds; each means the same to a user
+        raise InputError(f"cannot read the volume mesh ({type(exc).__name__}: {exc})", path) from None
+    if isinstance(mesh, pv.MultiBlock) or not hasattr(mesh, "n_cells"):
+        raise InputError("not a single volume mesh (a multi-block file?)", path)
+    if mesh.n_cells == 0:
+        raise InputError("the volume mesh has no cells", path)
+    pts = np.asarray(mesh.points)
+    if not np.isfinite(pts).all():
+        raise InputError("the volume mesh has NaN or infinite coordinates", path)
+    return mesh if isinstance(mesh, pv.UnstructuredGrid) else mesh.cast_to_unstructured_grid()
+
+
+def write_directions(path, data: pv.DataSet, space: str = "LPS", batch=None):
+    """Write a direction grid (``.vti``) or mesh (``.vtu``) atomically, tagged with ``space``.
+
+    The tag is a one-value string field array ``SPACE``, as in a ``.vtp``.
+    """
+    from pathlib import Path
+
+    import vtk
+
+    from .io import atomic_write
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in DIRECTION_EXTENSIONS:
+        raise ValueError(f"{path}: a direction field is written as .vti or .vtu, not {suffix or 'no extension'}")
+    out = data.copy(deep=False)
+    tag = vtk.vtkStringArray()
+    tag.SetName("SPACE")
+    tag.InsertNextValue(space)
+    out.GetFieldData().AddArray(tag)
+    with atomic_write(path, batch) as tmp:
+        out.save(tmp, binary=True)
+    return path
