@@ -42,25 +42,25 @@ class FibreSegments:
 def fibre_segments(fibres) -> FibreSegments:
     """The segments of a decomposition's fibres (or of a list of (k, 3) polylines).
 
-    Each fibre is oriented START -> END first (the Decomposition's fibres
-    already are, but a polyline list from elsewhere may not be: a fibre is
-    flipped when its chord points against the mean chord), so that
-    neighbouring tangents never cancel when averaged.
+    Each fibre is oriented START -> END first, so that neighbouring tangents
+    never cancel when averaged. A Decomposition's fibres already run START ->
+    END (its contract). A plain list of polylines has no START: each is
+    flipped when its chord points against the first fibre's chord, which
+    orients any muscle whose fibres' chords fan out by less than 90 degrees.
 
     Raises
     ------
     InputError
         When there are no fibres with two distinct points.
     """
-    fibres = getattr(fibres, "fibres", fibres)
-    lines = [np.asarray(f, dtype=float).reshape(-1, 3) for f in fibres]
+    oriented = hasattr(fibres, "fibres")
+    lines = [np.asarray(f, dtype=float).reshape(-1, 3) for f in getattr(fibres, "fibres", fibres)]
     lines = [f for f in lines if len(f) >= 2]
     if not lines:
         raise InputError("no fibres to take directions from")
-    chords = np.array([f[-1] - f[0] for f in lines])
-    mean = chords.sum(axis=0)
-    if np.linalg.norm(mean) > 0:
-        lines = [f[::-1] if c @ mean < 0 else f for f, c in zip(lines, chords)]
+    if not oriented:
+        chords = np.array([f[-1] - f[0] for f in lines])
+        lines = [f[::-1] if c @ chords[0] < 0 else f for f, c in zip(lines, chords)]
     points = np.concatenate(lines)
     sizes = np.array([len(f) for f in lines])
     # Segment i joins point i and i + 1 unless i is the last point of a fibre.
