@@ -14,9 +14,11 @@ from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side, Spli
 from .parameters import METHODS, Parameters
 from .pipeline import PHASES, decompose
 from .io import load_case, save_case, write_fibres
+from .fibre_field import direction_field
+from .segmentation import load_segmentation
 
 __all__ = [
     "AttachmentArea", "CancelledError", "Decomposition", "EngineCache", "GROUPS", "InputError", "METHODS",
     "MuscleCase", "MuscleGuiError", "Notice", "PHASES", "Parameters", "Side", "Split",
-    "decompose", "load_case", "save_case", "write_fibres",
+    "decompose", "direction_field", "load_case", "load_segmentation", "save_case", "write_fibres",
 ]

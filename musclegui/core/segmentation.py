@@ -1,0 +1,313 @@
+"""Label maps (NRRD, Slicer ``.seg.nrrd``, NIfTI) to one smooth closed surface per label.
+
+The surfaces are in LPS millimetres (:mod:`musclegui.core.coords`): the
+image's origin, spacing and direction are applied after the surface is
+built in the image's own axes.
+
+Readers: NIfTI through VTK's ``vtkNIFTIImageReader``, whose qform/sform
+matrices map its image coordinates to RAS, converted here to LPS. NRRD
+through ``pynrrd`` (MIT): VTK's ``vtkNrrdReader`` ignores the ``space
+directions`` rotation and the key/value pairs in which a Slicer
+``.seg.nrrd`` stores segment names and label values, and it does not read
+the 4-D layered ``.seg.nrrd`` that Slicer writes for overlapping segments.
+The surface is VTK's ``vtkDiscreteFlyingEdges3D`` followed by
+``vtkWindowedSincPolyDataFilter`` (and ``vtkQuadricDecimation`` on request),
+the same pipeline as Slicer's closed-surface representation.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyvista as pv
+import vtk
+from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+
+from .coords import RAS_TO_LPS
+from .errors import InputError
+
+#: Windowed-sinc smoothing: Slicer's default smoothing factor 0.5 gives this pass band and iteration count.
+PASS_BAND, ITERATIONS = 10.0 ** (-4.0 * 0.5), 20
+
+_NRRD_SPACES = {  # NRRD "space" -> matrix taking that space to LPS
+    "left-posterior-superior": np.eye(3), "lps": np.eye(3),
+    "right-anterior-superior": RAS_TO_LPS, "ras": RAS_TO_LPS,
+    "left-anterior-superior": np.diag([1.0, -1.0, 1.0]), "las": np.diag([1.0, -1.0, 1.0]),
+}
+
+
+@dataclass(frozen=True)
+class LabelMap:
+    """A label volume and where its voxels are.
+
+    Attributes
+    ----------
+    labels : (I, J, K) or (L, I, J, K) integer ndarray
+        Label values by voxel index (a leading layer axis for a layered ``.seg.nrrd``).
+    to_lps : (4, 4) ndarray
+        Voxel index (i, j, k, 1) to LPS millimetres.
+    names : dict of (int, int) to str
+        (layer, label value) -> segment name, from a ``.seg.nrrd`` header (empty otherwise).
+    """
+
+    labels: np.ndarray
+    to_lps: np.ndarray
+    names: dict
+
+
+def _is_seg(path: Path) -> bool:
+    return path.name.lower().endswith(".seg.nrrd")
+
+
+def read_label_map(path: str | Path) -> LabelMap:
+    """Read a ``.nrrd``, ``.seg.nrrd``, ``.nii`` or ``.nii.gz`` label map.
+
+    Raises
+    ------
+    InputError
+        Naming the file: missing, of another type, unreadable, not 3-D, or
+        not integer labels.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("label map not found", path)
+    name = path.name.lower()
+    if name.endswith(".nrrd") or name.endswith(".nhdr"):
+        return _read_nrrd(path)
+    if name.endswith(".nii") or name.endswith(".nii.gz"):
+        return _read_nifti(path)
+    raise InputError("a label map must be .nrrd, .seg.nrrd, .nii or .nii.gz", path)
+
+
+def _read_nrrd(path: Path) -> LabelMap:
+    try:
+        import nrrd
+    except ImportError:
+        raise InputError("reading NRRD needs the pynrrd package (pip install 'musclegui[segmentation]')",
+                         path) from None
+    try:
+        data, header = nrrd.read(str(path))
+    except Exception as exc:  # pynrrd raises NRRDError, ValueError, OSError, zlib errors ...
+        raise InputError(f"cannot read the NRRD file ({type(exc).__name__}: {exc})", path) from None
+    data = np.asarray(data)
+    if not np.issubdtype(data.dtype, np.integer):
+        if not np.all(np.isfinite(data)) or not np.array_equal(data, np.round(data)):
+            raise InputError(f"the NRRD file holds {data.dtype} values, not integer labels", path)
+        data = data.astype(np.int64)
+    directions = np.asarray(header.get("space directions", np.eye(data.ndim)), dtype=object)
+    spatial = [k for k, row in enumerate(directions)
+               if row is not None and not (isinstance(row, float) and np.isnan(row))
+               and np.all(np.isfinite(np.asarray(row, dtype=float)))]
+    if len(spatial) != 3 or data.ndim not in (3, 4) or (data.ndim == 4 and spatial != [1, 2, 3]):
+        raise InputError(f"not a 3-D label map ({data.ndim} axes, {len(spatial)} spatial)", path)
+    d = np.array([np.asarray(directions[k], dtype=float) for k in spatial]).T  # columns: index axes
+    space = str(header.get("space", "left-posterior-superior")).lower()
+    if space not in _NRRD_SPACES:
+        raise InputError(f"NRRD space {space!r} is not a patient space musclegui knows (LPS, RAS, LAS)", path)
+    m = _NRRD_SPACES[space]
+    origin = np.asarray(header.get("space origin", np.zeros(3)), dtype=float)
+    to_lps = np.eye(4)
+    to_lps[:3, :3] = m @ d
+    to_lps[:3, 3] = m @ origin
+    names = _segment_names(header) if _is_seg(path) else {}
+    return LabelMap(labels=data, to_lps=to_lps, names=names)
+
+
+def _segment_names(header: dict) -> dict:
+    """(layer, label value) -> name from Slicer's ``SegmentN_*`` header keys."""
+    out = {}
+    for key in header:
+        found = re.fullmatch(r"Segment([0-9]+)_ID", key)
+        if not found:
+            continue
+        n = found.group(1)
+        value = int(header.get(f"Segment{n}_LabelValue", int(n) + 1))
+        layer = int(header.get(f"Segment{n}_Layer", 0))
+        out[(layer, value)] = str(header.get(f"Segment{n}_Name", header[key]))
+    return out
+
+
+def _read_nifti(path: Path) -> LabelMap:
+    reader = vtk.vtkNIFTIImageReader()
+    if not reader.CanReadFile(str(path)):
+        raise InputError("not a NIfTI file VTK can read", path)
+    window = vtk.vtkStringOutputWindow()
+    previous = vtk.vtkOutputWindow.GetInstance()
+    vtk.vtkOutputWindow.SetInstance(window)
+    try:
+        reader.SetFileName(str(path))
+        reader.Update()
+    finally:
+        vtk.vtkOutputWindow.SetInstance(previous)
+    image = reader.GetOutput()
+    if image is None or image.GetNumberOfPoints() == 0 or "ERROR" in str(window.GetOutput()):
+        raise InputError("cannot read the NIfTI file", path)
+    dims = image.GetDimensions()
+    scalars = image.GetPointData().GetScalars()
+    if scalars.GetNumberOfComponents() != 1:
+        raise InputError("the NIfTI file has more than one value per voxel; not a label map", path)
+    data = vtk_to_numpy(scalars).reshape(dims[2], dims[1], dims[0]).transpose(2, 1, 0)
+    if not np.issubdtype(data.dtype, np.integer):
+        if not np.array_equal(data, np.round(data)):
+            raise InputError(f"the NIfTI file holds {data.dtype} values, not integer labels", path)
+        data = data.astype(np.int64)
+    # The reader's sform (preferred, as in Slicer) or qform maps its image coordinates (origin + spacing * ijk)
+    # to RAS; without either, NIfTI's fallback is the bare pixel spacing.
+    matrix = reader.GetSFormMatrix() or reader.GetQFormMatrix()
+    ras = np.eye(4)
+    if matrix is not None:
+        ras = np.array([[matrix.GetElement(r, c) for c in range(4)] for r in range(4)])
+    index = np.eye(4)
+    index[:3, :3] = np.diag(image.GetSpacing())
+    index[:3, 3] = image.GetOrigin()
+    lps = np.eye(4)
+    lps[:3, :3] = RAS_TO_LPS
+    return LabelMap(labels=np.ascontiguousarray(data), to_lps=lps @ ras @ index, names={})
+
+
+def _image(mask_labels: np.ndarray) -> vtk.vtkImageData:
+    """A vtkImageData in index space (origin 0, spacing 1), padded by one voxel so every surface closes."""
+    padded = np.pad(mask_labels, 1)
+    image = vtk.vtkImageData()
+    image.SetDimensions(*padded.shape)
+    image.SetOrigin(-1.0, -1.0, -1.0)
+    flat = np.ascontiguousarray(padded.transpose(2, 1, 0)).ravel()
+    image.GetPointData().SetScalars(numpy_to_vtk(flat, deep=True))
+    return image
+
+
+def label_surface(label_map: LabelMap, value: int, layer: int = 0, smooth: bool = True,
+                  decimate: float = 0.0) -> pv.PolyData:
+    """One smooth closed surface of the voxels with label ``value``, in LPS millimetres.
+
+    Parameters
+    ----------
+    label_map : LabelMap
+    value : int
+    layer : int
+        Layer of a layered ``.seg.nrrd`` (ignored for a 3-D map).
+    smooth : bool
+        Windowed-sinc smoothing (Slicer's default strength).
+    decimate : float
+        Fraction of triangles to remove (0 keeps all).
+
+    Returns
+    -------
+    pyvista.PolyData
+        Triangles with outward normals (positive signed volume); empty when
+        no voxel has the label.
+    """
+    labels = label_map.labels[layer] if label_map.labels.ndim == 4 else label_map.labels
+    mask = (labels == value).astype(np.uint8)
+    if not mask.any():
+        return pv.PolyData()
+    # Smoothing works in millimetres in the image's axes (anisotropic voxels smoothed by their real size);
+    # the rotation into LPS comes last, so it cannot change the shape.
+    spacing = _spacing(label_map.to_lps)
+    image = _image(mask)
+    image.SetSpacing(*spacing)
+    image.SetOrigin(*(-np.asarray(spacing)))
+    surf = vtk.vtkDiscreteFlyingEdges3D()
+    surf.SetInputData(image)
+    surf.SetValue(0, 1)
+    surf.ComputeNormalsOff()
+    surf.ComputeGradientsOff()
+    surf.ComputeScalarsOff()
+    surf.Update()
+    poly = surf.GetOutput()
+    if smooth:
+        sinc = vtk.vtkWindowedSincPolyDataFilter()
+        sinc.SetInputData(poly)
+        sinc.SetNumberOfIterations(ITERATIONS)
+        sinc.SetPassBand(PASS_BAND)
+        sinc.BoundarySmoothingOff()
+        sinc.FeatureEdgeSmoothingOff()
+        sinc.NonManifoldSmoothingOn()
+        sinc.NormalizeCoordinatesOn()
+        sinc.Update()
+        poly = sinc.GetOutput()
+    if decimate > 0:
+        dec = vtk.vtkQuadricDecimation()
+        dec.SetInputData(poly)
+        dec.SetTargetReduction(float(decimate))
+        dec.VolumePreservationOn()
+        dec.Update()
+        poly = dec.GetOutput()
+    out = pv.wrap(poly).triangulate().clean()
+    points = np.asarray(out.points) / spacing  # back to voxel indices
+    out.points = points @ label_map.to_lps[:3, :3].T + label_map.to_lps[:3, 3]
+    if _signed_volume(out) < 0:
+        out = out.flip_faces() if hasattr(out, "flip_faces") else _flipped(out)
+    return out
+
+
+def _spacing(to_lps: np.ndarray) -> np.ndarray:
+    spacing = np.linalg.norm(to_lps[:3, :3], axis=0)
+    if np.any(spacing <= 0) or not np.all(np.isfinite(spacing)):
+        raise InputError("the label map has a zero or invalid voxel spacing")
+    return spacing
+
+
+def _signed_volume(mesh: pv.PolyData) -> float:
+    faces = mesh.faces.reshape(-1, 4)[:, 1:]
+    p = np.asarray(mesh.points)
+    a, b, c = p[faces[:, 0]], p[faces[:, 1]], p[faces[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def _flipped(mesh: pv.PolyData) -> pv.PolyData:
+    faces = mesh.faces.reshape(-1, 4).copy()
+    faces[:, 1:] = faces[:, :0:-1]
+    return pv.PolyData(mesh.points.copy(), faces=faces.ravel())
+
+
+def load_segmentation(path: str | Path, smooth: bool = True, decimate: float = 0.0) -> dict:
+    """One smooth closed surface per label of a label map, in LPS millimetres.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.nrrd``, Slicer's ``.seg.nrrd``, ``.nii`` or ``.nii.gz``.
+    smooth : bool
+        Windowed-sinc smoothing (Slicer's default strength).
+    decimate : float
+        Fraction of triangles to remove, 0 (default) to 1.
+
+    Returns
+    -------
+    dict
+        Label -> pyvista.PolyData. The label is the integer value for a
+        plain label map; for a ``.seg.nrrd`` it is the segment's name from
+        the header, and the surface carries its value and layer in field
+        arrays ``label_value`` and ``layer``. Label 0 (background) is left
+        out.
+
+    Raises
+    ------
+    InputError
+        Naming the file (see :func:`read_label_map`), or when it has no
+        label but background.
+    """
+    path = Path(path)
+    label_map = read_label_map(path)
+    layers = range(label_map.labels.shape[0]) if label_map.labels.ndim == 4 else [0]
+    out: dict = {}
+    for layer in layers:
+        labels = label_map.labels[layer] if label_map.labels.ndim == 4 else label_map.labels
+        for value in np.unique(labels):
+            if value == 0:
+                continue
+            try:
+                surface = label_surface(label_map, int(value), layer, smooth=smooth, decimate=decimate)
+            except InputError as exc:
+                raise InputError(exc.message, path) from None
+            key = label_map.names.get((layer, int(value)), int(value)) if _is_seg(path) else int(value)
+            surface.field_data["label_value"] = [int(value)]
+            surface.field_data["layer"] = [layer]
+            out[key] = surface
+    if not out:
+        raise InputError("the label map has no labels other than 0 (background)", path)
+    return out
