@@ -235,6 +235,14 @@ class MainWindow(QMainWindow):
                                    "Import a mesh as the muscle")
         self.act_import_bone = A("Import &bone…", lambda: self.import_dialog(BONE), "Ctrl+B",
                                  "Import a mesh as a bone")
+        # issue 11: imports from 3D Slicer (widgets/interop.py)
+        from . import interop
+
+        self.act_import_markups = A("Import Slicer mar&kups…", lambda: interop.import_markups_dialog(self), None,
+                                    "Import Curves as guides and ClosedCurves as outlines from a .mrk.json")
+        self.act_import_segmentation = A("Import &segmentation…", lambda: interop.import_segmentation_dialog(self),
+                                         None, "Build the muscle and bones from a label map (.seg.nrrd, .nrrd, "
+                                         ".nii, .nii.gz)")
         self.act_save = A("&Save project", lambda: self.save_project(), QKeySequence.Save,
                           "Save the case folder and project.json")
         self.act_save_as = A("Save project &as…", lambda: self.save_project(ask=True), QKeySequence.SaveAs,
@@ -270,7 +278,8 @@ class MainWindow(QMainWindow):
 
         mb = self.menuBar()
         m = mb.addMenu("&File")
-        for a in (self.act_open, None, self.act_import_muscle, self.act_import_bone, None, self.act_save,
+        for a in (self.act_open, None, self.act_import_muscle, self.act_import_bone, self.act_import_markups,
+                  self.act_import_segmentation, None, self.act_save,
                   self.act_save_as, self.act_export, self.act_export_areas, None, self.act_screenshot):
             m.addSeparator() if a is None else m.addAction(a)
         self.recent_menu = m.addMenu("Open &recent")

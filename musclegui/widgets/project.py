@@ -68,7 +68,8 @@ def save_project(scene: Scene, params: Parameters, folder: str | Path, extra: di
 
     folder = Path(folder)
     case = scene.to_case()
-    written = list(save_case(case, folder, overwrite=True))
+    # .mrk.json beside the .vtk guides and outlines, so that a 3D Slicer user can round-trip them (issue 11)
+    written = list(save_case(case, folder, overwrite=True, markups_too=True))
     written.append(write_text_atomic(folder / PROJECT_FILE,
                                      json.dumps(project_dict(scene, params, extra), indent=2)))
     return written
