@@ -159,7 +159,7 @@ def direction_grid(result, step: float, muscle: pv.PolyData | None = None) -> pv
     # Centred on the muscle so that both ends are equally covered.
     origin = lo + 0.5 * ((hi - lo) - (dims - 1) * step)
     grid = pv.ImageData(dimensions=dims, spacing=(step,) * 3, origin=origin)
-    inside = _inside(grid.points, surface)
+    inside = _inside_grid(surface, dims, origin, step)
     field = np.zeros((grid.n_points, 3))
     field[inside] = direction_field(result, grid.points[inside])
     grid.point_data["fibre_direction"] = field
@@ -167,18 +167,33 @@ def direction_grid(result, step: float, muscle: pv.PolyData | None = None) -> pv
     return grid
 
 
-def _inside(points: np.ndarray, surface: pv.PolyData) -> np.ndarray:
-    import vtk
+def _inside_grid(surface: pv.PolyData, dims, origin, step: float) -> np.ndarray:
+    """Grid points inside a closed surface, in pyvista's point order (x fastest).
 
-    # VTK's ray-casting enclosed-points test: it needs no consistent normals (pyvista's wrapper changed
-    # its name and default method between versions, so the filter is used directly).
-    select = vtk.vtkSelectEnclosedPoints()
-    select.SetInputData(pv.PolyData(points))
-    select.SetSurfaceData(surface.triangulate())
-    select.SetTolerance(1e-6)
-    select.Update()
-    out = pv.wrap(select.GetOutput())
-    return np.asarray(out.point_data["SelectedPoints"]).astype(bool)
+    VTK's scan-line voxeliser (``vtkPolyDataToImageStencil``) is made for a
+    regular grid: 1.6 s -> 0.02 s against ``vtkSelectEnclosedPoints``' ray
+    casting per point on the box at 2 mm (benchmarks/interop.py).
+    """
+    import vtk
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    image = vtk.vtkImageData()
+    image.SetDimensions(*(int(d) for d in dims))
+    image.SetSpacing(step, step, step)
+    image.SetOrigin(*origin)
+    image.AllocateScalars(vtk.VTK_UNSIGNED_CHAR, 1)
+    image.GetPointData().GetScalars().Fill(1)
+    stencil = vtk.vtkPolyDataToImageStencil()
+    stencil.SetInputData(surface.triangulate())
+    stencil.SetOutputOrigin(*origin)
+    stencil.SetOutputSpacing(step, step, step)
+    stencil.SetOutputWholeExtent(image.GetExtent())
+    cut = vtk.vtkImageStencil()
+    cut.SetInputData(image)
+    cut.SetStencilConnection(stencil.GetOutputPort())
+    cut.SetBackgroundValue(0)
+    cut.Update()
+    return vtk_to_numpy(cut.GetOutput().GetPointData().GetScalars()).astype(bool)
 
 
 def direction_mesh(result, mesh: pv.DataSet) -> pv.UnstructuredGrid:

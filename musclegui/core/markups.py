@@ -139,6 +139,8 @@ def read_markups(path: str | Path) -> list[Markup]:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"not a valid JSON file (line {exc.lineno}: {exc.msg})", path) from None
+    except RecursionError:
+        raise InputError("not a markups file: its JSON is nested too deeply to read", path) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("markups"), list):
         raise InputError("not a Slicer markups file: it has no \"markups\" list", path)
     out = []
