@@ -171,8 +171,8 @@ def _inside_grid(surface: pv.PolyData, dims, origin, step: float) -> np.ndarray:
     """Grid points inside a closed surface, in pyvista's point order (x fastest).
 
     VTK's scan-line voxeliser (``vtkPolyDataToImageStencil``) is made for a
-    regular grid: 1.6 s -> 0.02 s against ``vtkSelectEnclosedPoints``' ray
-    casting per point on the box at 2 mm (benchmarks/interop.py).
+    regular grid: the whole 2 mm box grid took 0.24 s with it against 1.3 s
+    with ``vtkSelectEnclosedPoints``' ray casting per point (benchmarks/interop.py).
     """
     import vtk
     from vtk.util.numpy_support import vtk_to_numpy
