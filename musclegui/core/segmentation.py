@@ -97,7 +97,14 @@ def _read_nrrd(path: Path) -> LabelMap:
         if not np.all(np.isfinite(data)) or not np.array_equal(data, np.round(data)):
             raise InputError(f"the NRRD file holds {data.dtype} values, not integer labels", path)
         data = data.astype(np.int64)
-    directions = np.asarray(header.get("space directions", np.eye(data.ndim)), dtype=object)
+    if "space directions" in header:
+        directions = np.asarray(header["space directions"], dtype=object)
+    else:
+        # A NRRD without a space: per-axis "spacings" (1 when absent) along the index axes.
+        spacings = np.asarray(header.get("spacings", np.ones(data.ndim)), dtype=float)
+        spacings = np.where(np.isfinite(spacings), spacings, np.nan)
+        directions = np.array([np.eye(data.ndim)[k][-3:] * spacings[k] if np.isfinite(spacings[k]) else None
+                               for k in range(data.ndim)], dtype=object)
     spatial = [k for k, row in enumerate(directions)
                if row is not None and not (isinstance(row, float) and np.isnan(row))
                and np.all(np.isfinite(np.asarray(row, dtype=float)))]
@@ -280,10 +287,11 @@ def load_segmentation(path: str | Path, smooth: bool = True, decimate: float = 0
     -------
     dict
         Label -> pyvista.PolyData. The label is the integer value for a
-        plain label map; for a ``.seg.nrrd`` it is the segment's name from
-        the header, and the surface carries its value and layer in field
-        arrays ``label_value`` and ``layer``. Label 0 (background) is left
-        out.
+        plain label map ((layer, value) for a 4-D one); for a ``.seg.nrrd``
+        it is the segment's name from the header (the value when the
+        header names none). Each surface carries its value and layer in
+        field arrays ``label_value`` and ``layer``. Label 0 (background) is
+        left out.
 
     Raises
     ------
@@ -292,6 +300,8 @@ def load_segmentation(path: str | Path, smooth: bool = True, decimate: float = 0
         label but background.
     """
     path = Path(path)
+    if not 0.0 <= float(decimate) < 1.0:
+        raise ValueError(f"decimate must be a fraction in [0, 1), got {decimate}")
     label_map = read_label_map(path)
     layers = range(label_map.labels.shape[0]) if label_map.labels.ndim == 4 else [0]
     out: dict = {}
@@ -304,7 +314,10 @@ def load_segmentation(path: str | Path, smooth: bool = True, decimate: float = 0
                 surface = label_surface(label_map, int(value), layer, smooth=smooth, decimate=decimate)
             except InputError as exc:
                 raise InputError(exc.message, path) from None
-            key = label_map.names.get((layer, int(value)), int(value)) if _is_seg(path) else int(value)
+            if _is_seg(path):
+                key = label_map.names.get((layer, int(value)), int(value))
+            else:
+                key = (layer, int(value)) if label_map.labels.ndim == 4 else int(value)
             surface.field_data["label_value"] = [int(value)]
             surface.field_data["layer"] = [layer]
             out[key] = surface

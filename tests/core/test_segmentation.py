@@ -185,3 +185,18 @@ def test_bad_label_maps_name_the_file(tmp_path):
     nrrd.write(str(tmp_path / "float.nrrd"), np.full((4, 4, 4), 0.5))
     with pytest.raises(InputError, match="not integer labels"):
         load_segmentation(tmp_path / "float.nrrd")
+
+
+def test_nrrd_without_space_uses_spacings_and_decimation_keeps_the_volume(tmp_path):
+    labels = np.zeros((24, 24, 12), np.uint8)
+    labels[4:20, 4:20, 3:9] = 4  # 8 x 8 x 12 mm at spacings 0.5, 0.5, 2
+    nrrd.write(str(tmp_path / "s.nrrd"), labels, {"spacings": [0.5, 0.5, 2.0]})
+    full = load_segmentation(tmp_path / "s.nrrd")[4]
+    # the box's faces sit half a voxel outside the labelled voxel centres
+    assert np.allclose(full.bounds, (1.75, 9.75, 1.75, 9.75, 5.0, 17.0), atol=0.5)
+    assert full.volume == pytest.approx(8 * 8 * 12, rel=0.05)
+    half = load_segmentation(tmp_path / "s.nrrd", decimate=0.5)[4]
+    assert half.n_cells < 0.6 * full.n_cells and half.n_open_edges == 0
+    assert half.volume == pytest.approx(full.volume, rel=0.03)
+    with pytest.raises(ValueError, match="decimate"):
+        load_segmentation(tmp_path / "s.nrrd", decimate=1.0)
