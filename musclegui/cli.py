@@ -5,6 +5,10 @@ It reads the case folder DIR, decomposes the muscle and writes
 caches the areas it cut as ``aa#.vtk``/``ba#.vtk`` for the next run. It
 never overwrites an input file.
 
+``--directions`` writes the fibre direction field for FE models (a ``.vti``
+grid, or the cells of ``--mesh IN.vtu``) and ``--tubes`` the fibres as closed
+tubes; both are checked before the run and written with the fibres.
+
 Exit codes: 0 success, 1 bad input (one line naming the file), 2 bad usage,
 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 
