@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import pyvista as pv
 from PySide6.QtWidgets import QMessageBox
 
 from musclegui.core import load_case
