@@ -8,17 +8,16 @@ from pathlib import Path
 
 import numpy as np
 from PySide6.QtCore import QPoint, QRect, QSettings, QStandardPaths, Qt, QTimer
-from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QUndoStack
+from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter
 from PySide6.QtWidgets import (QCheckBox, QDialog, QDialogButtonBox, QDockWidget, QFileDialog, QFormLayout,
                                QInputDialog, QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton,
                                QScrollArea, QSpinBox, QStyle, QTabWidget, QVBoxLayout)
 
-from musclegui.core.errors import InputError, MuscleGuiError
+from musclegui.core.errors import MuscleGuiError
 from musclegui.core.model import Side
-from musclegui.core.parameters import Parameters
+from musclegui.logic.session import EDIT_DELAY_MS, Session
 
-from . import project as projects
-from .commands import AddItem, RemoveItem, Rename, ReorderGuides, SetPoints
+from .jobs import JobRunner
 from .panels.data_tree import DataTree
 from .panels.guides import GuideList, resample_on_surface
 from .panels.inspect import InspectPanel
@@ -26,7 +25,8 @@ from .panels.log import LogPanel
 from .panels.parameters import ParametersPanel
 from .problems import guide_problems
 from .runner import Runner
-from .scene import BONE, GUIDE, MUSCLE, OUTLINE, GuideItem, MeshItem, OutlineItem, Scene
+from .panels.point_table import PointTable
+from .scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem
 from .tools.points import PointTool
 from .viewer import Viewer
 
@@ -51,9 +51,6 @@ Click a fibre to see its values; click a warning to look at what it is about."""
 MESH_FILTER = "Meshes (*.vtk *.vtp *.stl *.obj *.ply);;All files (*)"
 MAX_RECENT = 8
 
-
-#: Live mode's delay after a guide or outline edit (ms); parameter edits use the runner's debounce.
-EDIT_DELAY_MS = 5
 #: How long live mode holds the frame after an edit for the new result (ms).
 LIVE_HOLD_MS = 250
 
@@ -90,7 +87,11 @@ class ImportDialog(QDialog):
 
 
 class MainWindow(QMainWindow):
-    """The musclegui window.
+    """The musclegui window: shows a :class:`~musclegui.logic.session.Session` and asks the user.
+
+    What is opened, cut, saved, exported and autosaved, and what live mode
+    does after an edit, is decided by the session (Qt-free); the window adds
+    dialogs, the 3D view, the panels and the worker threads.
 
     Parameters
     ----------
@@ -103,14 +104,15 @@ class MainWindow(QMainWindow):
 
     def __init__(self, settings: QSettings | None = None, autosave_base=None, parent=None):
         super().__init__(parent)
-        self.setWindowTitle("musclegui")
         self.settings = settings if settings is not None else QSettings("musclegui", "musclegui")
         if autosave_base is None:
             autosave_base = QStandardPaths.writableLocation(QStandardPaths.AppDataLocation) or None
         self.autosave_base = Path(autosave_base) if autosave_base else None
-        self.project_folder: Path | None = None
-        self.scene = Scene(self)
-        self.undo_stack = QUndoStack(self)
+        self.session = Session(self.autosave_base)
+        self.jobs = JobRunner(self)
+        self.session.submit = self.jobs.submit
+        self.scene = self.session.scene
+        self.undo_stack = self.session.undo
         self.viewer = Viewer(self.scene, self)
         self.setCentralWidget(self.viewer.widget)
         # The docks must never squeeze the 3D view away.
@@ -119,19 +121,23 @@ class MainWindow(QMainWindow):
         #: Ask to save unsaved edits on close (off for tests and screenshots).
         self.confirm_close = True
         self.interactive = True  # False: report errors on stderr, not in modal dialogs
+        self.guide_problems = []
 
         self.guide_tool = PointTool(self.scene, self.undo_stack, self.viewer.pick_surface,
-                                    self.viewer.world_to_display, ring=False, on_finished=self._tool_finished)
+                                    self.viewer.world_to_display, ring=False, on_finished=self._tool_finished,
+                                    on_miss=self._explain_miss)
         self.outline_tool = PointTool(self.scene, self.undo_stack, self.viewer.pick_surface,
-                                      self.viewer.world_to_display, ring=True, on_finished=self._tool_finished)
+                                      self.viewer.world_to_display, ring=True, on_finished=self._tool_finished,
+                                      on_miss=self._explain_miss)
 
-        self.runner = Runner(self._make_input, parent=self)
+        self.runner = Runner(self.session.make_input, parent=self)
         self.runner.started.connect(self._run_started)
         self.runner.progress.connect(self._run_progress)
         self.runner.finished.connect(self._run_finished)
         self.runner.failed.connect(self._run_failed)
         self.runner.cancelled.connect(self._run_cancelled)
         self.runner.busyChanged.connect(self._busy_changed)
+        self._cancelled = False  # the user cancelled: no progress is shown until the next run starts
 
         self._build_docks()
         self._build_actions()
@@ -141,22 +147,40 @@ class MainWindow(QMainWindow):
         self._problem_timer.setSingleShot(True)
         self._problem_timer.setInterval(150)
         self._problem_timer.timeout.connect(self.check_guides)
-        self._dirty = False
         self._autosave_timer = QTimer(self)
         self._autosave_timer.setInterval(30_000)
         self._autosave_timer.timeout.connect(self.autosave)
         if self.autosave_base is not None:
             self._autosave_timer.start()
 
-        self.scene.edited.connect(self._on_edited)
-        self.scene.itemChanged.connect(self._on_item_changed)
+        s = self.session
+        s.logged.connect(self.log)
+        s.status.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
+        s.modifiedChanged.connect(lambda modified: self.setWindowModified(modified))
+        s.titleChanged.connect(self._set_title)
+        s.paramsLoaded.connect(lambda params: self.parameters.set_parameters(params))
+        s.runRequested.connect(self._live_run)
+        s.cameraResetRequested.connect(lambda: self.viewer.reset_camera())
+        self.scene.edited.connect(lambda: self._problem_timer.start())
         self.scene.itemRemoved.connect(self._on_item_removed)
+        self.scene.itemAdded.connect(self._on_item_added)
+        self.scene.itemChanged.connect(self._on_item_changed)
         self.viewer.hovered.connect(self._show_hover)
         self.viewer.fibrePicked.connect(self._fibre_picked)
         self.viewer.filesDropped.connect(self._files_dropped)
+        self._set_title("")
         self.resize(1400, 900)
         self.fit_docks()
         self._restore_layout()
+
+    # the logic layer's state, for older callers
+    @property
+    def project_folder(self) -> Path | None:
+        return self.session.project_folder
+
+    def _set_title(self, name: str) -> None:
+        # [*] is where Qt draws the modified marker (setWindowModified).
+        self.setWindowTitle(f"{name}[*] — musclegui" if name else "musclegui[*]")
 
     def fit_docks(self) -> None:
         """Give the docks a share of the window that leaves most of it to the 3D view."""
@@ -187,6 +211,8 @@ class MainWindow(QMainWindow):
         left.addTab(self.guide_list, "Guide fibres")
         self.left_tabs = left
         self.data_dock = self._dock("Data", left, Qt.LeftDockWidgetArea, "data_dock")
+        self.point_table = PointTable(self.scene, self.undo_stack)
+        self.points_dock = self._dock("Control points", self.point_table, Qt.LeftDockWidgetArea, "points_dock")
         self.parameters = ParametersPanel()
         self.params_dock = self._dock("Decomposition parameters", self.parameters, Qt.RightDockWidgetArea,
                                       "params_dock", scroll=True)
@@ -204,6 +230,7 @@ class MainWindow(QMainWindow):
         self.data_tree.editPointsRequested.connect(self.edit_points)
         self.data_tree.newOutlineRequested.connect(self.new_outline)
         self.data_tree.selectionChangedTo.connect(self._tree_selected)
+        self.data_tree.folderActionRequested.connect(self.folder_action)
         self.guide_list.moveRequested.connect(self.move_guide)
         self.guide_list.reverseRequested.connect(self.reverse_guide)
         self.guide_list.renameRequested.connect(self.rename_item)
@@ -211,7 +238,7 @@ class MainWindow(QMainWindow):
         self.guide_list.resampleRequested.connect(self.resample_guides)
         self.guide_list.newRequested.connect(self.new_guide)
         self.guide_list.selected.connect(self._tree_selected)
-        self.parameters.changed.connect(self._params_changed)
+        self.parameters.changed.connect(self.session.set_params)
         self.inspect.optionsChanged.connect(lambda kw: self.viewer.set_result_options(**kw))
         self.log_panel.warningActivated.connect(self.focus_warning)
 
@@ -226,7 +253,24 @@ class MainWindow(QMainWindow):
         a.triggered.connect(slot)
         return a
 
+    def _undo_actions(self):
+        """Undo and Redo actions that follow the logic layer's undo stack (QUndoStack's createUndoAction)."""
+        undo = self._action("&Undo", lambda: self.undo_stack.undo(), QKeySequence.Undo)
+        redo = self._action("&Redo", lambda: self.undo_stack.redo(), QKeySequence.Redo)
+
+        def update():
+            stack = self.undo_stack
+            undo.setEnabled(stack.canUndo())
+            redo.setEnabled(stack.canRedo())
+            undo.setText(f"&Undo {stack.undoText()}".rstrip())
+            redo.setText(f"&Redo {stack.redoText()}".rstrip())
+
+        self.undo_stack.changed.connect(update)
+        update()
+        return undo, redo
+
     def _build_actions(self):
+        """Every action, menu and toolbar button, in this one place (helpers add theirs at the end)."""
         A = self._action
         self.act_open = A("&Open case folder…", lambda: self.open_dialog(), QKeySequence.Open,
                           "Open a case folder or a saved project")
@@ -235,7 +279,7 @@ class MainWindow(QMainWindow):
         self.act_import_bone = A("Import &bone…", lambda: self.import_dialog(BONE), "Ctrl+B",
                                  "Import a mesh as a bone")
         self.act_save = A("&Save project", lambda: self.save_project(), QKeySequence.Save,
-                          "Save the case folder and project.json")
+                          "Save the case folder, project.json and the fibres")
         self.act_save_as = A("Save project &as…", lambda: self.save_project(ask=True), QKeySequence.SaveAs,
                              "Save the project to a new folder")
         self.act_export = A("&Export fibres…", lambda: self.export_fibres(), "Ctrl+E",
@@ -245,10 +289,7 @@ class MainWindow(QMainWindow):
         self.act_screenshot = A("Save screens&hot…", lambda: self.screenshot_dialog(), "Ctrl+P",
                                 "Save a picture of the window")
         self.act_quit = A("&Quit", self.close, QKeySequence.Quit)
-        self.act_undo = self.undo_stack.createUndoAction(self, "&Undo")
-        self.act_undo.setShortcut(QKeySequence.Undo)
-        self.act_redo = self.undo_stack.createRedoAction(self, "&Redo")
-        self.act_redo.setShortcut(QKeySequence.Redo)
+        self.act_undo, self.act_redo = self._undo_actions()
         self.act_new_guide = A("New &guide fibre", lambda: self.new_guide(), "G",
                                "Click points on the muscle; Enter or double-click finishes")
         self.act_new_start = A("New &START outline", lambda: self.new_outline(None, Side.START), "A",
@@ -258,10 +299,12 @@ class MainWindow(QMainWindow):
         self.act_finish = A("&Finish", lambda: self.finish_tool(), None, "Finish the fibre or close the ring (Enter)")
         self.act_stop = A("Stop editing", lambda: self.stop_tool(), None, "Leave the point tool")
         self.act_run = A("&Run", lambda: self.run(), "F5", "Decompose the muscle into fibres")
-        self.act_cancel = A("&Cancel run", lambda: self.runner.cancel(), "Shift+F5", "Stop the running decomposition")
+        self.act_cancel = A("&Cancel run", lambda: self.cancel_run(), "Shift+F5", "Stop the running decomposition")
         self.act_cancel.setEnabled(False)
-        self.act_live = A("&Live", lambda checked: self._live_toggled(checked), "F6",
+        self.act_live = A("&Live", lambda checked: None, "F6",
                           "Re-run after every edit or parameter change", checkable=True)
+        # toggled, not triggered: setChecked (menus, tests, restored state) must reach the session too.
+        self.act_live.toggled.connect(self.session.set_live)
         self.act_reset_camera = A("Reset &camera", lambda: self.viewer.reset_camera(), "Ctrl+R",
                                   "Show everything")
         self.act_defaults = A("Restore thesis &defaults", lambda: self.parameters.restore_defaults(), None,
@@ -286,8 +329,9 @@ class MainWindow(QMainWindow):
         for a in (self.act_run, self.act_cancel, self.act_live, None, self.act_defaults):
             m.addSeparator() if a is None else m.addAction(a)
         m = mb.addMenu("&View")
+        self.view_menu = m
         m.addAction(self.act_reset_camera)
-        for d in (self.data_dock, self.params_dock, self.inspect_dock, self.log_dock):
+        for d in (self.data_dock, self.points_dock, self.params_dock, self.inspect_dock, self.log_dock):
             m.addAction(d.toggleViewAction())
         m = mb.addMenu("&Help")
         m.addAction(self._action("&Mouse and keys", self.show_help, "F1", "How to use the tools"))
@@ -300,16 +344,20 @@ class MainWindow(QMainWindow):
             action.setIcon(style.standardIcon(icon))
         tb = self.addToolBar("Main")
         tb.setObjectName("main_toolbar")
+        self.main_toolbar = tb
         for a in (self.act_open, self.act_save, None, self.act_undo, self.act_redo, None, self.act_new_guide,
                   self.act_new_start, self.act_new_end, self.act_finish, None, self.act_run, self.act_cancel,
                   self.act_live, None, self.act_export, self.act_reset_camera):
             tb.addSeparator() if a is None else tb.addAction(a)
+        # Other helpers' actions (views, copy view…) are added below this line.
 
     def _build_status(self):
         sb = self.statusBar()
         self.coords = QLabel("")
         self.coords.setMinimumWidth(260)
         self.tool_label = QLabel("")
+        self.stale_label = QLabel("")
+        self.stale_label.setStyleSheet("color: #e0a040")
         self.progress = QProgressBar()
         self.progress.setRange(0, 1000)
         self.progress.setMinimumWidth(260)
@@ -318,8 +366,9 @@ class MainWindow(QMainWindow):
         self.progress.setTextVisible(True)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.setEnabled(False)
-        self.cancel_button.clicked.connect(self.runner.cancel)
+        self.cancel_button.clicked.connect(self.cancel_run)
         sb.addWidget(self.tool_label, 1)
+        sb.addPermanentWidget(self.stale_label)
         sb.addPermanentWidget(self.coords)
         sb.addPermanentWidget(self.progress)
         sb.addPermanentWidget(self.cancel_button)
@@ -349,58 +398,51 @@ class MainWindow(QMainWindow):
             return
         QMessageBox.critical(self, title, message)
 
+    def _attempt(self, title: str, fn, *args):
+        """Call the session; an input or file error becomes a dialog. Returns (ok, value)."""
+        try:
+            return True, fn(*args)
+        except (MuscleGuiError, OSError, ValueError) as exc:
+            self.error(title, str(exc))
+            return False, None
+
     # ============================================================== loading
+    def _start_dir(self) -> str:
+        """Where file dialogs start: the project's folder, never the bundled samples; else the documents."""
+        docs = QStandardPaths.writableLocation(QStandardPaths.DocumentsLocation)
+        folder = self.session.default_folder(docs)
+        return str(folder) if folder is not None else ""
+
     def open_dialog(self):
-        folder = QFileDialog.getExistingDirectory(self, "Open case folder or project",
-                                                  str(self.settings.value("last_dir", "")))
+        last = str(self.settings.value("last_dir", "")) or self._start_dir()
+        folder = QFileDialog.getExistingDirectory(self, "Open case folder or project", last)
         if folder:
             self.open_path(folder)
 
     def open_path(self, path) -> bool:
         """Open a case folder, a project (folder or its project.json) or a mesh as the muscle."""
         path = Path(path)
-        if path.is_file() and path.name == projects.PROJECT_FILE:
-            path = path.parent
-        if path.is_dir():
-            return self.open_case_folder(path)
+        if path.is_dir() or path.name == "project.json":
+            return self.open_case_folder(path.parent if path.is_file() else path)
         if path.is_file():
-            return self.import_mesh(path, MUSCLE, options={})
+            return self.import_mesh(path, MUSCLE, options={}) is not None
         self.error("Cannot open", f"{path}: no such file or folder")
         return False
 
     def open_case_folder(self, folder) -> bool:
-        from musclegui.core.io import load_case
-
-        folder = Path(folder)
-        try:
-            case = load_case(folder)
-            data = projects.read_project_file(folder)
-        except (MuscleGuiError, OSError, ValueError) as exc:
-            self.error("Cannot open case", str(exc))
-            return False
         self.stop_tool()
         self.runner.cancel()
-        self.scene.load_case(case)
-        params = projects.apply_project(self.scene, data) if data else Parameters()
-        self.parameters.set_parameters(params)
-        self.undo_stack.clear()
-        self.project_folder = folder if data is not None else None
-        self.setWindowTitle(f"musclegui — {folder.name}")
-        self.log(f"Opened {folder}: {len(case.guides)} guide fibres, {len(case.areas)} attachment areas.")
-        for n in case.notices:
-            self.log(str(n), "warning")
-        self._remember(folder)
-        for o in self.scene.outlines:
-            if o.area is None and o.closed:
-                self.recut(o)
-        self.viewer.reset_camera()
-        self._dirty = False
-        self.check_guides()
-        return True
+        ok, _ = self._attempt("Cannot open case", self.session.open_case, folder)
+        if ok:
+            self._remember(Path(folder))
+            self.check_guides()
+            self._show_stale()
+        return ok
 
     def import_dialog(self, kind):
         path, _ = QFileDialog.getOpenFileName(self, "Import muscle" if kind == MUSCLE else "Import bone",
-                                              str(self.settings.value("last_dir", "")), MESH_FILTER)
+                                              str(self.settings.value("last_dir", "")) or self._start_dir(),
+                                              MESH_FILTER)
         if path:
             self.import_mesh(path, kind)
 
@@ -410,14 +452,9 @@ class MainWindow(QMainWindow):
         ``options`` are :func:`clean_mesh` keyword arguments; None asks the user.
         Returns the new item, or None when the file was bad or the user cancelled.
         """
-        from musclegui.core.io import load_mesh
-        from musclegui.core.meshprep import clean_mesh
-
         path = Path(path)
-        try:
-            mesh = load_mesh(path)
-        except (MuscleGuiError, OSError, ValueError) as exc:
-            self.error("Cannot import mesh", str(exc))
+        ok, mesh = self._attempt("Cannot import mesh", self.session.read_mesh, path)
+        if not ok:
             return None
         asked = options is None
         if asked:
@@ -425,26 +462,14 @@ class MainWindow(QMainWindow):
             if dialog.exec() != QDialog.Accepted:
                 return None
             options = dialog.options()
-        try:
-            cleaned, changes = clean_mesh(mesh, **options) if options else clean_mesh(mesh, keep_largest=False,
-                                                                                      merge=False)
-        except (MuscleGuiError, ValueError) as exc:
-            self.error("Cannot import mesh", f"{path}: {exc}")
+        ok, out = self._attempt("Cannot import mesh", self.session.add_mesh, path, mesh, kind, options)
+        if not ok:
             return None
-        item = MeshItem(kind=kind, name=path.stem, mesh=cleaned, path=path)
-        text = f"Import {path.name} as {kind}"
-        self.undo_stack.push(AddItem(self.scene, item, text))
-        self.log(f"Imported {path.name} as {kind}: {cleaned.n_points} points, {cleaned.n_cells} triangles.")
-        for line in changes:
-            self.log(f"  {line}")
-        if changes:
-            self.statusBar().showMessage(f"{path.name}: " + " ".join(changes), 10000)
-            if asked:
-                QMessageBox.information(self, f"Imported {path.name}", "What the import changed:\n\n"
-                                        + "\n".join(changes))
+        item, changes = out
+        if changes and asked:
+            QMessageBox.information(self, f"Imported {path.name}", "What the import changed:\n\n"
+                                    + "\n".join(changes))
         self._remember(path.parent, recent=False)
-        if kind == MUSCLE:
-            self.viewer.reset_camera()
         return item
 
     def _files_dropped(self, paths):
@@ -456,7 +481,10 @@ class MainWindow(QMainWindow):
                 self.import_mesh(p, MUSCLE if self.scene.muscle is None else BONE)
 
     def _remember(self, path: Path, recent: bool = True):
-        self.settings.setValue("last_dir", str(path if path.is_dir() else path.parent))
+        from musclegui.logic.session import is_protected
+
+        if not is_protected(path):  # dialogs must never start in the bundled samples
+            self.settings.setValue("last_dir", str(path if path.is_dir() else path.parent))
         if not recent:
             return
         files = [str(path)] + [f for f in self.recent_files() if f != str(path)]
@@ -480,17 +508,15 @@ class MainWindow(QMainWindow):
         return self.viewer.tool if self.viewer.tool is not None and self.viewer.tool.active else None
 
     def new_guide(self) -> GuideItem | None:
-        muscle = self.scene.muscle
-        if muscle is None:
-            self.error("No muscle", "Load or import a muscle before drawing guide fibres.")
-            return None
         self.stop_tool()
-        item = GuideItem(kind=GUIDE, name=f"Guide {len(self.scene.guides)}", colour=self.scene.next_guide_colour())
-        self.undo_stack.push(AddItem(self.scene, item, "New guide fibre"))
+        ok, item = self._attempt("No muscle", self.session.new_guide)
+        if not ok:
+            return None
         self.guide_tool.start(item, placing=True)
-        self.viewer.set_tool(self.guide_tool, muscle)
+        self.viewer.set_tool(self.guide_tool, self.scene.muscle)
+        self.point_table.show_item(item)
         self.tool_label.setText("Guide tool: click points on the muscle from START to END; "
-                                "Enter or double-click finishes.")
+                                "Enter or double-click finishes, Escape on no point removes the guide.")
         return item
 
     def new_outline(self, bone: MeshItem | None = None, side: Side = Side.START) -> OutlineItem | None:
@@ -509,16 +535,13 @@ class MainWindow(QMainWindow):
                 if not ok:
                     return None
                 bone = self.scene.bones[names.index(choice)]
-        if bone is None:
-            self.error("No bone", "Import a bone (or open a case with bones) before outlining an area.")
-            return None
         self.stop_tool()
-        k = sum(1 for o in self.scene.outlines if o.side is side)
-        item = OutlineItem(kind=OUTLINE, name=f"{side.name} area {k}", side=side, bone=bone,
-                           colour=(0.20, 0.85, 0.30) if side is Side.START else (0.95, 0.55, 0.15))
-        self.undo_stack.push(AddItem(self.scene, item, f"New {side.name} outline"))
+        ok, item = self._attempt("No bone", self.session.new_outline, bone, side)
+        if not ok:
+            return None
         self.outline_tool.start(item, placing=True)
         self.viewer.set_tool(self.outline_tool, bone)
+        self.point_table.show_item(item)
         self.tool_label.setText(f"Outline tool ({side.name}) on {bone.name}: click a ring of points; "
                                 "Enter, double-click or a click on the first point closes it.")
         return item
@@ -532,15 +555,16 @@ class MainWindow(QMainWindow):
                 self.stop_tool()
             self.guide_tool.start(item, placing=placing)
             self.viewer.set_tool(self.guide_tool, self.scene.muscle)
-            self.tool_label.setText(f"Editing {item.name}: drag points, Ctrl+click inserts, "
-                                    "right-click or Delete removes.")
         elif isinstance(item, OutlineItem) and item.bone is not None:
             if self.outline_tool.item is not item:
                 self.stop_tool()
             self.outline_tool.start(item, placing=placing)
             self.viewer.set_tool(self.outline_tool, item.bone)
-            self.tool_label.setText(f"Editing {item.name}: drag points, Ctrl+click inserts, "
-                                    "right-click or Delete removes.")
+        else:
+            return
+        self.point_table.show_item(item)
+        self.tool_label.setText(f"Editing {item.name}: drag points, Ctrl+click inserts, "
+                                "right-click or Delete removes.")
 
     def finish_tool(self):
         tool = self._current_tool()
@@ -555,13 +579,36 @@ class MainWindow(QMainWindow):
         self.tool_label.setText("")
 
     def _tool_finished(self, item):
-        self.tool_label.setText(f"{item.name} finished. Drag points to edit, Ctrl+click inserts, "
-                                "right-click or Delete removes.")
-        if isinstance(item, GuideItem) and len(item.points) < 2:
-            self.log(f"{item.name} has fewer than 2 points; it is ignored by the run.", "warning")
+        if item in self.scene and len(item.points):
+            self.tool_label.setText(f"{item.name} finished. Drag points to edit, Ctrl+click inserts, "
+                                    "right-click or Delete removes.")
+        self.session.finished_placing(item)
+
+    def _explain_miss(self, tool, x, y):
+        """A click placed nothing: find out what it hit instead and say so in the status bar."""
+        target = self.viewer.tool_surface
+        item = tool.item
+        what = "guide points go on the muscle" if isinstance(item, GuideItem) else \
+            f"{item.name}'s points go on {target.name if target is not None else 'its bone'}"
+        if target is not None and not target.visible:
+            self.session.report_miss(f"Nothing placed: {target.name} is hidden; show it to place points.")
+            return
+        hit = None
+        for other in self.scene.items:
+            if isinstance(other, MeshItem) and other is not target and other.visible and \
+                    self.viewer.pick_surface(x, y, items=[other]) is not None:
+                hit = other
+                break
+        if hit is None:
+            self.session.report_miss(f"Nothing placed: the click hit the background; {what}.")
+        else:
+            kind = "the muscle" if hit.kind == MUSCLE else f"the bone {hit.name}"
+            self.session.report_miss(f"Nothing placed: the click hit {kind}; {what}"
+                                     + (" (hide the muscle to reach the bone)." if hit.kind == MUSCLE else "."))
 
     def _tree_selected(self, item):
         if isinstance(item, (GuideItem, OutlineItem)):
+            self.point_table.show_item(item)
             tool = self._current_tool()
             if tool is not None and tool.placing:
                 return
@@ -569,82 +616,78 @@ class MainWindow(QMainWindow):
 
     # =========================================================== edits
     def rename_item(self, item, name):
-        self.undo_stack.push(Rename(self.scene, item, name))
+        self.session.rename(item, name)
 
     def delete_item(self, item):
-        if item.kind == MUSCLE or item.kind == "result":
-            self.scene.remove(item)  # not a guide/outline edit; reloading restores it
-            return
         for tool in (self.guide_tool, self.outline_tool):
             if tool.item is item:
                 tool.stop()
                 self.viewer.set_tool(None, None)
-        self.undo_stack.push(RemoveItem(self.scene, item))
+        self.session.delete(item)
+
+    def folder_action(self, kind: str, action: str) -> None:
+        """A Data-tree folder's menu: ``show``, ``hide`` or ``delete`` every item in it (one undo step)."""
+        if action == "delete":
+            for tool in (self.guide_tool, self.outline_tool):
+                if tool.item is not None and tool.item.kind == kind:
+                    tool.stop()
+                    self.viewer.set_tool(None, None)
+            n = self.session.delete_all(kind)
+        else:
+            n = self.session.set_visible_all(kind, action == "show")
+        self.statusBar().showMessage(f"{action.capitalize()}: {n} item{'s' if n != 1 else ''}.", 5000)
 
     def move_guide(self, guide, step):
-        order = list(self.scene.guides)
-        i = order.index(guide)
-        j = i + step
-        if 0 <= j < len(order):
-            order[i], order[j] = order[j], order[i]
-            self.undo_stack.push(ReorderGuides(self.scene, order, f"Move {guide.name} {'up' if step < 0 else 'down'}"))
+        self.session.move_guide(guide, step)
 
     def reverse_guide(self, guide):
-        self.undo_stack.push(SetPoints(self.scene, guide, guide.points[::-1], f"Reverse {guide.name}"))
+        self.session.reverse_guide(guide)
 
     def resample_guides(self, count: int):
         muscle = self.scene.muscle.mesh if self.scene.muscle is not None else None
         guides = [g for g in self.scene.guides if len(g.points) >= 2]
         if not guides:
             return
-        self.undo_stack.beginMacro(f"Resample guide fibres to {count} points")
-        for g in guides:
-            self.undo_stack.push(SetPoints(self.scene, g, resample_on_surface(g.points, count, muscle),
-                                           f"Resample {g.name}"))
-        self.undo_stack.endMacro()
+        self.session.set_many_points({g: resample_on_surface(g.points, count, muscle) for g in guides},
+                                     f"Resample guide fibres to {count} points")
         self.log(f"Resampled {len(guides)} guide fibres to {count} points each.")
 
     # ===================================================== scene reactions
-    def _on_edited(self):
-        self._dirty = True
-        self._problem_timer.start()
-        if self.act_live.isChecked():
-            # A guide or outline edit is one discrete step (a released drag, a
-            # click): re-run almost at once, merging only a burst of edits.
-            self.runner.request(EDIT_DELAY_MS)
+    def _live_run(self, delay):
+        self.runner.request(delay)
+        if delay == EDIT_DELAY_MS:
             # The new result follows shortly: draw the edit and the result in one frame.
             self.viewer.hold(LIVE_HOLD_MS)
 
+    def _on_item_added(self, item):
+        if item.kind == RESULT:
+            # The result reached the scene (and the viewer built it); the panels follow it from there.
+            self.inspect.set_result(item.decomposition)
+            self._show_stale()
+
     def _on_item_changed(self, item, what):
-        if isinstance(item, OutlineItem) and what == "points":
-            self.recut(item)
+        if what == "stale":
+            self._show_stale()
+
+    def _show_stale(self):
+        res = self.scene.result
+        stale = res is not None and res.stale
+        self.stale_label.setText("Fibres out of date: press F5" if stale else "")
+        self.stale_label.setToolTip("The case or the parameters changed after this run; Live (F6) re-runs "
+                                    "after every edit." if stale else "")
 
     def _on_item_removed(self, item):
         if self.viewer.tool is not None and self.viewer.tool.item is item:
             self.viewer.tool.stop()
             self.viewer.set_tool(None, None)
+        if self.point_table.item is item:
+            self.point_table.show_item(None)
+        if item.kind == RESULT:
+            self._show_stale()
 
     def recut(self, item: OutlineItem):
-        """Cut the area of a closed outline again (right after the ring closes or changes)."""
-        if not item.closed or len(item.points) < 3:
-            if item.area is not None and not item.area_from_file:
-                self.scene.set_area(item, None, reason="the outline is not closed" if len(item.points) else None)
-            return
-        from musclegui.core.areas import cut_out_area
-
-        try:
-            cut = cut_out_area(item.bone.mesh if item.bone is not None else None, item.points, label=item.name)
-        except (MuscleGuiError, ValueError) as exc:
-            self.scene.set_area(item, None, reason=str(exc))
-            self.log(f"{item.name}: no area: {exc}", "warning")
-            return
-        self.scene.set_area(item, cut.mesh, fallback=cut.fallback, reason=cut.reason)
-        if cut.fallback:
-            self.log(f"{item.name}: the ring could not be cut out of the bone ({cut.reason}); "
-                     "its triangulated outline is used as the area.", "warning")
-            self.statusBar().showMessage(f"{item.name}: fallback area: {cut.reason}", 10000)
-        else:
-            self.log(f"{item.name}: area cut out ({cut.mesh.n_cells} triangles, area {cut.area:.4g}).")
+        """Cut the area of a closed outline again (off the GUI thread; the scene updates when it is done)."""
+        self.session.recut(item)
 
     def check_guides(self):
         """Recompute the live guide problems and mark them on the fibres."""
@@ -666,60 +709,49 @@ class MainWindow(QMainWindow):
         return probs
 
     # ================================================================== run
-    def _make_input(self):
-        if self.scene.muscle is None:
-            raise InputError("there is no muscle to decompose")
-        return self.scene.to_case(), self.parameters.parameters()
-
     def run(self):
         self.runner.run_now()
 
-    def _live_toggled(self, checked):
-        if checked:
-            self.runner.request()
-
-    def _params_changed(self, params):
-        self._dirty = True
-        if self.act_live.isChecked():
-            self.runner.request()
+    def cancel_run(self):
+        """Cancel at once as far as the window is concerned: nothing of that run is shown any more."""
+        if not self.runner.busy:
+            return
+        self.runner.cancel()
+        self._cancelled = True
+        self.viewer.release()
+        self.progress.setFormat("cancelled")
+        self.act_cancel.setEnabled(False)
+        self.cancel_button.setEnabled(False)
 
     def _busy_changed(self, busy):
-        self.act_cancel.setEnabled(busy)
-        self.cancel_button.setEnabled(busy)
+        self.act_cancel.setEnabled(busy and not self._cancelled)
+        self.cancel_button.setEnabled(busy and not self._cancelled)
         if not busy and not self.progress.format().startswith(("done", "failed", "cancelled")):
             self.progress.setFormat("idle")
 
     def _run_started(self):
+        self._cancelled = False
+        self.act_cancel.setEnabled(True)
+        self.cancel_button.setEnabled(True)
         self.progress.setValue(0)
         self.progress.setFormat("starting")
 
     def _run_progress(self, fraction, phase):
+        if self._cancelled:
+            return  # a cancelled run's last reports must not bring its bar back
         self.progress.setValue(int(round(1000 * fraction)))
         self.progress.setFormat(f"{phase} %p%")
 
     def _run_finished(self, dec):
-        self.show_result(dec)
+        if not self._cancelled:
+            self.show_result(dec)
 
     def show_result(self, dec):
         self.viewer.release()
         self.progress.setValue(1000)
         self.progress.setFormat(f"done: {dec.n_fibres} fibres")
-        self.inspect.set_result(dec)
-        self.scene.set_result(dec)
-        total = dec.timings.get("total", max(dec.timings.values()) if dec.timings else 0.0)
-        self.log(f"Decomposition: {dec.n_fibres} fibres in {total:.0f} ms "
-                 f"({len(dec.splits)} splits, {len(dec.exceeding)} over the bend threshold).")
-        entries = []
-        for n in dec.notices:
-            self.log(str(n), "warning")
-            entries.append((n.message, ("notice", n)))
-        thr = np.degrees(dec.params.pennation_threshold)
-        for i in dec.exceeding[:200]:
-            a = np.degrees(max(dec.start_angle[i], dec.end_angle[i]))
-            entries.append((f"Fibre {int(i)} bends {a:.0f}° (threshold {thr:.0f}°)", ("fibre", int(i))))
+        entries = self.session.set_result(dec)
         self.log_panel.set_warnings("result", entries)
-        if entries:
-            self.log_panel.setTabText(1, self.log_panel.tabText(1))
 
     def _run_failed(self, message, details):
         self.viewer.release()
@@ -776,108 +808,86 @@ class MainWindow(QMainWindow):
 
     # ========================================================= save/export
     def save_project(self, folder=None, ask: bool = False) -> bool:
+        """Save the project; with no folder yet (or ``ask``) a dialog asks for one, which may be new."""
         if folder is None:
-            folder = self.project_folder
+            folder = self.session.project_folder
             if folder is None or ask:
-                chosen = QFileDialog.getExistingDirectory(self, "Save project into folder",
-                                                          str(self.settings.value("last_dir", "")))
-                if not chosen:
+                folder = self._ask_project_folder()
+                if folder is None:
                     return False
-                folder = chosen
-        folder = Path(folder)
-        try:
-            written = projects.save_project(self.scene, self.parameters.parameters(), folder)
-        except (MuscleGuiError, OSError, ValueError) as exc:
-            self.error("Cannot save project", str(exc))
-            return False
-        self.project_folder = folder
-        self.undo_stack.setClean()
-        self._dirty = False
-        self.log(f"Saved project to {folder} ({len(written)} files).")
-        self._remember(folder)
-        self.setWindowTitle(f"musclegui — {folder.name}")
-        return True
+        ok, _ = self._attempt("Cannot save project", self.session.save_project, folder)
+        if ok:
+            self._remember(Path(folder))
+        return ok
+
+    def _ask_project_folder(self) -> Path | None:
+        """Ask for a project folder; a name typed that does not exist yet is created on save.
+
+        A save dialog rather than getExistingDirectory: the latter cannot
+        name a folder that does not exist. Never offers the bundled samples.
+        """
+        start = Path(self._start_dir() or ".") / self.session.default_project_name()
+        while True:
+            path, _ = QFileDialog.getSaveFileName(self, "Save project into folder", str(start), "Project folder (*)",
+                                                  options=QFileDialog.DontConfirmOverwrite)
+            if not path:
+                return None
+            from musclegui.logic.session import is_protected
+
+            if not is_protected(path):
+                return Path(path)
+            self.error("Cannot save project", f"{path}: inside musclegui's bundled samples, which are never "
+                       "written to; choose a folder of your own.")
+            if not self.interactive:
+                return None
+            start = Path(QStandardPaths.writableLocation(QStandardPaths.DocumentsLocation) or Path.home()) \
+                / self.session.default_project_name()
 
     def export_fibres(self, path=None) -> bool:
-        res = self.scene.result
-        if res is None:
+        if self.scene.result is None:
             self.error("Nothing to export", "Run the decomposition first.")
             return False
         if path is None:
-            path, _ = QFileDialog.getSaveFileName(self, "Export fibres", str(self.settings.value("last_dir", "")),
+            start = Path(self._start_dir() or ".") / self.session.default_export_name("fibres", ".vtk")
+            path, _ = QFileDialog.getSaveFileName(self, "Export fibres", str(start),
                                                   "Legacy VTK 4.2 (*.vtk);;VTK XML PolyData (*.vtp)")
             if not path:
                 return False
-        from musclegui.core.io import write_fibres
-
-        path = Path(path)
-        if path.suffix.lower() not in (".vtk", ".vtp"):
-            path = path.with_suffix(".vtk")
-        try:
-            write_fibres(res.decomposition, path)
-        except (MuscleGuiError, OSError, ValueError) as exc:
-            self.error("Cannot export fibres", str(exc))
-            return False
-        self.log(f"Exported {res.decomposition.n_fibres} fibres to {path}.")
-        return True
+        ok, _ = self._attempt("Cannot export fibres", self.session.export_fibres, path)
+        return ok
 
     def export_areas(self, folder=None) -> list[Path]:
-        from musclegui.core.io import write_polydata
-
         if folder is None:
-            folder = QFileDialog.getExistingDirectory(self, "Export attachment areas into folder",
-                                                      str(self.settings.value("last_dir", "")))
+            folder = QFileDialog.getExistingDirectory(self, "Export attachment areas into folder", self._start_dir())
             if not folder:
                 return []
-        folder = Path(folder)
-        written, counters = [], {Side.START: 0, Side.END: 0}
-        for o in self.scene.outlines:
-            if o.area is None:
-                continue
-            k = counters[o.side]
-            counters[o.side] += 1
-            try:
-                written.append(write_polydata(folder / f"{o.side.prefix}a{k}.vtk", o.area,
-                                              space=self.scene.space or "LPS"))
-            except OSError as exc:
-                self.error("Cannot export areas", f"{folder}: {exc}")
-                return written
-        self.log(f"Exported {len(written)} attachment areas to {folder}.")
-        return written
+        ok, written = self._attempt("Cannot export areas", self.session.export_areas, folder)
+        return written if ok else []
 
     # ============================================================ autosave
     def autosave(self) -> Path | None:
-        if self.autosave_base is None or not self._dirty or self.scene.muscle is None:
-            return None
-        try:
-            folder = projects.write_autosave(self.autosave_base, self.scene, self.parameters.parameters(),
-                                             str(self.project_folder) if self.project_folder else None)
-        except (MuscleGuiError, OSError, ValueError) as exc:
-            self.log(f"Autosave failed: {exc}", "warning")
-            return None
-        self._dirty = False
-        return folder
+        """Start this instance's autosave on a worker thread; returns its folder when one was started."""
+        return self.session.autosave()
 
     def offer_recovery(self, ask=True) -> bool:
-        """Offer the autosave left by a crashed session; returns True when it was restored."""
-        if self.autosave_base is None:
+        """Offer the autosave of an instance that died; returns True when it was restored."""
+        found = self.session.crashed_autosaves()
+        if not found:
             return False
-        info = projects.find_crash_autosave(self.autosave_base)
-        if info is None:
-            return False
+        info = found[0]
         if ask:
             answer = QMessageBox.question(
                 self, "Recover unsaved work?",
-                "musclegui did not close normally last time. Restore the automatically saved work"
+                "A musclegui session did not close normally. Restore its automatically saved work"
                 + (f" (from {info.get('source')})" if info.get("source") else "") + "?")
             if answer != QMessageBox.Yes:
-                projects.discard_autosave(self.autosave_base)
+                from musclegui.logic.autosave import Autosaver
+                Autosaver.discard_other(info["folder"])
                 return False
-        ok = self.open_case_folder(info["folder"])
+        self.stop_tool()
+        ok, _ = self._attempt("Cannot recover", self.session.recover, info)
         if ok:
-            self.project_folder = Path(info["source"]) if info.get("source") else None
-            self._dirty = True
-            self.log("Restored the autosaved work. Save it to keep it.")
+            self.check_guides()
         return ok
 
     # ========================================================== screenshots
@@ -912,7 +922,7 @@ class MainWindow(QMainWindow):
 
     # ================================================================ close
     def _unsaved(self) -> bool:
-        return self.scene.muscle is not None and not self.undo_stack.isClean()
+        return self.session.modified
 
     def closeEvent(self, event):  # noqa: N802 (Qt API)
         if self._closing:
@@ -932,7 +942,7 @@ class MainWindow(QMainWindow):
         self._autosave_timer.stop()
         self._problem_timer.stop()
         self.runner.shutdown()
+        self.jobs.wait()
         self.viewer.close()
-        if self.autosave_base is not None:
-            projects.discard_autosave(self.autosave_base)
+        self.session.close()
         super().closeEvent(event)

@@ -410,9 +410,9 @@ class Viewer(QObject):
     def _on_changed(self, item, what: str) -> None:
         if item not in self.scene:
             return
-        if what == "style":
+        if what in ("style", "stale"):
             self._restyle(item)
-        elif what in ("points", "preview", "area"):
+        elif what in ("points", "preview", "area", "point_attributes"):
             self._build(item)
         self.render()
 
@@ -425,6 +425,8 @@ class Viewer(QObject):
         if isinstance(item, ResultItem):
             for actor in self.actors.get(item.uid, {}).values():
                 actor.SetVisibility(bool(item.visible))
+                if hasattr(actor, "GetProperty"):  # out-of-date fibres are drawn faded (gui-logic)
+                    actor.GetProperty().SetOpacity(0.25 if item.stale else 1.0)
             return
         for name, actor in self.actors.get(item.uid, {}).items():
             actor.SetVisibility(bool(item.visible))
@@ -460,8 +462,10 @@ class Viewer(QObject):
         size = self.scene_size()
         self._add(item, "line", _polyline(pts), color=item.colour, line_width=8 if self._editing(item) else 4,
                   render_lines_as_tubes=True, pickable=False, opacity=item.opacity)
-        self._add(item, "points", pv.PolyData(pts), color=item.colour, point_size=self._point_size(),
-                  render_points_as_spheres=True, pickable=False, opacity=item.opacity)
+        if item.point_visible.any():  # points hidden in the point table get no handle
+            self._add(item, "points", pv.PolyData(pts[item.point_visible]), color=item.colour,
+                      point_size=self._point_size(), render_points_as_spheres=True, pickable=False,
+                      opacity=item.opacity)
         # The start is marked white so that the direction reads at a glance,
         # and cones on each segment point from START to END.
         self._add(item, "start", pv.PolyData(pts[:1]), color="white", point_size=self._point_size() + 5,
@@ -491,8 +495,9 @@ class Viewer(QObject):
                       line_width=8 if self._editing(item) else 4, render_lines_as_tubes=True, pickable=False)
             # Rings read from files can have dozens of points; smaller handles keep the area visible.
             size = self._point_size() if len(pts) <= 16 else self._point_size() - 4
-            self._add(item, "points", pv.PolyData(pts), color=item.colour, point_size=size,
-                      render_points_as_spheres=True, pickable=False)
+            if item.point_visible.any():  # points hidden in the point table get no handle
+                self._add(item, "points", pv.PolyData(pts[item.point_visible]), color=item.colour,
+                          point_size=size, render_points_as_spheres=True, pickable=False)
         if item.area is not None and item.area.n_points:
             # Lifted a hair towards the viewer in depth so it does not z-fight with the bone.
             self._add(item, "area", item.area, color=item.colour, opacity=0.85 * item.opacity, pickable=False,
@@ -642,9 +647,7 @@ class Viewer(QObject):
             if len(a):
                 self._add(item, "splits", _segments(a, b), color="#ff3030", line_width=6,
                           render_lines_as_tubes=True, pickable=False)
-        if not item.visible:
-            for actor in self.actors.get(item.uid, {}).values():
-                actor.SetVisibility(False)
+        self._restyle(item)
 
     def split_segments(self, dec) -> tuple[np.ndarray, np.ndarray]:
         """End points of each detected split on its fibre slice (the engine's split edges)."""

@@ -96,20 +96,51 @@ def test_save_project_round_trip(window, box_case, tmp_path):
     assert p.surface_subdivision == 7 and p.pennation_threshold == pytest.approx(math.radians(70))
 
 
-def test_autosave_is_offered_after_a_crash(window, box_case, tmp_path):
-    assert window.open_case_folder(box_case)
-    window.resample_guides(9)
-    folder = window.autosave()
-    assert folder is not None and (folder / "project.json").exists()
-    # Pretend the process that wrote it died.
-    data = json.loads((folder / "project.json").read_text())
-    data["autosave"]["pid"] = 2 ** 22 + 12345
-    (folder / "project.json").write_text(json.dumps(data))
-    window.scene.clear()
-    assert window.offer_recovery(ask=False)
-    assert all(len(g.points) == 9 for g in window.scene.guides)
-    window.close()
-    assert not folder.exists(), "a clean exit removes the autosave"
+def _crash(window):
+    """What a killed process leaves: its autosave folder, with a lock nobody holds any more."""
+    import os
+
+    saver = window.session.autosaver
+    os.close(saver._lock_fd)
+    saver._lock_fd = None
+    window.session.autosaver = None  # so that closing this window cannot tidy up after the "crash"
+
+
+def test_autosave_is_per_instance_and_only_a_dead_ones_is_offered(qtbot, box_case, tmp_path):
+    from PySide6.QtCore import QSettings
+
+    from musclegui.widgets.main_window import MainWindow
+
+    base = tmp_path / "appdata"
+    windows = []
+    for name in ("a", "b"):
+        w = MainWindow(settings=QSettings(str(tmp_path / f"{name}.ini"), QSettings.IniFormat), autosave_base=base)
+        w.confirm_close = False
+        qtbot.addWidget(w)
+        windows.append(w)
+    a, b = windows
+    assert a.open_case_folder(box_case) and b.open_case_folder(box_case)
+    a.resample_guides(9)
+    b.resample_guides(7)
+    fa, fb = a.autosave(), b.autosave()
+    qtbot.waitUntil(lambda: a.jobs.pending == 0 and b.jobs.pending == 0, timeout=30000)
+    assert fa != fb and (fa / "project.json").exists() and (fb / "project.json").exists()
+    # Both are running: neither is offered the other's work.
+    assert not a.offer_recovery(ask=False) and not b.offer_recovery(ask=False)
+    # The first to close deletes only its own folder.
+    b.close()
+    assert not fb.exists() and fa.exists()
+
+    _crash(a)
+    c = MainWindow(settings=QSettings(str(tmp_path / "c.ini"), QSettings.IniFormat), autosave_base=base)
+    c.confirm_close = False
+    qtbot.addWidget(c)
+    assert c.offer_recovery(ask=False)
+    assert all(len(g.points) == 9 for g in c.scene.guides)
+    assert c.isWindowModified() or c.session.modified, "recovered work is unsaved until saved"
+    c.close()
+    assert not fa.exists(), "the recovered autosave goes once the work is safe again"
+    a.close()
 
 
 def test_guide_list_reorder_reverse_resample_with_undo(window, box_case):

@@ -122,7 +122,7 @@ def test_insert_delete_undo_redo(window, driver, box_case):
     assert np.allclose(guide.points, inserted[[1, 3]])
 
 
-def test_outline_on_a_bone_shows_its_area(window, driver, box_case):
+def test_outline_on_a_bone_shows_its_area(window, driver, box_case, qtbot):
     _top_view(window, box_case)
     bone = window.scene.bones[0]
     bone_mesh = bone.mesh
@@ -137,7 +137,9 @@ def test_outline_on_a_bone_shows_its_area(window, driver, box_case):
     assert outline.area is None and not outline.closed
     driver.click(ring[0])   # clicking the first point closes the ring
     assert outline.closed
-    assert outline.area is not None and outline.area.n_cells > 0, outline.reason
+    # The cut runs on a worker thread; the area arrives shortly after.
+    qtbot.waitUntil(lambda: outline.area is not None, timeout=10000)
+    assert outline.area.n_cells > 0, outline.reason
     # The patch spans the ring: about 4.5 x 12 on the bone's top face.
     area = outline.area.compute_cell_sizes(length=False, volume=False)["Area"].sum()
     assert 35 < area < 75, area
@@ -146,15 +148,19 @@ def test_outline_on_a_bone_shows_its_area(window, driver, box_case):
 
     # Moving a point re-cuts the area right away.
     start = driver.qt_pos(outline.points[1])
+    first = outline.area
     driver.drag(start, driver.qt_pos([-0.5, 3, 15]))
+    qtbot.waitUntil(lambda: outline.area is not first and window.jobs.pending == 0, timeout=10000)
     area2 = outline.area.compute_cell_sizes(length=False, volume=False)["Area"].sum()
     assert area2 != area
+    second = outline.area
     window.undo_stack.undo()
+    qtbot.waitUntil(lambda: outline.area is not second and window.jobs.pending == 0, timeout=10000)
     area3 = outline.area.compute_cell_sizes(length=False, volume=False)["Area"].sum()
     assert abs(area3 - area) < 1e-9
 
 
-def test_outline_that_cannot_be_cut_says_why_and_shows_the_fallback(window, driver, box_case, tmp_path):
+def test_outline_that_cannot_be_cut_says_why_and_shows_the_fallback(window, driver, box_case, tmp_path, qtbot):
     import pyvista as pv
 
     from musclegui.core.io import write_polydata
@@ -178,6 +184,7 @@ def test_outline_that_cannot_be_cut_says_why_and_shows_the_fallback(window, driv
     for p in ([-7, 5, 15], [-1, 5, 15], [-1, 15, 15], [-7, 15, 15]):
         driver.click(p)
     driver.key(Qt.Key_Return)
+    qtbot.waitUntil(lambda: outline.area is not None, timeout=10000)  # the cut runs on a worker
     assert outline.closed and outline.fallback
     assert "hole" in outline.reason
     assert outline.area is not None and outline.area.n_cells > 0

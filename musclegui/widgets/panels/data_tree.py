@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QBrush, QColor, QIcon, QPixmap
-from PySide6.QtWidgets import (QColorDialog, QDoubleSpinBox, QHeaderView, QInputDialog, QMenu, QTreeWidget,
+from PySide6.QtWidgets import (QColorDialog, QDoubleSpinBox, QHeaderView, QInputDialog, QMenu, QMessageBox,
+                               QTreeWidget,
                                QTreeWidgetItem)
 
 from musclegui.core.model import Side
@@ -14,6 +15,7 @@ from ..scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, Scene
 GROUP_TITLES = [(MUSCLE, "Muscle"), (BONE, "Bones"), (GUIDE, "Guide fibres"), (OUTLINE, "Attachment areas"),
                 (RESULT, "Results")]
 UID_ROLE = Qt.UserRole + 1
+KIND_ROLE = Qt.UserRole + 2
 
 
 def _swatch(colour) -> QIcon:
@@ -29,7 +31,9 @@ class DataTree(QTreeWidget):
     -------
     renameRequested(object, str), deleteRequested(object), focusRequested(object),
     editPointsRequested(object), newOutlineRequested(object, object)  (bone item, Side),
-    selectionChangedTo(object)
+    selectionChangedTo(object),
+    folderActionRequested(str, str)
+        A folder's menu: (kind, ``"show"`` / ``"hide"`` / ``"delete"``) for every item in it.
     """
 
     renameRequested = Signal(object, str)
@@ -38,6 +42,7 @@ class DataTree(QTreeWidget):
     editPointsRequested = Signal(object)
     newOutlineRequested = Signal(object, object)
     selectionChangedTo = Signal(object)
+    folderActionRequested = Signal(str, str)
 
     def __init__(self, scene: Scene, parent=None):
         super().__init__(parent)
@@ -62,6 +67,8 @@ class DataTree(QTreeWidget):
             font.setBold(True)
             g.setFont(0, font)
             g.setExpanded(True)
+            g.setData(0, KIND_ROLE, kind)
+            g.setToolTip(0, "Right-click to show, hide or delete everything in this folder.")
             self.groups[kind] = g
         self.rows: dict[int, QTreeWidgetItem] = {}
         self._updating = False
@@ -165,8 +172,32 @@ class DataTree(QTreeWidget):
         if c.isValid():
             self.scene.set_style(item, colour=(c.redF(), c.greenF(), c.blueF()))
 
+    def folder_menu(self, kind: str) -> QMenu:
+        """The menu of a folder row: show all, hide all, delete all (each one undoable step)."""
+        menu = QMenu(self)
+        items = self.scene.of_kind(kind)
+        title = dict(GROUP_TITLES)[kind].lower()
+        for text, action in ((f"Show all {title}", "show"), (f"Hide all {title}", "hide"),
+                             (f"Delete all {title}…" if kind != RESULT else f"Delete all {title}", "delete")):
+            a = menu.addAction(text, lambda act=action: self._folder_action(kind, act))
+            a.setEnabled(bool(items))
+            a.setData(action)
+        return menu
+
+    def _folder_action(self, kind: str, action: str) -> None:
+        if action == "delete" and kind != RESULT:
+            n = len(self.scene.of_kind(kind))
+            title = dict(GROUP_TITLES)[kind].lower()
+            if QMessageBox.question(self, "Delete all", f"Delete all {n} {title}? (Ctrl+Z brings them back.)") \
+                    != QMessageBox.Yes:
+                return
+        self.folderActionRequested.emit(kind, action)
+
     def _menu(self, pos):
         row = self.itemAt(pos)
+        if row is not None and row.data(0, KIND_ROLE) is not None:
+            self.folder_menu(row.data(0, KIND_ROLE)).exec(self.viewport().mapToGlobal(pos))
+            return
         item = self.scene_item(row)
         if item is None:
             return

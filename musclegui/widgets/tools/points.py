@@ -59,11 +59,12 @@ class PointTool:
 
     def __init__(self, scene, undo_stack, pick: Callable, project: Callable, ring: bool = False,
                  on_finished: Callable | None = None, click_tolerance: float = 4.0,
-                 handle_radius: float = 10.0):
+                 handle_radius: float = 10.0, on_miss: Callable | None = None):
         self.scene, self.undo_stack = scene, undo_stack
         self.pick, self.project = pick, project
         self.ring = ring
         self.on_finished = on_finished
+        self.on_miss = on_miss  # on_miss(tool, x, y): a click placed nothing; the owner says why
         self.click_tolerance, self.handle_radius = click_tolerance, handle_radius
         self.item = None
         self.placing = False
@@ -110,6 +111,8 @@ class PointTool:
             return False
         if button == LEFT:
             i = self.handle_at(x, y)
+            if i is not None and self.item.is_locked(i):
+                return True  # a locked point neither moves nor takes a new point on top of it
             if i is not None and not ctrl:
                 self._drag = (i, self.item.points.copy())
                 self._dragged = False
@@ -119,7 +122,7 @@ class PointTool:
             return False
         if button == RIGHT:
             i = self.handle_at(x, y)
-            if i is not None:
+            if i is not None and not self.item.is_locked(i):
                 self.delete(i)
                 return True
         return False
@@ -172,7 +175,8 @@ class PointTool:
         if name == "escape" and self.placing:
             self.finish()
             return True
-        if name == "delete" and self.selected is not None and self.selected < len(self.item.points):
+        if name == "delete" and self.selected is not None and self.selected < len(self.item.points) \
+                and not self.item.is_locked(self.selected):
             self.delete(self.selected)
             return True
         return False
@@ -182,6 +186,8 @@ class PointTool:
         """A left click without camera motion: insert (Ctrl) or append a point."""
         p = self.pick(x, y)
         if p is None:
+            if self.on_miss is not None and (self.placing or ctrl):
+                self.on_miss(self, x, y)
             return False
         pts = self.item.points
         if ctrl and len(pts) >= 2:

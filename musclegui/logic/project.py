@@ -1,0 +1,300 @@
+"""Projects: a case folder plus ``project.json`` (parameters, names, colours) and the last result (no Qt).
+
+A project folder is a plain case folder (so ``musclegui-decompose`` runs on
+it) with one extra file and a ``results/`` folder (the fibres as
+``fibres.vtp`` with their cell data, and the run's ``report.json``).
+Opening a folder without ``project.json`` (e.g. one the thesis's program
+used) simply gives default names and colours.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import dataclasses
+
+import numpy as np
+
+from musclegui.core.parameters import Parameters
+
+from .scene import Scene
+
+PROJECT_FILE = "project.json"
+RESULTS_DIR = "results"
+FIBRES_FILE = "fibres.vtp"
+REPORT_FILE = "report.json"
+FORMAT = "musclegui-project"
+VERSION = 1
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where the system allows.
+
+    ``os.umask`` can only be read by setting it, which is process-wide: an
+    autosave thread must not open a window in which other threads create
+    world-writable files, so Linux's /proc is asked first.
+    """
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Write text to a temporary file beside ``path``, then rename it over ``path``.
+
+    The file gets the mode any new file would get (mkstemp's is owner-only),
+    like the meshes written beside it.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
+    os.chmod(tmp, 0o666 & ~_umask())
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def _points_entry(item) -> dict:
+    """Per-point labels and flags, only when some differ from the defaults (keeps the file short)."""
+    entry = {}
+    if any(item.point_labels):
+        entry["point_labels"] = list(item.point_labels)
+    if item.point_locked.any():
+        entry["point_locked"] = [int(i) for i in np.flatnonzero(item.point_locked)]
+    if not item.point_visible.all():
+        entry["point_hidden"] = [int(i) for i in np.flatnonzero(~item.point_visible)]
+    return entry
+
+
+def project_dict(scene: Scene, params: Parameters, extra: dict | None = None) -> dict:
+    """What ``project.json`` holds: parameters and each item's name and style, in case-file order."""
+    muscle = scene.muscle
+    areas = []
+    for o in scene.outlines:
+        if not (o.closed and len(o.points) >= 3) and o.area is None:
+            continue  # not written to the case folder either (see Scene.to_case)
+        entry = o.style()
+        entry.update({"side": o.side.value, "bone": o.bone.name if o.bone is not None else None})
+        entry.update(_points_entry(o))
+        areas.append(entry)
+    data = {
+        "format": FORMAT,
+        "version": VERSION,
+        "saved": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "parameters": params.to_dict(),
+        "muscle": muscle.style() if muscle is not None else None,
+        "bones": [b.style() for b in scene.bones],
+        "guides": [dict(g.style(), **_points_entry(g)) for g in scene.guides if len(g.points)],
+        "areas": areas,
+    }
+    if extra:
+        data.update(extra)
+    return data
+
+
+@dataclasses.dataclass(frozen=True)
+class ProjectSnapshot:
+    """Everything a save writes, copied on the GUI thread so that a worker can write it.
+
+    Attributes
+    ----------
+    case : MuscleCase
+        Copies of the scene's meshes and points (:meth:`Scene.to_case`).
+    data : dict
+        The content of ``project.json``.
+    result : Decomposition or None
+        The last result (never changed once made, so shared, not copied).
+    """
+
+    case: object
+    data: dict
+    result: object = None
+
+
+def snapshot(scene: Scene, params: Parameters, extra: dict | None = None) -> ProjectSnapshot:
+    """Take what a save needs from the scene (call on the thread that owns the scene)."""
+    data = project_dict(scene, params, extra)
+    res = scene.result
+    dec = res.decomposition if res is not None else None
+    if dec is not None:
+        data["result"] = {"fibres": f"{RESULTS_DIR}/{FIBRES_FILE}", "report": f"{RESULTS_DIR}/{REPORT_FILE}",
+                          "stale": bool(res.stale), "n_fibres": int(dec.n_fibres)}
+    return ProjectSnapshot(scene.to_case(), data, dec)
+
+
+def write_snapshot(snap: ProjectSnapshot, folder: str | Path) -> list[Path]:
+    """Write a snapshot as a project folder (safe on a worker thread); returns the files written."""
+    from musclegui.core.io import save_case, write_fibres, write_report_json
+
+    folder = Path(folder)
+    written = list(save_case(snap.case, folder, overwrite=True))
+    results = folder / RESULTS_DIR
+    if snap.result is not None:
+        written.append(write_fibres(snap.result, results / FIBRES_FILE))
+        written.append(write_report_json(results / REPORT_FILE, snap.result, snap.case))
+    else:
+        for name in (FIBRES_FILE, REPORT_FILE):
+            # A result saved earlier no longer belongs to this project.
+            (results / name).unlink(missing_ok=True)
+    written.append(write_text_atomic(folder / PROJECT_FILE, json.dumps(snap.data, indent=2)))
+    return written
+
+
+def save_project(scene: Scene, params: Parameters, folder: str | Path, extra: dict | None = None) -> list[Path]:
+    """Write the scene as a case folder plus ``project.json`` and the result; returns the files written."""
+    return write_snapshot(snapshot(scene, params, extra), folder)
+
+
+def load_result(folder: str | Path, data: dict, params: Parameters, space: str | None = None):
+    """The result saved with a project, as a Decomposition, or None when none was saved.
+
+    Only what ``fibres.vtp`` holds comes back (the fibres and their per-fibre
+    values); the intermediate products (top grid, attachment points) are
+    not saved, so their overlays stay empty until the next run.
+
+    Raises
+    ------
+    musclegui.core.errors.InputError
+        If the project names a result file that cannot be read.
+    """
+    from musclegui.core.errors import InputError
+    from musclegui.core.model import Decomposition
+
+    entry = data.get("result")
+    if not isinstance(entry, dict) or not entry.get("fibres"):
+        return None, False
+    path = Path(folder) / str(entry["fibres"])
+    try:
+        import pyvista as pv
+
+        poly = pv.read(path)
+    except Exception as exc:  # noqa: BLE001 - VTK/pyvista raise many kinds
+        raise InputError(f"cannot read the saved fibres ({exc})", path) from None
+    need = ("layer", "depth", "group", "column", "start_area", "end_area", "start_angle", "end_angle")
+    missing = [k for k in need if k not in poly.cell_data]
+    if missing or poly.n_cells == 0:
+        raise InputError("the saved fibres lack " + (", ".join(missing) if missing else "lines"), path)
+    fibres = _polylines(poly)
+    cd = {k: np.asarray(poly.cell_data[k]) for k in need}
+    start_angle, end_angle = np.radians(cd["start_angle"]), np.radians(cd["end_angle"])
+    known = dict(
+        fibres=fibres, layer=cd["layer"].astype(int), depth=cd["depth"].astype(float),
+        group=cd["group"].astype(int), column=cd["column"].astype(int),
+        start_area=cd["start_area"].astype(int), end_area=cd["end_area"].astype(int),
+        start_angle=start_angle, end_angle=end_angle,
+        start_exceeds=start_angle > params.pennation_threshold, end_exceeds=end_angle > params.pennation_threshold,
+        top_grid=np.empty((0, 0, 3)), slice_normals=np.empty((0, 3)), thickness=np.empty((0, 0)),
+        splits=[], attachment_points=[], area_meshes=[], shortening_rounds=0, normals_flipped=False,
+        timings={}, notices=[], params=params, space=space)
+    kwargs = {}
+    for f in dataclasses.fields(Decomposition):
+        if f.name in known:
+            kwargs[f.name] = known[f.name]
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            kwargs[f.name] = None  # a field added after this reader was written: not saved
+    return Decomposition(**kwargs), bool(entry.get("stale", False))
+
+
+def _polylines(poly) -> list[np.ndarray]:
+    """The points of each line cell, in cell order (vectorised over the connectivity array)."""
+    lines = np.asarray(poly.lines)
+    pts = np.asarray(poly.points, float)
+    out, i = [], 0
+    # One slice per fibre (not per point): a few thousand at most.
+    while i < len(lines):
+        n = int(lines[i])
+        out.append(pts[lines[i + 1:i + 1 + n]])
+        i += n + 1
+    return out
+
+
+def read_project_file(folder: str | Path) -> dict | None:
+    """The parsed ``project.json`` of a folder, or None when there is none.
+
+    Raises
+    ------
+    musclegui.core.errors.InputError
+        If the file exists but cannot be understood.
+    """
+    from musclegui.core.errors import InputError
+
+    path = Path(folder) / PROJECT_FILE
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read the project file ({exc})", path) from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise InputError("not a musclegui project file", path)
+    return data
+
+
+def apply_project(scene: Scene, data: dict) -> Parameters:
+    """Apply names and styles of ``project.json`` to a freshly loaded scene; returns its parameters."""
+
+    def style(item, entry):
+        if not isinstance(entry, dict):
+            return
+        if entry.get("name"):
+            scene.rename(item, str(entry["name"]))
+        scene.set_style(item, colour=entry.get("colour"), opacity=entry.get("opacity"),
+                        visible=entry.get("visible"))
+
+    if scene.muscle is not None:
+        style(scene.muscle, data.get("muscle"))
+    for item, entry in zip(scene.bones, data.get("bones") or []):
+        style(item, entry)
+    for item, entry in zip(scene.guides, data.get("guides") or []):
+        style(item, entry)
+        _apply_points(scene, item, entry)
+    # Areas are listed START first then END in the case files; match them by side and order.
+    by_side: dict[str, list] = {}
+    for entry in data.get("areas") or []:
+        by_side.setdefault(entry.get("side"), []).append(entry)
+    counters: dict[str, int] = {}
+    for item in scene.outlines:
+        side = item.side.value
+        k = counters.get(side, 0)
+        counters[side] = k + 1
+        entries = by_side.get(side, [])
+        if k < len(entries):
+            style(item, entries[k])
+            _apply_points(scene, item, entries[k])
+    try:
+        return Parameters.from_dict(data.get("parameters") or {})
+    except (TypeError, ValueError):
+        return Parameters()
+
+
+
+
+def _apply_points(scene: Scene, item, entry) -> None:
+    if not isinstance(entry, dict):
+        return
+    n = len(item.points)
+    labels = entry.get("point_labels")
+    labels = [str(v) for v in labels][:n] + [""] * max(0, n - len(labels)) if isinstance(labels, list) else None
+    locked = np.zeros(n, bool)
+    visible = np.ones(n, bool)
+    for key, arr, value in (("point_locked", locked, True), ("point_hidden", visible, False)):
+        idx = [i for i in entry.get(key) or [] if isinstance(i, int) and 0 <= i < n]
+        arr[idx] = value
+    scene.set_point_attributes(item, labels=labels, locked=locked, visible=visible)

@@ -1,0 +1,124 @@
+"""The control-point table: one row per point of the selected guide or outline, as in Slicer's Markups.
+
+Label, x, y and z are editable; Locked stops the point from being dragged or
+deleted in the view; Visible hides its handle. Every change is one undoable
+command on the logic layer's undo stack.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtWidgets import QHeaderView, QLabel, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
+
+from musclegui.logic.commands import SetPointAttributes, SetPoints
+
+COLUMNS = ["Label", "X", "Y", "Z", "Locked", "Visible"]
+LABEL, X, Y, Z, LOCKED, VISIBLE = range(6)
+
+
+class PointTable(QWidget):
+    """Shows and edits the points of one item (:meth:`show_item`)."""
+
+    def __init__(self, scene, undo_stack, parent=None):
+        super().__init__(parent)
+        self.scene, self.undo_stack = scene, undo_stack
+        self.item = None
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(2, 2, 2, 2)
+        self.title = QLabel("Select a guide fibre or an outline to list its points.")
+        self.title.setWordWrap(True)
+        layout.addWidget(self.title)
+        self.table = QTableWidget(0, len(COLUMNS))
+        self.table.setHorizontalHeaderLabels(COLUMNS)
+        self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
+        self.table.horizontalHeader().setSectionResizeMode(LABEL, QHeaderView.Stretch)
+        self.table.verticalHeader().setDefaultSectionSize(20)
+        layout.addWidget(self.table)
+        self._filling = False
+        self._editing = False
+        self.table.itemChanged.connect(self._edited)
+        scene.itemChanged.connect(self._scene_changed)
+
+    def show_item(self, item) -> None:
+        """List ``item``'s points (None empties the table)."""
+        self.item = item if item is not None and hasattr(item, "point_labels") else None
+        self.refresh()
+
+    def _scene_changed(self, item, what):
+        if item is self.item and what in ("points", "preview", "point_attributes", "name"):
+            if self._editing:
+                # The edited cell is still in use by its itemChanged signal: rebuild the rows after it.
+                QTimer.singleShot(0, self.refresh)
+            else:
+                self.refresh()
+
+    def refresh(self) -> None:
+        item = self.item
+        self._filling = True
+        try:
+            if item is None or item not in self.scene:
+                self.item = None
+                self.title.setText("Select a guide fibre or an outline to list its points.")
+                self.table.setRowCount(0)
+                return
+            n = len(item.points)
+            self.title.setText(f"{item.name}: {n} point{'s' if n != 1 else ''}")
+            self.table.setRowCount(n)
+            self.table.setVerticalHeaderLabels([str(i) for i in range(n)])
+            for i in range(n):
+                cells = [QTableWidgetItem(item.point_labels[i])]
+                cells += [QTableWidgetItem(f"{v:.4g}") for v in item.points[i]]
+                for flag, on in ((LOCKED, item.point_locked[i]), (VISIBLE, item.point_visible[i])):
+                    c = QTableWidgetItem()
+                    c.setFlags(Qt.ItemIsEnabled | Qt.ItemIsUserCheckable | Qt.ItemIsSelectable)
+                    c.setCheckState(Qt.Checked if on else Qt.Unchecked)
+                    cells.append(c)
+                for col, c in enumerate(cells):
+                    if col in (X, Y, Z) and item.point_locked[i]:
+                        c.setFlags(c.flags() & ~Qt.ItemIsEditable)
+                        c.setToolTip("Locked: untick Locked to edit")
+                    self.table.setItem(i, col, c)
+        finally:
+            self._filling = False
+
+    def _edited(self, cell: QTableWidgetItem) -> None:
+        if self._filling or self.item is None:
+            return
+        self._editing = True
+        try:
+            self._apply_edit(cell)
+        finally:
+            self._editing = False
+
+    def _apply_edit(self, cell: QTableWidgetItem) -> None:
+        item, i, col = self.item, cell.row(), cell.column()
+        if not (0 <= i < len(item.points)):
+            return
+        if col in (X, Y, Z):
+            try:
+                value = float(cell.text().replace(",", "."))
+                if not np.isfinite(value):
+                    raise ValueError
+            except ValueError:
+                self.title.setText(f"{item.name}, point {i}: {cell.text()!r} is not a number; "
+                                   "the point is unchanged.")
+                QTimer.singleShot(0, self.refresh)
+                return
+            pts = item.points.copy()
+            pts[i, col - X] = value
+            self.undo_stack.push(SetPoints(self.scene, item, pts, f"Set {'xyz'[col - X]} of point {i} of {item.name}"))
+        elif col == LABEL:
+            labels = list(item.point_labels)
+            labels[i] = cell.text()
+            self.undo_stack.push(SetPointAttributes(self.scene, item, f"Label point {i} of {item.name}",
+                                                    labels=labels))
+        elif col in (LOCKED, VISIBLE):
+            on = cell.checkState() == Qt.Checked
+            flags = (item.point_locked if col == LOCKED else item.point_visible).copy()
+            if flags[i] == on:
+                return
+            flags[i] = on
+            word = ("Lock" if on else "Unlock") if col == LOCKED else ("Show" if on else "Hide")
+            kw = {"locked": flags} if col == LOCKED else {"visible": flags}
+            self.undo_stack.push(SetPointAttributes(self.scene, item, f"{word} point {i} of {item.name}", **kw))
