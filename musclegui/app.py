@@ -56,6 +56,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # Before Qt is imported: a missing xcb library makes Qt abort the process with no word of why.
+    from .gui_check import message, missing_packages, no_display
+
+    missing = missing_packages()
+    if missing:
+        print(f"musclegui: {message(missing)}", file=sys.stderr)
+        return 2
+    if no_display():
+        print("musclegui: the musclegui window cannot start: there is no display (DISPLAY is not set); "
+              "run it in a desktop session, or under xvfb-run for --screenshot", file=sys.stderr)
+        return 2
     from PySide6.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication(sys.argv[:1])

@@ -141,14 +141,17 @@ def snapshot(scene: Scene, params: Parameters, extra: dict | None = None) -> Pro
 
 def write_snapshot(snap: ProjectSnapshot, folder: str | Path) -> list[Path]:
     """Write a snapshot as a project folder (safe on a worker thread); returns the files written."""
-    from musclegui.core.io import save_case, write_fibres, write_report_json
+    from musclegui.core.io import report_dict, save_case, write_fibres
 
     folder = Path(folder)
     written = list(save_case(snap.case, folder, overwrite=True))
     results = folder / RESULTS_DIR
     if snap.result is not None:
         written.append(write_fibres(snap.result, results / FIBRES_FILE))
-        written.append(write_report_json(results / REPORT_FILE, snap.result, snap.case))
+        # report_dict + our atomic writer (not write_report_json) so the report gets the same mode
+        # as the other files (io's writer leaves mkstemp's 0600).
+        written.append(write_text_atomic(results / REPORT_FILE,
+                                         json.dumps(report_dict(snap.result, snap.case), indent=2) + "\n"))
     else:
         for name in (FIBRES_FILE, REPORT_FILE):
             # A result saved earlier no longer belongs to this project.

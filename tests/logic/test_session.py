@@ -1,0 +1,235 @@
+"""The application logic driven without a window: open, edit, cut, save, reload, export, autosave, live policy."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+
+import numpy as np
+import pytest
+import pyvista as pv
+
+from musclegui.core.errors import InputError
+from musclegui.core.model import Side
+from musclegui.logic import GUIDE, OUTLINE, bundled_resources
+from musclegui.logic.commands import SetPoints
+
+
+def _fake_result(session):
+    """A real decomposition of the open case (the engine, no shortcut)."""
+    from musclegui.core.pipeline import decompose
+
+    case, params = session.make_input()
+    return decompose(case, params)
+
+
+def test_open_edit_and_modified_tracking(session, box_case):
+    changes = []
+    session.modifiedChanged.connect(changes.append)
+    session.open_case(box_case)
+    assert len(session.scene.guides) == 4 and not session.modified
+    g = session.scene.guides[0]
+    session.undo.push(SetPoints(session.scene, g, g.points[::-1], "reverse"))
+    assert session.modified and changes == [True]
+    session.undo.undo()
+    assert not session.modified and changes == [True, False]
+    # A parameter change alone is an unsaved change (quitting must ask).
+    session.set_params(session.params.replace(surface_subdivision=7)
+                       if hasattr(session.params, "replace") else _with(session.params, surface_subdivision=7))
+    assert session.modified
+
+
+def _with(params, **kw):
+    import dataclasses
+    return dataclasses.replace(params, **kw)
+
+
+def test_save_into_a_new_folder_writes_0644_and_reloads_the_result(session, box_case, tmp_path):
+    session.open_case(box_case)
+    session.set_params(_with(session.params, surface_subdivision=3, volume_subdivision=3))
+    dec = _fake_result(session)
+    session.set_result(dec)
+    out = tmp_path / "not" / "yet" / "there"
+    written = session.save_project(out)
+    assert out.is_dir() and not session.modified
+    mask = os.umask(0o022)
+    os.umask(mask)
+    expected = 0o666 & ~mask
+    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in written}
+    assert modes["project.json"] == expected, modes
+    assert len(set(modes.values())) == 1, f"every file gets the same mode: {modes}"
+
+    from musclegui.logic import Session
+
+    other = Session()
+    other.open_case(out)
+    res = other.scene.result
+    assert res is not None and res.from_file and not res.stale
+    back = res.decomposition
+    assert back.n_fibres == dec.n_fibres
+    assert np.array_equal(back.layer, dec.layer) and np.array_equal(back.end_area, dec.end_area)
+    assert np.allclose(np.concatenate(back.fibres), np.concatenate(dec.fibres), atol=1e-5)
+    assert np.allclose(back.start_angle, dec.start_angle, atol=1e-5)
+    assert other.params.surface_subdivision == 3
+
+
+def test_stale_result_is_marked_and_survives_a_save(session, box_case, tmp_path):
+    session.open_case(box_case)
+    session.set_params(_with(session.params, surface_subdivision=3, volume_subdivision=3))
+    session.set_result(_fake_result(session))
+    assert not session.scene.result.stale
+    seen = []
+    session.scene.itemChanged.connect(lambda item, what: seen.append(what))
+    g = session.scene.guides[1]
+    session.undo.push(SetPoints(session.scene, g, g.points + [0, 0.1, 0], "nudge"))
+    assert session.scene.result.stale and "stale" in seen
+    session.save_project(tmp_path / "p")
+    data = json.loads((tmp_path / "p" / "project.json").read_text())
+    assert data["result"]["stale"] is True
+    from musclegui.logic import Session
+
+    other = Session()
+    other.open_case(tmp_path / "p")
+    assert other.scene.result.stale
+    # A fresh result is current again.
+    session.set_result(_fake_result(session))
+    assert not session.scene.result.stale
+
+
+def test_live_mode_requests_runs_instead_of_going_stale(session, box_case):
+    session.open_case(box_case)
+    session.set_result(_fake_result(session))
+    asked = []
+    session.runRequested.connect(asked.append)
+    session.set_live(True)
+    g = session.scene.guides[0]
+    session.undo.push(SetPoints(session.scene, g, g.points + [0, 0.1, 0], "nudge"))
+    session.set_params(_with(session.params, pennation_threshold=1.0))
+    assert asked == [None, 5, None]  # toggle: debounce; edit: at once; parameter: debounce
+    assert not session.scene.result.stale
+
+
+def test_never_writes_into_the_bundled_resources(session, box_case):
+    session.open_case(box_case)
+    target = bundled_resources() / "samples" / "box_copy"
+    with pytest.raises(InputError, match="bundled resources"):
+        session.save_project(target)
+    assert not target.exists()
+    # Dialogs start in the user's documents when the open case is a bundled sample.
+    session.open_case(bundled_resources() / "samples" / "box")
+    assert session.default_folder("/home/someone/Documents") == __import__("pathlib").Path(
+        "/home/someone/Documents")
+    assert session.default_export_name() == "box_fibres.vtk"
+
+
+def test_empty_items_are_removed_and_ignored_ones_say_so(session, box_case):
+    session.open_case(box_case)
+    n_guides, n_outlines = len(session.scene.guides), len(session.scene.outlines)
+    g = session.new_guide()
+    session.finished_placing(g)  # G then Escape without a click
+    assert len(session.scene.guides) == n_guides and not session.undo.canUndo() and not session.undo.canRedo()
+    assert any("removed" in m for lvl, m in session.messages if lvl == "status")
+
+    bone = session.scene.bones[0]
+    o = session.new_outline(bone, Side.START)
+    session.finished_placing(o)
+    assert len(session.scene.outlines) == n_outlines
+
+    o = session.new_outline(bone, Side.END)
+    session.undo.push(SetPoints(session.scene, o, bone.mesh.points[:2], "two points"))
+    session.finished_placing(o)
+    assert o in session.scene and any("needs 3" in m for _, m in session.messages)
+    session.messages.clear()
+    session.make_input()
+    assert any(o.name in m and "ignores" in m for lvl, m in session.messages if lvl == "warning")
+
+
+def test_recut_job_drops_a_result_made_obsolete_by_a_newer_edit(session, box_case):
+    session.open_case(box_case)
+    jobs = []
+    session.submit = jobs.append  # hold the jobs, as a busy worker would
+    bone = session.scene.bones[0]
+    o = session.new_outline(bone, Side.START)
+    top = bone.mesh.points[np.argsort(-bone.mesh.points[:, 2])[:40]]
+    ring = top[[0, 5, 10, 15]]
+    session.undo.push(SetPoints(session.scene, o, ring, "ring", closed=True))
+    session.undo.push(SetPoints(session.scene, o, ring[:3], "smaller ring", closed=True))
+    assert len(jobs) == 2
+    from musclegui.logic.session import run_job_now
+
+    run_job_now(jobs[0])  # the first (obsolete) cut arrives last of all: ignored
+    assert o.area is None
+    run_job_now(jobs[1])
+    assert o.area is not None or o.reason
+
+
+def test_folder_actions_are_one_undo_step(session, box_case):
+    session.open_case(box_case)
+    guides = list(session.scene.guides)
+    assert session.set_visible_all(GUIDE, False) == len(guides)
+    assert not any(g.visible for g in guides)
+    session.undo.undo()
+    assert all(g.visible for g in guides)
+    assert session.delete_all(OUTLINE) == 2 and not session.scene.outlines
+    session.undo.undo()
+    assert len(session.scene.outlines) == 2
+    session.undo.redo()
+    assert not session.scene.outlines
+
+
+def test_point_attributes_follow_inserts_and_are_saved(session, box_case, tmp_path):
+    session.open_case(box_case)
+    g = session.scene.guides[0]
+    session.scene.set_point_attributes(g, labels=[f"p{i}" for i in range(len(g.points))],
+                                       locked=np.arange(len(g.points)) == 1)
+    new = np.insert(g.points, 1, g.points[0] * 0.5 + g.points[1] * 0.5, axis=0)
+    session.undo.push(SetPoints(session.scene, g, new, "insert"))
+    assert g.point_labels[:3] == ["p0", "", "p1"] and g.point_locked[2] and not g.point_locked[1]
+    session.undo.undo()
+    assert g.point_labels[:2] == ["p0", "p1"] and g.point_locked[1]
+    session.save_project(tmp_path / "p")
+    from musclegui.logic import Session
+
+    other = Session()
+    other.open_case(tmp_path / "p")
+    g2 = other.scene.guides[0]
+    assert g2.point_labels[:2] == ["p0", "p1"] and g2.point_locked[1] and g2.is_locked(1)
+
+
+def test_autosave_per_instance(tmp_path, box_case):
+    from musclegui.logic import Session
+    from musclegui.logic.autosave import Autosaver
+
+    base = tmp_path / "appdata"
+    a, b = Session(base), Session(base)
+    for s in (a, b):
+        s.open_case(box_case)
+        s.set_params(_with(s.params, surface_subdivision=6))
+    fa, fb = a.autosave(), b.autosave()
+    assert fa != fb and (fa / "project.json").exists() and (fb / "project.json").exists()
+    assert a.crashed_autosaves() == [] and b.crashed_autosaves() == []
+    assert a.autosave() is None, "nothing changed since the last autosave"
+    b.close()
+    assert fa.exists() and not fb.exists()
+    # a dies without closing: its lock is released by the system, its folder stays.
+    os.close(a.autosaver._lock_fd)
+    a.autosaver._lock_fd = None
+    c = Session(base)
+    found = c.crashed_autosaves()
+    assert [i["folder"] for i in found] == [fa]
+    c.recover(found[0])
+    assert c.modified and c.params.surface_subdivision == 6
+    c.close()
+    assert not fa.exists()
+    assert isinstance(Autosaver(base).crashed(), list)
+
+
+def test_open_errors_name_the_file(session, tmp_path):
+    with pytest.raises(InputError, match="nowhere"):
+        session.open_path(tmp_path / "nowhere")
+    bad = tmp_path / "broken.vtk"
+    bad.write_bytes(b"garbage")
+    with pytest.raises(Exception, match="broken.vtk"):
+        session.import_mesh(bad, "muscle", options={})
+    assert session.scene.muscle is None
