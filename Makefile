@@ -17,6 +17,8 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# Without the xcb libraries or Xvfb the GUI tests are skipped with one line naming the packages
+# (tests/conftest.py); the core and logic tests still run. CI sets MUSCLEGUI_REQUIRE_GUI=1 (.ci/run).
 test: $(STAMP)
 	$(PY) -m pytest tests
 
@@ -26,6 +28,7 @@ test-core: $(STAMP)
 test-widgets: $(STAMP)
 	$(PY) -m pytest tests/widgets
 
+# musclegui itself names missing system packages before Qt would abort (musclegui/gui_check.py).
 run: $(STAMP)
 	$(VENV)/bin/musclegui $(SAMPLE)
 

@@ -64,23 +64,43 @@ class PointTable(QWidget):
                 return
             n = len(item.points)
             self.title.setText(f"{item.name}: {n} point{'s' if n != 1 else ''}")
-            self.table.setRowCount(n)
-            self.table.setVerticalHeaderLabels([str(i) for i in range(n)])
+            if self.table.rowCount() != n:
+                self.table.setRowCount(n)
+                self.table.setVerticalHeaderLabels([str(i) for i in range(n)])
             for i in range(n):
-                cells = [QTableWidgetItem(item.point_labels[i])]
-                cells += [QTableWidgetItem(f"{v:.4g}") for v in item.points[i]]
-                for flag, on in ((LOCKED, item.point_locked[i]), (VISIBLE, item.point_visible[i])):
-                    c = QTableWidgetItem()
-                    c.setFlags(Qt.ItemIsEnabled | Qt.ItemIsUserCheckable | Qt.ItemIsSelectable)
-                    c.setCheckState(Qt.Checked if on else Qt.Unchecked)
-                    cells.append(c)
-                for col, c in enumerate(cells):
-                    if col in (X, Y, Z) and item.point_locked[i]:
-                        c.setFlags(c.flags() & ~Qt.ItemIsEditable)
-                        c.setToolTip("Locked: untick Locked to edit")
-                    self.table.setItem(i, col, c)
+                texts = [item.point_labels[i]] + [f"{v:.4g}" for v in item.points[i]]
+                for col, text in enumerate(texts):
+                    # Cells are updated in place: replacing one would close an editor open on it.
+                    cell = self._cell(i, col)
+                    if cell.text() != text:
+                        cell.setText(text)
+                    editable = col == LABEL or not item.point_locked[i]
+                    flags = Qt.ItemIsEnabled | Qt.ItemIsSelectable
+                    self._set_flags(cell, flags | Qt.ItemIsEditable if editable else flags)
+                    tip = "" if editable else "Locked: untick Locked to edit"
+                    if cell.toolTip() != tip:
+                        cell.setToolTip(tip)
+                for col, on in ((LOCKED, item.point_locked[i]), (VISIBLE, item.point_visible[i])):
+                    cell = self._cell(i, col)
+                    self._set_flags(cell, Qt.ItemIsEnabled | Qt.ItemIsUserCheckable | Qt.ItemIsSelectable)
+                    state = Qt.Checked if on else Qt.Unchecked
+                    if cell.checkState() != state:
+                        cell.setCheckState(state)
         finally:
             self._filling = False
+
+    @staticmethod
+    def _set_flags(cell: QTableWidgetItem, flags) -> None:
+        # Only when they change: any change of a cell closes an editor open on it.
+        if cell.flags() != flags:
+            cell.setFlags(flags)
+
+    def _cell(self, row: int, col: int) -> QTableWidgetItem:
+        cell = self.table.item(row, col)
+        if cell is None:
+            cell = QTableWidgetItem()
+            self.table.setItem(row, col, cell)
+        return cell
 
     def _edited(self, cell: QTableWidgetItem) -> None:
         if self._filling or self.item is None:

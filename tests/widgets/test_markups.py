@@ -1,0 +1,150 @@
+"""Markups-like editing: the control-point table and the Data tree's folder actions, with real mouse and keys."""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import QPoint, Qt, QTimer
+from PySide6.QtTest import QTest
+from PySide6.QtWidgets import QApplication, QLineEdit, QMessageBox
+
+from .conftest import settle
+from .test_logic_defects import _activate, _click_row, _top_view
+from musclegui.widgets.panels.point_table import LABEL, LOCKED, VISIBLE, X
+
+
+def _cell_pos(table, row, col):
+    return table.visualItemRect(table.item(row, col)).center()
+
+
+def _edit_cell(qtbot, table, row, col, text):
+    table.scrollToItem(table.item(row, col))
+    qtbot.mouseClick(table.viewport(), Qt.LeftButton, pos=_cell_pos(table, row, col))
+    QTest.keyClick(table, Qt.Key_F2)  # F2 edits the current cell, as in a spreadsheet
+    # The editor Qt opened on the cell (an earlier, closed one may linger until deleted).
+    editors = lambda: [w for w in table.viewport().findChildren(QLineEdit) if w.isVisible()]  # noqa: E731
+    qtbot.waitUntil(lambda: len(editors()) == 1, timeout=2000)
+    editor = editors()[0]
+    editor.selectAll()
+    QTest.keyClicks(editor, text)
+    QTest.keyClick(editor, Qt.Key_Return)
+    QApplication.processEvents()
+
+
+def _tick(qtbot, table, row, col):
+    """Toggle a check-box cell as its delegate does on a click.
+
+    A synthetic click on the check indicator (QTest, under Xvfb) selected the
+    cell but did not reach the delegate's toggle here, so the toggle itself
+    is sent to the cell; everything after it (the undoable command, the lock
+    in the view, the handle hidden) is what the user's click causes.
+    """
+    item = table.item(row, col)
+    table.scrollToItem(item)
+    qtbot.mouseClick(table.viewport(), Qt.LeftButton, pos=_cell_pos(table, row, col))
+    item.setCheckState(Qt.Unchecked if item.checkState() == Qt.Checked else Qt.Checked)
+    QApplication.processEvents()
+
+
+def test_point_table_edits_coordinates_labels_locks_and_visibility(window, driver, box_case, qtbot):
+    _top_view(window, box_case)
+    _activate(window, qtbot)
+    guide = window.scene.guides[1]
+    _click_row(qtbot, window.data_tree, window.data_tree.row_for(guide))
+    table = window.point_table.table
+    qtbot.waitUntil(lambda: table.rowCount() == len(guide.points), timeout=3000)
+    assert guide.name in window.point_table.title.text()
+    original = guide.points.copy()
+
+    # A label (undoable like every change here).
+    _edit_cell(qtbot, table, 0, LABEL, "origin")
+    qtbot.waitUntil(lambda: guide.point_labels[0] == "origin", timeout=3000)
+
+    # Edit the x of point 2: one undoable step.
+    _edit_cell(qtbot, table, 2, X, "17.5")
+    qtbot.waitUntil(lambda: guide.points[2, 0] == 17.5, timeout=3000)
+    assert np.allclose(np.delete(guide.points, 2, axis=0), np.delete(original, 2, axis=0))
+    assert table.item(2, X).text() == "17.5"
+    window.viewer.widget.setFocus()
+    QTest.keyClick(window.viewer.widget, Qt.Key_Z, Qt.ControlModifier)
+    qtbot.waitUntil(lambda: np.allclose(guide.points, original), timeout=3000)
+    qtbot.waitUntil(lambda: table.item(2, X).text() == f"{original[2, 0]:.4g}", timeout=3000)
+
+    # A text that is no number is refused with a word.
+    _edit_cell(qtbot, table, 1, X, "abc")
+    qtbot.waitUntil(lambda: "not a number" in window.point_table.title.text(), timeout=3000)
+    assert np.allclose(guide.points, original)
+
+    # Lock point 3: dragging it in the view no longer moves it.
+    _tick(qtbot, table, 3, LOCKED)
+    qtbot.waitUntil(lambda: guide.point_locked[3], timeout=3000)
+    settle(window)
+    driver.drag(driver.qt_pos(guide.points[3]), driver.qt_pos(guide.points[3] + [2.0, 1.0, 0]))
+    assert np.allclose(guide.points, original), "a locked point does not move"
+    # ...and unlocked, it does.
+    _tick(qtbot, table, 3, LOCKED)
+    qtbot.waitUntil(lambda: not guide.point_locked[3], timeout=3000)
+    settle(window)
+    driver.drag(driver.qt_pos(guide.points[3]), driver.qt_pos(guide.points[3] + [2.0, 1.0, 0]))
+    assert not np.allclose(guide.points[3], original[3])
+
+    # Hide point 0's handle: the view draws one handle fewer.
+    n_handles = window.viewer.actors[guide.uid]["points"].GetMapper().GetInput().GetNumberOfPoints()
+    _tick(qtbot, table, 0, VISIBLE)
+    qtbot.waitUntil(lambda: not guide.point_visible[0], timeout=3000)
+    shown = window.viewer.actors[guide.uid]["points"].GetMapper().GetInput().GetNumberOfPoints()
+    assert shown == n_handles - 1
+
+
+def _choose_from_popup(qtbot, text):
+    """Click the entry ``text`` of the context menu that is about to open."""
+    chosen = []
+
+    def pick():
+        menu = QApplication.activePopupWidget()
+        if menu is None:
+            QTimer.singleShot(50, pick)
+            return
+        for a in menu.actions():
+            if a.text() == text:
+                chosen.append(a.text())
+                qtbot.mouseClick(menu, Qt.LeftButton, pos=menu.actionGeometry(a).center())
+                return
+        menu.close()
+
+    QTimer.singleShot(50, pick)
+    return chosen
+
+
+def _right_click(tree, row):
+    """The context-menu event a right-click on a row sends (QTest's clicks do not make one)."""
+    from PySide6.QtGui import QContextMenuEvent
+
+    pos = tree.visualItemRect(row).center()
+    QApplication.sendEvent(tree.viewport(), QContextMenuEvent(QContextMenuEvent.Mouse, pos,
+                                                             tree.viewport().mapToGlobal(pos)))
+
+
+def test_folder_actions_show_hide_delete_all_in_one_undo_step(window, box_case, qtbot, monkeypatch):
+    _top_view(window, box_case)
+    _activate(window, qtbot)
+    tree = window.data_tree
+    guides = list(window.scene.guides)
+    folder = tree.groups["guide"]
+
+    chosen = _choose_from_popup(qtbot, "Hide all guide fibres")
+    _right_click(tree, folder)
+    qtbot.waitUntil(lambda: not any(g.visible for g in guides), timeout=5000)
+    assert chosen == ["Hide all guide fibres"]
+    assert all(tree.row_for(g).checkState(0) == Qt.Unchecked for g in guides)
+    assert all(not window.viewer.actors[g.uid]["line"].GetVisibility() for g in guides)
+    window.viewer.widget.setFocus()
+    QTest.keyClick(window.viewer.widget, Qt.Key_Z, Qt.ControlModifier)  # one step brings all six back
+    qtbot.waitUntil(lambda: all(g.visible for g in guides), timeout=3000)
+
+    monkeypatch.setattr(QMessageBox, "question", staticmethod(lambda *a, **k: QMessageBox.Yes))
+    outlines = list(window.scene.outlines)
+    chosen = _choose_from_popup(qtbot, "Delete all attachment areas…")
+    _right_click(tree, tree.groups["outline"])
+    qtbot.waitUntil(lambda: not window.scene.outlines, timeout=5000)
+    QTest.keyClick(window.viewer.widget, Qt.Key_Z, Qt.ControlModifier)
+    qtbot.waitUntil(lambda: window.scene.outlines == outlines, timeout=3000)
