@@ -49,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which right-hand panel to show (screenshots)")
     p.add_argument("--hide", default="", help="comma list of what to hide: muscle, bones, guides, areas "
                    "(screenshots)")
+    p.add_argument("--select", default=None, metavar="NAME",
+                   help="select the guide or outline of this name: its points show in the Control points "
+                   "table (screenshots)")
+    p.add_argument("--stale", action="store_true",
+                   help="after --decompose, nudge the first guide so the fibres show as out of date "
+                   "(screenshots)")
     p.add_argument("--view", choices=("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz"), default=None,
                    help="camera direction (screenshots)")
     return p
@@ -97,6 +103,9 @@ def _screenshot(app, args) -> int:
     window = MainWindow(settings=settings, autosave_base=False)
     window.confirm_close = False
     window.interactive = False  # errors go to stderr: no one is there to close a dialog
+    from .logic.session import run_job_now
+
+    window.session.submit = run_job_now  # cuts finish before the picture is taken
     window.resize(*args.size)
     window.show()
     app.processEvents()
@@ -114,6 +123,19 @@ def _screenshot(app, args) -> int:
         else:
             window.show_result(dec)
             window.inspect_dock.raise_()
+    if args.stale and window.scene.result is not None and window.scene.guides:
+        from .widgets.commands import SetPoints
+
+        g = window.scene.guides[0]
+        window.undo_stack.push(SetPoints(window.scene, g, g.points, f"Touch {g.name}"))
+    if args.select:
+        chosen = [it for it in window.scene.guides + window.scene.outlines if it.name == args.select]
+        if not chosen:
+            print(f"musclegui: --select: no guide or outline named {args.select!r}", file=sys.stderr)
+            status = 1
+        else:
+            window.data_tree.setCurrentItem(window.data_tree.row_for(chosen[0]))
+            window.points_dock.raise_()
     if args.colour_by:
         window.inspect.colour_by.setCurrentText(args.colour_by)
     for extra in filter(None, (s.strip() for s in args.show.split(","))):

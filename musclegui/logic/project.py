@@ -136,7 +136,15 @@ def snapshot(scene: Scene, params: Parameters, extra: dict | None = None) -> Pro
     if dec is not None:
         data["result"] = {"fibres": f"{RESULTS_DIR}/{FIBRES_FILE}", "report": f"{RESULTS_DIR}/{REPORT_FILE}",
                           "stale": bool(res.stale), "n_fibres": int(dec.n_fibres)}
-    return ProjectSnapshot(scene.to_case(), data, dec)
+    return ProjectSnapshot(_own_copies(scene.to_case()), data, dec)
+
+
+def _own_copies(case):
+    """The case with meshes of its own: ``to_case`` shares its copies with a running decomposition,
+    and VTK objects must not be used from two threads at once (the writer and the run's locators)."""
+    areas = [dataclasses.replace(a, bone=a.bone.copy() if a.bone is not None else None,
+                                 area=a.area.copy() if a.area is not None else None) for a in case.areas]
+    return dataclasses.replace(case, muscle=case.muscle.copy(), areas=areas)
 
 
 def write_snapshot(snap: ProjectSnapshot, folder: str | Path) -> list[Path]:

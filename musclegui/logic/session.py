@@ -396,7 +396,10 @@ class Session:
             if item.area is not None and not item.area_from_file:
                 self.scene.set_area(item, None, reason="the outline is not closed" if len(item.points) else None)
             return
-        bone = item.bone.mesh if item.bone is not None else None
+        # A copy of its own: the viewer renders the bone meanwhile and a run may read its
+        # snapshot; VTK objects are not safe to share between threads (a shared bone hung the
+        # renderer while a cut and a run went on).
+        bone = item.bone.mesh.copy() if item.bone is not None else None
         points, label = item.points.copy(), item.name
 
         def compute():

@@ -662,7 +662,19 @@ class MainWindow(QMainWindow):
     def _on_item_added(self, item):
         if item.kind == RESULT:
             # The result reached the scene (and the viewer built it); the panels follow it from there.
-            self.inspect.set_result(item.decomposition)
+            # Inspect's own option signal would make the viewer build the same result a second
+            # time: it is held back, and the layer choice is passed on only if it changed.
+            inspect = self.inspect
+            inspect.blockSignals(True)
+            try:
+                inspect.set_result(item.decomposition)
+            finally:
+                inspect.blockSignals(False)
+            rows = [inspect.inner.item(i) for i in range(inspect.inner.count())]
+            ticked = {r.data(Qt.UserRole) for r in rows if r.checkState() == Qt.Checked}
+            current = self.viewer.options.layers
+            if not ((current is None and len(ticked) == len(rows)) or current == ticked):
+                self.viewer.set_result_options(layers=ticked)
             self._show_stale()
 
     def _on_item_changed(self, item, what):

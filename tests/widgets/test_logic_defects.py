@@ -165,6 +165,29 @@ def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_
     qtbot.waitUntil(lambda: window.progress.format().startswith("done"), timeout=5000)
 
 
+# ------------------------------------------------------- a result reaches the model first
+def test_each_result_is_built_once(window, box_case, qtbot, monkeypatch):
+    _top_view(window, box_case)
+    _activate(window, qtbot)
+    builds = []
+    real = window.viewer._build_result
+    monkeypatch.setattr(window.viewer, "_build_result",
+                        lambda item: (builds.append(item.decomposition), real(item))[1])
+    for run in range(2):
+        _shortcut(window, qtbot, Qt.Key_F5)
+        qtbot.waitUntil(lambda: window.scene.result is not None and not window.runner.busy
+                        and window.progress.format().startswith("done"), timeout=60000)
+        dec = window.scene.result.decomposition
+        assert [id(b) for b in builds] == [id(dec)], \
+            f"run {run}: {len(builds)} builds, new? {[b is dec for b in builds]}"
+        assert window.viewer.n_visible_fibres() == dec.n_fibres
+        builds.clear()
+    # Hiding an inner layer still reaches the viewer (the signal is held back only while filling).
+    rows = [window.inspect.inner.item(i) for i in range(window.inspect.inner.count())]
+    rows[0].setCheckState(Qt.Unchecked)
+    qtbot.waitUntil(lambda: window.viewer.n_visible_fibres() < dec.n_fibres, timeout=3000)
+
+
 # --------------------------------------------------------------------- defect 9
 @pytest.fixture
 def file_dialogs(monkeypatch):
