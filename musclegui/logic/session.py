@@ -29,7 +29,7 @@ from musclegui.core.parameters import Parameters
 from . import project as projects
 from .autosave import Autosaver
 from .commands import AddItem, RemoveItem, Rename, ReorderGuides, SetPoints, SetVisible
-from .scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem, Scene
+from .scene import GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem, Scene
 
 #: Live mode's delay after a guide or outline edit (ms); parameter edits use the runner's debounce.
 EDIT_DELAY_MS = 5

@@ -25,26 +25,48 @@ class _Task(QRunnable):
 
 
 class JobRunner(QObject):
-    """``submit(job)``: compute on a worker, then ``apply``/``failed`` on the GUI thread (queued signal)."""
+    """``submit(job)``: compute on a worker, then ``apply``/``failed`` on the GUI thread (queued signal).
 
-    def __init__(self, parent=None, threads: int = 2):
+    Jobs run one at a time, and not while a decomposition runs (:meth:`hold`):
+    VTK objects and VTK's Python wrapping are not made for several threads at
+    once, and a cut running beside a run and a render was seen to hang the
+    window. Held jobs start when the run ends.
+    """
+
+    def __init__(self, parent=None):
         super().__init__(parent)
         self.pool = QThreadPool(self)
-        self.pool.setMaxThreadCount(threads)
+        self.pool.setMaxThreadCount(1)
         self._relay = _Relay(self)
         self._relay.done.connect(self._done)
         self.pending = 0
+        self._held: list[Job] | None = None
 
     def submit(self, job: Job) -> None:
         self.pending += 1
-        self.pool.start(_Task(job, self._relay))
+        if self._held is not None:
+            self._held.append(job)
+        else:
+            self.pool.start(_Task(job, self._relay))
+
+    def hold(self) -> None:
+        """Queue new jobs instead of starting them (a decomposition is running)."""
+        if self._held is None:
+            self._held = []
+
+    def release(self) -> None:
+        held, self._held = self._held or [], None
+        for job in held:
+            self.pool.start(_Task(job, self._relay))
 
     def _done(self, job, out, ok):
         self.pending -= 1
         (job.apply if ok else job.failed)(out)
 
     def wait(self, timeout_ms: int = 30000) -> bool:
-        """Wait for the workers (on close), then deliver what they finished."""
+        """Wait for the running jobs (before a run, on close), then deliver what they finished."""
+        if self.pending == 0:
+            return True
         ok = self.pool.waitForDone(timeout_ms)
         from PySide6.QtCore import QCoreApplication
         QCoreApplication.processEvents()

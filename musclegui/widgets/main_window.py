@@ -26,7 +26,7 @@ from .panels.parameters import ParametersPanel
 from .problems import guide_problems
 from .runner import Runner
 from .panels.point_table import PointTable
-from .scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem
+from .scene import BONE, MUSCLE, RESULT, GuideItem, MeshItem, OutlineItem
 from .tools.points import PointTool
 from .viewer import Viewer
 
@@ -130,13 +130,14 @@ class MainWindow(QMainWindow):
                                       self.viewer.world_to_display, ring=True, on_finished=self._tool_finished,
                                       on_miss=self._explain_miss)
 
-        self.runner = Runner(self.session.make_input, parent=self)
+        self.runner = Runner(self._make_input, parent=self)
         self.runner.started.connect(self._run_started)
         self.runner.progress.connect(self._run_progress)
         self.runner.finished.connect(self._run_finished)
         self.runner.failed.connect(self._run_failed)
         self.runner.cancelled.connect(self._run_cancelled)
         self.runner.busyChanged.connect(self._busy_changed)
+        self.runner.busyChanged.connect(lambda busy: self.jobs.hold() if busy else self.jobs.release())
         self._cancelled = False  # the user cancelled: no progress is shown until the next run starts
 
         self._build_docks()
@@ -721,6 +722,12 @@ class MainWindow(QMainWindow):
         return probs
 
     # ================================================================== run
+    def _make_input(self):
+        # Cuts still running finish first: the run then takes their areas instead of cutting
+        # again, and never shares VTK with a cut thread (see JobRunner).
+        self.jobs.wait()
+        return self.session.make_input()
+
     def run(self):
         self.runner.run_now()
 

@@ -8,7 +8,6 @@ import stat
 
 import numpy as np
 import pytest
-import pyvista as pv
 
 from musclegui.core.errors import InputError
 from musclegui.core.model import Side

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from PySide6.QtCore import QPointF, QStandardPaths, Qt
 from PySide6.QtTest import QTest
