@@ -44,6 +44,9 @@ the ring and cuts the area out.
 Editing (select a guide or outline in the Data tree or Guide fibres list): drag a
 point to move it along the surface, Ctrl+click inserts a point on the nearest
 segment, right-click or Delete removes one. Ctrl+Z / Ctrl+Shift+Z undo and redo.
+The Control points dock edits labels and coordinates and locks or hides points.
+A click that places nothing says why in the status bar; Escape before the first
+point removes the new item. Right-click a Data folder to show, hide or delete all.
 
 Run: F5 runs, Shift+F5 cancels, F6 toggles live re-running after each edit.
 Click a fibre to see its values; click a warning to look at what it is about."""
