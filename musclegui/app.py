@@ -12,8 +12,14 @@ a picture of the window and exits; it is for documentation and tests.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
+
+# A decomposition on a worker thread and a render on the GUI thread both enter
+# VTK's SMP thread pool; under load that was seen to hang the window. Set
+# before VTK is first imported.
+os.environ.setdefault("VTK_SMP_BACKEND_IN_USE", "Sequential")
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -49,6 +55,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which right-hand panel to show (screenshots)")
     p.add_argument("--hide", default="", help="comma list of what to hide: muscle, bones, guides, areas "
                    "(screenshots)")
+    p.add_argument("--select", default=None, metavar="NAME",
+                   help="select the guide or outline of this name: its points show in the Control points "
+                   "table (screenshots)")
+    p.add_argument("--stale", action="store_true",
+                   help="after --decompose, nudge the first guide so the fibres show as out of date "
+                   "(screenshots)")
     p.add_argument("--view", choices=("iso", "xy", "xz", "yz", "-xy", "-xz", "-yz"), default=None,
                    help="camera direction (screenshots)")
     return p
@@ -56,6 +68,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # Before Qt is imported: a missing xcb library makes Qt abort the process with no word of why.
+    from .gui_check import message, missing_packages, no_display
+
+    missing = missing_packages()
+    if missing:
+        print(f"musclegui: {message(missing)}", file=sys.stderr)
+        return 2
+    if no_display():
+        print("musclegui: the musclegui window cannot start: there is no display (DISPLAY is not set); "
+              "run it in a desktop session, or under xvfb-run for --screenshot", file=sys.stderr)
+        return 2
     from PySide6.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication(sys.argv[:1])
@@ -86,6 +109,9 @@ def _screenshot(app, args) -> int:
     window = MainWindow(settings=settings, autosave_base=False)
     window.confirm_close = False
     window.interactive = False  # errors go to stderr: no one is there to close a dialog
+    from .logic.session import run_job_now
+
+    window.session.submit = run_job_now  # cuts finish before the picture is taken
     window.resize(*args.size)
     window.show()
     app.processEvents()
@@ -103,6 +129,19 @@ def _screenshot(app, args) -> int:
         else:
             window.show_result(dec)
             window.inspect_dock.raise_()
+    if args.stale and window.scene.result is not None and window.scene.guides:
+        from .widgets.commands import SetPoints
+
+        g = window.scene.guides[0]
+        window.undo_stack.push(SetPoints(window.scene, g, g.points, f"Touch {g.name}"))
+    if args.select:
+        chosen = [it for it in window.scene.guides + window.scene.outlines if it.name == args.select]
+        if not chosen:
+            print(f"musclegui: --select: no guide or outline named {args.select!r}", file=sys.stderr)
+            status = 1
+        else:
+            window.data_tree.setCurrentItem(window.data_tree.row_for(chosen[0]))
+            window.points_dock.raise_()
     if args.colour_by:
         window.inspect.colour_by.setCurrentText(args.colour_by)
     for extra in filter(None, (s.strip() for s in args.show.split(","))):

@@ -131,6 +131,24 @@ class WriteBatch:
         self.discard()
 
 
+def _umask() -> int:
+    """The process's umask, read without changing it where the system allows.
+
+    ``os.umask`` can only be read by setting it, which is process-wide: an
+    autosave thread must not open a window in which other threads create
+    world-writable files, so Linux's /proc is asked first.
+    """
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextmanager
 def atomic_write(path: str | Path, batch: WriteBatch | None = None):
     """Write a file through a temporary beside it, renamed over it when done.
@@ -167,9 +185,7 @@ def atomic_write(path: str | Path, batch: WriteBatch | None = None):
         os.close(fd)
         tmp = Path(name)
         # mkstemp makes the file owner-only; give it the mode any new file would get.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        os.chmod(tmp, 0o666 & ~_umask())
         yield tmp
         with open(tmp, "rb+") as fh:  # durable before it replaces the old file
             os.fsync(fh.fileno())

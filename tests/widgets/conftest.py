@@ -29,6 +29,28 @@ def box_sample(tmp_path_factory) -> Path:
     return write_case(tmp_path_factory.mktemp("sample") / "box", build("box"))
 
 
+@pytest.fixture(autouse=True)
+def no_modal_dialogs(monkeypatch):
+    """A message box nobody answers would hang the run (and CI): record it and fail the test instead.
+
+    Tests that expect a dialog patch ``QMessageBox`` themselves, after this.
+    """
+    from PySide6.QtWidgets import QMessageBox
+
+    shown = []
+
+    def record(kind):
+        def box(parent, title, text, *args, **kwargs):
+            shown.append((kind, title, text))
+            return QMessageBox.Ok
+        return staticmethod(box)
+
+    for kind in ("critical", "warning", "information"):
+        monkeypatch.setattr(QMessageBox, kind, record(kind))
+    yield shown
+    assert not shown, f"an unexpected message box was shown: {shown}"
+
+
 @pytest.fixture
 def window(qtbot, tmp_path):
     from musclegui.widgets.main_window import MainWindow
