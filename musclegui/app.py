@@ -118,7 +118,7 @@ def _screenshot(app, args) -> int:
         {"iso": p.view_isometric, "xy": p.view_xy, "xz": p.view_xz, "yz": p.view_yz,
          "-xy": lambda: p.view_xy(negative=True), "-xz": lambda: p.view_xz(negative=True),
          "-yz": lambda: p.view_yz(negative=True)}[args.view]()
-    window.viewer.reset_camera()
+    window.viewer.fit_camera() if args.view else window.viewer.reset_camera()
     if args.focus == "muscle" and window.scene.muscle is not None:
         window.viewer.focus_item(window.scene.muscle)
     cam = window.viewer.plotter.renderer.GetActiveCamera()

@@ -14,7 +14,7 @@ def test_draw_a_guide_and_run_on_the_box_sample(window, driver, qtbot, box_sampl
     meta = json.loads((box_sample / "sample.json").read_text())
     assert window.open_case_folder(box_sample)
     window.viewer.plotter.view_xy()
-    window.viewer.reset_camera()
+    window.viewer.fit_camera()
     settle(window)
     muscle = window.scene.muscle.mesh
     top = muscle.bounds[5]

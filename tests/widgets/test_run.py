@@ -74,7 +74,7 @@ def test_picking_a_fibre_shows_its_values(window, qtbot, driver, box_case):
     window.scene.set_style(window.scene.muscle, visible=False)
     dec = _run(window, qtbot)
     window.viewer.plotter.view_xy()
-    window.viewer.reset_camera()
+    window.viewer.fit_camera()
     settle(window)
     top = np.flatnonzero(dec.group == GROUPS.index("top"))
     i = int(top[len(top) // 2])

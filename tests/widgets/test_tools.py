@@ -14,7 +14,7 @@ TOP = 10.0  # z of the box muscle's top face
 def _top_view(window, box_case):
     assert window.open_case_folder(box_case)
     window.viewer.plotter.view_xy()
-    window.viewer.reset_camera()
+    window.viewer.fit_camera()
     settle(window)
 
 
@@ -46,7 +46,7 @@ def test_guide_points_snap_onto_the_muscle(window, driver, box_case):
 
     # Bones and background cannot be picked by the guide tool.
     window.viewer.plotter.view_xy()
-    window.viewer.reset_camera()
+    window.viewer.fit_camera()
     settle(window)
     driver.click([-4, 10, 15.0])       # top of the START bone
     driver.click(pos=QPointF(5, 5))    # background corner

@@ -42,7 +42,7 @@ def test_data_tree_eye_colour_opacity_rename_delete(window, box_case):
 def test_status_bar_shows_coordinates_under_the_cursor(window, driver, box_case, qtbot):
     assert window.open_case_folder(box_case)
     window.viewer.plotter.view_xy()
-    window.viewer.reset_camera()
+    window.viewer.fit_camera()
     settle(window)
     qtbot.wait(60)  # the hover picker is throttled
     driver.send(QEvent.MouseMove, driver.qt_pos([20, 10, 10]), buttons=Qt.NoButton)

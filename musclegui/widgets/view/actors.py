@@ -1,0 +1,562 @@
+"""Building the 3D view's actors from scene items: meshes, guides, outlines, the result and overlays.
+
+Nothing here reads mouse or keys (that is :mod:`.interaction`); the builder
+turns the scene's state plus a few display choices (:class:`ResultOptions`,
+the highlighted fibres, the edited point) into VTK actors on one plotter.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+import vtk
+
+from musclegui.core.model import GROUPS
+
+from ..scene import GuideItem, MeshItem, OutlineItem, ResultItem
+from .labels import AREA_ARRAY_SIDE, area_label
+
+#: What the fibres can be coloured by: label -> (cell array, legend title, categorical).
+COLOUR_BY = {
+    "Layer": ("layer", "Layer", True),
+    "Group": ("group", "Group", True),
+    "Bend angle": ("bend", "Bend (°)", False),
+    "Start area": ("start_area", "Start area", True),
+    "End area": ("end_area", "End area", True),
+}
+
+#: Overlay colours (RGB hex). Yellow for what the user points at, red for problems.
+HOVER_COLOUR = "#ffffff"
+SELECTED_COLOUR = "#ffd400"
+PREVIEW_COLOUR = "#ffffff"
+HIGHLIGHT_COLOUR = "#ffe600"
+EXCEEDING_COLOUR = "#ff2060"
+OUTSIDE_COLOUR = "#ff00ff"
+AREA_FAR_COLOUR = "#ff00ff"
+#: Opacity of the other fibres while some are isolated (a warning's fibre).
+ISOLATE_OPACITY = 0.08
+#: Size (pixels) of point handles; overlays are drawn larger around them.
+HANDLE_SIZE = 13.0
+
+
+def polyline(points: np.ndarray, closed: bool = False) -> pv.PolyData:
+    pts = np.asarray(points, float)
+    n = len(pts)
+    if n == 0:
+        return pv.PolyData()
+    if n == 1:
+        return pv.PolyData(pts)
+    ids = list(range(n)) + ([0] if closed and n > 2 else [])
+    return pv.PolyData(pts, lines=np.array([len(ids)] + ids))
+
+
+def segments(a: np.ndarray, b: np.ndarray) -> pv.PolyData:
+    """Line segments a[i] -> b[i]."""
+    n = len(a)
+    if n == 0:
+        return pv.PolyData()
+    pts = np.empty((2 * n, 3))
+    pts[0::2], pts[1::2] = a, b
+    lines = np.column_stack([np.full(n, 2), np.arange(0, 2 * n, 2), np.arange(1, 2 * n, 2)]).ravel()
+    return pv.PolyData(pts, lines=lines)
+
+
+def many_polylines(lines: list[np.ndarray]) -> pv.PolyData:
+    lines = [np.asarray(l, float) for l in lines if len(l) >= 2]
+    if not lines:
+        return pv.PolyData()
+    sizes = np.fromiter((len(l) for l in lines), dtype=np.int64, count=len(lines))
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    cells = np.empty(sizes.sum() + len(sizes), dtype=np.int64)
+    heads = starts + np.arange(len(sizes))
+    cells[heads] = sizes
+    mask = np.ones(len(cells), bool)
+    mask[heads] = False
+    cells[mask] = np.arange(sizes.sum())
+    return pv.PolyData(np.concatenate(lines), lines=cells)
+
+
+def lighter(colour, amount: float = 0.55) -> tuple:
+    """``colour`` mixed with white: handles read as distinct from their line."""
+    c = np.asarray(colour, float)[:3]
+    return tuple(c + (1.0 - c) * amount)
+
+
+class ResultOptions:
+    """How the decomposition is shown (set by the inspection panel)."""
+
+    def __init__(self):
+        self.colour_by = "Layer"
+        self.layers: set | None = None      # visible layer indices of inner fibres; None = all
+        self.show_top = self.show_bottom = self.show_sides = True
+        self.show_top_grid = False
+        self.show_normals = False
+        self.show_attachment_points = False
+        self.show_splits = True
+        self.highlight_exceeding = True
+        self.line_width = 2.0
+
+
+def visible_fibres(dec, o: ResultOptions) -> np.ndarray:
+    """Indices of the fibres the layer/group switches of ``o`` let through."""
+    group = np.asarray(dec.group)
+    layer = np.asarray(dec.layer)
+    keep = np.zeros(len(group), bool)
+    keep |= (group == GROUPS.index("top")) & o.show_top
+    keep |= (group == GROUPS.index("bottom")) & o.show_bottom
+    keep |= np.isin(group, [GROUPS.index("left"), GROUPS.index("right")]) & o.show_sides
+    inner = group == GROUPS.index("inner")
+    if o.layers is None:
+        keep |= inner
+    else:
+        keep |= inner & np.isin(layer, sorted(o.layers))
+    return np.flatnonzero(keep)
+
+
+def notice_fibres(dec, code: str) -> np.ndarray:
+    """Fibre indices named by the result's notices with ``code`` (e.g. ``"fibres-outside"``)."""
+    ids = [i for n in dec.notices if n.code == code for i in n.fibres if 0 <= i < dec.n_fibres]
+    return np.unique(np.asarray(ids, dtype=int))
+
+
+def notice_areas(dec, code: str) -> list[int]:
+    """Area indices (into the case's areas) named by the result's notices with ``code``."""
+    return sorted({n.area for n in dec.notices if n.code == code and n.area is not None
+                   and 0 <= n.area < len(dec.area_meshes)})
+
+
+def category_legend(array: str, values: np.ndarray) -> tuple[list[int], list[str]]:
+    """The categories present in a categorical cell array and their labels."""
+    cats = sorted(set(np.asarray(values, int).tolist()))
+    side = AREA_ARRAY_SIDE.get(array)
+    if array == "group":
+        names = [GROUPS[v] if 0 <= v < len(GROUPS) else str(v) for v in cats]
+    elif side is not None:
+        names = [area_label(side, v) for v in cats]
+    else:
+        names = [f"{v}" for v in cats]
+    return cats, names
+
+
+class ActorBuilder:
+    """Owns every actor of one plotter and builds them from scene items.
+
+    Parameters
+    ----------
+    plotter : pyvista.Plotter
+    scene : Scene
+    options : ResultOptions
+    """
+
+    def __init__(self, plotter, scene, options: ResultOptions):
+        self.plotter, self.scene, self.options = plotter, scene, options
+        self.actors: dict[int, dict[str, vtk.vtkProp]] = {}
+        self.edited_item = None          # drawn thicker
+        self.problems: dict[int, list[int | None]] = {}
+        self.shown_fibres: pv.PolyData | None = None   # the fibre cells currently drawn
+        self.highlighted = np.empty(0, int)            # fibres drawn highlighted
+        self.isolated = False                          # the others dimmed
+        self._fibre_actor = None         # (style, actor) of the last fibres drawn, for reuse
+        self._legend = None
+        self._overlays: dict[str, vtk.vtkActor] = {}
+
+    # ------------------------------------------------------------- basics
+    def scene_size(self) -> float:
+        b = None
+        for it in self.scene.items:
+            if isinstance(it, MeshItem) and it.mesh is not None and it.mesh.n_points:
+                bb = np.array(it.mesh.bounds).reshape(3, 2)
+                b = bb if b is None else np.column_stack([np.minimum(b[:, 0], bb[:, 0]), np.maximum(b[:, 1], bb[:, 1])])
+        if b is None:
+            return 1.0
+        return float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
+
+    def remove(self, uid: int, only: tuple | None = None) -> None:
+        actors = self.actors.get(uid, {})
+        for name in list(actors):
+            if only is None or name in only:
+                self.plotter.remove_actor(actors.pop(name), render=False)
+        if only is None:
+            self.actors.pop(uid, None)
+
+    def _add(self, item, name: str, mesh, **kw) -> None:
+        if mesh is None or mesh.n_points == 0:
+            return
+        kw.setdefault("reset_camera", False)
+        actor = self.plotter.add_mesh(mesh, name=f"{item.uid}:{name}", render=False, **kw)
+        actor.SetVisibility(bool(item.visible))
+        self.actors.setdefault(item.uid, {})[name] = actor
+
+    def restyle(self, item) -> None:
+        if isinstance(item, ResultItem):
+            for actor in self.actors.get(item.uid, {}).values():
+                actor.SetVisibility(bool(item.visible))
+            return
+        for name, actor in self.actors.get(item.uid, {}).items():
+            actor.SetVisibility(bool(item.visible))
+            prop = actor.GetProperty() if hasattr(actor, "GetProperty") else None
+            if prop is None or name in ("problems", "labels", "arrows", "start"):
+                continue
+            if name in ("mesh", "area", "line"):
+                prop.SetColor(*item.colour)
+                prop.SetOpacity(item.opacity)
+            elif name == "points":
+                prop.SetColor(*lighter(item.colour))
+                prop.SetOpacity(item.opacity)
+
+    def build(self, item) -> None:
+        if isinstance(item, MeshItem):
+            self.remove(item.uid)
+            self._add(item, "mesh", item.mesh, color=item.colour, opacity=item.opacity, smooth_shading=True,
+                      pickable=True, specular=0.2)
+        elif isinstance(item, GuideItem):
+            self._build_guide(item)
+        elif isinstance(item, OutlineItem):
+            self._build_outline(item)
+        elif isinstance(item, ResultItem):
+            self.build_result(item)
+
+    # ------------------------------------------------------- guides, outlines
+    def _handles(self, item, pts, size=HANDLE_SIZE) -> None:
+        # Lighter and larger than the line, so a handle reads as something to grab.
+        self._add(item, "points", pv.PolyData(pts), color=lighter(item.colour), point_size=size,
+                  render_points_as_spheres=True, pickable=False, opacity=item.opacity)
+
+    def _build_guide(self, item: GuideItem) -> None:
+        self.remove(item.uid)
+        pts = item.points
+        if not len(pts):
+            return
+        size = self.scene_size()
+        editing = self.edited_item is item
+        self._add(item, "line", polyline(pts), color=item.colour, line_width=7 if editing else 4,
+                  render_lines_as_tubes=True, pickable=False, opacity=item.opacity)
+        self._handles(item, pts)
+        # The start is marked white so that the direction reads at a glance,
+        # and cones on each segment point from START to END.
+        self._add(item, "start", pv.PolyData(pts[:1]), color="white", point_size=HANDLE_SIZE + 5,
+                  render_points_as_spheres=True, pickable=False)
+        if len(pts) >= 2:
+            mids = 0.5 * (pts[1:] + pts[:-1])
+            dirs = pts[1:] - pts[:-1]
+            cloud = pv.PolyData(mids)
+            cloud["dir"] = dirs
+            cone = pv.Cone(radius=size * 0.008, height=size * 0.024, resolution=12)
+            arrows = cloud.glyph(orient="dir", scale=False, geom=cone)
+            self._add(item, "arrows", arrows, color=item.colour, pickable=False)
+        self._build_guide_label(item, pts, size)
+        self._build_problem_markers(item)
+
+    def _build_guide_label(self, item: GuideItem, pts: np.ndarray, size: float) -> None:
+        """The guide's index next to its start, depth-tested so that bones hide it.
+
+        A billboard text is a quad placed at a 3D point: it stays on its guide
+        when the camera turns (2D point labels were placed in screen space and
+        drawn over everything).
+        """
+        index = self.scene.index_in_kind(item) if item in self.scene else 0
+        anchor = pts[0]
+        if len(pts) >= 2:
+            back = pts[0] - pts[1]
+            norm = np.linalg.norm(back)
+            if norm > 0:
+                anchor = pts[0] + back / norm * size * 0.02   # just before the start, off the line
+        text = vtk.vtkBillboardTextActor3D()
+        text.SetInput(str(index))
+        text.SetPosition(*anchor)
+        tp = text.GetTextProperty()
+        tp.SetFontSize(16)
+        tp.SetColor(1, 1, 1)
+        tp.SetBold(True)
+        tp.SetBackgroundColor(*np.asarray(item.colour, float)[:3] * 0.7)
+        tp.SetBackgroundOpacity(0.85)
+        tp.SetJustificationToCentered()
+        tp.SetVerticalJustificationToCentered()
+        text.SetPickable(False)
+        text.SetVisibility(bool(item.visible))
+        self.plotter.add_actor(text, name=f"{item.uid}:labels", reset_camera=False, pickable=False, render=False)
+        self.actors.setdefault(item.uid, {})["labels"] = text
+
+    def _build_outline(self, item: OutlineItem) -> None:
+        self.remove(item.uid)
+        pts = item.points
+        if len(pts):
+            self._add(item, "line", polyline(pts, closed=item.closed), color=item.colour,
+                      line_width=7 if self.edited_item is item else 4, render_lines_as_tubes=True, pickable=False)
+            # Rings read from files can have dozens of points; smaller handles keep the area visible.
+            self._handles(item, pts, HANDLE_SIZE if len(pts) <= 16 else HANDLE_SIZE - 4)
+        if item.area is not None and item.area.n_points:
+            # Lifted a hair towards the viewer in depth so it does not z-fight with the bone.
+            self._add(item, "area", item.area, color=item.colour, opacity=0.85 * item.opacity, pickable=False,
+                      show_edges=item.fallback, edge_color="red" if item.fallback else None)
+            actor = self.actors[item.uid]["area"]
+            mapper = actor.GetMapper()
+            mapper.SetResolveCoincidentTopologyToPolygonOffset()
+            mapper.SetRelativeCoincidentTopologyPolygonOffsetParameters(-2, -2)
+
+    # ------------------------------------------------------------ problems
+    def set_problems(self, problems: dict[int, list[int | None]]) -> None:
+        old = set(self.problems) | set(problems)
+        self.problems = problems
+        for uid in old:
+            item = self.scene.by_uid(uid)
+            if isinstance(item, GuideItem):
+                self._build_problem_markers(item)
+
+    def _build_problem_markers(self, item: GuideItem) -> None:
+        self.remove(item.uid, only=("problems", "problem_line"))
+        marks = self.problems.get(item.uid)
+        if not marks or not len(item.points):
+            return
+        idx = sorted({i for i in marks if i is not None and i < len(item.points)})
+        if idx:
+            self._add(item, "problems", pv.PolyData(item.points[idx]), color="red",
+                      point_size=HANDLE_SIZE + 9, render_points_as_spheres=True, pickable=False, opacity=0.6)
+        if None in marks and len(item.points) >= 2:
+            self._add(item, "problem_line", polyline(item.points), color="red", line_width=9,
+                      render_lines_as_tubes=True, pickable=False, opacity=0.45)
+
+    # ------------------------------------------------------ editing overlays
+    def _overlay(self, name: str, colour: str, size: float, opacity: float) -> vtk.vtkActor:
+        actor = self._overlays.get(name)
+        if actor is None:
+            mapper = vtk.vtkPolyDataMapper()
+            actor = vtk.vtkActor()
+            actor.SetMapper(mapper)
+            prop = actor.GetProperty()
+            prop.SetColor(*pv.Color(colour).float_rgb)
+            prop.SetPointSize(size)
+            prop.SetRenderPointsAsSpheres(True)
+            prop.SetOpacity(opacity)
+            prop.SetAmbient(0.6)   # reads as lit from every side: a marker, not geometry
+            actor.SetPickable(False)
+            actor.SetVisibility(False)
+            self.plotter.add_actor(actor, name=f"overlay:{name}", reset_camera=False, pickable=False,
+                                   render=False)
+            self._overlays[name] = actor
+        return actor
+
+    def set_overlay(self, name: str, point) -> bool:
+        """Show (or hide, ``point=None``) one editing marker; returns whether anything changed.
+
+        ``name`` is ``"hover"`` (the point under the cursor), ``"selected"``
+        (the point Delete acts on) or ``"preview"`` (where a click would place).
+        """
+        style = {"hover": (HOVER_COLOUR, HANDLE_SIZE + 9, 0.75), "selected": (SELECTED_COLOUR, HANDLE_SIZE + 7, 1.0),
+                 "preview": (PREVIEW_COLOUR, HANDLE_SIZE - 2, 0.85)}[name]
+        actor = self._overlay(name, *style)
+        if point is None:
+            changed = bool(actor.GetVisibility())
+            actor.SetVisibility(False)
+            return changed
+        p = np.asarray(point, float).reshape(1, 3)
+        old = actor.GetMapper().GetInput()
+        if actor.GetVisibility() and old is not None and old.GetNumberOfPoints() == 1 and np.allclose(
+                old.GetPoint(0), p[0]):
+            return False
+        cloud = pv.PolyData(p)
+        actor.GetMapper().SetInputData(cloud)
+        actor.SetVisibility(True)
+        return True
+
+    def overlay_point(self, name: str) -> np.ndarray | None:
+        """Where an editing marker is shown, or None when hidden."""
+        actor = self._overlays.get(name)
+        if actor is None or not actor.GetVisibility():
+            return None
+        return np.array(actor.GetMapper().GetInput().GetPoint(0))
+
+    # -------------------------------------------------------------- result
+    def clear_legend(self) -> None:
+        for title in list(self.plotter.scalar_bars.keys()):
+            self.plotter.remove_scalar_bar(title, render=False)
+        if self._legend is not None:
+            self.plotter.renderer.RemoveViewProp(self._legend)
+            self._legend = None
+
+    def _category_legend(self, title: str, cats, names, lut) -> None:
+        """A swatch legend at a fixed place and size: labels never sit on the colours or move."""
+        legend = vtk.vtkLegendBoxActor()
+        legend.SetNumberOfEntries(len(cats) + 1)
+        empty = vtk.vtkPolyData()
+        legend.SetEntry(0, empty, title, (1.0, 1.0, 1.0))
+        square = pv.Plane(i_resolution=1, j_resolution=1)
+        for k, (v, name) in enumerate(zip(cats, names)):
+            rgb = [0.0, 0.0, 0.0]
+            lut.GetColor(float(v), rgb)
+            legend.SetEntry(k + 1, square, name, rgb)
+        legend.UseBackgroundOn()
+        legend.SetBackgroundColor(0.1, 0.1, 0.12)
+        legend.SetBackgroundOpacity(0.6)
+        legend.BorderOff()
+        legend.GetEntryTextProperty().SetFontSize(14)
+        legend.GetEntryTextProperty().SetColor(1, 1, 1)
+        legend.LockBorderOn()
+        coord = legend.GetPositionCoordinate()
+        coord.SetCoordinateSystemToNormalizedViewport()
+        rows = len(cats) + 1
+        height = min(0.6, 0.045 * rows)
+        coord.SetValue(0.86, 0.9 - height)
+        legend.GetPosition2Coordinate().SetCoordinateSystemToNormalizedViewport()
+        legend.GetPosition2Coordinate().SetValue(0.12, height)
+        legend.SetPickable(False)
+        self.plotter.renderer.AddViewProp(legend)
+        self._legend = legend
+
+    def _add_fibres(self, item: ResultItem, shown: pv.PolyData, array: str, kw: dict) -> vtk.vtkActor:
+        """Show the fibres, reusing the previous result's actor when only the data changed.
+
+        In live mode every run brings a new result; a new actor costs a new
+        mapper, lookup table and (on software OpenGL) about 50 ms more per
+        frame than handing the old actor the new lines. The mapper colours by
+        the named cell array, not by whatever array the new data has active:
+        that was what turned every fibre one colour on the second run.
+        """
+        style = repr(sorted((k, v) for k, v in kw.items() if k != "scalar_bar_args"))
+        shown.set_active_scalars(array, preference="cell")
+        cached = self._fibre_actor
+        if cached is not None and cached[0] == style:
+            actor = cached[1]
+            actor.mapper.SetInputData(shown)
+            self.plotter.add_actor(actor, name=f"{item.uid}:fibres", reset_camera=False, pickable=True,
+                                   render=False)
+            actor.SetVisibility(bool(item.visible))
+            self.actors.setdefault(item.uid, {})["fibres"] = actor
+        else:
+            self._add(item, "fibres", shown, **kw)
+            actor = self.actors[item.uid]["fibres"]
+            self._fibre_actor = (style, actor)
+        mapper = actor.GetMapper()
+        mapper.SetScalarModeToUseCellFieldData()
+        mapper.SelectColorArray(array)
+        mapper.ScalarVisibilityOn()
+        return actor
+
+    def build_result(self, item: ResultItem) -> None:
+        self.remove(item.uid)
+        self.clear_legend()
+        self.shown_fibres = None
+        dec = item.decomposition
+        if dec is None or not dec.fibres:
+            return
+        o = self.options
+        full = dec.to_polydata()
+        full.cell_data["bend"] = np.maximum(full.cell_data["start_angle"], full.cell_data["end_angle"])
+        ids = visible_fibres(dec, o)
+        array, title, categorical = COLOUR_BY[o.colour_by]
+        if len(ids):
+            # Lines as PolyData (not the UnstructuredGrid extract_cells gives) so the
+            # mapper's input is the data itself, countable before any render.
+            shown = full.extract_cells(ids).extract_surface(algorithm=None)
+            self.shown_fibres = shown
+            values = full.cell_data[array]
+            kw = dict(scalars=array, preference="cell", line_width=o.line_width, pickable=True,
+                      show_scalar_bar=not categorical)
+            if categorical:
+                lo, hi = int(values.min()), int(values.max())
+                kw.update(cmap="tab10" if hi - lo < 10 else "turbo", clim=(lo - 0.5, hi + 0.5),
+                          n_colors=max(hi - lo + 1, 1))
+            else:
+                kw.update(cmap="viridis", clim=(0.0, max(float(np.degrees(dec.params.pennation_threshold)),
+                                                         float(values.max()))),
+                          scalar_bar_args={"title": title, "n_labels": 5, "fmt": "%.0f", "vertical": True,
+                                           "position_x": 0.9, "position_y": 0.25, "height": 0.5,
+                                           "width": 0.05, "title_font_size": 14, "label_font_size": 12,
+                                           # pyvista renders on adding a scalar bar to a shown
+                                           # plotter unless told not to.
+                                           "render": False})
+            actor = self._add_fibres(item, shown, array, kw)
+            if categorical:
+                cats, names = category_legend(array, values)
+                self._category_legend(title, cats, names, actor.GetMapper().GetLookupTable())
+        # Overlays follow the layer switches: a hidden layer shows no marks either.
+        if o.highlight_exceeding and len(dec.exceeding):
+            bad = np.intersect1d(dec.exceeding, ids)
+            if len(bad):
+                self._add(item, "exceeding", many_polylines([dec.fibres[i] for i in bad]), color=EXCEEDING_COLOUR,
+                          line_width=o.line_width + 3, render_lines_as_tubes=True, pickable=False)
+        outside = np.intersect1d(notice_fibres(dec, "fibres-outside"), ids)
+        if len(outside):
+            self._add(item, "outside", many_polylines([dec.fibres[i] for i in outside]), color=OUTSIDE_COLOUR,
+                      line_width=o.line_width + 3, render_lines_as_tubes=True, pickable=False)
+        far = notice_areas(dec, "area-far")
+        if far:
+            meshes = [dec.area_meshes[a] for a in far if dec.area_meshes[a] is not None
+                      and dec.area_meshes[a].n_points]
+            if meshes:
+                merged = pv.merge(meshes) if len(meshes) > 1 else meshes[0]
+                self._add(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR, line_width=3,
+                          pickable=False)
+        self._build_intermediates(item, dec)
+        self._build_highlight(item)
+        if not item.visible:
+            for actor in self.actors.get(item.uid, {}).values():
+                actor.SetVisibility(False)
+
+    def _build_intermediates(self, item: ResultItem, dec) -> None:
+        o = self.options
+        grid = np.asarray(dec.top_grid)
+        if o.show_top_grid and grid.ndim == 3 and grid.size:
+            lines = [grid[i] for i in range(grid.shape[0])] + [grid[:, j] for j in range(grid.shape[1])]
+            self._add(item, "top_grid", many_polylines(lines), color="#ffe070", line_width=1.5, pickable=False)
+        if o.show_normals and grid.ndim == 3 and grid.size:
+            normals = np.asarray(dec.slice_normals)
+            thick = np.asarray(dec.thickness)
+            a = grid.reshape(-1, 3)
+            b = (grid + normals[None, :, :] * thick[:, :, None]).reshape(-1, 3)
+            self._add(item, "normals", segments(a, b), color="#60d0ff", line_width=1.5, pickable=False)
+        if o.show_attachment_points and dec.attachment_points:
+            pts = [np.asarray(p) for p in dec.attachment_points if len(p)]
+            if pts:
+                self._add(item, "attachment_points", pv.PolyData(np.concatenate(pts)), color="#ffffff",
+                          point_size=5, render_points_as_spheres=True, pickable=False)
+        if o.show_splits and dec.splits and grid.ndim == 3:
+            a, b = split_segments(dec)
+            if len(a):
+                self._add(item, "splits", segments(a, b), color="#ff3030", line_width=6,
+                          render_lines_as_tubes=True, pickable=False)
+
+    # ----------------------------------------------------------- highlight
+    def set_highlight(self, fibres, isolate: bool = False) -> None:
+        """Draw some fibres highlighted; with ``isolate`` the other fibres fade out."""
+        self.highlighted = np.unique(np.asarray(list(fibres) if fibres is not None else [], dtype=int))
+        self.isolated = bool(isolate) and len(self.highlighted) > 0
+        item = self.scene.result
+        if item is not None:
+            self._build_highlight(item)
+
+    def _build_highlight(self, item: ResultItem) -> None:
+        self.remove(item.uid, only=("highlight",))
+        dec = item.decomposition
+        ids = [i for i in self.highlighted if dec is not None and 0 <= i < dec.n_fibres]
+        fade = ISOLATE_OPACITY if self.isolated and ids else 1.0
+        for name in ("fibres", "exceeding", "outside"):
+            actor = self.actors.get(item.uid, {}).get(name)
+            if actor is not None:
+                actor.GetProperty().SetOpacity(fade)
+        if ids:
+            self._add(item, "highlight", many_polylines([dec.fibres[i] for i in ids]), color=HIGHLIGHT_COLOUR,
+                      line_width=self.options.line_width + 5, render_lines_as_tubes=True, pickable=False)
+
+    def n_visible_fibres(self) -> int:
+        """Number of fibre cells currently drawn (0 when hidden)."""
+        item = self.scene.result
+        if item is None:
+            return 0
+        actor = self.actors.get(item.uid, {}).get("fibres")
+        if actor is None or not actor.GetVisibility() or self.shown_fibres is None:
+            return 0
+        return int(self.shown_fibres.n_cells)
+
+    def close(self) -> None:
+        for actor in self._overlays.values():
+            self.plotter.remove_actor(actor, render=False)
+        self._overlays.clear()
+
+
+def split_segments(dec) -> tuple[np.ndarray, np.ndarray]:
+    """End points of each detected split on its fibre slice (the engine's split edges)."""
+    a = np.array([s.edge_a for s in dec.splits], dtype=float).reshape(-1, 3)
+    b = np.array([s.edge_b for s in dec.splits], dtype=float).reshape(-1, 3)
+    ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+    return a[ok], b[ok]

@@ -1,0 +1,418 @@
+"""The 3D view: one pyvistaqt ``QtInteractor`` showing a :class:`Scene`.
+
+The viewer ties three parts together and is what the window talks to:
+:class:`~.actors.ActorBuilder` makes the actors, :class:`~.interaction.Interaction`
+reads mouse and keys, and :mod:`.camera` knows the standard views. All
+rendering happens here and only on the main thread.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import vtk
+from PySide6.QtCore import QObject, QTimer, Signal
+from pyvistaqt import QtInteractor
+
+from ..scene import GuideItem, MeshItem, OutlineItem, ResultItem, Scene
+from . import camera
+from .actors import ActorBuilder, ResultOptions, split_segments, visible_fibres
+from .interaction import Interaction
+
+#: One wheel notch zooms by this factor. VTK's default (1.1 ** 5 = 1.61 per
+#: notch) made two notches 2.6x, too coarse to aim.
+WHEEL_ZOOM_PER_NOTCH = 1.2
+
+
+class Viewer(QObject):
+    """Renders a :class:`Scene` in a pyvistaqt ``QtInteractor``.
+
+    Signals
+    -------
+    hovered(object)
+        World point under the cursor ((3,) ndarray) or None.
+    fibrePicked(int)
+        Index of the fibre the user clicked on (no tool active).
+    filesDropped(list)
+        Paths of files dropped on the view.
+    """
+
+    hovered = Signal(object)
+    fibrePicked = Signal(int)
+    filesDropped = Signal(list)
+
+    def __init__(self, scene: Scene, parent=None):
+        super().__init__(parent)
+        self.scene = scene
+        self.plotter = QtInteractor(parent, auto_update=False)
+        self.plotter.set_background("#26282c", top="#4a5060")
+        self.plotter.iren.clear_key_event_callbacks()
+        self.plotter.add_axes()
+        self._set_wheel_zoom()
+        self.options = ResultOptions()
+        self.builder = ActorBuilder(self.plotter, scene, self.options)
+        self.locators: dict[int, vtk.vtkAbstractCellLocator] = {}
+        self.tool = None                 # active PointTool or None
+        self.tool_surface: MeshItem | None = None
+        self._hold_until = 0.0           # renders wait until this time (ms, monotonic); see hold()
+        self.closed = False
+        self._render_pending = False
+        self.interaction = Interaction(self)
+        self.plotter.installEventFilter(self.interaction)
+        self.plotter.setMouseTracking(True)
+        scene.itemAdded.connect(self._on_added)
+        scene.itemRemoved.connect(self._on_removed)
+        scene.itemChanged.connect(self._on_changed)
+        scene.orderChanged.connect(self._refresh_guides)
+
+    def _set_wheel_zoom(self) -> None:
+        style = self.plotter.iren.interactor.GetInteractorStyle()
+        if style is not None and hasattr(style, "SetMouseWheelMotionFactor"):
+            # vtkInteractorStyleTrackballCamera dollies by 1.1 ** (0.5 * 10 * factor) per notch.
+            style.SetMouseWheelMotionFactor(float(np.log(WHEEL_ZOOM_PER_NOTCH) / (5.0 * np.log(1.1))))
+
+    # ------------------------------------------------------------ lifecycle
+    @property
+    def widget(self):
+        return self.plotter
+
+    @property
+    def actors(self) -> dict:
+        return self.builder.actors
+
+    @property
+    def shown_fibres(self):
+        return self.builder.shown_fibres
+
+    @property
+    def _problems(self) -> dict:
+        return self.builder.problems
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self.plotter.removeEventFilter(self.interaction)
+        for sig, slot in ((self.scene.itemAdded, self._on_added), (self.scene.itemRemoved, self._on_removed),
+                          (self.scene.itemChanged, self._on_changed),
+                          (self.scene.orderChanged, self._refresh_guides)):
+            try:
+                sig.disconnect(slot)
+            except (RuntimeError, TypeError):
+                pass
+        self.builder.close()
+        self.plotter.close()
+
+    def render(self) -> None:
+        """Schedule one render for when control returns to the event loop.
+
+        A software-GL render costs ~0.1 s; a burst of scene signals (loading a
+        case, dragging) must not render once per signal. While a hold is on
+        (:meth:`hold`), the render waits for the hold to end.
+        """
+        if not self.closed and not self._render_pending:
+            self._render_pending = True
+            QTimer.singleShot(max(0, int(self._hold_until - time.monotonic() * 1e3)), self.render_now)
+
+    def hold(self, ms: float) -> None:
+        """Put off renders for up to ``ms`` milliseconds, until :meth:`release`.
+
+        In live mode an edit is followed within tens of milliseconds by a new
+        result; rendering the edit first would make the result wait a whole
+        frame, so the two share one frame.
+        """
+        self._hold_until = time.monotonic() * 1e3 + ms
+
+    def release(self) -> None:
+        """End a hold; a put-off render happens at once."""
+        if self._hold_until:
+            self._hold_until = 0.0
+            if self._render_pending:
+                self._render_pending = False
+                self.render()
+
+    def render_now(self) -> None:
+        if not self._render_pending:
+            return  # already rendered (a release came first)
+        if self._hold_until and time.monotonic() * 1e3 < self._hold_until:
+            return  # release() renders
+        self._render_pending = False
+        self._hold_until = 0.0
+        if not self.closed:
+            self.plotter.render()
+
+    # ------------------------------------------------------------- geometry
+    def scene_size(self) -> float:
+        return self.builder.scene_size()
+
+    def world_to_display(self, points) -> np.ndarray:
+        """VTK display coordinates (pixels, origin bottom-left) of world points."""
+        pts = np.asarray(points, float).reshape(-1, 3)
+        ren = self.plotter.renderer
+        w, h = ren.GetSize()
+        cam = ren.GetActiveCamera()
+        m = cam.GetCompositeProjectionTransformMatrix(ren.GetTiledAspectRatio(), -1, 1)
+        mat = np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
+        hom = np.c_[pts, np.ones(len(pts))] @ mat.T
+        ndc = hom[:, :3] / hom[:, 3:4]
+        ox, oy = ren.GetOrigin()
+        return np.column_stack([(ndc[:, 0] + 1) * w / 2 + ox, (ndc[:, 1] + 1) * h / 2 + oy])
+
+    def _dpr(self) -> float:
+        return float(self.plotter.devicePixelRatioF())
+
+    def qt_to_display(self, x: float, y: float) -> tuple[float, float]:
+        dpr = self._dpr()
+        height = self.plotter.GetRenderWindow().GetSize()[1]
+        return x * dpr, height - y * dpr - 1
+
+    def display_to_qt(self, x: float, y: float) -> tuple[float, float]:
+        dpr = self._dpr()
+        height = self.plotter.GetRenderWindow().GetSize()[1]
+        return x / dpr, (height - 1 - y) / dpr
+
+    def _locator(self, item: MeshItem):
+        loc = self.locators.get(item.uid)
+        if loc is None:
+            actor = self.actors.get(item.uid, {}).get("mesh")
+            if actor is None:
+                return None
+            data = actor.GetMapper().GetInput()
+            if data is None or data.GetNumberOfCells() == 0:
+                return None  # the mapper's pipeline has not run yet; the picker then tests every cell
+            loc = vtk.vtkStaticCellLocator()
+            loc.SetDataSet(data)
+            loc.BuildLocator()
+            self.locators[item.uid] = loc
+        return loc
+
+    def pick_surface(self, x: float, y: float, items=None) -> np.ndarray | None:
+        """Exact point on the given mesh items (default: the tool's surface) under display (x, y).
+
+        Only those items' actors can be hit, so guides, bones or fibres in
+        front never catch a click meant for the muscle.
+        """
+        if items is None:
+            items = [self.tool_surface] if self.tool_surface is not None else []
+        picker = vtk.vtkCellPicker()
+        picker.SetTolerance(1e-6)
+        picker.PickFromListOn()
+        any_actor = False
+        for it in items:
+            actor = self.actors.get(it.uid, {}).get("mesh")
+            if actor is None or not actor.GetVisibility():
+                continue
+            picker.AddPickList(actor)
+            loc = self._locator(it)
+            if loc is not None:
+                picker.AddLocator(loc)
+            any_actor = True
+        if not any_actor:
+            return None
+        if not picker.Pick(x, y, 0, self.plotter.renderer) or picker.GetCellId() < 0:
+            return None
+        return np.array(picker.GetPickPosition(), float)
+
+    def pick_fibre(self, x: float, y: float) -> int | None:
+        actor = self.actors.get(self.scene.result.uid if self.scene.result else -1, {}).get("fibres")
+        if actor is None or not actor.GetVisibility():
+            return None
+        picker = vtk.vtkCellPicker()
+        picker.SetTolerance(0.004)
+        picker.PickFromListOn()
+        picker.AddPickList(actor)
+        if not picker.Pick(x, y, 0, self.plotter.renderer) or picker.GetCellId() < 0:
+            return None
+        data = actor.GetMapper().GetInput()
+        arr = data.GetCellData().GetArray("fibre")
+        return int(arr.GetValue(picker.GetCellId())) if arr is not None else int(picker.GetCellId())
+
+    # ----------------------------------------------------------- tool hookup
+    def set_tool(self, tool, surface: MeshItem | None) -> None:
+        old = self.builder.edited_item
+        self.tool, self.tool_surface = tool, surface
+        new = self.builder.edited_item = tool.item if tool is not None else None
+        for item in {id(x): x for x in (old, new) if x is not None and x in self.scene}.values():
+            self.builder.build(item)  # the edited item is drawn thicker
+        self.show_hover(None, None)
+        self.sync_selection()
+        self.render()
+
+    def _active_tool(self):
+        return self.tool if (self.tool is not None and self.tool.active) else None
+
+    def show_hover(self, handle: int | None, preview) -> None:
+        """Mark the point handle under the cursor and where a click would place a point."""
+        tool = self._active_tool()
+        pts = tool.item.points if tool is not None else np.empty((0, 3))
+        point = pts[handle] if handle is not None and tool is not None and handle < len(pts) else None
+        changed = self.builder.set_overlay("hover", point)
+        changed |= self.builder.set_overlay("preview", preview if tool is not None and tool.placing else None)
+        if changed:
+            self.render()
+
+    def sync_selection(self) -> None:
+        """Show the tool's selected point, the one Delete acts on (none when it no longer exists)."""
+        tool = self._active_tool()
+        point = None
+        if tool is not None:
+            if tool.selected is not None and not (0 <= tool.selected < len(tool.item.points)):
+                tool.selected = None
+            if tool.selected is not None:
+                point = tool.item.points[tool.selected]
+        if self.builder.set_overlay("selected", point):
+            self.render()
+
+    def overlay_point(self, name: str):
+        """Where the ``"hover"``, ``"selected"`` or ``"preview"`` marker is, or None when hidden."""
+        return self.builder.overlay_point(name)
+
+    # ------------------------------------------------------------ highlight
+    def click_fibre(self, x: float, y: float) -> None:
+        """A plain click without a tool: pick a fibre, highlight it; a click beside every fibre clears."""
+        fibre = self.pick_fibre(x, y)
+        if fibre is None:
+            self.clear_highlight()
+            return
+        self.highlight_fibres([fibre])
+        self.fibrePicked.emit(fibre)
+
+    def highlight_fibres(self, fibres, isolate: bool = False) -> None:
+        """Draw fibres highlighted; ``isolate`` fades every other fibre so that a hidden one shows."""
+        self.builder.set_highlight(fibres, isolate)
+        self.render()
+
+    def clear_highlight(self) -> bool:
+        if not len(self.builder.highlighted):
+            return False
+        self.highlight_fibres([])
+        return True
+
+    @property
+    def highlighted(self) -> np.ndarray:
+        return self.builder.highlighted
+
+    # -------------------------------------------------------------- camera
+    def _bounds(self):
+        b = np.array(self.plotter.renderer.ComputeVisiblePropBounds(), float)
+        if not np.all(np.isfinite(b)) or b[1] < b[0]:
+            return None
+        return b
+
+    def reset_camera(self) -> None:
+        """Back to the standard orientation (looking from anterior, as Slicer starts) and fit everything."""
+        self.standard_view("anterior")
+
+    def fit_camera(self) -> None:
+        """Fit everything, keeping the direction the camera looks in."""
+        self.plotter.reset_camera(render=False)
+        self.render()
+
+    def standard_view(self, name: str) -> None:
+        """Look from one anatomical side (see :data:`.camera.VIEWS`), framing everything."""
+        b = self._bounds()
+        if b is None:
+            return
+        camera.look_from(self.plotter.renderer, name, self.scene.space, b)
+        self.render()
+
+    def focus_points(self, points) -> None:
+        """Point the camera at some points (a fibre, a slice, an item)."""
+        pts = np.asarray(points, float).reshape(-1, 3)
+        if not len(pts):
+            return
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        pad = max(float(np.linalg.norm(hi - lo)) * 0.25, self.scene_size() * 0.05)
+        bounds = np.column_stack([lo - pad, hi + pad]).ravel()
+        # pyvista's Renderer.ResetCamera ignores bounds; call VTK's own.
+        vtk.vtkRenderer.ResetCamera(self.plotter.renderer, *bounds)
+        self.render()
+
+    def focus_item(self, item) -> None:
+        if isinstance(item, MeshItem) and item.mesh is not None:
+            self.focus_points(np.array(item.mesh.bounds).reshape(3, 2).T)
+        elif isinstance(item, (GuideItem, OutlineItem)) and len(item.points):
+            pts = item.points
+            if isinstance(item, OutlineItem) and item.area is not None and item.area.n_points:
+                pts = np.vstack([pts, item.area.points])
+            self.focus_points(pts)
+        elif isinstance(item, OutlineItem) and item.area is not None:
+            self.focus_points(item.area.points)
+        elif isinstance(item, ResultItem):
+            self.focus_points(np.concatenate(item.decomposition.fibres) if item.decomposition.fibres else [])
+
+    # ------------------------------------------------------- scene signals
+    def _on_added(self, item) -> None:
+        if self.closed:
+            return
+        if isinstance(item, ResultItem):
+            self.builder.highlighted = np.empty(0, int)   # indices of the old result mean nothing now
+            self.builder.isolated = False
+        first_mesh = isinstance(item, MeshItem) and not any(
+            isinstance(it, MeshItem) for it in self.scene.items if it is not item)
+        self.builder.build(item)
+        if first_mesh:
+            self.reset_camera()
+        elif isinstance(item, MeshItem):
+            self.fit_camera()   # an imported bone must come into view
+        self.render()
+
+    def _on_removed(self, item) -> None:
+        self.builder.remove(item.uid)
+        self.locators.pop(item.uid, None)
+        if isinstance(item, ResultItem):
+            self.builder.clear_legend()
+        self.builder.problems.pop(item.uid, None)
+        self.render()
+
+    def _on_changed(self, item, what: str) -> None:
+        if self.closed or item not in self.scene:
+            return
+        if what == "style":
+            self.builder.restyle(item)
+        elif what in ("points", "preview", "area"):
+            if what != "area" and isinstance(item, MeshItem):
+                self.locators.pop(item.uid, None)
+            self.builder.build(item)
+            tool = self._active_tool()
+            if tool is not None and tool.item is item:
+                self.show_hover(None, None)
+                self.sync_selection()
+        self.render()
+
+    def _refresh_guides(self) -> None:
+        for g in self.scene.guides:
+            self.builder.build(g)
+        self.render()
+
+    # ------------------------------------------------------------ problems
+    def show_problems(self, problems: dict[int, list[int | None]]) -> None:
+        """Mark guides with problems: uid -> point indices (None marks the whole guide)."""
+        self.builder.set_problems(problems)
+        self.render()
+
+    # -------------------------------------------------------------- result
+    def set_result_options(self, **kw) -> None:
+        for k, v in kw.items():
+            if not hasattr(self.options, k):
+                raise AttributeError(k)
+            setattr(self.options, k, v)
+        if self.scene.result is not None:
+            self.builder.build_result(self.scene.result)
+            self.render()
+
+    def visible_fibres(self, dec) -> np.ndarray:
+        """Indices of the fibres the layer/group switches let through."""
+        return visible_fibres(dec, self.options)
+
+    def split_segments(self, dec):
+        return split_segments(dec)
+
+    def n_visible_fibres(self) -> int:
+        return self.builder.n_visible_fibres()
+
+    # ---------------------------------------------------------- screenshots
+    def screenshot(self) -> np.ndarray:
+        self.plotter.render()
+        return self.plotter.screenshot(return_img=True)
