@@ -29,6 +29,7 @@ from .runner import Runner
 from .scene import BONE, GUIDE, MUSCLE, OUTLINE, GuideItem, MeshItem, OutlineItem, Scene
 from .tools.points import PointTool
 from .viewer import Viewer
+from .view_actions import install as install_view_actions
 
 HELP_TEXT = """\
 View: left-drag rotates, right-drag or wheel zooms, middle-drag pans, R resets the camera.
@@ -136,6 +137,7 @@ class MainWindow(QMainWindow):
         self._build_docks()
         self._build_actions()
         self._build_status()
+        install_view_actions(self)
 
         self._problem_timer = QTimer(self)
         self._problem_timer.setSingleShot(True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (QHBoxLayout, QInputDialog, QLabel, QListWidget, QListWidgetItem, QPushButton,
@@ -28,6 +30,18 @@ def resample_on_surface(points: np.ndarray, count: int, surface=None) -> np.ndar
         out = np.asarray(closest, float)
         out[0], out[-1] = pts[0], pts[-1]  # the user's end points are kept exactly
     return out
+
+
+_AUTO_NAME = re.compile(r"^Guide \d+$")
+
+
+def display_name(guide, index: int) -> str:
+    """How the list names guide ``index``: its position, and its own name only when the user gave one.
+
+    Names the loader gives ("Guide 5") are positions at load time; after a
+    reorder they would contradict the position shown next to them.
+    """
+    return f"Guide {index}" if _AUTO_NAME.match(guide.name or "") else f"{index}: {guide.name}"
 
 
 class GuideList(QWidget):
@@ -115,7 +129,7 @@ class GuideList(QWidget):
             if counts:
                 self.count.setValue(max(counts))
         for i, g in enumerate(guides):
-            row = QListWidgetItem(f"{i}: {g.name}  ({len(g.points)} pts)")
+            row = QListWidgetItem(f"{display_name(g, i)}  ({len(g.points)} pts)")
             row.setData(Qt.UserRole, g.uid)
             self.list.addItem(row)
             if cur is not None and g is cur:

@@ -9,7 +9,8 @@ from PySide6.QtWidgets import (QCheckBox, QComboBox, QFormLayout, QGroupBox, QLa
 
 from musclegui.core.model import GROUPS
 
-from ..viewer import COLOUR_BY
+from ..view import COLOUR_BY, area_label
+from musclegui.core.model import Side
 
 
 class InspectPanel(QWidget):
@@ -115,7 +116,8 @@ class InspectPanel(QWidget):
         length = float(np.linalg.norm(np.diff(f, axis=0), axis=1).sum())
         text = (f"<b>Fibre {i}</b><br>group {GROUPS[int(dec.group[i])]}, layer {int(dec.layer[i])}, "
                 f"depth {float(dec.depth[i]):.2f}<br>"
-                f"start area {int(dec.start_area[i])}, end area {int(dec.end_area[i])}<br>"
+                f"starts on {area_label(Side.START, dec.start_area[i])}, "
+                f"ends on {area_label(Side.END, dec.end_area[i])}<br>"
                 f"bend at start {np.degrees(dec.start_angle[i]):.1f}°"
                 f"{' (over threshold)' if dec.start_exceeds[i] else ''}, "
                 f"at end {np.degrees(dec.end_angle[i]):.1f}°{' (over threshold)' if dec.end_exceeds[i] else ''}<br>"

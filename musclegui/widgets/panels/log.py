@@ -36,6 +36,10 @@ class LogPanel(QTabWidget):
     def log(self, message: str, level: str = "info") -> None:
         prefix = {"info": "", "warning": "WARNING: ", "error": "ERROR: "}.get(level, "")
         self.text.appendPlainText(f"{time.strftime('%H:%M:%S')}  {prefix}{message}")
+        # appendPlainText only follows the end while the bar is already there (and not at all
+        # while the tab is hidden); the newest line is what the user wants to read.
+        bar = self.text.verticalScrollBar()
+        bar.setValue(bar.maximum())
 
     def set_warnings(self, section: str, entries: list[tuple[str, object]]) -> None:
         """Replace one section (e.g. ``"guides"`` or ``"result"``) of the list with (text, payload) pairs."""

@@ -9,7 +9,7 @@ import re
 
 from PySide6.QtCore import Signal
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QLineEdit, QPushButton,
-                               QSpinBox, QVBoxLayout, QWidget)
+                               QSizePolicy, QSpinBox, QVBoxLayout, QWidget)
 
 from musclegui.core.parameters import METHODS, Parameters
 
@@ -86,6 +86,9 @@ class ParametersPanel(QWidget):
         docs = field_docs()
         layout = QVBoxLayout(self)
         form = QFormLayout()
+        # In a narrow dock a label goes above its editor instead of both being clipped.
+        form.setRowWrapPolicy(QFormLayout.WrapLongRows)
+        form.setFieldGrowthPolicy(QFormLayout.AllNonFixedFieldsGrow)
         layout.addLayout(form)
         for f in dataclasses.fields(Parameters):
             editor = self._make_editor(f.name, getattr(self._params, f.name))
@@ -95,6 +98,10 @@ class ParametersPanel(QWidget):
             editor.setToolTip(tip)
             label = QLabel(LABELS.get(f.name, f.name.replace("_", " ").capitalize()))
             label.setToolTip(tip)
+            label.setWordWrap(True)
+            editor.setMinimumWidth(80)
+            if hasattr(editor, "setMaximumWidth") and not isinstance(editor, QCheckBox):
+                editor.setSizePolicy(QSizePolicy.Expanding, QSizePolicy.Fixed)
             form.addRow(label, editor)
             self.editors[f.name] = editor
         self.error = QLabel("")

@@ -359,6 +359,19 @@ class ActorBuilder:
         actor.SetVisibility(True)
         return True
 
+    def set_split_mark(self, a, b) -> None:
+        """Mark one split segment a-b (None hides the mark)."""
+        actor = self._overlays.get("split")
+        if actor is not None:
+            self.plotter.remove_actor(actor, render=False)
+            self._overlays.pop("split")
+        if a is None or b is None or not (np.isfinite(a).all() and np.isfinite(b).all()):
+            return
+        actor = self.plotter.add_mesh(segments(np.asarray(a, float)[None], np.asarray(b, float)[None]),
+                                      color=HIGHLIGHT_COLOUR, line_width=10, render_lines_as_tubes=True,
+                                      pickable=False, reset_camera=False, render=False, name="overlay:split")
+        self._overlays["split"] = actor
+
     def overlay_point(self, name: str) -> np.ndarray | None:
         """Where an editing marker is shown, or None when hidden."""
         actor = self._overlays.get(name)

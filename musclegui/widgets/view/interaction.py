@@ -9,7 +9,7 @@ viewer to show the hover, selection and placement markers.
 from __future__ import annotations
 
 import numpy as np
-from PySide6.QtCore import QElapsedTimer, QEvent, QObject, Qt
+from PySide6.QtCore import QElapsedTimer, QEvent, QObject, Qt, QTimer
 
 from ..scene import MeshItem
 from ..tools.points import LEFT, MIDDLE, RIGHT
@@ -34,6 +34,12 @@ class Interaction(QObject):
         self._press_pos = None
         self._hover_clock = QElapsedTimer()
         self._hover_clock.start()
+        # The last move of a burst is always handled (a moment later), so the
+        # markers show where the cursor came to rest, not where it was 30 ms before.
+        self._hover_pending = None
+        self._hover_timer = QTimer(self)
+        self._hover_timer.setSingleShot(True)
+        self._hover_timer.timeout.connect(self._hover_late)
 
     def _tool(self):
         tool = self.viewer.tool
@@ -105,10 +111,23 @@ class Interaction(QObject):
         tool = self._tool()
         if tool is not None and tool.move(x, y):
             return True  # dragging a point: the selection marker follows the scene's preview signal
-        if no_buttons and self._hover_clock.elapsed() >= HOVER_INTERVAL_MS:
-            self._hover_clock.restart()
-            self._hover(x, y, tool)
+        if no_buttons:
+            wait = HOVER_INTERVAL_MS - self._hover_clock.elapsed()
+            if wait <= 0:
+                self._hover_timer.stop()
+                self._hover_clock.restart()
+                self._hover(x, y, tool)
+            else:
+                self._hover_pending = (x, y)
+                self._hover_timer.start(int(wait))
         return False
+
+    def _hover_late(self) -> None:
+        if self._hover_pending is None or self.viewer.closed:
+            return
+        (x, y), self._hover_pending = self._hover_pending, None
+        self._hover_clock.restart()
+        self._hover(x, y, self._tool())
 
     def _hover(self, x, y, tool) -> None:
         """Report the surface point under the cursor and mark what a click would act on."""

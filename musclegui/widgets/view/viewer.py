@@ -283,9 +283,17 @@ class Viewer(QObject):
         self.builder.set_highlight(fibres, isolate)
         self.render()
 
+    def mark_split(self, a, b) -> None:
+        """Mark one split segment (the Splits list's choice); None hides it."""
+        self.builder.set_split_mark(a, b)
+        self.render()
+
     def clear_highlight(self) -> bool:
-        if not len(self.builder.highlighted):
+        """Drop the fibre highlight and split mark; returns whether there was one."""
+        had = len(self.builder.highlighted) > 0 or "split" in self.builder._overlays
+        if not had:
             return False
+        self.builder.set_split_mark(None, None)
         self.highlight_fibres([])
         return True
 
@@ -349,6 +357,7 @@ class Viewer(QObject):
         if isinstance(item, ResultItem):
             self.builder.highlighted = np.empty(0, int)   # indices of the old result mean nothing now
             self.builder.isolated = False
+            self.builder.set_split_mark(None, None)
         first_mesh = isinstance(item, MeshItem) and not any(
             isinstance(it, MeshItem) for it in self.scene.items if it is not item)
         self.builder.build(item)

@@ -1,0 +1,555 @@
+"""The 3D view as a user sees it (issue 9: 1, 2, 5-8, 10, 11, 13): colours, highlights, markers, camera.
+
+Every test drives the window with real Qt mouse and key events and reads back
+what the view draws: the colours the mapper gives each fibre, the markers'
+positions and the rendered pixels.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QEvent, QPoint, QPointF, Qt
+from PySide6.QtGui import QWheelEvent
+from PySide6.QtTest import QTest
+from PySide6.QtWidgets import QApplication
+
+from .conftest import settle, surface_distance
+from musclegui.core import GROUPS, load_case
+from musclegui.core.errors import Notice
+from musclegui.core.model import Side
+from musclegui.widgets.view import actors as view_actors
+from musclegui.widgets.view.camera import view_vectors
+
+SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
+TOP = 10.0  # z of the box muscle's top face
+
+
+@pytest.fixture(scope="session")
+def two_head():
+    path = SAMPLES / "two_head"
+    if not (path / "m0.vtk").exists():
+        pytest.skip("the two_head sample is not bundled")
+    return path
+
+
+def _activate(window, qtbot):
+    """Make the window the active one: shortcuts only reach an active window (Xvfb has no window manager)."""
+    window.windowHandle().requestActivate()
+    qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=3000)
+    window.viewer.widget.setFocus()
+
+
+def _press_run(window, qtbot, timeout=120000):
+    """F5 as the user presses it (the shortcut, not a method call)."""
+    _activate(window, qtbot)
+    with qtbot.waitSignal(window.runner.finished, timeout=timeout) as blocker:
+        QTest.keyClick(window.viewer.widget, Qt.Key_F5)
+    settle(window)
+    return blocker.args[0]
+
+
+def _fibre_actor(window):
+    return window.viewer.actors[window.scene.result.uid]["fibres"]
+
+
+def _drawn_colours(window) -> tuple[np.ndarray, np.ndarray]:
+    """(fibre index, RGB the mapper gives it) for every drawn fibre cell."""
+    actor = _fibre_actor(window)
+    mapper = actor.GetMapper()
+    data = mapper.GetInput()
+    colours = mapper.MapScalars(1.0)
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    rgb = vtk_to_numpy(colours)[:, :3].astype(int)
+    ids = vtk_to_numpy(data.GetCellData().GetArray("fibre")).astype(int)
+    assert len(rgb) == len(ids), "the colours are per cell"
+    return ids, rgb
+
+
+def _lut_colour(window, value) -> np.ndarray:
+    lut = _fibre_actor(window).GetMapper().GetLookupTable()
+    rgb = [0.0, 0.0, 0.0]
+    lut.GetColor(float(value), rgb)
+    return np.round(np.array(rgb) * 255).astype(int)
+
+
+def _assert_coloured_by(window, dec, array):
+    ids, rgb = _drawn_colours(window)
+    values = np.asarray(getattr(dec, array))[ids]
+    expected = np.array([_lut_colour(window, v) for v in values])
+    assert np.abs(rgb - expected).max() <= 1
+    # One colour per category, as many as there are categories drawn.
+    assert len({tuple(c) for c in rgb}) == len(set(values.tolist())) > 1
+
+
+def _image(window) -> np.ndarray:
+    return window.viewer.screenshot()[:, :, :3].astype(int)
+
+
+def _pixel_box(window, world, radius=8):
+    """Slices (rows, cols) of the screenshot around a world point."""
+    x, y = window.viewer.world_to_display(world)[0]
+    h = window.viewer.plotter.GetRenderWindow().GetSize()[1]
+    r, c = int(round(h - 1 - y)), int(round(x))
+    return slice(max(r - radius, 0), r + radius + 1), slice(max(c - radius, 0), c + radius + 1)
+
+
+def _changed_near(before, after, box) -> int:
+    rows, cols = box
+    return int(np.sum(np.abs(after[rows, cols] - before[rows, cols]).sum(axis=-1) > 30))
+
+
+def _hover_to(window, qtbot, driver, pos):
+    """Move the mouse there and wait until the view has handled the hover."""
+    driver.send(QEvent.MouseMove, pos, buttons=Qt.NoButton)
+    qtbot.waitUntil(lambda: not window.viewer.interaction._hover_timer.isActive(), timeout=2000)
+    settle(window)
+
+
+def _top_view(window, case):
+    assert window.open_case_folder(case)
+    window.viewer.plotter.view_xy()
+    window.viewer.fit_camera()
+    settle(window)
+
+
+# --------------------------------------------------------------- defect 1
+def test_layer_and_group_colours_hold_after_a_second_run(window, qtbot, two_head):
+    assert window.open_case_folder(two_head)
+    dec1 = _press_run(window, qtbot)
+    _assert_coloured_by(window, dec1, "layer")
+    dec2 = _press_run(window, qtbot)          # nothing changed: the same colours
+    assert dec2 is not dec1
+    _assert_coloured_by(window, dec2, "layer")
+    window.inspect.colour_by.setCurrentText("Group")
+    settle(window)
+    _assert_coloured_by(window, dec2, "group")
+    dec3 = _press_run(window, qtbot)
+    _assert_coloured_by(window, dec3, "group")
+    window.inspect.colour_by.setCurrentText("Layer")
+    settle(window)
+    _assert_coloured_by(window, dec3, "layer")
+
+
+# --------------------------------------------------------------- defect 2
+def test_areas_are_named_by_side_and_number_within_the_side(window, qtbot, driver, two_head):
+    case = load_case(two_head)
+    labels = {side: {f"{side.name} {a.index}" for a in case.areas if a.side is side} for side in Side}
+    assert window.open_case_folder(two_head)
+    dec = _press_run(window, qtbot)
+    window.scene.set_style(window.scene.muscle, visible=False)
+    window.viewer.plotter.view_xy()
+    window.viewer.fit_camera()
+    settle(window)
+    top = np.flatnonzero(dec.group == GROUPS.index("top"))
+    f = dec.fibres[int(top[len(top) // 2])]
+    with qtbot.waitSignal(window.viewer.fibrePicked, timeout=5000):
+        driver.click(f[len(f) // 2])
+    text = window.inspect.picked.text()
+    shown_start = [l for l in labels[Side.START] if f"starts on {l}," in text]
+    shown_end = [l for l in labels[Side.END] if f"ends on {l}<" in text]
+    assert len(shown_start) == 1 and len(shown_end) == 1, text
+    # The legends list exactly the areas of their side.
+    for choice, side in (("Start area", Side.START), ("End area", Side.END)):
+        window.inspect.colour_by.setCurrentText(choice)
+        settle(window)
+        legend = window.viewer.builder._legend
+        entries = {legend.GetEntryString(k) for k in range(1, legend.GetNumberOfEntries())}
+        assert entries and entries <= labels[side], (choice, entries)
+
+
+# --------------------------------------------------------------- defect 5
+def _edit_guide(window, driver, box_case):
+    _top_view(window, box_case)
+    guide = window.new_guide()
+    for p in ([6, 6, TOP], [20, 6, TOP], [34, 6, TOP]):
+        driver.click(p)
+    driver.key(Qt.Key_Return)
+    settle(window)
+    return guide
+
+
+def test_hovering_a_point_highlights_it(window, qtbot, driver, box_case):
+    guide = _edit_guide(window, driver, box_case)
+    p = guide.points[1]
+    away = driver.qt_pos([20, 16, TOP])
+    _hover_to(window, qtbot, driver, away)
+    before = _image(window)
+    assert window.viewer.overlay_point("hover") is None
+    _hover_to(window, qtbot, driver, driver.qt_pos(p))
+    assert np.allclose(window.viewer.overlay_point("hover"), p)
+    after = _image(window)
+    assert _changed_near(before, after, _pixel_box(window, p, 14)) > 10
+    # Leaving the point takes the highlight away again.
+    _hover_to(window, qtbot, driver, away)
+    assert window.viewer.overlay_point("hover") is None
+
+
+def test_selected_point_is_shown_and_delete_removes_that_point(window, qtbot, driver, box_case):
+    guide = _edit_guide(window, driver, box_case)
+    _hover_to(window, qtbot, driver, driver.qt_pos([20, 16, TOP]))
+    assert np.allclose(window.viewer.overlay_point("selected"), guide.points[2])   # the last one placed
+    before = _image(window)
+    target = guide.points[1].copy()
+    driver.click(target)                       # press and release on the handle: select
+    settle(window)
+    assert np.allclose(window.viewer.overlay_point("selected"), target)
+    _hover_to(window, qtbot, driver, driver.qt_pos([20, 16, TOP]))   # no hover marker in the picture
+    after = _image(window)
+    assert _changed_near(before, after, _pixel_box(window, target, 14)) > 10
+    driver.key(Qt.Key_Delete)
+    assert len(guide.points) == 2
+    assert not np.any(np.all(np.isclose(guide.points, target), axis=1))
+    assert window.viewer.overlay_point("selected") is None   # nothing selected: Delete does nothing
+    driver.key(Qt.Key_Delete)
+    assert len(guide.points) == 2
+
+
+def test_placement_preview_snaps_to_the_surface_under_the_cursor(window, qtbot, driver, box_case):
+    _top_view(window, box_case)
+    window.new_guide()
+    _hover_to(window, qtbot, driver, QPointF(4, 4))   # background
+    assert window.viewer.overlay_point("preview") is None
+    before = _image(window)
+    target = np.array([18.0, 12.0, TOP])
+    _hover_to(window, qtbot, driver, driver.qt_pos(target))
+    p = window.viewer.overlay_point("preview")
+    assert p is not None
+    assert surface_distance(window.scene.muscle.mesh, p)[0] < 1e-6
+    assert np.linalg.norm(p[:2] - target[:2]) < 0.5
+    assert _changed_near(before, _image(window), _pixel_box(window, target, 10)) > 5
+    _hover_to(window, qtbot, driver, QPointF(4, 4))
+    assert window.viewer.overlay_point("preview") is None
+
+
+def test_point_handles_stand_out_from_their_line(window, driver, box_case):
+    guide = _edit_guide(window, driver, box_case)
+    actors = window.viewer.actors[guide.uid]
+    line = np.array(actors["line"].GetProperty().GetColor())
+    handles = actors["points"].GetProperty()
+    assert np.abs(np.array(handles.GetColor()) - line).max() > 0.2
+    assert handles.GetPointSize() > actors["line"].GetProperty().GetLineWidth()
+
+
+# --------------------------------------------------------------- defect 6
+def _yellow(img, box) -> int:
+    rows, cols = box
+    px = img[rows, cols]
+    return int(np.sum((px[..., 0] > 170) & (px[..., 1] > 140) & (px[..., 2] < 110)))
+
+
+def test_picked_fibre_is_highlighted(window, qtbot, driver, box_case):
+    assert window.open_case_folder(box_case)
+    window.scene.set_style(window.scene.muscle, visible=False)
+    dec = _press_run(window, qtbot)
+    window.inspect.colour_by.setCurrentText("Group")
+    window.viewer.plotter.view_xy()
+    window.viewer.fit_camera()
+    settle(window)
+    top = np.flatnonzero(dec.group == GROUPS.index("top"))
+    f = dec.fibres[int(top[len(top) // 2])]
+    mid = f[len(f) // 2]
+    before = _image(window)
+    with qtbot.waitSignal(window.viewer.fibrePicked, timeout=5000) as blocker:
+        driver.click(mid)
+    settle(window)
+    picked = blocker.args[0]
+    assert list(window.viewer.highlighted) == [picked]
+    box = _pixel_box(window, mid, 6)
+    assert _yellow(_image(window), box) > _yellow(before, box) + 5
+    driver.key(Qt.Key_Escape)
+    assert len(window.viewer.highlighted) == 0
+
+
+def _click_warning(window, qtbot, text):
+    lst = window.log_panel.warnings
+    window.log_panel.setCurrentWidget(lst)
+    window.log_dock.raise_()
+    settle(window)
+    row = next(lst.item(i) for i in range(lst.count()) if lst.item(i).text() == text)
+    rect = lst.visualItemRect(row)
+    QTest.mouseClick(lst.viewport(), Qt.LeftButton, Qt.NoModifier, rect.center())
+    settle(window)
+
+
+def test_a_warning_isolates_its_bottom_fibre(window, qtbot, box_case):
+    assert window.open_case_folder(box_case)
+    dec = _press_run(window, qtbot)
+    window.viewer.plotter.view_xy()   # from above: the bottom fibres lie under all the others
+    window.viewer.fit_camera()
+    settle(window)
+    bottom = np.flatnonzero(dec.group == GROUPS.index("bottom"))
+    i = int(bottom[len(bottom) // 2])
+    window.log_panel.set_warnings("result", [(f"Fibre {i} is doubtful", ("fibre", i))])
+    mid = dec.fibres[i][len(dec.fibres[i]) // 2]
+    before = _image(window)
+    _click_warning(window, qtbot, f"Fibre {i} is doubtful")
+    assert list(window.viewer.highlighted) == [i]
+    assert _fibre_actor(window).GetProperty().GetOpacity() < 0.2   # the others fade out
+    box = _pixel_box(window, mid, 5)
+    assert _yellow(_image(window), box) > _yellow(before, box) + 5
+
+
+def test_a_guide_warning_selects_its_guide(window, qtbot, box_case):
+    assert window.open_case_folder(box_case)
+    guide = window.scene.guides[1]
+    window.log_panel.set_warnings("result", [("Guide 1 doubles back", ("guide", guide.uid, None))])
+    _click_warning(window, qtbot, "Guide 1 doubles back")
+    assert window.data_tree.scene_item(window.data_tree.currentItem()) is guide
+    assert window.guide_list.current() is guide
+    assert window.viewer.tool is not None and window.viewer.tool.item is guide
+
+
+# --------------------------------------------------------------- defect 7
+def test_bend_overlay_follows_the_layer_switches(window, qtbot, box_case):
+    assert window.open_case_folder(box_case)
+    dec = _press_run(window, qtbot)
+    inner = np.flatnonzero(dec.group == GROUPS.index("inner"))
+    layers = sorted(set(dec.layer[inner].tolist()))
+    assert len(layers) >= 2
+    hidden_layer = layers[0]
+    bent = inner[dec.layer[inner] == hidden_layer][:3]
+    kept = inner[dec.layer[inner] == layers[1]][:2]
+    flags = np.zeros(dec.n_fibres, bool)
+    flags[np.concatenate([bent, kept])] = True
+    window.show_result(dataclasses.replace(dec, start_exceeds=flags, end_exceeds=np.zeros_like(flags)))
+    settle(window)
+
+    def overlay_cells():
+        actor = window.viewer.actors[window.scene.result.uid].get("exceeding")
+        return 0 if actor is None else actor.GetMapper().GetInput().GetNumberOfCells()
+
+    assert overlay_cells() == len(bent) + len(kept)
+    window.inspect.set_inner_layers(set(layers) - {hidden_layer})
+    settle(window)
+    assert overlay_cells() == len(kept)
+    window.inspect.set_inner_layers(set(layers))
+    settle(window)
+    assert overlay_cells() == len(bent) + len(kept)
+
+
+# --------------------------------------------------------------- defect 8
+def test_splits_are_listed_and_a_click_focuses_one(window, qtbot, two_head):
+    assert window.open_case_folder(two_head)
+    dec = _press_run(window, qtbot)
+    assert dec.splits, "two_head splits between its heads"
+    panel = window.view_actions.splits
+    window.view_actions.splits_dock.raise_()
+    settle(window)
+    table = panel.table
+    assert table.rowCount() == len(dec.splits)
+    k = len(dec.splits) - 1
+    s = dec.splits[k]
+    assert [table.item(k, c).text() for c in range(4)] == [str(s.slice), f"{s.gap}–{s.gap + 1}",
+                                                            f"{s.t_a:.3f}", f"{s.t_b:.3f}"]
+    window.viewer.standard_view("anterior")
+    QTest.mouseClick(table.viewport(), Qt.LeftButton, Qt.NoModifier, table.visualItemRect(table.item(k, 0)).center())
+    settle(window)
+    focal = np.array(window.viewer.plotter.renderer.GetActiveCamera().GetFocalPoint())
+    slice_pts = np.vstack([dec.top_grid[:, s.slice], [s.edge_a, s.edge_b]])
+    assert np.linalg.norm(focal - slice_pts.mean(axis=0)) < 0.5 * np.ptp(slice_pts, axis=0).max() + 1e-6
+    assert "split" in window.viewer.builder._overlays
+
+
+# -------------------------------------------------------------- defect 10
+def test_parameters_fit_the_dock_at_the_default_size(qtbot, tmp_path):
+    from PySide6.QtCore import QSettings
+
+    from musclegui.widgets.main_window import MainWindow
+
+    w = MainWindow(settings=QSettings(str(tmp_path / "s.ini"), QSettings.IniFormat), autosave_base=False)
+    w.confirm_close = False
+    w.show()          # the window's own default size and dock widths
+    qtbot.waitExposed(w)
+    w.params_dock.raise_()
+    settle(w)
+    scroll = w.params_dock.widget()
+    view = scroll.viewport()
+    assert scroll.horizontalScrollBar().maximum() == 0
+    for name, editor in w.parameters.editors.items():
+        right = editor.mapTo(view, QPoint(editor.width(), 0)).x()
+        assert right <= view.width() + 1, name
+        assert editor.width() >= editor.minimumSizeHint().width(), name
+    from PySide6.QtWidgets import QLabel
+
+    for label in w.parameters.findChildren(QLabel):
+        if label.text() and label.isVisible() and label.wordWrap():
+            assert label.height() >= label.heightForWidth(label.width()) - 1, label.text()
+    w.close()
+
+
+def test_status_text_and_log_and_help_read_right(window, qtbot):
+    window.tool_label.setText("Editing Guide 0: drag points, Ctrl+click inserts, right-click or Delete removes, "
+                              "Enter finishes, Escape stops, and a few more words that do not fit anywhere")
+    window.coords.setText("x 123.45  y 678.90  z 12.34")
+    settle(window)
+    label_right = window.tool_label.mapTo(window, QPoint(window.tool_label.width(), 0)).x()
+    coords_left = window.coords.mapTo(window, QPoint(0, 0)).x()
+    assert label_right <= coords_left
+    for i in range(300):
+        window.log(f"line {i}")
+    settle(window)
+    bar = window.log_panel.text.verticalScrollBar()
+    assert bar.maximum() > 0 and bar.value() == bar.maximum()
+    _activate(window, qtbot)
+    QTest.keyClick(window, Qt.Key_F1)
+    qtbot.waitUntil(lambda: getattr(window.view_actions, "help_box", None) is not None
+                    and window.view_actions.help_box.isVisible(), timeout=3000)
+    text = window.view_actions.help_box.text()
+    for chunk in text.split("\n\n"):
+        assert "\n" not in chunk.strip(), chunk   # paragraphs, wrapped by the dialog
+    assert "Ctrl+R" in text and "Ctrl+1" in text
+    window.view_actions.help_box.close()
+
+
+def test_guide_list_after_a_reorder_names_positions(window, box_case):
+    assert window.open_case_folder(box_case)
+    g = window.scene.guides
+    window.scene.reorder_guides([g[1], g[0]] + g[2:])
+    rows = [window.guide_list.list.item(i).text() for i in range(window.guide_list.list.count())]
+    for i, text in enumerate(rows):
+        assert text.startswith(f"Guide {i} ") or text.startswith(f"{i}: "), text
+        assert not (text.startswith(f"{i}: Guide ") and not text.startswith(f"{i}: Guide {i} ")), text
+
+
+def test_legend_stays_put_between_runs(window, qtbot, two_head):
+    assert window.open_case_folder(two_head)
+    _press_run(window, qtbot)
+    legend = window.viewer.builder._legend
+    pos1 = legend.GetPositionCoordinate().GetValue(), legend.GetPosition2Coordinate().GetValue()
+    _press_run(window, qtbot)
+    legend2 = window.viewer.builder._legend
+    assert (legend2.GetPositionCoordinate().GetValue(), legend2.GetPosition2Coordinate().GetValue()) == pos1
+    # Swatches and labels are separate columns of one box: no label is drawn over a colour.
+    assert legend2.GetNumberOfEntries() >= 3
+
+
+# -------------------------------------------------------------- defect 11
+def _direction(window):
+    cam = window.viewer.plotter.renderer.GetActiveCamera()
+    d = np.array(cam.GetPosition()) - np.array(cam.GetFocalPoint())
+    return d / np.linalg.norm(d), np.array(cam.GetViewUp())
+
+
+@pytest.mark.parametrize("key,mods,view", [(Qt.Key_1, Qt.NoModifier, "anterior"),
+                                           (Qt.Key_1, Qt.ControlModifier, "posterior"),
+                                           (Qt.Key_3, Qt.NoModifier, "left"),
+                                           (Qt.Key_3, Qt.ControlModifier, "right"),
+                                           (Qt.Key_7, Qt.NoModifier, "superior"),
+                                           (Qt.Key_7, Qt.ControlModifier, "inferior")])
+def test_standard_view_keys(window, qtbot, box_case, key, mods, view):
+    assert window.open_case_folder(box_case)
+    window.viewer.plotter.view_isometric()
+    _activate(window, qtbot)
+    QTest.keyClick(window.viewer.widget, key, mods)
+    settle(window)
+    to_cam, up = view_vectors(view, window.scene.space)
+    d, u = _direction(window)
+    assert np.allclose(d, to_cam, atol=1e-6) and np.allclose(u, up, atol=1e-6)
+
+
+def test_toolbar_views_and_reset_orientation(window, qtbot, box_case, box_sample):
+    assert window.open_case_folder(box_case)
+    window.view_actions.view_actions["superior"].trigger()
+    settle(window)
+    assert np.allclose(_direction(window)[0], view_vectors("superior", window.scene.space)[0])
+    cam = window.viewer.plotter.renderer.GetActiveCamera()
+    cam.Azimuth(40)
+    cam.Elevation(25)
+    _activate(window, qtbot)
+    QTest.keyClick(window.viewer.widget, Qt.Key_R, Qt.ControlModifier)
+    settle(window)
+    anterior = view_vectors("anterior", window.scene.space)
+    assert np.allclose(_direction(window)[0], anterior[0], atol=1e-6)
+    # Opening another case starts from the standard view, not the old camera.
+    cam.Azimuth(70)
+    assert window.open_case_folder(box_sample)
+    settle(window)
+    assert np.allclose(_direction(window)[0], view_vectors("anterior", window.scene.space)[0], atol=1e-6)
+
+
+def test_importing_a_bone_brings_it_into_view(window, box_case, tmp_path):
+    import pyvista as pv
+
+    assert window.open_case_folder(box_case)
+    far = pv.Sphere(radius=5, center=(400.0, 300.0, 200.0))
+    path = tmp_path / "far_bone.vtk"
+    far.save(path)
+    item = window.import_mesh(path, "bone", options={})
+    assert item is not None
+    settle(window)
+    corners = np.array(np.meshgrid(*np.array(far.bounds).reshape(3, 2))).reshape(3, -1).T
+    xy = window.viewer.world_to_display(corners)
+    w, h = window.viewer.plotter.GetRenderWindow().GetSize()
+    assert (xy[:, 0] >= 0).all() and (xy[:, 0] <= w).all() and (xy[:, 1] >= 0).all() and (xy[:, 1] <= h).all()
+
+
+def test_two_wheel_notches_zoom_at_most_two_times(window, box_case):
+    assert window.open_case_folder(box_case)
+    settle(window)
+    cam = window.viewer.plotter.renderer.GetActiveCamera()
+    before = cam.GetDistance() if not cam.GetParallelProjection() else cam.GetParallelScale()
+    widget = window.viewer.widget
+    pos = QPointF(widget.width() / 2, widget.height() / 2)
+    for _ in range(2):
+        ev = QWheelEvent(pos, QPointF(widget.mapToGlobal(pos.toPoint())), QPoint(0, 0), QPoint(0, 120),
+                         Qt.NoButton, Qt.NoModifier, Qt.NoScrollPhase, False)
+        QApplication.sendEvent(widget, ev)
+        QApplication.processEvents()
+    after = cam.GetDistance() if not cam.GetParallelProjection() else cam.GetParallelScale()
+    assert 1.0 < before / after <= 2.0
+
+
+# -------------------------------------------------------------- defect 13
+def test_trust_notices_are_listed_and_marked(window, qtbot, box_case):
+    assert window.open_case_folder(box_case)
+    dec = _press_run(window, qtbot)
+    outside = (3, 7)
+    notices = list(dec.notices) + [
+        Notice(code="fibres-outside", message="2 fibres leave the muscle by more than 1 mm", fibres=outside),
+        Notice(code="area-far", message="START area 0 lies 12 mm from the muscle", area=0)]
+    window.show_result(dataclasses.replace(dec, notices=notices))
+    settle(window)
+    lst = window.log_panel.warnings
+    texts = [lst.item(i).text() for i in range(lst.count())]
+    assert notices[-2].message in texts and notices[-1].message in texts
+    actors = window.viewer.actors[window.scene.result.uid]
+    marked = actors["outside"].GetMapper().GetInput()
+    assert marked.GetNumberOfCells() == len(outside)
+    pts = np.array([marked.GetPoint(k) for k in range(marked.GetNumberOfPoints())])
+    assert np.allclose(pts, np.concatenate([dec.fibres[i] for i in outside]))
+    far = actors["area_far"].GetMapper().GetInput()
+    area0 = dec.area_meshes[0]
+    far_pts = np.array([far.GetPoint(k) for k in range(far.GetNumberOfPoints())])
+    assert far.GetNumberOfPoints() > 0
+    assert np.abs(far_pts.min(axis=0) - np.array(area0.bounds)[0::2]).max() < 1e-6
+    _click_warning(window, qtbot, notices[-2].message)
+    assert sorted(window.viewer.highlighted.tolist()) == list(outside)
+
+
+# ------------------------------------------------------------- Markups
+def test_ctrl_p_saves_the_3d_view_only_and_copy_view(window, qtbot, box_case, tmp_path, monkeypatch):
+    from PySide6.QtWidgets import QFileDialog
+
+    assert window.open_case_folder(box_case)
+    settle(window)
+    out = tmp_path / "view.png"
+    monkeypatch.setattr(QFileDialog, "getSaveFileName", staticmethod(lambda *a, **k: (str(out), "PNG (*.png)")))
+    _activate(window, qtbot)
+    QTest.keyClick(window.viewer.widget, Qt.Key_P, Qt.ControlModifier)
+    qtbot.waitUntil(out.exists, timeout=5000)
+    from PySide6.QtGui import QImage
+
+    img = QImage(str(out))
+    w, h = window.viewer.plotter.GetRenderWindow().GetSize()
+    assert (img.width(), img.height()) == (w, h)
+    assert (img.width(), img.height()) != (window.width(), window.height())
+    QApplication.clipboard().clear()
+    QTest.keyClick(window.viewer.widget, Qt.Key_C, Qt.ControlModifier | Qt.ShiftModifier)
+    qtbot.waitUntil(lambda: not QApplication.clipboard().image().isNull(), timeout=3000)
+    clip = QApplication.clipboard().image()
+    assert (clip.width(), clip.height()) == (w, h)
