@@ -1,12 +1,19 @@
-"""Latency of the GUI's live mode after one guide point is dragged and released, on the box sample.
+"""Latency of the GUI's live mode after one guide point is dragged and released (two_head by default).
 
 Usage::
 
-    python benchmarks/live_drag.py [--moves N] [--gui]
+    python benchmarks/live_drag.py [--sample two_head|box|...] [--moves N] [--gui]
+
+To compare two versions back to back, point PYTHONPATH at each checkout in
+turn (the script then imports that code and still reads the samples next
+to itself)::
+
+    PYTHONPATH=/path/to/old xvfb-run -a python benchmarks/live_drag.py --gui
+    PYTHONPATH=$PWD        xvfb-run -a python benchmarks/live_drag.py --gui
 
 Three measurements, each the median over ``--moves`` different drops of one
-guide point (a vertex in the middle of the middle guide, moved 0.2-1 mm
-sideways on the top face), at the thesis defaults (IS=10, SS=5, VS=5):
+guide point (the middle vertex of the middle guide, moved 0.2-1 mm
+sideways), at the thesis defaults (IS=10, SS=5, VS=5):
 
 engine
     :func:`musclegui.core.decompose` after the move, on the same muscle
@@ -23,12 +30,13 @@ gui (``--gui``, needs a display: run under ``xvfb-run -a``)
     viewer's rebuild, up to the end of the next render. Live mode's short
     wait after an edit (``EDIT_DELAY_MS``) is included.
 
-The budget is 100 ms from the release to the new fibres on screen.
+The budget is 60 ms from the release to the new fibres on screen (issue 9).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -36,27 +44,32 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+if not os.environ.get("PYTHONPATH"):
+    sys.path.insert(0, str(ROOT))
 
 from musclegui.core import Parameters, decompose, load_case  # noqa: E402
 
-BUDGET_MS = 100.0
+BUDGET_MS = 60.0
 
 
-def sample_folder() -> Path:
-    bundled = ROOT / "resources" / "samples" / "box"
+def sample_folder(name: str = "two_head") -> Path:
+    bundled = ROOT / "resources" / "samples" / name
     if (bundled / "m0.vtk").exists():
         return bundled
     import tempfile
 
     from musclegui.samples.generate import build, write_case
-    return write_case(Path(tempfile.mkdtemp(prefix="mg-drag-")) / "box", build("box"))
+    return write_case(Path(tempfile.mkdtemp(prefix="mg-drag-")) / name, build(name))
+
+
+#: The guide and vertex every drop moves (set from the case in main()).
+TARGET = {"guide": 2, "vertex": 5}
 
 
 def moves(n: int):
     """(guide, vertex, dy) of each drop: sideways on the top face, alternating direction."""
     for k in range(n):
-        yield 2, 5, (0.2 + 0.8 * (k % 5) / 4) * (1 if k % 2 == 0 else -1)
+        yield TARGET["guide"], TARGET["vertex"], (0.2 + 0.8 * (k % 5) / 4) * (1 if k % 2 == 0 else -1)
 
 
 def engine(case, n: int, copy_mesh: bool) -> list[float]:
@@ -164,7 +177,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         return (done["t"] - t0) * 1e3, done["dec"].timings["total"]
 
     w.act_live.setChecked(True)
-    drop(2, 5, 0.3)                           # warm-up: first run, first fibre actor
+    drop(TARGET["guide"], TARGET["vertex"], 0.3)   # warm-up: first run, first fibre actor
     lat, eng = [], []
     for gi, vi, dy in moves(n):
         a, b = drop(gi, vi, dy)
@@ -182,11 +195,16 @@ def line(name: str, ms: list[float]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--moves", type=int, default=15)
+    ap.add_argument("--sample", default="two_head", help="bundled sample to drag on (default two_head)")
     ap.add_argument("--gui", action="store_true", help="also time the real window (needs a display)")
     args = ap.parse_args(argv)
-    folder = sample_folder()
+    folder = sample_folder(args.sample)
     case = load_case(folder)
-    print(f"box sample {folder}: {case.muscle.n_cells} triangles, {len(case.guides)} guides, defaults IS=10 SS=5 VS=5")
+    TARGET["guide"] = len(case.guides) // 2
+    TARGET["vertex"] = len(case.guides[TARGET["guide"]]) // 2
+    import musclegui
+    print(f"{args.sample} sample {folder}: {case.muscle.n_cells} triangles, {len(case.guides)} guides, "
+          f"defaults IS=10 SS=5 VS=5; code from {Path(musclegui.__file__).parent}")
     e_same = engine(case, args.moves, copy_mesh=False)
     e_copy = engine(case, args.moves, copy_mesh=True)
     s, s_inplace, s_render, gl = scene(case, args.moves)

@@ -164,18 +164,15 @@ class ViewActions:
     def _build_splits(self) -> None:
         w = self.window
         self.splits = SplitsPanel()
-        dock = QDockWidget("Splits", w)
-        dock.setObjectName("splits_dock")
-        dock.setWidget(self.splits)
-        w.addDockWidget(Qt.BottomDockWidgetArea, dock)
-        log_dock = getattr(w, "log_dock", None)
-        if log_dock is not None:
-            w.tabifyDockWidget(log_dock, dock)
-            log_dock.raise_()
-        self.splits_dock = dock
-        menu = self._view_menu()
-        if menu is not None:
-            menu.addAction(dock.toggleViewAction())
+        log_panel = getattr(w, "log_panel", None)
+        if log_panel is not None:
+            # A tab beside Log and Warnings: the splits are read with the log that counts them.
+            log_panel.addTab(self.splits, "Splits")
+        else:
+            dock = QDockWidget("Splits", w)
+            dock.setObjectName("splits_dock")
+            dock.setWidget(self.splits)
+            w.addDockWidget(Qt.BottomDockWidgetArea, dock)
         w.scene.itemAdded.connect(self._result_changed)
         w.scene.itemRemoved.connect(self._result_removed)
         self.splits.splitActivated.connect(self.focus_split)
@@ -183,6 +180,10 @@ class ViewActions:
     def _result_changed(self, item) -> None:
         if item.kind == RESULT:
             self.splits.set_result(item.decomposition)
+            log_panel = getattr(self.window, "log_panel", None)
+            if log_panel is not None:
+                n = len(item.decomposition.splits) if item.decomposition is not None else 0
+                log_panel.setTabText(log_panel.indexOf(self.splits), f"Splits ({n})" if n else "Splits")
 
     def _result_removed(self, item) -> None:
         if item.kind == RESULT and self.window.scene.result is None:

@@ -338,7 +338,8 @@ def test_splits_are_listed_and_a_click_focuses_one(window, qtbot, two_head):
     dec = _press_run(window, qtbot)
     assert dec.splits, "two_head splits between its heads"
     panel = window.view_actions.splits
-    window.view_actions.splits_dock.raise_()
+    window.log_panel.setCurrentWidget(panel)
+    assert window.log_panel.tabText(window.log_panel.indexOf(panel)) == f"Splits ({len(dec.splits)})"
     settle(window)
     table = panel.table
     assert table.rowCount() == len(dec.splits)

@@ -265,13 +265,14 @@ class ActorBuilder:
         text.SetInput(str(index))
         text.SetPosition(*anchor)
         tp = text.GetTextProperty()
-        tp.SetFontSize(16)
+        tp.SetFontSize(18)
         tp.SetColor(1, 1, 1)
         tp.SetBold(True)
         tp.SetBackgroundColor(*np.asarray(item.colour, float)[:3] * 0.7)
-        tp.SetBackgroundOpacity(0.85)
+        tp.SetBackgroundOpacity(1.0)
         tp.SetJustificationToCentered()
         tp.SetVerticalJustificationToCentered()
+        text.SetDisplayOffset(0, 16)   # above the start marker, which would cover it
         text.SetPickable(False)
         text.SetVisibility(bool(item.visible))
         self.plotter.add_actor(text, name=f"{item.uid}:labels", reset_camera=False, pickable=False, render=False)
@@ -460,7 +461,8 @@ class ActorBuilder:
         if len(ids):
             # Lines as PolyData (not the UnstructuredGrid extract_cells gives) so the
             # mapper's input is the data itself, countable before any render.
-            shown = full.extract_cells(ids).extract_surface(algorithm=None)
+            # All drawn (the usual case, and every live re-run): the data itself, no extraction.
+            shown = full if len(ids) == dec.n_fibres else full.extract_cells(ids).extract_surface(algorithm=None)
             self.shown_fibres = shown
             values = full.cell_data[array]
             kw = dict(scalars=array, preference="cell", line_width=o.line_width, pickable=True,
