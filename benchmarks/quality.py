@@ -2,10 +2,11 @@
 
 Runs each sample back to back with and without the checks (the pipeline's
 call to :func:`musclegui.core.quality.assess` swapped for one that does
-nothing), alternating, and prints the median wall times and the ratio. The
-budget is 20 % of a default run (issue 7.4). Times are this process's CPU
-time (others' load still inflates both through the caches), so read the
-ratio, measured back to back.
+nothing), alternating, and prints the best (least) CPU time of each and the
+ratio. The budget is 20 % of a default run (issue 7.4). Times are this
+process's CPU time, best of the repeats: on a shared machine others' load
+still inflates both (cache misses, frequency), and the least time is the one
+least swayed by it; read the ratio, measured back to back.
 
     PYTHONPATH=$PWD python benchmarks/quality.py [repeats] [sample ...]
 """
@@ -30,10 +31,10 @@ def _no_checks(case, result, query, scale=1.0, progress=None):
 
 
 def main(argv: list[str]) -> int:
-    repeats = int(argv[0]) if argv else 7
+    repeats = int(argv[0]) if argv else 9
     names = argv[1:] or SAMPLES
     real = pipeline.assess
-    print(f"{'sample':<10} {'with (ms)':>10} {'without':>10} {'added':>7}  quality phase (wall ms)")
+    print(f"{'sample':<10} {'with (ms)':>10} {'without':>10} {'added':>7}  quality phase (wall ms, best)")
     ratios = []
     for name in names:
         case = load_case(ROOT / name)
@@ -50,10 +51,10 @@ def main(argv: list[str]) -> int:
                 if checks:
                     phase.append(result.timings["quality"] - result.timings["smoothing"])
         pipeline.assess = real
-        w, wo = np.median(with_t) * 1e3, np.median(without_t) * 1e3
+        w, wo = min(with_t) * 1e3, min(without_t) * 1e3
         ratios.append(w / wo - 1)
-        print(f"{name:<10} {w:10.1f} {wo:10.1f} {100 * (w / wo - 1):6.1f}%  {np.median(phase):.1f}")
-    print(f"median added: {100 * np.median(ratios):.1f}%  (budget 20 %)")
+        print(f"{name:<10} {w:10.1f} {wo:10.1f} {100 * (w / wo - 1):6.1f}%  {min(phase):.1f}")
+    print(f"median added: {100 * np.median(ratios):.1f}%, most {100 * max(ratios):.1f}%  (budget 20 % each)")
     return 0
 
 

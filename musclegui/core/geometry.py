@@ -35,6 +35,21 @@ def zorder(unit: np.ndarray) -> np.ndarray:
     return np.argsort(code, kind="stable")
 
 
+#: Direction of :meth:`MeshQuery.contains`'s test rays: fixed and oblique, clear of the edges of
+#: axis-aligned models. Other casts of many parallel lines use it too, to share its triangle bins.
+INSIDE_DIRECTION = np.array([0.3141, 0.5926, 0.7412]) / np.linalg.norm([0.3141, 0.5926, 0.7412])
+INSIDE_DIRECTION.flags.writeable = False
+
+
+#: Cell size of the bins of :meth:`MeshQuery._parallel_candidates`, in median triangle widths.
+#: One width puts a triangle in about three cells (half a width: seven), which halves the build;
+#: the bounding-box filter drops the extra candidates before the exact tests, so lookups cost
+#: little more (benchmarks/quality.py: 3 ms less per quality check on the samples).
+BIN_SIZE = 1.0
+#: Up to this many points, :meth:`MeshQuery.signed_distance` asks the cell locator point by point.
+FEW_DISTANCES = 500
+
+
 class MeshQuery:
     """Ray casting and inside tests against a closed triangle surface.
 
@@ -102,9 +117,12 @@ class MeshQuery:
             plane = np.column_stack([u, np.cross(d, u)])
             flat = (self.points @ plane)[self.faces]                  # (T, 3, 2)
             pad = 1e-6 * self.diagonal
-            lo, hi = flat.min(axis=1) - pad, flat.max(axis=1) + pad
-            # Half a triangle: about four cells per triangle, few triangles per cell.
-            size = max(0.5 * float(np.median((hi - lo).max(axis=1))), 1e-4 * self.diagonal)
+            # Corner by corner: a reduction over a short middle axis is several times slower.
+            a, b, c = flat[:, 0], flat[:, 1], flat[:, 2]
+            lo = np.minimum(np.minimum(a, b), c) - pad
+            hi = np.maximum(np.maximum(a, b), c) + pad
+            extent = hi - lo
+            size = max(BIN_SIZE * float(np.median(np.maximum(extent[:, 0], extent[:, 1]))), 1e-4 * self.diagonal)
             corner = lo.min(axis=0)
             c0 = np.floor((lo - corner) / size).astype(np.int64)
             c1 = np.floor((hi - corner) / size).astype(np.int64)
@@ -113,9 +131,8 @@ class MeshQuery:
             per = span[:, 0] * span[:, 1]
             tri = np.repeat(np.arange(len(flat)), per)
             local = np.arange(len(tri)) - np.repeat(np.cumsum(per) - per, per)
-            cx = c0[tri, 0] + local // span[tri, 1]
-            cy = c0[tri, 1] + local % span[tri, 1]
-            cells = cx * rows + cy
+            height = np.repeat(span[:, 1], per)
+            cells = np.repeat(c0[:, 0] * rows + c0[:, 1], per) + (local // height) * rows + local % height
             order = np.argsort(cells, kind="stable")
             bins = (plane, corner, size, rows, int(c1[:, 0].max()) + 1, cells[order], tri[order], lo, hi)
             self._bins[key] = bins
@@ -134,8 +151,8 @@ class MeshQuery:
         offset = np.arange(len(ray)) - np.repeat(np.cumsum(count) - count, count)
         cell = tri[np.repeat(first, count) + offset]
         # The cell's triangles whose box holds the line: most of the rest miss it.
-        qr = q[ray]
-        keep = np.all((qr >= lo[cell]) & (qr <= hi[cell]), axis=1)
+        qr, lc, hc = q[ray], lo[cell], hi[cell]
+        keep = (qr[:, 0] >= lc[:, 0]) & (qr[:, 0] <= hc[:, 0]) & (qr[:, 1] >= lc[:, 1]) & (qr[:, 1] <= hc[:, 1])
         return ray[keep], cell[keep]
 
     def _candidates(self, origins: np.ndarray, directions: np.ndarray):
@@ -271,10 +288,7 @@ class MeshQuery:
         that lie on the surface.
         """
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        # A fixed oblique direction keeps clear of the edges of axis-aligned models.
-        d = np.array([0.3141, 0.5926, 0.7412])
-        d /= np.linalg.norm(d)
-        ray, t, sign = self.cast(pts, d)
+        ray, t, sign = self.cast(pts, INSIDE_DIRECTION)
         ahead = t > 0
         # Inside when more exits than entries lie ahead.
         balance = np.bincount(ray[ahead], weights=sign[ahead], minlength=len(pts))
@@ -291,6 +305,17 @@ class MeshQuery:
         :meth:`contains` (more robust than the implicit function's normals).
         """
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+        if len(pts) <= FEW_DISTANCES:
+            # For a few points, one query each of the locator we already have (a few us) is far
+            # cheaper than building vtkImplicitPolyDataDistance's own locator and links (milliseconds).
+            # VTK has no vectorised closest-point query; the generic cell keeps the calls thread-safe.
+            dist = np.empty(len(pts))
+            cell, cid, sub, d2 = vtk.vtkGenericCell(), vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
+            closest = [0.0, 0.0, 0.0]
+            for k, p in enumerate(pts):
+                self._locator.FindClosestPoint(p, closest, cell, cid, sub, d2)
+                dist[k] = float(d2) ** 0.5
+            return np.where(self.contains(pts), -dist, dist)
         vpts = vtk.vtkPoints()
         vpts.SetData(numpy_to_vtk(pts, deep=True))
         values = vtk.vtkDoubleArray()

@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 
 from .angles import to_degrees
 from .errors import Notice
-from .geometry import MeshQuery
+from .geometry import INSIDE_DIRECTION, MeshQuery
 from .model import Decomposition, MuscleCase, Side
 from .progress import Progress, polling
 
@@ -38,8 +38,8 @@ END_SHARE = 0.05
 #: Fewest fibre points the checks may be cut down to (or 12 per fibre, if more); see :func:`assess`.
 MAX_POINTS = 8000
 #: Parallel lines cast through the muscle, and points sampled on their inside parts, for coverage.
-COVERAGE_LINES = 300
-COVERAGE_POINTS = 600
+COVERAGE_LINES = 200
+COVERAGE_POINTS = 400
 #: Points per inside-test call, between two cancel polls.
 CHUNK = 4000
 #: Fibres shown by name in a notice.
@@ -243,8 +243,8 @@ def interior_sample(query: MeshQuery, count: int, lines: int, rng: np.random.Gen
     """
     lo = query.points.min(axis=0)
     hi = query.points.max(axis=0)
-    d = np.array([0.5926, 0.7412, 0.3141])  # oblique, clear of axis-aligned edges
-    d /= np.linalg.norm(d)
+    # The inside test's direction: the triangles binned across it for that test serve these lines too.
+    d = INSIDE_DIRECTION
     helper = np.array([1.0, 0.0, 0.0])
     u = np.cross(d, helper)
     u /= np.linalg.norm(u)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -246,3 +247,33 @@ def test_second_run_gives_the_same_figures():
     a = decompose(case, Parameters(seed=4)).quality.to_dict()
     b = decompose(case, Parameters(seed=4)).quality.to_dict()
     assert a == b
+
+
+@pytest.mark.parametrize("fibre", [0, -1])
+def test_a_short_bulge_one_smoothed_segment_long_is_reported(fibre):
+    # The inside test looks at one point per smoothed segment (its middle): a fibre that leaves
+    # the muscle over a single segment, between two vertices, must still be named.
+    case = make_box_case()
+    result = decompose(case, Parameters(seed=2))
+    assert not codes(result, "fibres-outside")
+    fibres = [f.copy() for f in result.fibres]
+    f = fibres[fibre]
+    is_ = result.params.interpolation_subdivision
+    # A bump one segment long, its peak off the segment's middle (the point the check looks at),
+    # 3 mm above the top face, whatever the fibre's depth.
+    start = (len(f) // 2 // is_) * is_ + is_ // 4
+    part = slice(start, start + is_ + 1)
+    bump = np.clip(2.0 * np.sin(np.linspace(0.0, np.pi, is_ + 1)), 0.0, 1.0)   # out over 2/3 of the segment
+    f[part, 2] += bump * (case.muscle.bounds[5] + 3.0 - f[part, 2])
+    bulged = copy.copy(result)
+    bulged.fibres = fibres
+    quality, notices = assess(case, bulged, MeshQuery(case.muscle))
+    out = [n for n in notices if n.code == "fibres-outside"]
+    index = fibre % len(fibres)
+    assert len(out) == 1 and out[0].fibres == (index,)
+    # Its exact worst distance, measured independently, is what makes it leave.
+    assert MeshQuery(case.muscle).signed_distance(f[part]).max() > 2.5
+    assert quality.inside_fraction < 1.0
+    # The untouched run says nothing, with the same checks on the same query.
+    _, clean = assess(case, result, MeshQuery(case.muscle))
+    assert not [n for n in clean if n.code == "fibres-outside"]
