@@ -134,18 +134,27 @@ class MeshQuery:
             height = np.repeat(span[:, 1], per)
             cells = np.repeat(c0[:, 0] * rows + c0[:, 1], per) + (local // height) * rows + local % height
             order = np.argsort(cells, kind="stable")
-            bins = (plane, corner, size, rows, int(c1[:, 0].max()) + 1, cells[order], tri[order], lo, hi)
+            cols = int(c1[:, 0].max()) + 1
+            cells = cells[order]
+            # Where each cell's triangles start, for every cell of the grid: a lookup is then two
+            # reads. Skipped when the grid is much larger than the table (very uneven triangles).
+            starts = np.searchsorted(cells, np.arange(rows * cols + 1)) if rows * cols <= 4 * len(cells) + 4096 else None
+            bins = (plane, corner, size, rows, cols, cells, tri[order], lo, hi, starts)
             self._bins[key] = bins
-        plane, corner, size, rows, cols, cells, tri, lo, hi = bins
+        plane, corner, size, rows, cols, cells, tri, lo, hi, starts = bins
         q = origins @ plane
         c = np.floor((q - corner) / size).astype(np.int64)
-        inside = (c >= 0).all(axis=1) & (c[:, 0] < cols) & (c[:, 1] < rows)
+        inside = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < cols) & (c[:, 1] < rows)
         want = np.where(inside, c[:, 0] * rows + c[:, 1], -1)
-        # Searching sorted keys runs through the table once instead of jumping about in it.
-        order = np.argsort(want, kind="stable")
-        first, last = np.empty_like(want), np.empty_like(want)
-        first[order] = np.searchsorted(cells, want[order], side="left")
-        last[order] = np.searchsorted(cells, want[order], side="right")
+        if starts is not None:
+            at = np.where(inside, want, 0)
+            first, last = starts[at], starts[at + 1]
+        else:
+            # Searching sorted keys runs through the table once instead of jumping about in it.
+            order = np.argsort(want, kind="stable")
+            first, last = np.empty_like(want), np.empty_like(want)
+            first[order] = np.searchsorted(cells, want[order], side="left")
+            last[order] = np.searchsorted(cells, want[order], side="right")
         count = np.where(inside, last - first, 0)
         ray = np.repeat(np.arange(len(origins)), count)
         offset = np.arange(len(ray)) - np.repeat(np.cumsum(count) - count, count)
