@@ -310,8 +310,10 @@ class MeshQuery:
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance to the surface, negative inside.
 
-        The magnitude comes from vtkImplicitPolyDataDistance, the sign from
-        :meth:`contains` (more robust than the implicit function's normals).
+        The magnitude comes from the cell locator's closest point (up to
+        :data:`FEW_DISTANCES` points) or vtkImplicitPolyDataDistance (more),
+        the sign from :meth:`contains` (more robust than the implicit
+        function's normals).
         """
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
         if len(pts) <= FEW_DISTANCES:
