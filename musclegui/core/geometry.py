@@ -35,6 +35,21 @@ def zorder(unit: np.ndarray) -> np.ndarray:
     return np.argsort(code, kind="stable")
 
 
+#: Direction of :meth:`MeshQuery.contains`'s test rays: fixed and oblique, clear of the edges of
+#: axis-aligned models. Other casts of many parallel lines use it too, to share its triangle bins.
+INSIDE_DIRECTION = np.array([0.3141, 0.5926, 0.7412]) / np.linalg.norm([0.3141, 0.5926, 0.7412])
+INSIDE_DIRECTION.flags.writeable = False
+
+
+#: Cell size of the bins of :meth:`MeshQuery._parallel_candidates`, in median triangle widths.
+#: One width puts a triangle in about three cells (half a width: seven), which halves the build;
+#: the bounding-box filter drops the extra candidates before the exact tests, so lookups cost
+#: little more (benchmarks/quality.py: 3 ms less per quality check on the samples).
+BIN_SIZE = 1.0
+#: Up to this many points, :meth:`MeshQuery.signed_distance` asks the cell locator point by point.
+FEW_DISTANCES = 500
+
+
 class MeshQuery:
     """Ray casting and inside tests against a closed triangle surface.
 
@@ -102,9 +117,12 @@ class MeshQuery:
             plane = np.column_stack([u, np.cross(d, u)])
             flat = (self.points @ plane)[self.faces]                  # (T, 3, 2)
             pad = 1e-6 * self.diagonal
-            lo, hi = flat.min(axis=1) - pad, flat.max(axis=1) + pad
-            # Half a triangle: about four cells per triangle, few triangles per cell.
-            size = max(0.5 * float(np.median((hi - lo).max(axis=1))), 1e-4 * self.diagonal)
+            # Corner by corner: a reduction over a short middle axis is several times slower.
+            a, b, c = flat[:, 0], flat[:, 1], flat[:, 2]
+            lo = np.minimum(np.minimum(a, b), c) - pad
+            hi = np.maximum(np.maximum(a, b), c) + pad
+            extent = hi - lo
+            size = max(BIN_SIZE * float(np.median(np.maximum(extent[:, 0], extent[:, 1]))), 1e-4 * self.diagonal)
             corner = lo.min(axis=0)
             c0 = np.floor((lo - corner) / size).astype(np.int64)
             c1 = np.floor((hi - corner) / size).astype(np.int64)
@@ -113,29 +131,37 @@ class MeshQuery:
             per = span[:, 0] * span[:, 1]
             tri = np.repeat(np.arange(len(flat)), per)
             local = np.arange(len(tri)) - np.repeat(np.cumsum(per) - per, per)
-            cx = c0[tri, 0] + local // span[tri, 1]
-            cy = c0[tri, 1] + local % span[tri, 1]
-            cells = cx * rows + cy
+            height = np.repeat(span[:, 1], per)
+            cells = np.repeat(c0[:, 0] * rows + c0[:, 1], per) + (local // height) * rows + local % height
             order = np.argsort(cells, kind="stable")
-            bins = (plane, corner, size, rows, int(c1[:, 0].max()) + 1, cells[order], tri[order], lo, hi)
+            cols = int(c1[:, 0].max()) + 1
+            cells = cells[order]
+            # Where each cell's triangles start, for every cell of the grid: a lookup is then two
+            # reads. Skipped when the grid is much larger than the table (very uneven triangles).
+            starts = np.searchsorted(cells, np.arange(rows * cols + 1)) if rows * cols <= 4 * len(cells) + 4096 else None
+            bins = (plane, corner, size, rows, cols, cells, tri[order], lo, hi, starts)
             self._bins[key] = bins
-        plane, corner, size, rows, cols, cells, tri, lo, hi = bins
+        plane, corner, size, rows, cols, cells, tri, lo, hi, starts = bins
         q = origins @ plane
         c = np.floor((q - corner) / size).astype(np.int64)
-        inside = (c >= 0).all(axis=1) & (c[:, 0] < cols) & (c[:, 1] < rows)
+        inside = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < cols) & (c[:, 1] < rows)
         want = np.where(inside, c[:, 0] * rows + c[:, 1], -1)
-        # Searching sorted keys runs through the table once instead of jumping about in it.
-        order = np.argsort(want, kind="stable")
-        first, last = np.empty_like(want), np.empty_like(want)
-        first[order] = np.searchsorted(cells, want[order], side="left")
-        last[order] = np.searchsorted(cells, want[order], side="right")
+        if starts is not None:
+            at = np.where(inside, want, 0)
+            first, last = starts[at], starts[at + 1]
+        else:
+            # Searching sorted keys runs through the table once instead of jumping about in it.
+            order = np.argsort(want, kind="stable")
+            first, last = np.empty_like(want), np.empty_like(want)
+            first[order] = np.searchsorted(cells, want[order], side="left")
+            last[order] = np.searchsorted(cells, want[order], side="right")
         count = np.where(inside, last - first, 0)
         ray = np.repeat(np.arange(len(origins)), count)
         offset = np.arange(len(ray)) - np.repeat(np.cumsum(count) - count, count)
         cell = tri[np.repeat(first, count) + offset]
         # The cell's triangles whose box holds the line: most of the rest miss it.
-        qr = q[ray]
-        keep = np.all((qr >= lo[cell]) & (qr <= hi[cell]), axis=1)
+        qr, lc, hc = q[ray], lo[cell], hi[cell]
+        keep = (qr[:, 0] >= lc[:, 0]) & (qr[:, 0] <= hc[:, 0]) & (qr[:, 1] >= lc[:, 1]) & (qr[:, 1] <= hc[:, 1])
         return ray[keep], cell[keep]
 
     def _candidates(self, origins: np.ndarray, directions: np.ndarray):
@@ -271,10 +297,7 @@ class MeshQuery:
         that lie on the surface.
         """
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        # A fixed oblique direction keeps clear of the edges of axis-aligned models.
-        d = np.array([0.3141, 0.5926, 0.7412])
-        d /= np.linalg.norm(d)
-        ray, t, sign = self.cast(pts, d)
+        ray, t, sign = self.cast(pts, INSIDE_DIRECTION)
         ahead = t > 0
         # Inside when more exits than entries lie ahead.
         balance = np.bincount(ray[ahead], weights=sign[ahead], minlength=len(pts))
@@ -287,10 +310,23 @@ class MeshQuery:
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance to the surface, negative inside.
 
-        The magnitude comes from vtkImplicitPolyDataDistance, the sign from
-        :meth:`contains` (more robust than the implicit function's normals).
+        The magnitude comes from the cell locator's closest point (up to
+        :data:`FEW_DISTANCES` points) or vtkImplicitPolyDataDistance (more),
+        the sign from :meth:`contains` (more robust than the implicit
+        function's normals).
         """
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+        if len(pts) <= FEW_DISTANCES:
+            # For a few points, one query each of the locator we already have (a few us) is far
+            # cheaper than building vtkImplicitPolyDataDistance's own locator and links (milliseconds).
+            # VTK has no vectorised closest-point query; the generic cell keeps the calls thread-safe.
+            dist = np.empty(len(pts))
+            cell, cid, sub, d2 = vtk.vtkGenericCell(), vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
+            closest = [0.0, 0.0, 0.0]
+            for k, p in enumerate(pts):
+                self._locator.FindClosestPoint(p, closest, cell, cid, sub, d2)
+                dist[k] = float(d2) ** 0.5
+            return np.where(self.contains(pts), -dist, dist)
         vpts = vtk.vtkPoints()
         vpts.SetData(numpy_to_vtk(pts, deep=True))
         values = vtk.vtkDoubleArray()
