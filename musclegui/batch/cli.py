@@ -1,0 +1,202 @@
+"""``musclegui-batch CASE_DIR... [IS SS VS [PT]] [options]``: many cases, or a parameter sweep, on Dask.
+
+Exit codes: 0 every case done (or up to date), 1 a case failed (its row in
+the summary says why), 2 bad usage, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+PROG = "musclegui-batch"
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+_NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
+
+
+class UsageError(Exception):
+    """A wrong command line (exit code 2)."""
+
+
+def _parser():
+    import argparse
+
+    from ..core.parameters import METHODS
+
+    class _Parser(argparse.ArgumentParser):
+        def error(self, message):
+            raise UsageError(message)
+
+    p = _Parser(
+        prog=PROG,
+        usage="%(prog)s CASE_DIR... [IS SS VS [PT]] [--params FILE.json] [--sweep NAME=V,V... ...] "
+              "[--workers N | --scheduler ADDRESS] [--summary OUT.csv] [--force] [--auto-guides N] [-q]",
+        description="Decompose every case folder on Dask: a LocalCluster of processes on this machine, or a "
+                    "running distributed scheduler. Each case writes CASE/output.vtk (a sweep: "
+                    "CASE/sweep/SS5_VS10/output.vtk) and output.batch.json (its parameters and a hash of its "
+                    "inputs); a case whose output is up to date is skipped. A broken case is a failed row, the "
+                    "others go on.",
+        epilog="IS SS VS [PT] as in musclegui-decompose (a case folder whose name is a number: write ./5). "
+               "Exit codes: 0 all done, 1 some case failed, 2 bad usage, 130 interrupted.")
+    p.add_argument("items", metavar="CASE_DIR", nargs="*", help="case folders, then optionally IS SS VS [PT]")
+    p.add_argument("--params", metavar="FILE.json", type=Path, help="parameters as JSON (Parameters fields, or "
+                   "a --report file's \"parameters\"); instead of IS SS VS")
+    p.add_argument("--method", choices=METHODS, help="spline used everywhere (default catmull-rom)")
+    p.add_argument("--seed", type=int, help="random seed (default 0)")
+    p.add_argument("--sweep", metavar="NAME=V,V...", nargs="+", default=[], help="run the grid of these values "
+                   "for every case, e.g. SS=5,10,20 VS=5,10 (IS, SS, VS, PT or any parameter name)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="worker processes of the local cluster "
+                       "(default: the number of cores)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="use a running scheduler, e.g. tcp://host:8786")
+    p.add_argument("--summary", metavar="OUT.csv", type=Path, help="one row per case and parameter set, and a "
+                   "plot of the figures beside it (OUT.png)")
+    p.add_argument("--force", action="store_true", help="redo cases whose output is up to date")
+    p.add_argument("--auto-guides", metavar="N", type=int, help="decompose a case without guides with N "
+                   "suggested guides")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress line or summary line")
+    return p
+
+
+def _split_items(args) -> tuple[list[str], list[str]]:
+    """Case folders, and the trailing numbers IS SS VS [PT]; a ``--sweep`` item without ``=`` is a folder."""
+    items = list(args.items)
+    sweep = []
+    for s in args.sweep:
+        (sweep if "=" in s else items).append(s)
+    args.sweep = sweep
+    numbers = []
+    while items and _NUMBER.match(items[-1]) and len(numbers) < 4:
+        numbers.insert(0, items.pop())
+    return items, numbers
+
+
+def _parameters(args, numbers: list[str]):
+    from types import SimpleNamespace
+
+    from .. import cli as single
+    from ..core.parameters import ParameterError
+    from .jobs import parameters_from_json
+
+    if args.params is not None and numbers:
+        raise UsageError("give --params FILE.json or IS SS VS, not both")
+    if args.params is not None:
+        try:
+            data = json.loads(args.params.read_text())
+        except OSError as exc:
+            raise UsageError(f"--params {args.params}: {exc.strerror or exc}") from None
+        except ValueError as exc:
+            raise UsageError(f"--params {args.params}: not valid JSON ({exc})") from None
+        try:
+            params = parameters_from_json(data)
+        except ParameterError as exc:
+            raise UsageError(f"--params {args.params}: {exc}") from None
+    else:
+        # The thesis command line's own rules and messages for IS SS VS [PT].
+        ns = SimpleNamespace(numbers=numbers, method="catmull-rom", seed=0, no_offset=False, no_flip=False,
+                             force_flip=False, split_gaps=None)
+        try:
+            params = single._parameters(ns)
+        except single.UsageError as exc:
+            raise UsageError(str(exc)) from None
+    changes = {k: v for k, v in (("method", args.method), ("seed", args.seed)) if v is not None}
+    try:
+        return params.replace(**changes) if changes else params
+    except ParameterError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _run(argv: list[str]) -> int:
+    from ..core.parameters import ParameterError
+    from .jobs import grid_points, parse_sweep
+
+    args = _parser().parse_intermixed_args(argv)
+    cases, numbers = _split_items(args)
+    if not cases:
+        raise UsageError("give at least one CASE_DIR")
+    params = _parameters(args, numbers)
+    try:
+        grid = parse_sweep(args.sweep)
+        grid_points(params, grid)  # every grid point's values checked before anything starts
+    except ParameterError as exc:
+        raise UsageError(f"--sweep: {exc}") from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be a whole number >= 1, got {args.workers}")
+    if args.auto_guides is not None and args.auto_guides < 2:
+        raise UsageError(f"--auto-guides needs at least 2 guides, got {args.auto_guides}")
+    if args.summary is not None and (args.summary.is_dir() or args.summary.suffix.lower() != ".csv"):
+        raise UsageError(f"--summary {args.summary}: give a file name ending in .csv")
+
+    import logging
+
+    # distributed logs routine events as warnings (a worker process killed when the local
+    # cluster closes after VTK's slow teardown); a case's problems are its row, not a log line.
+    log = logging.getLogger("distributed")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        return _execute(args, cases, params, grid)
+    finally:
+        log.setLevel(level)  # main(argv) may run inside another program: leave its logging as it was
+
+
+def _execute(args, cases, params, grid) -> int:
+    from .runner import Progress, local_client, run
+
+    if args.scheduler is not None:
+        from distributed import Client
+
+        try:
+            client = Client(args.scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UsageError(f"--scheduler {args.scheduler}: cannot connect ({' '.join(str(exc).split())})") \
+                from None
+    else:
+        client = local_client(args.workers)
+    progress = Progress(sys.stderr, enabled=not args.quiet)
+    try:
+        result = run(cases, params, client, sweep=grid, force=args.force, auto_guides=args.auto_guides,
+                     summary=args.summary, progress=progress)
+    finally:
+        progress.close()
+        cluster = None if args.scheduler is not None else client.cluster
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    for row in result.failed:
+        tag = "_".join(f"{k}{v}" for k, v in row["swept"].items())
+        print(f"{PROG}: failed: {row['case']}{f' [{tag}]' if tag else ''}: {row['error']}", file=sys.stderr)
+    if not args.quiet:
+        n = {s: sum(r["status"] == s for r in result.rows) for s in ("done", "skipped", "failed")}
+        print(f"{n['done']} done, {n['skipped']} up to date, {n['failed']} failed in {result.seconds:.1f} s"
+              + (f"; summary in {args.summary}" if args.summary is not None else ""))
+    return EXIT_OK if result.ok else EXIT_FAILED
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (the console script exits with it)."""
+    argv = sys.argv[1:] if argv is None else argv
+    if any(a in ("-h", "--help") for a in argv):
+        _parser().print_help()
+        return EXIT_OK
+    try:
+        return _run(argv)
+    except UsageError as exc:
+        print(f"{PROG}: error: {' '.join(str(exc).split())} (see {PROG} --help)", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        # The summary could not be written (the cases' own files fail as rows).
+        print(f"{PROG}: error: {exc.filename}: {exc.strerror}" if exc.filename else f"{PROG}: error: {exc}",
+              file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())
