@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -132,10 +133,16 @@ def grid_points(base: Parameters, grid: dict[str, list]) -> list[tuple[dict, Par
 
 def make_jobs(cases, base: Parameters, grid: dict[str, list] | None = None, force: bool = False,
               auto_guides: int | None = None) -> list[Job]:
-    """One job per case and grid point; a sweep's outputs go to ``CASE/sweep/<label>/output.vtk``."""
+    """One job per case and grid point; a sweep's outputs go to ``CASE/sweep/<label>/output.vtk``.
+
+    Case paths are made absolute (a remote worker's working folder is not
+    ours; symbolic links are kept, since a shared filesystem may be reached
+    through one) and a folder named twice is run once: two tasks must never
+    write the same output.
+    """
     jobs = []
     points = grid_points(base, grid or {})
-    for case in cases:
+    for case in dict.fromkeys(os.path.abspath(c) for c in cases):
         folder = Path(case)
         for swept, params in points:
             out = folder / SWEEP_FOLDER / sweep_label(swept) / OUTPUT_NAME if swept else folder / OUTPUT_NAME

@@ -85,7 +85,7 @@ def read_summary(path: Path) -> list[dict]:
 
 
 def check_fibres(output: Path, case: Path, count: int) -> None:
-    """The file holds ``count`` polylines, each of several points, inside the muscle's box (2 mm slack for ends on bone)."""
+    """The file holds ``count`` polylines of 3 or more points, inside the muscle's box (5 % slack: ends on bone)."""
     poly = pv.read(output)
     assert poly.n_cells == count
     assert poly.n_lines == count
@@ -321,11 +321,20 @@ def test_cohort_through_a_running_scheduler(cohort, tmp_path, capsys):
         with Client(address, timeout="60s") as c:
             c.wait_for_workers(2, timeout=120)
         summary = tmp_path / "summary.csv"
-        code = main([*map(str, cohort), "--scheduler", address, "--summary", str(summary), "-q"])
+        code = main([*map(str, cohort), "--scheduler", address, "--summary", str(summary)])
         assert code == 1
         check_cohort(cohort, summary)
-        err = capsys.readouterr().err
-        assert "failed:" in err and "broken" in err
+        out, err = capsys.readouterr()
+        lines = err.splitlines()
+        # The last progress line, then one line per failed case with the engine's message.
+        assert "musclegui-batch: 4 done, 1 failed, 0 left, ETA 0:00" in lines
+        failed = [line for line in lines if line.startswith("musclegui-batch: failed:")]
+        assert len(failed) == 1 and "broken" in failed[0] and "m0.vtk" in failed[0]
+        assert out.startswith("4 done, 0 up to date, 1 failed")
+        # A second run through the same scheduler does no work.
+        stamp = [(c / "output.vtk").stat().st_mtime_ns for c in cohort[:4]]
+        assert main([*map(str, cohort), "--scheduler", address, "-q"]) == 1
+        assert [(c / "output.vtk").stat().st_mtime_ns for c in cohort[:4]] == stamp
         # Every live process is still ours to stop (nothing crashed), and stopping them works.
         assert all(p.poll() is None for p in procs)
     finally:
