@@ -342,3 +342,23 @@ def test_cohort_through_a_running_scheduler(cohort, tmp_path, capsys):
             stop(p)
         log.close()
     assert all(p.returncode is not None for p in procs)
+
+
+def test_an_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys):
+    case = copy_sample("box", tmp_path)
+    address = f"tcp://127.0.0.1:{free_port()}"  # nothing listens there
+    assert main([str(case), "--scheduler", address]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and address in err and "cannot connect" in err
+    assert not (case / "output.vtk").exists()
+
+
+def test_jobs_are_absolute_unique_and_sweep_folders_distinct(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    jobs = make_jobs(["a", "./a", "b/"], Parameters(), {"SS": [2, 3], "PT": [0.5, 1]})
+    assert len(jobs) == 2 * 4
+    assert {j.case for j in jobs} == {str(tmp_path / "a"), str(tmp_path / "b")}
+    outputs = [j.output for j in jobs]
+    assert len(set(outputs)) == len(outputs)
+    assert str(tmp_path / "a" / "sweep" / "SS2_PT0.5" / "output.vtk") in outputs
+    assert {j.params["pennation_threshold"] for j in jobs} == {0.5, 1.0}
