@@ -128,8 +128,18 @@ def _run(argv: list[str]) -> int:
         raise UsageError(f"--workers must be a whole number >= 1, got {args.workers}")
     if args.auto_guides is not None and args.auto_guides < 2:
         raise UsageError(f"--auto-guides needs at least 2 guides, got {args.auto_guides}")
-    if args.summary is not None and (args.summary.is_dir() or args.summary.suffix.lower() != ".csv"):
-        raise UsageError(f"--summary {args.summary}: give a file name ending in .csv")
+    if args.summary is not None:
+        if args.summary.is_dir() or args.summary.suffix.lower() != ".csv":
+            raise UsageError(f"--summary {args.summary}: give a file name ending in .csv")
+        from ..cli import _writable
+        from ..core.errors import InputError
+
+        try:
+            # Checked now: finding it unwritable after the whole batch would cost the summary.
+            _writable(args.summary, "--summary")
+            _writable(args.summary.with_suffix(".png"), "--summary")
+        except InputError as exc:
+            raise UsageError(str(exc)) from None
 
     import logging
 
@@ -145,6 +155,7 @@ def _run(argv: list[str]) -> int:
 
 
 def _execute(args, cases, params, grid) -> int:
+    from .jobs import sweep_label
     from .runner import Progress, local_client, run
 
     if args.scheduler is not None:
@@ -168,7 +179,7 @@ def _execute(args, cases, params, grid) -> int:
         if cluster is not None:
             cluster.close()
     for row in result.failed:
-        tag = "_".join(f"{k}{v}" for k, v in row["swept"].items())
+        tag = sweep_label(row["swept"])
         print(f"{PROG}: failed: {row['case']}{f' [{tag}]' if tag else ''}: {row['error']}", file=sys.stderr)
     if not args.quiet:
         n = {s: sum(r["status"] == s for r in result.rows) for s in ("done", "skipped", "failed")}

@@ -269,6 +269,17 @@ def test_bad_usage_exits_2_before_any_cluster(argv, message, capsys):
     assert len(err.splitlines()) == 1 and message in err and err.startswith("musclegui-batch: error:")
 
 
+def test_a_read_only_summary_is_refused_before_any_work(tmp_path, capsys):
+    case = copy_sample("box", tmp_path)
+    summary = tmp_path / "runs.csv"
+    summary.write_text("kept\n")
+    summary.chmod(0o444)
+    assert main([str(case), "--summary", str(summary)]) == 2
+    err = capsys.readouterr().err
+    assert "runs.csv" in err and "read-only" in err
+    assert summary.read_text() == "kept\n" and not (case / "output.vtk").exists()
+
+
 def test_params_file_errors_and_both_forms(tmp_path, capsys):
     bad = tmp_path / "p.json"
     bad.write_text(json.dumps({"surface_subdivison": 3}))
