@@ -54,6 +54,11 @@ def inputs_hash(files: list[Path]) -> str:
     return digest.hexdigest()
 
 
+def _auto_guides(job: Job, files: list[Path]) -> int | None:
+    # --auto-guides matters only to a case without f0: for the others it must not make a stored run stale.
+    return job.auto_guides if not any(p.stem == "f0" for p in files) else None
+
+
 def up_to_date(job: Job, files: list[Path]) -> dict | None:
     """The sidecar's content when the job's output is current, else None.
 
@@ -73,7 +78,7 @@ def up_to_date(job: Job, files: list[Path]) -> dict | None:
         return None
     if not isinstance(stored, dict) or not isinstance(stored.get("parameters"), dict):
         return None
-    if not same_parameters(stored["parameters"], job.params) or stored.get("auto_guides") != job.auto_guides:
+    if not same_parameters(stored["parameters"], job.params) or stored.get("auto_guides") != _auto_guides(job, files):
         return None
     if stored.get("inputs_sha256") != inputs_hash(files):
         return None
@@ -179,7 +184,7 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     params = Parameters.from_dict(job.params)
     output = Path(job.output)
     case = load_case(job.case)
-    if not case.guides and job.auto_guides:
+    if not case.guides and _auto_guides(job, files):
         case = _with_suggested_guides(case, job.auto_guides)
     # Checked before the run, as the CLI does: a read-only or linked output costs seconds, not the run.
     _writable(output, "")
@@ -192,7 +197,7 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     seconds = time.perf_counter() - started
     quality = flatten_quality(getattr(result, "quality", None))
     notices = [" ".join(str(n).split()) for n in list(case.notices) + list(result.notices)]
-    side = {"parameters": job.params, "auto_guides": job.auto_guides, "inputs_sha256": digest,
+    side = {"parameters": job.params, "auto_guides": _auto_guides(job, files), "inputs_sha256": digest,
             "inputs": [p.name for p in files], "fibres": result.n_fibres, "seconds": round(seconds, 4),
             "quality": quality, "swept": job.swept}
     # The fibres and the sidecar are renamed into place together, the sidecar

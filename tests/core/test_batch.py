@@ -217,6 +217,15 @@ def test_no_guides_without_suggestions_is_a_clear_failed_row(tmp_path, monkeypat
     assert not (case / "output.vtk").exists()
 
 
+def test_auto_guides_leave_a_case_with_guides_and_its_resume_alone(tmp_path):
+    case = copy_sample("box", tmp_path)
+    first = run_job(make_jobs([case], Parameters())[0])
+    assert first["status"] == "done" and first["fibres"] == expected("box")
+    # Without the suggest module too: a case with guides never asks for suggestions.
+    again = run_job(make_jobs([case], Parameters(), auto_guides=5)[0])
+    assert again["status"] == "skipped" and again["fibres"] == expected("box")
+
+
 def test_auto_guides_decompose_a_case_without_guides(tmp_path):
     pytest.importorskip("musclegui.core.suggest")
     case = copy_sample("box", tmp_path)
