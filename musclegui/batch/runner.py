@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..core.parameters import Parameters
-from .jobs import Job, make_jobs
+from .jobs import make_jobs
 from .task import describe_error, make_row, run_job
 
 PROG = "musclegui-batch"
