@@ -119,7 +119,7 @@ def check_cohort(cohort: list[Path], summary: Path) -> None:
         assert by[name]["error"] == ""
     bad = by["broken"]
     assert bad["status"] == "failed" and bad["fibres"] == ""
-    assert "m0.vtk" in bad["error"] and "cannot read" in bad["error"]
+    assert "m0.vtk" in bad["error"] and "corrupt" in bad["error"]
     assert "\n" not in bad["error"] and "Traceback" not in bad["error"]
 
 
