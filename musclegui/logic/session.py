@@ -106,7 +106,9 @@ class Session:
     runRequested(object)
         Live mode wants a run after this delay in ms (None: the usual debounce).
     cameraResetRequested()
-        A new case or muscle: the view should frame everything.
+        A new case: the view should return to its standard orientation and frame everything.
+    cameraFitRequested()
+        A mesh was imported: the view should frame everything, keeping its orientation.
     """
 
     logged = Signal(str, str)
@@ -116,6 +118,7 @@ class Session:
     paramsLoaded = Signal(object)
     runRequested = Signal(object)
     cameraResetRequested = Signal()
+    cameraFitRequested = Signal()
 
     def __init__(self, autosave_base: str | Path | None = None):
         from .undo import UndoStack
@@ -249,7 +252,7 @@ class Session:
             self.status.emit(f"{path.name}: " + " ".join(changes), 10000)
         if kind == MUSCLE:
             self.titleChanged.emit(self.title)
-        self.cameraResetRequested.emit()
+        self.cameraFitRequested.emit()
         return item, changes
 
     def import_mesh(self, path, kind: str, options: dict | None = None) -> MeshItem:

@@ -167,6 +167,7 @@ class MainWindow(QMainWindow):
         s.paramsLoaded.connect(lambda params: self.parameters.set_parameters(params))
         s.runRequested.connect(self._live_run)
         s.cameraResetRequested.connect(lambda: self.viewer.reset_camera())
+        s.cameraFitRequested.connect(lambda: self.viewer.fit_camera())
         self.scene.edited.connect(lambda: self._problem_timer.start())
         self.scene.itemRemoved.connect(self._on_item_removed)
         self.scene.itemAdded.connect(self._on_item_added)

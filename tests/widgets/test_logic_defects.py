@@ -20,7 +20,7 @@ BONE_TOP = 15.0  # z of the START bone's top face (x in -8..0)
 def _top_view(window, box_case):
     assert window.open_case_folder(box_case)
     window.viewer.plotter.view_xy()
-    window.viewer.reset_camera()
+    window.viewer.fit_camera()
     settle(window)
 
 
@@ -175,8 +175,8 @@ def test_each_result_is_built_once(window, box_case, qtbot, monkeypatch):
     _top_view(window, box_case)
     _activate(window, qtbot)
     builds = []
-    real = window.viewer._build_result
-    monkeypatch.setattr(window.viewer, "_build_result",
+    real = window.viewer.builder.build_result
+    monkeypatch.setattr(window.viewer.builder, "build_result",
                         lambda item: (builds.append(item.decomposition), real(item))[1])
     for run in range(2):
         _shortcut(window, qtbot, Qt.Key_F5)

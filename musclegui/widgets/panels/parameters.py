@@ -142,8 +142,10 @@ class ParametersPanel(QWidget):
                 w.setValue(to_degrees(value))
             else:
                 w.setDecimals(3)
-                w.setRange(0.0, 1e6 if name == "min_depth" else 1.0)
-                w.setSingleStep(0.05 if name != "min_depth" else 0.1)
+                # Lengths in mm; the other real parameters are fractions.
+                length = name in ("min_depth", "area_far_tolerance")
+                w.setRange(0.0, 1e6 if length else 1.0)
+                w.setSingleStep(0.1 if length else 0.05)
                 w.setValue(value)
             w.valueChanged.connect(self._edited)
         return w
