@@ -125,7 +125,7 @@ def test_newer_request_cancels_older_and_debounces(window, qtbot, box_case, monk
     finished = []
     window.runner.finished.connect(finished.append)
     window.run()
-    qtbot.wait(300)
+    qtbot.waitUntil(lambda: window.runner.busy, timeout=10000)  # the first run is under way
     window.parameters.editors["surface_subdivision"].setValue(3)
     window.run()  # cancels the first, runs with SS=3
     qtbot.waitUntil(lambda: not window.runner.busy, timeout=30000)
@@ -138,7 +138,8 @@ def test_newer_request_cancels_older_and_debounces(window, qtbot, box_case, monk
     for v in (4, 5, 6):
         window.parameters.editors["surface_subdivision"].setValue(v)
     qtbot.waitUntil(lambda: len(finished) == 1 and not window.runner.busy, timeout=30000)
-    qtbot.wait(600)
+    with qtbot.assertNotEmitted(window.runner.finished, wait=600):  # and no second run follows
+        pass
     assert len(finished) == 1
     assert finished[0].params.surface_subdivision == 6
 

@@ -44,8 +44,9 @@ def test_status_bar_shows_coordinates_under_the_cursor(window, driver, box_case,
     window.viewer.plotter.view_xy()
     window.viewer.fit_camera()
     settle(window)
-    qtbot.wait(60)  # the hover picker is throttled
-    driver.send(QEvent.MouseMove, driver.qt_pos([20, 10, 10]), buttons=Qt.NoButton)
+    # The hover picker is throttled: move until a reading shows up.
+    qtbot.waitUntil(lambda: (driver.send(QEvent.MouseMove, driver.qt_pos([20, 10, 10]), buttons=Qt.NoButton),
+                             window.coords.text().startswith("x "))[1], timeout=5000)
     text = window.coords.text()
     assert text.startswith("x "), text
     x, y, z = (float(v) for v in text.split()[1::2])
