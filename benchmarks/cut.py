@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/cut.py [--repeats N] [--old COMMIT]
+    python benchmarks/cut.py [--repeats N] [--old COMMIT|none]
 
 Bones: a 90k-triangle femur (BodyParts3D FMA24474, subdivided and decimated
 back to 90,000 triangles, not timed), the plate of the review (20k
@@ -44,16 +44,28 @@ from musclegui.samples.iliacus import data_folder  # noqa: E402
 OLD = "a36c859"
 
 
-def old_cut(commit: str):
-    """``cut_out_area`` of ``musclegui/core/areas.py`` at ``commit``."""
-    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:musclegui/core/areas.py"],
+def _module_at(commit: str, name: str, replace: dict[str, str] | None = None):
+    """``musclegui/core/<name>.py`` at ``commit``, imported as ``musclegui.core._<name>_before``."""
+    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:musclegui/core/{name}.py"],
                             check=True, capture_output=True, text=True).stdout
-    spec = importlib.util.spec_from_loader("musclegui.core._areas_before", loader=None)
+    for a, b in (replace or {}).items():
+        source = source.replace(a, b)
+    spec = importlib.util.spec_from_loader(f"musclegui.core._{name}_before", loader=None)
     module = importlib.util.module_from_spec(spec)
     module.__package__ = "musclegui.core"
     sys.modules[spec.name] = module  # dataclasses look their module up there
-    exec(compile(source, f"areas.py@{commit}", "exec"), module.__dict__)
-    return module.cut_out_area
+    exec(compile(source, f"{name}.py@{commit}", "exec"), module.__dict__)
+    return module
+
+
+def old_cut(commit: str):
+    """``cut_out_area`` of ``musclegui/core/areas.py`` at ``commit``.
+
+    Its ``geometry`` helpers are taken from the same commit: some of them
+    (the module-level lock) no longer exist.
+    """
+    _module_at(commit, "geometry")
+    return _module_at(commit, "areas", {"from .geometry import": "from ._geometry_before import"}).cut_out_area
 
 
 def femur(triangles: int = 90000) -> pv.PolyData:
@@ -117,7 +129,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--old", default=OLD)
     args = ap.parse_args(argv)
-    before = old_cut(args.old)
+    try:
+        before = old_cut(args.old) if args.old != "none" else None
+    except ImportError as exc:
+        # The old module imports helpers that later commits removed (e.g. the module-level lock).
+        print(f"the cut at {args.old} cannot be imported against today's code ({exc}): timing the new cut only")
+        before = None
     lines = [f"load average at start: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
              f"{'case (medians, ms)':40s} {'new wall':>8s} {'new cpu':>8s} {'old wall':>8s} {'old cpu':>8s} "
              f"{'new area':>9s} {'old area':>9s}  old fell back"]
@@ -125,11 +142,16 @@ def main(argv=None) -> int:
         t_new, t_old = [], []
         for _ in range(args.repeats):  # alternate, so that both see the same load
             *a, new = timed(lambda: cut_out_area(bone, ring, "ring"))
-            *b, old = timed(lambda: before(bone, ring, "ring"))
             t_new.append(a)
-            t_old.append(b)
+            if before is not None:
+                *b, old = timed(lambda: before(bone, ring, "ring"))
+                t_old.append(b)
         assert not new.fallback, f"{name}: the new cut fell back: {new.reason}"
-        (nw, nc), (ow, oc) = 1e3 * np.median(t_new, axis=0), 1e3 * np.median(t_old, axis=0)
+        nw, nc = 1e3 * np.median(t_new, axis=0)
+        if before is None:
+            lines.append(f"{name:40s} {nw:8.1f} {nc:8.1f} {'-':>8s} {'-':>8s} {new.area:9.1f} {'-':>9s}  -")
+            continue
+        ow, oc = 1e3 * np.median(t_old, axis=0)
         lines.append(f"{name:40s} {nw:8.1f} {nc:8.1f} {ow:8.1f} {oc:8.1f} {new.area:9.1f} {old.area:9.1f}  {old.fallback}")
     lines.append(f"iliacus sample, first decompose() in a fresh process (both cuts): {iliacus_first_run()}")
     text = "\n".join(lines)
