@@ -115,31 +115,43 @@ class MeshQuery:
             u = np.cross(d, helper)
             u /= np.linalg.norm(u)
             plane = np.column_stack([u, np.cross(d, u)])
-            flat = (self.points @ plane)[self.faces]                  # (T, 3, 2)
+            projected = self.points @ plane
+            f = self.faces
             pad = 1e-6 * self.diagonal
             # Corner by corner: a reduction over a short middle axis is several times slower.
-            a, b, c = flat[:, 0], flat[:, 1], flat[:, 2]
-            lo = np.minimum(np.minimum(a, b), c) - pad
-            hi = np.maximum(np.maximum(a, b), c) + pad
+            a, b, c = projected[f[:, 0]], projected[f[:, 1]], projected[f[:, 2]]
+            lo = np.minimum(np.minimum(a, b), c)
+            lo -= pad
+            hi = np.maximum(np.maximum(a, b), c)
+            hi += pad
             extent = hi - lo
             size = max(BIN_SIZE * float(np.median(np.maximum(extent[:, 0], extent[:, 1]))), 1e-4 * self.diagonal)
             corner = lo.min(axis=0)
-            c0 = np.floor((lo - corner) / size).astype(np.int64)
-            c1 = np.floor((hi - corner) / size).astype(np.int64)
+            # Offsets from the corner are >= 0, so truncating is the floor. 32-bit indices
+            # whenever they fit: the arrays below have a few entries per triangle, and
+            # this build is a large part of the first inside test of a run.
+            c0 = ((lo - corner) / size).astype(np.int64)
+            c1 = ((hi - corner) / size).astype(np.int64)
             span = c1 - c0 + 1
             rows = int(c1[:, 1].max()) + 1
-            per = span[:, 0] * span[:, 1]
-            tri = np.repeat(np.arange(len(flat)), per)
-            local = np.arange(len(tri)) - np.repeat(np.cumsum(per) - per, per)
-            height = np.repeat(span[:, 1], per)
-            cells = np.repeat(c0[:, 0] * rows + c0[:, 1], per) + (local // height) * rows + local % height
-            order = np.argsort(cells, kind="stable")
             cols = int(c1[:, 0].max()) + 1
-            cells = cells[order]
+            per = span[:, 0] * span[:, 1]
+            total = int(per.sum())
+            small = np.int32 if max(total, rows * cols, len(f)) < 2**31 - 1 else np.int64
+            per, span, c0 = per.astype(small), span.astype(small), c0.astype(small)
+            tri = np.repeat(np.arange(len(f), dtype=small), per)
+            local = np.arange(total, dtype=small) - np.repeat(np.cumsum(per, dtype=small) - per, per)
+            across, up = np.divmod(local, np.repeat(span[:, 1], per))
+            cells = np.repeat(c0[:, 0] * rows + c0[:, 1], per) + across * rows + up
+            # Triangles sorted by cell, and by index within a cell (what a stable sort by cell
+            # gives): each (cell, triangle) key is unique, so the fast unstable sort of the
+            # combined keys yields that order, about 5x quicker than a stable sort of the cells.
+            packed = np.sort(cells.astype(np.int64) * len(f) + tri)
+            cells, tri = np.divmod(packed, len(f))
             # Where each cell's triangles start, for every cell of the grid: a lookup is then two
             # reads. Skipped when the grid is much larger than the table (very uneven triangles).
             starts = np.searchsorted(cells, np.arange(rows * cols + 1)) if rows * cols <= 4 * len(cells) + 4096 else None
-            bins = (plane, corner, size, rows, cols, cells, tri[order], lo, hi, starts)
+            bins = (plane, corner, size, rows, cols, cells, tri, lo, hi, starts)
             self._bins[key] = bins
         plane, corner, size, rows, cols, cells, tri, lo, hi, starts = bins
         q = origins @ plane
@@ -307,13 +319,11 @@ class MeshQuery:
         np.minimum.at(gap, ray, np.abs(t))
         return balance > 0, gap
 
-    def signed_distance(self, points: np.ndarray) -> np.ndarray:
-        """Distance to the surface, negative inside.
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Unsigned distance to the surface.
 
-        The magnitude comes from the cell locator's closest point (up to
-        :data:`FEW_DISTANCES` points) or vtkImplicitPolyDataDistance (more),
-        the sign from :meth:`contains` (more robust than the implicit
-        function's normals).
+        From the cell locator's closest point (up to :data:`FEW_DISTANCES`
+        points) or vtkImplicitPolyDataDistance (more).
         """
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
         if len(pts) <= FEW_DISTANCES:
@@ -326,7 +336,7 @@ class MeshQuery:
             for k, p in enumerate(pts):
                 self._locator.FindClosestPoint(p, closest, cell, cid, sub, d2)
                 dist[k] = float(d2) ** 0.5
-            return np.where(self.contains(pts), -dist, dist)
+            return dist
         vpts = vtk.vtkPoints()
         vpts.SetData(numpy_to_vtk(pts, deep=True))
         values = vtk.vtkDoubleArray()
@@ -336,7 +346,16 @@ class MeshQuery:
                 implicit.SetInput(self.mesh)
                 self._implicit = implicit
             self._implicit.FunctionValue(vpts.GetData(), values)
-        dist = np.abs(vtk_to_numpy(values))
+        return np.abs(vtk_to_numpy(values))
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the surface, negative inside.
+
+        The magnitude is :meth:`distance`, the sign from :meth:`contains`
+        (more robust than the implicit function's normals).
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        dist = self.distance(pts)
         return np.where(self.contains(pts), -dist, dist)
 
 

@@ -14,7 +14,7 @@ before trusting the fibres (:class:`Quality`) and raises two notices:
 
 Everything is vectorised: the inside test is :meth:`MeshQuery.contains`
 (parallel rays, binned once per mesh), distances come from
-:meth:`MeshQuery.signed_distance` on the few points found outside, and the
+:meth:`MeshQuery.distance` on the few points found outside, and the
 nearest-fibre searches use :class:`scipy.spatial.cKDTree`.
 """
 
@@ -344,9 +344,16 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
             owners.append(np.full(len(pts), k))
     if rings:
         owner = np.concatenate(owners)
-        away = query.signed_distance(np.concatenate(rings))
+        ring_points = np.concatenate(rings)
+        # The test ray's nearest crossing bounds a point's distance from above: a point whose
+        # bound is within the tolerance cannot make the median exceed it, so only the others
+        # need an exact distance (usually none: most outlines touch the muscle).
+        inside, away = query.contains(ring_points, reach=True)
+        exact = ~inside & (away > far_tol)
+        if exact.any():
+            away[exact] = query.distance(ring_points[exact])
         for k in np.unique(owner):
-            out = away[(owner == k) & (away > 0)]
+            out = away[(owner == k) & ~inside]
             if not len(out) or np.median(out) <= far_tol:
                 continue
             unit = "m" if scale != 1.0 else "mm"
@@ -411,7 +418,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         dist = np.empty(len(far))
         for lo in range(0, len(far), CHUNK):
             progress()
-            dist[lo:lo + CHUNK] = query.signed_distance(check[far[lo:lo + CHUNK]])
+            dist[lo:lo + CHUNK] = query.distance(check[far[lo:lo + CHUNK]])  # outside: not ``inside``
         np.maximum.at(worst, check_fid[far], dist)
         near[far] = dist <= out_tol
     leaving = np.flatnonzero(worst > out_tol)
