@@ -61,10 +61,10 @@ class Quality:
         lie on it), over each fibre's inner 90 % of length (the ends run out
         to the bone by design).
     points_checked : int
-        Fibre points the inside test looked at: the middles of the smoothed
-        fibres' segments, where a fibre bulges out of the muscle (every
-        k-th point instead for runs of more than :data:`MAX_POINTS` points
-        and 12 per fibre).
+        Fibre points the inside test looked at: the smoothed fibres'
+        vertices and the middles of their segments, where a fibre bulges out
+        of the muscle (every k-th point instead for runs of more than
+        :data:`MAX_POINTS` points and 12 per fibre).
     ends_in_ring : dict of str to float or None
         Per side (``"START"``, ``"END"``), the share of the fibre ends that lie
         inside their own area's outline, both projected onto the outline's
@@ -386,19 +386,30 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     if stride > step and params.interpolation_subdivision % stride == 0:
         stride += 1  # never only the vertices
     first = np.cumsum(sizes) - sizes
-    local = np.arange(len(every)) - np.repeat(first, sizes)
+    owner = np.repeat(np.arange(n), sizes)
+    lo_i, hi_i = np.repeat(first, sizes), np.repeat(first + sizes - 1, sizes)
+    local = np.arange(len(every)) - lo_i
     coarse = (local % stride == 0) | (local == np.repeat(sizes - 1, sizes))
-    # The inside test, the costly part, looks at the middles only: the vertices are
-    # where stage 5 put the fibres inside, and the curve leaves the muscle between them.
-    is_ = params.interpolation_subdivision
-    middle = (local % is_ != 0)[coarse] if stride == step and is_ > 1 else np.ones(int(coarse.sum()), dtype=bool)
+    # Where the points lie far apart (the straight runs out to the bones), every point counts:
+    # a stride in points would leave millimetres unlooked at, just where fibres leave the muscle.
+    seg = np.diff(along)
+    seg[ends[:-1] - 1] = 0.0  # no segment from one fibre's last point to the next one's first
+    spread = np.zeros(len(every), dtype=bool)
+    if len(seg):
+        long = seg > 2.0 * np.median(seg)
+        spread[:-1] |= long
+        spread[1:] |= long
+    coarse |= spread
+    # The inside test looks at the vertices too: stage 5 puts them inside the
+    # muscle only where the top grid lies on it (over a cleft it may not).
     pts, fid = every[coarse], np.repeat(np.arange(n), sizes)[coarse]
     progress()
     frac, _ = _fractions(pts, fid, n)
     first = np.flatnonzero(np.concatenate([[True], fid[1:] != fid[:-1]]))
     sizes = np.diff(np.append(first, len(pts)))
-    inner = (frac >= END_SHARE) & (frac <= 1 - END_SHARE) & middle
+    inner = (frac >= END_SHARE) & (frac <= 1 - END_SHARE)
     check, check_fid = pts[inner], fid[inner]
+    check_at = np.flatnonzero(coarse)[inner]  # each checked point's index in ``every``
     inside, gap = np.zeros(len(check), dtype=bool), np.zeros(len(check))
     chunks = range(0, len(check), CHUNK)
     for c, lo in enumerate(chunks):
@@ -421,6 +432,21 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
             dist[lo:lo + CHUNK] = query.distance(check[far[lo:lo + CHUNK]])  # outside: not ``inside``
         np.maximum.at(worst, check_fid[far], dist)
         near[far] = dist <= out_tol
+        # An excursion peaks between the points looked at as often as on one: around each
+        # point found outside, every point up to the next ones looked at is measured too, so
+        # that the notice gives the largest distance (few points, and none on a clean run).
+        out = check_at[far[dist > out_tol]]
+        if len(out):
+            progress()
+            window = (out[:, None] + np.arange(1 - stride, stride)[None]).clip(lo_i[out][:, None], hi_i[out][:, None])
+            window = np.setdiff1d(window.ravel(), check_at)
+            share = (along[window] - along[lo_i[window]]) / np.maximum(length[owner[window]], 1e-300)
+            window = window[(share >= END_SHARE) & (share <= 1 - END_SHARE)]
+            if len(window):
+                w_inside, w_gap = query.contains(every[window], reach=True)
+                w_far = window[~w_inside & (w_gap > out_tol)]
+                if len(w_far):
+                    np.maximum.at(worst, owner[w_far], query.distance(every[w_far]))
     leaving = np.flatnonzero(worst > out_tol)
     if len(leaving):
         unit = "m" if scale != 1.0 else "mm"

@@ -34,6 +34,15 @@ class DirectionTest:
     tested: int
 
 
+
+#: :func:`lay_on_surface` moves a top vertex onto the muscle by at most this share of the depth found from there.
+SNAP_REACH = 0.25
+#: A top vertex whose normal line first meets the muscle farther ahead than this share of the
+#: depth it then finds floats over a cleft between heads, and counts as over a gap (see
+#: :func:`resolve_splits`; ours, not the thesis's). It is the vertex :func:`lay_on_surface`
+#: could not reach: an entry e with thickness t is within reach when e <= SNAP_REACH (t + e).
+FLOATING_SHARE = SNAP_REACH / (1.0 - SNAP_REACH)
+
 def direction_test(query: MeshQuery, points: np.ndarray, normals: np.ndarray, params: Parameters,
                    rng: np.random.Generator, min_depth: float) -> DirectionTest:
     """Decide whether the slice normals point out of the muscle.
@@ -111,7 +120,15 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
                    entry: np.ndarray | None = None) -> SplitResult:
     """Find splits between heads and move the fibres of each split gap apart (thesis 5.5.1).
 
-    A top vertex thinner than ``min_depth`` lies over a gap between heads.
+    A top vertex thinner than ``min_depth`` lies over a gap between heads;
+    so does one that floats over a cleft: its normal line meets the muscle
+    only farther ahead than :data:`FLOATING_SHARE` of the depth it then
+    finds (and than ``min_depth``). The thesis counts only the first kind;
+    without the second, where two heads merge the cross-spline spans the
+    cleft in the air and the fibres there kink down into the muscle and
+    out again (58.8 degrees inside the two_head sample, and 2.6 mm outside).
+    With the second, the vertices :func:`lay_on_surface` cannot reach are
+    the ones the split moves.
     On its slice, bisection along the cross-spline segment from the first
     and the last such vertex towards the neighbouring guides finds the
     parameters t_a and t_b where the depth reaches ``split_depth_fraction``
@@ -149,9 +166,12 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     tasks = []  # (j, g, u_first_bad, u_last_bad)
     allowed = None if params.split_gaps is None else set(params.split_gaps)
     ignored = []
+    over_gap = thickness < min_depth
+    if entry is not None:
+        over_gap |= np.nan_to_num(entry, nan=0.0) > np.maximum(FLOATING_SHARE * thickness, min_depth)
     for g in range(n_guides - 1):
         cols = np.arange(g * ss + 1, (g + 1) * ss)
-        bad = thickness[cols] < min_depth  # (ss-1, m)
+        bad = over_gap[cols]  # (ss-1, m)
         if allowed is not None and g not in allowed:
             if bad.any():
                 ignored.append(g)
@@ -225,7 +245,7 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
 
 
 def lay_on_surface(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
-                   min_depth: float, reach: float = 0.25, entry: np.ndarray | None = None) -> int:
+                   min_depth: float, reach: float = SNAP_REACH, entry: np.ndarray | None = None) -> int:
     """Move the interpolated top vertices onto the muscle's surface along their slice normal.
 
     The cross-splines run between guide vertices on the surface, so the

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 
 import numpy as np
 import pytest
@@ -130,6 +131,24 @@ def test_fibres_outside_names_only_fibres_that_really_leave(name):
         for i in notice.fibres:
             d = q.signed_distance(inner_points(result.fibres[i]))
             assert d.max() > OUTSIDE_TOLERANCE, f"{name}: fibre {i} is named but stays within the tolerance"
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_fibres_outside_misses_no_fibre_that_clearly_leaves(name):
+    # The converse: measured densely (every point of the inner 90 %), each fibre that leaves by
+    # twice the tolerance is named, and the notice's largest distance is close to the truth. (The
+    # check looks at every vertex, since over a cleft the top grid's own vertices may lie outside,
+    # and at every point of the straight runs to the bones; between those it looks at segment
+    # middles, so a fibre leaving by a little more than the tolerance may go unnamed.)
+    case, _, result = run(name)
+    q = MeshQuery(case.muscle)
+    worst = np.array([q.signed_distance(inner_points(f)).max() for f in result.fibres])
+    named = {i for n in codes(result, "fibres-outside") for i in n.fibres}
+    clearly = set(np.flatnonzero(worst > 2 * OUTSIDE_TOLERANCE).tolist())
+    assert clearly <= named, f"{name}: fibres {sorted(clearly - named)[:10]} leave by up to {worst.max():.2f} mm, unnamed"
+    if worst.max() > 2 * OUTSIDE_TOLERANCE:
+        told = float(re.search(r"by up to ([0-9.]+)", codes(result, "fibres-outside")[0].message).group(1))
+        assert told >= 0.8 * worst.max(), f"{name}: the notice says {told} mm, the fibres leave by {worst.max():.2f}"
 
 
 @pytest.mark.parametrize("name", ["box", "pennate", "half_ring"])
