@@ -151,9 +151,22 @@ class MeshQuery:
             # Where each cell's triangles start, for every cell of the grid: a lookup is then two
             # reads. Skipped when the grid is much larger than the table (very uneven triangles).
             starts = np.searchsorted(cells, np.arange(rows * cols + 1)) if rows * cols <= 4 * len(cells) + 4096 else None
-            bins = (plane, corner, size, rows, cols, cells, tri, lo, hi, starts)
+            # Each entry's box, in entry order and one coordinate per array: the lookup's
+            # filter then reads four flat arrays instead of gathering rows of lo and hi twice.
+            boxes = tuple(np.ascontiguousarray(a[tri, k]) for a in (lo, hi) for k in (0, 1))
+            # Along parallel lines the ray-triangle test is a 2-D one in this plane: each
+            # triangle's corner, the inverse of its edge matrix, its depths along ``d`` and
+            # which way it faces are all the per-triangle work, done once (see _parallel_hits).
+            e1, e2 = b - a, c - a
+            det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+            ok = np.abs(det) > 1e-30
+            inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+            z = (self.points @ d)[f]
+            flat = (a[:, 0], a[:, 1], e2[:, 1] * inv, -e2[:, 0] * inv, -e1[:, 1] * inv, e1[:, 0] * inv,
+                    z[:, 0], z[:, 1] - z[:, 0], z[:, 2] - z[:, 0], ok, np.sign(self._normals @ d))
+            bins = (plane, corner, size, rows, cols, cells, tri, boxes, starts, flat)
             self._bins[key] = bins
-        plane, corner, size, rows, cols, cells, tri, lo, hi, starts = bins
+        plane, corner, size, rows, cols, cells, tri, (lo0, lo1, hi0, hi1), starts, _ = bins
         q = origins @ plane
         c = np.floor((q - corner) / size).astype(np.int64)
         inside = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < cols) & (c[:, 1] < rows)
@@ -169,12 +182,31 @@ class MeshQuery:
             last[order] = np.searchsorted(cells, want[order], side="right")
         count = np.where(inside, last - first, 0)
         ray = np.repeat(np.arange(len(origins)), count)
-        offset = np.arange(len(ray)) - np.repeat(np.cumsum(count) - count, count)
-        cell = tri[np.repeat(first, count) + offset]
+        entry = np.arange(len(ray)) + np.repeat(first - (np.cumsum(count) - count), count)
         # The cell's triangles whose box holds the line: most of the rest miss it.
-        qr, lc, hc = q[ray], lo[cell], hi[cell]
-        keep = (qr[:, 0] >= lc[:, 0]) & (qr[:, 0] <= hc[:, 0]) & (qr[:, 1] >= lc[:, 1]) & (qr[:, 1] <= hc[:, 1])
-        return ray[keep], cell[keep]
+        qx, qy = np.repeat(q[:, 0], count), np.repeat(q[:, 1], count)
+        keep = (qx >= lo0[entry]) & (qx <= hi0[entry]) & (qy >= lo1[entry]) & (qy <= hi1[entry])
+        return ray[keep], tri[entry[keep]]
+
+    def _parallel_hits(self, origins: np.ndarray, d: np.ndarray):
+        """Ray, distance and sign of every crossing of parallel lines, unsorted (see :meth:`cast`).
+
+        The same test as :meth:`cast`'s Moller-Trumbore, with the same
+        barycentric coordinates and tolerance, written in the plane across
+        ``d`` where it needs no cross product per candidate.
+        """
+        ray, cell = self._parallel_candidates(origins, d)
+        plane, *_, flat = self._bins[tuple(np.round(d, 12))]
+        ax, ay, m00, m01, m10, m11, z0, dz1, dz2, ok, facing = flat
+        q = origins @ plane
+        dx, dy = q[ray, 0] - ax[cell], q[ray, 1] - ay[cell]
+        u = m00[cell] * dx + m01[cell] * dy
+        v = m10[cell] * dx + m11[cell] * dy
+        tol = 1e-9
+        hit = ok[cell] & (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol)
+        ray, cell, u, v = ray[hit], cell[hit], u[hit], v[hit]
+        t = z0[cell] + u * dz1[cell] + v * dz2[cell] - origins[ray] @ d
+        return ray, t, facing[cell]
 
     def _candidates(self, origins: np.ndarray, directions: np.ndarray):
         if len(origins) >= 16 and np.all(directions == directions[0]):
@@ -216,26 +248,31 @@ class MeshQuery:
         """
         origins = np.asarray(origins, dtype=float).reshape(-1, 3)
         directions = np.ascontiguousarray(np.broadcast_to(np.asarray(directions, dtype=float), origins.shape))
-        ray, cell = self._candidates(origins, directions)
+        if len(origins) >= 16 and np.all(directions == directions[0]):
+            ray, t, sign = self._parallel_hits(origins, directions[0])
+        else:
+            ray, cell = self._candidates(origins, directions)
+            if len(ray) == 0:
+                return ray, np.empty(0), np.empty(0)
+            # Moller-Trumbore with edges included: a ray through a shared edge hits
+            # both triangles, and the duplicate is merged below.
+            d = directions[ray]
+            e1, e2 = self._e1[cell], self._e2[cell]
+            pvec = np.cross(d, e2)
+            det = np.einsum("ij,ij->i", e1, pvec)
+            ok = np.abs(det) > 1e-30
+            inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+            tvec = origins[ray] - self._a[cell]
+            u = np.einsum("ij,ij->i", tvec, pvec) * inv
+            qvec = np.cross(tvec, e1)
+            v = np.einsum("ij,ij->i", d, qvec) * inv
+            t = np.einsum("ij,ij->i", e2, qvec) * inv
+            tol = 1e-9
+            hit = ok & (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol)
+            ray, t, cell, d = ray[hit], t[hit], cell[hit], d[hit]
+            sign = np.sign(np.einsum("ij,ij->i", self._normals[cell], d))
         if len(ray) == 0:
             return ray, np.empty(0), np.empty(0)
-        # Moller-Trumbore with edges included: a ray through a shared edge hits
-        # both triangles, and the duplicate is merged below.
-        d = directions[ray]
-        e1, e2 = self._e1[cell], self._e2[cell]
-        pvec = np.cross(d, e2)
-        det = np.einsum("ij,ij->i", e1, pvec)
-        ok = np.abs(det) > 1e-30
-        inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
-        tvec = origins[ray] - self._a[cell]
-        u = np.einsum("ij,ij->i", tvec, pvec) * inv
-        qvec = np.cross(tvec, e1)
-        v = np.einsum("ij,ij->i", d, qvec) * inv
-        t = np.einsum("ij,ij->i", e2, qvec) * inv
-        tol = 1e-9
-        hit = ok & (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol)
-        ray, t, cell, d = ray[hit], t[hit], cell[hit], d[hit]
-        sign = np.sign(np.einsum("ij,ij->i", self._normals[cell], d))
         order = np.lexsort((sign, t, ray))
         ray, t, sign = ray[order], t[order], sign[order]
         if len(t) > 1:
