@@ -19,11 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
-import vtk
-from vtk.util.numpy_support import vtk_to_numpy
 
 from musclegui.core import Parameters, decompose, load_case, load_segmentation
 from musclegui.core.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
+from musclegui.core.voxels import inside_voxels
 
 SAMPLES = Path(__file__).resolve().parents[1] / "resources" / "samples"
 
@@ -40,24 +39,7 @@ def best(fn, repeat):
 def voxelize(mesh, h):
     lo = np.array(mesh.bounds[::2]) - 2
     dims = tuple((np.ceil((np.array(mesh.bounds[1::2]) + 2 - lo) / h) + 1).astype(int))
-    white = vtk.vtkImageData()
-    white.SetDimensions(*dims)
-    white.SetSpacing(h, h, h)
-    white.SetOrigin(*lo)
-    white.AllocateScalars(vtk.VTK_UNSIGNED_CHAR, 1)
-    white.GetPointData().GetScalars().Fill(1)
-    st = vtk.vtkPolyDataToImageStencil()
-    st.SetInputData(mesh)
-    st.SetOutputOrigin(*lo)
-    st.SetOutputSpacing(h, h, h)
-    st.SetOutputWholeExtent(white.GetExtent())
-    cut = vtk.vtkImageStencil()
-    cut.SetInputData(white)
-    cut.SetStencilConnection(st.GetOutputPort())
-    cut.SetBackgroundValue(0)
-    cut.Update()
-    flat = vtk_to_numpy(cut.GetOutput().GetPointData().GetScalars())
-    return flat.reshape(dims[2], dims[1], dims[0]).transpose(2, 1, 0), lo
+    return inside_voxels(mesh, lo, dims, h).astype(np.uint8), lo
 
 
 def main():

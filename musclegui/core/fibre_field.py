@@ -16,6 +16,7 @@ import pyvista as pv
 from scipy.spatial import cKDTree
 
 from .errors import InputError
+from .voxels import inside_voxels
 
 #: Fibre segments averaged at each query point.
 NEIGHBOURS = 8
@@ -159,41 +160,12 @@ def direction_grid(result, step: float, muscle: pv.PolyData | None = None) -> pv
     # Centred on the muscle so that both ends are equally covered.
     origin = lo + 0.5 * ((hi - lo) - (dims - 1) * step)
     grid = pv.ImageData(dimensions=dims, spacing=(step,) * 3, origin=origin)
-    inside = _inside_grid(surface, dims, origin, step)
+    inside = inside_voxels(surface, origin, dims, step).ravel(order="F")
     field = np.zeros((grid.n_points, 3))
     field[inside] = direction_field(result, grid.points[inside])
     grid.point_data["fibre_direction"] = field
     grid.point_data["inside"] = inside.astype(np.uint8)
     return grid
-
-
-def _inside_grid(surface: pv.PolyData, dims, origin, step: float) -> np.ndarray:
-    """Grid points inside a closed surface, in pyvista's point order (x fastest).
-
-    VTK's scan-line voxeliser (``vtkPolyDataToImageStencil``) is made for a
-    regular grid: the whole 2 mm box grid took 0.24 s with it against 1.3 s
-    with ``vtkSelectEnclosedPoints``' ray casting per point (benchmarks/interop.py).
-    """
-    import vtk
-    from vtk.util.numpy_support import vtk_to_numpy
-
-    image = vtk.vtkImageData()
-    image.SetDimensions(*(int(d) for d in dims))
-    image.SetSpacing(step, step, step)
-    image.SetOrigin(*origin)
-    image.AllocateScalars(vtk.VTK_UNSIGNED_CHAR, 1)
-    image.GetPointData().GetScalars().Fill(1)
-    stencil = vtk.vtkPolyDataToImageStencil()
-    stencil.SetInputData(surface.triangulate())
-    stencil.SetOutputOrigin(*origin)
-    stencil.SetOutputSpacing(step, step, step)
-    stencil.SetOutputWholeExtent(image.GetExtent())
-    cut = vtk.vtkImageStencil()
-    cut.SetInputData(image)
-    cut.SetStencilConnection(stencil.GetOutputPort())
-    cut.SetBackgroundValue(0)
-    cut.Update()
-    return vtk_to_numpy(cut.GetOutput().GetPointData().GetScalars()).astype(bool)
 
 
 def direction_mesh(result, mesh: pv.DataSet) -> pv.UnstructuredGrid:

@@ -9,12 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import pyvista as pv
-import vtk
-from vtk.util.numpy_support import vtk_to_numpy
 
 from musclegui.core import load_case
 from musclegui.core.errors import InputError
 from musclegui.core.segmentation import load_segmentation
+from musclegui.core.voxels import inside_voxels
 
 nrrd = pytest.importorskip("nrrd")
 
@@ -24,24 +23,7 @@ H = 0.5  # voxel size, mm
 
 def voxelize(mesh: pv.PolyData, origin, dims, h: float = H) -> np.ndarray:
     """(I, J, K) uint8 array, 1 where the voxel centre origin + h * ijk is inside ``mesh`` (VTK's stencil)."""
-    white = vtk.vtkImageData()
-    white.SetDimensions(*dims)
-    white.SetSpacing(h, h, h)
-    white.SetOrigin(*origin)
-    white.AllocateScalars(vtk.VTK_UNSIGNED_CHAR, 1)
-    white.GetPointData().GetScalars().Fill(1)
-    stencil = vtk.vtkPolyDataToImageStencil()
-    stencil.SetInputData(mesh)
-    stencil.SetOutputOrigin(*origin)
-    stencil.SetOutputSpacing(h, h, h)
-    stencil.SetOutputWholeExtent(white.GetExtent())
-    cut = vtk.vtkImageStencil()
-    cut.SetInputData(white)
-    cut.SetStencilConnection(stencil.GetOutputPort())
-    cut.SetBackgroundValue(0)
-    cut.Update()
-    flat = vtk_to_numpy(cut.GetOutput().GetPointData().GetScalars())
-    return flat.reshape(dims[2], dims[1], dims[0]).transpose(2, 1, 0).copy()
+    return inside_voxels(mesh, origin, dims, h).astype(np.uint8, order="C")
 
 
 def grid_for(mesh: pv.PolyData, h: float = H):
