@@ -40,20 +40,28 @@ class UsageError(Exception):
     """A wrong command line (exit code 2)."""
 
 
-def _parser():
+def usage_parser(**kwargs):
+    """An ``argparse.ArgumentParser(**kwargs)`` that raises :class:`UsageError` instead of exiting.
+
+    argparse prints the usage and exits; the command lines want one line and
+    a return code.
+    """
     # argparse is imported here, not at the top: until main() has installed
     # its signal handlers, a Ctrl-C gives Python's own traceback, so the
     # module must import in as few milliseconds as possible.
     import argparse
 
-    from .core.parameters import METHODS
-
     class _Parser(argparse.ArgumentParser):
-        # argparse prints the usage and exits; we want one line and a return code.
         def error(self, message):
             raise UsageError(message)
 
-    p = _Parser(
+    return _Parser(**kwargs)
+
+
+def _parser():
+    from .core.parameters import METHODS
+
+    p = usage_parser(
         prog=PROG,
         usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
               "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] "

@@ -11,25 +11,17 @@ import re
 import sys
 from pathlib import Path
 
+from ..cli import UsageError, usage_parser
+
 PROG = "musclegui-batch"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 _NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
 
 
-class UsageError(Exception):
-    """A wrong command line (exit code 2)."""
-
-
 def _parser():
-    import argparse
-
     from ..core.parameters import METHODS
 
-    class _Parser(argparse.ArgumentParser):
-        def error(self, message):
-            raise UsageError(message)
-
-    p = _Parser(
+    p = usage_parser(
         prog=PROG,
         usage="%(prog)s CASE_DIR... [IS SS VS [PT]] [--params FILE.json] [--sweep NAME=V,V... ...] "
               "[--workers N | --scheduler ADDRESS] [--summary OUT.csv] [--force] [--auto-guides N] [-q]",
@@ -97,10 +89,7 @@ def _parameters(args, numbers: list[str]):
         # The thesis command line's own rules and messages for IS SS VS [PT].
         ns = SimpleNamespace(numbers=numbers, method="catmull-rom", seed=0, no_offset=False, no_flip=False,
                              force_flip=False, split_gaps=None)
-        try:
-            params = single._parameters(ns)
-        except single.UsageError as exc:
-            raise UsageError(str(exc)) from None
+        params = single._parameters(ns)
     changes = {k: v for k, v in (("method", args.method), ("seed", args.seed)) if v is not None}
     try:
         return params.replace(**changes) if changes else params
