@@ -29,6 +29,8 @@ import time
 import warnings
 from pathlib import Path
 
+from .status_line import StatusLine
+
 PROG = "musclegui-decompose"
 EXIT_OK, EXIT_INPUT, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 #: Bytes per output point in a fibre file (float64 coordinates and the cell
@@ -319,33 +321,19 @@ def _check_space(output: Path, points: int) -> None:
                          f"{free / 2**20:.3g} MB is free on that disk")
 
 
-class _Progress:
-    """One progress line on stderr, rewritten in place on a terminal."""
+class _Progress(StatusLine):
+    """One progress line on stderr, rewritten in place on a terminal (in a log, one line per phase)."""
 
     def __init__(self, stream, enabled: bool):
-        self.stream = stream
-        self.enabled = enabled
-        self.tty = enabled and hasattr(stream, "isatty") and stream.isatty()
+        super().__init__(stream, enabled, width=60)
         self.phase = None
-        self.open = False
 
     def __call__(self, fraction: float, phase: str) -> None:
         if not self.enabled:
             return
-        text = f"{PROG}: [{100 * fraction:3.0f}%] {phase}"
-        if self.tty:
-            self.stream.write("\r" + text.ljust(60))
-            self.open = True
-        elif phase != self.phase:
-            self.stream.write(text + "\n")
+        if self.tty or phase != self.phase:
+            self.show(f"{PROG}: [{100 * fraction:3.0f}%] {phase}")
         self.phase = phase
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.open:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.open = False
 
 
 def _error(message: str) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..core.parameters import Parameters
+from ..status_line import StatusLine
 from .jobs import make_jobs
 from .task import describe_error, make_row, run_job
 
@@ -32,16 +33,13 @@ class BatchResult:
         return not self.failed
 
 
-class Progress:
+class Progress(StatusLine):
     """Cases done, failed and left with an ETA, as one line on ``stream`` (rewritten in place on a terminal)."""
 
     def __init__(self, stream=None, enabled: bool = True, every: float = 5.0):
-        self.stream = sys.stderr if stream is None else stream
-        self.enabled = enabled
-        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        super().__init__(sys.stderr if stream is None else stream, enabled, width=72)
         self.every = every  # seconds between lines when the stream is not a terminal (a log file)
         self.last = -float("inf")
-        self.open = False
 
     def __call__(self, done: int, failed: int, left: int, eta: float | None) -> None:
         if not self.enabled:
@@ -51,19 +49,7 @@ class Progress:
             return
         self.last = now
         when = "--" if eta is None else _clock(eta)
-        text = f"{PROG}: {done} done, {failed} failed, {left} left, ETA {when}"
-        if self.tty:
-            self.stream.write("\r" + text.ljust(72))
-            self.open = True
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.open:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.open = False
+        self.show(f"{PROG}: {done} done, {failed} failed, {left} left, ETA {when}")
 
 
 def _clock(seconds: float) -> str:
