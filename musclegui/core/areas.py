@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 
 from .errors import InputError, Notice
 from .cache import EngineCache, array_key, mesh_key
+from .closest import cell_locator, closest_points
 from .geometry import zorder
 from .meshdata import edge_keys, face_normals, faces_of, surface_arrays, triangle_areas
 from .planefit import principal_axes
@@ -55,35 +56,6 @@ class AreaCut:
     @property
     def area(self) -> float:
         return float(triangle_areas(*surface_arrays(self.mesh)).sum())
-
-
-def _locator(mesh: pv.PolyData):
-    locator = vtk.vtkStaticCellLocator()
-    locator.SetDataSet(mesh)
-    locator.BuildLocator()
-    return locator
-
-
-def _closest_points(mesh: pv.PolyData, points: np.ndarray):
-    return _closest(_locator(mesh), points)
-
-
-def _closest(locator, points: np.ndarray):
-    """Closest point on the located mesh and its cell, for every point.
-
-    A Python loop over VTK's locator: VTK has no vectorised closest-point
-    query on cells (vtkImplicitPolyDataDistance gives the distance only).
-    """
-    points = np.asarray(points, dtype=float)
-    closest = np.empty_like(points)
-    cells = np.empty(len(points), dtype=np.int64)
-    c = [0.0, 0.0, 0.0]
-    cell_id, sub_id, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
-    for k, p in enumerate(points):
-        locator.FindClosestPoint(p, c, cell_id, sub_id, d2)
-        closest[k] = c
-        cells[k] = int(cell_id)
-    return closest, cells
 
 
 # The fallback triangulation keeps at most this many outline points and about this many grid points.
@@ -142,8 +114,7 @@ def _triangulate_outline(outline: np.ndarray, bone: pv.PolyData | None) -> pv.Po
     xyz = centre + flat @ axes
     patch.points = xyz
     if bone is not None and bone.n_cells:
-        closest, _ = _closest_points(bone, xyz)
-        patch.points = closest
+        patch.points = closest_points(cell_locator(bone), xyz)[0]
     return patch.clean()
 
 
@@ -201,7 +172,7 @@ def _ring_samples(locator, faces: np.ndarray, ring: np.ndarray, step: float):
     seg = np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1)
     n = np.maximum(np.ceil(seg / step).astype(np.int64), 1)
     tau = np.repeat(np.arange(k), n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
-    pos, cells = _closest(locator, _ring_at(ring, tau))
+    pos, cells, _ = closest_points(locator, _ring_at(ring, tau))
     for _ in range(_GAP_ROUNDS):
         nxt = np.roll(cells, -1)
         ok = (cells == nxt) | _shares_edge(faces[cells], faces[nxt])
@@ -211,7 +182,7 @@ def _ring_samples(locator, faces: np.ndarray, ring: np.ndarray, step: float):
         t2 = np.roll(tau, -1)
         t2[-1] += k
         mid = ((tau[bad] + t2[bad]) / 2) % k
-        p_mid, c_mid = _closest(locator, _ring_at(ring, mid))
+        p_mid, c_mid, _ = closest_points(locator, _ring_at(ring, mid))
         tau = np.concatenate([tau, mid])
         order = np.argsort(tau, kind="stable")
         tau, pos, cells = tau[order], np.concatenate([pos, p_mid])[order], np.concatenate([cells, c_mid])[order]
@@ -383,8 +354,8 @@ def _cut_region(points, faces, crop, outline, perimeter, margin, label):
     if partial:
         outer = np.bincount(faces.ravel(), minlength=npts) > np.bincount(F.ravel(), minlength=npts)
     region = pv.PolyData(points, faces=np.column_stack([np.full(nf, 3), F]).ravel())
-    locator = _locator(region)
-    ring, _ = _closest(locator, outline)
+    locator = cell_locator(region)
+    ring = closest_points(locator, outline)[0]
     if partial and np.linalg.norm(ring - outline, axis=1).max() > 0.5 * margin:
         return None  # the outline is far from the bone: its closest points may lie outside the crop
     size = perimeter / _RING_DIVISIONS

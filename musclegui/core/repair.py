@@ -28,6 +28,7 @@ import vtk
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .closest import cell_locator, closest_points
 from .errors import InputError, Notice
 from .meshdata import edge_keys, edge_table, group_keys, surface_edges, triangle_areas  # noqa: F401
 from .meshdata import faces_of as face_array  # noqa: F401  (tests and validate import it from here)
@@ -266,18 +267,8 @@ def _shell_labels(faces: np.ndarray, n_points: int) -> tuple[np.ndarray, int]:
 def _anchor_cells(points: np.ndarray, faces: np.ndarray, anchors: np.ndarray) -> np.ndarray:
     """Index of the triangle closest to each anchor point (one VTK locator query each)."""
     mesh = pv.PolyData(points, faces=np.column_stack([np.full(len(faces), 3), faces]).ravel())
-    locator = vtk.vtkStaticCellLocator()
-    locator.SetDataSet(mesh)
-    locator.BuildLocator()
-    cell = vtk.vtkGenericCell()
-    cid, sub, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
-    closest = [0.0, 0.0, 0.0]
-    out = np.empty(len(anchors), dtype=np.int64)
     # At most MAX_ANCHORS queries, and only when there are several shells.
-    for k, p in enumerate(anchors):
-        locator.FindClosestPoint(p, closest, cell, cid, sub, d2)
-        out[k] = int(cid)
-    return out
+    return closest_points(cell_locator(mesh), anchors)[1]
 
 
 def _clean_anchors(anchor_points) -> np.ndarray | None:

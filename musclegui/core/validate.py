@@ -18,6 +18,7 @@ import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .cache import EngineCache, array_key, mesh_key
+from .closest import cell_locator, closest_points
 from .errors import InputError, Notice
 from .guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
 from .model import AttachmentArea, MuscleCase, Side
@@ -103,16 +104,8 @@ def _distances_and_closest(surface: pv.PolyData, points: np.ndarray, need: np.nd
     dist = np.abs(vtk_to_numpy(values).copy())
     closest = np.array(points, dtype=float, copy=True)
     if need is not None:
-        locator = vtk.vtkStaticCellLocator()
-        locator.SetDataSet(surface)
-        locator.BuildLocator()
-        cell = vtk.vtkGenericCell()
-        cid, sub, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
-        point = [0.0, 0.0, 0.0]
-        for k in np.flatnonzero(need):
-            locator.FindClosestPoint(points[k], point, cell, cid, sub, d2)
-            closest[k] = point
-            dist[k] = float(d2) ** 0.5
+        k = np.flatnonzero(need)
+        closest[k], _, dist[k] = closest_points(cell_locator(surface), np.asarray(points, dtype=float)[k])
     return dist, closest
 
 

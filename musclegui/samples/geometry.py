@@ -14,6 +14,7 @@ import pyvista as pv
 import vtk
 from vtk.util import numpy_support as nps
 
+from musclegui.core.closest import closest_points
 from musclegui.core.meshdata import edge_keys, face_normals, faces_of, triangle_areas
 
 
@@ -365,18 +366,7 @@ class SurfaceLocator:
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest surface points, their cell ids and distances to the query points."""
-        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        out = np.empty_like(pts)
-        cells = np.empty(len(pts), dtype=np.int64)
-        dist = np.empty(len(pts))
-        cp = [0.0, 0.0, 0.0]
-        cid, sub, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
-        for i, p in enumerate(pts):
-            self.locator.FindClosestPoint(p.tolist(), cp, cid, sub, d2)
-            out[i] = cp
-            cells[i] = int(cid)
-            dist[i] = np.sqrt(float(d2))
-        return out, cells, dist
+        return closest_points(self.locator, points)
 
     def project(self, points: np.ndarray, passes: int = 2) -> np.ndarray:
         """Points moved onto the surface (closest point, repeated to settle rounding)."""

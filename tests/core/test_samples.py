@@ -18,6 +18,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from vtk.util import numpy_support as nps
 
+from musclegui.core.closest import closest_points
+
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES_DIR = ROOT / "resources" / "samples"
 NAMES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus"]
@@ -72,14 +74,7 @@ class Surface:
         self.normals = n / np.linalg.norm(n, axis=1, keepdims=True)
 
     def closest(self, query: np.ndarray):
-        cp = [0.0, 0.0, 0.0]
-        cid, sub, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
-        dist = np.empty(len(query))
-        cells = np.empty(len(query), dtype=np.int64)
-        for i, p in enumerate(query):
-            self.loc.FindClosestPoint(p.tolist(), cp, cid, sub, d2)
-            dist[i] = np.sqrt(float(d2))
-            cells[i] = int(cid)
+        _, cells, dist = closest_points(self.loc, query)
         return dist, cells
 
     def inside(self, query: np.ndarray) -> np.ndarray:
