@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import sys
-import time
 import zlib
 from pathlib import Path
 
@@ -33,24 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from musclegui.core import EngineCache, Parameters, decompose, load_case  # noqa: E402
 from musclegui.core.cache import mesh_key  # noqa: E402
-
-
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times) * 1e3
-
-
-def median(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times)) * 1e3
+from timing import best_ms, median_ms  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -70,24 +52,24 @@ def main(argv=None) -> int:
         ("crc32 (32 bits: too few)", lambda: zlib.crc32(buf)),
         ("copy, for scale", lambda: a.copy()),
     ]:
-        ms = best(fn, args.repeat)
+        ms = best_ms(fn, args.repeat)
         print(f"   {name:28s} {ms:7.2f} ms  {a.nbytes / ms / 1e6:5.2f} GB/s")
 
     import pyvista as pv
 
     sphere = pv.Sphere(theta_resolution=1000, phi_resolution=1000)
-    ms = best(lambda: mesh_key(sphere), args.repeat)
+    ms = best_ms(lambda: mesh_key(sphere), args.repeat)
     print(f"2. mesh_key of a sphere with {sphere.n_points:,} points and {sphere.n_cells:,} triangles: {ms:.1f} ms")
 
     folder = ROOT / "resources" / "samples" / args.sample
     case = load_case(folder)
     params = Parameters(seed=1)
-    first = best(lambda: decompose(case, params, cache=EngineCache()), 3)
+    first = best_ms(lambda: decompose(case, params, cache=EngineCache()), 3)
     cache = EngineCache()
     decompose(case, params, cache=cache)
-    shared = median(lambda: decompose(case, params, cache=cache), args.repeat)
-    alone = median(lambda: decompose(case, params), args.repeat)
-    keys = median(lambda: [mesh_key(case.muscle)] + [mesh_key(x.bone) for x in case.areas], args.repeat)
+    shared = median_ms(lambda: decompose(case, params, cache=cache), args.repeat)
+    alone = median_ms(lambda: decompose(case, params), args.repeat)
+    keys = median_ms(lambda: [mesh_key(case.muscle)] + [mesh_key(x.bone) for x in case.areas], args.repeat)
     print(f"3. decompose on {args.sample} ({case.muscle.n_points:,} muscle points):")
     print(f"   first run, fresh cache            {first:7.1f} ms (best of 3)")
     print(f"   re-run, same EngineCache          {shared:7.1f} ms (median of {args.repeat})")

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,17 +22,15 @@ import pyvista as pv
 from musclegui.core import Parameters, decompose, load_case, load_segmentation
 from musclegui.core.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
 from musclegui.core.voxels import inside_voxels
+from timing import call_seconds
 
 SAMPLES = Path(__file__).resolve().parents[1] / "resources" / "samples"
 
 
 def best(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times) * 1e3, out
+    """Milliseconds of the fastest of ``repeat`` calls, and what the last call returned."""
+    seconds, out = call_seconds(fn, repeat)
+    return 1e3 * seconds.min(), out
 
 
 def voxelize(mesh, h):

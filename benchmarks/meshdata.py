@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -30,16 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from musclegui.core.meshdata import edge_keys, faces_of, group_keys  # noqa: E402
 from musclegui.core.polyline import resample  # noqa: E402
-
-
-def _median_ms(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times))
+from timing import median_ms  # noqa: E402
 
 
 def _interp_columns(p, n):
@@ -74,7 +64,7 @@ def main(argv=None) -> int:
     ]
     out = [f"{len(faces)} triangles, {len(key)} triangle sides; medians of {args.repeats} runs (shared machine)"]
     for name, fn in table:
-        out.append(f"{name:<50} {_median_ms(fn, args.repeats):9.2f} ms")
+        out.append(f"{name:<50} {median_ms(fn, args.repeats, warmup=1):9.2f} ms")
     text = "\n".join(out) + "\n"
     print(text, end="")
     results = ROOT / "benchmarks" / "results"

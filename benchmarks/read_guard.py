@@ -34,6 +34,7 @@ import vtk
 from musclegui.core.declared import check_declared
 from musclegui.core.io import load_mesh, write_polydata
 from musclegui.core.safe_read import IsolatedReader
+from timing import call_seconds
 
 READERS = {".vtk": vtk.vtkDataSetReader, ".vtp": vtk.vtkXMLPolyDataReader, ".stl": vtk.vtkSTLReader,
            ".ply": vtk.vtkPLYReader, ".obj": vtk.vtkOBJReader}
@@ -46,14 +47,20 @@ def in_process(path: Path) -> int:
     return pv.wrap(reader.GetOutputDataObject(0)).n_cells
 
 
-def best(fn, repeat: int) -> float:
+def median_s(fn, repeat: int) -> float:
     """Median seconds of ``repeat`` calls."""
-    times = []
+    return float(statistics.median(call_seconds(fn, repeat)[0]))
+
+
+def cold_reads(path: Path, repeat: int) -> list[float]:
+    """Seconds of the first read of ``path`` by each of ``repeat`` new IsolatedReaders (child start included)."""
+    seconds = []
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+        with IsolatedReader() as reader:
+            t = time.perf_counter()
+            reader.read(path)
+            seconds.append(time.perf_counter() - t)
+    return seconds
 
 
 def main() -> None:
@@ -73,12 +80,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         tiny = Path(folder) / "tiny.vtk"
         write_polydata(tiny, pv.Sphere(theta_resolution=6, phi_resolution=4))
-        starts = []
-        for _ in range(args.repeat):
-            with IsolatedReader() as reader:
-                t = time.perf_counter()
-                reader.read(tiny)
-                starts.append(time.perf_counter() - t)
+        starts = cold_reads(tiny, args.repeat)
         for ext in READERS:
             path = Path(folder) / f"big{ext}"
             if ext == ".vtk":
@@ -86,19 +88,14 @@ def main() -> None:
             else:
                 sphere.save(path)
             mb = path.stat().st_size / 1e6
-            here = best(lambda: in_process(path), args.repeat)
-            header = best(lambda: check_declared(path), args.repeat)
-            colds = []
-            for _ in range(args.repeat):
-                with IsolatedReader() as reader:
-                    t = time.perf_counter()
-                    reader.read(path)
-                    colds.append(time.perf_counter() - t)
+            here = median_s(lambda: in_process(path), args.repeat)
+            header = median_s(lambda: check_declared(path), args.repeat)
+            colds = cold_reads(path, args.repeat)
             with IsolatedReader() as reader:
                 reader.read(tiny)
-                warm = best(lambda: reader.read(path), args.repeat)
+                warm = median_s(lambda: reader.read(path), args.repeat)
             load_mesh(path)  # warm the shared reader
-            full = best(lambda: load_mesh(path), args.repeat)
+            full = median_s(lambda: load_mesh(path), args.repeat)
             rows.append(f"{ext:<7}{mb:>7.1f}{here:>9.3f}s{header * 1e3:>7.1f}ms{statistics.median(colds):>11.3f}s"
                         f"{warm:>11.3f}s{full:>10.3f}s{warm / here:>10.2f}x")
             print(rows[-1], flush=True)

@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -48,17 +47,9 @@ from musclegui.core.meshdata import edge_table  # noqa: E402
 from musclegui.core.repair import (_consistent_winding, _fill_holes, _has_repeated_rows,  # noqa: E402
                                    _merge_points, _shell_labels, face_array, repair_mesh)
 from musclegui.samples.geometry import make_polydata  # noqa: E402
+from timing import median_ms  # noqa: E402
 
 DATA = Path(os.environ.get("MUSCLEGUI_BODYPARTS3D", "/work/shared/data/bodyparts3d"))
-
-
-def median_ms(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
 
 
 def damaged(mesh: pv.PolyData, seed: int = 0) -> pv.PolyData:
