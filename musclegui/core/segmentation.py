@@ -28,6 +28,7 @@ from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .coords import RAS_TO_LPS
 from .errors import InputError
+from .isosurface import contour, sinc_smooth
 
 #: Windowed-sinc smoothing: Slicer's default smoothing factor 0.5 gives this pass band and iteration count.
 PASS_BAND, ITERATIONS = 10.0 ** (-4.0 * 0.5), 20
@@ -217,25 +218,9 @@ def label_surface(label_map: LabelMap, value: int, layer: int = 0, smooth: bool 
     image = _image(mask)
     image.SetSpacing(*spacing)
     image.SetOrigin(*(-np.asarray(spacing)))
-    surf = vtk.vtkDiscreteFlyingEdges3D()
-    surf.SetInputData(image)
-    surf.SetValue(0, 1)
-    surf.ComputeNormalsOff()
-    surf.ComputeGradientsOff()
-    surf.ComputeScalarsOff()
-    surf.Update()
-    poly = surf.GetOutput()
+    poly = contour(image, 1, discrete=True)
     if smooth:
-        sinc = vtk.vtkWindowedSincPolyDataFilter()
-        sinc.SetInputData(poly)
-        sinc.SetNumberOfIterations(ITERATIONS)
-        sinc.SetPassBand(PASS_BAND)
-        sinc.BoundarySmoothingOff()
-        sinc.FeatureEdgeSmoothingOff()
-        sinc.NonManifoldSmoothingOn()
-        sinc.NormalizeCoordinatesOn()
-        sinc.Update()
-        poly = sinc.GetOutput()
+        poly = sinc_smooth(poly, ITERATIONS, PASS_BAND)
     if decimate > 0:
         dec = vtk.vtkQuadricDecimation()
         dec.SetInputData(poly)

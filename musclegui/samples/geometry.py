@@ -15,6 +15,7 @@ import vtk
 from vtk.util import numpy_support as nps
 
 from musclegui.core.closest import closest_points
+from musclegui.core.isosurface import contour, sinc_smooth
 from musclegui.core.meshdata import edge_keys, face_normals, faces_of, triangle_areas
 
 
@@ -266,30 +267,14 @@ def _level_set(field: Field, bounds, spacing: float, smooth_iterations: int) -> 
     arr = nps.numpy_to_vtk(values.ravel(order="F"), deep=True)
     arr.SetName("f")
     img.GetPointData().SetScalars(arr)
-    fe = vtk.vtkFlyingEdges3D()
-    fe.SetInputData(img)
-    fe.SetValue(0, 0.0)
-    fe.ComputeNormalsOff()
-    fe.ComputeGradientsOff()
-    fe.ComputeScalarsOff()
-    fe.Update()
     clean = vtk.vtkCleanPolyData()
-    clean.SetInputData(fe.GetOutput())
+    clean.SetInputData(contour(img, 0.0))
     clean.PointMergingOn()
     clean.SetTolerance(0.0)
     clean.Update()
     surf = clean.GetOutput()
     if smooth_iterations:
-        sm = vtk.vtkWindowedSincPolyDataFilter()
-        sm.SetInputData(surf)
-        sm.SetNumberOfIterations(smooth_iterations)
-        sm.SetPassBand(0.1)
-        sm.BoundarySmoothingOff()
-        sm.FeatureEdgeSmoothingOff()
-        sm.NonManifoldSmoothingOn()
-        sm.NormalizeCoordinatesOn()
-        sm.Update()
-        surf = sm.GetOutput()
+        surf = sinc_smooth(surf, smooth_iterations, 0.1)
     poly = pv.PolyData(surf)
     return orient_outward(drop_degenerate(make_polydata(np.asarray(poly.points, dtype=np.float64),
                                                         faces_of(poly))))
