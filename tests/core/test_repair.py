@@ -26,7 +26,7 @@ from musclegui.samples import hostile_muscles as hostile
 from musclegui.samples.box import make_box_case
 from musclegui.samples.case import expected_fibres, write_case
 from musclegui.samples.geometry import edge_report, make_polydata
-from tests.core.test_samples_decompose import inner
+from tests.core.test_samples_decompose import assert_ends_on_own_areas, assert_inside
 
 # --------------------------------------------------------------------------- hand-made geometry
 
@@ -377,17 +377,8 @@ def test_hostile_muscle_is_repaired_and_decomposed(name, how, tmp_path_factory):
     assert EXPECTED_NOTICES[name] <= found, found
     assert result.n_fibres == expected_fibres(len(base.guides))
     # Inside the clean muscle: the repair gave back the muscle the damage was done to.
-    q = MeshQuery(base.muscle)
-    pts = np.concatenate([inner(f) for f in result.fibres])
-    inside = q.signed_distance(pts) < 0.5
-    assert inside.mean() >= 0.99, f"{name}: only {inside.mean():.2%} of the fibre points are inside"
-    for attr, end, side in (("start_area_global", 0, Side.START), ("end_area_global", -1, Side.END)):
-        areas = getattr(result, attr)
-        assert all(case.areas[a].side is side for a in areas)
-        patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
-        for k, f in enumerate(result.fibres):
-            d = abs(patches[areas[k]].signed_distance(f[end][None])[0])
-            assert d < 1e-5 * patches[areas[k]].diagonal + 1e-9, f"{name}: fibre {k}'s {side.name} end is {d} off"
+    assert_inside(base.muscle, result.fibres, name)
+    assert_ends_on_own_areas(case, result, name)
 
 
 @pytest.mark.parametrize("name", REPAIRED)

@@ -54,6 +54,45 @@ def plane_crossings(fibres, origin, normal):
     return out
 
 
+def assert_inside(muscle, fibres, name: str, need: float = 0.99) -> MeshQuery:
+    """At least ``need`` of the fibres' inner points lie inside the muscle (0.5 mm slack); returns its query."""
+    q = MeshQuery(muscle)
+    inside = q.signed_distance(np.concatenate([inner(f) for f in fibres])) < 0.5
+    assert inside.mean() >= need, f"{name}: only {inside.mean():.2%} of the fibre points are inside"
+    return q
+
+
+def assert_ends_on_own_areas(case, result, name: str) -> None:
+    """Every fibre starts on a START area and ends on an END area, on the area's surface."""
+    for attr, end, side in (("start_area_global", 0, Side.START), ("end_area_global", -1, Side.END)):
+        areas = getattr(result, attr)
+        assert all(case.areas[a].side is side for a in areas)
+        patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
+        for k, f in enumerate(result.fibres):
+            d = abs(patches[areas[k]].signed_distance(f[end][None])[0])
+            assert d < 1e-5 * patches[areas[k]].diagonal + 1e-9, f"{name}: fibre {k}'s {side.name} end is {d} off its area"
+
+
+def assert_belly_spacing(meta, result, name: str) -> None:
+    """Nine fibres in ten cross the sample's belly plane, and no two closer than 0.15 of the median spacing."""
+    plane = meta["belly_plane"]
+    pts = plane_crossings(result.fibres, np.array(plane["origin"]), np.array(plane["normal"]))
+    pts = pts[np.isfinite(pts[:, 0])]
+    assert len(pts) >= 0.9 * result.n_fibres
+    nn = cKDTree(pts).query(pts, k=2)[0][:, 1]
+    assert nn.min() >= 0.15 * np.median(nn), f"{name}: two fibres {nn.min():.3g} apart, median spacing {np.median(nn):.3g}"
+
+
+def assert_bends_within_or_reported(result) -> None:
+    """Every fibre bending more than the threshold at an end is flagged and named in a bend-exceeds notice."""
+    threshold = result.params.pennation_threshold
+    bad = np.flatnonzero((result.start_angle > threshold) | (result.end_angle > threshold))
+    assert np.array_equal(bad, result.exceeding)
+    if len(bad):
+        reported = [n for n in result.notices if n.code == "bend-exceeds"]
+        assert reported and set(bad.tolist()) <= set(reported[0].fibres)
+
+
 @pytest.mark.parametrize("name", SAMPLES)
 def test_fibre_count_is_the_documented_one(name):
     case, meta, result = run(name)
@@ -64,10 +103,7 @@ def test_fibre_count_is_the_documented_one(name):
 @pytest.mark.parametrize("name", SAMPLES)
 def test_fibres_lie_inside_the_muscle(name):
     case, _, result = run(name)
-    q = MeshQuery(case.muscle)
-    pts = np.concatenate([inner(f) for f in result.fibres])
-    inside = q.signed_distance(pts) < 0.5
-    assert inside.mean() >= 0.99, f"{name}: only {inside.mean():.2%} of the fibre points are inside"
+    q = assert_inside(case.muscle, result.fibres, name)
     # And no fibre strays far: every fibre keeps most of its inner part inside.
     worst = min((q.signed_distance(inner(f)) < 0.5).mean() for f in result.fibres)
     assert worst >= 0.7, f"{name}: a fibre has only {worst:.0%} of its inner points inside"
@@ -76,35 +112,19 @@ def test_fibres_lie_inside_the_muscle(name):
 @pytest.mark.parametrize("name", SAMPLES)
 def test_both_ends_lie_on_an_area_of_their_own_side(name):
     case, _, result = run(name)
-    for attr, end, side in (("start_area_global", 0, Side.START), ("end_area_global", -1, Side.END)):
-        areas = getattr(result, attr)
-        assert all(case.areas[a].side is side for a in areas)
-        patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
-        for k, f in enumerate(result.fibres):
-            d = abs(patches[areas[k]].signed_distance(f[end][None])[0])
-            assert d < 1e-5 * patches[areas[k]].diagonal + 1e-9, f"{name}: fibre {k}'s {side.name} end is {d} off its area"
+    assert_ends_on_own_areas(case, result, name)
 
 
 @pytest.mark.parametrize("name", SAMPLES)
 def test_no_two_fibres_crowd_each_other_in_the_belly(name):
-    case, meta, result = run(name)
-    plane = meta["belly_plane"]
-    pts = plane_crossings(result.fibres, np.array(plane["origin"]), np.array(plane["normal"]))
-    pts = pts[np.isfinite(pts[:, 0])]
-    assert len(pts) >= 0.9 * result.n_fibres
-    nn = cKDTree(pts).query(pts, k=2)[0][:, 1]
-    assert nn.min() >= 0.15 * np.median(nn), f"{name}: two fibres {nn.min():.3g} apart, median spacing {np.median(nn):.3g}"
+    _, meta, result = run(name)
+    assert_belly_spacing(meta, result, name)
 
 
 @pytest.mark.parametrize("name", SAMPLES)
 def test_bends_are_within_the_threshold_or_reported(name):
     _, _, result = run(name)
-    threshold = result.params.pennation_threshold
-    bad = np.flatnonzero((result.start_angle > threshold) | (result.end_angle > threshold))
-    assert np.array_equal(bad, result.exceeding)
-    if len(bad):
-        reported = [n for n in result.notices if n.code == "bend-exceeds"]
-        assert reported and set(bad.tolist()) <= set(reported[0].fibres)
+    assert_bends_within_or_reported(result)
 
 
 @pytest.mark.parametrize("name", ["box", "two_head", "pennate"])

@@ -23,7 +23,8 @@ from musclegui.core.model import Side
 from musclegui.core.suggest import cotangent_laplacian, harmonic_field, suggest_guides
 
 from .test_samples import segment_distances
-from .test_samples_decompose import ROOT, SAMPLES, inner, plane_crossings
+from .test_samples_decompose import (ROOT, SAMPLES, assert_belly_spacing, assert_bends_within_or_reported,
+                                     assert_ends_on_own_areas, assert_inside)
 
 
 @lru_cache(maxsize=None)
@@ -128,40 +129,21 @@ def test_refusals_are_one_clear_line():
 def test_decomposition_on_suggested_guides_lies_inside_the_muscle(name):
     case, meta, result = suggested(name)
     assert result.n_fibres == meta["expected_fibres_default"]
-    q = MeshQuery(case.muscle)
-    inside = q.signed_distance(np.concatenate([inner(f) for f in result.fibres])) < 0.5
     need = 0.97 if name == "iliacus" else 0.99  # issue 10: 97 % on the real muscle
-    assert inside.mean() >= need, f"{name}: only {inside.mean():.2%} of the fibre points are inside"
+    assert_inside(case.muscle, result.fibres, name, need)
 
 
 @pytest.mark.parametrize("name", SAMPLES)
 def test_decomposition_on_suggested_guides_ends_on_its_own_areas(name):
     case, _, result = suggested(name)
-    for attr, end, side in (("start_area_global", 0, Side.START), ("end_area_global", -1, Side.END)):
-        areas = getattr(result, attr)
-        patches = {a: MeshQuery(result.area_meshes[a]) for a in np.unique(areas)}
-        assert all(case.areas[a].side is side for a in areas)
-        off = [abs(patches[a].signed_distance(f[end][None])[0]) / patches[a].diagonal
-               for a, f in zip(areas, result.fibres)]
-        assert max(off) < 1e-5, f"{name}: a {side.name} end is off its area"
+    assert_ends_on_own_areas(case, result, name)
 
 
 @pytest.mark.parametrize("name", SAMPLES)
 def test_decomposition_on_suggested_guides_keeps_its_spacing_and_bends(name):
     _, meta, result = suggested(name)
-    plane = meta["belly_plane"]
-    pts = plane_crossings(result.fibres, np.array(plane["origin"]), np.array(plane["normal"]))
-    pts = pts[np.isfinite(pts[:, 0])]
-    assert len(pts) >= 0.9 * result.n_fibres
-    from scipy.spatial import cKDTree
-
-    nn = cKDTree(pts).query(pts, k=2)[0][:, 1]
-    assert nn.min() >= 0.15 * np.median(nn)
-    threshold = result.params.pennation_threshold
-    bad = np.flatnonzero((result.start_angle > threshold) | (result.end_angle > threshold))
-    if len(bad):
-        reported = [n for n in result.notices if n.code == "bend-exceeds"]
-        assert reported and set(bad.tolist()) <= set(reported[0].fibres)
+    assert_belly_spacing(meta, result, name)
+    assert_bends_within_or_reported(result)
 
 
 def test_two_head_suggestion_fills_both_heads():
