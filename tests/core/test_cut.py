@@ -341,15 +341,20 @@ def test_crossing_check_finds_the_same_first_crossing_as_testing_every_pair():
         assert first_crossing(uv) == (brute[0] if brute else None)
 
 
+def traced_peak(fn):
+    """What ``fn()`` returns, and the peak of Python's traced allocations while it ran (bytes)."""
+    tracemalloc.start()
+    try:
+        out = fn()
+        return out, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
 def test_dense_outline_of_11200_points_is_cut_in_small_memory():
     th = np.linspace(0, 2 * np.pi, 11200, endpoint=False)
     outline = np.column_stack([20 * np.cos(th) + np.sin(9 * th), 12 * np.sin(th), np.zeros_like(th)])
-    tracemalloc.start()
-    try:
-        cut = cut_out_area(plate(40), outline, label="ao0.vtk")
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    cut, peak = traced_peak(lambda: cut_out_area(plate(40), outline, label="ao0.vtk"))
     assert not cut.fallback and not cut.notices
     assert cut.area == pytest.approx(polygon_area(outline[:, :2]), rel=0.03)
     assert peak < 300e6  # testing every pair of edges took 7.2 GB
@@ -370,12 +375,7 @@ def test_dense_outline_with_two_points_swapped_is_reordered():
 def test_dense_open_outline_falls_back_thinned_with_a_notice():
     th = np.linspace(0, 1.5 * np.pi, 11200)
     outline = np.column_stack([15 * np.cos(th), 15 * np.sin(th), np.zeros_like(th)])
-    tracemalloc.start()
-    try:
-        cut = cut_out_area(plate(20), outline, label="bo0.vtk")
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    cut, peak = traced_peak(lambda: cut_out_area(plate(20), outline, label="bo0.vtk"))
     assert cut.fallback and "not closed" in cut.reason
     assert "thinned from 11200" in cut.notices[0].message and "bo0.vtk" in cut.notices[0].message
     # The three-quarter disc closed by its chord.
