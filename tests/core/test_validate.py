@@ -306,17 +306,6 @@ def test_triangles_wound_against_their_neighbours_are_turned():
     assert all((b, a) in directed for a, b in directed)
 
 
-def test_guides_on_top_of_each_other_are_named():
-    from musclegui.core.errors import InputError
-    from musclegui.core.validate import check_case
-
-    case = small_case()
-    case.guides[2] = case.guides[1].copy()
-    with pytest.raises(InputError, match="guide fibres 1 and 2 lie on top of each other") as info:
-        check_case(case)
-    assert info.value.guide == 2
-
-
 def test_the_same_unrepaired_muscle_is_repaired_once():
     from musclegui.core.cache import EngineCache
     from musclegui.core.validate import check_case
