@@ -14,50 +14,29 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pyvista as pv
-import vtk
-from vtk.util.numpy_support import vtk_to_numpy
 
 from musclegui.core import Parameters, decompose, load_case, load_segmentation
 from musclegui.core.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
+from musclegui.core.voxels import inside_voxels
+from timing import call_seconds
 
 SAMPLES = Path(__file__).resolve().parents[1] / "resources" / "samples"
 
 
 def best(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times) * 1e3, out
+    """Milliseconds of the fastest of ``repeat`` calls, and what the last call returned."""
+    seconds, out = call_seconds(fn, repeat)
+    return 1e3 * seconds.min(), out
 
 
 def voxelize(mesh, h):
     lo = np.array(mesh.bounds[::2]) - 2
     dims = tuple((np.ceil((np.array(mesh.bounds[1::2]) + 2 - lo) / h) + 1).astype(int))
-    white = vtk.vtkImageData()
-    white.SetDimensions(*dims)
-    white.SetSpacing(h, h, h)
-    white.SetOrigin(*lo)
-    white.AllocateScalars(vtk.VTK_UNSIGNED_CHAR, 1)
-    white.GetPointData().GetScalars().Fill(1)
-    st = vtk.vtkPolyDataToImageStencil()
-    st.SetInputData(mesh)
-    st.SetOutputOrigin(*lo)
-    st.SetOutputSpacing(h, h, h)
-    st.SetOutputWholeExtent(white.GetExtent())
-    cut = vtk.vtkImageStencil()
-    cut.SetInputData(white)
-    cut.SetStencilConnection(st.GetOutputPort())
-    cut.SetBackgroundValue(0)
-    cut.Update()
-    flat = vtk_to_numpy(cut.GetOutput().GetPointData().GetScalars())
-    return flat.reshape(dims[2], dims[1], dims[0]).transpose(2, 1, 0), lo
+    return inside_voxels(mesh, lo, dims, h).astype(np.uint8), lo
 
 
 def main():

@@ -14,6 +14,8 @@ import pyvista as pv
 import vtk
 from vtk.util import numpy_support as nps
 
+from musclegui.core.closest import closest_points
+from musclegui.core.isosurface import contour, sinc_smooth
 from musclegui.core.meshdata import edge_keys, face_normals, faces_of, triangle_areas
 
 
@@ -265,30 +267,14 @@ def _level_set(field: Field, bounds, spacing: float, smooth_iterations: int) -> 
     arr = nps.numpy_to_vtk(values.ravel(order="F"), deep=True)
     arr.SetName("f")
     img.GetPointData().SetScalars(arr)
-    fe = vtk.vtkFlyingEdges3D()
-    fe.SetInputData(img)
-    fe.SetValue(0, 0.0)
-    fe.ComputeNormalsOff()
-    fe.ComputeGradientsOff()
-    fe.ComputeScalarsOff()
-    fe.Update()
     clean = vtk.vtkCleanPolyData()
-    clean.SetInputData(fe.GetOutput())
+    clean.SetInputData(contour(img, 0.0))
     clean.PointMergingOn()
     clean.SetTolerance(0.0)
     clean.Update()
     surf = clean.GetOutput()
     if smooth_iterations:
-        sm = vtk.vtkWindowedSincPolyDataFilter()
-        sm.SetInputData(surf)
-        sm.SetNumberOfIterations(smooth_iterations)
-        sm.SetPassBand(0.1)
-        sm.BoundarySmoothingOff()
-        sm.FeatureEdgeSmoothingOff()
-        sm.NonManifoldSmoothingOn()
-        sm.NormalizeCoordinatesOn()
-        sm.Update()
-        surf = sm.GetOutput()
+        surf = sinc_smooth(surf, smooth_iterations, 0.1)
     poly = pv.PolyData(surf)
     return orient_outward(drop_degenerate(make_polydata(np.asarray(poly.points, dtype=np.float64),
                                                         faces_of(poly))))
@@ -365,18 +351,7 @@ class SurfaceLocator:
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest surface points, their cell ids and distances to the query points."""
-        pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
-        out = np.empty_like(pts)
-        cells = np.empty(len(pts), dtype=np.int64)
-        dist = np.empty(len(pts))
-        cp = [0.0, 0.0, 0.0]
-        cid, sub, d2 = vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
-        for i, p in enumerate(pts):
-            self.locator.FindClosestPoint(p.tolist(), cp, cid, sub, d2)
-            out[i] = cp
-            cells[i] = int(cid)
-            dist[i] = np.sqrt(float(d2))
-        return out, cells, dist
+        return closest_points(self.locator, points)
 
     def project(self, points: np.ndarray, passes: int = 2) -> np.ndarray:
         """Points moved onto the surface (closest point, repeated to settle rounding)."""
