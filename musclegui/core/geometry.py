@@ -17,6 +17,7 @@ import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .cache import EngineCache, mesh_key
+from .closest import closest_points
 from .meshdata import faces_of
 from .meshdata import faces_of as triangles  # noqa: F401  (tests import it from here)
 
@@ -366,14 +367,7 @@ class MeshQuery:
         if len(pts) <= FEW_DISTANCES:
             # For a few points, one query each of the locator we already have (a few us) is far
             # cheaper than building vtkImplicitPolyDataDistance's own locator and links (milliseconds).
-            # VTK has no vectorised closest-point query; the generic cell keeps the calls thread-safe.
-            dist = np.empty(len(pts))
-            cell, cid, sub, d2 = vtk.vtkGenericCell(), vtk.reference(0), vtk.reference(0), vtk.reference(0.0)
-            closest = [0.0, 0.0, 0.0]
-            for k, p in enumerate(pts):
-                self._locator.FindClosestPoint(p, closest, cell, cid, sub, d2)
-                dist[k] = float(d2) ** 0.5
-            return dist
+            return closest_points(self._locator, pts)[2]
         vpts = vtk.vtkPoints()
         vpts.SetData(numpy_to_vtk(pts, deep=True))
         values = vtk.vtkDoubleArray()
