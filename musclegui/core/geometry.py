@@ -97,6 +97,9 @@ class MeshQuery:
         self._implicit_lock = threading.Lock()
         self._eps = 1e-9 * max(self.diagonal, 1e-12)
         self._bins = {}  # direction -> triangles binned in the plane across it (see _parallel_candidates)
+        #: Results that depend on this mesh only, kept by the stages that compute them (by name);
+        #: the query is built on its own copy of the mesh, so they never go stale.
+        self.memo: dict = {}
 
     def _parallel_candidates(self, origins: np.ndarray, d: np.ndarray):
         """Candidate triangles of many parallel lines, without a locator query per line.

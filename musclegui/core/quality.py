@@ -486,8 +486,13 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     progress(0.8)
 
     # Coverage of the volume.
-    rng = np.random.default_rng(np.random.SeedSequence([params.seed, 8]))
-    sample = interior_sample(query, COVERAGE_POINTS, COVERAGE_LINES, rng)
+    # The sample depends on the muscle and the seed only: a query kept between runs (the
+    # GUI's cache, live mode) keeps it too, in its own memo.
+    memo = query.memo.setdefault("coverage sample", {})
+    sample = memo.get(params.seed)
+    if sample is None:
+        rng = np.random.default_rng(np.random.SeedSequence([params.seed, 8]))
+        sample = memo[params.seed] = interior_sample(query, COVERAGE_POINTS, COVERAGE_LINES, rng)
     coverage = float(np.percentile(distance_to_fibres(sample, pts, fid), 95)) \
         if len(sample) else float("nan")
     progress(0.95)
