@@ -390,6 +390,30 @@ class Session:
             self.undo.push(SetPoints(self.scene, item, pts, f"{text}: {item.name}"))
         self.undo.endMacro()
 
+    def suggest_guides(self, count: int = 5, done=None) -> bool:
+        """Replace the guides with ``count`` suggested ones, in one undoable step (see :mod:`.suggest`).
+
+        The suggestion is a :class:`Job` (through :attr:`submit`). Anything
+        that stops it (no muscle, no START or END area, the engine refusing)
+        is one warning line in the log and the status bar, never an exception.
+        Returns True when the job was submitted. ``done(outcome)`` is called
+        once the guides are in place.
+        """
+        from .suggest import suggest_job
+
+        def report(message, level):
+            self.log(message, level)
+            self.status.emit(message, 10000)
+
+        try:
+            job = suggest_job(self.scene, self.undo, count, report, done=done)
+        except MuscleGuiError as exc:
+            report(f"No guides suggested: {exc}", "warning")
+            return False
+        self.status.emit(f"Suggesting {int(count)} guide fibres…", 0)
+        self.submit(job)
+        return True
+
     # ================================================================ cuts
     def recut(self, item: OutlineItem) -> None:
         """Cut the area of a closed outline again; the cut itself is a :class:`Job` (off the GUI thread)."""
