@@ -42,6 +42,10 @@ Outline (A for START, Shift+A for END): pick a bone in the Data tree, then click
 ring of points on it. Enter, a double-click or a click on the first point closes
 the ring and cuts the area out.
 
+Suggest guides (Ctrl+Shift+G, Tools menu or toolbar): replaces the guide fibres with
+as many as the spin box next to it says, following the muscle from its START to its
+END areas; Ctrl+Z brings the previous guides back.
+
 Editing (select a guide or outline in the Data tree or Guide fibres list): drag a
 point to move it along the surface, Ctrl+click inserts a point on the nearest
 segment, right-click or Delete removes one. Ctrl+Z / Ctrl+Shift+Z undo and redo.
@@ -366,6 +370,49 @@ class MainWindow(QMainWindow):
                   self.act_live, None, self.act_export, self.act_reset_camera):
             tb.addSeparator() if a is None else tb.addAction(a)
         # Other helpers' actions (views, copy view…) are added below this line.
+        self._build_suggest_action()
+
+    def _build_suggest_action(self):
+        """issue 10: Suggest guides (Tools menu and the toolbar, next to the guide tools), its count in a spin box.
+
+        The count is a spin box on the toolbar rather than a dialog: one click
+        suggests, and trying another count is a click on the arrows and one more.
+        """
+        from musclegui.logic.suggest import MAX_COUNT, MIN_COUNT
+
+        spin = QSpinBox()
+        spin.setObjectName("suggest_count")
+        spin.setRange(MIN_COUNT, MAX_COUNT)
+        spin.setSuffix(" guides")
+        spin.setValue(int(self.settings.value("suggest/count", 5)))
+        spin.setToolTip("How many guide fibres Suggest guides makes")
+        spin.valueChanged.connect(lambda n: self.settings.setValue("suggest/count", int(n)))
+        self.suggest_count = spin
+        self.act_suggest = self._action(
+            "S&uggest guides", lambda: self.suggest_guides(), "Ctrl+Shift+G",
+            "Replace the guide fibres with suggested ones that follow a harmonic field from the START to the END "
+            "areas (the count is in the spin box next to it); one undo step")
+        self.act_suggest.setObjectName("suggest_guides")
+        for a in self.menuBar().actions():
+            if a.menu() is not None and a.text().replace("&", "") == "Tools":
+                a.menu().insertAction(self.act_finish, self.act_suggest)
+                a.menu().insertSeparator(self.act_finish)
+        tb = self.main_toolbar
+        after = tb.actions()[tb.actions().index(self.act_finish) + 1]
+        tb.insertAction(after, self.act_suggest)
+        tb.insertWidget(after, spin)
+
+    def suggest_guides(self, count: int | None = None) -> bool:
+        """Replace the guides with ``count`` (default: the toolbar's spin box) suggested ones, one undo step.
+
+        Runs as one of the window's jobs (on the GUI thread, between repaints,
+        see :class:`JobRunner`; it waits while a decomposition runs). Errors are
+        one line in the status bar and the log, never a dialog.
+        """
+        self.stop_tool()
+        # Cuts still queued deliver their areas first, so the suggestion sees them (as a run does).
+        self.jobs.wait()
+        return self.session.suggest_guides(self.suggest_count.value() if count is None else int(count))
 
     def _build_status(self):
         sb = self.statusBar()
