@@ -14,7 +14,7 @@ How the pieces are chosen (see docs/decisions.md, "Suggested guides"):
 * **Field.** Cotangent Laplacian of the surface (weights clamped at zero so
   the discrete maximum principle holds on obtuse triangles), Dirichlet 0 on
   the muscle vertices that meet a START area and 1 on those that meet an END
-  area, one sparse solve (``scipy.sparse.linalg.spsolve``).
+  area, one sparse LU solve (``scipy.sparse.linalg.splu``, symmetric mode).
 * **Where the muscle meets an area.** The vertices closest to the area's patch
   (the cut area, or the outline when no patch is at hand): within
   ``max(1 mm, 2 % of the muscle's size)`` of the closest one. A real insertion
@@ -42,7 +42,7 @@ import numpy as np
 import pyvista as pv
 import vtk
 from scipy.sparse import coo_matrix
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree
 
 from .errors import InputError
@@ -137,8 +137,11 @@ def harmonic_field(points: np.ndarray, faces: np.ndarray, zero: np.ndarray, one:
         # A tiny diagonal shift keeps shells that touch neither set solvable (they come out ~0).
         a = a + 1e-12 * abs(a).max() * coo_matrix((np.ones(len(free)), (np.arange(len(free)),) * 2),
                                                    shape=a.shape).tocsr()
-        # The matrix is symmetric: a symmetric fill-reducing ordering beats SuperLU's default (COLAMD).
-        u[free] = spsolve(a.tocsc(), rhs, permc_spec="MMD_AT_PLUS_A")
+        # The matrix is symmetric positive definite: a symmetric fill-reducing ordering with pivots kept on
+        # the diagonal (SuperLU's symmetric mode). The ordering alone, with SuperLU's default partial
+        # pivoting (what spsolve does), undoes it: 10x slower than COLAMD on two_head (7k vertices).
+        lu = splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        u[free] = lu.solve(rhs)
     return np.clip(u, 0.0, 1.0)
 
 
@@ -557,7 +560,12 @@ def suggest_guides(case: MuscleCase, count: int = 5, segments: int = 10,
         best_kept = max(t[1] for t in good)
         close = [t[0] for t in good if t[1] >= best_kept - 0.05]
         if len(close) > 1:
-            scores = [_trial_score(case, _finish(surface, c, segments), _mm(surface)) for c in close]
+            # One cache for both trials: the areas are cut, the case checked and the muscle's locator
+            # built once (half of the second trial's time otherwise).
+            from .cache import EngineCache
+
+            cache = EngineCache()
+            scores = [_trial_score(case, _finish(surface, c, segments), _mm(surface), cache) for c in close]
             # A trial at low density is noisy by a few fibre points: only a clear win overturns the first face.
             if scores[1] > scores[0] + TRIAL_MARGIN:
                 close = close[1:]
@@ -577,7 +585,7 @@ def _finish(surface: pv.PolyData, paths: np.ndarray, segments: int) -> list[np.n
     return [np.ascontiguousarray(g) for g in snapped]
 
 
-def _trial_score(case: MuscleCase, guides: list[np.ndarray], mm: float) -> float:
+def _trial_score(case: MuscleCase, guides: list[np.ndarray], mm: float, cache=None) -> float:
     """How well the method does with these guides: the fraction of inner fibre points inside the muscle.
 
     Both broad faces of a flat muscle usually give guides that work; where they
@@ -593,7 +601,7 @@ def _trial_score(case: MuscleCase, guides: list[np.ndarray], mm: float) -> float
 
     trial = replace(case, guides=list(guides), guide_paths=[], notices=[])
     try:
-        result = decompose(trial, Parameters(interpolation_subdivision=2))
+        result = decompose(trial, Parameters(interpolation_subdivision=2), cache=cache)
     except InputError:
         return -1.0
     inner = [f[1:-1] for f in result.fibres if len(f) > 2]
