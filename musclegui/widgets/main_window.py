@@ -384,7 +384,10 @@ class MainWindow(QMainWindow):
         spin.setObjectName("suggest_count")
         spin.setRange(MIN_COUNT, MAX_COUNT)
         spin.setSuffix(" guides")
-        spin.setValue(int(self.settings.value("suggest/count", 5)))
+        try:
+            spin.setValue(int(self.settings.value("suggest/count", 5)))
+        except (TypeError, ValueError):  # a hand-edited settings file must not stop the window
+            spin.setValue(5)
         spin.setToolTip("How many guide fibres Suggest guides makes")
         spin.valueChanged.connect(lambda n: self.settings.setValue("suggest/count", int(n)))
         self.suggest_count = spin

@@ -154,3 +154,10 @@ def test_the_spin_box_starts_at_the_remembered_count(qtbot, tmp_path):
     assert w.statusBar().currentMessage() == ("No guides suggested: load or import a muscle before suggesting "
                                               "guide fibres")
     w.close()
+
+    settings.setValue("suggest/count", "many")  # a hand-edited settings file
+    w = MainWindow(settings=settings, autosave_base=False)
+    w.confirm_close = False
+    qtbot.addWidget(w)
+    assert w.suggest_count.value() == 5
+    w.close()
