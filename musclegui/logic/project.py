@@ -2,7 +2,9 @@
 
 A project folder is a plain case folder (so ``musclegui-decompose`` runs on
 it) with one extra file and a ``results/`` folder (the fibres as
-``fibres.vtp`` with their cell data, and the run's ``report.json``).
+``fibres.vtp`` with their cell data, the run's ``report.json``, and the
+intermediate products the viewer draws, top grid, slice normals, thickness,
+splits and attachment points, in ``intermediates.npz``).
 Opening a folder without ``project.json`` (e.g. one the thesis's program
 used) simply gives default names and colours.
 """
@@ -25,6 +27,7 @@ PROJECT_FILE = "project.json"
 RESULTS_DIR = "results"
 FIBRES_FILE = "fibres.vtp"
 REPORT_FILE = "report.json"
+INTERMEDIATES_FILE = "intermediates.npz"
 FORMAT = "musclegui-project"
 VERSION = 1
 
@@ -97,12 +100,18 @@ class ProjectSnapshot:
 
 def snapshot(scene: Scene, params: Parameters, extra: dict | None = None) -> ProjectSnapshot:
     """Take what a save needs from the scene (call on the thread that owns the scene)."""
+    from musclegui.core.io import _jsonable  # numpy numbers in a notice's fibres, as report.json does
+
     data = project_dict(scene, params, extra)
     res = scene.result
     dec = res.decomposition if res is not None else None
     if dec is not None:
         data["result"] = {"fibres": f"{RESULTS_DIR}/{FIBRES_FILE}", "report": f"{RESULTS_DIR}/{REPORT_FILE}",
-                          "stale": bool(res.stale), "n_fibres": int(dec.n_fibres)}
+                          "intermediates": f"{RESULTS_DIR}/{INTERMEDIATES_FILE}",
+                          "stale": bool(res.stale), "n_fibres": int(dec.n_fibres),
+                          # The run's own notices (report.json mixes in the case's): the Warnings list
+                          # and the view's trust marks come back with the fibres.
+                          "notices": [_jsonable(n.to_dict()) for n in dec.notices]}
     return ProjectSnapshot(_own_copies(scene.to_case()), data, dec)
 
 
@@ -128,8 +137,9 @@ def write_snapshot(snap: ProjectSnapshot, folder: str | Path) -> list[Path]:
         # as the other files (io's writer leaves mkstemp's 0600).
         written.append(write_text_atomic(results / REPORT_FILE,
                                          json.dumps(report_dict(snap.result, snap.case), indent=2) + "\n"))
+        written.append(write_intermediates(snap.result, results / INTERMEDIATES_FILE))
     else:
-        for name in (FIBRES_FILE, REPORT_FILE):
+        for name in (FIBRES_FILE, REPORT_FILE, INTERMEDIATES_FILE):
             # A result saved earlier no longer belongs to this project.
             (results / name).unlink(missing_ok=True)
     written.append(write_text_atomic(folder / PROJECT_FILE, json.dumps(snap.data, indent=2)))
@@ -144,9 +154,11 @@ def save_project(scene: Scene, params: Parameters, folder: str | Path, extra: di
 def load_result(folder: str | Path, data: dict, params: Parameters, space: str | None = None):
     """The result saved with a project, as a Decomposition, or None when none was saved.
 
-    Only what ``fibres.vtp`` holds comes back (the fibres and their per-fibre
-    values); the intermediate products (top grid, attachment points) are
-    not saved, so their overlays stay empty until the next run.
+    The fibres and their per-fibre values come from ``fibres.vtp``; the
+    intermediate products (top grid, slice normals, thickness, splits,
+    attachment points) from ``intermediates.npz`` and the run's notices from
+    ``project.json``, so the view and the Splits and Warnings lists look as
+    after the run. A project saved before these were kept loads without them.
 
     Raises
     ------
@@ -172,6 +184,8 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
         raise InputError("the saved fibres lack " + (", ".join(missing) if missing else "lines"), path)
     fibres = _polylines(poly)
     cd = {k: np.asarray(poly.cell_data[k]) for k in need}
+    inter = read_intermediates(Path(folder) / str(entry["intermediates"])) if entry.get("intermediates") else {}
+    notices = [_notice(n) for n in entry.get("notices", []) if isinstance(n, dict)]
     start_angle, end_angle = to_radians(cd["start_angle"]), to_radians(cd["end_angle"])
     known = dict(
         fibres=fibres, layer=cd["layer"].astype(int), depth=cd["depth"].astype(float),
@@ -181,7 +195,8 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
         start_exceeds=start_angle > params.pennation_threshold, end_exceeds=end_angle > params.pennation_threshold,
         top_grid=np.empty((0, 0, 3)), slice_normals=np.empty((0, 3)), thickness=np.empty((0, 0)),
         splits=[], attachment_points=[], area_meshes=[], shortening_rounds=0, normals_flipped=False,
-        timings={}, notices=[], params=params, space=space)
+        timings={}, notices=notices, params=params, space=space)
+    known.update(inter)
     kwargs = {}
     for f in dataclasses.fields(Decomposition):
         if f.name in known:
@@ -189,6 +204,75 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             kwargs[f.name] = None  # a field added after this reader was written: not saved
     return Decomposition(**kwargs), bool(entry.get("stale", False))
+
+
+#: Columns of the splits table in ``intermediates.npz``: the Split fields, edges as x, y, z.
+_SPLIT_COLUMNS = ("slice", "gap", "t0", "t1", "t_a", "t_b")
+
+
+def write_intermediates(dec, path: Path) -> Path:
+    """Write the intermediate products the viewer draws as one ``.npz`` (plain arrays, no pickles)."""
+    from musclegui.core.io import atomic_write
+
+    splits = np.array([[getattr(s, c) for c in _SPLIT_COLUMNS] + list(np.asarray(s.edge_a, float))
+                       + list(np.asarray(s.edge_b, float)) for s in dec.splits], float).reshape(-1, 12)
+    pts = [np.asarray(p, float).reshape(-1, 3) for p in dec.attachment_points]
+    with atomic_write(path) as tmp:
+        # A file object: given a name, np.savez would append ".npz" to the temporary one.
+        with open(tmp, "wb") as fh:
+            np.savez(fh, top_grid=np.asarray(dec.top_grid, float), slice_normals=np.asarray(dec.slice_normals, float),
+                     thickness=np.asarray(dec.thickness, float), splits=splits,
+                     attachment_points=np.concatenate(pts) if pts else np.empty((0, 3)),
+                     attachment_counts=np.array([len(p) for p in pts], int),
+                     shortening_rounds=np.array(int(dec.shortening_rounds)),
+                     normals_flipped=np.array(bool(dec.normals_flipped)))
+    return Path(path)
+
+
+def read_intermediates(path: Path) -> dict:
+    """The Decomposition fields :func:`write_intermediates` saved, checked for shape.
+
+    Raises
+    ------
+    musclegui.core.errors.InputError
+        If the file is missing, damaged or its arrays do not fit together.
+    """
+    from musclegui.core.errors import InputError
+    from musclegui.core.model import Split
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            a = {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - OSError, ValueError, zipfile.BadZipFile, ...
+        raise InputError(f"cannot read the saved intermediate products ({exc})", path) from None
+    need = ("top_grid", "slice_normals", "thickness", "splits", "attachment_points", "attachment_counts")
+    missing = [k for k in need if k not in a]
+    if missing:
+        raise InputError("the saved intermediate products lack " + ", ".join(missing), path)
+    grid, normals, thick, splits = a["top_grid"], a["slice_normals"], a["thickness"], a["splits"]
+    counts = a["attachment_counts"].astype(int)
+    fits = (grid.ndim == 3 and grid.shape[-1] == 3 and normals.shape == (grid.shape[1], 3)
+            and thick.shape == grid.shape[:2] and splits.ndim == 2 and splits.shape[1] == 12
+            and counts.sum() == len(a["attachment_points"]) and (counts >= 0).all())
+    if not fits:
+        raise InputError(f"the saved intermediate products do not fit together (top grid {grid.shape}, "
+                         f"normals {normals.shape}, thickness {thick.shape}, splits {splits.shape})", path)
+    out = dict(top_grid=grid, slice_normals=normals, thickness=thick,
+               splits=[Split(int(r[0]), int(r[1]), *map(float, r[2:6]), edge_a=r[6:9].copy(), edge_b=r[9:12].copy())
+                       for r in splits],
+               attachment_points=np.split(a["attachment_points"], np.cumsum(counts)[:-1]) if len(counts) else [])
+    if "shortening_rounds" in a:
+        out["shortening_rounds"] = int(a["shortening_rounds"])
+    if "normals_flipped" in a:
+        out["normals_flipped"] = bool(a["normals_flipped"])
+    return out
+
+
+def _notice(d: dict):
+    from musclegui.core.errors import Notice
+
+    return Notice(str(d.get("code", "")), str(d.get("message", "")), tuple(int(i) for i in d.get("fibres") or ()),
+                  d.get("slice"), d.get("area"), d.get("guide"))
 
 
 def _polylines(poly) -> list[np.ndarray]:

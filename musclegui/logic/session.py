@@ -457,15 +457,19 @@ class Session:
         total = dec.timings.get("total", max(dec.timings.values()) if dec.timings else 0.0)
         self.log(f"Decomposition: {dec.n_fibres} fibres in {total:.0f} ms "
                  f"({len(dec.splits)} splits, {len(dec.exceeding)} over the bend threshold).")
-        entries = []
         for n in dec.notices:
             self.log(str(n), "warning")
-            entries.append((n.message, ("notice", n)))
+        self._autosave_pending = True
+        return self.result_warnings(dec)
+
+    @staticmethod
+    def result_warnings(dec) -> list:
+        """The Warnings list's entries for a result (its notices, then fibres over the bend threshold)."""
+        entries = [(n.message, ("notice", n)) for n in dec.notices]
         thr = to_degrees(dec.params.pennation_threshold)
         for i in dec.exceeding[:200]:
             a = to_degrees(max(dec.start_angle[i], dec.end_angle[i]))
             entries.append((f"Fibre {int(i)} bends {a:.0f}° (threshold {thr:.0f}°)", ("fibre", int(i))))
-        self._autosave_pending = True
         return entries
 
     # ========================================================== save/export

@@ -452,6 +452,8 @@ class MainWindow(QMainWindow):
         if ok:
             self._remember(Path(folder))
             self.check_guides()
+            res = self.scene.result  # a project saved with its result: its warnings as after the run
+            self.log_panel.set_warnings("result", self.session.result_warnings(res.decomposition) if res else [])
             self._show_stale()
         return ok
 

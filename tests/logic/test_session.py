@@ -232,3 +232,68 @@ def test_open_errors_name_the_file(session, tmp_path):
     with pytest.raises(Exception, match="broken.vtk"):
         session.import_mesh(bad, "muscle", options={})
     assert session.scene.muscle is None
+
+
+def _two_head():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "resources" / "samples" / "two_head"
+    if not (path / "m0.vtk").exists():
+        pytest.skip("the two_head sample is not bundled")
+    return path
+
+
+def test_a_reloaded_result_has_its_splits_top_grid_and_notices(session, tmp_path):
+    """Reopening a project saved with its result shows what a fresh run showed (splits, grid, warnings)."""
+    session.open_case(_two_head())
+    dec = _fake_result(session)
+    assert dec.splits and dec.top_grid.size and dec.notices, "the two_head sample splits and has trust notices"
+    session.set_result(dec)
+    session.save_project(tmp_path / "p")
+    from musclegui.logic import Session
+
+    other = Session()
+    other.open_case(tmp_path / "p")
+    back = other.scene.result.decomposition
+    assert [(s.slice, s.gap) for s in back.splits] == [(s.slice, s.gap) for s in dec.splits]
+    assert np.allclose([(s.t0, s.t1, s.t_a, s.t_b) for s in back.splits], [(s.t0, s.t1, s.t_a, s.t_b) for s in dec.splits])
+    assert np.allclose([s.edge_a for s in back.splits], [s.edge_a for s in dec.splits])
+    assert np.allclose([s.edge_b for s in back.splits], [s.edge_b for s in dec.splits])
+    assert back.top_grid.shape == dec.top_grid.shape and np.allclose(back.top_grid, dec.top_grid)
+    assert np.allclose(back.slice_normals, dec.slice_normals) and np.allclose(back.thickness, dec.thickness)
+    assert [len(p) for p in back.attachment_points] == [len(p) for p in dec.attachment_points]
+    assert np.allclose(np.concatenate(back.attachment_points), np.concatenate(dec.attachment_points))
+    assert back.shortening_rounds == dec.shortening_rounds
+    assert [(n.code, n.fibres) for n in back.notices] == [(n.code, tuple(n.fibres)) for n in dec.notices]
+    assert [t for t, _ in other.result_warnings(back)] == [t for t, _ in session.result_warnings(dec)]
+    other.close()
+
+
+def test_a_damaged_or_missing_intermediates_file(session, tmp_path):
+    """A damaged file is refused naming it (the case still opens); a project from before it existed loads."""
+    session.open_case(_two_head())
+    session.set_result(_fake_result(session))
+    session.save_project(tmp_path / "p")
+    npz = tmp_path / "p" / "results" / "intermediates.npz"
+    good = npz.read_bytes()
+    npz.write_bytes(good[: len(good) // 2])
+    from musclegui.logic import Session
+
+    other = Session()
+    notes = []
+    other.logged.connect(lambda text, level: notes.append(text))
+    other.open_case(tmp_path / "p")
+    assert other.scene.result is None and other.scene.muscle is not None
+    assert any("intermediates.npz" in t and "not loaded" in t for t in notes), notes
+    other.close()
+
+    # Written before intermediates were kept: no entry in project.json, no file. The fibres still load.
+    npz.unlink()
+    data = json.loads((tmp_path / "p" / "project.json").read_text())
+    del data["result"]["intermediates"], data["result"]["notices"]
+    (tmp_path / "p" / "project.json").write_text(json.dumps(data))
+    old = Session()
+    old.open_case(tmp_path / "p")
+    back = old.scene.result.decomposition
+    assert back.n_fibres > 0 and back.splits == [] and back.top_grid.size == 0
+    old.close()

@@ -356,6 +356,41 @@ def test_splits_are_listed_and_a_click_focuses_one(window, qtbot, two_head):
     assert "split" in window.viewer.builder._overlays
 
 
+def test_a_reopened_project_shows_its_splits_grid_and_warnings(window, qtbot, two_head, tmp_path):
+    """A project saved with its result, reopened, looks as after the run: splits drawn and listed, grid, warnings."""
+    assert window.open_case_folder(two_head)
+    dec = _press_run(window, qtbot)
+    assert dec.splits and dec.notices, "two_head splits and has trust notices"
+    warnings = [window.log_panel.warnings.item(i).text() for i in range(window.log_panel.warnings.count())]
+    assert window.save_project(tmp_path / "saved")
+    assert window.open_case_folder(box_case_path(tmp_path))       # something else in between
+    assert window.view_actions.splits.table.rowCount() == 0
+    assert window.open_case_folder(tmp_path / "saved")
+    settle(window)
+    res = window.scene.result
+    assert res is not None and res.from_file
+    actors = window.viewer.actors[res.uid]
+    assert "splits" in actors
+    assert pv_cells(actors["splits"]) == len(dec.splits)
+    panel = window.view_actions.splits
+    assert panel.table.rowCount() == len(dec.splits)
+    assert window.log_panel.tabText(window.log_panel.indexOf(panel)) == f"Splits ({len(dec.splits)})"
+    window.inspect.switches["show_top_grid"].setChecked(True)
+    settle(window)
+    assert pv_cells(window.viewer.actors[res.uid]["top_grid"]) > 0
+    assert [window.log_panel.warnings.item(i).text() for i in range(window.log_panel.warnings.count())] == warnings
+    _assert_coloured_by(window, res.decomposition, "layer")
+
+
+def box_case_path(tmp_path):
+    from .casegen import write_box_case
+    return write_box_case(tmp_path / "other")
+
+
+def pv_cells(actor) -> int:
+    return actor.GetMapper().GetInput().GetNumberOfCells()
+
+
 # -------------------------------------------------------------- defect 10
 def test_parameters_fit_the_dock_at_the_default_size(qtbot, tmp_path):
     from PySide6.QtCore import QSettings
