@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,58 @@ def no_modal_dialogs(monkeypatch):
         monkeypatch.setattr(QMessageBox, kind, record(kind))
     yield shown
     assert not shown, f"an unexpected message box was shown: {shown}"
+
+
+class HeldEngine:
+    """The runner's engine, held at each progress report until the test opens it or the run is cancelled.
+
+    A stand-in for a long run without a fixed delay: the run lasts exactly as
+    long as the test needs. ``late_reports`` > 0 makes the engine notice a
+    cancel late, as in a long phase: at its first cancel check after the
+    click it still sends that many progress reports, then stops.
+    """
+
+    def __init__(self, real):
+        self.real = real
+        self.gate = threading.Event()
+        self.late_reports = 0
+
+    def open(self) -> None:
+        self.gate.set()
+
+    def __call__(self, case, params, progress=None, cancel=None, **engine):
+        from musclegui.core.errors import CancelledError
+
+        def cancelled():
+            return cancel is not None and cancel()
+
+        def report(f, phase):
+            if progress:
+                progress(f, phase)
+            # A polling loop on the worker (the test thread never sleeps): a cancel frees it at once.
+            while not self.gate.is_set() and not cancelled():
+                self.gate.wait(0.01)
+
+        def check():
+            if cancelled():
+                for k in range(self.late_reports):
+                    if progress:
+                        progress(0.5 + 0.4 * k / max(self.late_reports, 1), "volume")
+                raise CancelledError("cancelled")
+            return False
+
+        return self.real(case, params, progress=report, cancel=check if self.late_reports else cancel, **engine)
+
+
+@pytest.fixture
+def held_engine(monkeypatch):
+    """Runs started by the window wait for the test (see :class:`HeldEngine`); freed at teardown."""
+    from musclegui.widgets import runner as runner_module
+
+    engine = HeldEngine(runner_module._decompose)
+    monkeypatch.setattr(runner_module, "_decompose", engine)
+    yield engine
+    engine.open()
 
 
 @pytest.fixture

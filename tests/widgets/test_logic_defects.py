@@ -110,42 +110,12 @@ def test_guide_clicks_on_a_bone_or_the_background_say_why(window, driver, box_ca
 
 
 # --------------------------------------------------------------------- defect 3
-def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_case, qtbot, monkeypatch):
+def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_case, qtbot, monkeypatch,
+                                                                   held_engine):
     assert window.open_case_folder(box_case)
-    real = runner_module._decompose
-
-    def slow_to_notice(case, params, progress=None, cancel=None, **kw):
-        # An engine that keeps reporting and notices a cancel only 1.5 s late (a long phase).
-        asked = []
-
-        def late_cancel():
-            if cancel is not None and cancel():
-                asked.append(asked[0] if asked else time.monotonic())
-                return time.monotonic() - asked[0] > 1.5
-            return False
-
-        seen = set()
-
-        def chatty(f, phase):
-            # Slow once per phase: the engine reports many fractions within a phase.
-            for _ in range(3 if phase not in seen else 0):
-                time.sleep(0.05)
-                if progress:
-                    progress(f, phase)
-            seen.add(phase)
-            if progress:
-                progress(f, phase)
-            late_cancel()
-
-        def check():
-            if late_cancel():
-                from musclegui.core.errors import CancelledError
-                raise CancelledError("cancelled")
-            return False
-
-        return real(case, params, progress=chatty, cancel=check, **kw)
-
-    monkeypatch.setattr(runner_module, "_decompose", slow_to_notice)
+    # An engine that keeps reporting after the click and only then stops (a long phase): the late
+    # reports must not bring the bar back.
+    held_engine.late_reports = 40
     shown = []
     original = window.progress.setFormat
     monkeypatch.setattr(window.progress, "setFormat", lambda text: (shown.append(text), original(text)))
@@ -164,7 +134,7 @@ def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_
     assert window.progress.format() == "cancelled"
     assert window.scene.result is None
     # A new run after the cancel shows its progress again.
-    monkeypatch.setattr(runner_module, "_decompose", real)
+    monkeypatch.setattr(runner_module, "_decompose", held_engine.real)
     with qtbot.waitSignal(window.runner.finished, timeout=60000):
         window.run()
     qtbot.waitUntil(lambda: window.progress.format().startswith("done"), timeout=5000)

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import pyvista as pv
 
 from .conftest import settle
 from musclegui.core import GROUPS, decompose, load_case
-from musclegui.widgets import runner as runner_module
 
 
 def _run(window, qtbot, timeout=60000):
@@ -86,22 +83,8 @@ def test_picking_a_fibre_shows_its_values(window, qtbot, driver, box_case):
     assert f"Fibre {picked}" in window.inspect.picked.text()
 
 
-def _slow(monkeypatch, delay=0.4):
-    real = runner_module._decompose
-
-    def slow(case, params, progress=None, cancel=None, **engine):
-        def slow_progress(f, phase):
-            time.sleep(delay)
-            if progress:
-                progress(f, phase)
-        return real(case, params, progress=slow_progress, cancel=cancel, **engine)
-
-    monkeypatch.setattr(runner_module, "_decompose", slow)
-
-
-def test_cancel_a_run(window, qtbot, box_case, monkeypatch):
+def test_cancel_a_run(window, qtbot, box_case, held_engine):
     assert window.open_case_folder(box_case)
-    _slow(monkeypatch)
     phases = []
     window.runner.progress.connect(lambda f, p: phases.append(p))
     finished = []
@@ -119,15 +102,17 @@ def test_cancel_a_run(window, qtbot, box_case, monkeypatch):
     assert "cancelled" in window.progress.format()
 
 
-def test_newer_request_cancels_older_and_debounces(window, qtbot, box_case, monkeypatch):
+def test_newer_request_cancels_older_and_debounces(window, qtbot, box_case, held_engine):
     assert window.open_case_folder(box_case)
-    _slow(monkeypatch, delay=0.2)
     finished = []
     window.runner.finished.connect(finished.append)
+    phases = []
+    window.runner.progress.connect(lambda f, p: phases.append(p))
     window.run()
-    qtbot.waitUntil(lambda: window.runner.busy, timeout=10000)  # the first run is under way
+    qtbot.waitUntil(lambda: len(phases) >= 1, timeout=10000)  # the first run is under way, held
     window.parameters.editors["surface_subdivision"].setValue(3)
     window.run()  # cancels the first, runs with SS=3
+    held_engine.open()
     qtbot.waitUntil(lambda: not window.runner.busy, timeout=30000)
     assert len(finished) == 1
     assert finished[0].params.surface_subdivision == 3
