@@ -508,16 +508,26 @@ def test_toolbar_views_and_reset_orientation(window, qtbot, box_case, box_sample
     assert np.allclose(_direction(window)[0], view_vectors("anterior", window.scene.space)[0], atol=1e-6)
 
 
-def test_importing_a_bone_brings_it_into_view(window, box_case, tmp_path):
+def test_importing_a_bone_brings_it_into_view_keeping_the_orientation(window, box_case, tmp_path):
     import pyvista as pv
 
     assert window.open_case_folder(box_case)
+    cam = window.viewer.plotter.renderer.GetActiveCamera()
+    cam.Azimuth(40)            # the user has turned the view
+    cam.Elevation(25)
+    cam.OrthogonalizeViewUp()
+    settle(window)
+    turned = _direction(window)
     far = pv.Sphere(radius=5, center=(400.0, 300.0, 200.0))
     path = tmp_path / "far_bone.vtk"
     far.save(path)
     item = window.import_mesh(path, "bone", options={})
     assert item is not None
     settle(window)
+    # Refitted, not reset: the same direction and up as before (only opening a case resets them).
+    after = _direction(window)
+    assert np.allclose(after[0], turned[0], atol=1e-6) and np.allclose(after[1], turned[1], atol=1e-6)
+    assert not np.allclose(after[0], view_vectors("anterior", window.scene.space)[0], atol=1e-3)
     corners = np.array(np.meshgrid(*np.array(far.bounds).reshape(3, 2))).reshape(3, -1).T
     xy = window.viewer.world_to_display(corners)
     w, h = window.viewer.plotter.GetRenderWindow().GetSize()
