@@ -464,6 +464,27 @@ def test_legend_stays_put_between_runs(window, qtbot, two_head):
     assert legend2.GetNumberOfEntries() >= 3
 
 
+def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(window, qtbot, box_case):
+    """Bend colouring: the bar is there after every run, no label on the colours, labels light on a dark box."""
+    assert window.open_case_folder(box_case)
+    window.inspect.colour_by.setCurrentText("Bend angle")
+    for run in range(2):                    # the second run reuses the fibre actor
+        _press_run(window, qtbot)
+        assert "Bend (°)" in window.viewer.plotter.scalar_bars, f"no colour bar after run {run + 1}"
+    bar = window.viewer.plotter.scalar_bars["Bend (°)"]
+    img = _image(window)
+    rect = [0, 0, 0, 0]
+    bar.GetScalarBarRect(rect, window.viewer.plotter.renderer)   # x, y, width, height of the colours
+    x, y, w, h = rect
+    rows = slice(img.shape[0] - (y + h), img.shape[0] - y)
+    light = img.min(axis=-1) > 170          # label text; also a bone seen behind an unboxed label
+    assert not light[rows, x:x + w].any(), "a label is drawn on the colours"
+    beside = light[rows, x + w:x + w + 30]
+    assert beside.sum() > 30, "the labels beside the bar are missing or too dark to read"
+    # Thin text on a dark box: few light pixels. (Unboxed, the bone behind the labels fills the column.)
+    assert beside.mean() < 0.15, beside.mean()
+
+
 # -------------------------------------------------------------- defect 11
 def _direction(window):
     cam = window.viewer.plotter.renderer.GetActiveCamera()

@@ -425,6 +425,19 @@ class ActorBuilder:
         self.plotter.renderer.AddViewProp(legend)
         self._legend = legend
 
+    def _colour_bar(self, title: str, actor) -> None:
+        """The bend colour bar: beside the view's right edge, labels beside the colours, on a dark box."""
+        # Wide enough for the bar and its labels side by side (at 0.05 they ran onto the colours);
+        # white text on the legend's dark box reads over the dark view and over a bone behind it alike.
+        # pyvista renders on adding a scalar bar to a shown plotter unless told not to.
+        bar = self.plotter.add_scalar_bar(title=title, mapper=actor.GetMapper(), n_labels=5, fmt="%.0f",
+                                          vertical=True, position_x=0.88, position_y=0.25, height=0.5,
+                                          width=0.08, title_font_size=14, label_font_size=12, color="white",
+                                          render=False)
+        bar.DrawBackgroundOn()
+        bar.GetBackgroundProperty().SetColor(0.1, 0.1, 0.12)
+        bar.GetBackgroundProperty().SetOpacity(0.6)
+
     def _add_fibres(self, item: ResultItem, shown: pv.PolyData, array: str, kw: dict) -> vtk.vtkActor:
         """Show the fibres, reusing the previous result's actor when only the data changed.
 
@@ -473,25 +486,23 @@ class ActorBuilder:
             shown = full if len(ids) == dec.n_fibres else full.extract_cells(ids).extract_surface(algorithm=None)
             self.shown_fibres = shown
             values = full.cell_data[array]
+            # The colour bar is added here, not by add_mesh: a reused fibre actor (every run after
+            # the first) goes through no add_mesh, and the bar vanished on the second run.
             kw = dict(scalars=array, preference="cell", line_width=o.line_width, pickable=True,
-                      show_scalar_bar=not categorical)
+                      show_scalar_bar=False)
             if categorical:
                 lo, hi = int(values.min()), int(values.max())
                 kw.update(cmap="tab10" if hi - lo < 10 else "turbo", clim=(lo - 0.5, hi + 0.5),
                           n_colors=max(hi - lo + 1, 1))
             else:
                 kw.update(cmap="viridis", clim=(0.0, max(float(to_degrees(dec.params.pennation_threshold)),
-                                                         float(values.max()))),
-                          scalar_bar_args={"title": title, "n_labels": 5, "fmt": "%.0f", "vertical": True,
-                                           "position_x": 0.9, "position_y": 0.25, "height": 0.5,
-                                           "width": 0.05, "title_font_size": 14, "label_font_size": 12,
-                                           # pyvista renders on adding a scalar bar to a shown
-                                           # plotter unless told not to.
-                                           "render": False})
+                                                         float(values.max()))))
             actor = self._add_fibres(item, shown, array, kw)
             if categorical:
                 cats, names = category_legend(array, values)
                 self._category_legend(title, cats, names, actor.GetMapper().GetLookupTable())
+            else:
+                self._colour_bar(title, actor)
         # Overlays follow the layer switches: a hidden layer shows no marks either.
         if o.highlight_exceeding and len(dec.exceeding):
             bad = np.intersect1d(dec.exceeding, ids)
