@@ -63,11 +63,11 @@ def test_point_table_edits_coordinates_labels_locks_and_visibility(window, drive
     _edit_cell(qtbot, table, 2, X, "17.5")
     qtbot.waitUntil(lambda: guide.points[2, 0] == 17.5, timeout=3000)
     assert np.allclose(np.delete(guide.points, 2, axis=0), np.delete(original, 2, axis=0))
-    assert table.item(2, X).text() == "17.5"
+    qtbot.waitUntil(lambda: table.item(2, X).text() == "17.500", timeout=3000)  # re-read in the table's format
     window.viewer.widget.setFocus()
     QTest.keyClick(window.viewer.widget, Qt.Key_Z, Qt.ControlModifier)
     qtbot.waitUntil(lambda: np.allclose(guide.points, original), timeout=3000)
-    qtbot.waitUntil(lambda: table.item(2, X).text() == f"{original[2, 0]:.4g}", timeout=3000)
+    qtbot.waitUntil(lambda: table.item(2, X).text() == f"{original[2, 0]:.3f}", timeout=3000)
 
     # A text that is no number is refused with a word.
     _edit_cell(qtbot, table, 1, X, "abc")
@@ -148,3 +148,21 @@ def test_folder_actions_show_hide_delete_all_in_one_undo_step(window, box_case, 
     qtbot.waitUntil(lambda: not window.scene.outlines, timeout=5000)
     QTest.keyClick(window.viewer.widget, Qt.Key_Z, Qt.ControlModifier)
     qtbot.waitUntil(lambda: window.scene.outlines == outlines, timeout=3000)
+
+
+def test_point_table_shows_coordinates_to_the_micrometre_without_exponents(window, qtbot, box_case):
+    """A case in micrometres (or far from the origin) reads in full: three decimals, never 1.235e+04."""
+    assert window.open_case_folder(box_case)
+    guide = window.scene.guides[0]
+    big = guide.points * 1000.0 + [12345.6789, -144.3712, 0.0]
+    window.scene.set_points(guide, big)
+    window.point_table.show_item(guide)
+    table = window.point_table.table
+    qtbot.waitUntil(lambda: table.rowCount() == len(big), timeout=3000)
+    for col in (X, X + 1, X + 2):
+        texts = [table.item(r, col).text() for r in range(table.rowCount())]
+        assert all("e" not in t for t in texts), texts
+        assert np.allclose([float(t) for t in texts], big[:, col - X], atol=5e-4, rtol=0)
+        widest = max(table.fontMetrics().horizontalAdvance(t) for t in texts)
+        assert table.columnWidth(col) >= widest, "the numbers are cut off"
+        assert table.item(0, col).textAlignment() & Qt.AlignRight

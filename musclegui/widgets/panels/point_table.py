@@ -15,6 +15,16 @@ from musclegui.logic.commands import SetPointAttributes, SetPoints
 
 COLUMNS = ["Label", "X", "Y", "Z", "Locked", "Visible"]
 LABEL, X, Y, Z, LOCKED, VISIBLE = range(6)
+NUMBER_ALIGNMENT = int(Qt.AlignRight | Qt.AlignVCenter)
+
+
+def coordinate_text(value: float) -> str:
+    """A coordinate as the table shows it: three decimals, as Slicer's Markups table.
+
+    Four significant digits (the old format) rounded 144.37 mm to 144.4 and
+    wrote a micrometre-scale case in exponents (1.234e+04).
+    """
+    return f"{float(value):.3f}"
 
 
 class PointTable(QWidget):
@@ -68,12 +78,14 @@ class PointTable(QWidget):
                 self.table.setRowCount(n)
                 self.table.setVerticalHeaderLabels([str(i) for i in range(n)])
             for i in range(n):
-                texts = [item.point_labels[i]] + [f"{v:.4g}" for v in item.points[i]]
+                texts = [item.point_labels[i]] + [coordinate_text(v) for v in item.points[i]]
                 for col, text in enumerate(texts):
                     # Cells are updated in place: replacing one would close an editor open on it.
                     cell = self._cell(i, col)
                     if cell.text() != text:
                         cell.setText(text)
+                    if col != LABEL and cell.textAlignment() != NUMBER_ALIGNMENT:
+                        cell.setTextAlignment(NUMBER_ALIGNMENT)
                     editable = col == LABEL or not item.point_locked[i]
                     flags = Qt.ItemIsEnabled | Qt.ItemIsSelectable
                     self._set_flags(cell, flags | Qt.ItemIsEditable if editable else flags)
