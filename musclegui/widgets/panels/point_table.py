@@ -15,7 +15,7 @@ from musclegui.logic.commands import SetPointAttributes, SetPoints
 
 COLUMNS = ["Label", "X", "Y", "Z", "Locked", "Visible"]
 LABEL, X, Y, Z, LOCKED, VISIBLE = range(6)
-NUMBER_ALIGNMENT = int(Qt.AlignRight | Qt.AlignVCenter)
+NUMBER_ALIGNMENT = Qt.AlignRight | Qt.AlignVCenter
 
 
 def coordinate_text(value: float) -> str:
@@ -84,7 +84,7 @@ class PointTable(QWidget):
                     cell = self._cell(i, col)
                     if cell.text() != text:
                         cell.setText(text)
-                    if col != LABEL and cell.textAlignment() != NUMBER_ALIGNMENT:
+                    if col != LABEL and cell.textAlignment() != NUMBER_ALIGNMENT.value:
                         cell.setTextAlignment(NUMBER_ALIGNMENT)
                     editable = col == LABEL or not item.point_locked[i]
                     flags = Qt.ItemIsEnabled | Qt.ItemIsSelectable
