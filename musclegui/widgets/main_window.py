@@ -813,7 +813,9 @@ class MainWindow(QMainWindow):
             return
         text = self.inspect.show_fibre(res.decomposition, i)
         self.inspect_dock.raise_()
-        self.statusBar().showMessage(text.replace("<br>", "; ").replace("<b>", "").replace("</b>", ""), 15000)
+        # One short line: the whole text ran under the coordinates and progress bar (the values are in Inspect).
+        head, first = (text.replace("<b>", "").replace("</b>", "").split("<br>") + [""])[:2]
+        self.statusBar().showMessage(f"{head}: {first} (values in Inspect)", 15000)
 
     def focus_warning(self, payload):
         if payload is None:

@@ -442,6 +442,27 @@ def test_status_text_and_log_and_help_read_right(window, qtbot):
     window.view_actions.help_box.close()
 
 
+def test_a_picked_fibres_status_line_fits_beside_the_readout(window, qtbot, box_case):
+    """Clicking a fibre's warning says which fibre in the status bar, in one line that is not cut off."""
+    assert window.open_case_folder(box_case)
+    window.parameters.editors["pennation_threshold"].setValue(5.0)
+    window.parameters.editors["max_rounds"].setValue(0)
+    dec = _press_run(window, qtbot)
+    window.coords.setText("x 123.45  y 678.90  z 12.34")
+    i = int(dec.exceeding[0])
+    _click_warning(window, qtbot, window.log_panel.warnings.item(
+        next(k for k in range(window.log_panel.warnings.count())
+             if window.log_panel.warnings.item(k).data(Qt.UserRole) == ("fibre", i))).text())
+    settle(window)
+    message = window.statusBar().currentMessage()
+    assert message.startswith(f"Fibre {i}")
+    sb = window.statusBar()
+    permanent = [w for w in (window.stale_label, window.coords, window.progress, window.cancel_button)
+                 if w.isVisible() and w.width() > 0]
+    room = min(w.mapTo(sb, QPoint(0, 0)).x() for w in permanent)
+    assert sb.fontMetrics().horizontalAdvance(message) < room, (message, room)
+
+
 def test_guide_list_after_a_reorder_names_positions(window, box_case):
     assert window.open_case_folder(box_case)
     g = window.scene.guides
