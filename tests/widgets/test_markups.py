@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QLineEdit, QMessageBox
@@ -166,3 +169,35 @@ def test_point_table_shows_coordinates_to_the_micrometre_without_exponents(windo
         widest = max(table.fontMetrics().horizontalAdvance(t) for t in texts)
         assert table.columnWidth(col) >= widest, "the numbers are cut off"
         assert table.item(0, col).textAlignment() & Qt.AlignRight
+
+
+def test_point_table_columns_fit_the_dock_at_the_default_size(qtbot, tmp_path):
+    """At the window's own size, on real anatomy's coordinates (BodyParts3D: -102.711, 936.925), a label such as
+    "insertion" and every coordinate read in full, with no scrolling."""
+    from PySide6.QtCore import QSettings
+
+    from musclegui.widgets.main_window import MainWindow
+    from musclegui.widgets.panels.point_table import LABEL as LABEL_COL
+
+    w = MainWindow(settings=QSettings(str(tmp_path / "s.ini"), QSettings.IniFormat), autosave_base=False)
+    w.confirm_close = False
+    w.show()          # the window's own default size and dock widths
+    qtbot.waitExposed(w)
+    iliacus = Path(__file__).resolve().parents[2] / "resources" / "samples" / "iliacus"
+    if not (iliacus / "m0.vtk").exists():
+        pytest.skip("the iliacus sample is not bundled")
+    assert w.open_case_folder(iliacus)
+    guide = w.scene.guides[0]
+    w.edit_points(guide)
+    table = w.point_table.table
+    qtbot.waitUntil(lambda: table.rowCount() == len(guide.points), timeout=3000)
+    table.item(len(guide.points) - 1, LABEL_COL).setText("insertion")
+    qtbot.waitUntil(lambda: guide.point_labels[-1] == "insertion", timeout=3000)
+    QApplication.processEvents()
+    fm = table.fontMetrics()
+    assert table.horizontalScrollBar().maximum() == 0, "a column is out of sight"
+    for col in range(table.columnCount()):
+        texts = [table.item(r, col).text() for r in range(table.rowCount())]
+        widest = max(fm.horizontalAdvance(t) for t in texts + [table.horizontalHeaderItem(col).text()])
+        assert table.columnWidth(col) >= widest + 6, (table.horizontalHeaderItem(col).text(), widest)
+    w.close()

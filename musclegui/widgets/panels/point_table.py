@@ -1,7 +1,7 @@
 """The control-point table: one row per point of the selected guide or outline, as in Slicer's Markups.
 
-Label, x, y and z are editable; Locked stops the point from being dragged or
-deleted in the view; Visible hides its handle. Every change is one undoable
+Label, x, y and z are editable; Lock (locked) stops the point from being dragged or
+deleted in the view; Show (visible) hides its handle when unticked. Every change is one undoable
 command on the logic layer's undo stack.
 """
 
@@ -13,7 +13,11 @@ from PySide6.QtWidgets import QHeaderView, QLabel, QTableWidget, QTableWidgetIte
 
 from musclegui.logic.commands import SetPointAttributes, SetPoints
 
-COLUMNS = ["Label", "X", "Y", "Z", "Locked", "Visible"]
+# Short headers for the two tick columns (their tooltips say more): with "Locked" and "Visible" the
+# label column of the default-width dock cut a label as short as "insertion".
+COLUMNS = ["Label", "X", "Y", "Z", "Lock", "Show"]
+HEADER_TIPS = {"Lock": "Locked: the point can no longer be dragged, edited or deleted",
+               "Show": "Visible: the point's handle is drawn in the view"}
 LABEL, X, Y, Z, LOCKED, VISIBLE = range(6)
 NUMBER_ALIGNMENT = Qt.AlignRight | Qt.AlignVCenter
 
@@ -41,6 +45,9 @@ class PointTable(QWidget):
         layout.addWidget(self.title)
         self.table = QTableWidget(0, len(COLUMNS))
         self.table.setHorizontalHeaderLabels(COLUMNS)
+        for col, name in enumerate(COLUMNS):
+            if name in HEADER_TIPS:
+                self.table.horizontalHeaderItem(col).setToolTip(HEADER_TIPS[name])
         self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
         self.table.horizontalHeader().setSectionResizeMode(LABEL, QHeaderView.Stretch)
         self.table.verticalHeader().setDefaultSectionSize(20)
