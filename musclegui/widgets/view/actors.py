@@ -434,6 +434,7 @@ class ActorBuilder:
                                           vertical=True, position_x=0.88, position_y=0.25, height=0.5,
                                           width=0.08, title_font_size=14, label_font_size=12, color="white",
                                           render=False)
+        bar.SetVerticalTitleSeparation(8)   # the top label clear of the title
         bar.DrawBackgroundOn()
         bar.GetBackgroundProperty().SetColor(0.1, 0.1, 0.12)
         bar.GetBackgroundProperty().SetOpacity(0.6)
