@@ -1,7 +1,10 @@
-"""README screenshots that need the mouse: hover and selection while editing, a warning's highlighted fibre.
+"""README screenshots that need the mouse or the keys: editing highlights and the point table, a warning's
+fibre, the window after a second run, the Splits list.
 
 Run under a display (``xvfb-run -a python docs/screenshots/interactive_shots.py``); it drives the real
-window with Qt mouse events, as the GUI tests do, and writes PNGs next to itself.
+window with Qt mouse and key events, as the GUI tests do, and writes PNGs next to itself. Each shot
+checks what it is meant to show before it is saved, and stops with an error instead of saving a
+picture that would mislead.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from PySide6.QtCore import QEvent, QPointF, QSettings, Qt
 from PySide6.QtGui import QMouseEvent
+from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication
 
 HERE = Path(__file__).resolve().parent
@@ -22,6 +26,15 @@ SAMPLES = HERE.parents[1] / "resources" / "samples"
 def pump(app, n=5):
     for _ in range(n):
         app.processEvents()
+
+
+def until(app, condition, what, limit=200000):
+    """Process events until ``condition()``; a script, so it polls the event loop instead of sleeping."""
+    for _ in range(limit):
+        if condition():
+            return
+        app.processEvents()
+    raise RuntimeError(f"gave up waiting for {what}")
 
 
 def send(w, kind, world, buttons=Qt.NoButton, button=Qt.NoButton):
@@ -47,12 +60,58 @@ def window(app):
     return w
 
 
+def press_run(app, w):
+    """F5 as a user presses it; returns the result."""
+    done = []
+    w.runner.finished.connect(done.append)
+    w.windowHandle().requestActivate()
+    until(app, lambda: QApplication.activeWindow() is w, "the window to become active")
+    w.viewer.widget.setFocus()
+    QTest.keyClick(w.viewer.widget, Qt.Key_F5)
+    until(app, lambda: bool(done), "the run to finish")
+    w.runner.finished.disconnect(done.append)
+    pump(app, 10)
+    return done[0]
+
+
+def check_layer_colours(w, dec):
+    """Stop unless every drawn fibre has its layer's colour and the layers have different colours."""
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    mapper = w.viewer.actors[w.scene.result.uid]["fibres"].GetMapper()
+    rgb = vtk_to_numpy(mapper.MapScalars(1.0))[:, :3].astype(int)
+    ids = vtk_to_numpy(mapper.GetInput().GetCellData().GetArray("fibre")).astype(int)
+    lut = mapper.GetLookupTable()
+    want = []
+    for v in dec.layer[ids]:
+        c = [0.0, 0.0, 0.0]
+        lut.GetColor(float(v), c)
+        want.append(np.round(np.array(c) * 255))
+    if np.abs(rgb - np.array(want)).max() > 1 or len({tuple(c) for c in rgb}) != len(set(dec.layer[ids].tolist())):
+        raise RuntimeError("the fibres are not coloured by layer")
+
+
+def click_row(table_or_list, rect):
+    QTest.mouseClick(table_or_list.viewport(), Qt.LeftButton, Qt.NoModifier, rect.center())
+
+
 def editing(app) -> Path:
-    """two_head, one guide being edited: point 4 selected (yellow), the cursor over point 8 (white halo)."""
+    """two_head, guide 2 being edited: point 4 selected (yellow), the cursor over point 8 (white halo); the
+    Control points table lists the guide's points, with a label and a locked point set in the table."""
+    from musclegui.widgets.panels.point_table import LABEL, LOCKED
+
     w = window(app)
     w.open_case_folder(SAMPLES / "two_head")
     guide = w.scene.guides[2]
     w.edit_points(guide)
+    table = w.point_table.table
+    until(app, lambda: table.rowCount() == len(guide.points), "the point table")
+    table.item(0, LABEL).setText("origin")          # through the table, as a user types it
+    table.item(len(guide.points) - 1, LABEL).setText("insertion")
+    table.item(len(guide.points) - 1, LOCKED).setCheckState(Qt.Checked)
+    pump(app, 10)
+    if guide.point_labels[0] != "origin" or not guide.point_locked[-1]:
+        raise RuntimeError("the point table did not take the label or the lock")
     w.viewer.standard_view("superior")
     cam = w.viewer.plotter.renderer.GetActiveCamera()
     cam.Elevation(-35)
@@ -66,35 +125,39 @@ def editing(app) -> Path:
     for _ in range(3):
         send(w, QEvent.MouseMove, guide.points[8])
         pump(app)
-    import time
-    time.sleep(0.1)   # let the trailing hover fire (a script, not a test)
+    until(app, lambda: not w.viewer.interaction._hover_timer.isActive(), "the hover")
     pump(app, 10)
+    hover, selected = w.viewer.overlay_point("hover"), w.viewer.overlay_point("selected")
+    if hover is None or selected is None or not np.allclose(selected, guide.points[4]) \
+            or not np.allclose(hover, guide.points[8]):
+        raise RuntimeError(f"hover {hover} / selection {selected} are not on points 8 / 4")
     out = w.save_screenshot(HERE / "editing_hover_selection.png")
     w.close()
     return out
 
 
 def warning_fibre(app) -> Path:
-    """two_head after a run: the first fibre warning clicked, its fibre highlighted and the others faded."""
+    """two_head with a 20° bend threshold and no shortening: the warning of a bottom fibre clicked, that fibre highlighted and the
+    others faded, so it shows through the layers above it."""
+    from musclegui.core import GROUPS
+
     w = window(app)
     w.open_case_folder(SAMPLES / "two_head")
-    done = []
-    w.runner.finished.connect(done.append)
-    w.run()
-    while not done:
-        pump(app)
-    pump(app, 10)
-    dec = done[0]
-    bottom = np.flatnonzero(dec.group == 2)
-    i = int(dec.exceeding[0]) if len(dec.exceeding) else int(bottom[len(bottom) // 2])
-    if not len(dec.exceeding):
-        w.log_panel.set_warnings("result", [(f"Fibre {i}: a bottom fibre", ("fibre", i))])
+    w.parameters.editors["pennation_threshold"].setValue(20.0)
+    w.parameters.editors["max_rounds"].setValue(0)      # keep the bends: shortening would take them away
+    dec = press_run(app, w)
+    bottom = [int(i) for i in dec.exceeding if dec.group[i] == GROUPS.index("bottom")]
+    if not bottom:
+        raise RuntimeError("no bottom fibre bends over 20°: pick another threshold")
     lst = w.log_panel.warnings
     w.log_panel.setCurrentWidget(lst)
-    row = next(lst.item(k) for k in range(lst.count()) if (lst.item(k).data(Qt.UserRole) or ("",))[0] == "fibre")
-    lst.setCurrentItem(row)
-    lst.itemClicked.emit(row)
+    pump(app)
+    row = next(lst.item(k) for k in range(lst.count()) if lst.item(k).data(Qt.UserRole) == ("fibre", bottom[0]))
+    lst.scrollToItem(row)
+    click_row(lst, lst.visualItemRect(row))
     pump(app, 10)
+    if list(w.viewer.highlighted) != [bottom[0]]:
+        raise RuntimeError(f"the warning's fibre {bottom[0]} is not highlighted: {list(w.viewer.highlighted)}")
     w.viewer.standard_view("anterior")
     cam = w.viewer.plotter.renderer.GetActiveCamera()
     cam.Elevation(25)
@@ -105,9 +168,62 @@ def warning_fibre(app) -> Path:
     return out
 
 
+def second_run(app) -> Path:
+    """two_head after F5 twice with nothing changed: still coloured by layer (issue 9.1)."""
+    w = window(app)
+    w.open_case_folder(SAMPLES / "two_head")
+    for g in w.scene.guides:          # the fibres' colours are the point here
+        w.scene.set_style(g, visible=False)
+    w.viewer.standard_view("anterior")
+    cam = w.viewer.plotter.renderer.GetActiveCamera()
+    cam.Elevation(35)
+    cam.Azimuth(-20)
+    cam.OrthogonalizeViewUp()
+    w.viewer.fit_camera()
+    cam.Zoom(0.9)                     # clear of the legend
+    first = press_run(app, w)
+    check_layer_colours(w, first)
+    second = press_run(app, w)
+    if second is first:
+        raise RuntimeError("the second run gave no new result")
+    check_layer_colours(w, second)
+    w.log_panel.setCurrentWidget(w.log_panel.text)
+    pump(app, 10)
+    out = w.save_screenshot(HERE / "two_head_second_run.png")
+    w.close()
+    return out
+
+
+def splits(app) -> Path:
+    """two_head after a run: the Splits list, one split clicked (marked in yellow and focused)."""
+    w = window(app)
+    w.open_case_folder(SAMPLES / "two_head")
+    dec = press_run(app, w)
+    if len(dec.splits) < 2:
+        raise RuntimeError("two_head gave fewer than two splits")
+    panel = w.view_actions.splits
+    w.log_panel.setCurrentWidget(panel)
+    w.resizeDocks([w.log_dock], [230], Qt.Vertical)   # room for every row of the list
+    w.scene.set_style(w.scene.muscle, visible=False)
+    pump(app)
+    w.viewer.standard_view("superior")    # from above: the two heads side by side, the splits between them
+    cam = w.viewer.plotter.renderer.GetActiveCamera()
+    table = panel.table
+    k = 1
+    click_row(table, table.visualItemRect(table.item(k, 0)))
+    pump(app, 10)
+    if "split" not in w.viewer.builder._overlays:
+        raise RuntimeError("the clicked split is not marked")
+    cam.Zoom(0.45)   # the focus frames the slice; step back so the heads on both sides show
+    w.viewer.plotter.renderer.ResetCameraClippingRange()
+    out = w.save_screenshot(HERE / "splits.png")
+    w.close()
+    return out
+
+
 def main() -> int:
     app = QApplication.instance() or QApplication(sys.argv[:1])
-    for f in (editing, warning_fibre):
+    for f in (editing, warning_fibre, second_run, splits):
         print(f(app))
     return 0
 

@@ -12,14 +12,16 @@ fi
 ROOT=$(cd "$D/../.." && pwd)
 if [ -z "$MUSCLEGUI" ] && [ -x "$ROOT/.venv/bin/musclegui" ]; then MUSCLEGUI="$ROOT/.venv/bin/musclegui"; fi
 G="${MUSCLEGUI:-musclegui}"
-$G "$S/two_head" --decompose --screenshot "$D/two_head.png" --size 1600x1000 --zoom 1.15 --elevation 15
+$G "$S/two_head" --decompose --screenshot "$D/two_head.png" --size 1600x1000 --zoom 1.15 --elevation 35
 $G "$S/two_head" --decompose --screenshot "$D/two_head_intermediates.png" --size 1600x1000 --zoom 1.15 \
     --elevation 20 --hide muscle,guides --show top_grid,normals,splits --colour-by Group
-$G "$S/iliacus" --decompose --screenshot "$D/iliacus.png" --size 1600x1000 --view=xz --focus muscle --zoom 1.1
-$G "$S/pennate" --decompose --screenshot "$D/pennate_bend.png" --size 1600x1000 --zoom 1.3 --elevation 10 \
+$G "$S/iliacus" --decompose --screenshot "$D/iliacus.png" --size 1600x1000 --view=xz --focus muscle --zoom 1.1 \
+    --hide guides
+$G "$S/pennate" --decompose --screenshot "$D/pennate_bend.png" --size 1600x1000 --zoom 1.0 --elevation 10 \
     --colour-by "Bend angle" --hide guides
 $G "$S/box" --screenshot "$D/box_guides.png" --size 1600x1000 --zoom 1.2 --elevation 25 --dock parameters
-# Hover, selection and a highlighted warning fibre need mouse events: a script drives the window.
+# Hover and selection with the point table, a clicked warning's fibre, F5 twice and the Splits list need
+# mouse and key events: a script drives the window.
 PY="${PYTHON:-$ROOT/.venv/bin/python}"
 [ -x "$PY" ] || PY=python3
 "$PY" "$D/interactive_shots.py"
