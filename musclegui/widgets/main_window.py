@@ -502,6 +502,8 @@ class MainWindow(QMainWindow):
         if ok:
             self._remember(Path(folder))
             self.check_guides()
+            res = self.scene.result  # a project saved with its result: its warnings as after the run
+            self.log_panel.set_warnings("result", self.session.result_warnings(res.decomposition) if res else [])
             self._show_stale()
         return ok
 
@@ -861,7 +863,9 @@ class MainWindow(QMainWindow):
             return
         text = self.inspect.show_fibre(res.decomposition, i)
         self.inspect_dock.raise_()
-        self.statusBar().showMessage(text.replace("<br>", "; ").replace("<b>", "").replace("</b>", ""), 15000)
+        # One short line: the whole text ran under the coordinates and progress bar (the values are in Inspect).
+        head, first = (text.replace("<b>", "").replace("</b>", "").split("<br>") + [""])[:2]
+        self.statusBar().showMessage(f"{head}: {first} (values in Inspect)", 15000)
 
     def focus_warning(self, payload):
         if payload is None:

@@ -356,6 +356,41 @@ def test_splits_are_listed_and_a_click_focuses_one(window, qtbot, two_head):
     assert "split" in window.viewer.builder._overlays
 
 
+def test_a_reopened_project_shows_its_splits_grid_and_warnings(window, qtbot, two_head, tmp_path):
+    """A project saved with its result, reopened, looks as after the run: splits drawn and listed, grid, warnings."""
+    assert window.open_case_folder(two_head)
+    dec = _press_run(window, qtbot)
+    assert dec.splits and dec.notices, "two_head splits and has trust notices"
+    warnings = [window.log_panel.warnings.item(i).text() for i in range(window.log_panel.warnings.count())]
+    assert window.save_project(tmp_path / "saved")
+    assert window.open_case_folder(box_case_path(tmp_path))       # something else in between
+    assert window.view_actions.splits.table.rowCount() == 0
+    assert window.open_case_folder(tmp_path / "saved")
+    settle(window)
+    res = window.scene.result
+    assert res is not None and res.from_file
+    actors = window.viewer.actors[res.uid]
+    assert "splits" in actors
+    assert pv_cells(actors["splits"]) == len(dec.splits)
+    panel = window.view_actions.splits
+    assert panel.table.rowCount() == len(dec.splits)
+    assert window.log_panel.tabText(window.log_panel.indexOf(panel)) == f"Splits ({len(dec.splits)})"
+    window.inspect.switches["show_top_grid"].setChecked(True)
+    settle(window)
+    assert pv_cells(window.viewer.actors[res.uid]["top_grid"]) > 0
+    assert [window.log_panel.warnings.item(i).text() for i in range(window.log_panel.warnings.count())] == warnings
+    _assert_coloured_by(window, res.decomposition, "layer")
+
+
+def box_case_path(tmp_path):
+    from .casegen import write_box_case
+    return write_box_case(tmp_path / "other")
+
+
+def pv_cells(actor) -> int:
+    return actor.GetMapper().GetInput().GetNumberOfCells()
+
+
 # -------------------------------------------------------------- defect 10
 def test_parameters_fit_the_dock_at_the_default_size(qtbot, tmp_path):
     from PySide6.QtCore import QSettings
@@ -407,6 +442,27 @@ def test_status_text_and_log_and_help_read_right(window, qtbot):
     window.view_actions.help_box.close()
 
 
+def test_a_picked_fibres_status_line_fits_beside_the_readout(window, qtbot, box_case):
+    """Clicking a fibre's warning says which fibre in the status bar, in one line that is not cut off."""
+    assert window.open_case_folder(box_case)
+    window.parameters.editors["pennation_threshold"].setValue(5.0)
+    window.parameters.editors["max_rounds"].setValue(0)
+    dec = _press_run(window, qtbot)
+    window.coords.setText("x 123.45  y 678.90  z 12.34")
+    i = int(dec.exceeding[0])
+    _click_warning(window, qtbot, window.log_panel.warnings.item(
+        next(k for k in range(window.log_panel.warnings.count())
+             if window.log_panel.warnings.item(k).data(Qt.UserRole) == ("fibre", i))).text())
+    settle(window)
+    message = window.statusBar().currentMessage()
+    assert message.startswith(f"Fibre {i}")
+    sb = window.statusBar()
+    permanent = [w for w in (window.stale_label, window.coords, window.progress, window.cancel_button)
+                 if w.isVisible() and w.width() > 0]
+    room = min(w.mapTo(sb, QPoint(0, 0)).x() for w in permanent)
+    assert sb.fontMetrics().horizontalAdvance(message) < room, (message, room)
+
+
 def test_guide_list_after_a_reorder_names_positions(window, box_case):
     assert window.open_case_folder(box_case)
     g = window.scene.guides
@@ -427,6 +483,27 @@ def test_legend_stays_put_between_runs(window, qtbot, two_head):
     assert (legend2.GetPositionCoordinate().GetValue(), legend2.GetPosition2Coordinate().GetValue()) == pos1
     # Swatches and labels are separate columns of one box: no label is drawn over a colour.
     assert legend2.GetNumberOfEntries() >= 3
+
+
+def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(window, qtbot, box_case):
+    """Bend colouring: the bar is there after every run, no label on the colours, labels light on a dark box."""
+    assert window.open_case_folder(box_case)
+    window.inspect.colour_by.setCurrentText("Bend angle")
+    for run in range(2):                    # the second run reuses the fibre actor
+        _press_run(window, qtbot)
+        assert "Bend (°)" in window.viewer.plotter.scalar_bars, f"no colour bar after run {run + 1}"
+    bar = window.viewer.plotter.scalar_bars["Bend (°)"]
+    img = _image(window)
+    rect = [0, 0, 0, 0]
+    bar.GetScalarBarRect(rect, window.viewer.plotter.renderer)   # x, y, width, height of the colours
+    x, y, w, h = rect
+    rows = slice(img.shape[0] - (y + h), img.shape[0] - y)
+    light = img.min(axis=-1) > 170          # label text; also a bone seen behind an unboxed label
+    assert not light[rows, x:x + w].any(), "a label is drawn on the colours"
+    beside = light[rows, x + w:x + w + 30]
+    assert beside.sum() > 30, "the labels beside the bar are missing or too dark to read"
+    # Thin text on a dark box: few light pixels. (Unboxed, the bone behind the labels fills the column.)
+    assert beside.mean() < 0.15, beside.mean()
 
 
 # -------------------------------------------------------------- defect 11
@@ -473,16 +550,26 @@ def test_toolbar_views_and_reset_orientation(window, qtbot, box_case, box_sample
     assert np.allclose(_direction(window)[0], view_vectors("anterior", window.scene.space)[0], atol=1e-6)
 
 
-def test_importing_a_bone_brings_it_into_view(window, box_case, tmp_path):
+def test_importing_a_bone_brings_it_into_view_keeping_the_orientation(window, box_case, tmp_path):
     import pyvista as pv
 
     assert window.open_case_folder(box_case)
+    cam = window.viewer.plotter.renderer.GetActiveCamera()
+    cam.Azimuth(40)            # the user has turned the view
+    cam.Elevation(25)
+    cam.OrthogonalizeViewUp()
+    settle(window)
+    turned = _direction(window)
     far = pv.Sphere(radius=5, center=(400.0, 300.0, 200.0))
     path = tmp_path / "far_bone.vtk"
     far.save(path)
     item = window.import_mesh(path, "bone", options={})
     assert item is not None
     settle(window)
+    # Refitted, not reset: the same direction and up as before (only opening a case resets them).
+    after = _direction(window)
+    assert np.allclose(after[0], turned[0], atol=1e-6) and np.allclose(after[1], turned[1], atol=1e-6)
+    assert not np.allclose(after[0], view_vectors("anterior", window.scene.space)[0], atol=1e-3)
     corners = np.array(np.meshgrid(*np.array(far.bounds).reshape(3, 2))).reshape(3, -1).T
     xy = window.viewer.world_to_display(corners)
     w, h = window.viewer.plotter.GetRenderWindow().GetSize()
