@@ -348,10 +348,19 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         # The test ray's nearest crossing bounds a point's distance from above: a point whose
         # bound is within the tolerance cannot make the median exceed it, so only the others
         # need an exact distance (usually none: most outlines touch the muscle).
-        inside, away = query.contains(ring_points, reach=True)
-        exact = ~inside & (away > far_tol)
-        if exact.any():
-            away[exact] = query.distance(ring_points[exact])
+        # The outlines rarely change between two runs on one muscle (live mode moves guides):
+        # their distances are kept in the query's memo, by content and tolerance.
+        memo = query.memo.setdefault("outline distances", {})
+        key = (ring_points.tobytes(), far_tol)
+        if key not in memo:
+            inside, away = query.contains(ring_points, reach=True)
+            exact = ~inside & (away > far_tol)
+            if exact.any():
+                away[exact] = query.distance(ring_points[exact])
+            if len(memo) > 64:
+                memo.clear()  # a long session of outline edits: keep the memo small
+            memo[key] = inside, away
+        inside, away = memo[key]
         for k in np.unique(owner):
             out = away[(owner == k) & ~inside]
             if not len(out) or np.median(out) <= far_tol:
