@@ -46,6 +46,10 @@ INSIDE_DIRECTION.flags.writeable = False
 #: the bounding-box filter drops the extra candidates before the exact tests, so lookups cost
 #: little more (benchmarks/quality.py: 3 ms less per quality check on the samples).
 BIN_SIZE = 1.0
+#: A new direction gets its triangle bins (kept with the query) only for at least this many parallel
+#: lines; fewer ask the locator. A slice normal changes with every drag, and the split search casts
+#: a few hundred rays along one: bins for it would cost milliseconds and a megabyte per run, kept.
+PARALLEL_BUILD_MIN = 1024
 #: Up to this many points, :meth:`MeshQuery.signed_distance` asks the cell locator point by point.
 FEW_DISTANCES = 500
 
@@ -165,7 +169,8 @@ class MeshQuery:
         return ray[keep], cell[keep]
 
     def _candidates(self, origins: np.ndarray, directions: np.ndarray):
-        if len(origins) >= 16 and np.all(directions == directions[0]):
+        if len(origins) >= 16 and np.all(directions == directions[0]) and (
+                len(origins) >= PARALLEL_BUILD_MIN or tuple(np.round(directions[0], 12)) in self._bins):
             return self._parallel_candidates(origins, directions[0])
         reach = self.diagonal * 1.5 + np.linalg.norm(origins - self.center, axis=1)
         p1 = origins - directions * reach[:, None]
