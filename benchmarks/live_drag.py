@@ -16,11 +16,11 @@ guide point (the middle vertex of the middle guide, moved 0.2-1 mm
 sideways), at the thesis defaults (IS=10, SS=5, VS=5):
 
 engine
-    :func:`musclegui.core.decompose` after the move, on the same muscle
-    object as before (the mesh locator and validation caches hit), and on
-    a fresh copy of the mesh per run (what ``Scene.to_case`` hands the
-    engine before it kept one copy per unchanged mesh; the caches, keyed
-    by object, then miss).
+    :func:`musclegui.core.decompose` after the move with a warm
+    :class:`~musclegui.core.cache.EngineCache` (what the GUI's runner
+    passes: locator, checks, cut areas and maps hit), the same with a fresh
+    copy of the mesh per run (the cache is keyed by content, so it still
+    hits), and without a cache (the locator is built on every run).
 scene (pyvista)
     Replacing the fibres' PolyData in a ``pyvista.Plotter(off_screen=True)``
     that also shows the muscle, and rendering one frame.
@@ -50,6 +50,8 @@ if not os.environ.get("PYTHONPATH"):
 from musclegui.core import Parameters, decompose, load_case  # noqa: E402
 
 BUDGET_MS = 60.0
+#: Where the GUI's time went, filled by gui(): release -> result on the main thread, -> frame starts, -> frame ends.
+GUI_PARTS: dict[str, list[float]] = {}
 
 
 def sample_folder(name: str = "two_head") -> Path:
@@ -72,9 +74,11 @@ def moves(n: int):
         yield TARGET["guide"], TARGET["vertex"], (0.2 + 0.8 * (k % 5) / 4) * (1 if k % 2 == 0 else -1)
 
 
-def engine(case, n: int, copy_mesh: bool) -> list[float]:
+def engine(case, n: int, copy_mesh: bool, cached: bool = True) -> list[float]:
+    from musclegui.core.cache import EngineCache
     params = Parameters()
-    decompose(case, params)
+    cache = EngineCache() if cached else None
+    decompose(case, params, cache=cache)
     base = [g.copy() for g in case.guides]
     muscle = case.muscle
     out = []
@@ -85,7 +89,7 @@ def engine(case, n: int, copy_mesh: bool) -> list[float]:
         if copy_mesh:
             case.muscle = muscle.copy()
         t = time.perf_counter()
-        decompose(case, params)
+        decompose(case, params, cache=cache)
         out.append((time.perf_counter() - t) * 1e3)
     case.guides, case.muscle = base, muscle
     return out
@@ -152,32 +156,43 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         raise SystemExit(f"could not open {folder}")
     from musclegui.widgets.main_window import EDIT_DELAY_MS
     debounce = float(EDIT_DELAY_MS)
-    done = {"t": None, "dec": None}
+    done = {"t": None, "dec": None, "fin": None, "r0": None}
     real_render = w.viewer.render_now
 
     def render_now():
+        r0 = time.perf_counter()
         real_render()
         if done["dec"] is not None and done["t"] is None:
-            done["t"] = time.perf_counter()
+            done["t"], done["r0"] = time.perf_counter(), r0
+
+    def finished(dec):
+        done["dec"], done["fin"] = dec, time.perf_counter()
 
     w.viewer.render_now = render_now
-    w.runner.finished.connect(lambda dec: done.__setitem__("dec", dec))
+    w.runner.finished.connect(finished)
 
     def drop(gi, vi, dy):
         item = w.scene.guides[gi]
         new = item.points.copy()
         new[vi, 1] += dy
-        done["t"], done["dec"] = None, None
+        done.update(t=None, dec=None, fin=None, r0=None)
         t0 = time.perf_counter()
         w.undo_stack.push(SetPoints(w.scene, item, new, "Move point"))
         deadline = t0 + 30
         while done["t"] is None and time.perf_counter() < deadline:
             app.processEvents()
             time.sleep(0.0005)
+        parts["until result"].append((done["fin"] - t0) * 1e3)
+        parts["result shown (scene, actors)"].append((done["r0"] - done["fin"]) * 1e3)
+        parts["the frame"].append((done["t"] - done["r0"]) * 1e3)
         return (done["t"] - t0) * 1e3, done["dec"].timings["total"]
+
+    parts = {"until result": [], "result shown (scene, actors)": [], "the frame": []}
 
     w.act_live.setChecked(True)
     drop(TARGET["guide"], TARGET["vertex"], 0.3)   # warm-up: first run, first fibre actor
+    for v in parts.values():
+        v.clear()
     lat, eng = [], []
     for gi, vi, dy in moves(n):
         a, b = drop(gi, vi, dy)
@@ -185,6 +200,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         eng.append(b)
     w.close()
     app.processEvents()
+    GUI_PARTS.update(parts)
     return lat, debounce, eng
 
 
@@ -205,12 +221,15 @@ def main(argv=None) -> int:
     import musclegui
     print(f"{args.sample} sample {folder}: {case.muscle.n_cells} triangles, {len(case.guides)} guides, "
           f"defaults IS=10 SS=5 VS=5; code from {Path(musclegui.__file__).parent}")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     e_same = engine(case, args.moves, copy_mesh=False)
     e_copy = engine(case, args.moves, copy_mesh=True)
+    e_none = engine(case, args.moves, copy_mesh=False, cached=False)
     s, s_inplace, s_render, gl = scene(case, args.moves)
     print(f"OpenGL renderer: {gl}")
-    print(line("engine, same mesh object (caches hit)", e_same))
-    print(line("engine, mesh copied per run", e_copy))
+    print(line("engine, EngineCache warm (the GUI's)", e_same))
+    print(line("engine, EngineCache warm, mesh copied", e_copy))
+    print(line("engine, no cache (locator built per run)", e_none))
     print(line("scene: new fibre actor + render (pyvista)", s))
     print(line("scene: fibre data replaced + render", s_inplace))
     print(line("scene: one render alone", s_render))
@@ -220,8 +239,11 @@ def main(argv=None) -> int:
         lat, debounce, eng = gui(folder, args.moves)
         print(line("GUI: release -> rendered", lat))
         print(line("GUI: engine time inside those runs", eng))
+        for name, ms in GUI_PARTS.items():
+            print(line(f"GUI:   {name}", ms))
         print(f"{'':42s} (live mode waits {debounce:.0f} ms after an edit to merge bursts; "
               f"budget {BUDGET_MS:.0f} ms)")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
 

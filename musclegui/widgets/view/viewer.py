@@ -23,6 +23,8 @@ from .interaction import Interaction
 #: One wheel notch zooms by this factor. VTK's default (1.1 ** 5 = 1.61 per
 #: notch) made two notches 2.6x, too coarse to aim.
 WHEEL_ZOOM_PER_NOTCH = 1.2
+#: Multisamples of the render window: none, since the view smooths its edges with FXAA.
+ANTI_ALIASING_SAMPLES = 0
 
 
 class Viewer(QObject):
@@ -45,7 +47,11 @@ class Viewer(QObject):
     def __init__(self, scene: Scene, parent=None):
         super().__init__(parent)
         self.scene = scene
-        self.plotter = QtInteractor(parent, auto_update=False)
+        # FXAA instead of pyvista's default 4x multisampling: on software OpenGL (llvmpipe under
+        # Xvfb, remote desktops) a multisampled frame of the translucent muscle and its fibres
+        # costs twice as much, and looks the same at the window's size (docs/decisions.md).
+        self.plotter = QtInteractor(parent, auto_update=False, multi_samples=ANTI_ALIASING_SAMPLES)
+        self.plotter.enable_anti_aliasing("fxaa")
         self.plotter.set_background("#26282c", top="#4a5060")
         self.plotter.iren.clear_key_event_callbacks()
         self.plotter.add_axes()
