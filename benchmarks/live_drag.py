@@ -28,7 +28,10 @@ gui (``--gui``, needs a display: run under ``xvfb-run -a``)
     The real path in :class:`musclegui.widgets.main_window.MainWindow`: the
     drop's undo command, the runner's worker thread, ``show_result`` and the
     viewer's rebuild, up to the end of the next render. Live mode's short
-    wait after an edit (``EDIT_DELAY_MS``) is included.
+    wait after an edit (``EDIT_DELAY_MS``) is included. Timed twice: drops
+    that come at once (the engine runs after the release), and drops after
+    the point was moved and the mouse rested until live mode's run ahead
+    (``Runner.prepare``) was done, so the release finds its result ready.
 
 The budget is 60 ms from the release to the new fibres on screen (issue 9).
 """
@@ -52,6 +55,8 @@ from musclegui.core import Parameters, decompose, load_case  # noqa: E402
 BUDGET_MS = 60.0
 #: Where the GUI's time went, filled by gui(): release -> result on the main thread, -> frame starts, -> frame ends.
 GUI_PARTS: dict[str, list[float]] = {}
+#: The same for drops after the mouse rested until live mode's run ahead was done (filled by gui()).
+GUI_RESTED: dict[str, list[float]] = {"release -> rendered": []}
 
 
 def sample_folder(name: str = "two_head") -> Path:
@@ -168,13 +173,29 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     def finished(dec):
         done["dec"], done["fin"] = dec, time.perf_counter()
 
-    w.viewer.render_now = render_now
-    w.runner.finished.connect(finished)
+    real_show = w.show_result
 
-    def drop(gi, vi, dy):
+    def show_result(dec):
+        finished(dec)
+        real_show(dec)
+
+    w.viewer.render_now = render_now
+    w.show_result = show_result  # the window's finished handler calls it: stamped before its work
+
+    def drop(gi, vi, dy, rest=False):
         item = w.scene.guides[gi]
         new = item.points.copy()
         new[vi, 1] += dy
+        if rest:
+            # What the point tool does while the point is dragged; then the mouse rests until the
+            # run ahead is done, as a user does who aims before letting go.
+            w.scene.preview_points(item, new)
+            t_move = time.perf_counter()
+            deadline = t_move + 30
+            while w.runner.prepared is None and time.perf_counter() < deadline:
+                app.processEvents()
+                time.sleep(0.0005)
+            rests.append((time.perf_counter() - t_move) * 1e3)
         done.update(t=None, dec=None, fin=None, r0=None)
         t0 = time.perf_counter()
         w.undo_stack.push(SetPoints(w.scene, item, new, "Move point"))
@@ -183,11 +204,12 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
             app.processEvents()
             time.sleep(0.0005)
         parts["until result"].append((done["fin"] - t0) * 1e3)
-        parts["result shown (scene, actors)"].append((done["r0"] - done["fin"]) * 1e3)
+        parts["result to scene and actors"].append((done["r0"] - done["fin"]) * 1e3)
         parts["the frame"].append((done["t"] - done["r0"]) * 1e3)
         return (done["t"] - t0) * 1e3, done["dec"].timings["total"]
 
-    parts = {"until result": [], "result shown (scene, actors)": [], "the frame": []}
+    parts = {"until result": [], "result to scene and actors": [], "the frame": []}
+    rests: list[float] = []
 
     w.act_live.setChecked(True)
     drop(TARGET["guide"], TARGET["vertex"], 0.3)   # warm-up: first run, first fibre actor
@@ -198,9 +220,18 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         a, b = drop(gi, vi, dy)
         lat.append(a)
         eng.append(b)
+    GUI_PARTS.update({k: list(v) for k, v in parts.items()})
+    for v in parts.values():
+        v.clear()
+    served = w.runner.served_ahead
+    for gi, vi, dy in moves(n):
+        a, _ = drop(gi, vi, -dy, rest=True)
+        GUI_RESTED["release -> rendered"].append(a)
+    GUI_RESTED["rest until the run ahead is done"] = rests
+    GUI_RESTED.update({k: list(v) for k, v in parts.items()})
+    GUI_RESTED["served by the run ahead"] = [float(w.runner.served_ahead - served)]
     w.close()
     app.processEvents()
-    GUI_PARTS.update(parts)
     return lat, debounce, eng
 
 
@@ -241,6 +272,11 @@ def main(argv=None) -> int:
         print(line("GUI: engine time inside those runs", eng))
         for name, ms in GUI_PARTS.items():
             print(line(f"GUI:   {name}", ms))
+        print(f"released after resting until the run ahead was done ({GUI_RESTED['served by the run ahead'][0]:.0f} "
+              f"of {args.moves} served by it):")
+        for name, ms in GUI_RESTED.items():
+            if name != "served by the run ahead":
+                print(line(f"GUI rested: {name}", ms))
         print(f"{'':42s} (live mode waits {debounce:.0f} ms after an edit to merge bursts; "
               f"budget {BUDGET_MS:.0f} ms)")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

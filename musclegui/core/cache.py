@@ -105,6 +105,35 @@ def mesh_key(mesh: pv.PolyData | None) -> tuple:
     return ("mesh", mesh.n_points, mesh.n_cells, _digest(pts, *cells))
 
 
+def case_key(case, params) -> tuple:
+    """A key equal for two engine inputs exactly when :func:`~musclegui.core.decompose` gets the same.
+
+    Every mesh, guide, outline and area of the case, its names, paths and
+    notices (they appear in messages), and every parameter are in it, so a
+    result kept under this key is the result of any input with the same key
+    (the engine is deterministic for a given seed). The GUI's live mode uses
+    it to show a result computed while a point was dragged only if the point
+    was released exactly where that run had it.
+
+    Parameters
+    ----------
+    case : MuscleCase
+    params : Parameters
+
+    Returns
+    -------
+    tuple
+    """
+    def path(p):
+        return None if p is None else str(p)
+
+    areas = tuple((a.side.name, a.index, a.name, mesh_key(a.bone), array_key(a.outline), mesh_key(a.area),
+                   path(a.bone_path), path(a.outline_path), path(a.area_path)) for a in case.areas)
+    return ("case", mesh_key(case.muscle), tuple(array_key(g) for g in case.guides), areas,
+            path(case.folder), case.space, path(case.muscle_path), tuple(path(p) for p in case.guide_paths),
+            tuple(repr(n) for n in case.notices), repr(params))
+
+
 @dataclass(frozen=True)
 class StoreStats:
     """Counts of one store of an :class:`EngineCache`.

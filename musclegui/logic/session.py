@@ -33,6 +33,9 @@ from .scene import GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineI
 
 #: Live mode's delay after a guide or outline edit (ms); parameter edits use the runner's debounce.
 EDIT_DELAY_MS = 5
+#: Live mode runs ahead when a dragged guide point has rested this long (ms): the release then
+#: usually finds its result computed (docs/performance.md, "Live drag on two_head").
+DRAG_PAUSE_MS = 40
 
 START_COLOUR, END_COLOUR = (0.20, 0.85, 0.30), (0.95, 0.55, 0.15)
 
@@ -105,6 +108,9 @@ class Session:
         Parameters came from a file: the parameter panel should show them.
     runRequested(object)
         Live mode wants a run after this delay in ms (None: the usual debounce).
+    aheadRequested(int)
+        Live mode would like a run ahead, unseen, once a dragged guide point has rested
+        this many ms (see :meth:`ahead_input`); the release's own run request follows.
     cameraResetRequested()
         A new case: the view should return to its standard orientation and frame everything.
     cameraFitRequested()
@@ -117,6 +123,7 @@ class Session:
     titleChanged = Signal(str)
     paramsLoaded = Signal(object)
     runRequested = Signal(object)
+    aheadRequested = Signal(int)
     cameraResetRequested = Signal()
     cameraFitRequested = Signal()
 
@@ -294,6 +301,10 @@ class Session:
     def _on_item_changed(self, item, what) -> None:
         if isinstance(item, OutlineItem) and what == "points":
             self.recut(item)
+        elif what == "preview" and item.kind == GUIDE and self.live and self.scene.muscle is not None:
+            # A guide point is being dragged: compute where it rests, so that the release need not
+            # wait for the engine. Outlines are not run ahead: their drop cuts the bone first.
+            self.aheadRequested.emit(DRAG_PAUSE_MS)
 
     def new_guide(self) -> GuideItem:
         """Add an empty guide for the point tool (undoable)."""
@@ -449,6 +460,16 @@ class Session:
             if o.area is None and not (o.closed and len(o.points) >= 3):
                 state = "open" if not o.closed else "not cut"
                 self.log(f"{o.name} is {state} ({len(o.points)} points); the run ignores it.", "warning")
+        return self.scene.to_case(), self.params
+
+    def ahead_input(self):
+        """The engine's input as :meth:`make_input` gives it, for a run ahead; None when none should run.
+
+        Quiet (it is asked at every pause of a drag, and the release's run
+        says what it leaves out), and None outside live mode or without a muscle.
+        """
+        if not self.live or self.scene.muscle is None:
+            return None
         return self.scene.to_case(), self.params
 
     def set_result(self, dec):

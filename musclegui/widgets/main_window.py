@@ -134,14 +134,14 @@ class MainWindow(QMainWindow):
                                       self.viewer.world_to_display, ring=True, on_finished=self._tool_finished,
                                       on_miss=self._explain_miss)
 
-        self.runner = Runner(self._make_input, parent=self)
+        self.runner = Runner(self._make_input, parent=self, make_ahead_input=self._make_ahead_input)
         self.runner.started.connect(self._run_started)
         self.runner.progress.connect(self._run_progress)
         self.runner.finished.connect(self._run_finished)
         self.runner.failed.connect(self._run_failed)
         self.runner.cancelled.connect(self._run_cancelled)
         self.runner.busyChanged.connect(self._busy_changed)
-        self.runner.busyChanged.connect(lambda busy: self.jobs.hold() if busy else self.jobs.release())
+        self.runner.workingChanged.connect(lambda busy: self.jobs.hold() if busy else self.jobs.release())
         self._cancelled = False  # the user cancelled: no progress is shown until the next run starts
 
         self._build_docks()
@@ -166,6 +166,7 @@ class MainWindow(QMainWindow):
         s.titleChanged.connect(self._set_title)
         s.paramsLoaded.connect(lambda params: self.parameters.set_parameters(params))
         s.runRequested.connect(self._live_run)
+        s.aheadRequested.connect(self.runner.prepare)
         s.cameraResetRequested.connect(lambda: self.viewer.reset_camera())
         s.cameraFitRequested.connect(lambda: self.viewer.fit_camera())
         self.scene.edited.connect(lambda: self._problem_timer.start())
@@ -743,6 +744,10 @@ class MainWindow(QMainWindow):
         self.jobs.wait()
         return self.session.make_input()
 
+    def _make_ahead_input(self):
+        # A cut still to come changes the input: the release's run waits for it instead.
+        return None if self.jobs.pending else self.session.ahead_input()
+
     def run(self):
         self.runner.run_now()
 
@@ -763,18 +768,27 @@ class MainWindow(QMainWindow):
         if not busy and not self.progress.format().startswith(("done", "failed", "cancelled")):
             self.progress.setFormat("idle")
 
+    def _set_progress(self, value: int, text: str) -> None:
+        # QProgressBar.setValue repaints at once, and with it every widget waiting for a repaint
+        # (25 ms after a result rebuilt the panels): that made a live result's frame wait.
+        # With updates off it only schedules a repaint, for when the frame is out.
+        self.progress.setUpdatesEnabled(False)
+        try:
+            self.progress.setValue(value)
+            self.progress.setFormat(text)
+        finally:
+            self.progress.setUpdatesEnabled(True)
+
     def _run_started(self):
         self._cancelled = False
         self.act_cancel.setEnabled(True)
         self.cancel_button.setEnabled(True)
-        self.progress.setValue(0)
-        self.progress.setFormat("starting")
+        self._set_progress(0, "starting")
 
     def _run_progress(self, fraction, phase):
         if self._cancelled:
             return  # a cancelled run's last reports must not bring its bar back
-        self.progress.setValue(int(round(1000 * fraction)))
-        self.progress.setFormat(f"{phase} %p%")
+        self._set_progress(int(round(1000 * fraction)), f"{phase} %p%")
 
     def _run_finished(self, dec):
         if not self._cancelled:
@@ -782,8 +796,7 @@ class MainWindow(QMainWindow):
 
     def show_result(self, dec):
         self.viewer.release()
-        self.progress.setValue(1000)
-        self.progress.setFormat(f"done: {dec.n_fibres} fibres")
+        self._set_progress(1000, f"done: {dec.n_fibres} fibres")
         entries = self.session.set_result(dec)
         self.log_panel.set_warnings("result", entries)
 

@@ -3,6 +3,14 @@
 The worker only computes: it reports progress and its result through
 queued Qt signals, and the main thread renders. Requests are debounced, and
 a newer request cancels an older run that is still going.
+
+Live mode can also run ahead (:meth:`Runner.prepare`): while a guide point
+is dragged and the mouse rests, the runner computes the result for the
+point where it rests, and keeps it unseen. When the point is released
+there, the released scene's input is the same as that run's, content for
+content (:func:`musclegui.core.cache.case_key`), and that result is shown
+at once, or as soon as the run ends. A result is only ever shown for the
+input it was computed from: any difference starts a new run.
 """
 
 from __future__ import annotations
@@ -35,10 +43,16 @@ class _Worker(QThread):
     failed = Signal(int, str, str)
     cancelled = Signal(int)
 
-    def __init__(self, rid: int, case, params, cache=None, parent=None):
+    def __init__(self, rid: int, case, params, cache=None, parent=None, key=None, ahead: bool = False):
         super().__init__(parent)
         self.rid, self.case, self.params, self.cache = rid, case, params, cache
         self.cancel_requested = False
+        #: Content key of (case, params), or None when it was not needed.
+        self.key = key
+        #: Run ahead of a request (Runner.prepare): reports nothing until a request adopts it.
+        self.ahead = ahead
+        #: The rid this run had before a request adopted it (its reports may still carry it).
+        self.adopted_from = None
 
     def run(self):  # runs in the worker thread: no widget or plotter access here
         try:
@@ -55,6 +69,11 @@ class _Worker(QThread):
             self.succeeded.emit(self.rid, result)
 
 
+def _case_key(case, params):
+    from musclegui.core.cache import case_key
+    return case_key(case, params)
+
+
 class Runner(QObject):
     """Schedules decomposition runs.
 
@@ -64,10 +83,18 @@ class Runner(QObject):
         Called on the main thread when a run starts; must return copies.
     debounce_ms : int
         Delay before a :meth:`request` starts a run; requests in between merge.
+    make_ahead_input : callable () -> (MuscleCase, Parameters) or None, optional
+        The input of a run ahead (:meth:`prepare`): like ``make_input`` but
+        quiet (it is called at every pause of a drag), and None when no run
+        should start now. Without it, :meth:`prepare` does nothing.
 
     Signals
     -------
     started(), progress(float, str), finished(object), failed(str, str), cancelled(), busyChanged(bool)
+        About requested runs only: a run ahead is silent until a request adopts it.
+    workingChanged(bool)
+        Whether a worker thread (requested or ahead) is computing: what else
+        uses VTK must wait meanwhile.
     """
 
     started = Signal()
@@ -76,24 +103,36 @@ class Runner(QObject):
     failed = Signal(str, str)
     cancelled = Signal()
     busyChanged = Signal(bool)
+    workingChanged = Signal(bool)
 
-    def __init__(self, make_input, debounce_ms: int = 400, parent=None):
+    def __init__(self, make_input, debounce_ms: int = 400, parent=None, make_ahead_input=None):
         super().__init__(parent)
         self.make_input = make_input
+        self.make_ahead_input = make_ahead_input
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(debounce_ms)
         self._timer.timeout.connect(self.run_now)
+        self._ahead_timer = QTimer(self)
+        self._ahead_timer.setSingleShot(True)
+        self._ahead_timer.timeout.connect(self._run_ahead)
+        self._ahead_wanted = False
         self._rid = 0
         self._worker: _Worker | None = None
-        self._pending = None
+        self._pending = None             # (rid, case, params, key, ahead) to start when the worker is done
         self._retired: list[_Worker] = []
+        #: (key, Decomposition) of the last run ahead that finished and no request has taken yet.
+        self.prepared: tuple | None = None
+        #: Requests answered by a run ahead (finished or adopted while running), for tests and benchmarks.
+        self.served_ahead = 0
         #: The engine's cache (locator, checks, cut areas), shared by this runner's runs; thread-safe.
         self.cache = _engine_cache()
 
     @property
     def busy(self) -> bool:
-        return self._worker is not None or self._pending is not None
+        """Whether a requested run is under way or waiting (a run ahead does not count)."""
+        return (self._worker is not None and not self._worker.ahead) or \
+            (self._pending is not None and not self._pending[4])
 
     def request(self, delay_ms: int | None = None) -> None:
         """Run soon; later requests within the delay merge into one.
@@ -106,72 +145,158 @@ class Runner(QObject):
             live result follows at once; typing in a parameter field uses the
             full interval.
         """
+        self._ahead_timer.stop()
+        self._ahead_wanted = False
         self._timer.start(self._timer.interval() if delay_ms is None else int(delay_ms))
+
+    def prepare(self, delay_ms: int) -> None:
+        """Run ahead once nothing new has come for ``delay_ms``: the result waits for a request.
+
+        Live mode calls this at every move of a dragged point; the run
+        starts when the mouse rests. Its result is shown only if the next
+        request's input is identical (the point was released where it
+        rested); a newer pause with another input cancels it.
+        """
+        if self.make_ahead_input is not None and not self._timer.isActive():
+            self._ahead_timer.start(int(delay_ms))
 
     def run_now(self) -> None:
         """Start a run now; a run in progress is cancelled and this one starts after it."""
         self._timer.stop()
+        self._ahead_timer.stop()
         try:
             case, params = self.make_input()
         except MuscleGuiError as exc:
             self.failed.emit(str(exc), "")
             return
         self._rid += 1
+        key = _case_key(case, params) if self.make_ahead_input is not None else None
+        if key is not None and self._serve_ahead(key):
+            return
+        self.prepared = None
         if self._worker is not None:
             self._worker.cancel_requested = True
-            self._pending = (self._rid, case, params)
+            self._pending = (self._rid, case, params, key, False)
+            if self._worker.ahead:
+                self.busyChanged.emit(True)  # the request is visible from now, though it waits
             return
-        self._start(self._rid, case, params)
+        self._start(self._rid, case, params, key)
+
+    def _serve_ahead(self, key) -> bool:
+        """Answer the request with a run ahead of the same input, if there is one."""
+        if self.prepared is not None and self.prepared[0] == key:
+            _, result = self.prepared
+            self.prepared = None
+            self.served_ahead += 1
+            self.started.emit()
+            self.finished.emit(result)
+            return True
+        worker = self._worker
+        if worker is not None and worker.ahead and not worker.cancel_requested and worker.key == key \
+                and self._pending is None:
+            # Adopt the run: from now on it reports as if the request had started it.
+            worker.ahead = False
+            worker.adopted_from, worker.rid = worker.rid, self._rid
+            self.served_ahead += 1
+            self.busyChanged.emit(True)
+            self.started.emit()
+            return True
+        return False
+
+    def _run_ahead(self) -> None:
+        if self.make_ahead_input is None or self._timer.isActive():
+            return  # a request is coming: it decides
+        if self.busy:
+            self._ahead_wanted = True  # try again when the requested run is done
+            return
+        self._ahead_wanted = False
+        try:
+            got = self.make_ahead_input()
+        except MuscleGuiError:
+            return  # the request after the drop reports it
+        if got is None:
+            return
+        case, params = got
+        key = _case_key(case, params)
+        if self.prepared is not None and self.prepared[0] == key:
+            return
+        worker = self._worker
+        if worker is not None and not worker.cancel_requested and worker.key == key:
+            return  # already computing exactly this
+        self.prepared = None
+        self._rid += 1
+        if worker is not None:
+            worker.cancel_requested = True
+            self._pending = (self._rid, case, params, key, True)
+            return
+        self._start(self._rid, case, params, key, ahead=True)
 
     def cancel(self) -> None:
         self._timer.stop()
+        self._ahead_timer.stop()
+        self._ahead_wanted = False
         self._pending = None
+        self.prepared = None
         if self._worker is not None:
             self._worker.cancel_requested = True
 
-    def _start(self, rid, case, params) -> None:
-        worker = _Worker(rid, case, params, self.cache, self)
+    def _start(self, rid, case, params, key=None, ahead: bool = False) -> None:
+        worker = _Worker(rid, case, params, self.cache, self, key=key, ahead=ahead)
         worker.progressed.connect(self._on_progress)
         worker.succeeded.connect(self._on_success)
         worker.failed.connect(self._on_failed)
         worker.cancelled.connect(self._on_cancelled)
         worker.finished.connect(self._on_thread_done)
         self._worker = worker
-        self.busyChanged.emit(True)
-        self.started.emit()
+        self.workingChanged.emit(True)
+        if not ahead:
+            self.busyChanged.emit(True)
+            self.started.emit()
         worker.start()
 
     def _current(self, rid) -> bool:
-        return self._worker is not None and rid == self._worker.rid and not self._worker.cancel_requested
+        w = self._worker
+        return w is not None and rid in (w.rid, w.adopted_from) and not w.cancel_requested
 
     def _on_progress(self, rid, fraction, phase):
-        if self._current(rid):
+        if self._current(rid) and not self._worker.ahead:
             self.progress.emit(fraction, phase)
 
     def _on_success(self, rid, result):
-        if self._current(rid) and self._pending is None:
+        if not (self._current(rid) and self._pending is None):
+            return
+        if self._worker.ahead:
+            self.prepared = (self._worker.key, result)
+        else:
             self.finished.emit(result)
 
     def _on_failed(self, rid, message, details):
-        if self._current(rid):
+        if self._current(rid) and not self._worker.ahead:
             self.failed.emit(message, details)
 
     def _on_cancelled(self, rid):
-        if self._pending is None:
+        if self._pending is None and self._worker is not None and not self._worker.ahead:
             self.cancelled.emit()
 
     def _on_thread_done(self):
         done = self.sender()
         if done is not self._worker:
             return
+        was_visible = not done.ahead
         self._worker = None
         done.deleteLater()
         if self._pending is not None:
-            rid, case, params = self._pending
+            rid, case, params, key, ahead = self._pending
             self._pending = None
-            self._start(rid, case, params)
-        else:
+            if was_visible and ahead:
+                self.busyChanged.emit(False)
+            self._start(rid, case, params, key, ahead)
+            return
+        self.workingChanged.emit(False)
+        if was_visible:
             self.busyChanged.emit(False)
+        if self._ahead_wanted and not self._timer.isActive():
+            self._ahead_timer.start(0)
 
     def run_sync(self):
         """Run on the calling thread (command-line screenshots); returns the Decomposition."""

@@ -371,6 +371,13 @@ class Viewer(QObject):
             self.reset_camera()
         elif isinstance(item, MeshItem):
             self.fit_camera()   # an imported bone must come into view
+        if isinstance(item, ResultItem) and self._hold_until:
+            # Live mode held the frame for this result: show it now, before the panels that
+            # observe the result rebuild (tens of milliseconds the frame need not wait for).
+            self._hold_until = 0.0
+            self._render_pending = True
+            self.render_now()
+            return
         self.render()
 
     def _on_removed(self, item) -> None:

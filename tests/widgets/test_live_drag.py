@@ -1,0 +1,157 @@
+"""Live mode runs ahead while a guide point is dragged, and shows that result only for the released input.
+
+Driven by real mouse events on the 3D view (press on a point's handle, moves,
+a rest, a release), as a user drags a guide point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import QEvent, QPointF, Qt
+from PySide6.QtGui import QMouseEvent
+from PySide6.QtWidgets import QApplication
+
+from musclegui.core.cache import case_key
+
+from .conftest import settle
+
+TOP = 10.0  # z of the box muscle's top face
+
+
+def _open_live(window, box_case):
+    assert window.open_case_folder(box_case)
+    window.viewer.plotter.view_xy()
+    window.viewer.fit_camera()
+    settle(window)
+    guide = window.scene.guides[1]
+    window.edit_points(guide)
+    settle(window)
+    return guide
+
+
+def _live_on(window, qtbot):
+    results = []
+    window.runner.finished.connect(results.append)
+    window.act_live.setChecked(True)  # runs once at once
+    qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
+    return results
+
+
+def _move(driver, pos: QPointF):
+    widget = driver.widget
+    glob = QPointF(widget.mapToGlobal(pos.toPoint()))
+    QApplication.sendEvent(widget, QMouseEvent(QEvent.MouseMove, pos, glob, Qt.NoButton, Qt.LeftButton,
+                                               Qt.NoModifier))
+    QApplication.processEvents()
+
+
+def _result_guide(dec, index):
+    return np.asarray(dec.checked_case.guides[index])
+
+
+def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, box_case, qtbot):
+    guide = _open_live(window, box_case)
+    results = _live_on(window, qtbot)
+    started = []
+    window.runner.started.connect(lambda: started.append(True))
+    served = window.runner.served_ahead
+    start = driver.qt_pos(guide.points[3])
+    end = driver.qt_pos(guide.points[3] + [1.5, 2.0, 0.0])
+    driver.send(QEvent.MouseButtonPress, start)
+    for t in (0.3, 0.6, 1.0):
+        _move(driver, QPointF(round(start.x() + t * (end.x() - start.x())), round(start.y() + t * (end.y() - start.y()))))
+    # The mouse rests: the run ahead starts and finishes, unseen.
+    qtbot.waitUntil(lambda: window.runner.prepared is not None, timeout=60000)
+    assert len(results) == 1 and not started, "a run ahead must not show or announce anything"
+    rested = guide.points.copy()
+    driver.send(QEvent.MouseButtonRelease, end)
+    qtbot.waitUntil(lambda: len(results) == 2, timeout=60000)
+    assert window.runner.served_ahead == served + 1
+    dec = results[-1]
+    # The result shown is the one for the released points, and it is what the scene shows now.
+    assert np.array_equal(guide.points, rested)
+    assert np.array_equal(_result_guide(dec, 1), guide.points)
+    assert window.scene.result.decomposition is dec
+    assert not window.scene.result.stale
+    # The same input run from scratch gives the same fibres: nothing stale was served.
+    again = window.runner.run_sync()
+    assert len(again.fibres) == len(dec.fibres)
+    assert all(np.array_equal(a, b) for a, b in zip(again.fibres, dec.fibres))
+
+
+def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, driver, box_case, qtbot):
+    guide = _open_live(window, box_case)
+    results = _live_on(window, qtbot)
+    served = window.runner.served_ahead
+    start = driver.qt_pos(guide.points[3])
+    rest = driver.qt_pos(guide.points[3] + [2.0, 0.0, 0.0])
+    end = driver.qt_pos(guide.points[3] + [-2.0, 3.0, 0.0])
+    driver.send(QEvent.MouseButtonPress, start)
+    _move(driver, rest)
+    qtbot.waitUntil(lambda: window.runner.prepared is not None, timeout=60000)
+    ahead_key = window.runner.prepared[0]
+    ahead_guide = _result_guide(window.runner.prepared[1], 1)
+    _move(driver, end)          # moved on, and released (a run ahead may or may not start for it)
+    driver.send(QEvent.MouseButtonRelease, end)
+    qtbot.waitUntil(lambda: len(results) == 2 and not window.runner.busy, timeout=60000)
+    dec = results[-1]
+    # One result shown for the release, computed for the released points, never the rest's.
+    assert len(results) == 2
+    assert np.array_equal(_result_guide(dec, 1), guide.points)
+    assert not np.allclose(_result_guide(dec, 1), ahead_guide)
+    assert case_key(*window.session.make_input()) != ahead_key
+    assert window.scene.result.decomposition is dec
+    assert window.runner.served_ahead <= served + 1
+
+
+def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, driver, box_case, qtbot, monkeypatch):
+    from musclegui.widgets import runner as runner_module
+
+    guide = _open_live(window, box_case)
+    results = _live_on(window, qtbot)
+    # Hold the engine until the release has come, so that the run ahead is still going then.
+    import threading
+
+    opened = threading.Event()
+    gate = {"calls": 0}
+    real = runner_module._decompose
+
+    def gated(*args, **kwargs):
+        # On the worker thread: block until the test opens the gate (or the run is cancelled).
+        gate["calls"] += 1
+        cancel = kwargs.get("cancel")
+        while not opened.wait(0.005):
+            if cancel is not None and cancel():
+                break
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner_module, "_decompose", gated)
+    served = window.runner.served_ahead
+    start = driver.qt_pos(guide.points[2])
+    end = driver.qt_pos(guide.points[2] + [1.0, -2.0, 0.0])
+    driver.send(QEvent.MouseButtonPress, start)
+    _move(driver, end)
+    qtbot.waitUntil(lambda: gate["calls"] == 1, timeout=30000)        # the run ahead has started
+    assert not window.runner.busy                                     # and is not shown as a run
+    driver.send(QEvent.MouseButtonRelease, end)
+    qtbot.waitUntil(lambda: window.runner.served_ahead == served + 1, timeout=30000)
+    assert window.runner.busy                                         # adopted: now it is the run
+    opened.set()
+    qtbot.waitUntil(lambda: len(results) == 2 and not window.runner.busy, timeout=60000)
+    assert gate["calls"] == 1, "the release must not start a second run for the same input"
+    assert np.array_equal(_result_guide(results[-1], 1), guide.points)
+
+
+def test_no_run_ahead_without_live_mode(window, driver, box_case, qtbot):
+    guide = _open_live(window, box_case)
+    started = []
+    window.runner.workingChanged.connect(started.append)
+    start = driver.qt_pos(guide.points[3])
+    end = driver.qt_pos(guide.points[3] + [1.0, 1.0, 0.0])
+    driver.send(QEvent.MouseButtonPress, start)
+    _move(driver, end)
+    with qtbot.assertNotEmitted(window.runner.workingChanged, wait=400):
+        pass
+    driver.send(QEvent.MouseButtonRelease, end)
+    assert not started and window.runner.prepared is None
+    assert window.scene.result is None
