@@ -795,9 +795,11 @@ class MainWindow(QMainWindow):
             self.show_result(dec)
 
     def show_result(self, dec):
+        # The scene first: while live mode's hold is on, the viewer draws the new fibres as soon
+        # as it has built them, before the panels observing the result rebuild.
+        entries = self.session.set_result(dec)
         self.viewer.release()
         self._set_progress(1000, f"done: {dec.n_fibres} fibres")
-        entries = self.session.set_result(dec)
         self.log_panel.set_warnings("result", entries)
 
     def _run_failed(self, message, details):

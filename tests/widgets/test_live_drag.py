@@ -155,3 +155,25 @@ def test_no_run_ahead_without_live_mode(window, driver, box_case, qtbot):
     driver.send(QEvent.MouseButtonRelease, end)
     assert not started and window.runner.prepared is None
     assert window.scene.result is None
+
+
+def test_the_drawn_guide_follows_the_drag_the_release_and_undo(window, driver, box_case, qtbot):
+    guide = _open_live(window, box_case)
+    before = guide.points.copy()
+
+    def drawn():
+        line = window.viewer.actors[guide.uid]["line"].GetMapper().GetInput()
+        return np.asarray(line.GetPoints().GetData())
+
+    start = driver.qt_pos(guide.points[3])
+    end = driver.qt_pos(guide.points[3] + [1.0, 2.0, 0.0])
+    driver.send(QEvent.MouseButtonPress, start)
+    _move(driver, end)
+    assert np.allclose(drawn(), guide.points) and not np.allclose(guide.points, before)
+    moved = guide.points.copy()
+    driver.send(QEvent.MouseButtonRelease, end)   # the points the preview drew: not rebuilt, still right
+    assert np.allclose(drawn(), moved)
+    window.undo_stack.undo()
+    assert np.allclose(guide.points, before) and np.allclose(drawn(), before)
+    window.undo_stack.redo()
+    assert np.allclose(drawn(), moved)

@@ -64,6 +64,7 @@ class Viewer(QObject):
         self._hold_until = 0.0           # renders wait until this time (ms, monotonic); see hold()
         self.closed = False
         self._render_pending = False
+        self._previewed = None           # (uid, points) the last drag preview drew, until another change
         self.interaction = Interaction(self)
         self.plotter.installEventFilter(self.interaction)
         self.plotter.setMouseTracking(True)
@@ -381,6 +382,7 @@ class Viewer(QObject):
         self.render()
 
     def _on_removed(self, item) -> None:
+        self._previewed = None
         self.builder.remove(item.uid)
         self.locators.pop(item.uid, None)
         if isinstance(item, ResultItem):
@@ -391,12 +393,20 @@ class Viewer(QObject):
     def _on_changed(self, item, what: str) -> None:
         if self.closed or item not in self.scene:
             return
+        previewed, self._previewed = self._previewed, None
+        if what == "preview":
+            self._previewed = (item.uid, item.points.copy())
         if what in ("style", "stale"):
             self.builder.restyle(item)
         elif what in ("points", "preview", "area", "point_attributes"):
             if what != "area" and isinstance(item, MeshItem):
                 self.locators.pop(item.uid, None)
-            self.builder.build(item)
+            # A released drag sets the points its last preview drew: the actors are already right,
+            # and rebuilding them would delay live mode's frame (~10 ms on two_head).
+            drawn = what == "points" and previewed is not None and previewed[0] == item.uid \
+                and np.array_equal(previewed[1], item.points)
+            if not drawn:
+                self.builder.build(item)
             tool = self._active_tool()
             if tool is not None and tool.item is item:
                 self.show_hover(None, None)
@@ -404,6 +414,7 @@ class Viewer(QObject):
         self.render()
 
     def _refresh_guides(self) -> None:
+        self._previewed = None
         for g in self.scene.guides:
             self.builder.build(g)
         self.render()
