@@ -177,3 +177,22 @@ def test_the_drawn_guide_follows_the_drag_the_release_and_undo(window, driver, b
     assert np.allclose(guide.points, before) and np.allclose(drawn(), before)
     window.undo_stack.redo()
     assert np.allclose(drawn(), moved)
+
+
+def test_a_re_run_shows_the_same_legend_again_and_a_new_colouring_gets_its_own(window, box_case, qtbot):
+    assert window.open_case_folder(box_case)
+    window.show_result(window.runner.run_sync())
+    first = window.viewer.builder._legend
+    names = [first.GetEntryString(k) for k in range(first.GetNumberOfEntries())]
+    window.show_result(window.runner.run_sync())            # what every live re-run does
+    again = window.viewer.builder._legend
+    assert again is first
+    assert window.viewer.plotter.renderer.HasViewProp(again)
+    window.viewer.set_result_options(colour_by="Group")
+    group = window.viewer.builder._legend
+    assert group is not first and group.GetEntryString(0) == "Group"
+    assert not window.viewer.plotter.renderer.HasViewProp(first)
+    window.viewer.set_result_options(colour_by="Layer")
+    back = window.viewer.builder._legend
+    assert [back.GetEntryString(k) for k in range(back.GetNumberOfEntries())] == names
+    assert window.viewer.plotter.renderer.HasViewProp(back)

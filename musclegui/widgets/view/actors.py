@@ -159,6 +159,7 @@ class ActorBuilder:
         self.isolated = False                          # the others dimmed
         self._fibre_actor = None         # (style, actor) of the last fibres drawn, for reuse
         self._legend = None
+        self._legend_kept = None   # (what it shows, legend actor) of the last category legend
         self._overlays: dict[str, vtk.vtkActor] = {}
 
     # ------------------------------------------------------------- basics
@@ -397,15 +398,27 @@ class ActorBuilder:
             self._legend = None
 
     def _category_legend(self, title: str, cats, names, lut) -> None:
-        """A swatch legend at a fixed place and size: labels never sit on the colours or move."""
+        """A swatch legend at a fixed place and size: labels never sit on the colours or move.
+
+        The same legend as the last one (every live re-run) is shown again, not rebuilt: building
+        one costs several milliseconds that the new result's frame would wait for.
+        """
+        colours = []
+        for v in cats:
+            rgb = [0.0, 0.0, 0.0]
+            lut.GetColor(float(v), rgb)
+            colours.append(tuple(rgb))
+        signature = (title, tuple(int(c) for c in cats), tuple(names), tuple(colours))
+        if self._legend_kept is not None and self._legend_kept[0] == signature:
+            self._legend = self._legend_kept[1]
+            self.plotter.renderer.AddViewProp(self._legend)
+            return
         legend = vtk.vtkLegendBoxActor()
         legend.SetNumberOfEntries(len(cats) + 1)
         empty = vtk.vtkPolyData()
         legend.SetEntry(0, empty, title, (1.0, 1.0, 1.0))
         square = pv.Plane(i_resolution=1, j_resolution=1)
-        for k, (v, name) in enumerate(zip(cats, names)):
-            rgb = [0.0, 0.0, 0.0]
-            lut.GetColor(float(v), rgb)
+        for k, (name, rgb) in enumerate(zip(names, colours)):
             legend.SetEntry(k + 1, square, name, rgb)
         legend.UseBackgroundOn()
         legend.SetBackgroundColor(0.1, 0.1, 0.12)
@@ -424,6 +437,7 @@ class ActorBuilder:
         legend.SetPickable(False)
         self.plotter.renderer.AddViewProp(legend)
         self._legend = legend
+        self._legend_kept = (signature, legend)
 
     def _add_fibres(self, item: ResultItem, shown: pv.PolyData, array: str, kw: dict) -> vtk.vtkActor:
         """Show the fibres, reusing the previous result's actor when only the data changed.
