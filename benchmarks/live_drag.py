@@ -32,6 +32,9 @@ gui (``--gui``, needs a display: run under ``xvfb-run -a``)
     that come at once (the engine runs after the release), and drops after
     the point was moved and the mouse rested until live mode's run ahead
     (``Runner.prepare``) was done, so the release finds its result ready.
+    A live result's first frame is drawn without FXAA and the smoothed frame
+    follows ``STILL_DELAY_MS`` later: "release -> rendered" is the first,
+    "release -> smoothed frame" the second.
 
 The budget is 60 ms from the release to the new fibres on screen (issue 9).
 """
@@ -203,6 +206,12 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         while done["t"] is None and time.perf_counter() < deadline:
             app.processEvents()
             time.sleep(0.0005)
+        if w.viewer.quick_frame:
+            # The quick frame (no FXAA) is what the release waited for; the smoothed one follows.
+            while w.viewer.quick_frame and time.perf_counter() < deadline:
+                app.processEvents()
+                time.sleep(0.0005)
+            smoothed.append((time.perf_counter() - t0) * 1e3)
         parts["until result"].append((done["fin"] - t0) * 1e3)
         parts["result to scene and actors"].append((done["r0"] - done["fin"]) * 1e3)
         parts["the frame"].append((done["t"] - done["r0"]) * 1e3)
@@ -210,6 +219,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
 
     parts = {"until result": [], "result to scene and actors": [], "the frame": []}
     rests: list[float] = []
+    smoothed: list[float] = []
 
     w.act_live.setChecked(True)
     drop(TARGET["guide"], TARGET["vertex"], 0.3)   # warm-up: first run, first fibre actor
@@ -223,12 +233,17 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     GUI_PARTS.update({k: list(v) for k, v in parts.items()})
     for v in parts.values():
         v.clear()
+    if smoothed:
+        GUI_PARTS["release -> smoothed frame"] = list(smoothed)
+        smoothed.clear()
     served = w.runner.served_ahead
     for gi, vi, dy in moves(n):
         a, _ = drop(gi, vi, -dy, rest=True)
         GUI_RESTED["release -> rendered"].append(a)
     GUI_RESTED["rest until the run ahead is done"] = rests
     GUI_RESTED.update({k: list(v) for k, v in parts.items()})
+    if smoothed:
+        GUI_RESTED["release -> smoothed frame"] = list(smoothed)
     GUI_RESTED["served by the run ahead"] = [float(w.runner.served_ahead - served)]
     w.close()
     app.processEvents()

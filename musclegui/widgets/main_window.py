@@ -671,10 +671,11 @@ class MainWindow(QMainWindow):
 
     # ===================================================== scene reactions
     def _live_run(self, delay):
-        self.runner.request(delay)
         if delay == EDIT_DELAY_MS:
-            # The new result follows shortly: draw the edit and the result in one frame.
+            # The new result follows shortly: draw the edit and the result in one frame. (Held
+            # first: a result computed ahead of a released drag arrives within the request.)
             self.viewer.hold(LIVE_HOLD_MS)
+        self.runner.request(delay)
 
     def _on_item_added(self, item):
         if item.kind == RESULT:

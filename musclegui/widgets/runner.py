@@ -147,6 +147,12 @@ class Runner(QObject):
         """
         self._ahead_timer.stop()
         self._ahead_wanted = False
+        if delay_ms is not None and (self.prepared is not None or (self._worker is not None and self._worker.ahead)):
+            # A run ahead may hold exactly this input (a drag released where it rested): answer at
+            # once, before the window repaints what the edit changed. Otherwise this runs now,
+            # and the run ahead, stale, is dropped, so a burst of edits still merges after it.
+            self.run_now()
+            return
         self._timer.start(self._timer.interval() if delay_ms is None else int(delay_ms))
 
     def prepare(self, delay_ms: int) -> None:

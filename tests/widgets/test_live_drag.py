@@ -55,6 +55,7 @@ def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, bo
     started = []
     window.runner.started.connect(lambda: started.append(True))
     served = window.runner.served_ahead
+    smoothing = [r.GetUseFXAA() for r in window.viewer.plotter.ren_win.GetRenderers()]
     start = driver.qt_pos(guide.points[3])
     end = driver.qt_pos(guide.points[3] + [1.5, 2.0, 0.0])
     driver.send(QEvent.MouseButtonPress, start)
@@ -73,6 +74,12 @@ def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, bo
     assert np.array_equal(_result_guide(dec, 1), guide.points)
     assert window.scene.result.decomposition is dec
     assert not window.scene.result.stale
+    # Drawn at once as a quick frame (no FXAA), then smoothed: FXAA is on again for every later frame.
+    frames = window.viewer.frames
+    qtbot.waitUntil(lambda: not window.viewer.quick_frame, timeout=10000)
+    assert window.viewer.frames > frames
+    assert [r.GetUseFXAA() for r in window.viewer.plotter.ren_win.GetRenderers()] == smoothing
+    assert window.viewer.plotter.renderer.GetUseFXAA()
     # The same input run from scratch gives the same fibres: nothing stale was served.
     again = window.runner.run_sync()
     assert len(again.fibres) == len(dec.fibres)

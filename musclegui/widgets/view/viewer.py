@@ -25,6 +25,10 @@ from .interaction import Interaction
 WHEEL_ZOOM_PER_NOTCH = 1.2
 #: Multisamples of the render window: none, since the view smooths its edges with FXAA.
 ANTI_ALIASING_SAMPLES = 0
+#: A live result's first frame is drawn without FXAA (a fifth of a frame on llvmpipe, as VTK's
+#: interactive renders cut corners); the smoothed frame follows this many ms later unless another
+#: full-quality render came first.
+STILL_DELAY_MS = 150
 
 
 class Viewer(QObject):
@@ -65,6 +69,12 @@ class Viewer(QObject):
         self.closed = False
         self._render_pending = False
         self._previewed = None           # (uid, points) the last drag preview drew, until another change
+        #: Frames drawn, and whether the last one was a quick one (no FXAA) waiting for its still frame.
+        self.frames = 0
+        self.quick_frame = False
+        self._still_timer = QTimer(self)
+        self._still_timer.setSingleShot(True)
+        self._still_timer.timeout.connect(self.render)
         self.interaction = Interaction(self)
         self.plotter.installEventFilter(self.interaction)
         self.plotter.setMouseTracking(True)
@@ -147,7 +157,25 @@ class Viewer(QObject):
         self._render_pending = False
         self._hold_until = 0.0
         if not self.closed:
+            self._still_timer.stop()     # this frame is a full-quality one
             self.plotter.render()
+            self.frames += 1
+            self.quick_frame = False
+
+    def _render_quick(self) -> None:
+        """Draw a frame now without FXAA, and the smoothed one :data:`STILL_DELAY_MS` later."""
+        renderers = [r for r in self.plotter.ren_win.GetRenderers() if r.GetUseFXAA()]
+        for r in renderers:
+            r.SetUseFXAA(False)
+        try:
+            self._render_pending = True
+            self.render_now()
+        finally:
+            for r in renderers:
+                r.SetUseFXAA(True)
+        if renderers and not self.closed:
+            self.quick_frame = True
+            self._still_timer.start(STILL_DELAY_MS)
 
     # ------------------------------------------------------------- geometry
     def scene_size(self) -> float:
@@ -374,10 +402,10 @@ class Viewer(QObject):
             self.fit_camera()   # an imported bone must come into view
         if isinstance(item, ResultItem) and self._hold_until:
             # Live mode held the frame for this result: show it now, before the panels that
-            # observe the result rebuild (tens of milliseconds the frame need not wait for).
+            # observe the result rebuild (tens of milliseconds the frame need not wait for),
+            # as a quick frame; the smoothed one follows.
             self._hold_until = 0.0
-            self._render_pending = True
-            self.render_now()
+            self._render_quick()
             return
         self.render()
 
