@@ -206,7 +206,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         while done["t"] is None and time.perf_counter() < deadline:
             app.processEvents()
             time.sleep(0.0005)
-        if w.viewer.quick_frame:
+        if getattr(w.viewer, "quick_frame", False):
             # The quick frame (no FXAA) is what the release waited for; the smoothed one follows.
             while w.viewer.quick_frame and time.perf_counter() < deadline:
                 app.processEvents()
@@ -236,6 +236,10 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     if smoothed:
         GUI_PARTS["release -> smoothed frame"] = list(smoothed)
         smoothed.clear()
+    if not hasattr(w.runner, "prepare"):  # an older checkout: no run ahead to time
+        w.close()
+        app.processEvents()
+        return lat, debounce, eng
     served = w.runner.served_ahead
     for gi, vi, dy in moves(n):
         a, _ = drop(gi, vi, -dy, rest=True)
@@ -287,11 +291,14 @@ def main(argv=None) -> int:
         print(line("GUI: engine time inside those runs", eng))
         for name, ms in GUI_PARTS.items():
             print(line(f"GUI:   {name}", ms))
-        print(f"released after resting until the run ahead was done ({GUI_RESTED['served by the run ahead'][0]:.0f} "
-              f"of {args.moves} served by it):")
-        for name, ms in GUI_RESTED.items():
-            if name != "served by the run ahead":
-                print(line(f"GUI rested: {name}", ms))
+        if "served by the run ahead" not in GUI_RESTED:
+            print("(this checkout does not run ahead while a point is dragged)")
+        else:
+            print(f"released after resting until the run ahead was done ({GUI_RESTED['served by the run ahead'][0]:.0f} "
+                  f"of {args.moves} served by it):")
+            for name, ms in GUI_RESTED.items():
+                if name != "served by the run ahead":
+                    print(line(f"GUI rested: {name}", ms))
         print(f"{'':42s} (live mode waits {debounce:.0f} ms after an edit to merge bursts; "
               f"budget {BUDGET_MS:.0f} ms)")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

@@ -52,17 +52,9 @@ def _evaluate_row(cross: splines.PiecewiseCubic, j: int, seg: np.ndarray, u: np.
     return c[:, 0] + u[:, None] * (c[:, 1] + u[:, None] * (c[:, 2] + u[:, None] * c[:, 3]))
 
 
-def evaluate_cross(grid: TopGrid, j, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Points on the cross-splines at segments ``seg`` and local parameters ``u``.
-
-    ``j`` is one slice for all points, or an array with one slice per point
-    (the split search evaluates points of many slices at once).
-    """
-    seg, u = np.asarray(seg), np.asarray(u, dtype=float)
-    if np.ndim(j) == 0:
-        return _evaluate_row(grid.cross, int(j), seg, u)
-    c = grid.cross.coeffs[np.asarray(j), seg]  # (k, 4, 3): the same arithmetic as _evaluate_row
-    return c[:, 0] + u[:, None] * (c[:, 1] + u[:, None] * (c[:, 2] + u[:, None] * c[:, 3]))
+def evaluate_cross(grid: TopGrid, j: int, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Points on slice ``j``'s cross-spline at segments ``seg`` and local parameters ``u``."""
+    return _evaluate_row(grid.cross, j, np.asarray(seg), np.asarray(u, dtype=float))
 
 
 def top_grid(guides: np.ndarray, ss: int, method: str) -> TopGrid:

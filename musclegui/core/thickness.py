@@ -105,63 +105,6 @@ class SplitResult:
     notices: list[Notice] = field(default_factory=list)
 
 
-#: The split search casts up to about this many rays at a time: each cast then decides several
-#: bisection steps of every split slice at once (see :func:`_bisect`).
-SEARCH_RAYS = 256
-
-
-def _bisect(query: MeshQuery, grid: TopGrid, normals: np.ndarray, jj: np.ndarray, gg: np.ndarray,
-            lo: np.ndarray, hi: np.ndarray, target: np.ndarray, falling: np.ndarray, steps: int,
-            progress: Progress) -> tuple[np.ndarray, np.ndarray]:
-    """``steps`` bisection steps on cross-spline segments, several steps per ray cast.
-
-    Row r searches slice ``jj[r]``'s segment ``gg[r]`` between local
-    parameters ``lo[r]`` and ``hi[r]`` for where the depth along the slice
-    normal crosses ``target[r]``: a point deep enough ("good") moves ``lo``
-    up, unless ``falling[r]`` (good lies above), where it moves ``hi`` down.
-
-    Plain bisection casts one tiny batch of rays per step, and at a few
-    rays a cast costs its fixed overhead (tenths of a millisecond) 20 times
-    over. Here one cast evaluates every midpoint the next ``b`` steps could
-    ask for (the 2**b - 1 nodes of the bisection tree below the current
-    bracket), and the steps are then replayed on those answers. The
-    midpoints are computed as bisection computes them, so ``lo`` and
-    ``hi`` come out bit for bit as a step-by-step bisection gives them.
-
-    Returns
-    -------
-    lo, hi : (R,) ndarray
-        The final brackets.
-    """
-    lo, hi = lo.astype(float), hi.astype(float)
-    rows = np.arange(len(lo))
-    done = 0
-    while done < steps:
-        progress(0.8 * done / steps)
-        levels = max(1, min(steps - done, int(np.log2(SEARCH_RAYS / max(len(lo), 1) + 1))))
-        # The bracket tree, level by level: node i of a level has children 2i (left) and 2i+1 (right).
-        tree_lo, tree_hi, mids = lo[:, None], hi[:, None], []
-        for _ in range(levels):
-            mid = 0.5 * (tree_lo + tree_hi)
-            mids.append(mid)
-            tree_lo = np.stack([tree_lo, mid], axis=2).reshape(len(lo), -1)
-            tree_hi = np.stack([mid, tree_hi], axis=2).reshape(len(lo), -1)
-        flat = np.concatenate(mids, axis=1)                                   # (R, 2**levels - 1)
-        at = np.repeat(rows, flat.shape[1])
-        points = evaluate_cross(grid, jj[at], gg[at], flat.ravel())
-        good = (query.depths(points, normals[jj[at]]) >= target[at]).reshape(flat.shape)
-        node, first = np.zeros(len(lo), dtype=np.int64), 0
-        for level in range(levels):
-            mid = flat[rows, first + node]
-            up = good[rows, first + node] != falling  # the crossing lies above mid
-            lo = np.where(up, mid, lo)
-            hi = np.where(up, hi, mid)
-            node = 2 * node + up
-            first += 2 ** level
-        done += levels
-    return lo, hi
-
-
 def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
                    ss: int, params: Parameters, min_depth: float,
                    cancel: Progress | Callable[[], bool] | None = None,
@@ -177,9 +120,8 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     the same side at every slice. ``grid`` and ``thickness`` (and
     ``entry``, the normal lines' entry distances, when given) are updated in
     place. ``cancel`` (a :class:`~musclegui.core.progress.Progress` or a bare
-    cancel callable) is polled before every batch of bisection steps
-    (:func:`_bisect`) and before the fibres are moved, and told how far the
-    bisection is.
+    cancel callable) is polled at every bisection step and every moved
+    slice, and told how far the bisection is.
 
     Raises
     ------
@@ -230,14 +172,22 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     frac = params.split_depth_fraction
     target_p = frac * thickness[grid.guide_column[gg], jj]
     target_n = frac * thickness[grid.guide_column[gg + 1], jj]
-    # Both sides of every task at once: [lo, hi] always brackets good -> bad.
-    k = len(tasks)
-    lo, hi = _bisect(query, grid, normals, np.concatenate([jj, jj]), np.concatenate([gg, gg]),
-                     np.concatenate([np.zeros(k), [t[3] for t in tasks]]),
-                     np.concatenate([[t[2] for t in tasks], np.ones(k)]),
-                     np.concatenate([target_p, target_n]), np.repeat([False, True], k),
-                     params.bisection_steps, progress)
-    t_a, t_b = lo[:k], hi[k:]
+    # Bisection on both sides at once: [lo, hi] always brackets good -> bad.
+    lo_a, hi_a = np.zeros(len(tasks)), np.array([t[2] for t in tasks])
+    lo_b, hi_b = np.array([t[3] for t in tasks]), np.ones(len(tasks))
+    for step in range(params.bisection_steps):
+        progress(0.8 * step / params.bisection_steps)
+        mid_a, mid_b = 0.5 * (lo_a + hi_a), 0.5 * (lo_b + hi_b)
+        pa = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_a)])
+        pb = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_b)])
+        da = query.depths(pa, normals[jj])
+        db = query.depths(pb, normals[jj])
+        good_a, good_b = da >= target_p, db >= target_n
+        lo_a = np.where(good_a, mid_a, lo_a)
+        hi_a = np.where(good_a, hi_a, mid_a)
+        hi_b = np.where(good_b, mid_b, hi_b)
+        lo_b = np.where(good_b, lo_b, mid_b)
+    t_a, t_b = lo_a, hi_b
     # A split edge right at a guide squeezes that half's fibres onto the guide.
     squeezed = [(int(j), int(g)) for j, g, a, b in zip(jj, gg, t_a, t_b) if a < 0.5 / ss or 1 - b < 0.5 / ss]
     if squeezed:
@@ -250,23 +200,19 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
             "move the guide onto the head's crest, or mark the split gaps by hand",
             slice=j0, guide=g0))
     knots = grid.cross.knots
-    progress(0.8)
-    # Every split gap's interior fibres, moved in one go (tasks never share a column of a slice).
-    cols = (gg * ss + 1)[:, None] + np.arange(ss - 1)                       # (k, ss-1)
-    u_new = np.concatenate([t_a[:, None] * np.arange(1, h1 + 1) / h1,
-                            t_b[:, None] + (1.0 - t_b[:, None]) * np.arange(h2) / max(h2, 1)], axis=1)
-    rows = np.broadcast_to(jj[:, None], cols.shape)
-    grid.relocate(rows.ravel(), cols.ravel(), u_new.ravel())
-    moved, moved_entry = query.depths_and_entries(grid.points[cols, rows].reshape(-1, 3),
-                                                  normals[rows].reshape(-1, 3))
-    thickness[cols, rows] = moved.reshape(cols.shape)
-    if entry is not None:
-        entry[cols, rows] = moved_entry.reshape(cols.shape)
-    edges = evaluate_cross(grid, np.concatenate([jj, jj]), np.concatenate([gg, gg]), np.concatenate([t_a, t_b]))
-    for i, (j, g) in enumerate(zip(jj, gg)):
+    for k, (j, g) in enumerate(zip(jj, gg)):
+        progress(0.8 + 0.2 * k / len(jj))
+        cols = np.arange(g * ss + 1, (g + 1) * ss)
+        u_new = np.concatenate([t_a[k] * np.arange(1, h1 + 1) / h1,
+                                t_b[k] + (1.0 - t_b[k]) * np.arange(h2) / max(h2, 1)])
+        grid.relocate(np.full(len(cols), j), cols, u_new)
+        thickness[cols, j], moved_entry = query.depths_and_entries(grid.points[cols, j], normals[j])
+        if entry is not None:
+            entry[cols, j] = moved_entry
         t0, t1 = float(knots[j, g]), float(knots[j, g + 1])
-        result.splits.append(Split(int(j), int(g), t0, t1, t0 + t_a[i] * (t1 - t0), t0 + t_b[i] * (t1 - t0),
-                                   edges[i], edges[k + i]))
+        edges = evaluate_cross(grid, int(j), [g, g], [t_a[k], t_b[k]])
+        result.splits.append(Split(int(j), int(g), t0, t1, t0 + t_a[k] * (t1 - t0), t0 + t_b[k] * (t1 - t0),
+                                   edges[0], edges[1]))
     still = [(int(j), int(g)) for j, g in zip(jj, gg)
              if (thickness[g * ss + 1:(g + 1) * ss, j] < min_depth).any()]
     if still:
