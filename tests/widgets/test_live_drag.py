@@ -203,3 +203,21 @@ def test_a_re_run_shows_the_same_legend_again_and_a_new_colouring_gets_its_own(w
     back = window.viewer.builder._legend
     assert [back.GetEntryString(k) for k in range(back.GetNumberOfEntries())] == names
     assert window.viewer.plotter.renderer.HasViewProp(back)
+
+
+def test_the_data_tree_lists_one_result_row_after_re_runs_and_none_after_removal(window, box_case, qtbot):
+    from musclegui.logic.scene import RESULT
+
+    assert window.open_case_folder(box_case)
+    tree = window.data_tree
+    group = tree.groups[RESULT]
+    for _ in range(3):                                      # each re-run replaces the result
+        window.show_result(window.runner.run_sync())
+        assert group.childCount() == 1
+        row = tree.row_for(window.scene.result)
+        assert row is group.child(0) and f"({window.scene.result.decomposition.n_fibres} fibres)" in row.text(0)
+    tree.setCurrentItem(tree.row_for(window.scene.result))
+    window.scene.set_result(None)                           # removed with no successor
+    assert group.childCount() == 0 and window.scene.result is None
+    assert all(r.treeWidget() is tree for r in tree.rows.values())
+    assert len(tree.rows) == len(window.scene.items)

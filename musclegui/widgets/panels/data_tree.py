@@ -73,7 +73,7 @@ class DataTree(QTreeWidget):
         self.rows: dict[int, QTreeWidgetItem] = {}
         self._updating = False
         scene.itemAdded.connect(self.rebuild)
-        scene.itemRemoved.connect(self.rebuild)
+        scene.itemRemoved.connect(self._on_removed)
         scene.orderChanged.connect(self.rebuild)
         scene.itemChanged.connect(self._on_scene_changed)
 
@@ -134,6 +134,21 @@ class DataTree(QTreeWidget):
             self.rows[item.uid] = row
         if current is not None and current.uid in self.rows:
             self.setCurrentItem(self.rows[current.uid])
+        self._updating = False
+
+    def _on_removed(self, item, *_):
+        # A result is removed just before its successor is added (every live re-run): take out
+        # its row only, as the add rebuilds the tree; a whole rebuild here made the new fibres'
+        # frame wait ~5-10 ms (docs/performance.md, live drag).
+        row = self.rows.pop(item.uid, None) if item.kind == RESULT else None
+        if row is None or row.parent() is None:
+            self.rebuild()
+            return
+        self._updating = True
+        w = self.itemWidget(row, 2)
+        if w is not None:
+            w.deleteLater()
+        row.parent().removeChild(row)
         self._updating = False
 
     def _on_scene_changed(self, item, what):
