@@ -675,7 +675,8 @@ class MainWindow(QMainWindow):
             # The new result follows shortly: draw the edit and the result in one frame. (Held
             # first: a result computed ahead of a released drag arrives within the request.)
             self.viewer.hold(LIVE_HOLD_MS)
-        self.runner.request(delay)
+        # Queued cuts would run inside this edit's signals if the request were taken at once.
+        self.runner.request(delay, ahead_now=not self.jobs.pending)
 
     def _on_item_added(self, item):
         if item.kind == RESULT:

@@ -134,7 +134,7 @@ class Runner(QObject):
         return (self._worker is not None and not self._worker.ahead) or \
             (self._pending is not None and not self._pending[4])
 
-    def request(self, delay_ms: int | None = None) -> None:
+    def request(self, delay_ms: int | None = None, ahead_now: bool = True) -> None:
         """Run soon; later requests within the delay merge into one.
 
         Parameters
@@ -144,10 +144,15 @@ class Runner(QObject):
             arrive one at a time (a released drag) use a short delay, so the
             live result follows at once; typing in a parameter field uses the
             full interval.
+        ahead_now : bool
+            With a delay, and a run ahead done or going, take the request at
+            once (its input is made now) rather than after the delay. The
+            window says False while other work on the scene is queued.
         """
         self._ahead_timer.stop()
         self._ahead_wanted = False
-        if delay_ms is not None and (self.prepared is not None or (self._worker is not None and self._worker.ahead)):
+        if ahead_now and delay_ms is not None and \
+                (self.prepared is not None or (self._worker is not None and self._worker.ahead)):
             # A run ahead may hold exactly this input (a drag released where it rested): answer at
             # once, before the window repaints what the edit changed. Otherwise this runs now,
             # and the run ahead, stale, is dropped, so a burst of edits still merges after it.
