@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.geometry import MeshQuery, PARALLEL_BUILD_MIN

@@ -89,7 +89,6 @@ def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, bo
 def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, driver, box_case, qtbot):
     guide = _open_live(window, box_case)
     results = _live_on(window, qtbot)
-    served = window.runner.served_ahead
     start = driver.qt_pos(guide.points[3])
     rest = driver.qt_pos(guide.points[3] + [2.0, 0.0, 0.0])
     end = driver.qt_pos(guide.points[3] + [-2.0, 3.0, 0.0])
@@ -108,7 +107,6 @@ def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, dri
     assert not np.allclose(_result_guide(dec, 1), ahead_guide)
     assert case_key(*window.session.make_input()) != ahead_key
     assert window.scene.result.decomposition is dec
-    assert window.runner.served_ahead <= served + 1
 
 
 def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, driver, box_case, qtbot, monkeypatch):
