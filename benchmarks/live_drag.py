@@ -145,7 +145,7 @@ def scene(case, n: int) -> list[float]:
 
 def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     """(release-to-render ms, debounce ms, engine ms of those runs) through the real window."""
-    from PySide6.QtCore import QSettings
+    from PySide6.QtCore import QEventLoop, QSettings, QTimer
     from PySide6.QtWidgets import QApplication
 
     from musclegui.widgets.commands import SetPoints
@@ -167,11 +167,33 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     done = {"t": None, "dec": None, "fin": None, "r0": None}
     real_render = w.viewer.render_now
 
+    # Waiting in a Qt event loop, not in a Python loop of processEvents() and sleeps: such a loop
+    # takes the GIL every half millisecond and slowed the worker's engine run by half again.
+    waiting = {"loop": None}
+
+    def wake(*_):
+        if waiting["loop"] is not None:
+            waiting["loop"].quit()
+
+    def wait_until(cond, seconds=30.0):
+        deadline = time.perf_counter() + seconds
+        while not cond() and time.perf_counter() < deadline:
+            loop = QEventLoop()
+            waiting["loop"] = loop
+            QTimer.singleShot(int(seconds * 1e3), loop.quit)
+            if not cond():
+                loop.exec()
+            waiting["loop"] = None
+
+    if hasattr(w.runner, "workingChanged"):
+        w.runner.workingChanged.connect(wake)
+
     def render_now():
         r0 = time.perf_counter()
         real_render()
         if done["dec"] is not None and done["t"] is None:
             done["t"], done["r0"] = time.perf_counter(), r0
+        wake()
 
     def finished(dec):
         done["dec"], done["fin"] = dec, time.perf_counter()
@@ -194,23 +216,15 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
             # run ahead is done, as a user does who aims before letting go.
             w.scene.preview_points(item, new)
             t_move = time.perf_counter()
-            deadline = t_move + 30
-            while w.runner.prepared is None and time.perf_counter() < deadline:
-                app.processEvents()
-                time.sleep(0.0005)
+            wait_until(lambda: w.runner.prepared is not None)
             rests.append((time.perf_counter() - t_move) * 1e3)
         done.update(t=None, dec=None, fin=None, r0=None)
         t0 = time.perf_counter()
         w.undo_stack.push(SetPoints(w.scene, item, new, "Move point"))
-        deadline = t0 + 30
-        while done["t"] is None and time.perf_counter() < deadline:
-            app.processEvents()
-            time.sleep(0.0005)
+        wait_until(lambda: done["t"] is not None)
         if getattr(w.viewer, "quick_frame", False):
             # The quick frame (no FXAA) is what the release waited for; the smoothed one follows.
-            while w.viewer.quick_frame and time.perf_counter() < deadline:
-                app.processEvents()
-                time.sleep(0.0005)
+            wait_until(lambda: not w.viewer.quick_frame)
             smoothed.append((time.perf_counter() - t0) * 1e3)
         parts["until result"].append((done["fin"] - t0) * 1e3)
         parts["result to scene and actors"].append((done["r0"] - done["fin"]) * 1e3)
