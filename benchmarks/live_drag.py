@@ -168,7 +168,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     real_render = w.viewer.render_now
 
     # Waiting in a Qt event loop, not in a Python loop of processEvents() and sleeps: such a loop
-    # takes the GIL every half millisecond and slowed the worker's engine run by half again.
+    # takes the GIL every half millisecond, competing with the worker thread for it.
     waiting = {"loop": None}
 
     def wake(*_):
