@@ -48,7 +48,8 @@ INSIDE_DIRECTION.flags.writeable = False
 BIN_SIZE = 1.0
 #: A new direction gets its triangle bins (kept with the query) only for at least this many parallel
 #: lines; fewer ask the locator. A slice normal changes with every drag, and the split search casts
-#: a few hundred rays along one: bins for it would cost milliseconds and a megabyte per run, kept.
+#: a split slice's moved fibres along one (SS - 1 rays): bins for it would cost milliseconds and a
+#: megabyte per run, kept with the cached query.
 PARALLEL_BUILD_MIN = 1024
 #: Up to this many points, :meth:`MeshQuery.signed_distance` asks the cell locator point by point.
 FEW_DISTANCES = 500
