@@ -16,11 +16,11 @@ guide point (the middle vertex of the middle guide, moved 0.2-1 mm
 sideways), at the thesis defaults (IS=10, SS=5, VS=5):
 
 engine
-    :func:`musclegui.core.decompose` after the move, on the same muscle
-    object as before (the mesh locator and validation caches hit), and on
-    a fresh copy of the mesh per run (what ``Scene.to_case`` hands the
-    engine before it kept one copy per unchanged mesh; the caches, keyed
-    by object, then miss).
+    :func:`musclegui.core.decompose` after the move with a warm
+    :class:`~musclegui.core.cache.EngineCache` (what the GUI's runner
+    passes: locator, checks, cut areas and maps hit), the same with a fresh
+    copy of the mesh per run (the cache is keyed by content, so it still
+    hits), and without a cache (the locator is built on every run).
 scene (pyvista)
     Replacing the fibres' PolyData in a ``pyvista.Plotter(off_screen=True)``
     that also shows the muscle, and rendering one frame.
@@ -28,7 +28,13 @@ gui (``--gui``, needs a display: run under ``xvfb-run -a``)
     The real path in :class:`musclegui.widgets.main_window.MainWindow`: the
     drop's undo command, the runner's worker thread, ``show_result`` and the
     viewer's rebuild, up to the end of the next render. Live mode's short
-    wait after an edit (``EDIT_DELAY_MS``) is included.
+    wait after an edit (``EDIT_DELAY_MS``) is included. Timed twice: drops
+    that come at once (the engine runs after the release), and drops after
+    the point was moved and the mouse rested until live mode's run ahead
+    (``Runner.prepare``) was done, so the release finds its result ready.
+    A live result's first frame is drawn without FXAA and the smoothed frame
+    follows ``STILL_DELAY_MS`` later: "release -> rendered" is the first,
+    "release -> smoothed frame" the second.
 
 The budget is 60 ms from the release to the new fibres on screen (issue 9).
 """
@@ -50,6 +56,10 @@ if not os.environ.get("PYTHONPATH"):
 from musclegui.core import Parameters, decompose, load_case  # noqa: E402
 
 BUDGET_MS = 60.0
+#: Where the GUI's time went, filled by gui(): release -> result on the main thread, -> frame starts, -> frame ends.
+GUI_PARTS: dict[str, list[float]] = {}
+#: The same for drops after the mouse rested until live mode's run ahead was done (filled by gui()).
+GUI_RESTED: dict[str, list[float]] = {"release -> rendered": []}
 
 
 def sample_folder(name: str = "two_head") -> Path:
@@ -72,9 +82,11 @@ def moves(n: int):
         yield TARGET["guide"], TARGET["vertex"], (0.2 + 0.8 * (k % 5) / 4) * (1 if k % 2 == 0 else -1)
 
 
-def engine(case, n: int, copy_mesh: bool) -> list[float]:
+def engine(case, n: int, copy_mesh: bool, cached: bool = True) -> list[float]:
+    from musclegui.core.cache import EngineCache
     params = Parameters()
-    decompose(case, params)
+    cache = EngineCache() if cached else None
+    decompose(case, params, cache=cache)
     base = [g.copy() for g in case.guides]
     muscle = case.muscle
     out = []
@@ -85,7 +97,7 @@ def engine(case, n: int, copy_mesh: bool) -> list[float]:
         if copy_mesh:
             case.muscle = muscle.copy()
         t = time.perf_counter()
-        decompose(case, params)
+        decompose(case, params, cache=cache)
         out.append((time.perf_counter() - t) * 1e3)
     case.guides, case.muscle = base, muscle
     return out
@@ -133,7 +145,7 @@ def scene(case, n: int) -> list[float]:
 
 def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     """(release-to-render ms, debounce ms, engine ms of those runs) through the real window."""
-    from PySide6.QtCore import QSettings
+    from PySide6.QtCore import QEventLoop, QSettings, QTimer
     from PySide6.QtWidgets import QApplication
 
     from musclegui.widgets.commands import SetPoints
@@ -152,37 +164,105 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         raise SystemExit(f"could not open {folder}")
     from musclegui.widgets.main_window import EDIT_DELAY_MS
     debounce = float(EDIT_DELAY_MS)
-    done = {"t": None, "dec": None}
+    done = {"t": None, "dec": None, "fin": None, "r0": None}
     real_render = w.viewer.render_now
 
+    # Waiting in a Qt event loop, not in a Python loop of processEvents() and sleeps: such a loop
+    # takes the GIL every half millisecond, competing with the worker thread for it.
+    waiting = {"loop": None}
+
+    def wake(*_):
+        if waiting["loop"] is not None:
+            waiting["loop"].quit()
+
+    def wait_until(cond, seconds=30.0):
+        deadline = time.perf_counter() + seconds
+        while not cond() and time.perf_counter() < deadline:
+            loop = QEventLoop()
+            waiting["loop"] = loop
+            QTimer.singleShot(int(seconds * 1e3), loop.quit)
+            if not cond():
+                loop.exec()
+            waiting["loop"] = None
+
+    if hasattr(w.runner, "workingChanged"):
+        w.runner.workingChanged.connect(wake)
+
     def render_now():
+        r0 = time.perf_counter()
         real_render()
         if done["dec"] is not None and done["t"] is None:
-            done["t"] = time.perf_counter()
+            done["t"], done["r0"] = time.perf_counter(), r0
+        wake()
+
+    def finished(dec):
+        done["dec"], done["fin"] = dec, time.perf_counter()
+
+    real_show = w.show_result
+
+    def show_result(dec):
+        finished(dec)
+        real_show(dec)
 
     w.viewer.render_now = render_now
-    w.runner.finished.connect(lambda dec: done.__setitem__("dec", dec))
+    w.show_result = show_result  # the window's finished handler calls it: stamped before its work
 
-    def drop(gi, vi, dy):
+    def drop(gi, vi, dy, rest=False):
         item = w.scene.guides[gi]
         new = item.points.copy()
         new[vi, 1] += dy
-        done["t"], done["dec"] = None, None
+        if rest:
+            # What the point tool does while the point is dragged; then the mouse rests until the
+            # run ahead is done, as a user does who aims before letting go.
+            w.scene.preview_points(item, new)
+            t_move = time.perf_counter()
+            wait_until(lambda: w.runner.prepared is not None)
+            rests.append((time.perf_counter() - t_move) * 1e3)
+        done.update(t=None, dec=None, fin=None, r0=None)
         t0 = time.perf_counter()
         w.undo_stack.push(SetPoints(w.scene, item, new, "Move point"))
-        deadline = t0 + 30
-        while done["t"] is None and time.perf_counter() < deadline:
-            app.processEvents()
-            time.sleep(0.0005)
+        wait_until(lambda: done["t"] is not None)
+        if getattr(w.viewer, "quick_frame", False):
+            # The quick frame (no FXAA) is what the release waited for; the smoothed one follows.
+            wait_until(lambda: not w.viewer.quick_frame)
+            smoothed.append((time.perf_counter() - t0) * 1e3)
+        parts["until result"].append((done["fin"] - t0) * 1e3)
+        parts["result to scene and actors"].append((done["r0"] - done["fin"]) * 1e3)
+        parts["the frame"].append((done["t"] - done["r0"]) * 1e3)
         return (done["t"] - t0) * 1e3, done["dec"].timings["total"]
+
+    parts = {"until result": [], "result to scene and actors": [], "the frame": []}
+    rests: list[float] = []
+    smoothed: list[float] = []
 
     w.act_live.setChecked(True)
     drop(TARGET["guide"], TARGET["vertex"], 0.3)   # warm-up: first run, first fibre actor
+    for v in parts.values():
+        v.clear()
     lat, eng = [], []
     for gi, vi, dy in moves(n):
         a, b = drop(gi, vi, dy)
         lat.append(a)
         eng.append(b)
+    GUI_PARTS.update({k: list(v) for k, v in parts.items()})
+    for v in parts.values():
+        v.clear()
+    if smoothed:
+        GUI_PARTS["release -> smoothed frame"] = list(smoothed)
+        smoothed.clear()
+    if not hasattr(w.runner, "prepare"):  # an older checkout: no run ahead to time
+        w.close()
+        app.processEvents()
+        return lat, debounce, eng
+    served = w.runner.served_ahead
+    for gi, vi, dy in moves(n):
+        a, _ = drop(gi, vi, -dy, rest=True)
+        GUI_RESTED["release -> rendered"].append(a)
+    GUI_RESTED["rest until the run ahead is done"] = rests
+    GUI_RESTED.update({k: list(v) for k, v in parts.items()})
+    if smoothed:
+        GUI_RESTED["release -> smoothed frame"] = list(smoothed)
+    GUI_RESTED["served by the run ahead"] = [float(w.runner.served_ahead - served)]
     w.close()
     app.processEvents()
     return lat, debounce, eng
@@ -205,12 +285,15 @@ def main(argv=None) -> int:
     import musclegui
     print(f"{args.sample} sample {folder}: {case.muscle.n_cells} triangles, {len(case.guides)} guides, "
           f"defaults IS=10 SS=5 VS=5; code from {Path(musclegui.__file__).parent}")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     e_same = engine(case, args.moves, copy_mesh=False)
     e_copy = engine(case, args.moves, copy_mesh=True)
+    e_none = engine(case, args.moves, copy_mesh=False, cached=False)
     s, s_inplace, s_render, gl = scene(case, args.moves)
     print(f"OpenGL renderer: {gl}")
-    print(line("engine, same mesh object (caches hit)", e_same))
-    print(line("engine, mesh copied per run", e_copy))
+    print(line("engine, EngineCache warm (the GUI's)", e_same))
+    print(line("engine, EngineCache warm, mesh copied", e_copy))
+    print(line("engine, no cache (locator built per run)", e_none))
     print(line("scene: new fibre actor + render (pyvista)", s))
     print(line("scene: fibre data replaced + render", s_inplace))
     print(line("scene: one render alone", s_render))
@@ -220,8 +303,19 @@ def main(argv=None) -> int:
         lat, debounce, eng = gui(folder, args.moves)
         print(line("GUI: release -> rendered", lat))
         print(line("GUI: engine time inside those runs", eng))
+        for name, ms in GUI_PARTS.items():
+            print(line(f"GUI:   {name}", ms))
+        if "served by the run ahead" not in GUI_RESTED:
+            print("(this checkout does not run ahead while a point is dragged)")
+        else:
+            print(f"released after resting until the run ahead was done ({GUI_RESTED['served by the run ahead'][0]:.0f} "
+                  f"of {args.moves} served by it):")
+            for name, ms in GUI_RESTED.items():
+                if name != "served by the run ahead":
+                    print(line(f"GUI rested: {name}", ms))
         print(f"{'':42s} (live mode waits {debounce:.0f} ms after an edit to merge bursts; "
               f"budget {BUDGET_MS:.0f} ms)")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
 

@@ -47,6 +47,11 @@ INSIDE_DIRECTION.flags.writeable = False
 #: the bounding-box filter drops the extra candidates before the exact tests, so lookups cost
 #: little more (benchmarks/quality.py: 3 ms less per quality check on the samples).
 BIN_SIZE = 1.0
+#: A new direction gets its triangle bins (kept with the query) only for at least this many parallel
+#: lines; fewer ask the locator. A slice normal changes with every drag, and the split search casts
+#: a split slice's moved fibres along one (SS - 1 rays): bins for it would cost milliseconds and a
+#: megabyte per run, kept with the cached query.
+PARALLEL_BUILD_MIN = 1024
 #: Up to this many points, :meth:`MeshQuery.signed_distance` asks the cell locator point by point.
 FEW_DISTANCES = 500
 
@@ -212,9 +217,17 @@ class MeshQuery:
         t = z0[cell] + u * dz1[cell] + v * dz2[cell] - origins[ray] @ d
         return ray, t, facing[cell]
 
+    def _binned(self, origins: np.ndarray, directions: np.ndarray) -> bool:
+        """Whether these lines are cast through the triangle bins of their (common) direction.
+
+        Only parallel lines qualify, and a direction without bins gets them only for at least
+        :data:`PARALLEL_BUILD_MIN` lines (a slice normal changes with every drag).
+        """
+        return len(origins) >= 16 and bool(np.all(directions == directions[0])) and (
+            len(origins) >= PARALLEL_BUILD_MIN or tuple(np.round(directions[0], 12)) in self._bins)
+
     def _candidates(self, origins: np.ndarray, directions: np.ndarray):
-        if len(origins) >= 16 and np.all(directions == directions[0]):
-            return self._parallel_candidates(origins, directions[0])
+        """Candidate triangles of each line, from the cell locator one line at a time."""
         reach = self.diagonal * 1.5 + np.linalg.norm(origins - self.center, axis=1)
         p1 = origins - directions * reach[:, None]
         p2 = origins + directions * reach[:, None]
@@ -252,7 +265,7 @@ class MeshQuery:
         """
         origins = np.asarray(origins, dtype=float).reshape(-1, 3)
         directions = np.ascontiguousarray(np.broadcast_to(np.asarray(directions, dtype=float), origins.shape))
-        if len(origins) >= 16 and np.all(directions == directions[0]):
+        if self._binned(origins, directions):
             ray, t, sign = self._parallel_hits(origins, directions[0])
         else:
             ray, cell = self._candidates(origins, directions)

@@ -23,6 +23,12 @@ from .interaction import Interaction
 #: One wheel notch zooms by this factor. VTK's default (1.1 ** 5 = 1.61 per
 #: notch) made two notches 2.6x, too coarse to aim.
 WHEEL_ZOOM_PER_NOTCH = 1.2
+#: Multisamples of the render window: none, since the view smooths its edges with FXAA.
+ANTI_ALIASING_SAMPLES = 0
+#: A live result's first frame is drawn without FXAA (a fifth of a frame on llvmpipe, as VTK's
+#: interactive renders cut corners); the smoothed frame follows this many ms later unless another
+#: full-quality render came first.
+STILL_DELAY_MS = 150
 
 
 class Viewer(QObject):
@@ -45,7 +51,11 @@ class Viewer(QObject):
     def __init__(self, scene: Scene, parent=None):
         super().__init__(parent)
         self.scene = scene
-        self.plotter = QtInteractor(parent, auto_update=False)
+        # FXAA instead of pyvista's default 4x multisampling: on software OpenGL (llvmpipe under
+        # Xvfb, remote desktops) a multisampled frame of the translucent muscle and its fibres
+        # costs twice as much, and looks the same at the window's size (docs/decisions.md).
+        self.plotter = QtInteractor(parent, auto_update=False, multi_samples=ANTI_ALIASING_SAMPLES)
+        self.plotter.enable_anti_aliasing("fxaa")
         self.plotter.set_background("#26282c", top="#4a5060")
         self.plotter.iren.clear_key_event_callbacks()
         self.plotter.add_axes()
@@ -58,6 +68,13 @@ class Viewer(QObject):
         self._hold_until = 0.0           # renders wait until this time (ms, monotonic); see hold()
         self.closed = False
         self._render_pending = False
+        self._previewed = None           # (uid, points) the last drag preview drew, until another change
+        #: Frames drawn, and whether the last one was a quick one (no FXAA) waiting for its still frame.
+        self.frames = 0
+        self.quick_frame = False
+        self._still_timer = QTimer(self)
+        self._still_timer.setSingleShot(True)
+        self._still_timer.timeout.connect(self.render)
         self.interaction = Interaction(self)
         self.plotter.installEventFilter(self.interaction)
         self.plotter.setMouseTracking(True)
@@ -140,7 +157,25 @@ class Viewer(QObject):
         self._render_pending = False
         self._hold_until = 0.0
         if not self.closed:
+            self._still_timer.stop()     # this frame is a full-quality one
             self.plotter.render()
+            self.frames += 1
+            self.quick_frame = False
+
+    def _render_quick(self) -> None:
+        """Draw a frame now without FXAA, and the smoothed one :data:`STILL_DELAY_MS` later."""
+        renderers = [r for r in self.plotter.ren_win.GetRenderers() if r.GetUseFXAA()]
+        for r in renderers:
+            r.SetUseFXAA(False)
+        try:
+            self._render_pending = True
+            self.render_now()
+        finally:
+            for r in renderers:
+                r.SetUseFXAA(True)
+        if renderers and not self.closed:
+            self.quick_frame = True
+            self._still_timer.start(STILL_DELAY_MS)
 
     # ------------------------------------------------------------- geometry
     def scene_size(self) -> float:
@@ -365,9 +400,17 @@ class Viewer(QObject):
             self.reset_camera()
         elif isinstance(item, MeshItem):
             self.fit_camera()   # an imported bone must come into view
+        if isinstance(item, ResultItem) and self._hold_until:
+            # Live mode held the frame for this result: show it now, before the panels that
+            # observe the result rebuild (tens of milliseconds the frame need not wait for),
+            # as a quick frame; the smoothed one follows.
+            self._hold_until = 0.0
+            self._render_quick()
+            return
         self.render()
 
     def _on_removed(self, item) -> None:
+        self._previewed = None
         self.builder.remove(item.uid)
         self.locators.pop(item.uid, None)
         if isinstance(item, ResultItem):
@@ -378,12 +421,20 @@ class Viewer(QObject):
     def _on_changed(self, item, what: str) -> None:
         if self.closed or item not in self.scene:
             return
+        previewed, self._previewed = self._previewed, None
+        if what == "preview":
+            self._previewed = (item.uid, item.points.copy())
         if what in ("style", "stale"):
             self.builder.restyle(item)
         elif what in ("points", "preview", "area", "point_attributes"):
             if what != "area" and isinstance(item, MeshItem):
                 self.locators.pop(item.uid, None)
-            self.builder.build(item)
+            # A released drag sets the points its last preview drew: the actors are already right,
+            # and rebuilding them would delay live mode's frame (~10 ms on two_head).
+            drawn = what == "points" and previewed is not None and previewed[0] == item.uid \
+                and np.array_equal(previewed[1], item.points)
+            if not drawn:
+                self.builder.build(item)
             tool = self._active_tool()
             if tool is not None and tool.item is item:
                 self.show_hover(None, None)
@@ -391,6 +442,7 @@ class Viewer(QObject):
         self.render()
 
     def _refresh_guides(self) -> None:
+        self._previewed = None
         for g in self.scene.guides:
             self.builder.build(g)
         self.render()
