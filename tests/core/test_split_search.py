@@ -44,6 +44,9 @@ def test_many_rays_along_a_new_direction_add_no_kept_bins_and_agree_with_them():
     many = np.concatenate([pts, rng.uniform(lo, hi, (PARALLEL_BUILD_MIN, 3))])
     binned = query.depths(many, direction)         # a batch large enough to bin the triangles along it
     assert len(query._bins) == before + 1
-    assert np.array_equal(binned[:300], few)       # the locator and the bins find the same crossings
+    # The locator and the bins find the same crossings; the binned test runs in the plane across
+    # the lines (same barycentric rule), so the distances agree to rounding, not bit for bit.
+    np.testing.assert_allclose(binned[:300], few, rtol=0, atol=1e-9 * query.diagonal)
+    assert np.array_equal(binned[:300] > 0, few > 0)
     assert (few > 0).sum() > 50                    # the test rays do cross the muscle
 
