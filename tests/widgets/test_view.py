@@ -11,6 +11,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pyvista as pv
 import pytest
 from PySide6.QtCore import QEvent, QPoint, QPointF, Qt
 from PySide6.QtGui import QWheelEvent
@@ -160,6 +161,19 @@ def test_areas_are_named_by_side_and_number_within_the_side(window, qtbot, drive
         legend = window.viewer.builder._legend
         entries = {legend.GetEntryString(k) for k in range(1, legend.GetNumberOfEntries())}
         assert entries and entries <= labels[side], (choice, entries)
+    # Every legend text is white on the dark box (the swatch alone carries the colour, so a dark
+    # category colour does not make its name unreadable), and each swatch shows its fibres' colour.
+    window.inspect.colour_by.setCurrentText("Layer")
+    settle(window)
+    legend = window.viewer.builder._legend
+    lut = window.viewer.builder._fibre_actor[1].GetMapper().GetLookupTable()
+    assert legend.GetScalarVisibility()
+    for k in range(1, legend.GetNumberOfEntries()):
+        assert tuple(legend.GetEntryColor(k)) == (1.0, 1.0, 1.0)
+        swatch = np.asarray(pv.wrap(legend.GetEntrySymbol(k)).cell_data["rgb"][0], dtype=float) / 255
+        rgb = [0.0, 0.0, 0.0]
+        lut.GetColor(float(k - 1), rgb)
+        assert np.allclose(swatch, rgb, atol=1 / 255), (k, swatch, rgb)
 
 
 # --------------------------------------------------------------- defect 5

@@ -417,9 +417,15 @@ class ActorBuilder:
         legend.SetNumberOfEntries(len(cats) + 1)
         empty = vtk.vtkPolyData()
         legend.SetEntry(0, empty, title, (1.0, 1.0, 1.0))
-        square = pv.Plane(i_resolution=1, j_resolution=1)
+        # vtkLegendBoxActor draws an entry's text in the entry's colour, so a dark swatch (layer
+        # 0's blue, a brown) gave unreadable text on the dark box: the swatch carries its colour
+        # as scalars instead, and every text is white.
         for k, (name, rgb) in enumerate(zip(names, colours)):
-            legend.SetEntry(k + 1, square, name, rgb)
+            square = pv.Plane(i_resolution=1, j_resolution=1)
+            square.cell_data["rgb"] = np.tile(np.round(np.asarray(rgb) * 255).astype(np.uint8), (square.n_cells, 1))
+            square.cell_data.active_scalars_name = "rgb"
+            legend.SetEntry(k + 1, square, name, (1.0, 1.0, 1.0))
+        legend.ScalarVisibilityOn()
         legend.UseBackgroundOn()
         legend.SetBackgroundColor(0.1, 0.1, 0.12)
         legend.SetBackgroundOpacity(0.6)
