@@ -125,6 +125,14 @@ def settle(window):
         QApplication.processEvents()
 
 
+def open_from_above(window, case):
+    """Open a case folder and look straight down on it (+z up), fitted and drawn."""
+    assert window.open_case_folder(case)
+    window.viewer.plotter.view_xy()
+    window.viewer.fit_camera()
+    settle(window)
+
+
 class ViewDriver:
     """Sends Qt mouse events to the interactor at the screen position of world points."""
 

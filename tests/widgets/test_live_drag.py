@@ -13,16 +13,13 @@ from PySide6.QtWidgets import QApplication
 
 from musclegui.core.cache import case_key
 
-from .conftest import settle
+from .conftest import open_from_above, settle
 
 TOP = 10.0  # z of the box muscle's top face
 
 
 def _open_live(window, box_case):
-    assert window.open_case_folder(box_case)
-    window.viewer.plotter.view_xy()
-    window.viewer.fit_camera()
-    settle(window)
+    open_from_above(window, box_case)
     guide = window.scene.guides[1]
     window.edit_points(guide)
     settle(window)

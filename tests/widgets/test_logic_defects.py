@@ -10,18 +10,13 @@ from PySide6.QtCore import QPointF, QStandardPaths, Qt
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QFileDialog, QMessageBox
 
-from .conftest import settle
+from .conftest import settle, open_from_above
 from musclegui.widgets import runner as runner_module
 
 TOP = 10.0  # z of the box muscle's top face
 BONE_TOP = 15.0  # z of the START bone's top face (x in -8..0)
 
 
-def _top_view(window, box_case):
-    assert window.open_case_folder(box_case)
-    window.viewer.plotter.view_xy()
-    window.viewer.fit_camera()
-    settle(window)
 
 
 def _activate(window, qtbot):
@@ -50,7 +45,7 @@ def _click_row(qtbot, tree, row, button=Qt.LeftButton):
 
 # --------------------------------------------------------------------- defect 4
 def test_g_then_escape_leaves_no_empty_guide(window, driver, box_case, qtbot):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     _activate(window, qtbot)
     n = len(window.scene.guides)
     _shortcut(window, qtbot, Qt.Key_G)
@@ -64,7 +59,7 @@ def test_g_then_escape_leaves_no_empty_guide(window, driver, box_case, qtbot):
 
 
 def test_outline_whose_clicks_all_missed_is_removed_and_each_miss_says_why(window, driver, box_case, qtbot):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     _activate(window, qtbot)
     bone = window.scene.bones[0]
     _click_row(qtbot, window.data_tree, window.data_tree.row_for(bone))
@@ -91,7 +86,7 @@ def test_outline_whose_clicks_all_missed_is_removed_and_each_miss_says_why(windo
 
 
 def test_guide_clicks_on_a_bone_or_the_background_say_why(window, driver, box_case, qtbot):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     _activate(window, qtbot)
     _shortcut(window, qtbot, Qt.Key_G)
     qtbot.waitUntil(lambda: window.guide_tool.placing, timeout=3000)
@@ -142,7 +137,7 @@ def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_
 
 # ------------------------------------------------------- a result reaches the model first
 def test_each_result_is_built_once(window, box_case, qtbot, monkeypatch):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     _activate(window, qtbot)
     builds = []
     real = window.viewer.builder.build_result
@@ -219,7 +214,7 @@ def test_save_into_a_new_folder_never_in_resources_and_results_come_back(window,
 def test_modified_marker_stale_fibres_results_saved_and_quit_prompt(window, driver, box_case, qtbot, tmp_path,
                                                                     file_dialogs, monkeypatch):
     asked, answers = file_dialogs
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     _activate(window, qtbot)
     assert "[*]" in window.windowTitle() and not window.isWindowModified()
     _shortcut(window, qtbot, Qt.Key_F5)

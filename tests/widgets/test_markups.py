@@ -10,8 +10,8 @@ from PySide6.QtCore import Qt, QTimer
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QLineEdit, QMessageBox
 
-from .conftest import settle
-from .test_logic_defects import _activate, _click_row, _top_view
+from .conftest import open_from_above, settle
+from .test_logic_defects import _activate, _click_row
 from musclegui.widgets.panels.point_table import LABEL, LOCKED, VISIBLE, X
 
 
@@ -49,7 +49,7 @@ def _tick(qtbot, table, row, col):
 
 
 def test_point_table_edits_coordinates_labels_locks_and_visibility(window, driver, box_case, qtbot):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     _activate(window, qtbot)
     guide = window.scene.guides[1]
     _click_row(qtbot, window.data_tree, window.data_tree.row_for(guide))
@@ -128,7 +128,7 @@ def _right_click(tree, row):
 
 
 def test_folder_actions_show_hide_delete_all_in_one_undo_step(window, box_case, qtbot, monkeypatch):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     _activate(window, qtbot)
     tree = window.data_tree
     guides = list(window.scene.guides)

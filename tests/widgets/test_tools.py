@@ -5,17 +5,12 @@ from __future__ import annotations
 import numpy as np
 from PySide6.QtCore import QPointF, Qt
 
-from .conftest import settle, surface_distance
+from .conftest import settle, surface_distance, open_from_above
 from musclegui.core.model import Side
 
 TOP = 10.0  # z of the box muscle's top face
 
 
-def _top_view(window, box_case):
-    assert window.open_case_folder(box_case)
-    window.viewer.plotter.view_xy()
-    window.viewer.fit_camera()
-    settle(window)
 
 
 def _draw_guide(window, driver, targets):
@@ -26,7 +21,7 @@ def _draw_guide(window, driver, targets):
 
 
 def test_guide_points_snap_onto_the_muscle(window, driver, box_case):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     muscle = window.scene.muscle.mesh
     n_before = len(window.scene.guides)
     targets = np.array([[4, 8, TOP], [12, 9, TOP], [20, 10, TOP], [28, 9, TOP], [36, 8, TOP]], float)
@@ -60,7 +55,7 @@ def test_guide_points_snap_onto_the_muscle(window, driver, box_case):
 
 
 def test_double_click_finishes_a_guide(window, driver, box_case):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     guide = _draw_guide(window, driver, [[5, 15, TOP], [20, 15.5, TOP]])
     driver.double_click([35, 15, TOP])
     assert not window.guide_tool.placing
@@ -69,7 +64,7 @@ def test_double_click_finishes_a_guide(window, driver, box_case):
 
 
 def test_drag_keeps_the_point_on_the_surface(window, driver, box_case):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     muscle = window.scene.muscle.mesh
     guide = _draw_guide(window, driver, [[4, 5, TOP], [20, 5, TOP], [36, 5, TOP]])
     driver.key(Qt.Key_Return)
@@ -90,7 +85,7 @@ def test_drag_keeps_the_point_on_the_surface(window, driver, box_case):
 
 
 def test_insert_delete_undo_redo(window, driver, box_case):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     guide = _draw_guide(window, driver, [[4, 16, TOP], [20, 16, TOP], [36, 16, TOP]])
     driver.key(Qt.Key_Return)
     base = guide.points.copy()
@@ -123,7 +118,7 @@ def test_insert_delete_undo_redo(window, driver, box_case):
 
 
 def test_outline_on_a_bone_shows_its_area(window, driver, box_case, qtbot):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     bone = window.scene.bones[0]
     bone_mesh = bone.mesh
     n_areas = len(window.scene.outlines)
@@ -166,7 +161,7 @@ def test_ring_round_a_hole_in_the_bone_is_cut_with_the_hole_filled(window, drive
     from musclegui.core.io import write_polydata
     from musclegui.widgets.scene import BONE
 
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     # A bone plate with a hole in the middle of its top face: the ring round it is cut, the hole filled.
     plate = pv.Box(bounds=(-8, 0, -5, 25, -5, 15), level=10, quads=False).triangulate().clean()
     centres = plate.cell_centers().points

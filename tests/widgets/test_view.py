@@ -18,7 +18,7 @@ from PySide6.QtGui import QWheelEvent
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication
 
-from .conftest import settle, surface_distance
+from .conftest import settle, surface_distance, open_from_above
 from musclegui.core import GROUPS, load_case
 from musclegui.core.errors import Notice
 from musclegui.core.model import Side
@@ -111,11 +111,6 @@ def _hover_to(window, qtbot, driver, pos):
     settle(window)
 
 
-def _top_view(window, case):
-    assert window.open_case_folder(case)
-    window.viewer.plotter.view_xy()
-    window.viewer.fit_camera()
-    settle(window)
 
 
 # --------------------------------------------------------------- defect 1
@@ -178,7 +173,7 @@ def test_areas_are_named_by_side_and_number_within_the_side(window, qtbot, drive
 
 # --------------------------------------------------------------- defect 5
 def _edit_guide(window, driver, box_case):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     guide = window.new_guide()
     for p in ([6, 6, TOP], [20, 6, TOP], [34, 6, TOP]):
         driver.click(p)
@@ -224,7 +219,7 @@ def test_selected_point_is_shown_and_delete_removes_that_point(window, qtbot, dr
 
 
 def test_placement_preview_snaps_to_the_surface_under_the_cursor(window, qtbot, driver, box_case):
-    _top_view(window, box_case)
+    open_from_above(window, box_case)
     window.new_guide()
     _hover_to(window, qtbot, driver, QPointF(4, 4))   # background
     assert window.viewer.overlay_point("preview") is None
