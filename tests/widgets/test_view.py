@@ -22,7 +22,6 @@ from .conftest import settle, surface_distance, open_from_above
 from musclegui.core import GROUPS, load_case
 from musclegui.core.errors import Notice
 from musclegui.core.model import Side
-from musclegui.widgets.view import actors as view_actors
 from musclegui.widgets.view.camera import view_vectors
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
