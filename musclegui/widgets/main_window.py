@@ -179,6 +179,9 @@ class MainWindow(QMainWindow):
         self.scene.itemChanged.connect(self._on_item_changed)
         self.viewer.hovered.connect(self._show_hover)
         self.viewer.fibrePicked.connect(self._fibre_picked)
+        # One selected point in the view and in the control-point table, as in Slicer's Markups.
+        self.viewer.pointSelected.connect(lambda item, i: self.point_table.select_point(item, i))
+        self.point_table.rowSelected.connect(lambda item, i: self.viewer.select_point(item, i))
         self.viewer.filesDropped.connect(self._files_dropped)
         self._set_title("")
         self.resize(1400, 900)

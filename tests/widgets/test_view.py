@@ -217,6 +217,25 @@ def test_selected_point_is_shown_and_delete_removes_that_point(window, qtbot, dr
     assert len(guide.points) == 2
 
 
+def test_the_point_selected_in_the_view_and_in_the_table_is_one(window, qtbot, driver, box_case):
+    # As in Slicer's Markups: clicking a point in the view selects its row in the control-point
+    # table, and clicking a row selects that point in the view, where Delete then removes it.
+    guide = _edit_guide(window, driver, box_case)
+    table = window.point_table.table
+    assert window.point_table.item is guide and table.rowCount() == 3
+    driver.click(guide.points[1].copy())
+    settle(window)
+    qtbot.waitUntil(lambda: table.currentRow() == 1, timeout=3000)
+    first = guide.points[0].copy()
+    rect = table.visualItemRect(table.item(0, 1))
+    QTest.mouseClick(table.viewport(), Qt.LeftButton, Qt.NoModifier, rect.center())
+    qtbot.waitUntil(lambda: window.viewer.overlay_point("selected") is not None
+                    and np.allclose(window.viewer.overlay_point("selected"), first), timeout=3000)
+    driver.key(Qt.Key_Delete)
+    assert len(guide.points) == 2
+    assert not np.any(np.all(np.isclose(guide.points, first), axis=1))
+
+
 def test_placement_preview_snaps_to_the_surface_under_the_cursor(window, qtbot, driver, box_case):
     open_from_above(window, box_case)
     window.new_guide()

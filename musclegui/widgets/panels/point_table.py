@@ -8,7 +8,7 @@ command on the logic layer's undo stack.
 from __future__ import annotations
 
 import numpy as np
-from PySide6.QtCore import Qt, QTimer
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import QHeaderView, QLabel, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
 
 from musclegui.logic.commands import SetPointAttributes, SetPoints
@@ -32,7 +32,14 @@ def coordinate_text(value: float) -> str:
 
 
 class PointTable(QWidget):
-    """Shows and edits the points of one item (:meth:`show_item`)."""
+    """Shows and edits the points of one item (:meth:`show_item`).
+
+    The row of the point selected in the view is selected here (:meth:`select_point`), and a
+    row the user selects is sent as :attr:`rowSelected`, so the view selects that point.
+    """
+
+    #: (item, index) of the row the user selected.
+    rowSelected = Signal(object, int)
 
     def __init__(self, scene, undo_stack, parent=None):
         super().__init__(parent)
@@ -55,7 +62,23 @@ class PointTable(QWidget):
         self._filling = False
         self._editing = False
         self.table.itemChanged.connect(self._edited)
+        self.table.currentCellChanged.connect(self._row_chosen)
         scene.itemChanged.connect(self._scene_changed)
+
+    def select_point(self, item, index: int) -> None:
+        """Select the row of ``item``'s point ``index`` (when the table shows ``item``)."""
+        if item is not self.item or not (0 <= index < self.table.rowCount()):
+            return
+        if self.table.currentRow() != index:
+            self._filling = True   # the view selected it: do not send it back
+            try:
+                self.table.setCurrentCell(index, max(self.table.currentColumn(), 0))
+            finally:
+                self._filling = False
+
+    def _row_chosen(self, row: int, _col: int, old_row: int, _old_col: int) -> None:
+        if not self._filling and self.item is not None and row >= 0 and row != old_row:
+            self.rowSelected.emit(self.item, row)
 
     def show_item(self, item) -> None:
         """List ``item``'s points (None empties the table)."""

@@ -46,6 +46,8 @@ class Viewer(QObject):
 
     hovered = Signal(object)
     fibrePicked = Signal(int)
+    #: (item, index) of the point the active tool selected in the view, for the point table.
+    pointSelected = Signal(object, int)
     filesDropped = Signal(list)
 
     def __init__(self, scene: Scene, parent=None):
@@ -298,6 +300,20 @@ class Viewer(QObject):
                 point = tool.item.points[tool.selected]
         if self.builder.set_overlay("selected", point):
             self.render()
+            if point is not None:
+                self.pointSelected.emit(tool.item, int(tool.selected))
+
+    def select_point(self, item, index: int) -> bool:
+        """Select point ``index`` of ``item`` in its active tool (a row clicked in the point table).
+
+        Returns whether a tool edits ``item``: only then is there a selection for Delete to act on.
+        """
+        tool = self._active_tool()
+        if tool is None or tool.item is not item or not (0 <= index < len(item.points)):
+            return False
+        tool.selected = index
+        self.sync_selection()
+        return True
 
     def overlay_point(self, name: str):
         """Where the ``"hover"``, ``"selected"`` or ``"preview"`` marker is, or None when hidden."""
