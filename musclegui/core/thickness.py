@@ -182,7 +182,7 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     if ignored:
         result.notices.append(Notice(
             "split-ignored",
-            f"fibres lie over thin or empty muscle in guide gap(s) {', '.join(map(str, ignored))}, which "
+            f"fibres lie over thin or empty muscle, or float over a cleft, in guide gap(s) {', '.join(map(str, ignored))}, which "
             f"are not marked as split gaps (split_gaps={tuple(sorted(allowed))}); they were left in place",
             guide=ignored[0]))
     if not tasks:
