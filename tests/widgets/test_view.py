@@ -668,3 +668,35 @@ def test_ctrl_p_saves_the_3d_view_only_and_copy_view(window, qtbot, box_case, tm
     qtbot.waitUntil(lambda: not QApplication.clipboard().image().isNull(), timeout=3000)
     clip = QApplication.clipboard().image()
     assert (clip.width(), clip.height()) == (w, h)
+
+
+def test_guide_index_labels_of_guides_starting_close_together_do_not_overlap(window, qtbot, two_head):
+    # two_head's guides start in two tight groups (one per head); their index labels must still be
+    # told apart: no two label centres within a label's size of each other on screen.
+    assert window.open_case_folder(two_head)
+    settle(window)
+    centres = []
+    for guide in window.scene.guides:
+        text = window.viewer.builder.actors[guide.uid]["labels"]
+        assert text.GetInput() == str(window.scene.index_in_kind(guide))
+        at = window.viewer.world_to_display(np.asarray(text.GetPosition(), float))[0][:2]
+        centres.append(np.asarray(at, float) + np.asarray(text.GetDisplayOffset(), float))
+    centres = np.array(centres)
+    # A one-digit label at font size 18 is about 14 x 22 px: two overlap when their centres are
+    # closer than that across and up.
+    d = np.abs(centres[:, None] - centres[None])
+    i, j = np.triu_indices(len(centres), 1)
+    overlapping = (d[i, j, 0] < 14) & (d[i, j, 1] < 22)
+    assert not overlapping.any(), f"labels {list(zip(i[overlapping], j[overlapping]))} overlap"
+
+
+def test_place_labels_keeps_boxes_apart_and_prefers_above():
+    from musclegui.widgets.view.declutter import LABEL_SIZE, place_labels
+    alone = place_labels(np.array([[100.0, 100.0]]))
+    assert np.allclose(alone, [[0, 14]])                    # a lone label sits above its start
+    # Five guide starts 4 px apart in a column (the worst case of two_head's heads).
+    anchors = np.column_stack([np.full(5, 200.0), 300.0 + 4.0 * np.arange(5)])
+    centres = anchors + place_labels(anchors)
+    d = np.abs(centres[:, None] - centres[None])
+    i, j = np.triu_indices(5, 1)
+    assert not ((d[i, j, 0] < LABEL_SIZE[0]) & (d[i, j, 1] < LABEL_SIZE[1])).any()

@@ -281,11 +281,22 @@ class ActorBuilder:
         tp.SetBackgroundOpacity(1.0)
         tp.SetJustificationToCentered()
         tp.SetVerticalJustificationToCentered()
-        text.SetDisplayOffset(0, 16)   # above the start marker, which would cover it
+        # Above the start marker, which would cover it; the viewer moves labels that would overlap
+        # (guides starting close together) before each frame (declutter.place_labels).
+        text.SetDisplayOffset(0, 14)
         text.SetPickable(False)
         text.SetVisibility(bool(item.visible))
         self.plotter.add_actor(text, name=f"{item.uid}:labels", reset_camera=False, pickable=False, render=False)
         self.actors.setdefault(item.uid, {})["labels"] = text
+
+    def guide_labels(self) -> list:
+        """The visible guides' index label actors, in guide order."""
+        out = []
+        for g in self.scene.guides:
+            text = self.actors.get(g.uid, {}).get("labels")
+            if text is not None and text.GetVisibility():
+                out.append(text)
+        return out
 
     def _build_outline(self, item: OutlineItem) -> None:
         self.remove(item.uid)

@@ -18,6 +18,7 @@ from pyvistaqt import QtInteractor
 from ..scene import GuideItem, MeshItem, OutlineItem, ResultItem, Scene
 from . import camera
 from .actors import ActorBuilder, ResultOptions, split_segments, visible_fibres
+from .declutter import place_labels
 from .interaction import Interaction
 
 #: One wheel notch zooms by this factor. VTK's default (1.1 ** 5 = 1.61 per
@@ -64,6 +65,8 @@ class Viewer(QObject):
         self._set_wheel_zoom()
         self.options = ResultOptions()
         self.builder = ActorBuilder(self.plotter, scene, self.options)
+        self._labels_placed = None       # (camera, size, labels) the guide labels were last placed for
+        self.plotter.renderer.AddObserver("StartEvent", lambda *_: self._place_labels())
         self.locators: dict[int, vtk.vtkAbstractCellLocator] = {}
         self.tool = None                 # active PointTool or None
         self.tool_surface: MeshItem | None = None
@@ -182,6 +185,20 @@ class Viewer(QObject):
     # ------------------------------------------------------------- geometry
     def scene_size(self) -> float:
         return self.builder.scene_size()
+
+    def _place_labels(self) -> None:
+        """Offset the guides' index labels so that none covers another (called as each frame starts)."""
+        labels = self.builder.guide_labels()
+        cam = self.plotter.renderer.GetActiveCamera()
+        key = (cam.GetMTime(), tuple(self.plotter.renderer.GetSize()),
+               tuple((id(t), t.GetPosition()) for t in labels))
+        if key == self._labels_placed or not labels:
+            self._labels_placed = key
+            return
+        anchors = self.world_to_display(np.array([t.GetPosition() for t in labels]))
+        for text, offset in zip(labels, place_labels(anchors)):
+            text.SetDisplayOffset(int(offset[0]), int(offset[1]))
+        self._labels_placed = key
 
     def world_to_display(self, points) -> np.ndarray:
         """VTK display coordinates (pixels, origin bottom-left) of world points."""

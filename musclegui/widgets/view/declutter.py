@@ -1,0 +1,56 @@
+"""Screen places for the guides' index labels, so that labels of guides starting close together do not overlap.
+
+Pure numpy, no VTK or Qt: the viewer projects the labels' anchors and
+applies the offsets before each frame whose camera or labels changed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Offsets (pixels, x right and y up) a label may take from its anchor, in order of preference:
+#: above the start marker (which would cover it), then to the right and higher up. Left comes
+#: last: the labels are depth-tested, and the START bone is usually just behind the start.
+CANDIDATES = np.array([(0, 14), (18, 14), (0, 38), (18, 38), (36, 14), (36, 38), (0, 62), (18, 62),
+                       (36, 62), (54, 14), (54, 38), (54, 62), (-18, 14), (-18, 38)], dtype=float)
+#: A one-digit label at font size 18 with its background, in pixels.
+LABEL_SIZE = (16.0, 24.0)
+
+
+def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = CANDIDATES) -> np.ndarray:
+    """An offset for each label such that no two labels' boxes overlap, when the candidates allow it.
+
+    Labels are placed in order (the first guide first); each takes the first
+    candidate offset whose box overlaps no box placed before it, or the first
+    candidate when every one does.
+
+    Parameters
+    ----------
+    anchors : (N, 2) array
+        Display positions of the labels' anchors (pixels).
+    size : (2,) float
+        Width and height of a label's box.
+    candidates : (C, 2) array
+        Offsets to choose from, in order of preference.
+
+    Returns
+    -------
+    (N, 2) ndarray
+        The chosen offsets.
+    """
+    anchors = np.asarray(anchors, dtype=float).reshape(-1, 2)
+    w, h = size
+    out = np.empty_like(anchors)
+    placed = np.empty((0, 2))
+    for k, a in enumerate(anchors):
+        boxes = a + candidates                                            # (C, 2) centres
+        if len(placed):
+            d = np.abs(boxes[:, None, :] - placed[None, :, :])            # (C, P, 2)
+            clash = ((d[..., 0] < w) & (d[..., 1] < h)).any(axis=1)
+            free = np.flatnonzero(~clash)
+            choice = int(free[0]) if len(free) else 0
+        else:
+            choice = 0
+        out[k] = candidates[choice]
+        placed = np.vstack([placed, boxes[choice]])
+    return out
