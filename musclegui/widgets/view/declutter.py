@@ -9,20 +9,25 @@ from __future__ import annotations
 import numpy as np
 
 #: Offsets (pixels, x right and y up) a label may take from its anchor, in order of preference:
-#: above the start marker (which would cover it), then to the right and higher up. Left comes
-#: last: the labels are depth-tested, and the START bone is usually just behind the start.
+#: above the start marker (which would cover it), then to the right and higher up. Left and below
+#: come last or not at all: the labels are depth-tested, and the START bone is usually just behind
+#: the start and the muscle below it.
 CANDIDATES = np.array([(0, 14), (18, 14), (0, 38), (18, 38), (36, 14), (36, 38), (0, 62), (18, 62),
-                       (36, 62), (54, 14), (54, 38), (54, 62), (-18, 14), (-18, 38)], dtype=float)
+                       (36, 62), (-18, 14), (-18, 38)], dtype=float)
 #: A one-digit label at font size 18 with its background, in pixels.
 LABEL_SIZE = (16.0, 24.0)
+#: The start markers the labels must not cover either (a sphere of about this many pixels).
+MARKER_SIZE = 12.0
 
 
-def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = CANDIDATES) -> np.ndarray:
+def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = CANDIDATES,
+                 marker: float = MARKER_SIZE) -> np.ndarray:
     """An offset for each label such that no two labels' boxes overlap, when the candidates allow it.
 
     Labels are placed in order (the first guide first); each takes the first
-    candidate offset whose box overlaps no box placed before it, or the first
-    candidate when every one does.
+    candidate offset whose box overlaps no label placed before it and no
+    other guide's start marker (one at every anchor), or the first candidate
+    when every one does.
 
     Parameters
     ----------
@@ -44,13 +49,14 @@ def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = 
     placed = np.empty((0, 2))
     for k, a in enumerate(anchors):
         boxes = a + candidates                                            # (C, 2) centres
+        others = np.delete(anchors, k, axis=0)                            # its own marker is below it
+        m = np.abs(boxes[:, None, :] - others[None, :, :])                # (C, N-1, 2) to the markers
+        clash = ((m[..., 0] < (w + marker) / 2) & (m[..., 1] < (h + marker) / 2)).any(axis=1)
         if len(placed):
             d = np.abs(boxes[:, None, :] - placed[None, :, :])            # (C, P, 2)
-            clash = ((d[..., 0] < w) & (d[..., 1] < h)).any(axis=1)
-            free = np.flatnonzero(~clash)
-            choice = int(free[0]) if len(free) else 0
-        else:
-            choice = 0
+            clash |= ((d[..., 0] < w) & (d[..., 1] < h)).any(axis=1)
+        free = np.flatnonzero(~clash)
+        choice = int(free[0]) if len(free) else 0
         out[k] = candidates[choice]
         placed = np.vstack([placed, boxes[choice]])
     return out
