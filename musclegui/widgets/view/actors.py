@@ -290,12 +290,13 @@ class ActorBuilder:
         self.actors.setdefault(item.uid, {})["labels"] = text
 
     def guide_labels(self) -> list:
-        """The visible guides' index label actors, in guide order."""
+        """The visible guides' index label actors with each guide's second point, in guide order."""
         out = []
         for g in self.scene.guides:
             text = self.actors.get(g.uid, {}).get("labels")
             if text is not None and text.GetVisibility():
-                out.append(text)
+                pts = g.points
+                out.append((text, pts[1] if len(pts) >= 2 else pts[0]))
         return out
 
     def _build_outline(self, item: OutlineItem) -> None:

@@ -20,8 +20,8 @@ LABEL_SIZE = (16.0, 24.0)
 MARKER_SIZE = 12.0
 
 
-def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = CANDIDATES,
-                 marker: float = MARKER_SIZE) -> np.ndarray:
+def place_labels(anchors: np.ndarray, ahead: np.ndarray | None = None, size=LABEL_SIZE,
+                 candidates: np.ndarray = CANDIDATES, marker: float = MARKER_SIZE) -> np.ndarray:
     """An offset for each label such that no two labels' boxes overlap, when the candidates allow it.
 
     Labels are placed in order (the first guide first); each takes the first
@@ -33,6 +33,10 @@ def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = 
     ----------
     anchors : (N, 2) array
         Display positions of the labels' anchors (pixels).
+    ahead : (N,) array, optional
+        +1 where the guide runs to the right on screen from its start, -1 where it runs
+        left: "right" in the candidates means "along the guide", away from the START
+        bone, which would hide the label (default: +1).
     size : (2,) float
         Width and height of a label's box.
     candidates : (C, 2) array
@@ -47,8 +51,10 @@ def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = 
     w, h = size
     out = np.empty_like(anchors)
     placed = np.empty((0, 2))
+    ahead = np.ones(len(anchors)) if ahead is None else np.where(np.asarray(ahead, float) < 0, -1.0, 1.0)
     for k, a in enumerate(anchors):
-        boxes = a + candidates                                            # (C, 2) centres
+        mine = candidates * np.array([ahead[k], 1.0])
+        boxes = a + mine                                                  # (C, 2) centres
         others = np.delete(anchors, k, axis=0)                            # its own marker is below it
         m = np.abs(boxes[:, None, :] - others[None, :, :])                # (C, N-1, 2) to the markers
         clash = ((m[..., 0] < (w + marker) / 2) & (m[..., 1] < (h + marker) / 2)).any(axis=1)
@@ -57,6 +63,6 @@ def place_labels(anchors: np.ndarray, size=LABEL_SIZE, candidates: np.ndarray = 
             clash |= ((d[..., 0] < w) & (d[..., 1] < h)).any(axis=1)
         free = np.flatnonzero(~clash)
         choice = int(free[0]) if len(free) else 0
-        out[k] = candidates[choice]
+        out[k] = mine[choice]
         placed = np.vstack([placed, boxes[choice]])
     return out

@@ -191,12 +191,13 @@ class Viewer(QObject):
         labels = self.builder.guide_labels()
         cam = self.plotter.renderer.GetActiveCamera()
         key = (cam.GetMTime(), tuple(self.plotter.renderer.GetSize()),
-               tuple((id(t), t.GetPosition()) for t in labels))
+               tuple((id(t), t.GetPosition(), tuple(n)) for t, n in labels))
         if key == self._labels_placed or not labels:
             self._labels_placed = key
             return
-        anchors = self.world_to_display(np.array([t.GetPosition() for t in labels]))
-        for text, offset in zip(labels, place_labels(anchors)):
+        anchors = self.world_to_display(np.array([t.GetPosition() for t, _ in labels]))
+        ahead = self.world_to_display(np.array([n for _, n in labels]))[:, 0] - anchors[:, 0]
+        for (text, _), offset in zip(labels, place_labels(anchors, ahead)):
             text.SetDisplayOffset(int(offset[0]), int(offset[1]))
         self._labels_placed = key
 
