@@ -26,7 +26,7 @@ from .closest import cell_locator, closest_points
 from .geometry import zorder
 from .meshdata import edge_keys, face_normals, faces_of, surface_arrays, triangle_areas
 from .planefit import principal_axes
-from .rings import untangle_outline, view_coords
+from .rings import inside_ring, untangle_outline, view_coords
 
 __all__ = ["AreaCut", "cut_out_area", "cached_cut_out_area", "sample_attachment_points",
            "untangle_outline"]
@@ -324,6 +324,7 @@ def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyDat
     faces = faces_of(tri)
     if not len(faces):
         raise _CutFailed("the bone has no triangles")
+    points, faces, filled = _fill_holes_at_ring(points, faces, outline, label)
     perimeter = float(np.linalg.norm(np.roll(outline, -1, axis=0) - outline, axis=1).sum())
     lo, hi = outline.min(axis=0), outline.max(axis=0)
     margin = _CROP_MARGIN * float(np.linalg.norm(hi - lo)) + 2.0 * perimeter / _RING_DIVISIONS
@@ -339,8 +340,80 @@ def _cut(bone: pv.PolyData, outline: np.ndarray, label: str) -> tuple[pv.PolyDat
     if crop.any() and not crop.all():
         done = _cut_region(points, faces, crop, outline, perimeter, margin, label)
         if done is not None:
-            return done
-    return _cut_region(points, faces, np.ones(len(faces), dtype=bool), outline, perimeter, np.inf, label)
+            return done[0], filled + done[1]
+    patch, notices = _cut_region(points, faces, np.ones(len(faces), dtype=bool), outline, perimeter, np.inf, label)
+    return patch, filled + notices
+
+
+def _fill_holes_at_ring(points: np.ndarray, faces: np.ndarray, outline: np.ndarray, label: str):
+    """Fan-fill the bone's holes that the ring encloses in part, so that the cut clips them like bone.
+
+    A hole wholly inside the area is filled by the cut itself (step 3 of
+    :func:`_cut`); one the ring passes over would be left half open there,
+    the patch then missing the part of the hole inside the ring, or (filled
+    whole) reaching beyond the ring. Holes with a vertex inside the ring (in
+    its best-fit plane, near that plane) and all their vertices near the ring
+    are filled here, on a copy, before the cut. Hand-written for the same
+    reason as step 3: the fill must stay on the bone's side of each edge and
+    be clipped with the rest, which vtkFillHolesFilter's output does not tell.
+
+    Returns
+    -------
+    points, faces : ndarray
+        The bone with the fans added (the input arrays when nothing was filled).
+    notices : list of Notice
+    """
+    edges, keys = edge_keys(faces, len(points))
+    # Closed (every edge twice, the usual bone after the repair on load): nothing to fill, and
+    # one sort of the keys is all it costs.
+    k = np.sort(keys)
+    if len(k) % 2 == 0 and np.array_equal(k[0::2], k[1::2]):
+        return points, faces, []
+    order = np.argsort(keys, kind="stable")
+    k = keys[order]
+    lone = np.ones(len(k), dtype=bool)
+    same = k[1:] == k[:-1]
+    lone[1:] &= ~same
+    lone[:-1] &= ~same
+    open_edges = edges[order[lone]]
+    if not len(open_edges):
+        return points, faces, []
+    n_loops, loop = _boundary_loops(open_edges)
+    centre = outline.mean(axis=0)
+    size = float(np.linalg.norm(np.ptp(outline, axis=0)))
+    normal = np.linalg.svd(outline - centre)[2][2]
+    ends = points[open_edges[:, 0]]
+    near_plane = np.abs((ends - centre) @ normal) <= 0.25 * size
+    enclosed = inside_ring(ends, outline) & near_plane
+    local = np.linalg.norm(ends - centre, axis=1) <= size
+    reaches = np.zeros(n_loops, dtype=bool)
+    np.logical_or.at(reaches, loop, enclosed)
+    whole = np.ones(n_loops, dtype=bool)
+    np.logical_and.at(whole, loop, local)
+    # Holes wholly inside the ring are left to the cut's own step 3, which says so the same way.
+    inside_all = np.ones(n_loops, dtype=bool)
+    np.logical_and.at(inside_all, loop, enclosed)
+    chosen = reaches & whole & ~inside_all
+    if not chosen.any():
+        return points, faces, []
+    pick = chosen[loop]
+    e, lp = open_edges[pick], loop[pick]
+    ids, lp = np.unique(lp, return_inverse=True)
+    count = np.bincount(lp)
+    hub = np.column_stack([np.bincount(lp, weights=points[e[:, 0], k]) for k in range(3)]) / count[:, None]
+    hub_index = len(points) + np.arange(len(ids))
+    # Reversed edge + hub: each fan triangle is wound like the bone triangle across its edge.
+    fans = np.column_stack([e[:, 1], e[:, 0], hub_index[lp]])
+    new_points = np.vstack([points, hub])
+    fan_area = triangle_areas(*_soup(new_points[fans]))
+    notices = []
+    for h in range(len(ids)):
+        x, y, z = hub[h]
+        notices.append(Notice("area-hole-filled",
+                              f"{label}: the bone has a hole of {count[h]} edges across the outline around "
+                              f"({x:.1f}, {y:.1f}, {z:.1f}); it was filled for the cut "
+                              f"({fan_area[lp == h].sum():.3g} of surface)"))
+    return new_points, np.vstack([faces, fans]), notices
 
 
 def _cut_region(points, faces, crop, outline, perimeter, margin, label):

@@ -30,6 +30,7 @@ from .errors import Notice
 from .geometry import INSIDE_DIRECTION, MeshQuery
 from .model import Decomposition, MuscleCase, Side
 from .progress import Progress, polling
+from .rings import inside_ring
 
 #: Fibre points leaving the muscle by more than this (mm) make a ``fibres-outside`` notice.
 OUTSIDE_TOLERANCE = 0.5
@@ -138,25 +139,6 @@ def _flatten(fibres: list[np.ndarray]):
     fid = np.repeat(np.arange(len(fibres)), sizes)
     frac, length = _fractions(pts, fid, len(fibres))
     return pts, fid, frac, sizes, np.cumsum(sizes) - sizes, length
-
-
-def _in_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
-    """Whether points, projected onto the ring's best-fit plane, lie inside the ring's polygon.
-
-    Crossing-number test, vectorised over points and edges (rings have tens
-    of points, so the (points x edges) arrays stay small).
-    """
-    centre = ring.mean(axis=0)
-    _, _, vt = np.linalg.svd(ring - centre)
-    uv = (ring - centre) @ vt[:2].T
-    q = (points - centre) @ vt[:2].T
-    a, b = uv, np.roll(uv, -1, axis=0)
-    ya, yb = a[None, :, 1], b[None, :, 1]
-    y = q[:, None, 1]
-    straddle = (ya > y) != (yb > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = a[None, :, 0] + (y - ya) * (b[None, :, 0] - a[None, :, 0]) / (yb - ya)
-    return (np.count_nonzero(straddle & (q[:, None, 0] < x_cross), axis=1) % 2) == 1
 
 
 def points_at(fibres: list[np.ndarray], fractions: np.ndarray) -> np.ndarray:
@@ -477,7 +459,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
             if ring is None or len(ring) < 3:
                 continue
             mine = areas == k
-            hits += int(_in_ring(tips[mine], np.asarray(ring, dtype=float)).sum())
+            hits += int(inside_ring(tips[mine], np.asarray(ring, dtype=float)).sum())
             total += int(mine.sum())
         ends_in_ring[side.name] = hits / total if total else None
     progress(0.6)

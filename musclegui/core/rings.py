@@ -21,6 +21,25 @@ def view_coords(ring: np.ndarray) -> np.ndarray:
     return (ring - centre) @ axes[:2].T
 
 
+def inside_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Whether points, projected onto the ring's best-fit plane, lie inside the ring's polygon.
+
+    Crossing-number test, vectorised over points and edges (rings have tens
+    of points, so the (points x edges) arrays stay small).
+    """
+    centre = ring.mean(axis=0)
+    _, _, vt = np.linalg.svd(ring - centre)
+    uv = (ring - centre) @ vt[:2].T
+    q = (points - centre) @ vt[:2].T
+    a, b = uv, np.roll(uv, -1, axis=0)
+    ya, yb = a[None, :, 1], b[None, :, 1]
+    y = q[:, None, 1]
+    straddle = (ya > y) != (yb > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[None, :, 0] + (y - ya) * (b[None, :, 0] - a[None, :, 0]) / (yb - ya)
+    return (np.count_nonzero(straddle & (q[:, None, 0] < x_cross), axis=1) % 2) == 1
+
+
 def _orient(p, q, r):
     return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
 

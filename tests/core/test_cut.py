@@ -251,6 +251,25 @@ def test_hole_inside_the_area_is_filled_with_a_notice():
     assert cut.area == pytest.approx(polygon_area(area.outline[:, 1:]), rel=0.03)
 
 
+@pytest.mark.parametrize("shift", [0.0, 5.0, 10.0])
+def test_hole_the_ring_passes_over_is_filled_and_clipped_to_the_ring(shift):
+    # A smaller ring on the holed face, moved so that it runs across the hole (radius 5 mm at
+    # y = 0, z = 10): the patch must be the ring's area, neither missing the part of the hole
+    # inside the ring (it was 12 % short) nor reaching beyond the ring over the rest (5-16 % over).
+    area = hostile_bones.holed_bone()
+    centre = area.outline.mean(axis=0)
+    outline = np.array([0.0, shift, 10.0]) + 0.35 * (area.outline - centre)
+    outline[:, 0] = 0.0
+    cut = cut_out_area(area.bone, outline, label="ao0.vtk")
+    assert not cut.fallback
+    assert [n for n in cut.notices if n.code == "area-hole-filled"]
+    assert cut.area == pytest.approx(polygon_area(outline[:, 1:]), rel=0.03)
+    # Nothing of the patch lies beyond the ring (its box, with a hair of tolerance).
+    pts = np.asarray(cut.mesh.points)
+    lo, hi = outline.min(axis=0) - 1e-6, outline.max(axis=0) + 1e-6
+    assert np.all((pts >= lo) & (pts <= hi))
+
+
 def test_hole_outside_the_area_is_left_alone():
     bone = pv.Box(bounds=(-50, 50, -50, 50, -10, 0), level=20).triangulate().clean()
     centres = np.asarray(bone.cell_centers().points)
