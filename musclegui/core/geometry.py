@@ -162,7 +162,7 @@ class MeshQuery:
             starts = np.searchsorted(cells, np.arange(rows * cols + 1)) if rows * cols <= 4 * len(cells) + 4096 else None
             # Each entry's box, in entry order and one coordinate per array: the lookup's
             # filter then reads four flat arrays instead of gathering rows of lo and hi twice.
-            boxes = tuple(np.ascontiguousarray(a[tri, k]) for a in (lo, hi) for k in (0, 1))
+            boxes = tuple(np.ascontiguousarray(a[:, k])[tri] for a in (lo, hi) for k in (0, 1))
             # Along parallel lines the ray-triangle test is a 2-D one in this plane: each
             # triangle's corner, the inverse of its edge matrix, its depths along ``d`` and
             # which way it faces are all the per-triangle work, done once (see _parallel_hits).
