@@ -52,6 +52,25 @@ def no_modal_dialogs(monkeypatch):
     assert not shown, f"an unexpected message box was shown: {shown}"
 
 
+@pytest.fixture
+def dialogs(monkeypatch):
+    """Error and warning boxes the test expects: recorded as (title, text), answered with Ok.
+
+    Any other box (information, question) still fails the test through :func:`no_modal_dialogs`.
+    """
+    from PySide6.QtWidgets import QMessageBox
+
+    shown = []
+
+    def fake(parent, title, text, *a, **k):
+        shown.append((title, text))
+        return QMessageBox.Ok
+
+    monkeypatch.setattr(QMessageBox, "critical", fake)
+    monkeypatch.setattr(QMessageBox, "warning", fake)
+    return shown
+
+
 class HeldEngine:
     """The runner's engine, held at each progress report until the test opens it or the run is cancelled.
 

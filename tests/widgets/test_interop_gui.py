@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtWidgets import QMessageBox
 
 from musclegui.core import load_case
 from musclegui.core.io import load_polyline
@@ -17,20 +16,6 @@ from musclegui.widgets.interop import import_markups, import_segmentation
 from ..core.test_markups import slicer_markup, write_slicer
 
 BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
-
-
-@pytest.fixture
-def dialogs(monkeypatch):
-    shown = []
-
-    def fake(parent, title, text, *a, **k):
-        shown.append((title, text))
-        return QMessageBox.Ok
-
-    monkeypatch.setattr(QMessageBox, "critical", fake)
-    monkeypatch.setattr(QMessageBox, "warning", fake)
-    monkeypatch.setattr(QMessageBox, "information", fake)
-    return shown
 
 
 def import_box_meshes(window) -> None:

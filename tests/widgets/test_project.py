@@ -16,19 +16,6 @@ from musclegui.widgets.panels.parameters import field_docs
 from musclegui.widgets.scene import BONE, MUSCLE
 
 
-@pytest.fixture
-def dialogs(monkeypatch):
-    shown = []
-
-    def fake(parent, title, text, *a, **k):
-        shown.append((title, text))
-        return QMessageBox.Ok
-
-    monkeypatch.setattr(QMessageBox, "critical", fake)
-    monkeypatch.setattr(QMessageBox, "warning", fake)
-    return shown
-
-
 def test_corrupt_files_give_a_dialog_and_the_window_stays_usable(window, dialogs, tmp_path, box_case):
     bad = tmp_path / "broken.vtk"
     bad.write_bytes(b"# vtk DataFile Version 4.2\ngarbage\x00\x01\x02 not a mesh\n")
