@@ -23,6 +23,13 @@ HERE = Path(__file__).resolve().parent
 SAMPLES = HERE.parents[1] / "resources" / "samples"
 
 
+
+def save_and_close(w, name: str) -> Path:
+    """Save the window's picture as docs/screenshots/NAME and close the window."""
+    out = w.save_screenshot(HERE / name)
+    w.close()
+    return out
+
 def pump(app, n=5):
     for _ in range(n):
         app.processEvents()
@@ -131,9 +138,7 @@ def editing(app) -> Path:
     if hover is None or selected is None or not np.allclose(selected, guide.points[4]) \
             or not np.allclose(hover, guide.points[8]):
         raise RuntimeError(f"hover {hover} / selection {selected} are not on points 8 / 4")
-    out = w.save_screenshot(HERE / "editing_hover_selection.png")
-    w.close()
-    return out
+    return save_and_close(w, "editing_hover_selection.png")
 
 
 def warning_fibre(app) -> Path:
@@ -163,9 +168,7 @@ def warning_fibre(app) -> Path:
     cam.Elevation(25)
     cam.OrthogonalizeViewUp()
     w.viewer.plotter.renderer.ResetCameraClippingRange()
-    out = w.save_screenshot(HERE / "warning_fibre.png")
-    w.close()
-    return out
+    return save_and_close(w, "warning_fibre.png")
 
 
 def second_run(app) -> Path:
@@ -189,9 +192,7 @@ def second_run(app) -> Path:
     check_layer_colours(w, second)
     w.log_panel.setCurrentWidget(w.log_panel.text)
     pump(app, 10)
-    out = w.save_screenshot(HERE / "two_head_second_run.png")
-    w.close()
-    return out
+    return save_and_close(w, "two_head_second_run.png")
 
 
 def splits(app) -> Path:
@@ -216,9 +217,7 @@ def splits(app) -> Path:
         raise RuntimeError("the clicked split is not marked")
     cam.Zoom(0.45)   # the focus frames the slice; step back so the heads on both sides show
     w.viewer.plotter.renderer.ResetCameraClippingRange()
-    out = w.save_screenshot(HERE / "splits.png")
-    w.close()
-    return out
+    return save_and_close(w, "splits.png")
 
 
 def main() -> int:
