@@ -24,8 +24,9 @@ from .errors import InputError, Notice
 from .cache import EngineCache, array_key, mesh_key
 from .closest import cell_locator, closest_points
 from .geometry import zorder
-from .meshdata import edge_keys, face_normals, faces_of, surface_arrays, triangle_areas
+from .meshdata import edge_keys, edge_table, face_normals, faces_of, surface_arrays, triangle_areas
 from .planefit import principal_axes
+from .repair import boundary_loops, fan_triangles
 from .rings import inside_ring, untangle_outline, view_coords
 
 __all__ = ["AreaCut", "cut_out_area", "cached_cut_out_area", "sample_attachment_points",
@@ -363,26 +364,19 @@ def _fill_holes_at_ring(points: np.ndarray, faces: np.ndarray, outline: np.ndarr
         The bone with the fans added (the input arrays when nothing was filled).
     notices : list of Notice
     """
-    edges, keys = edge_keys(faces, len(points))
+    _, keys = edge_keys(faces, len(points))
     # Closed (every edge twice, the usual bone after the repair on load): nothing to fill, and
     # one sort of the keys is all it costs.
     k = np.sort(keys)
     if len(k) % 2 == 0 and np.array_equal(k[0::2], k[1::2]):
         return points, faces, []
-    order = np.argsort(keys, kind="stable")
-    k = keys[order]
-    lone = np.ones(len(k), dtype=bool)
-    same = k[1:] == k[:-1]
-    lone[1:] &= ~same
-    lone[:-1] &= ~same
-    open_edges = edges[order[lone]]
-    if not len(open_edges):
+    directed, loop, n_loops, _ = boundary_loops(faces, len(points), edge_table(faces, len(points)))
+    if not n_loops:
         return points, faces, []
-    n_loops, loop = _boundary_loops(open_edges)
     centre = outline.mean(axis=0)
     size = float(np.linalg.norm(np.ptp(outline, axis=0)))
     normal = np.linalg.svd(outline - centre)[2][2]
-    ends = points[open_edges[:, 0]]
+    ends = points[directed[:, 0]]
     near_plane = np.abs((ends - centre) @ normal) <= 0.25 * size
     enclosed = inside_ring(ends, outline) & near_plane
     local = np.linalg.norm(ends - centre, axis=1) <= size
@@ -393,26 +387,22 @@ def _fill_holes_at_ring(points: np.ndarray, faces: np.ndarray, outline: np.ndarr
     # Holes wholly inside the ring are left to the cut's own step 3, which says so the same way.
     inside_all = np.ones(n_loops, dtype=bool)
     np.logical_and.at(inside_all, loop, enclosed)
-    chosen = reaches & whole & ~inside_all
-    if not chosen.any():
+    ids = np.flatnonzero(reaches & whole & ~inside_all)
+    if not len(ids):
         return points, faces, []
-    pick = chosen[loop]
-    e, lp = open_edges[pick], loop[pick]
-    ids, lp = np.unique(lp, return_inverse=True)
-    count = np.bincount(lp)
-    hub = np.column_stack([np.bincount(lp, weights=points[e[:, 0], k]) for k in range(3)]) / count[:, None]
-    hub_index = len(points) + np.arange(len(ids))
-    # Reversed edge + hub: each fan triangle is wound like the bone triangle across its edge.
-    fans = np.column_stack([e[:, 1], e[:, 0], hub_index[lp]])
+    count = np.bincount(loop, minlength=n_loops)[ids]
+    hub = np.column_stack([np.bincount(loop, weights=ends[:, k], minlength=n_loops)[ids] for k in range(3)]) \
+        / count[:, None]
+    fans = fan_triangles(len(points), directed, loop, ids)
     new_points = np.vstack([points, hub])
-    fan_area = triangle_areas(*_soup(new_points[fans]))
+    area = np.bincount(fans[:, 2] - len(points), weights=triangle_areas(new_points, fans), minlength=len(ids))
     notices = []
     for h in range(len(ids)):
         x, y, z = hub[h]
         notices.append(Notice("area-hole-filled",
                               f"{label}: the bone has a hole of {count[h]} edges across the outline around "
                               f"({x:.1f}, {y:.1f}, {z:.1f}); it was filled for the cut "
-                              f"({fan_area[lp == h].sum():.3g} of surface)"))
+                              f"({area[h]:.3g} of surface)"))
     return new_points, np.vstack([faces, fans]), notices
 
 

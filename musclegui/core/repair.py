@@ -360,7 +360,7 @@ def _describe_shells(keep, area, largest, how, label, faces, points, kind) -> st
     return f"{text}: {listing}{more}"
 
 
-def _boundary_loops(faces: np.ndarray, n_points: int, table):
+def boundary_loops(faces: np.ndarray, n_points: int, table):
     """The open edges, directed as their triangle runs them, grouped into holes.
 
     Returns
@@ -388,6 +388,30 @@ def _boundary_loops(faces: np.ndarray, n_points: int, table):
     return directed, vertex_hole[local[:, 0]], n_holes, owner
 
 
+def fan_triangles(n_points: int, directed: np.ndarray, hole: np.ndarray, holes: np.ndarray) -> np.ndarray:
+    """Fans closing the chosen holes, each to a new point (its hub) numbered from ``n_points`` on.
+
+    Parameters
+    ----------
+    n_points : int
+        Points of the surface; hub ``k`` of ``holes`` is point ``n_points + k``.
+    directed, hole : ndarray
+        Open edges as their triangle runs them and the hole of each (:func:`boundary_loops`).
+    holes : (H,) int ndarray
+        The holes to close.
+
+    Returns
+    -------
+    (F, 3) int ndarray
+        One triangle per rim edge of a chosen hole, the edge run the other way round, so each
+        fan triangle is wound like the triangle across its edge.
+    """
+    index = np.full(int(hole.max()) + 1 if len(hole) else 0, -1)
+    index[holes] = n_points + np.arange(len(holes))
+    sel = index[hole] >= 0
+    return np.column_stack([directed[sel, 1], directed[sel, 0], index[hole[sel]]])
+
+
 def _fill_holes(points, faces, label, hole_edges, hole_area_fraction, table, total):
     """Fan-fill the small holes of a surface.
 
@@ -408,7 +432,7 @@ def _fill_holes(points, faces, label, hole_edges, hole_area_fraction, table, tot
     filled : list of (edges, area) per filled hole
     refused : list of (edges, area, centre) per hole left open, largest first
     """
-    directed, hole, n_holes, owner = _boundary_loops(faces, len(points), table)
+    directed, hole, n_holes, owner = boundary_loops(faces, len(points), table)
     if n_holes == 0:
         return points, faces, label, [], []
     size = np.bincount(hole, minlength=n_holes)
@@ -443,10 +467,8 @@ def _fill_holes(points, faces, label, hole_edges, hole_area_fraction, table, tot
     sel = fan[hole]
     if sel.any():
         holes = np.flatnonzero(fan)
-        index = np.full(n_holes, -1)
-        index[holes] = len(points) + np.arange(len(holes))
+        new_faces.append(fan_triangles(len(points), directed, hole, holes))
         points = np.concatenate([points, centre[holes]])
-        new_faces.append(np.column_stack([b[sel], a[sel], index[hole[sel]]]))
         new_label.append(label[owner[sel]])
     faces = np.concatenate([faces] + new_faces)
     label = np.concatenate([label] + new_label)
