@@ -376,11 +376,11 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     stride = step * max(1, int(np.ceil(len(every) / step / limit)))
     if stride > step and params.interpolation_subdivision % stride == 0:
         stride += 1  # never only the vertices
-    first = np.cumsum(sizes) - sizes
-    owner = np.repeat(np.arange(n), sizes)
-    lo_i, hi_i = np.repeat(first, sizes), np.repeat(first + sizes - 1, sizes)
-    local = np.arange(len(every)) - lo_i
-    coarse = (local % stride == 0) | (local == np.repeat(sizes - 1, sizes))
+    fibre_of = np.repeat(np.arange(n), sizes)
+    start_of = (ends - sizes)[fibre_of]     # each point's fibre's first point, in ``every``
+    local = np.arange(len(every)) - start_of
+    coarse = local % stride == 0
+    coarse[ends - 1] = True
     # Where the points lie far apart (the straight runs out to the bones), every point counts:
     # a stride in points would leave millimetres unlooked at, just where fibres leave the muscle.
     seg = np.diff(along)
@@ -393,7 +393,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     coarse |= spread
     # The inside test looks at the vertices too: stage 5 puts them inside the
     # muscle only where the top grid lies on it (over a cleft it may not).
-    pts, fid = every[coarse], np.repeat(np.arange(n), sizes)[coarse]
+    pts, fid = every[coarse], fibre_of[coarse]
     progress()
     frac, _ = _fractions(pts, fid, n)
     first = np.flatnonzero(np.concatenate([[True], fid[1:] != fid[:-1]]))
@@ -429,15 +429,16 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         out = check_at[far[dist > out_tol]]
         if len(out):
             progress()
-            window = (out[:, None] + np.arange(1 - stride, stride)[None]).clip(lo_i[out][:, None], hi_i[out][:, None])
+            window = (out[:, None] + np.arange(1 - stride, stride)[None]).clip(
+                start_of[out][:, None], ends[fibre_of[out]][:, None] - 1)
             window = np.setdiff1d(window.ravel(), check_at)
-            share = (along[window] - along[lo_i[window]]) / np.maximum(length[owner[window]], 1e-300)
+            share = (along[window] - along[start_of[window]]) / np.maximum(length[fibre_of[window]], 1e-300)
             window = window[(share >= END_SHARE) & (share <= 1 - END_SHARE)]
             if len(window):
                 w_inside, w_gap = query.contains(every[window], reach=True)
                 w_far = window[~w_inside & (w_gap > out_tol)]
                 if len(w_far):
-                    np.maximum.at(worst, owner[w_far], query.distance(every[w_far]))
+                    np.maximum.at(worst, fibre_of[w_far], query.distance(every[w_far]))
     leaving = np.flatnonzero(worst > out_tol)
     if len(leaving):
         unit = "m" if scale != 1.0 else "mm"
