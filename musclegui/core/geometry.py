@@ -52,7 +52,7 @@ BIN_SIZE = 1.0
 #: a split slice's moved fibres along one (SS - 1 rays): bins for it would cost milliseconds and a
 #: megabyte per run, kept with the cached query.
 PARALLEL_BUILD_MIN = 1024
-#: Up to this many points, :meth:`MeshQuery.signed_distance` asks the cell locator point by point.
+#: Up to this many points, :meth:`MeshQuery.distance` asks the cell locator point by point.
 FEW_DISTANCES = 500
 
 
