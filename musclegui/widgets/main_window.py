@@ -416,8 +416,8 @@ class MainWindow(QMainWindow):
     def suggest_guides(self, count: int | None = None) -> bool:
         """Replace the guides with ``count`` (default: the toolbar's spin box) suggested ones, one undo step.
 
-        Runs as one of the window's jobs (on the GUI thread, between repaints,
-        see :class:`JobRunner`; it waits while a decomposition runs). Errors are
+        Runs as one of the window's jobs (on the jobs' worker thread, see
+        :class:`JobRunner`; it waits while a decomposition runs). Errors are
         one line in the status bar and the log, never a dialog.
         """
         self.stop_tool()
@@ -734,7 +734,8 @@ class MainWindow(QMainWindow):
             # The new result follows shortly: draw the edit and the result in one frame. (Held
             # first: a result computed ahead of a released drag arrives within the request.)
             self.viewer.hold(LIVE_HOLD_MS)
-        # Queued cuts would run inside this edit's signals if the request were taken at once.
+        # Taken at once, the request would wait for the cuts in flight and deliver them inside
+        # this edit's signals: with cuts pending it waits for its delay instead.
         self.runner.request(delay, ahead_now=not self.jobs.pending)
 
     def _show_quality(self, res) -> None:
@@ -815,7 +816,7 @@ class MainWindow(QMainWindow):
     # ================================================================== run
     def _make_input(self):
         # Cuts still running finish first: the run then takes their areas instead of cutting
-        # again, and never shares VTK with a cut thread (see JobRunner).
+        # again, and never computes beside a job (see JobRunner).
         self.jobs.wait()
         return self.session.make_input()
 
@@ -1068,7 +1069,7 @@ class MainWindow(QMainWindow):
         self._autosave_timer.stop()
         self._problem_timer.stop()
         self.runner.shutdown()
-        self.jobs.wait()
+        self.jobs.shutdown()
         self.viewer.close()
         self.session.close()
         super().closeEvent(event)

@@ -1,11 +1,12 @@
-"""What keeps VTK on one thread at a time (docs/decisions.md): jobs on the GUI thread, sequential SMP loops.
+"""Where the window's jobs compute, and what keeps VTK to two threads at a time (docs/decisions.md, 78).
 
-Under load a cut computing on a worker and a render on the GUI thread were
-seen to deadlock inside VTK, and so were VTK's SMP thread pools of a run and a
-render. These tests pin the two remedies: the logic layer's jobs (cuts,
-autosaves) compute on the GUI thread from the event loop and wait while a
-decomposition runs; and VTK's SMP backend is chosen as Sequential before VTK
-is first imported, by the launcher and by the test suite.
+The logic layer's jobs (cuts, suggestions, autosaves) compute on one worker
+thread of their own, in order, and are delivered on the GUI thread in that
+order; the window's event loop runs meanwhile. They never compute beside a
+decomposition: held while one runs, and delivered before a run makes its
+input. VTK's SMP backend is chosen as Sequential before VTK is first
+imported, by the launcher and by the test suite (a run's and a render's SMP
+thread pools were seen to deadlock under load).
 """
 
 from __future__ import annotations
@@ -14,9 +15,11 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
+from PySide6.QtCore import QTimer
 
 from musclegui.logic.session import Job
 
@@ -24,26 +27,67 @@ ROOT = Path(__file__).resolve().parents[2]
 VAR = "VTK_SMP_BACKEND_IN_USE"
 
 
-def _recording_job(log, name="job"):
+def _recording_job(log, name="job", gate: threading.Event | None = None, fail=False):
     def compute():
         log.append((name, "compute", threading.get_ident()))
+        if gate is not None:
+            gate.wait(5)
+        if fail:
+            raise ValueError(f"{name} failed")
         return name
 
     return Job(name, compute, lambda out: log.append((out, "apply", threading.get_ident())),
-               lambda exc: log.append((name, "failed", repr(exc))))
+               lambda exc: log.append((name, "failed", threading.get_ident())))
 
 
-def test_jobs_compute_on_the_gui_thread_from_the_event_loop(qtbot):
+def test_jobs_compute_on_a_worker_in_order_and_are_delivered_on_the_gui_thread(qtbot):
     from musclegui.widgets.jobs import JobRunner
 
     runner = JobRunner()
     log = []
-    runner.submit(_recording_job(log, "a"))
-    runner.submit(_recording_job(log, "b"))
-    assert log == [], "submit returns at once: the job runs from the event loop, so the window repaints first"
+    for name, fail in (("a", False), ("b", True), ("c", False)):
+        runner.submit(_recording_job(log, name, fail=fail))
     qtbot.waitUntil(lambda: runner.pending == 0, timeout=5000)
     gui = threading.main_thread().ident
-    assert log == [("a", "compute", gui), ("a", "apply", gui), ("b", "compute", gui), ("b", "apply", gui)]
+    computed = [t for _, step, t in log if step == "compute"]
+    delivered = [(n, t) for n, step, t in log if step != "compute"]
+    assert len(set(computed)) == 1 and computed[0] != gui, "every job computes on the one worker thread"
+    assert delivered == [("a", gui), ("b", gui), ("c", gui)], "delivered on the GUI thread, in order"
+    runner.shutdown()
+
+
+def test_the_event_loop_runs_while_a_job_computes(qtbot):
+    """A slow job (a large bone's cut, a suggestion) leaves the window responsive."""
+    from musclegui.widgets.jobs import JobRunner
+
+    runner = JobRunner()
+    gate, log = threading.Event(), []
+    runner.submit(_recording_job(log, "slow", gate=gate))
+    ticks = []
+    # On the GUI thread: fires only if the event loop turns while the job is still computing.
+    QTimer.singleShot(50, lambda: (ticks.append(runner.pending), gate.set()))
+    qtbot.waitUntil(lambda: runner.pending == 0, timeout=8000)
+    assert ticks == [1], "the timer fired while the job was still computing"
+    assert [step for _, step, _ in log] == ["compute", "apply"]
+    runner.shutdown()
+
+
+def test_wait_delivers_the_jobs_in_flight_at_once(qtbot):
+    from musclegui.widgets.jobs import JobRunner
+
+    runner = JobRunner()
+    gate, log = threading.Event(), []
+    runner.submit(_recording_job(log, "a", gate=gate))
+    runner.submit(_recording_job(log, "b"))
+    threading.Timer(0.2, gate.set).start()
+    t0 = time.monotonic()
+    assert runner.wait()
+    assert time.monotonic() - t0 >= 0.15, "wait() waited for the job"
+    assert [(n, step) for n, step, _ in log if step != "compute"] == [("a", "apply"), ("b", "apply")]
+    assert runner.pending == 0
+    qtbot.wait(50)          # the worker's queued signals arrive later and deliver nothing twice
+    assert len(log) == 4 and runner.pending == 0
+    runner.shutdown()
 
 
 def test_jobs_wait_while_a_decomposition_runs(qtbot):
@@ -53,17 +97,19 @@ def test_jobs_wait_while_a_decomposition_runs(qtbot):
     log = []
     runner.hold()                       # a run started: its worker uses VTK
     runner.submit(_recording_job(log))
-    qtbot.waitUntil(lambda: not runner._queue, timeout=2000)   # nothing queued to run yet
-    assert log == [] and runner.pending == 1
+    qtbot.wait(100)
+    assert runner.wait()                # held jobs are not started by a wait either
+    assert log == [] and runner.pending == 1 and not runner.computing
     runner.release()                    # the run ended
     qtbot.waitUntil(lambda: runner.pending == 0, timeout=5000)
     assert [step for _, step, _ in log] == ["compute", "apply"]
-    assert {t for _, _, t in log} == {threading.main_thread().ident}
+    assert log[0][2] != threading.main_thread().ident
+    runner.shutdown()
 
 
-def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_on_the_gui_thread(window, qtbot, box_case,
-                                                                                 held_engine):
-    """The window's path: an outline edited while a (held) run goes on is cut only after the run, on the GUI thread."""
+def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_off_the_gui_thread(window, qtbot, box_case,
+                                                                                  held_engine):
+    """The window's path: an outline edited while a (held) run goes on is cut only after the run, on the worker."""
     assert window.open_case_folder(box_case)
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
     outline = window.scene.outlines[0]
@@ -85,11 +131,56 @@ def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_on_the_gui_thread(wi
     window.scene.set_points(outline, np.asarray(outline.points) * [0.98, 0.98, 1.0])
     window.session.recut(outline)
     qtbot.waitUntil(lambda: window.jobs.pending >= 1, timeout=2000)
+    qtbot.wait(100)
     assert threads == [] and outline.area is before, "no cut while the run's worker uses VTK"
     held_engine.open()
     qtbot.waitUntil(lambda: bool(finished) and window.jobs.pending == 0, timeout=60000)
-    assert threads and set(threads) == {threading.main_thread().ident}
+    assert threads and threading.main_thread().ident not in threads
     assert outline.area is not before
+
+
+def test_a_run_takes_the_cut_in_flight_and_never_computes_beside_it(window, qtbot, box_case, monkeypatch):
+    """F5 right after an outline edit: the run waits for the cut on the worker, and its input has the new area."""
+    assert window.open_case_folder(box_case)
+    qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
+    outline = window.scene.outlines[0]
+    from musclegui.core import areas
+
+    cut = areas.cut_out_area
+    inside, overlap = threading.Event(), []
+
+    def slow_cut(*args, **kwargs):
+        inside.set()
+        time.sleep(0.3)
+        try:
+            return cut(*args, **kwargs)
+        finally:
+            inside.clear()
+
+    monkeypatch.setattr(areas, "cut_out_area", slow_cut)
+    from musclegui.widgets import runner as runner_module
+
+    engine = runner_module._decompose
+    inputs = []
+
+    def watched(case, params, **kwargs):
+        overlap.append(inside.is_set())
+        inputs.append(case)
+        return engine(case, params, **kwargs)
+
+    monkeypatch.setattr(runner_module, "_decompose", watched)
+    window.scene.set_points(outline, np.asarray(outline.points) * [0.98, 0.98, 1.0])
+    window.session.recut(outline)
+    assert window.jobs.computing
+    finished = []
+    window.runner.finished.connect(finished.append)
+    window.run()
+    assert outline.area is not None and window.jobs.pending == 0, "the run delivered the cut before its input"
+    qtbot.waitUntil(lambda: bool(finished), timeout=60000)
+    assert overlap == [False]
+    new = np.asarray(outline.area.points)
+    taken = [np.asarray(a.area.points) for a in inputs[0].areas if a.area is not None]
+    assert any(t.shape == new.shape and np.array_equal(t, new) for t in taken), "the run took the new cut"
 
 
 def _first_vtk_import_sees(code: str) -> str:
