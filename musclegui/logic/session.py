@@ -31,8 +31,10 @@ from .autosave import Autosaver
 from .commands import AddItem, RemoveItem, Rename, ReorderGuides, SetPoints, SetVisible
 from .scene import GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem, Scene
 
-#: Live mode's delay after a guide or outline edit (ms); parameter edits use the runner's debounce.
-EDIT_DELAY_MS = 5
+#: Live mode's delay after a guide or outline edit (ms): none, the run starts as soon as the
+#: edit's signals are done (the window's runner merges the edits of one call); parameter edits
+#: use the runner's debounce.
+EDIT_DELAY_MS = 0
 #: Live mode runs ahead when a dragged guide point has rested this long (ms): the release then
 #: usually finds its result computed (docs/performance.md, "Live drag on two_head").
 DRAG_PAUSE_MS = 40

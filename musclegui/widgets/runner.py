@@ -15,9 +15,10 @@ input it was computed from: any difference starts a new run.
 
 from __future__ import annotations
 
+import time
 import traceback
 
-from PySide6.QtCore import QObject, QThread, QTimer, Signal
+from PySide6.QtCore import QCoreApplication, QEvent, QObject, Qt, QThread, QTimer, Signal
 
 from musclegui.core.errors import CancelledError, MuscleGuiError
 
@@ -37,6 +38,17 @@ def _engine_cache():
     return EngineCache()
 
 
+#: Fewest seconds between two progress signals of a run. The engine already spaces its reports
+#: within a phase (core.progress.REPORT_INTERVAL), but it also reports every phase's end: a live
+#: re-run of 35-50 ms sent about 13 signals, each a GIL hand-off and a repaint of the bar while
+#: the engine ran (about 10 ms of a release's wait, docs/performance.md).
+PROGRESS_INTERVAL = 0.1
+
+
+#: The event a request with no delay posts to the runner (see Runner.request).
+_RUN_SOON = QEvent.Type(QEvent.registerEventType())
+
+
 class _Worker(QThread):
     progressed = Signal(int, float, str)
     succeeded = Signal(int, object)
@@ -54,10 +66,19 @@ class _Worker(QThread):
         #: The rid this run had before a request adopted it (its reports may still carry it).
         self.adopted_from = None
 
+    def _report(self, fraction, phase):
+        # The first report at once (the bar says the run started), then at most one per interval;
+        # a long phase still moves the bar, since the engine reports within it.
+        now = time.perf_counter()
+        if now - self._reported < PROGRESS_INTERVAL:
+            return
+        self._reported = now
+        self.progressed.emit(self.rid, float(fraction), str(phase))
+
     def run(self):  # runs in the worker thread: no widget or plotter access here
+        self._reported = -float("inf")
         try:
-            result = _decompose(self.case, self.params,
-                                progress=lambda f, phase: self.progressed.emit(self.rid, float(f), str(phase)),
+            result = _decompose(self.case, self.params, progress=self._report,
                                 cancel=lambda: self.cancel_requested, cache=self.cache)
         except CancelledError:
             self.cancelled.emit(self.rid)
@@ -117,6 +138,7 @@ class Runner(QObject):
         self._ahead_timer.setSingleShot(True)
         self._ahead_timer.timeout.connect(self._run_ahead)
         self._ahead_wanted = False
+        self._soon = False               # a no-delay request's event is posted and not yet taken
         self._rid = 0
         self._worker: _Worker | None = None
         self._pending = None             # (rid, case, params, key, ahead) to start when the worker is done
@@ -134,6 +156,11 @@ class Runner(QObject):
         return (self._worker is not None and not self._worker.ahead) or \
             (self._pending is not None and not self._pending[4])
 
+    @property
+    def _request_coming(self) -> bool:
+        """A request waits for its delay or its posted event: it decides, not a run ahead."""
+        return self._soon or self._timer.isActive()
+
     def request(self, delay_ms: int | None = None, ahead_now: bool = True) -> None:
         """Run soon; later requests within the delay merge into one.
 
@@ -141,9 +168,11 @@ class Runner(QObject):
         ----------
         delay_ms : int, optional
             Wait this long instead of the debounce interval. Edits that
-            arrive one at a time (a released drag) use a short delay, so the
-            live result follows at once; typing in a parameter field uses the
-            full interval.
+            arrive one at a time (a released drag) use no delay: the run then
+            starts as soon as the edit's own signals are done, before the
+            repaints they posted (which take the GUI thread ~10 ms), and the
+            edits of one call (a macro) still merge into one run. Typing in a
+            parameter field uses the full interval.
         ahead_now : bool
             With a delay, and a run ahead done or going, take the request at
             once (its input is made now) rather than after the delay. The
@@ -158,7 +187,22 @@ class Runner(QObject):
             # and the run ahead, stale, is dropped, so a burst of edits still merges after it.
             self.run_now()
             return
+        if delay_ms is not None and delay_ms <= 0:
+            self._timer.stop()
+            if not self._soon:
+                self._soon = True
+                # High priority: taken before the normal-priority events already posted (the
+                # widgets' repaints), but only once the current call has returned.
+                QCoreApplication.postEvent(self, QEvent(_RUN_SOON), Qt.HighEventPriority.value)
+            return
         self._timer.start(self._timer.interval() if delay_ms is None else int(delay_ms))
+
+    def event(self, event) -> bool:
+        if event.type() == _RUN_SOON:
+            if self._soon:
+                self.run_now()
+            return True
+        return super().event(event)
 
     def prepare(self, delay_ms: int) -> None:
         """Run ahead once nothing new has come for ``delay_ms``: the result waits for a request.
@@ -168,11 +212,12 @@ class Runner(QObject):
         request's input is identical (the point was released where it
         rested); a newer pause with another input cancels it.
         """
-        if self.make_ahead_input is not None and not self._timer.isActive():
+        if self.make_ahead_input is not None and not self._request_coming:
             self._ahead_timer.start(int(delay_ms))
 
     def run_now(self) -> None:
         """Start a run now; a run in progress is cancelled and this one starts after it."""
+        self._soon = False
         self._timer.stop()
         self._ahead_timer.stop()
         try:
@@ -215,7 +260,7 @@ class Runner(QObject):
         return False
 
     def _run_ahead(self) -> None:
-        if self.make_ahead_input is None or self._timer.isActive():
+        if self.make_ahead_input is None or self._request_coming:
             return  # a request is coming: it decides
         if self.busy:
             self._ahead_wanted = True  # try again when the requested run is done
@@ -243,6 +288,7 @@ class Runner(QObject):
         self._start(self._rid, case, params, key, ahead=True)
 
     def cancel(self) -> None:
+        self._soon = False
         self._timer.stop()
         self._ahead_timer.stop()
         self._ahead_wanted = False
@@ -306,7 +352,7 @@ class Runner(QObject):
         self.workingChanged.emit(False)
         if was_visible:
             self.busyChanged.emit(False)
-        if self._ahead_wanted and not self._timer.isActive():
+        if self._ahead_wanted and not self._request_coming:
             self._ahead_timer.start(0)
 
     def run_sync(self):

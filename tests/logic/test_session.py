@@ -126,7 +126,7 @@ def test_live_mode_requests_runs_instead_of_going_stale(session, box_case):
     g = session.scene.guides[0]
     session.undo.push(SetPoints(session.scene, g, g.points + [0, 0.1, 0], "nudge"))
     session.set_params(_with(session.params, pennation_threshold=1.0))
-    assert asked == [None, 5, None]  # toggle: debounce; edit: at once; parameter: debounce
+    assert asked == [None, 0, None]  # toggle: debounce; edit: no delay; parameter: debounce
     assert not session.scene.result.stale
 
 
