@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 import traceback
+from dataclasses import dataclass
 
 from PySide6.QtCore import QCoreApplication, QEvent, QObject, Qt, QThread, QTimer, Signal
 
@@ -43,6 +44,18 @@ def _engine_cache():
 #: re-run of 35-50 ms sent about 13 signals, each a GIL hand-off and a repaint of the bar while
 #: the engine ran (about 10 ms of a release's wait, docs/performance.md).
 PROGRESS_INTERVAL = 0.1
+
+
+@dataclass(frozen=True)
+class _Next:
+    """A run to start when the worker now computing is done (it was asked to cancel)."""
+
+    rid: int
+    case: object
+    params: object
+    key: object = None
+    #: A run ahead (Runner.prepare), silent until a request adopts it.
+    ahead: bool = False
 
 
 #: The event a request with no delay posts to the runner (see Runner.request).
@@ -141,7 +154,7 @@ class Runner(QObject):
         self._soon = False               # a no-delay request's event is posted and not yet taken
         self._rid = 0
         self._worker: _Worker | None = None
-        self._pending = None             # (rid, case, params, key, ahead) to start when the worker is done
+        self._pending: _Next | None = None
         self._retired: list[_Worker] = []
         #: (key, Decomposition) of the last run ahead that finished and no request has taken yet.
         self.prepared: tuple | None = None
@@ -154,7 +167,7 @@ class Runner(QObject):
     def busy(self) -> bool:
         """Whether a requested run is under way or waiting (a run ahead does not count)."""
         return (self._worker is not None and not self._worker.ahead) or \
-            (self._pending is not None and not self._pending[4])
+            (self._pending is not None and not self._pending.ahead)
 
     @property
     def _request_coming(self) -> bool:
@@ -232,7 +245,7 @@ class Runner(QObject):
         self.prepared = None
         if self._worker is not None:
             self._worker.cancel_requested = True
-            self._pending = (self._rid, case, params, key, False)
+            self._pending = _Next(self._rid, case, params, key, ahead=False)
             if self._worker.ahead:
                 self.busyChanged.emit(True)  # the request is visible from now, though it waits
             return
@@ -283,7 +296,7 @@ class Runner(QObject):
         self._rid += 1
         if worker is not None:
             worker.cancel_requested = True
-            self._pending = (self._rid, case, params, key, True)
+            self._pending = _Next(self._rid, case, params, key, ahead=True)
             return
         self._start(self._rid, case, params, key, ahead=True)
 
@@ -343,11 +356,10 @@ class Runner(QObject):
         self._worker = None
         done.deleteLater()
         if self._pending is not None:
-            rid, case, params, key, ahead = self._pending
-            self._pending = None
-            if was_visible and ahead:
+            nxt, self._pending = self._pending, None
+            if was_visible and nxt.ahead:
                 self.busyChanged.emit(False)
-            self._start(rid, case, params, key, ahead)
+            self._start(nxt.rid, nxt.case, nxt.params, nxt.key, nxt.ahead)
             return
         self.workingChanged.emit(False)
         if was_visible:
