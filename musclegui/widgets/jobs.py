@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from PySide6.QtCore import QObject, Qt, Signal
 
-from musclegui.logic.session import Job
+from musclegui.logic.session import Job, run_job_now
 
 
 @dataclass(eq=False)
@@ -57,6 +57,7 @@ class JobRunner(QObject):
         self._held: list[Job] | None = None
         self._started: deque[_Ticket] = deque()
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="musclegui-jobs")
+        self._closed = False
         self._computed.connect(self._deliver_computed, Qt.QueuedConnection)
 
     @property
@@ -65,6 +66,9 @@ class JobRunner(QObject):
         return bool(self._started)
 
     def submit(self, job: Job) -> None:
+        if self._closed:
+            run_job_now(job)  # the window is closing: nothing is left to stay responsive for
+            return
         self.pending += 1
         if self._held is not None:
             self._held.append(job)
@@ -129,6 +133,7 @@ class JobRunner(QObject):
     def shutdown(self, timeout_ms: int = 30000) -> bool:
         """Deliver what is in flight, drop what is held, and end the worker thread (the window closes)."""
         done = self.wait(timeout_ms)
+        self._closed = True
         self.pending -= len(self._held or [])
         self._held = None
         self._pool.shutdown(wait=done, cancel_futures=True)

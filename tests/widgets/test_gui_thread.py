@@ -107,6 +107,21 @@ def test_jobs_wait_while_a_decomposition_runs(qtbot):
     runner.shutdown()
 
 
+def test_after_shutdown_a_job_still_runs_and_nothing_raises(qtbot):
+    """A job submitted while the window closes (after the worker ended) runs where it was submitted."""
+    from musclegui.widgets.jobs import JobRunner
+
+    runner = JobRunner()
+    log = []
+    runner.hold()
+    runner.submit(_recording_job(log, "held"))
+    assert runner.shutdown()
+    assert runner.pending == 0 and log == [], "a held job is dropped on close"
+    runner.submit(_recording_job(log, "late"))
+    gui = threading.main_thread().ident
+    assert log == [("late", "compute", gui), ("late", "apply", gui)]
+
+
 def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_off_the_gui_thread(window, qtbot, box_case,
                                                                                   held_engine):
     """The window's path: an outline edited while a (held) run goes on is cut only after the run, on the worker."""
