@@ -99,12 +99,17 @@ def main(argv=None) -> int:
                 w.undo_stack.push(SetPoints(w.scene, g, new, "Move point"))
             w.viewer.plotter.camera.Azimuth(2)
             spin(rng.integers(5, 120))
-        spin(3000)
+        t_end = time.time()
+        while (w.jobs.pending or w.runner.busy) and time.time() - t_end < 60:
+            spin(50)
+        settle = time.time() - t_end
+        spin(500)
     finally:
         for h in hogs:
             h.terminate()
     print(f"{args.sample}, {args.seconds:.0f} s, {args.load} busy processes: {k} edits, {cuts[0]} cuts, "
-          f"{shown[0]} results shown; then jobs pending {w.jobs.pending}, run busy {w.runner.busy}, "
+          f"{shown[0]} results shown; settled {settle:.1f} s after the last edit: jobs pending {w.jobs.pending} "
+          f"(held {len(w.jobs._held or [])}, started {len(w.jobs._started)}), run busy {w.runner.busy}, "
           f"areas cut {sum(o.area is not None for o in w.scene.outlines)} of {len(w.scene.outlines)}")
     w.close()
     app.processEvents()

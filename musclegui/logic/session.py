@@ -70,12 +70,18 @@ class Job:
         Runs on the scene's thread with compute's return value.
     failed : callable (Exception) -> None
         Runs on the scene's thread when compute raised.
+    supersedes : hashable or None
+        Jobs with the same value replace each other: a newer one drops an
+        older one that has not started (a cut of an outline edited again, an
+        older autosave snapshot). The dropped job is neither computed nor
+        delivered.
     """
 
     title: str
     compute: Callable[[], object]
     apply: Callable[[object], None]
     failed: Callable[[Exception], None]
+    supersedes: object = None
 
 
 def run_job_now(job: Job) -> None:
@@ -472,7 +478,9 @@ class Session:
             self.scene.set_area(item, None, reason=str(exc))
             self.log(f"{item.name}: no area: {exc}", "warning")
 
-        self.submit(Job(f"Cut {item.name}", compute, apply, failed))
+        # A newer cut of this outline makes an older one that has not started obsolete (its
+        # apply would drop it anyway): while a run holds the jobs, edits must not pile up cuts.
+        self.submit(Job(f"Cut {item.name}", compute, apply, failed, supersedes=("cut", item.uid)))
 
     # ================================================================= run
     def make_input(self):
@@ -614,7 +622,7 @@ class Session:
                 Autosaver.discard_other(self._recovered_from)
                 self._recovered_from = None
 
-        return Job("Autosave", lambda: saver.write(snap), written, failed)
+        return Job("Autosave", lambda: saver.write(snap), written, failed, supersedes="autosave")
 
     def autosave(self) -> Path | None:
         """Autosave now, through :attr:`submit`; returns this instance's autosave folder when one was started."""

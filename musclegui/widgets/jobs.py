@@ -69,11 +69,25 @@ class JobRunner(QObject):
         if self._closed:
             run_job_now(job)  # the window is closing: nothing is left to stay responsive for
             return
+        if job.supersedes is not None:
+            self._drop_superseded(job.supersedes)
         self.pending += 1
         if self._held is not None:
             self._held.append(job)
         else:
             self._start(job)
+
+    def _drop_superseded(self, key) -> None:
+        """Drop the held and the queued (not yet computing) jobs that ``key``'s new job replaces."""
+        if self._held:
+            kept = [j for j in self._held if j.supersedes != key]
+            self.pending -= len(self._held) - len(kept)
+            self._held[:] = kept
+        for ticket in [t for t in self._started if t.job.supersedes == key]:
+            if ticket.future.cancel():  # False once the worker has begun it: that one is delivered
+                ticket.delivered = True
+                self._started.remove(ticket)
+                self.pending -= 1
 
     def _start(self, job: Job) -> None:
         ticket = _Ticket(job)

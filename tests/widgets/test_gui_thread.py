@@ -107,6 +107,41 @@ def test_jobs_wait_while_a_decomposition_runs(qtbot):
     runner.shutdown()
 
 
+def _keyed(log, name, key, gate=None):
+    job = _recording_job(log, name, gate=gate)
+    job.supersedes = key
+    return job
+
+
+def test_a_newer_job_drops_the_older_one_it_supersedes_if_that_has_not_started(qtbot):
+    """Edits during a run must not pile up cuts: only the newest cut of an outline is computed."""
+    from musclegui.widgets.jobs import JobRunner
+
+    runner = JobRunner()
+    log = []
+    runner.hold()                                       # a run is going: jobs wait
+    for k in range(5):
+        runner.submit(_keyed(log, f"cut A{k}", ("cut", 1)))
+    runner.submit(_keyed(log, "cut B", ("cut", 2)))
+    runner.submit(_recording_job(log, "plain"))
+    assert runner.pending == 3
+    runner.release()
+    qtbot.waitUntil(lambda: runner.pending == 0, timeout=5000)
+    assert [n for n, step, _ in log if step == "apply"] == ["cut A4", "cut B", "plain"]
+    # Not held, but queued behind a job that is computing: dropped too; the one computing is not.
+    log.clear()
+    gate = threading.Event()
+    runner.submit(_keyed(log, "cut A5", ("cut", 1), gate=gate))
+    qtbot.waitUntil(lambda: any(n == "cut A5" for n, _, _ in log), timeout=5000)   # it is computing
+    runner.submit(_keyed(log, "cut B1", ("cut", 2)))
+    runner.submit(_keyed(log, "cut B2", ("cut", 2)))
+    runner.submit(_keyed(log, "cut A6", ("cut", 1)))
+    gate.set()
+    qtbot.waitUntil(lambda: runner.pending == 0, timeout=5000)
+    assert [n for n, step, _ in log if step == "apply"] == ["cut A5", "cut B2", "cut A6"]
+    runner.shutdown()
+
+
 def test_after_shutdown_a_job_still_runs_and_nothing_raises(qtbot):
     """A job submitted while the window closes (after the worker ended) runs where it was submitted."""
     from musclegui.widgets.jobs import JobRunner
