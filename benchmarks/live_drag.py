@@ -342,8 +342,9 @@ def main(argv=None) -> int:
                     print(line(f"GUI rested: {name}", ms))
         for pause, ms in GUI_PAUSED.items():
             print(line(f"GUI: moved, drawn, released {pause} ms later", ms))
-        print(f"{'':42s} (live mode waits {debounce:.0f} ms after an edit to merge bursts; "
-              f"budget {BUDGET_MS:.0f} ms)")
+        wait = f"waits {debounce:.0f} ms after an edit to merge bursts" if debounce else \
+            "starts a run as soon as an edit's signals are done"
+        print(f"{'':42s} (live mode {wait}; budget {BUDGET_MS:.0f} ms)")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
