@@ -94,9 +94,54 @@ def main(argv: list[str] | None = None) -> int:
 
     window = MainWindow()
     window.show()
+    ticker = end_on_signals(app, window)  # noqa: F841 - kept alive while the loop runs
     if not window.offer_recovery() and args.path:
         window.open_path(args.path)
     return app.exec()
+
+
+def end_on_signals(app, window):
+    """Ctrl-C and SIGTERM close the window without asking, keep unsaved work, exit 130 or 143.
+
+    Without this, Ctrl-C in the terminal did nothing (Python's default handler
+    raises KeyboardInterrupt only when Python code runs, and Qt's event loop is
+    C++), and SIGTERM killed the process with its autosave out of date. Now
+    the window closes as on a normal close but without the question
+    (:meth:`MainWindow.end_on_signal`): unsaved work goes into this instance's
+    autosave, which is kept for the next start to offer. One line on stderr
+    says so. A second signal while closing ends the process at once. The
+    statuses are the command line's (:mod:`musclegui.cli`).
+
+    Returns the timer that lets Python's signal handlers run every 0.2 s
+    while Qt waits; keep a reference to it.
+    """
+    import signal
+
+    from PySide6.QtCore import QTimer
+
+    from .cli import EXIT_INTERRUPTED, EXIT_TERMINATED
+
+    got: list[int] = []
+
+    def finish():
+        kept = window.end_on_signal()
+        word = "interrupted" if got[0] == signal.SIGINT else "terminated"
+        tail = f"; the unsaved work is in {kept}, offered at the next start" if kept else ""
+        print(f"musclegui: {word}{tail}", file=sys.stderr, flush=True)
+        app.exit(EXIT_INTERRUPTED if got[0] == signal.SIGINT else EXIT_TERMINATED)
+
+    def handler(number, _frame):
+        if got:  # closing hangs, or the user insists
+            os._exit(EXIT_INTERRUPTED if number == signal.SIGINT else EXIT_TERMINATED)
+        got.append(number)
+        QTimer.singleShot(0, finish)  # out of the handler: it may have interrupted anything
+
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, handler)
+    ticker = QTimer(app)
+    ticker.timeout.connect(lambda: None)
+    ticker.start(200)
+    return ticker
 
 
 def _screenshot(app, args) -> int:

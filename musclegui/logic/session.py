@@ -647,8 +647,31 @@ class Session:
         self.titleChanged.emit(self.title)
         self._update_modified()
 
-    def close(self) -> None:
-        """A clean exit: this instance's autosave goes; other instances' stay."""
+    def keep_for_recovery(self) -> Path | None:
+        """Before an exit that cannot ask (Ctrl-C, SIGTERM): put unsaved work into the autosave now.
+
+        Writes the autosave on the calling thread unless the last one already
+        holds this state. Returns the autosave folder when it holds unsaved
+        work, which :meth:`close` must then keep for the next start to offer;
+        None when nothing is unsaved.
+        """
+        if self.autosaver is None or self.scene.muscle is None or not self.modified:
+            return None
+        job = self.autosave_job()
+        if job is not None:
+            run_job_now(job)
+        folder = self.autosaver.folder
+        return folder if (folder / projects.PROJECT_FILE).exists() else None
+
+    def close(self, keep_autosave: bool = False) -> None:
+        """A clean exit: this instance's autosave goes; other instances' stay.
+
+        With ``keep_autosave`` (an exit on a signal with unsaved work, see
+        :meth:`keep_for_recovery`) this instance's autosave stays, and so
+        does a recovered one it has not yet replaced: the next start offers it.
+        """
+        if keep_autosave:
+            return
         if self.autosaver is not None:
             self.autosaver.discard()
         if self._recovered_from is not None:

@@ -127,6 +127,9 @@ class MainWindow(QMainWindow):
         # The docks must never squeeze the 3D view away.
         self.viewer.widget.setMinimumSize(240, 180)
         self._closing = False
+        self._ending_on_signal = False
+        #: The autosave folder kept for the next start when the window ended on a signal with unsaved work.
+        self.kept_for_recovery: Path | None = None
         #: Ask to save unsaved edits on close (off for tests and screenshots).
         self.confirm_close = True
         self.interactive = True  # False: report errors on stderr, not in modal dialogs
@@ -1071,5 +1074,21 @@ class MainWindow(QMainWindow):
         self.runner.shutdown()
         self.jobs.shutdown()
         self.viewer.close()
-        self.session.close()
+        # Ending on a signal nobody could answer a question: unsaved work stays in the autosave.
+        self.kept_for_recovery = self.session.keep_for_recovery() if self._ending_on_signal else None
+        self.session.close(keep_autosave=self.kept_for_recovery is not None)
         super().closeEvent(event)
+
+    def end_on_signal(self) -> Path | None:
+        """Close now, without asking (Ctrl-C in the terminal, SIGTERM at logout).
+
+        A run is cancelled and the jobs in flight are delivered as on any
+        close; unsaved work is written into this instance's autosave, which is
+        kept, so the next start offers it back. Returns that folder, or None
+        when nothing was unsaved.
+        """
+        if not self._closing:
+            self._ending_on_signal = True
+            self.confirm_close = False
+            self.close()
+        return self.kept_for_recovery
