@@ -650,13 +650,15 @@ class Session:
     def keep_for_recovery(self) -> Path | None:
         """Before an exit that cannot ask (Ctrl-C, SIGTERM): put unsaved work into the autosave now.
 
-        Writes the autosave on the calling thread unless the last one already
-        holds this state. Returns the autosave folder when it holds unsaved
+        Writes the autosave on the calling thread. Returns the autosave folder when it holds unsaved
         work, which :meth:`close` must then keep for the next start to offer;
         None when nothing is unsaved.
         """
         if self.autosaver is None or self.scene.muscle is None or not self.modified:
             return None
+        # Always a fresh snapshot: an autosave job held back by a run (and dropped on close)
+        # already counted as written.
+        self._autosave_pending = True
         job = self.autosave_job()
         if job is not None:
             run_job_now(job)

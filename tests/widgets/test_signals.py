@@ -131,3 +131,26 @@ def test_a_normal_close_still_deletes_this_instances_autosave(window, box_case, 
                     timeout=30000)
     window.close()                      # confirm_close is off in tests: no question
     assert not folder.exists()
+
+
+def test_end_on_signal_during_a_run_keeps_the_newest_work(window, box_case, qtbot, held_engine):
+    """An autosave asked for while a run holds the jobs is dropped on close: the kept autosave is still current."""
+    from musclegui.logic.commands import SetPoints
+
+    assert window.open_case_folder(box_case)
+    qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
+    phases = []
+    window.runner.progress.connect(lambda f, p: phases.append(p))
+    window.run()
+    qtbot.waitUntil(lambda: len(phases) >= 1, timeout=10000)   # held by the test: jobs wait
+    g = window.scene.guides[0]
+    moved = g.points + [0, 0.3, 0]
+    window.session.undo.push(SetPoints(window.scene, g, moved, "nudge"))
+    window.session.autosave()            # held behind the run
+    assert window.jobs.pending >= 1
+    kept = window.end_on_signal()        # cancels the held run, drops the held autosave
+    assert kept is not None
+    again = Session(None)
+    again.recover({"folder": kept})
+    assert np.allclose(again.scene.guides[0].points, moved)
+    Autosaver.discard_other(kept)
