@@ -84,6 +84,7 @@ def lighter(colour, amount: float = 0.55) -> tuple:
     return tuple(c + (1.0 - c) * amount)
 
 
+
 class ResultOptions:
     """How the decomposition is shown (set by the inspection panel)."""
 
@@ -162,6 +163,8 @@ class ActorBuilder:
         self._legend = None
         self._legend_kept = None   # (what it shows, legend actor) of the last category legend
         self._overlays: dict[str, vtk.vtkActor] = {}
+        self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
+        self._retired: list = []             # mappers' old inputs, let go after a frame (set_input)
 
     # ------------------------------------------------------------- basics
     def scene_size(self) -> float:
@@ -174,6 +177,28 @@ class ActorBuilder:
             return 1.0
         return float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
 
+    def set_input(self, actor, data) -> None:
+        """Give ``actor``'s mapper new data; the old input is held until :meth:`release_retired`.
+
+        Why: a mapper lets its old input go inside the next render, in VTK's
+        garbage collector, which holds a process-wide lock while it deletes.
+        Data made in Python (pyvista meshes, numpy-backed arrays) then calls
+        back into Python and must take the GIL, which a worker thread may hold
+        while it waits for that same lock to construct a VTK object: the test
+        suite hung so once (a guide moved in place while a run was going).
+        Held here, the old input outlives the render and goes when Python
+        drops it, with the GIL held.
+        """
+        mapper = actor.GetMapper()
+        old = mapper.GetInputDataObject(0, 0)
+        if old is not None:
+            self._retired.append(old)
+        mapper.SetInputData(data)
+
+    def release_retired(self) -> None:
+        """Let the old inputs go (after a frame was drawn: no mapper refers to them any more)."""
+        self._retired.clear()
+
     def remove(self, uid: int, only: tuple | None = None) -> None:
         actors = self.actors.get(uid, {})
         for name in list(actors):
@@ -181,6 +206,7 @@ class ActorBuilder:
                 self.plotter.remove_actor(actors.pop(name), render=False)
         if only is None:
             self.actors.pop(uid, None)
+            self._looks.pop(uid, None)
 
     def _add(self, item, name: str, mesh, **kw) -> None:
         if mesh is None or mesh.n_points == 0:
@@ -232,7 +258,58 @@ class ActorBuilder:
         self._add(item, "points", pv.PolyData(pts), color=lighter(item.colour), point_size=size,
                   render_points_as_spheres=True, pickable=False, opacity=item.opacity)
 
+    def _guide_look(self, item: GuideItem) -> tuple:
+        """Everything a guide's actors show except where its points are (see :meth:`_move_guide`)."""
+        visible = getattr(item, "point_visible", None)
+        return (len(item.points), self.edited_item is item, bool(item.visible), tuple(item.colour),
+                float(item.opacity), None if visible is None else tuple(bool(v) for v in visible),
+                self.scene.index_in_kind(item) if item in self.scene else 0, self.scene_size())
+
+    def _move_guide(self, item: GuideItem) -> bool:
+        """Move a guide's actors to its new points in place; False when they must be built anew.
+
+        A dragged point changes only coordinates: new data for the same
+        actors costs ~1 ms, building them ~6 ms (five add_mesh calls), and a
+        drag does it at every move and once more on release.
+        """
+        acts = self.actors.get(item.uid)
+        if not acts or "line" not in acts or self._looks.get(item.uid) != self._guide_look(item) \
+                or len(item.points) < 2:
+            return False
+        pts, size = item.points, self.scene_size()
+        self.set_input(acts["line"], polyline(pts))
+        if "points" in acts:
+            visible = getattr(item, "point_visible", None)
+            shown = pts[visible] if visible is not None and len(visible) == len(pts) else pts
+            self.set_input(acts["points"], pv.PolyData(shown))
+        self.set_input(acts["start"], pv.PolyData(pts[:1]))
+        self.set_input(acts["arrows"], self._guide_arrows(pts, size))
+        acts["labels"].SetPosition(*self._label_anchor(pts, size))
+        self._build_problem_markers(item)
+        return True
+
+    @staticmethod
+    def _guide_arrows(pts: np.ndarray, size: float) -> pv.PolyData:
+        """Cones on each segment pointing from START to END."""
+        cloud = pv.PolyData(0.5 * (pts[1:] + pts[:-1]))
+        cloud["dir"] = pts[1:] - pts[:-1]
+        cone = pv.Cone(radius=size * 0.008, height=size * 0.024, resolution=12)
+        return cloud.glyph(orient="dir", scale=False, geom=cone)
+
+    @staticmethod
+    def _label_anchor(pts: np.ndarray, size: float) -> np.ndarray:
+        """Just before the guide's start, off its line."""
+        anchor = pts[0]
+        if len(pts) >= 2:
+            back = pts[0] - pts[1]
+            norm = np.linalg.norm(back)
+            if norm > 0:
+                anchor = pts[0] + back / norm * size * 0.02
+        return anchor
+
     def _build_guide(self, item: GuideItem) -> None:
+        if self._move_guide(item):
+            return
         self.remove(item.uid)
         pts = item.points
         if not len(pts):
@@ -247,15 +324,10 @@ class ActorBuilder:
         self._add(item, "start", pv.PolyData(pts[:1]), color="white", point_size=HANDLE_SIZE + 5,
                   render_points_as_spheres=True, pickable=False)
         if len(pts) >= 2:
-            mids = 0.5 * (pts[1:] + pts[:-1])
-            dirs = pts[1:] - pts[:-1]
-            cloud = pv.PolyData(mids)
-            cloud["dir"] = dirs
-            cone = pv.Cone(radius=size * 0.008, height=size * 0.024, resolution=12)
-            arrows = cloud.glyph(orient="dir", scale=False, geom=cone)
-            self._add(item, "arrows", arrows, color=item.colour, pickable=False)
+            self._add(item, "arrows", self._guide_arrows(pts, size), color=item.colour, pickable=False)
         self._build_guide_label(item, pts, size)
         self._build_problem_markers(item)
+        self._looks[item.uid] = self._guide_look(item)
 
     def _build_guide_label(self, item: GuideItem, pts: np.ndarray, size: float) -> None:
         """The guide's index next to its start, depth-tested so that bones hide it.
@@ -265,12 +337,7 @@ class ActorBuilder:
         drawn over everything).
         """
         index = self.scene.index_in_kind(item) if item in self.scene else 0
-        anchor = pts[0]
-        if len(pts) >= 2:
-            back = pts[0] - pts[1]
-            norm = np.linalg.norm(back)
-            if norm > 0:
-                anchor = pts[0] + back / norm * size * 0.02   # just before the start, off the line
+        anchor = self._label_anchor(pts, size)
         text = vtk.vtkBillboardTextActor3D()
         text.SetInput(str(index))
         text.SetPosition(*anchor)
@@ -377,8 +444,7 @@ class ActorBuilder:
         if actor.GetVisibility() and old is not None and old.GetNumberOfPoints() == 1 and np.allclose(
                 old.GetPoint(0), p[0]):
             return False
-        cloud = pv.PolyData(p)
-        actor.GetMapper().SetInputData(cloud)
+        self.set_input(actor, pv.PolyData(p))
         actor.SetVisibility(True)
         return True
 
@@ -486,7 +552,7 @@ class ActorBuilder:
         cached = self._fibre_actor
         if cached is not None and cached[0] == style:
             actor = cached[1]
-            actor.mapper.SetInputData(shown)
+            self.set_input(actor, shown)
             self.plotter.add_actor(actor, name=f"{item.uid}:fibres", reset_camera=False, pickable=True,
                                    render=False)
             actor.SetVisibility(bool(item.visible))

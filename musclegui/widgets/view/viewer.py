@@ -185,6 +185,7 @@ class Viewer(QObject):
         try:
             self._still_timer.stop()     # a full frame needs none; a quick one restarts it below
             self.plotter.render()
+            self.builder.release_retired()   # after the frame, on this thread: see ActorBuilder.set_input
             self.frames += 1
             self.quick_frame = False
         finally:
