@@ -6,8 +6,8 @@ Usage (needs a display)::
 
 Opens a bundled sample in the real window with Live on and, for
 ``--seconds``, alternates an outline edit (the outline scaled by ~1 %: a cut
-on the jobs' worker, then a live run) and a guide edit (a live run), 5-120 ms
-apart, turning the camera at each. ``--load N`` starts N busy processes for
+on the jobs' worker, then a live run) and a guide edit (a live run), turning
+the camera at each and moving the hover marker three times, 6-240 ms apart. ``--load N`` starts N busy processes for
 the duration, as a loaded machine. A hang (the deadlock docs/decisions.md 78
 recalls) makes ``faulthandler`` print every thread's stack and exit 1; a
 clean end prints what was done. Not a test: it takes minutes, and a hang it
@@ -98,7 +98,12 @@ def main(argv=None) -> int:
                 new[len(new) // 2, 1] += 0.05 * rng.standard_normal()
                 w.undo_stack.push(SetPoints(w.scene, g, new, "Move point"))
             w.viewer.plotter.camera.Azimuth(2)
-            spin(rng.integers(5, 120))
+            # The hover marker, as a mouse over the muscle moves it: new mapper data at every move.
+            muscle = w.scene.muscle.mesh
+            for _ in range(3):
+                w.viewer.builder.set_overlay("hover", muscle.points[rng.integers(muscle.n_points)])
+                w.viewer.render()
+                spin(rng.integers(2, 40))
         t_end = time.time()
         while (w.jobs.pending or w.runner.busy) and time.time() - t_end < 60:
             spin(50)
