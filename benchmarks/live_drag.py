@@ -151,19 +151,11 @@ def scene(case, n: int) -> list[float]:
 
 def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     """(release-to-render ms, debounce ms, engine ms of those runs) through the real window."""
-    from PySide6.QtCore import QEventLoop, QSettings, QTimer
-    from PySide6.QtWidgets import QApplication
-
+    from PySide6.QtCore import QEventLoop, QTimer
+    from gui_window import open_window
     from musclegui.widgets.commands import SetPoints
-    from musclegui.widgets.main_window import MainWindow
-    import tempfile
 
-    app = QApplication.instance() or QApplication(sys.argv[:1])
-    tmp = Path(tempfile.mkdtemp(prefix="mg-gui-"))
-    w = MainWindow(settings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), autosave_base=False)
-    w.confirm_close = False
-    w.resize(1200, 800)
-    w.show()
+    app, w = open_window("mg-gui-")
     for _ in range(20):
         app.processEvents()
     if not w.open_case_folder(folder):

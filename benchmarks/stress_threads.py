@@ -21,7 +21,6 @@ import faulthandler
 import multiprocessing
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -45,20 +44,14 @@ def main(argv=None) -> int:
     faulthandler.dump_traceback_later(args.seconds + 90, exit=True)
 
     import numpy as np
-    from PySide6.QtCore import QEventLoop, QSettings, QTimer
-    from PySide6.QtWidgets import QApplication
+    from PySide6.QtCore import QEventLoop, QTimer
 
+    from gui_window import open_window
     from musclegui.core.allocator import keep_freed_memory
     from musclegui.widgets.commands import SetPoints
-    from musclegui.widgets.main_window import MainWindow
 
     keep_freed_memory()
-    app = QApplication.instance() or QApplication(sys.argv[:1])
-    tmp = Path(tempfile.mkdtemp(prefix="mg-stress-"))
-    w = MainWindow(settings=QSettings(str(tmp / "s.ini"), QSettings.IniFormat), autosave_base=False)
-    w.confirm_close = False
-    w.resize(1200, 800)
-    w.show()
+    app, w = open_window("mg-stress-")
     if not w.open_case_folder(ROOT / "resources" / "samples" / args.sample):
         print(f"could not open {args.sample}", file=sys.stderr)
         return 2
