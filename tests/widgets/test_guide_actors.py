@@ -78,3 +78,23 @@ def test_a_new_colour_or_a_hidden_point_builds_the_guide_anew(window, box_case, 
     settle(window)
     handles = np.asarray(pv.wrap(builder.actors[g.uid]["points"].GetMapper().GetInput()).points)
     assert len(handles) == len(g.points) - 1 and np.allclose(handles, np.delete(g.points, 3, 0))
+
+
+def test_a_mappers_old_input_is_held_until_a_frame_is_drawn(window, box_case, qtbot):
+    """Freed by Python afterwards, not inside the render that stops using it (decision 138)."""
+    assert window.open_case_folder(box_case)
+    settle(window)
+    builder, scene = window.viewer.builder, window.scene
+    g = scene.guides[1]
+    scene.preview_points(g, g.points + [0, 0.01, 0])     # the first move may build anew
+    settle(window)
+    mapper = builder.actors[g.uid]["line"].GetMapper()
+    old = mapper.GetInputDataObject(0, 0).GetAddressAsString("vtkPolyData")
+    window.viewer.hold(10_000)                           # no frame until released
+    scene.preview_points(g, g.points + [0, 0.02, 0])
+    assert mapper.GetInputDataObject(0, 0).GetAddressAsString("vtkPolyData") != old, "new data"
+    held = [d.GetAddressAsString("vtkPolyData") for d in builder._retired]
+    assert old in held, "the old input is held while no frame has been drawn"
+    window.viewer.release()
+    settle(window)
+    assert builder._retired == [], "and let go once the frame was drawn"
