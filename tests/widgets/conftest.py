@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QEvent, QPointF, QSettings, Qt
+from PySide6.QtCore import QCoreApplication, QEvent, QObject, QPointF, QSettings, Qt
 from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import QApplication
 
@@ -136,6 +136,38 @@ def window(qtbot, tmp_path):
     yield w
     w.close()
     QApplication.processEvents()
+
+
+class PostedMarker(QObject):
+    """Counts the normal-priority events posted to it (:meth:`post`) as they are taken.
+
+    Qt takes a thread's posted events of one priority in the order they were
+    posted, so when a marker is taken, everything posted before it (queued
+    signals from a worker, a widget's repaint) has been handled.
+    """
+
+    def __init__(self, on_taken=None):
+        super().__init__()
+        self.taken = 0
+        self.on_taken = on_taken
+
+    def post(self) -> None:
+        QCoreApplication.postEvent(self, QEvent(QEvent.User))
+
+    def event(self, event):
+        if event.type() == QEvent.User:
+            self.taken += 1
+            if self.on_taken is not None:
+                self.on_taken()
+            return True
+        return super().event(event)
+
+
+def flush_posted(qtbot, timeout: int = 5000) -> None:
+    """Wait until every event posted so far has been handled (instead of waiting a fixed time)."""
+    marker = PostedMarker()
+    marker.post()
+    qtbot.waitUntil(lambda: marker.taken > 0, timeout=timeout)
 
 
 def settle(window):

@@ -15,21 +15,24 @@ import os
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
-from PySide6.QtCore import QTimer
 
 from musclegui.logic.session import Job
+
+from .conftest import PostedMarker, flush_posted
 
 ROOT = Path(__file__).resolve().parents[2]
 VAR = "VTK_SMP_BACKEND_IN_USE"
 
 
-def _recording_job(log, name="job", gate: threading.Event | None = None, fail=False):
+def _recording_job(log, name="job", gate: threading.Event | None = None, fail=False,
+                   started: threading.Event | None = None):
     def compute():
         log.append((name, "compute", threading.get_ident()))
+        if started is not None:
+            started.set()
         if gate is not None:
             gate.wait(5)
         if fail:
@@ -64,8 +67,9 @@ def test_the_event_loop_runs_while_a_job_computes(qtbot):
     gate, log = threading.Event(), []
     runner.submit(_recording_job(log, "slow", gate=gate))
     ticks = []
-    # On the GUI thread: fires only if the event loop turns while the job is still computing.
-    QTimer.singleShot(50, lambda: (ticks.append(runner.pending), gate.set()))
+    # Taken on the GUI thread, and only if its event loop turns while the job is still computing.
+    marker = PostedMarker(lambda: (ticks.append(runner.pending), gate.set()))
+    marker.post()
     qtbot.waitUntil(lambda: runner.pending == 0, timeout=8000)
     assert ticks == [1], "the timer fired while the job was still computing"
     assert [step for _, step, _ in log] == ["compute", "apply"]
@@ -76,17 +80,23 @@ def test_wait_delivers_the_jobs_in_flight_at_once(qtbot):
     from musclegui.widgets.jobs import JobRunner
 
     runner = JobRunner()
-    gate, log = threading.Event(), []
-    runner.submit(_recording_job(log, "a", gate=gate))
+    gate, started, log = threading.Event(), threading.Event(), []
+    runner.submit(_recording_job(log, "a", gate=gate, started=started))
     runner.submit(_recording_job(log, "b"))
-    threading.Timer(0.2, gate.set).start()
-    t0 = time.monotonic()
+
+    def open_gate():  # another thread: the GUI thread is blocked in wait()
+        started.wait(5)
+        log.append(("gate", "opened", threading.get_ident()))
+        gate.set()
+
+    threading.Thread(target=open_gate, daemon=True).start()
     assert runner.wait()
-    assert time.monotonic() - t0 >= 0.15, "wait() waited for the job"
-    assert [(n, step) for n, step, _ in log if step != "compute"] == [("a", "apply"), ("b", "apply")]
+    steps = [(n, step) for n, step, _ in log]
+    assert steps.index(("gate", "opened")) < steps.index(("a", "apply")), "wait() waited for the job"
+    assert [(n, step) for n, step, _ in log if step == "apply"] == [("a", "apply"), ("b", "apply")]
     assert runner.pending == 0
-    qtbot.wait(50)          # the worker's queued signals arrive later and deliver nothing twice
-    assert len(log) == 4 and runner.pending == 0
+    flush_posted(qtbot)     # the worker's queued signals arrive later and deliver nothing twice
+    assert len(log) == 5 and runner.pending == 0
     runner.shutdown()
 
 
@@ -97,8 +107,8 @@ def test_jobs_wait_while_a_decomposition_runs(qtbot):
     log = []
     runner.hold()                       # a run started: its worker uses VTK
     runner.submit(_recording_job(log))
-    qtbot.wait(100)
-    assert runner.wait()                # held jobs are not started by a wait either
+    flush_posted(qtbot)
+    assert runner.wait()                # a started job would be computed here: held ones are not
     assert log == [] and runner.pending == 1 and not runner.computing
     runner.release()                    # the run ended
     qtbot.waitUntil(lambda: runner.pending == 0, timeout=5000)
@@ -181,7 +191,7 @@ def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_off_the_gui_thread(w
     window.scene.set_points(outline, np.asarray(outline.points) * [0.98, 0.98, 1.0])
     window.session.recut(outline)
     qtbot.waitUntil(lambda: window.jobs.pending >= 1, timeout=2000)
-    qtbot.wait(100)
+    assert window.jobs.wait()           # a started cut would be computed here: a held one is not
     assert threads == [] and outline.area is before, "no cut while the run's worker uses VTK"
     held_engine.open()
     qtbot.waitUntil(lambda: bool(finished) and window.jobs.pending == 0, timeout=60000)
@@ -197,17 +207,25 @@ def test_a_run_takes_the_cut_in_flight_and_never_computes_beside_it(window, qtbo
     from musclegui.core import areas
 
     cut = areas.cut_out_area
-    inside, overlap = threading.Event(), []
+    inside, overlap, gate = threading.Event(), [], threading.Event()
 
-    def slow_cut(*args, **kwargs):
+    def held_cut(*args, **kwargs):
+        # Still computing when F5 comes: it ends once the run waits for it (the gate, below).
         inside.set()
-        time.sleep(0.3)
+        gate.wait(30)
         try:
             return cut(*args, **kwargs)
         finally:
             inside.clear()
 
-    monkeypatch.setattr(areas, "cut_out_area", slow_cut)
+    monkeypatch.setattr(areas, "cut_out_area", held_cut)
+    wait = window.jobs.wait
+
+    def waiting(*args, **kwargs):
+        gate.set()
+        return wait(*args, **kwargs)
+
+    monkeypatch.setattr(window.jobs, "wait", waiting)
     from musclegui.widgets import runner as runner_module
 
     engine = runner_module._decompose
@@ -221,6 +239,7 @@ def test_a_run_takes_the_cut_in_flight_and_never_computes_beside_it(window, qtbo
     monkeypatch.setattr(runner_module, "_decompose", watched)
     window.scene.set_points(outline, np.asarray(outline.points) * [0.98, 0.98, 1.0])
     window.session.recut(outline)
+    qtbot.waitUntil(inside.is_set, timeout=10000)   # the cut is computing on the worker
     assert window.jobs.computing
     finished = []
     window.runner.finished.connect(finished.append)
