@@ -26,7 +26,6 @@ class _Ticket:
     out: object = None
     ok: bool = False
     computed: bool = False
-    delivered: bool = False
 
 
 class JobRunner(QObject):
@@ -85,7 +84,6 @@ class JobRunner(QObject):
             self._held[:] = kept
         for ticket in [t for t in self._started if t.job.supersedes == key]:
             if ticket.future.cancel():  # False once the worker has begun it: that one is delivered
-                ticket.delivered = True
                 self._started.remove(ticket)
                 self.pending -= 1
 
@@ -107,13 +105,9 @@ class JobRunner(QObject):
             self._deliver(self._started.popleft())
 
     def _deliver(self, ticket: _Ticket) -> None:
-        if ticket.delivered:
-            return
-        ticket.delivered = True
+        # Only a ticket just taken off _started comes here, so none is delivered twice.
         self.pending -= 1
-        job, out = ticket.job, ticket.out
-        ticket.out = None  # the ticket may outlive the delivery in a queued signal
-        (job.apply if ticket.ok else job.failed)(out)
+        (ticket.job.apply if ticket.ok else ticket.job.failed)(ticket.out)
 
     def hold(self) -> None:
         """Keep new jobs back instead of starting them (a decomposition is running)."""
