@@ -84,7 +84,6 @@ def lighter(colour, amount: float = 0.55) -> tuple:
     return tuple(c + (1.0 - c) * amount)
 
 
-
 class ResultOptions:
     """How the decomposition is shown (set by the inspection panel)."""
 
@@ -248,22 +247,28 @@ class ActorBuilder:
             self.build_result(item)
 
     # ------------------------------------------------------- guides, outlines
-    def _handles(self, item, pts, size=HANDLE_SIZE) -> None:
-        # Lighter and larger than the line, so a handle reads as something to grab.
+    @staticmethod
+    def _handle_points(item, pts) -> np.ndarray:
+        """The points that get a handle: those hidden in the point table get none."""
         visible = getattr(item, "point_visible", None)
         if visible is not None and len(visible) == len(pts):
-            pts = np.asarray(pts)[visible]  # points hidden in the point table get no handle
+            return np.asarray(pts)[visible]
+        return np.asarray(pts)
+
+    def _handles(self, item, pts, size=HANDLE_SIZE) -> None:
+        # Lighter and larger than the line, so a handle reads as something to grab.
+        pts = self._handle_points(item, pts)
         if not len(pts):
             return
         self._add(item, "points", pv.PolyData(pts), color=lighter(item.colour), point_size=size,
                   render_points_as_spheres=True, pickable=False, opacity=item.opacity)
 
-    def _guide_look(self, item: GuideItem) -> tuple:
+    def _guide_look(self, item: GuideItem, size: float) -> tuple:
         """Everything a guide's actors show except where its points are (see :meth:`_move_guide`)."""
         visible = getattr(item, "point_visible", None)
         return (len(item.points), self.edited_item is item, bool(item.visible), tuple(item.colour),
                 float(item.opacity), None if visible is None else tuple(bool(v) for v in visible),
-                self.scene.index_in_kind(item) if item in self.scene else 0, self.scene_size())
+                self.scene.index_in_kind(item) if item in self.scene else 0, size)
 
     def _move_guide(self, item: GuideItem) -> bool:
         """Move a guide's actors to its new points in place; False when they must be built anew.
@@ -273,15 +278,14 @@ class ActorBuilder:
         drag does it at every move and once more on release.
         """
         acts = self.actors.get(item.uid)
-        if not acts or "line" not in acts or self._looks.get(item.uid) != self._guide_look(item) \
-                or len(item.points) < 2:
+        if not acts or "line" not in acts or len(item.points) < 2:
             return False
         pts, size = item.points, self.scene_size()
+        if self._looks.get(item.uid) != self._guide_look(item, size):
+            return False
         self.set_input(acts["line"], polyline(pts))
         if "points" in acts:
-            visible = getattr(item, "point_visible", None)
-            shown = pts[visible] if visible is not None and len(visible) == len(pts) else pts
-            self.set_input(acts["points"], pv.PolyData(shown))
+            self.set_input(acts["points"], pv.PolyData(self._handle_points(item, pts)))
         self.set_input(acts["start"], pv.PolyData(pts[:1]))
         self.set_input(acts["arrows"], self._guide_arrows(pts, size))
         acts["labels"].SetPosition(*self._label_anchor(pts, size))
@@ -327,7 +331,7 @@ class ActorBuilder:
             self._add(item, "arrows", self._guide_arrows(pts, size), color=item.colour, pickable=False)
         self._build_guide_label(item, pts, size)
         self._build_problem_markers(item)
-        self._looks[item.uid] = self._guide_look(item)
+        self._looks[item.uid] = self._guide_look(item, size)
 
     def _build_guide_label(self, item: GuideItem, pts: np.ndarray, size: float) -> None:
         """The guide's index next to its start, depth-tested so that bones hide it.
