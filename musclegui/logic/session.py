@@ -650,9 +650,9 @@ class Session:
     def keep_for_recovery(self) -> Path | None:
         """Before an exit that cannot ask (Ctrl-C, SIGTERM): put unsaved work into the autosave now.
 
-        Writes the autosave on the calling thread. Returns the autosave folder when it holds unsaved
-        work, which :meth:`close` must then keep for the next start to offer;
-        None when nothing is unsaved.
+        Writes the autosave on the calling thread. Returns the autosave
+        folder when it holds unsaved work, which :meth:`close` must then keep
+        for the next start to offer; None when nothing is unsaved.
         """
         if self.autosaver is None or self.scene.muscle is None or not self.modified:
             return None

@@ -42,7 +42,7 @@ def _engine_cache():
 #: Fewest seconds between two progress signals of a run. The engine already spaces its reports
 #: within a phase (core.progress.REPORT_INTERVAL), but it also reports every phase's end: a live
 #: re-run of 35-50 ms sent about 13 signals, each a GIL hand-off and a repaint of the bar while
-#: the engine ran (about 10 ms of a release's wait, docs/performance.md).
+#: the engine ran (docs/decisions.md, 135).
 PROGRESS_INTERVAL = 0.1
 
 
