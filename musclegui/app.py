@@ -119,20 +119,20 @@ def end_on_signals(app, window):
 
     from PySide6.QtCore import QTimer
 
-    from .cli import EXIT_INTERRUPTED, EXIT_TERMINATED
+    from .cli import signal_outcome
 
     got: list[int] = []
 
     def finish():
         kept = window.end_on_signal()
-        word = "interrupted" if got[0] == signal.SIGINT else "terminated"
+        word, status = signal_outcome(got[0])
         tail = f"; the unsaved work is in {kept}, offered at the next start" if kept else ""
         print(f"musclegui: {word}{tail}", file=sys.stderr, flush=True)
-        app.exit(EXIT_INTERRUPTED if got[0] == signal.SIGINT else EXIT_TERMINATED)
+        app.exit(status)
 
     def handler(number, _frame):
         if got:  # closing hangs, or the user insists
-            os._exit(EXIT_INTERRUPTED if number == signal.SIGINT else EXIT_TERMINATED)
+            os._exit(signal_outcome(number)[1])
         got.append(number)
         QTimer.singleShot(0, finish)  # out of the handler: it may have interrupted anything
 

@@ -376,6 +376,13 @@ def _write_suggestions(case) -> None:
             stale.unlink()
 
 
+def signal_outcome(number: int) -> tuple[str, int]:
+    """What a program of musclegui says and returns when Ctrl-C (SIGINT) or SIGTERM ends it."""
+    if number == signal.SIGINT:
+        return "interrupted", EXIT_INTERRUPTED
+    return "terminated", EXIT_TERMINATED
+
+
 class _Signals:
     """Ctrl-C and SIGTERM end the program at once: one line, exit 130 or 143.
 
@@ -405,10 +412,10 @@ class _Signals:
             for folder in self.folders:
                 self.cleanup(folder)
         lead = "\n" if self.progress is not None and self.progress.open else ""
-        word = "interrupted" if number == signal.SIGINT else "terminated"
+        word, status = signal_outcome(number)
         with _suppress_os_error():
             os.write(2, f"{lead}{PROG}: {word}\n".encode())
-        os._exit(EXIT_INTERRUPTED if number == signal.SIGINT else EXIT_TERMINATED)
+        os._exit(status)
 
     @staticmethod
     def release() -> None:
