@@ -41,20 +41,37 @@ class TopGrid:
     def relocate(self, slices: np.ndarray, columns: np.ndarray, u: np.ndarray) -> None:
         """Move grid vertices to new parameters on their own cross-spline segment."""
         self.u[slices, columns] = u
-        seg = self.seg[slices, columns]
-        for j in np.unique(slices):
-            sel = slices == j
-            self.points[columns[sel], j] = _evaluate_row(self.cross, int(j), seg[sel], u[sel])
+        self.points[columns, slices] = _horner(self.cross.coeffs[slices, self.seg[slices, columns]], u)
 
 
-def _evaluate_row(cross: splines.PiecewiseCubic, j: int, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
-    c = cross.coeffs[j][seg]  # (k, 4, 3)
+def _horner(c: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Segments with coefficients ``c`` (k, 4, 3) evaluated at local parameters ``u`` (k,)."""
     return c[:, 0] + u[:, None] * (c[:, 1] + u[:, None] * (c[:, 2] + u[:, None] * c[:, 3]))
 
 
-def evaluate_cross(grid: TopGrid, j: int, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Points on slice ``j``'s cross-spline at segments ``seg`` and local parameters ``u``."""
-    return _evaluate_row(grid.cross, j, np.asarray(seg), np.asarray(u, dtype=float))
+def _evaluate_row(cross: splines.PiecewiseCubic, j: int, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
+    return _horner(cross.coeffs[j][seg], u)
+
+
+def evaluate_cross(grid: TopGrid, j, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Points on cross-splines at segments ``seg`` and local parameters ``u``.
+
+    Parameters
+    ----------
+    grid : TopGrid
+    j : int or (k,) int array
+        The slice of every point, or one slice for all.
+    seg, u : (k,) arrays
+        Cross-spline segment (guide gap) and local parameter of every point.
+
+    Returns
+    -------
+    (k, 3) ndarray
+    """
+    seg, u = np.asarray(seg), np.asarray(u, dtype=float)
+    if np.ndim(j) == 0:
+        return _evaluate_row(grid.cross, int(j), seg, u)
+    return _horner(grid.cross.coeffs[np.asarray(j), seg], u)
 
 
 def top_grid(guides: np.ndarray, ss: int, method: str) -> TopGrid:

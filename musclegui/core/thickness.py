@@ -114,6 +114,71 @@ class SplitResult:
     notices: list[Notice] = field(default_factory=list)
 
 
+#: What one cast costs before its first ray, in rays (``benchmarks/cast_cost.py``: about 0.13 ms
+#: against 7 us a ray on two_head, 18 rays' worth); :func:`_bisect` weighs it against the rays it casts in vain.
+CAST_OVERHEAD_RAYS = 20
+
+
+def _bisect(good: Callable[[np.ndarray, np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
+            up_if_good: np.ndarray, steps: int, progress: Callable[[float], None]):
+    """``steps`` bisection steps on many intervals, a few steps per evaluation.
+
+    Each step halves every interval ``[lo, hi]``: it keeps the upper half
+    where ``good`` at the midpoint equals ``up_if_good``, else the lower.
+    A step's evaluation is one cast, whose fixed cost dwarfs a handful of
+    rays, so ``levels`` steps are taken at once: every midpoint that the
+    next ``levels`` steps could visit (``2**levels - 1`` per interval) is
+    evaluated in one call, and the path is then walked through them. Each
+    midpoint is computed exactly as the plain bisection computes it, so the
+    result is the same to the last bit; only the number of calls changes.
+
+    Parameters
+    ----------
+    good : callable
+        ``good(interval, u)`` -> bool array: whether the point at parameter
+        ``u`` of each listed interval is good.
+    lo, hi : (K,) float arrays
+    up_if_good : (K,) bool array
+    steps : int
+    progress : callable
+        Told the fraction done (0 to 0.8 of the caller's bar) before each
+        evaluation; may raise to cancel.
+
+    Returns
+    -------
+    lo, hi : (K,) ndarrays
+        The final brackets (new arrays).
+    """
+    k = len(lo)
+    lo, hi = lo.astype(float), hi.astype(float)
+    done = 0
+    while done < steps:
+        left = steps - done
+        levels = min(range(1, min(left, 4) + 1), key=lambda L: -(-left // L) * (CAST_OVERHEAD_RAYS + k * (2 ** L - 1)))
+        progress(0.8 * done / steps)
+        nodes = 2 ** levels  # heap order: node i's halves are nodes 2i and 2i+1; node 0 unused
+        node_lo, node_hi = np.empty((k, nodes)), np.empty((k, nodes))
+        node_lo[:, 1], node_hi[:, 1] = lo, hi
+        mid = np.empty((k, nodes))
+        for i in range(1, nodes):
+            mid[:, i] = 0.5 * (node_lo[:, i] + node_hi[:, i])
+            if 2 * i < nodes:
+                node_lo[:, 2 * i], node_hi[:, 2 * i] = node_lo[:, i], mid[:, i]
+                node_lo[:, 2 * i + 1], node_hi[:, 2 * i + 1] = mid[:, i], node_hi[:, i]
+        interval = np.repeat(np.arange(k), nodes - 1)
+        ok = np.ones((k, nodes), bool)
+        ok[:, 1:] = np.asarray(good(interval, mid[:, 1:].ravel())).reshape(k, nodes - 1)
+        node = np.ones(k, dtype=np.int64)
+        rows = np.arange(k)
+        for _ in range(levels):
+            m = mid[rows, node]
+            up = ok[rows, node] == up_if_good
+            lo, hi = np.where(up, m, lo), np.where(up, hi, m)
+            node = 2 * node + up
+        done += levels
+    return lo, hi
+
+
 def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickness: np.ndarray,
                    ss: int, params: Parameters, min_depth: float,
                    cancel: Progress | Callable[[], bool] | None = None,
@@ -137,8 +202,9 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     the same side at every slice. ``grid`` and ``thickness`` (and
     ``entry``, the normal lines' entry distances, when given) are updated in
     place. ``cancel`` (a :class:`~musclegui.core.progress.Progress` or a bare
-    cancel callable) is polled at every bisection step and every moved
-    slice, and told how far the bisection is.
+    cancel callable) is polled before every evaluation of the bisection
+    (:func:`_bisect`) and before the moved fibres are measured, and told
+    how far the bisection is.
 
     Raises
     ------
@@ -193,21 +259,17 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     frac = params.split_depth_fraction
     target_p = frac * thickness[grid.guide_column[gg], jj]
     target_n = frac * thickness[grid.guide_column[gg + 1], jj]
-    # Bisection on both sides at once: [lo, hi] always brackets good -> bad.
+    # Bisection on both sides at once: [lo_a, hi_a] always brackets good -> bad, [lo_b, hi_b] bad -> good.
     lo_a, hi_a = np.zeros(len(tasks)), np.array([t[2] for t in tasks])
     lo_b, hi_b = np.array([t[3] for t in tasks]), np.ones(len(tasks))
-    for step in range(params.bisection_steps):
-        progress(0.8 * step / params.bisection_steps)
-        mid_a, mid_b = 0.5 * (lo_a + hi_a), 0.5 * (lo_b + hi_b)
-        pa = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_a)])
-        pb = np.array([evaluate_cross(grid, j, [g], [u])[0] for j, g, u in zip(jj, gg, mid_b)])
-        da = query.depths(pa, normals[jj])
-        db = query.depths(pb, normals[jj])
-        good_a, good_b = da >= target_p, db >= target_n
-        lo_a = np.where(good_a, mid_a, lo_a)
-        hi_a = np.where(good_a, hi_a, mid_a)
-        hi_b = np.where(good_b, mid_b, hi_b)
-        lo_b = np.where(good_b, lo_b, mid_b)
+    lo, hi = np.concatenate([lo_a, lo_b]), np.concatenate([hi_a, hi_b])
+    slices, gaps = np.concatenate([jj, jj]), np.concatenate([gg, gg])
+    target = np.concatenate([target_p, target_n])
+    # Side a moves up where the depth is good, side b down.
+    up_if_good = np.concatenate([np.ones(len(tasks), bool), np.zeros(len(tasks), bool)])
+    lo, hi = _bisect(lambda at, u: query.depths(evaluate_cross(grid, slices[at], gaps[at], u), normals[slices[at]])
+                     >= target[at], lo, hi, up_if_good, params.bisection_steps, progress)
+    lo_a, hi_b = lo[:len(tasks)], hi[len(tasks):]
     t_a, t_b = lo_a, hi_b
     # A split edge right at a guide squeezes that half's fibres onto the guide.
     squeezed = [(int(j), int(g)) for j, g, a, b in zip(jj, gg, t_a, t_b) if a < 0.5 / ss or 1 - b < 0.5 / ss]
@@ -220,20 +282,22 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
             f"{params.split_depth_fraction:.0%} of its depth, so that head's fibres crowd onto the guide; "
             "move the guide onto the head's crest, or mark the split gaps by hand",
             slice=j0, guide=g0))
+    # Every split slice's gap fibres are moved and measured in one cast.
+    progress(0.8)
+    cols = gg[:, None] * ss + np.arange(1, ss)[None, :]  # (tasks, ss - 1)
+    u_new = np.concatenate([t_a[:, None] * np.arange(1, h1 + 1)[None, :] / h1,
+                            t_b[:, None] + (1.0 - t_b[:, None]) * np.arange(h2)[None, :] / max(h2, 1)], axis=1)
+    rows, cols = np.repeat(jj, ss - 1), cols.ravel()
+    grid.relocate(rows, cols, u_new.ravel())
+    thickness[cols, rows], moved_entry = query.depths_and_entries(grid.points[cols, rows], normals[rows])
+    if entry is not None:
+        entry[cols, rows] = moved_entry
     knots = grid.cross.knots
+    edges = evaluate_cross(grid, np.repeat(jj, 2), np.repeat(gg, 2), np.column_stack([t_a, t_b]).ravel())
     for k, (j, g) in enumerate(zip(jj, gg)):
-        progress(0.8 + 0.2 * k / len(jj))
-        cols = np.arange(g * ss + 1, (g + 1) * ss)
-        u_new = np.concatenate([t_a[k] * np.arange(1, h1 + 1) / h1,
-                                t_b[k] + (1.0 - t_b[k]) * np.arange(h2) / max(h2, 1)])
-        grid.relocate(np.full(len(cols), j), cols, u_new)
-        thickness[cols, j], moved_entry = query.depths_and_entries(grid.points[cols, j], normals[j])
-        if entry is not None:
-            entry[cols, j] = moved_entry
         t0, t1 = float(knots[j, g]), float(knots[j, g + 1])
-        edges = evaluate_cross(grid, int(j), [g, g], [t_a[k], t_b[k]])
         result.splits.append(Split(int(j), int(g), t0, t1, t0 + t_a[k] * (t1 - t0), t0 + t_b[k] * (t1 - t0),
-                                   edges[0], edges[1]))
+                                   edges[2 * k], edges[2 * k + 1]))
     still = [(int(j), int(g)) for j, g in zip(jj, gg)
              if (thickness[g * ss + 1:(g + 1) * ss, j] < min_depth).any()]
     if still:

@@ -49,3 +49,59 @@ def test_many_rays_along_a_new_direction_add_no_kept_bins_and_agree_with_them():
     np.testing.assert_allclose(binned[:300], few, rtol=0, atol=1e-9 * query.diagonal)
     assert np.array_equal(binned[:300] > 0, few > 0)
     assert (few > 0).sum() > 50                    # the test rays do cross the muscle
+
+
+def _plain_bisection(good, lo, hi, up_if_good, steps):
+    """One evaluation per step: what the split search did before it looked several steps ahead."""
+    lo, hi = lo.copy(), hi.copy()
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        up = good(np.arange(len(lo)), mid) == up_if_good
+        lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+    return lo, hi
+
+
+def test_the_bisection_lands_where_a_plain_one_does_in_fewer_evaluations():
+    from musclegui.core.thickness import _bisect
+    rng = np.random.default_rng(5)
+    k = 9
+    edge = rng.uniform(0.05, 0.95, k)          # where good turns bad (side a) or bad turns good (side b)
+    up_if_good = np.arange(k) % 2 == 0
+    lo, hi = np.zeros(k), np.ones(k)
+    calls = []
+
+    def good(at, u):
+        calls.append(len(u))
+        return np.where(up_if_good[at], u <= edge[at], u >= edge[at])
+
+    for steps in (1, 2, 5, 20, 23):
+        calls.clear()
+        got = _bisect(good, lo, hi, up_if_good, steps, lambda _f: None)
+        n_calls = len(calls)
+        want = _plain_bisection(good, lo, hi, up_if_good, steps)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+        # The bracket holds the edge and is as narrow as ``steps`` halvings make it.
+        assert np.all((got[0] <= edge) & (edge <= got[1]))
+        assert np.allclose(got[1] - got[0], 0.5 ** steps)
+        if steps >= 5:
+            assert n_calls < steps, "each evaluation looks more than one step ahead"
+    assert np.array_equal(lo, np.zeros(k)) and np.array_equal(hi, np.ones(k)), "the brackets given are not changed"
+
+
+def test_the_bisection_can_be_cancelled_between_evaluations():
+    from musclegui.core.errors import CancelledError
+    from musclegui.core.thickness import _bisect
+    seen = []
+
+    def progress(fraction):
+        seen.append(fraction)
+        if len(seen) == 2:
+            raise CancelledError("stop")
+
+    try:
+        _bisect(lambda at, u: u < 0.3, np.zeros(3), np.ones(3), np.ones(3, bool), 20, progress)
+    except CancelledError:
+        pass
+    else:
+        raise AssertionError("the cancel was not taken")
+    assert seen[0] == 0.0 and 0.0 < seen[1] < 0.8
