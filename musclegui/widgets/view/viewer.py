@@ -22,6 +22,7 @@ from . import camera
 from .actors import ActorBuilder, ResultOptions, split_segments, visible_fibres
 from .declutter import place_labels
 from .interaction import Interaction
+from .repaint_hold import RepaintHold
 
 #: One wheel notch zooms by this factor. VTK's default (1.1 ** 5 = 1.61 per
 #: notch) made two notches 2.6x, too coarse to aim.
@@ -74,6 +75,7 @@ class Viewer(QObject):
         self.tool = None                 # active PointTool or None
         self.tool_surface: MeshItem | None = None
         self._hold_until = 0.0           # renders wait until this time (ms, monotonic); see hold()
+        self._repaints: RepaintHold | None = None   # the window's repaints, held with the renders
         self.closed = False
         self._render_pending = False
         self._quick_next = False         # the pending frame is a quick one (see render)
@@ -152,12 +154,25 @@ class Viewer(QObject):
 
         In live mode an edit is followed within tens of milliseconds by a new
         result; rendering the edit first would make the result wait a whole
-        frame, so the two share one frame.
+        frame, so the two share one frame. The window's other widgets (the
+        point table, the status and progress bars) hold their repaints as
+        long (:class:`~.repaint_hold.RepaintHold`): they change with the
+        edit too, and each repaint of a window with a 3D view costs both
+        cores of a software renderer while the engine computes.
         """
         self._hold_until = time.monotonic() * 1e3 + ms
+        window = self.plotter.window()
+        if self._repaints is None or self._repaints.parent() is not window:
+            self._repaints = RepaintHold(window)
+        self._repaints.hold(ms)
+
+    def _release_repaints(self) -> None:
+        if self._repaints is not None:
+            self._repaints.release()
 
     def release(self) -> None:
         """End a hold; a put-off render happens at once."""
+        self._release_repaints()
         if self._hold_until:
             self._hold_until = 0.0
             if self._render_pending:
@@ -459,6 +474,7 @@ class Viewer(QObject):
             # as a quick frame; the smoothed one follows.
             self._hold_until = 0.0
             self._render_quick()
+            self._release_repaints()   # the window's pass follows the panels' updates: one pass for all
             return
         self.render()
 
