@@ -210,11 +210,17 @@ def test_the_data_tree_lists_one_result_row_after_re_runs_and_none_after_removal
     assert window.open_case_folder(box_case)
     tree = window.data_tree
     group = tree.groups[RESULT]
+    others = None
     for _ in range(3):                                      # each re-run replaces the result
         window.show_result(window.runner.run_sync())
         assert group.childCount() == 1
         row = tree.row_for(window.scene.result)
         assert row is group.child(0) and f"({window.scene.result.decomposition.n_fibres} fibres)" in row.text(0)
+        # Only the result's row is new: the others, and their opacity boxes, are the same widgets.
+        now = {it.uid: (tree.rows[it.uid], tree.itemWidget(tree.rows[it.uid], 2))
+               for it in window.scene.items if it is not window.scene.result}
+        assert others is None or now == others
+        others = now
     tree.setCurrentItem(tree.row_for(window.scene.result))
     window.scene.set_result(None)                           # removed with no successor
     assert group.childCount() == 0 and window.scene.result is None
@@ -254,3 +260,18 @@ def test_a_drag_previews_as_quick_frames_and_is_smoothed_after_the_last(window, 
         qtbot.waitUntil(lambda: smoothed[-1] and not window.viewer.quick_frame, timeout=10000)
     finally:
         rw.RemoveObserver(tag)
+
+
+def test_an_item_put_back_in_between_gets_its_row_back_in_between(window, box_case):
+    from musclegui.logic.scene import OUTLINE
+
+    assert window.open_case_folder(box_case)
+    tree = window.data_tree
+    outlines = window.scene.of_kind(OUTLINE)
+    assert len(outlines) >= 2
+    first = outlines[0]
+    window.session.delete(first)
+    window.undo_stack.undo()                                # the outline comes back first
+    assert window.scene.of_kind(OUTLINE)[0] is first
+    group = tree.groups[OUTLINE]
+    assert [tree.scene_item(group.child(k)) for k in range(group.childCount())] == window.scene.of_kind(OUTLINE)

@@ -72,7 +72,7 @@ class DataTree(QTreeWidget):
             self.groups[kind] = g
         self.rows: dict[int, QTreeWidgetItem] = {}
         self._updating = False
-        scene.itemAdded.connect(self.rebuild)
+        scene.itemAdded.connect(self._on_added)
         scene.itemRemoved.connect(self._on_removed)
         scene.orderChanged.connect(self.rebuild)
         scene.itemChanged.connect(self._on_scene_changed)
@@ -112,34 +112,54 @@ class DataTree(QTreeWidget):
                     w.deleteLater()
         self.rows.clear()
         for item in self.scene.items:
-            row = QTreeWidgetItem(self.groups[item.kind], [self._label(item)])
-            row.setData(0, UID_ROLE, item.uid)
-            row.setFlags(Qt.ItemIsEnabled | Qt.ItemIsSelectable | Qt.ItemIsUserCheckable)
-            row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
-            row.setToolTip(0, "Tick to show, untick to hide. Right-click for more.")
-            if item.kind != RESULT:
-                row.setIcon(1, _swatch(item.colour))
-                row.setToolTip(1, "Double-click to change the colour")
-            if item.kind == OUTLINE and item.reason:
-                row.setToolTip(0, item.reason)
-                row.setForeground(0, QBrush(QColor("#e0a040")))
-            spin = QDoubleSpinBox()
-            spin.setRange(0.0, 1.0)
-            spin.setSingleStep(0.1)
-            spin.setDecimals(2)
-            spin.setValue(item.opacity)
-            spin.setToolTip("Opacity")
-            spin.valueChanged.connect(lambda v, it=item: self.scene.set_style(it, opacity=v))
-            self.setItemWidget(row, 2, spin)
-            self.rows[item.uid] = row
+            self._add_row(item, self.groups[item.kind].childCount())
         if current is not None and current.uid in self.rows:
             self.setCurrentItem(self.rows[current.uid])
         self._updating = False
 
+    def _add_row(self, item, index: int) -> None:
+        """Put ``item``'s row at ``index`` in its folder, with its eye, swatch and opacity box."""
+        row = QTreeWidgetItem([self._label(item)])
+        self.groups[item.kind].insertChild(index, row)
+        row.setData(0, UID_ROLE, item.uid)
+        row.setFlags(Qt.ItemIsEnabled | Qt.ItemIsSelectable | Qt.ItemIsUserCheckable)
+        row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
+        row.setToolTip(0, "Tick to show, untick to hide. Right-click for more.")
+        if item.kind != RESULT:
+            row.setIcon(1, _swatch(item.colour))
+            row.setToolTip(1, "Double-click to change the colour")
+        if item.kind == OUTLINE and item.reason:
+            row.setToolTip(0, item.reason)
+            row.setForeground(0, QBrush(QColor("#e0a040")))
+        spin = QDoubleSpinBox()
+        spin.setRange(0.0, 1.0)
+        spin.setSingleStep(0.1)
+        spin.setDecimals(2)
+        spin.setValue(item.opacity)
+        spin.setToolTip("Opacity")
+        spin.valueChanged.connect(lambda v, it=item: self.scene.set_style(it, opacity=v))
+        self.setItemWidget(row, 2, spin)
+        self.rows[item.uid] = row
+
+    def _on_added(self, item, *_):
+        # An item added last of its kind (every live re-run adds a result) gets one new row:
+        # rebuilding all rows and their opacity boxes cost ~8 ms and a repaint of the whole tree
+        # before the new fibres reached the screen (docs/performance.md, live drag). One put
+        # in between renumbers the guides after it: all rows are rebuilt.
+        group = self.groups[item.kind]
+        same_kind = self.scene.of_kind(item.kind)
+        if item.uid in self.rows or not same_kind or same_kind[-1] is not item \
+                or group.childCount() != len(same_kind) - 1:
+            self.rebuild()
+            return
+        self._updating = True
+        self._add_row(item, group.childCount())
+        self._updating = False
+
     def _on_removed(self, item, *_):
         # A result is removed just before its successor is added (every live re-run): take out
-        # its row only, as the add rebuilds the tree; a whole rebuild here made the new fibres'
-        # frame wait ~5-10 ms (docs/performance.md, live drag).
+        # its row only; a whole rebuild here made the new fibres' frame wait ~5-10 ms
+        # (docs/performance.md, live drag).
         row = self.rows.pop(item.uid, None) if item.kind == RESULT else None
         if row is None or row.parent() is None:
             self.rebuild()
