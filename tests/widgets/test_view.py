@@ -160,7 +160,7 @@ def test_areas_are_named_by_side_and_number_within_the_side(window, qtbot, drive
     window.inspect.colour_by.setCurrentText("Layer")
     settle(window)
     legend = window.viewer.builder._legend
-    lut = window.viewer.builder._fibre_actor[1].GetMapper().GetLookupTable()
+    lut = window.viewer.builder.fibre_actor().GetMapper().GetLookupTable()
     assert legend.GetScalarVisibility()
     for k in range(1, legend.GetNumberOfEntries()):
         assert tuple(legend.GetEntryColor(k)) == (1.0, 1.0, 1.0)
@@ -700,3 +700,40 @@ def test_place_labels_keeps_boxes_apart_and_prefers_above():
     d = np.abs(centres[:, None] - centres[None])
     i, j = np.triu_indices(5, 1)
     assert not ((d[i, j, 0] < LABEL_SIZE[0]) & (d[i, j, 1] < LABEL_SIZE[1])).any()
+
+
+def _result_props(window):
+    """Every prop in the renderer that draws the result, visible or not, by kind of overlay."""
+    renderer = window.viewer.plotter.renderer
+    acts = window.viewer.actors.get(window.scene.result.uid, {}) if window.scene.result is not None else {}
+    return {name: a for name, a in acts.items() if renderer.HasViewProp(a)}
+
+
+def test_a_re_run_hands_the_overlays_new_data_and_leaves_no_actor_behind(window, qtbot, two_head):
+    from musclegui.widgets.view.actors import split_segments
+
+    assert window.open_case_folder(two_head)
+    settle(window)
+    renderer = window.viewer.plotter.renderer
+    first = _press_run(window, qtbot)
+    assert first.splits, "two_head's heads are split"
+    props = renderer.GetViewProps().GetNumberOfItems()
+    before = _result_props(window)
+    assert {"fibres", "splits"} <= set(before)
+    window.parameters.editors["seed"].setValue(window.parameters.editors["seed"].value() + 1)
+    settle(window)
+    assert window.scene.result.stale and before["splits"].GetProperty().GetOpacity() < 1.0, "drawn faded"
+    second = _press_run(window, qtbot)
+    after = _result_props(window)
+    # The same actors draw the new result, with its data, at full opacity again, and nothing is left over.
+    assert after.keys() == before.keys() and all(after[k] is before[k] for k in after)
+    assert renderer.GetViewProps().GetNumberOfItems() == props
+    assert window.viewer.builder.n_visible_fibres() == second.n_fibres
+    a, b = split_segments(second)
+    drawn = pv.wrap(after["splits"].GetMapper().GetInput())
+    assert np.allclose(np.asarray(drawn.points), np.column_stack([a, b]).reshape(-1, 3))
+    assert all(act.GetVisibility() and act.GetProperty().GetOpacity() == 1.0 for act in after.values())
+    # A result removed with no successor takes its actors with it at the next frame.
+    window.scene.set_result(None)
+    settle(window)
+    assert all(not renderer.HasViewProp(act) for act in after.values())

@@ -158,7 +158,10 @@ class ActorBuilder:
         self.shown_fibres: pv.PolyData | None = None   # the fibre cells currently drawn
         self.highlighted = np.empty(0, int)            # fibres drawn highlighted
         self.isolated = False                          # the others dimmed
-        self._fibre_actor = None         # (style, actor) of the last fibres drawn, for reuse
+        #: The result's actors' styles (name -> style), and those of the result before, kept hidden
+        #: in the renderer for the next result to reuse (name -> (style, actor); see _add_result).
+        self._result_styles: dict[str, str] = {}
+        self._spare: dict[str, tuple[str, vtk.vtkActor]] = {}
         self._legend = None
         self._legend_kept = None   # (what it shows, legend actor) of the last category legend
         self._overlays: dict[str, vtk.vtkActor] = {}
@@ -542,6 +545,60 @@ class ActorBuilder:
         bar.GetBackgroundProperty().SetColor(0.1, 0.1, 0.12)
         bar.GetBackgroundProperty().SetOpacity(0.6)
 
+    def retire_result(self, uid: int) -> None:
+        """Hide a result's actors and keep them for the next result (:meth:`_add_result`).
+
+        In live mode every run brings a new result, removed and added in one
+        go. Taking actors out of the renderer and making new ones (mapper,
+        lookup table, properties) was ~4 ms of each result's ~8 ms before its
+        frame on two_head; handing the old actors the new data costs a
+        fraction of that. What the next result does not reuse goes at
+        :meth:`drop_spares`.
+        """
+        for name, actor in self.actors.pop(uid, {}).items():
+            style = self._result_styles.pop(name, None)
+            old = self._spare.pop(name, None)
+            if old is not None:
+                self.plotter.remove_actor(old[1], render=False)
+            if style is None:
+                self.plotter.remove_actor(actor, render=False)
+            else:
+                actor.SetVisibility(False)
+                self._spare[name] = (style, actor)
+        self._result_styles.clear()
+
+    def drop_spares(self) -> None:
+        """Take the kept actors of a replaced result that nothing reused out of the renderer."""
+        for _, actor in self._spare.values():
+            self.plotter.remove_actor(actor, render=False)
+        self._spare.clear()
+
+    def _add_result(self, item: ResultItem, name: str, mesh, **kw) -> vtk.vtkActor | None:
+        """:meth:`_add` for a result's actor: the previous result's actor of that name and style takes the data."""
+        if mesh is None or mesh.n_points == 0:
+            return None
+        style = repr(sorted(kw.items()))
+        spare = self._spare.pop(name, None)
+        if spare is not None and spare[0] == style:
+            actor = spare[1]
+            self.set_input(actor, mesh)
+            # What restyle() and the highlight change after a build, back to what the build gives.
+            actor.GetProperty().SetOpacity(float(kw.get("opacity", 1.0)))
+            actor.SetVisibility(bool(item.visible))
+            self.actors.setdefault(item.uid, {})[name] = actor
+        else:
+            if spare is not None:
+                self.plotter.remove_actor(spare[1], render=False)
+            self._add(item, name, mesh, **kw)
+            actor = self.actors[item.uid][name]
+        self._result_styles[name] = style
+        return actor
+
+    def fibre_actor(self) -> vtk.vtkActor | None:
+        """The actor of the result's fibres, or None."""
+        item = self.scene.result
+        return self.actors.get(item.uid, {}).get("fibres") if item is not None else None
+
     def _add_fibres(self, item: ResultItem, shown: pv.PolyData, array: str, kw: dict) -> vtk.vtkActor:
         """Show the fibres, reusing the previous result's actor when only the data changed.
 
@@ -551,20 +608,8 @@ class ActorBuilder:
         the named cell array, not by whatever array the new data has active:
         that was what turned every fibre one colour on the second run.
         """
-        style = repr(sorted((k, v) for k, v in kw.items() if k != "scalar_bar_args"))
         shown.set_active_scalars(array, preference="cell")
-        cached = self._fibre_actor
-        if cached is not None and cached[0] == style:
-            actor = cached[1]
-            self.set_input(actor, shown)
-            self.plotter.add_actor(actor, name=f"{item.uid}:fibres", reset_camera=False, pickable=True,
-                                   render=False)
-            actor.SetVisibility(bool(item.visible))
-            self.actors.setdefault(item.uid, {})["fibres"] = actor
-        else:
-            self._add(item, "fibres", shown, **kw)
-            actor = self.actors[item.uid]["fibres"]
-            self._fibre_actor = (style, actor)
+        actor = self._add_result(item, "fibres", shown, **kw)
         mapper = actor.GetMapper()
         mapper.SetScalarModeToUseCellFieldData()
         mapper.SelectColorArray(array)
@@ -572,7 +617,7 @@ class ActorBuilder:
         return actor
 
     def build_result(self, item: ResultItem) -> None:
-        self.remove(item.uid)
+        self.retire_result(item.uid)   # a rebuild (new options) reuses what it can too
         self.clear_legend()
         self.shown_fibres = None
         dec = item.decomposition
@@ -611,11 +656,11 @@ class ActorBuilder:
         if o.highlight_exceeding and len(dec.exceeding):
             bad = np.intersect1d(dec.exceeding, ids)
             if len(bad):
-                self._add(item, "exceeding", many_polylines([dec.fibres[i] for i in bad]), color=EXCEEDING_COLOUR,
+                self._add_result(item, "exceeding", many_polylines([dec.fibres[i] for i in bad]), color=EXCEEDING_COLOUR,
                           line_width=o.line_width + 3, render_lines_as_tubes=True, pickable=False)
         outside = np.intersect1d(notice_fibres(dec, "fibres-outside"), ids)
         if len(outside):
-            self._add(item, "outside", many_polylines([dec.fibres[i] for i in outside]), color=OUTSIDE_COLOUR,
+            self._add_result(item, "outside", many_polylines([dec.fibres[i] for i in outside]), color=OUTSIDE_COLOUR,
                       line_width=o.line_width + 3, render_lines_as_tubes=True, pickable=False)
         far = notice_areas(dec, "area-far")
         if far:
@@ -623,33 +668,34 @@ class ActorBuilder:
                       and dec.area_meshes[a].n_points]
             if meshes:
                 merged = pv.merge(meshes) if len(meshes) > 1 else meshes[0]
-                self._add(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR, line_width=3,
+                self._add_result(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR, line_width=3,
                           pickable=False)
         self._build_intermediates(item, dec)
         self._build_highlight(item)
         self.restyle(item)
+        self.drop_spares()
 
     def _build_intermediates(self, item: ResultItem, dec) -> None:
         o = self.options
         grid = np.asarray(dec.top_grid)
         if o.show_top_grid and grid.ndim == 3 and grid.size:
             lines = [grid[i] for i in range(grid.shape[0])] + [grid[:, j] for j in range(grid.shape[1])]
-            self._add(item, "top_grid", many_polylines(lines), color="#ffe070", line_width=1.5, pickable=False)
+            self._add_result(item, "top_grid", many_polylines(lines), color="#ffe070", line_width=1.5, pickable=False)
         if o.show_normals and grid.ndim == 3 and grid.size:
             normals = np.asarray(dec.slice_normals)
             thick = np.asarray(dec.thickness)
             a = grid.reshape(-1, 3)
             b = (grid + normals[None, :, :] * thick[:, :, None]).reshape(-1, 3)
-            self._add(item, "normals", segments(a, b), color="#60d0ff", line_width=1.5, pickable=False)
+            self._add_result(item, "normals", segments(a, b), color="#60d0ff", line_width=1.5, pickable=False)
         if o.show_attachment_points and dec.attachment_points:
             pts = [np.asarray(p) for p in dec.attachment_points if len(p)]
             if pts:
-                self._add(item, "attachment_points", pv.PolyData(np.concatenate(pts)), color="#ffffff",
+                self._add_result(item, "attachment_points", pv.PolyData(np.concatenate(pts)), color="#ffffff",
                           point_size=5, render_points_as_spheres=True, pickable=False)
         if o.show_splits and dec.splits and grid.ndim == 3:
             a, b = split_segments(dec)
             if len(a):
-                self._add(item, "splits", segments(a, b), color="#ff3030", line_width=6,
+                self._add_result(item, "splits", segments(a, b), color="#ff3030", line_width=6,
                           render_lines_as_tubes=True, pickable=False)
 
     # ----------------------------------------------------------- highlight

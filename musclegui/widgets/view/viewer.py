@@ -199,6 +199,7 @@ class Viewer(QObject):
             r.SetUseOIT(False)
         try:
             self._still_timer.stop()     # a full frame needs none; a quick one restarts it below
+            self.builder.drop_spares()   # a result removed with no successor
             self.plotter.render()
             self.builder.release_retired()   # after the frame, on this thread: see ActorBuilder.set_input
             self.frames += 1
@@ -480,7 +481,10 @@ class Viewer(QObject):
 
     def _on_removed(self, item) -> None:
         self._previewed = None
-        self.builder.remove(item.uid)
+        if isinstance(item, ResultItem):
+            self.builder.retire_result(item.uid)   # its successor, added next, reuses the actors
+        else:
+            self.builder.remove(item.uid)
         self.locators.pop(item.uid, None)
         if isinstance(item, ResultItem):
             self.builder.clear_legend()
