@@ -134,10 +134,13 @@ def cost_matrix(p1: np.ndarray, p2: np.ndarray, points: np.ndarray) -> np.ndarra
     """The thesis's cost dist(p1, b) * angle(p2->p1, p1->b), (F, P)."""
     u = p1 - p2
     u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
-    w = points[None, :, :] - p1[:, None, :]
-    dist = np.linalg.norm(w, axis=-1)
-    cos = np.einsum("fj,fpj->fp", u, w) / np.maximum(dist, 1e-300)
-    return dist * np.arccos(np.clip(cos, -1.0, 1.0))
+    # One coordinate at a time on (F, P) arrays: no (F, P, 3) temporary and no reduction over
+    # its short last axis, 2.5x quicker. The lengths are summed in the order np.linalg.norm
+    # sums them (the same bits); the dot products may differ from einsum's in the last bit.
+    w = [points[None, :, k] - p1[:, k, None] for k in range(3)]
+    dist = np.sqrt((w[0] * w[0] + w[1] * w[1]) + w[2] * w[2])
+    dot = (u[:, 0, None] * w[0] + u[:, 1, None] * w[1]) + u[:, 2, None] * w[2]
+    return dist * np.arccos(np.clip(dot / np.maximum(dist, 1e-300), -1.0, 1.0))
 
 
 #: Above this many fibre-point pairs the matching runs on a sparse candidate graph.
