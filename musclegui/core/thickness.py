@@ -76,13 +76,14 @@ def direction_test(query: MeshQuery, points: np.ndarray, normals: np.ndarray, pa
     i, j = np.unravel_index(flat, (n, m))
     origins = points[i, j]
     dirs = normals[j]
-    passed = []
-    for sign in (1.0, -1.0):
-        d = query.depths(origins, sign * dirs)
-        test = origins + sign * dirs * (0.5 * d)[:, None]
-        ok = (d >= min_depth) & query.contains(test)
-        passed.append(int(ok.sum()))
-    return DirectionTest(passed[1] > passed[0], passed[0], passed[1], k)
+    # Both directions in one cast and one inside test: a call costs as much as ~20 rays.
+    both_origins = np.concatenate([origins, origins])
+    both_dirs = np.concatenate([dirs, -dirs])
+    d = query.depths(both_origins, both_dirs)
+    test = both_origins + both_dirs * (0.5 * d)[:, None]
+    ok = (d >= min_depth) & query.contains(test)
+    forward, backward = int(ok[:k].sum()), int(ok[k:].sum())
+    return DirectionTest(backward > forward, forward, backward, k)
 
 
 def sample_thickness(query: MeshQuery, points: np.ndarray, normals: np.ndarray,
