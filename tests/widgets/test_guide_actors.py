@@ -98,3 +98,26 @@ def test_a_mappers_old_input_is_held_until_a_frame_is_drawn(window, box_case, qt
     window.viewer.release()
     settle(window)
     assert builder._retired == [], "and let go once the frame was drawn"
+
+
+def test_each_arrow_is_a_cone_on_its_segment_pointing_from_start_to_end(window, box_case):
+    assert window.open_case_folder(box_case)
+    settle(window)
+    builder = window.viewer.builder
+    size = builder.scene_size()
+    pts = np.array([[0, 0, 0], [3, 0, 0], [3, 4, 0], [3, 4, 0], [-2, 4, 0], [-2, 4, 6]], float)
+    arrows = builder._guide_arrows(pts, size)
+    cones = np.asarray(arrows.points).reshape(len(pts) - 1, -1, 3)   # apex first, then the base ring
+    height, radius = 0.024 * size, 0.008 * size
+    for k, cone in enumerate(cones):
+        d = pts[k + 1] - pts[k]
+        u = d / np.linalg.norm(d) if np.linalg.norm(d) else np.array([1.0, 0, 0])  # a repeated point: along +x
+        mid = 0.5 * (pts[k] + pts[k + 1])
+        assert np.allclose(cone[0], mid + 0.5 * height * u), k                       # the tip points to END
+        ring = cone[1:]
+        assert np.allclose(ring.mean(axis=0), mid - 0.5 * height * u), k
+        assert np.allclose(np.linalg.norm(ring - ring.mean(axis=0), axis=1), radius), k
+        assert np.allclose((ring - ring.mean(axis=0)) @ u, 0.0, atol=1e-9), k       # the base lies across it
+    # A segment pointing exactly along -x turns the cone round too.
+    back = builder._guide_arrows(np.array([[5.0, 1, 1], [1.0, 1, 1]]), size)
+    assert np.allclose(np.asarray(back.points)[0], [3.0 - 0.5 * height, 1, 1])

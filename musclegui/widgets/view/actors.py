@@ -167,6 +167,7 @@ class ActorBuilder:
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
         self._retired: list = []             # mappers' old inputs, let go after a frame (set_input)
+        self._cone = None                    # (scene size, corners, faces, index mask) of a guide's arrow
 
     # ------------------------------------------------------------- basics
     def scene_size(self) -> float:
@@ -295,13 +296,36 @@ class ActorBuilder:
         self._build_problem_markers(item)
         return True
 
-    @staticmethod
-    def _guide_arrows(pts: np.ndarray, size: float) -> pv.PolyData:
-        """Cones on each segment pointing from START to END."""
-        cloud = pv.PolyData(0.5 * (pts[1:] + pts[:-1]))
-        cloud["dir"] = pts[1:] - pts[:-1]
-        cone = pv.Cone(radius=size * 0.008, height=size * 0.024, resolution=12)
-        return cloud.glyph(orient="dir", scale=False, geom=cone)
+    def _guide_arrows(self, pts: np.ndarray, size: float) -> pv.PolyData:
+        """Cones on each segment pointing from START to END.
+
+        One cone, made once per scene size, turned onto every segment in
+        NumPy: pyvista's glyph filter cost ~1.5 ms per guide, and a dragged
+        guide's arrows are made at every move and once more on release.
+        """
+        if self._cone is None or self._cone[0] != size:
+            cone = pv.Cone(radius=size * 0.008, height=size * 0.024, resolution=12)   # along +x
+            faces = np.asarray(cone.faces)
+            index = np.ones(len(faces), bool)
+            at = 0
+            while at < len(faces):      # each face is its corner count, then the corners
+                index[at] = False
+                at += faces[at] + 1
+            self._cone = (size, np.asarray(cone.points, float), faces, index)
+        _, corners, faces, index = self._cone
+        d = pts[1:] - pts[:-1]
+        length = np.linalg.norm(d, axis=1)
+        u = np.where(length[:, None] > 0, d / np.maximum(length, 1e-300)[:, None], [1.0, 0.0, 0.0])
+        # The half turn about the bisector of +x and u takes +x onto u: R = 2 b b^T - I.
+        b = u + [1.0, 0.0, 0.0]
+        norm = np.linalg.norm(b, axis=1)
+        back = norm < 1e-9               # u is -x: half a turn about z instead
+        b = np.where(back[:, None], [0.0, 0.0, 1.0], b / np.maximum(norm, 1e-300)[:, None])
+        rot = 2.0 * b[:, :, None] * b[:, None, :] - np.eye(3)
+        placed = np.einsum("tj,nij->nti", corners, rot) + (0.5 * (pts[1:] + pts[:-1]))[:, None, :]
+        n = len(d)
+        shift = np.repeat(np.arange(n) * len(corners), len(faces)) * np.tile(index, n)
+        return pv.PolyData(placed.reshape(-1, 3), np.tile(faces, n) + shift)
 
     @staticmethod
     def _label_anchor(pts: np.ndarray, size: float) -> np.ndarray:
