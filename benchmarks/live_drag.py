@@ -37,7 +37,9 @@ gui (``--gui``, needs a display: run under ``xvfb-run -a``)
     ahead was done, so the release finds its result ready.
     A live result's first frame is drawn without FXAA and the smoothed frame
     follows ``STILL_DELAY_MS`` later: "release -> rendered" is the first,
-    "release -> smoothed frame" the second.
+    "release -> smoothed frame" the second. The first reaches the screen
+    with the window's next repaint pass, after the panels have taken the
+    result: "release -> on screen".
 
 The budget is 60 ms from the release to the new fibres on screen (issue 9).
 """
@@ -186,11 +188,29 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     if hasattr(w.runner, "workingChanged"):
         w.runner.workingChanged.connect(wake)
 
+    # The frame reaches the screen with the window's next repaint pass (the panels' changes and
+    # the 3D view's new image together): a low-priority event posted after the frame is taken
+    # after that pass, which Qt posts at normal priority.
+    from PySide6.QtCore import QCoreApplication, QEvent, QObject
+
+    class Screen(QObject):
+        kind = QEvent.Type(QEvent.registerEventType())
+
+        def event(self, ev):
+            if ev.type() == self.kind:
+                done["screen"] = time.perf_counter()
+                wake()
+                return True
+            return super().event(ev)
+
+    screen = Screen()
+
     def render_now():
         r0 = time.perf_counter()
         real_render()
         if done["dec"] is not None and done["t"] is None:
             done["t"], done["r0"] = time.perf_counter(), r0
+            QCoreApplication.postEvent(screen, QEvent(Screen.kind), -1)   # Qt.LowEventPriority
         wake()
 
     def finished(dec):
@@ -226,10 +246,10 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
             t_move = time.perf_counter()
             wait_until(lambda: w.runner.prepared is not None)
             rests.append((time.perf_counter() - t_move) * 1e3)
-        done.update(t=None, dec=None, fin=None, r0=None)
+        done.update(t=None, dec=None, fin=None, r0=None, screen=None)
         t0 = time.perf_counter()
         w.undo_stack.push(SetPoints(w.scene, item, new, "Move point"))
-        wait_until(lambda: done["t"] is not None)
+        wait_until(lambda: done["t"] is not None and done["screen"] is not None)
         if getattr(w.viewer, "quick_frame", False):
             # The quick frame (no FXAA) is what the release waited for; the smoothed one follows.
             wait_until(lambda: not w.viewer.quick_frame)
@@ -237,9 +257,10 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         parts["until result"].append((done["fin"] - t0) * 1e3)
         parts["result to scene and actors"].append((done["r0"] - done["fin"]) * 1e3)
         parts["the frame"].append((done["t"] - done["r0"]) * 1e3)
+        parts["release -> on screen"].append((done["screen"] - t0) * 1e3)
         return (done["t"] - t0) * 1e3, done["dec"].timings["total"]
 
-    parts = {"until result": [], "result to scene and actors": [], "the frame": []}
+    parts = {"until result": [], "result to scene and actors": [], "the frame": [], "release -> on screen": []}
     rests: list[float] = []
     smoothed: list[float] = []
 
