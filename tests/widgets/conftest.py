@@ -192,6 +192,15 @@ def open_from_above(window, case):
     settle(window)
 
 
+def open_editing(window, case, index: int = 1):
+    """:func:`open_from_above`, then guide ``index`` in point editing; returns that guide."""
+    open_from_above(window, case)
+    guide = window.scene.guides[index]
+    window.edit_points(guide)
+    settle(window)
+    return guide
+
+
 class ViewDriver:
     """Sends Qt mouse events to the interactor at the screen position of world points."""
 

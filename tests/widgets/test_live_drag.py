@@ -13,17 +13,9 @@ from PySide6.QtWidgets import QApplication
 
 from musclegui.core.cache import case_key
 
-from .conftest import open_from_above, settle
+from .conftest import open_editing, open_from_above, settle
 
 TOP = 10.0  # z of the box muscle's top face
-
-
-def _open_live(window, box_case):
-    open_from_above(window, box_case)
-    guide = window.scene.guides[1]
-    window.edit_points(guide)
-    settle(window)
-    return guide
 
 
 def _live_on(window, qtbot):
@@ -47,7 +39,7 @@ def _result_guide(dec, index):
 
 
 def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, box_case, qtbot):
-    guide = _open_live(window, box_case)
+    guide = open_editing(window, box_case)
     results = _live_on(window, qtbot)
     started = []
     window.runner.started.connect(lambda: started.append(True))
@@ -88,7 +80,7 @@ def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, bo
 
 
 def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, driver, box_case, qtbot):
-    guide = _open_live(window, box_case)
+    guide = open_editing(window, box_case)
     results = _live_on(window, qtbot)
     start = driver.qt_pos(guide.points[3])
     rest = driver.qt_pos(guide.points[3] + [2.0, 0.0, 0.0])
@@ -113,7 +105,7 @@ def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, dri
 def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, driver, box_case, qtbot, monkeypatch):
     from musclegui.widgets import runner as runner_module
 
-    guide = _open_live(window, box_case)
+    guide = open_editing(window, box_case)
     results = _live_on(window, qtbot)
     # Hold the engine until the release has come, so that the run ahead is still going then.
     import threading
@@ -149,7 +141,7 @@ def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, dri
 
 
 def test_no_run_ahead_without_live_mode(window, driver, box_case, qtbot):
-    guide = _open_live(window, box_case)
+    guide = open_editing(window, box_case)
     started = []
     window.runner.workingChanged.connect(started.append)
     start = driver.qt_pos(guide.points[3])
@@ -164,7 +156,7 @@ def test_no_run_ahead_without_live_mode(window, driver, box_case, qtbot):
 
 
 def test_the_drawn_guide_follows_the_drag_the_release_and_undo(window, driver, box_case, qtbot):
-    guide = _open_live(window, box_case)
+    guide = open_editing(window, box_case)
     before = guide.points.copy()
 
     def drawn():

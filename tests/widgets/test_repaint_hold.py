@@ -12,7 +12,7 @@ from PySide6.QtWidgets import QApplication, QWidget
 
 from musclegui.widgets.main_window import LIVE_HOLD_MS
 
-from .conftest import flush_posted, open_from_above, settle
+from .conftest import flush_posted, open_editing, settle
 
 
 class PaintCounter(QObject):
@@ -41,12 +41,15 @@ def _live_on(window):
     return results
 
 
-def _open(window, box_case):
-    open_from_above(window, box_case)
-    guide = window.scene.guides[1]
-    window.edit_points(guide)
+def _live_and_held(window, box_case, qtbot, held_engine):
+    """Guide 1 in editing and Live on, its first run done; the next run waits for the test."""
+    guide = open_editing(window, box_case)
+    results = _live_on(window)
+    held_engine.open()
+    qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
     settle(window)
-    return guide
+    held_engine.gate.clear()
+    return guide, results
 
 
 def _drag(driver, guide, qtbot, before_release=None):
@@ -64,12 +67,7 @@ def _drag(driver, guide, qtbot, before_release=None):
 
 
 def test_a_live_edit_repaints_the_window_once_with_its_result(window, driver, box_case, qtbot, held_engine):
-    guide = _open(window, box_case)
-    results = _live_on(window)
-    held_engine.open()
-    qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
-    settle(window)
-    held_engine.gate.clear()                          # the edit's run waits for the test
+    guide, results = _live_and_held(window, box_case, qtbot, held_engine)
     counter = None
     try:
         before = guide.points.copy()
@@ -96,12 +94,7 @@ def test_a_live_edit_repaints_the_window_once_with_its_result(window, driver, bo
 
 
 def test_a_long_live_run_shows_its_progress_after_the_hold(window, driver, box_case, qtbot, held_engine):
-    guide = _open(window, box_case)
-    results = _live_on(window)
-    held_engine.open()
-    qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
-    settle(window)
-    held_engine.gate.clear()
+    guide, results = _live_and_held(window, box_case, qtbot, held_engine)
     counter = PaintCounter(window)
     try:
         _drag(driver, guide, qtbot, counter.painted.clear)
@@ -120,7 +113,7 @@ def test_a_failed_live_run_ends_the_hold_at_once(window, driver, box_case, qtbot
     from musclegui.core.errors import InputError
     from musclegui.widgets import runner as runner_module
 
-    guide = _open(window, box_case)
+    guide = open_editing(window, box_case)
     results = _live_on(window)
     qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
     settle(window)
