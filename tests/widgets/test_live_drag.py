@@ -202,7 +202,7 @@ def test_the_data_tree_lists_one_result_row_after_re_runs_and_none_after_removal
     assert window.open_case_folder(box_case)
     tree = window.data_tree
     group = tree.groups[RESULT]
-    others = None
+    others = listed = None
     for _ in range(3):                                      # each re-run replaces the result
         window.show_result(window.runner.run_sync())
         assert group.childCount() == 1
@@ -213,6 +213,11 @@ def test_the_data_tree_lists_one_result_row_after_re_runs_and_none_after_removal
                for it in window.scene.items if it is not window.scene.result}
         assert others is None or now == others
         others = now
+        # The guide list shows guides only: a new result leaves its rows alone.
+        rows = [window.guide_list.list.item(k) for k in range(window.guide_list.list.count())]
+        assert len(rows) == len(window.scene.guides)
+        assert listed is None or all(a is b for a, b in zip(rows, listed))
+        listed = rows
     tree.setCurrentItem(tree.row_for(window.scene.result))
     window.scene.set_result(None)                           # removed with no successor
     assert group.childCount() == 0 and window.scene.result is None

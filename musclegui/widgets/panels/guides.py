@@ -9,7 +9,7 @@ from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (QHBoxLayout, QInputDialog, QLabel, QListWidget, QListWidgetItem, QPushButton,
                                QSpinBox, QVBoxLayout, QWidget)
 
-from ..scene import Scene
+from ..scene import GUIDE, Scene
 
 
 def resample_on_surface(points: np.ndarray, count: int, surface=None) -> np.ndarray:
@@ -104,10 +104,12 @@ class GuideList(QWidget):
         self.buttons["Resample"] = b
         row3.addWidget(b)
         layout.addLayout(row3)
-        scene.itemAdded.connect(self.rebuild)
-        scene.itemRemoved.connect(self.rebuild)
+        # Only guides are listed: a live run's new result (every edit) rebuilt the list twice.
+        scene.itemAdded.connect(lambda item: self.rebuild() if item.kind == GUIDE else None)
+        scene.itemRemoved.connect(lambda item, *_: self.rebuild() if item.kind == GUIDE else None)
         scene.orderChanged.connect(self.rebuild)
-        scene.itemChanged.connect(lambda item, what: self.rebuild() if what in ("points", "name") else None)
+        scene.itemChanged.connect(lambda item, what: self.rebuild()
+                                  if item.kind == GUIDE and what in ("points", "name") else None)
 
     def current(self):
         row = self.list.currentItem()
