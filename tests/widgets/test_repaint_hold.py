@@ -132,3 +132,25 @@ def test_a_failed_live_run_ends_the_hold_at_once(window, driver, box_case, qtbot
         assert counter.painted, "the window repainted right after the failure, not after the hold's timeout"
     finally:
         counter.close()
+
+
+def test_a_cancelled_live_run_ends_the_hold_at_once(window, driver, box_case, qtbot, held_engine):
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+
+    guide, results = _live_and_held(window, box_case, qtbot, held_engine)
+    _drag(driver, guide, qtbot)
+    qtbot.waitUntil(lambda: window.runner.busy, timeout=10000)
+    hold = window.viewer._repaints
+    assert hold.active
+    counter = PaintCounter(window)
+    try:
+        with qtbot.waitSignal(window.runner.cancelled, timeout=10000):
+            QTest.mouseClick(window.cancel_button, Qt.LeftButton)   # enabled, though not yet repainted so
+        assert not hold.active, "the cancel ended the hold"
+        flush_posted(qtbot)
+        assert "QProgressBar" in counter.painted, "the bar says 'cancelled' at once, not after the hold's timeout"
+        assert window.progress.format() == "cancelled"
+    finally:
+        counter.close()
+    assert len(results) == 1
