@@ -14,6 +14,7 @@ import numpy as np
 import vtk
 from PySide6.QtCore import QObject, QTimer, Signal
 from pyvistaqt import QtInteractor
+from shiboken6 import isValid
 
 from musclegui.core.closest import cell_locator
 
@@ -162,12 +163,13 @@ class Viewer(QObject):
         """
         self._hold_until = time.monotonic() * 1e3 + ms
         window = self.plotter.window()
-        if self._repaints is None or self._repaints.parent() is not window:
+        if self._repaints is None or not isValid(self._repaints) or self._repaints.parent() is not window:
             self._repaints = RepaintHold(window)
         self._repaints.hold(ms)
 
     def _release_repaints(self) -> None:
-        if self._repaints is not None:
+        # The hold lives with its window: a result delivered after the window went has nothing to release.
+        if self._repaints is not None and isValid(self._repaints):
             self._repaints.release()
 
     def release(self) -> None:
