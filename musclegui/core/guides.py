@@ -147,11 +147,12 @@ def on_top_problems(guides: Sequence) -> list[GuideProblem]:
         return []
     pts = [_as_points(guides[i]) for i in usable]
     scale = max(_scale(np.concatenate(pts)), 1e-300)
+    even = [resample(p, 32) for p in pts]   # once per guide, not once per pair it is in
     problems = []
-    for (i, a), (j, b) in zip(zip(usable, pts), zip(usable[1:], pts[1:])):
+    for (i, a), (j, b) in zip(zip(usable, even), zip(usable[1:], even[1:])):
         if j != i + 1:
             continue
-        if np.linalg.norm(resample(a, 32) - resample(b, 32), axis=1).max() <= 1e-6 * scale:
+        if np.linalg.norm(a - b, axis=1).max() <= 1e-6 * scale:
             problems.append(GuideProblem("on-top", f"guide fibres {i} and {j} lie on top of each other; every "
                                          "guide must run on its own path across the surface", j, other=i,
                                          fatal=True))
