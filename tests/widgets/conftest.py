@@ -192,6 +192,13 @@ def open_from_above(window, case):
     settle(window)
 
 
+def activate(window, qtbot):
+    """Make the window the active one: shortcuts only reach an active window (Xvfb has no window manager)."""
+    window.windowHandle().requestActivate()
+    qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=3000)
+    window.viewer.widget.setFocus()
+
+
 def open_editing(window, case, index: int = 1):
     """:func:`open_from_above`, then guide ``index`` in point editing; returns that guide."""
     open_from_above(window, case)

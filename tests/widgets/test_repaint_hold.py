@@ -154,3 +154,34 @@ def test_a_cancelled_live_run_ends_the_hold_at_once(window, driver, box_case, qt
     finally:
         counter.close()
     assert len(results) == 1
+
+
+def test_a_burst_of_edits_faster_than_the_engine_still_repaints(window, driver, box_case, qtbot, held_engine):
+    # Ctrl+Z and Ctrl+Shift+Z held down: every edit cancels the run before and holds the window
+    # anew. A hold under way is not extended, so the window and the 3D view still draw.
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+
+    from .conftest import activate
+
+    guide, results = _live_and_held(window, box_case, qtbot, held_engine)
+    _drag(driver, guide, qtbot)                        # something to undo and redo
+    qtbot.waitUntil(lambda: window.runner.busy, timeout=10000)
+    activate(window, qtbot)
+    counter = PaintCounter(window)
+    frames = window.viewer.frames
+    presses = []
+
+    def edit_and_look():
+        undo = len(presses) % 2 == 0
+        QTest.keyClick(window.viewer.widget, Qt.Key_Z,
+                       Qt.ControlModifier if undo else Qt.ControlModifier | Qt.ShiftModifier)
+        presses.append(undo)
+        return "QtInteractor" in counter.painted and window.viewer.frames > frames
+
+    try:
+        qtbot.waitUntil(edit_and_look, timeout=LIVE_HOLD_MS + 5000)
+        assert len(presses) > 3 and len(results) == 1, "edits kept coming and no run could finish"
+    finally:
+        counter.close()
+        held_engine.open()

@@ -18,7 +18,7 @@ from PySide6.QtGui import QWheelEvent
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication
 
-from .conftest import settle, surface_distance, open_from_above
+from .conftest import activate, open_from_above, settle, surface_distance
 from musclegui.core import GROUPS, load_case
 from musclegui.core.errors import Notice
 from musclegui.core.model import Side
@@ -36,16 +36,9 @@ def two_head():
     return path
 
 
-def _activate(window, qtbot):
-    """Make the window the active one: shortcuts only reach an active window (Xvfb has no window manager)."""
-    window.windowHandle().requestActivate()
-    qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=3000)
-    window.viewer.widget.setFocus()
-
-
 def _press_run(window, qtbot, timeout=120000):
     """F5 as the user presses it (the shortcut, not a method call)."""
-    _activate(window, qtbot)
+    activate(window, qtbot)
     with qtbot.waitSignal(window.runner.finished, timeout=timeout) as blocker:
         QTest.keyClick(window.viewer.widget, Qt.Key_F5)
     settle(window)
@@ -458,7 +451,7 @@ def test_status_text_and_log_and_help_read_right(window, qtbot):
     settle(window)
     bar = window.log_panel.text.verticalScrollBar()
     assert bar.maximum() > 0 and bar.value() == bar.maximum()
-    _activate(window, qtbot)
+    activate(window, qtbot)
     QTest.keyClick(window, Qt.Key_F1)
     qtbot.waitUntil(lambda: getattr(window.view_actions, "help_box", None) is not None
                     and window.view_actions.help_box.isVisible(), timeout=3000)
@@ -549,7 +542,7 @@ def _direction(window):
 def test_standard_view_keys(window, qtbot, box_case, key, mods, view):
     assert window.open_case_folder(box_case)
     window.viewer.plotter.view_isometric()
-    _activate(window, qtbot)
+    activate(window, qtbot)
     QTest.keyClick(window.viewer.widget, key, mods)
     settle(window)
     to_cam, up = view_vectors(view, window.scene.space)
@@ -565,7 +558,7 @@ def test_toolbar_views_and_reset_orientation(window, qtbot, box_case, box_sample
     cam = window.viewer.plotter.renderer.GetActiveCamera()
     cam.Azimuth(40)
     cam.Elevation(25)
-    _activate(window, qtbot)
+    activate(window, qtbot)
     QTest.keyClick(window.viewer.widget, Qt.Key_R, Qt.ControlModifier)
     settle(window)
     anterior = view_vectors("anterior", window.scene.space)
@@ -654,7 +647,7 @@ def test_ctrl_p_saves_the_3d_view_only_and_copy_view(window, qtbot, box_case, tm
     settle(window)
     out = tmp_path / "view.png"
     monkeypatch.setattr(QFileDialog, "getSaveFileName", staticmethod(lambda *a, **k: (str(out), "PNG (*.png)")))
-    _activate(window, qtbot)
+    activate(window, qtbot)
     QTest.keyClick(window.viewer.widget, Qt.Key_P, Qt.ControlModifier)
     qtbot.waitUntil(out.exists, timeout=5000)
     from PySide6.QtGui import QImage

@@ -42,8 +42,13 @@ class RepaintHold(QObject):
         return self._timer.isActive()
 
     def hold(self, ms: float) -> None:
-        """Hold repaints for at most ``ms`` milliseconds (a longer task shows its progress after that)."""
-        self._timer.start(max(0, int(ms)))
+        """Hold repaints for at most ``ms`` milliseconds (a longer task shows its progress after that).
+
+        A hold under way is not extended: a burst of edits faster than the
+        engine (a held Ctrl+Z) still repaints the window every ``ms``.
+        """
+        if not self._timer.isActive():
+            self._timer.start(max(0, int(ms)))
 
     def release(self) -> None:
         """End the hold; a repaint asked for meanwhile follows from the event loop."""

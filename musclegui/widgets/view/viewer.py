@@ -159,9 +159,13 @@ class Viewer(QObject):
         point table, the status and progress bars) hold their repaints as
         long (:class:`~.repaint_hold.RepaintHold`): they change with the
         edit too, and each repaint of a window with a 3D view costs both
-        cores of a software renderer while the engine computes.
+        cores of a software renderer while the engine computes. A hold under
+        way is not extended, so a burst of edits that each cancel the run
+        before (a held Ctrl+Z) still draws every ``ms``.
         """
-        self._hold_until = time.monotonic() * 1e3 + ms
+        now = time.monotonic() * 1e3
+        if self._hold_until <= now:
+            self._hold_until = now + ms
         window = self.plotter.window()
         if self._repaints is None or not isValid(self._repaints) or self._repaints.parent() is not window:
             self._repaints = RepaintHold(window)
@@ -184,8 +188,12 @@ class Viewer(QObject):
     def render_now(self) -> None:
         if not self._render_pending:
             return  # already rendered (a release came first)
-        if self._hold_until and time.monotonic() * 1e3 < self._hold_until:
-            return  # release() renders
+        left = self._hold_until - time.monotonic() * 1e3 if self._hold_until else 0.0
+        if left > 0:
+            # Held (a hold that began after this render was asked for): release() renders, or
+            # the hold's end does, so a burst of edits that each hold again still draws.
+            QTimer.singleShot(int(left) + 1, self.render_now)
+            return
         self._render_pending = False
         self._hold_until = 0.0
         quick, self._quick_next = self._quick_next, False
