@@ -41,16 +41,12 @@ class TopGrid:
     def relocate(self, slices: np.ndarray, columns: np.ndarray, u: np.ndarray) -> None:
         """Move grid vertices to new parameters on their own cross-spline segment."""
         self.u[slices, columns] = u
-        self.points[columns, slices] = _horner(self.cross.coeffs[slices, self.seg[slices, columns]], u)
+        self.points[columns, slices] = evaluate_cross(self, slices, self.seg[slices, columns], u)
 
 
 def _horner(c: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Segments with coefficients ``c`` (k, 4, 3) evaluated at local parameters ``u`` (k,)."""
     return c[:, 0] + u[:, None] * (c[:, 1] + u[:, None] * (c[:, 2] + u[:, None] * c[:, 3]))
-
-
-def _evaluate_row(cross: splines.PiecewiseCubic, j: int, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
-    return _horner(cross.coeffs[j][seg], u)
 
 
 def evaluate_cross(grid: TopGrid, j, seg: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -68,10 +64,8 @@ def evaluate_cross(grid: TopGrid, j, seg: np.ndarray, u: np.ndarray) -> np.ndarr
     -------
     (k, 3) ndarray
     """
-    seg, u = np.asarray(seg), np.asarray(u, dtype=float)
-    if np.ndim(j) == 0:
-        return _evaluate_row(grid.cross, int(j), seg, u)
-    return _horner(grid.cross.coeffs[np.asarray(j), seg], u)
+    # A single slice broadcasts against the segments.
+    return _horner(grid.cross.coeffs[np.asarray(j), np.asarray(seg)], np.asarray(u, dtype=float))
 
 
 def top_grid(guides: np.ndarray, ss: int, method: str) -> TopGrid:

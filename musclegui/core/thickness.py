@@ -270,8 +270,7 @@ def resolve_splits(query: MeshQuery, grid: TopGrid, normals: np.ndarray, thickne
     up_if_good = np.concatenate([np.ones(len(tasks), bool), np.zeros(len(tasks), bool)])
     lo, hi = _bisect(lambda at, u: query.depths(evaluate_cross(grid, slices[at], gaps[at], u), normals[slices[at]])
                      >= target[at], lo, hi, up_if_good, params.bisection_steps, progress)
-    lo_a, hi_b = lo[:len(tasks)], hi[len(tasks):]
-    t_a, t_b = lo_a, hi_b
+    t_a, t_b = lo[:len(tasks)], hi[len(tasks):]
     # A split edge right at a guide squeezes that half's fibres onto the guide.
     squeezed = [(int(j), int(g)) for j, g, a, b in zip(jj, gg, t_a, t_b) if a < 0.5 / ss or 1 - b < 0.5 / ss]
     if squeezed:
