@@ -241,8 +241,8 @@ class Runner(QObject):
         self._rid += 1
         # The key only tells whether a run ahead answers this request: without one (a release
         # with no drag before it) hashing the meshes would only delay the engine (~1.6 ms).
-        ahead = self.prepared is not None or (self._worker is not None and self._worker.ahead)
-        key = _case_key(case, params) if self.make_ahead_input is not None and ahead else None
+        answerable = self.prepared is not None or (self._worker is not None and self._worker.ahead)
+        key = _case_key(case, params) if self.make_ahead_input is not None and answerable else None
         if key is not None and self._serve_ahead(key):
             return
         self.prepared = None

@@ -7,12 +7,13 @@ how long the run lasts.
 
 from __future__ import annotations
 
-from PySide6.QtCore import QEvent, QObject, QPointF
+from PySide6.QtCore import QEvent, QObject, QPointF, Qt
+from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QWidget
 
 from musclegui.widgets.main_window import LIVE_HOLD_MS
 
-from .conftest import flush_posted, open_editing, settle
+from .conftest import activate, flush_posted, open_editing, settle
 
 
 class PaintCounter(QObject):
@@ -135,9 +136,6 @@ def test_a_failed_live_run_ends_the_hold_at_once(window, driver, box_case, qtbot
 
 
 def test_a_cancelled_live_run_ends_the_hold_at_once(window, driver, box_case, qtbot, held_engine):
-    from PySide6.QtCore import Qt
-    from PySide6.QtTest import QTest
-
     guide, results = _live_and_held(window, box_case, qtbot, held_engine)
     _drag(driver, guide, qtbot)
     qtbot.waitUntil(lambda: window.runner.busy, timeout=10000)
@@ -159,11 +157,6 @@ def test_a_cancelled_live_run_ends_the_hold_at_once(window, driver, box_case, qt
 def test_a_burst_of_edits_faster_than_the_engine_still_repaints(window, driver, box_case, qtbot, held_engine):
     # Ctrl+Z and Ctrl+Shift+Z held down: every edit cancels the run before and holds the window
     # anew. A hold under way is not extended, so the window and the 3D view still draw.
-    from PySide6.QtCore import Qt
-    from PySide6.QtTest import QTest
-
-    from .conftest import activate
-
     guide, results = _live_and_held(window, box_case, qtbot, held_engine)
     _drag(driver, guide, qtbot)                        # something to undo and redo
     qtbot.waitUntil(lambda: window.runner.busy, timeout=10000)

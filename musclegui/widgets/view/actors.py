@@ -680,20 +680,22 @@ class ActorBuilder:
         if o.highlight_exceeding and len(dec.exceeding):
             bad = np.intersect1d(dec.exceeding, ids)
             if len(bad):
-                self._add_result(item, "exceeding", many_polylines([dec.fibres[i] for i in bad]), color=EXCEEDING_COLOUR,
-                          line_width=o.line_width + 3, render_lines_as_tubes=True, pickable=False)
+                self._add_result(item, "exceeding", many_polylines([dec.fibres[i] for i in bad]),
+                                 color=EXCEEDING_COLOUR, line_width=o.line_width + 3, render_lines_as_tubes=True,
+                                 pickable=False)
         outside = np.intersect1d(notice_fibres(dec, "fibres-outside"), ids)
         if len(outside):
-            self._add_result(item, "outside", many_polylines([dec.fibres[i] for i in outside]), color=OUTSIDE_COLOUR,
-                      line_width=o.line_width + 3, render_lines_as_tubes=True, pickable=False)
+            self._add_result(item, "outside", many_polylines([dec.fibres[i] for i in outside]),
+                             color=OUTSIDE_COLOUR, line_width=o.line_width + 3, render_lines_as_tubes=True,
+                             pickable=False)
         far = notice_areas(dec, "area-far")
         if far:
             meshes = [dec.area_meshes[a] for a in far if dec.area_meshes[a] is not None
                       and dec.area_meshes[a].n_points]
             if meshes:
                 merged = pv.merge(meshes) if len(meshes) > 1 else meshes[0]
-                self._add_result(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR, line_width=3,
-                          pickable=False)
+                self._add_result(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR,
+                                 line_width=3, pickable=False)
         self._build_intermediates(item, dec)
         self._build_highlight(item)
         self.restyle(item)
@@ -704,7 +706,8 @@ class ActorBuilder:
         grid = np.asarray(dec.top_grid)
         if o.show_top_grid and grid.ndim == 3 and grid.size:
             lines = [grid[i] for i in range(grid.shape[0])] + [grid[:, j] for j in range(grid.shape[1])]
-            self._add_result(item, "top_grid", many_polylines(lines), color="#ffe070", line_width=1.5, pickable=False)
+            self._add_result(item, "top_grid", many_polylines(lines), color="#ffe070", line_width=1.5,
+                             pickable=False)
         if o.show_normals and grid.ndim == 3 and grid.size:
             normals = np.asarray(dec.slice_normals)
             thick = np.asarray(dec.thickness)
@@ -715,12 +718,12 @@ class ActorBuilder:
             pts = [np.asarray(p) for p in dec.attachment_points if len(p)]
             if pts:
                 self._add_result(item, "attachment_points", pv.PolyData(np.concatenate(pts)), color="#ffffff",
-                          point_size=5, render_points_as_spheres=True, pickable=False)
+                                 point_size=5, render_points_as_spheres=True, pickable=False)
         if o.show_splits and dec.splits and grid.ndim == 3:
             a, b = split_segments(dec)
             if len(a):
                 self._add_result(item, "splits", segments(a, b), color="#ff3030", line_width=6,
-                          render_lines_as_tubes=True, pickable=False)
+                                 render_lines_as_tubes=True, pickable=False)
 
     # ----------------------------------------------------------- highlight
     def set_highlight(self, fibres, isolate: bool = False) -> None:
