@@ -156,6 +156,8 @@ class Runner(QObject):
         self._worker: _Worker | None = None
         self._pending: _Next | None = None
         self._retired: list[_Worker] = []
+        self._busy_shown = False         # the last busyChanged value sent
+        self._cancel_owed = False        # cancel() stopped a visible run: 'cancelled' is still to be sent
         #: (key, Decomposition) of the last run ahead that finished and no request has taken yet.
         self.prepared: tuple | None = None
         #: Requests answered by a run ahead (finished or adopted while running), for tests and benchmarks.
@@ -249,8 +251,7 @@ class Runner(QObject):
         if self._worker is not None:
             self._worker.cancel_requested = True
             self._pending = _Next(self._rid, case, params, key, ahead=False)
-            if self._worker.ahead:
-                self.busyChanged.emit(True)  # the request is visible from now, though it waits
+            self._show_busy()  # the request is visible from now, though it may wait for a run ahead
             return
         self._start(self._rid, case, params, key)
 
@@ -270,7 +271,7 @@ class Runner(QObject):
             worker.ahead = False
             worker.adopted_from, worker.rid = worker.rid, self._rid
             self.served_ahead += 1
-            self.busyChanged.emit(True)
+            self._show_busy()
             self.started.emit()
             return True
         return False
@@ -304,26 +305,49 @@ class Runner(QObject):
         self._start(self._rid, case, params, key, ahead=True)
 
     def cancel(self) -> None:
+        """Cancel what is requested or computing; a visible run ends with ``cancelled()``.
+
+        ``cancelled()`` is sent once the run shown busy has stopped, whether
+        the engine noticed the cancel or returned its result anyway (that
+        result is dropped), and ``busyChanged(False)`` follows. A request
+        still waiting for a run ahead to stop never started: it is
+        announced cancelled at once.
+        """
         self._soon = False
         self._timer.stop()
         self._ahead_timer.stop()
         self._ahead_wanted = False
+        self._cancel_owed = self._cancel_owed or self.busy
         self._pending = None
         self.prepared = None
         if self._worker is not None:
             self._worker.cancel_requested = True
+        if not self.busy:
+            self._settle_cancel()
+
+    def _show_busy(self) -> None:
+        """Send ``busyChanged`` if :attr:`busy` differs from what was last sent."""
+        busy = self.busy
+        if busy != self._busy_shown:
+            self._busy_shown = busy
+            self.busyChanged.emit(busy)
+
+    def _settle_cancel(self) -> None:
+        if self._cancel_owed:
+            self._cancel_owed = False
+            self.cancelled.emit()
+        self._show_busy()
 
     def _start(self, rid, case, params, key=None, ahead: bool = False) -> None:
         worker = _Worker(rid, case, params, self.cache, self, key=key, ahead=ahead)
         worker.progressed.connect(self._on_progress)
         worker.succeeded.connect(self._on_success)
         worker.failed.connect(self._on_failed)
-        worker.cancelled.connect(self._on_cancelled)
         worker.finished.connect(self._on_thread_done)
         self._worker = worker
         self.workingChanged.emit(True)
         if not ahead:
-            self.busyChanged.emit(True)
+            self._show_busy()
             self.started.emit()
         worker.start()
 
@@ -347,26 +371,21 @@ class Runner(QObject):
         if self._current(rid) and not self._worker.ahead:
             self.failed.emit(message, details)
 
-    def _on_cancelled(self, rid):
-        if self._pending is None and self._worker is not None and not self._worker.ahead:
-            self.cancelled.emit()
-
     def _on_thread_done(self):
         done = self.sender()
         if done is not self._worker:
             return
-        was_visible = not done.ahead
         self._worker = None
         done.deleteLater()
         if self._pending is not None:
+            # A newer request took over after the cancel: it reports, not the run it replaced.
+            self._cancel_owed = False
             nxt, self._pending = self._pending, None
-            if was_visible and nxt.ahead:
-                self.busyChanged.emit(False)
             self._start(nxt.rid, nxt.case, nxt.params, nxt.key, nxt.ahead)
+            self._show_busy()
             return
         self.workingChanged.emit(False)
-        if was_visible:
-            self.busyChanged.emit(False)
+        self._settle_cancel()
         if self._ahead_wanted and not self._request_coming:
             self._ahead_timer.start(0)
 

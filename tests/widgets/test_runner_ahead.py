@@ -98,3 +98,56 @@ def test_prepare_does_nothing_while_a_request_waits(runner, qtbot):
     with qtbot.waitSignal(runner.finished, timeout=30000):
         pass
     assert runner.served_ahead == 0 and runner.prepared is None
+
+
+def _busy_record(runner):
+    shown = []
+    runner.busyChanged.connect(shown.append)
+    return shown
+
+
+def test_cancel_of_a_request_waiting_behind_a_run_ahead_is_announced(runner, qtbot, held_engine):
+    # The request arrived while a run ahead of another input was computing: it waits for that run
+    # to stop, and the window shows it busy. A cancel then must say so and end the busy state,
+    # though the run that is still stopping was never shown (CI saw the window wait for it in vain).
+    shown = _busy_record(runner)
+    working = []
+    runner.workingChanged.connect(working.append)
+    runner.prepare(0)
+    qtbot.waitUntil(lambda: working == [True], timeout=30000)    # the run ahead, held at its first report
+    runner.source.move(0.5)
+    runner.request(5)
+    qtbot.waitUntil(lambda: runner.busy, timeout=5000)
+    assert shown == [True] and "started" not in runner.events
+    with qtbot.waitSignal(runner.cancelled, timeout=2000):
+        runner.cancel()
+    assert shown == [True, False] and not runner.busy
+    held_engine.open()
+    qtbot.waitUntil(lambda: working == [True, False], timeout=30000)
+    assert runner.events.count("cancelled") == 1 and "finished" not in runner.events
+    assert shown == [True, False]
+
+
+def test_a_cancelled_run_that_ends_anyway_is_announced_as_cancelled(runner, qtbot, monkeypatch):
+    # The cancel came after the engine's last check: the run still returns its result. The
+    # window was told 'cancelled' and shows nothing of it, so the runner must say 'cancelled'.
+    import threading
+
+    from musclegui.widgets import runner as runner_module
+
+    gate = threading.Event()
+    real = runner_module._decompose
+
+    def deaf(case, params, progress=None, cancel=None, **engine):
+        gate.wait(30)
+        return real(case, params, **engine)            # never asks whether it was cancelled
+
+    monkeypatch.setattr(runner_module, "_decompose", deaf)
+    shown = _busy_record(runner)
+    runner.run_now()
+    assert runner.busy and shown == [True]
+    runner.cancel()
+    with qtbot.waitSignal(runner.cancelled, timeout=30000):
+        gate.set()
+    qtbot.waitUntil(lambda: shown == [True, False], timeout=5000)
+    assert "finished" not in runner.events and runner.events.count("cancelled") == 1
