@@ -181,19 +181,19 @@ def test_a_re_run_shows_the_same_legend_again_and_a_new_colouring_gets_its_own(w
     assert window.open_case_folder(box_case)
     window.show_result(window.runner.run_sync())
     first = window.viewer.builder._legend
-    names = [first.GetEntryString(k) for k in range(first.GetNumberOfEntries())]
+    content = first.content
     window.show_result(window.runner.run_sync())            # what every live re-run does
     again = window.viewer.builder._legend
     assert again is first
-    assert window.viewer.plotter.renderer.HasViewProp(again)
+    assert window.viewer.plotter.renderer.HasViewProp(again.actor)
     window.viewer.set_result_options(colour_by="Group")
     group = window.viewer.builder._legend
-    assert group is not first and group.GetEntryString(0) == "Group"
-    assert not window.viewer.plotter.renderer.HasViewProp(first)
+    assert group is not first and group.content.title == "Group"
+    assert not window.viewer.plotter.renderer.HasViewProp(first.actor)
     window.viewer.set_result_options(colour_by="Layer")
     back = window.viewer.builder._legend
-    assert [back.GetEntryString(k) for k in range(back.GetNumberOfEntries())] == names
-    assert window.viewer.plotter.renderer.HasViewProp(back)
+    assert back.content == content
+    assert window.viewer.plotter.renderer.HasViewProp(back.actor)
 
 
 def test_the_data_tree_lists_one_result_row_after_re_runs_and_none_after_removal(window, box_case, qtbot):

@@ -146,21 +146,34 @@ def test_areas_are_named_by_side_and_number_within_the_side(window, qtbot, drive
         window.inspect.colour_by.setCurrentText(choice)
         settle(window)
         legend = window.viewer.builder._legend
-        entries = {legend.GetEntryString(k) for k in range(1, legend.GetNumberOfEntries())}
-        assert entries and entries <= labels[side], (choice, entries)
+        entries = set(legend.content.names)
+        assert legend.content.title == choice and entries and entries <= labels[side], (choice, entries)
     # Every legend text is white on the dark box (the swatch alone carries the colour, so a dark
     # category colour does not make its name unreadable), and each swatch shows its fibres' colour.
     window.inspect.colour_by.setCurrentText("Layer")
     settle(window)
     legend = window.viewer.builder._legend
     lut = window.viewer.builder.fibre_actor().GetMapper().GetLookupTable()
-    assert legend.GetScalarVisibility()
-    for k in range(1, legend.GetNumberOfEntries()):
-        assert tuple(legend.GetEntryColor(k)) == (1.0, 1.0, 1.0)
-        swatch = np.asarray(pv.wrap(legend.GetEntrySymbol(k)).cell_data["rgb"][0], dtype=float) / 255
+    for k, colour in enumerate(legend.content.colours):
         rgb = [0.0, 0.0, 0.0]
-        lut.GetColor(float(k - 1), rgb)
-        assert np.allclose(swatch, rgb, atol=1 / 255), (k, swatch, rgb)
+        lut.GetColor(float(k), rgb)
+        assert np.allclose(colour, rgb, atol=1 / 255), (k, colour, rgb)
+    _legend_on_screen(window, legend)
+
+
+def _legend_on_screen(window, legend):
+    """The legend as drawn: each swatch in full in its colour, light text beside, on a dark box."""
+    from musclegui.widgets.view.legend import SWATCH
+
+    img = _image(window)
+    x, y, w, h = legend.rect(window.viewer.plotter.renderer.GetSize())
+    box = img[img.shape[0] - (y + h):img.shape[0] - y, x:x + w]
+    for rgb in legend.content.colours:
+        same = (np.abs(box - np.round(np.asarray(rgb) * 255)).max(axis=-1) <= 2).sum()
+        assert same >= SWATCH * SWATCH, (rgb, same)
+    light = box.min(axis=-1) > 200
+    assert light.sum() > 20 * (1 + len(legend.content.names)), "the names are missing or not light"
+    assert np.median(box.max(axis=-1)) < 90, "the box behind the names is not dark"
 
 
 # --------------------------------------------------------------- defect 5
@@ -497,12 +510,19 @@ def test_legend_stays_put_between_runs(window, qtbot, two_head):
     assert window.open_case_folder(two_head)
     _press_run(window, qtbot)
     legend = window.viewer.builder._legend
-    pos1 = legend.GetPositionCoordinate().GetValue(), legend.GetPosition2Coordinate().GetValue()
+    pos1 = legend.rect(window.viewer.plotter.renderer.GetSize())
     _press_run(window, qtbot)
     legend2 = window.viewer.builder._legend
-    assert (legend2.GetPositionCoordinate().GetValue(), legend2.GetPosition2Coordinate().GetValue()) == pos1
-    # Swatches and labels are separate columns of one box: no label is drawn over a colour.
-    assert legend2.GetNumberOfEntries() >= 3
+    assert legend2.rect(window.viewer.plotter.renderer.GetSize()) == pos1
+    assert len(legend2.content.names) >= 3
+    _legend_on_screen(window, legend2)
+    # A resized view keeps the legend in its corner at its size.
+    window.resize(1000, 700)
+    settle(window)
+    size = window.viewer.plotter.renderer.GetSize()
+    x, y, w, h = legend2.rect(size)
+    assert (w, h) == pos1[2:] and x + w < size[0] and y + h < size[1]
+    _legend_on_screen(window, legend2)
 
 
 def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(window, qtbot, box_case):

@@ -17,6 +17,7 @@ from musclegui.core.model import GROUPS
 from ..scene import GuideItem, MeshItem, OutlineItem, ResultItem
 from .declutter import CANDIDATES as LABEL_OFFSETS
 from .labels import AREA_ARRAY_SIDE, area_label
+from .legend import LegendContent, SwatchLegend
 
 #: What the fibres can be coloured by: label -> (cell array, legend title, categorical).
 COLOUR_BY = {
@@ -162,8 +163,8 @@ class ActorBuilder:
         #: in the renderer for the next result to reuse (name -> (style, actor); see _add_result).
         self._result_styles: dict[str, str] = {}
         self._spare: dict[str, tuple[str, vtk.vtkActor]] = {}
-        self._legend = None
-        self._legend_kept = None   # (what it shows, legend actor) of the last category legend
+        self._legend: SwatchLegend | None = None        # the category legend shown
+        self._legend_kept: SwatchLegend | None = None   # the last one built, shown again by an equal result
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
         self._retired: list = []             # mappers' old inputs, let go after a frame (set_input)
@@ -504,56 +505,24 @@ class ActorBuilder:
         for title in list(self.plotter.scalar_bars.keys()):
             self.plotter.remove_scalar_bar(title, render=False)
         if self._legend is not None:
-            self.plotter.renderer.RemoveViewProp(self._legend)
+            self.plotter.renderer.RemoveViewProp(self._legend.actor)
             self._legend = None
 
     def _category_legend(self, title: str, cats, names, lut) -> None:
         """A swatch legend at a fixed place and size: labels never sit on the colours or move.
 
-        The same legend as the last one (every live re-run) is shown again, not rebuilt: building
-        one costs several milliseconds that the new result's frame would wait for.
+        The same legend as the last one (every live re-run) is shown again, not painted again.
         """
         colours = []
         for v in cats:
             rgb = [0.0, 0.0, 0.0]
             lut.GetColor(float(v), rgb)
             colours.append(tuple(rgb))
-        signature = (title, tuple(int(c) for c in cats), tuple(names), tuple(colours))
-        if self._legend_kept is not None and self._legend_kept[0] == signature:
-            self._legend = self._legend_kept[1]
-            self.plotter.renderer.AddViewProp(self._legend)
-            return
-        legend = vtk.vtkLegendBoxActor()
-        legend.SetNumberOfEntries(len(cats) + 1)
-        empty = vtk.vtkPolyData()
-        legend.SetEntry(0, empty, title, (1.0, 1.0, 1.0))
-        # vtkLegendBoxActor draws an entry's text in the entry's colour, so a dark swatch (layer
-        # 0's blue, a brown) gave unreadable text on the dark box: the swatch carries its colour
-        # as scalars instead, and every text is white.
-        for k, (name, rgb) in enumerate(zip(names, colours)):
-            square = pv.Plane(i_resolution=1, j_resolution=1)
-            square.cell_data["rgb"] = np.tile(np.round(np.asarray(rgb) * 255).astype(np.uint8), (square.n_cells, 1))
-            square.cell_data.active_scalars_name = "rgb"
-            legend.SetEntry(k + 1, square, name, (1.0, 1.0, 1.0))
-        legend.ScalarVisibilityOn()
-        legend.UseBackgroundOn()
-        legend.SetBackgroundColor(0.1, 0.1, 0.12)
-        legend.SetBackgroundOpacity(0.6)
-        legend.BorderOff()
-        legend.GetEntryTextProperty().SetFontSize(14)
-        legend.GetEntryTextProperty().SetColor(1, 1, 1)
-        legend.LockBorderOn()
-        coord = legend.GetPositionCoordinate()
-        coord.SetCoordinateSystemToNormalizedViewport()
-        rows = len(cats) + 1
-        height = min(0.6, 0.045 * rows)
-        coord.SetValue(0.86, 0.9 - height)
-        legend.GetPosition2Coordinate().SetCoordinateSystemToNormalizedViewport()
-        legend.GetPosition2Coordinate().SetValue(0.12, height)
-        legend.SetPickable(False)
-        self.plotter.renderer.AddViewProp(legend)
-        self._legend = legend
-        self._legend_kept = (signature, legend)
+        content = LegendContent(title, tuple(names), tuple(colours))
+        if self._legend_kept is None or self._legend_kept.content != content:
+            self._legend_kept = SwatchLegend(content)
+        self._legend = self._legend_kept
+        self.plotter.renderer.AddViewProp(self._legend.actor)
 
     def _colour_bar(self, title: str, actor) -> None:
         """The bend colour bar: beside the view's right edge, labels beside the colours, on a dark box."""
