@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from .errors import InputError, Notice
-from .cache import EngineCache, array_key, mesh_key
+from .cache import EngineCache, RunCache, array_key
 from .closest import cell_locator, closest_points
 from .geometry import zorder
 from .meshdata import edge_keys, edge_table, face_normals, faces_of, surface_arrays, triangle_areas
@@ -637,7 +637,7 @@ def _cut_or_fall_back(bone: pv.PolyData | None, outline: np.ndarray, label: str)
 
 
 def cached_cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "outline",
-                        cache: EngineCache | None = None) -> AreaCut:
+                        cache: EngineCache | RunCache | None = None) -> AreaCut:
     """:func:`cut_out_area`, kept in ``cache`` (its ``cut`` store) by the content of bone and outline.
 
     The label is part of the key because it is part of the notices. The
@@ -646,7 +646,7 @@ def cached_cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: st
     """
     if cache is None:
         return cut_out_area(bone, outline, label)
-    key = (mesh_key(bone), array_key(np.asarray(outline, dtype=float)), label)
+    key = (cache.mesh_key(bone), array_key(np.asarray(outline, dtype=float)), label)
     kept = cache.get("cut", key, lambda: cut_out_area(bone, outline, label))
     return replace(kept, mesh=kept.mesh.copy(deep=True), notices=list(kept.notices))
 
@@ -657,11 +657,19 @@ def _morton_order(centroids: np.ndarray) -> np.ndarray:
     return zorder((centroids - lo) / np.maximum(centroids.max(0) - lo, 1e-30))
 
 
-def _stratified_map(area: pv.PolyData, count: int, cache: EngineCache | None = None):
+def _stratified_map(area: pv.PolyData, count: int, cache: EngineCache | RunCache | None = None):
     """Triangle corners in Z-order and their cumulative areas, kept in ``cache`` per area and density.
 
-    The arrays are read-only: they are shared by every run that hits.
+    The arrays are read-only: they are shared by every run that hits. The key is the area's
+    content and ``count``, which decide everything else, so a hit reads nothing of the mesh
+    (live mode asks at every run).
     """
+    if cache is None:
+        return _map_for(area, count)
+    return cache.get("map", (cache.mesh_key(area), int(count)), lambda: _map_for(area, count))
+
+
+def _map_for(area: pv.PolyData, count: int):
     mesh = area if area.is_all_triangles else area.triangulate()
     levels = 0
     a = triangle_areas(*surface_arrays(mesh))
@@ -670,9 +678,7 @@ def _stratified_map(area: pv.PolyData, count: int, cache: EngineCache | None = N
     # Each linear subdivision quarters the triangles; stop once none holds more than ~2 strata.
     while levels < 4 and a.max() / 4 ** levels > 2.0 * a.sum() / count:
         levels += 1
-    if cache is None:
-        return _build_map(mesh, levels)
-    return cache.get("map", (mesh_key(area), levels), lambda: _build_map(mesh, levels))
+    return _build_map(mesh, levels)
 
 
 def _build_map(mesh: pv.PolyData, levels: int):
@@ -688,7 +694,7 @@ def _build_map(mesh: pv.PolyData, levels: int):
 
 
 def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Generator,
-                             cache: EngineCache | None = None) -> np.ndarray:
+                             cache: EngineCache | RunCache | None = None) -> np.ndarray:
     """Area-weighted stratified attachment points (thesis 5.2).
 
     Every triangle owns a share of a map in proportion to its area; the map

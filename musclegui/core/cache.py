@@ -247,3 +247,48 @@ class EngineCache:
     def __repr__(self) -> str:
         parts = ", ".join(f"{k}={s.size}/{s.capacity}" for k, s in self.stats().items())
         return f"EngineCache({parts})"
+
+    @staticmethod
+    def mesh_key(mesh: pv.PolyData | None) -> tuple:
+        """:func:`mesh_key`, hashed afresh at every call (see :class:`RunCache` for one run's memo)."""
+        return mesh_key(mesh)
+
+
+class RunCache:
+    """One engine run's handle on an :class:`EngineCache`: its stores, and each input mesh hashed once.
+
+    A run asks for the key of the same bone several times (its check, its
+    cut, every area on it); hashing a bone of a thousand points costs
+    ~0.1 ms, and a live re-run repeats them all. During one run the meshes
+    it was given do not change (the engine changes nothing it is given, and
+    the GUI hands its worker private copies), so the key of a mesh object is
+    remembered for the run. The objects are held, so that their ids cannot
+    be reused by another mesh while the run lasts. Across runs nothing is
+    remembered: a mesh edited in place between runs gets its new key.
+
+    Parameters
+    ----------
+    cache : EngineCache
+        The stores the run reads and fills.
+    """
+
+    def __init__(self, cache: EngineCache):
+        self.cache = cache
+        self._keys: dict[int, tuple] = {}     # id(mesh) -> (mesh, key)
+
+    def get(self, kind: str, key: tuple, make: Callable[[], T]) -> T:
+        """:meth:`EngineCache.get` of the run's cache."""
+        return self.cache.get(kind, key, make)
+
+    def put(self, kind: str, key: tuple, value: Any) -> None:
+        """:meth:`EngineCache.put` of the run's cache."""
+        self.cache.put(kind, key, value)
+
+    def mesh_key(self, mesh: pv.PolyData | None) -> tuple:
+        """:func:`mesh_key` of ``mesh``, hashed at the first call of the run for that object."""
+        if mesh is None:
+            return mesh_key(None)
+        kept = self._keys.get(id(mesh))
+        if kept is None:
+            kept = self._keys[id(mesh)] = (mesh, mesh_key(mesh))
+        return kept[1]

@@ -9,7 +9,7 @@ import numpy as np
 
 from .areas import cached_cut_out_area, sample_attachment_points
 from .attach import attach
-from .cache import EngineCache
+from .cache import EngineCache, RunCache
 from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
 from .guides import reversed_problem
@@ -111,7 +111,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
             progress(_PROGRESS[phase], phase)
         check_cancel(phase)
 
-    cache = cache if cache is not None else EngineCache()
+    cache = RunCache(cache if cache is not None else EngineCache())
 
     def within(phase: str) -> Progress:
         """The share of the bar from the previous phase's end to this one's, for the phase's own loops."""

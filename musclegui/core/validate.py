@@ -17,7 +17,7 @@ import pyvista as pv
 import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
-from .cache import EngineCache, array_key, mesh_key
+from .cache import EngineCache, RunCache, array_key, mesh_key
 from .closest import cell_locator, closest_points
 from .errors import InputError, Notice
 from .guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
@@ -123,14 +123,14 @@ def _finite(points, message: str, path=None, **where) -> None:
                          f"(first at index {int(np.flatnonzero(bad)[0])})", path, **where)
 
 
-def _check_muscle(case: MuscleCase, notices: list[Notice], cache: EngineCache) -> tuple:
+def _check_muscle(case: MuscleCase, notices: list[Notice], cache: EngineCache | RunCache) -> tuple:
     """Check (and repair) ``case.muscle``, rebinding it on ``case``, a working copy.
 
     Returns the content key of the checked muscle, for the locator look-up.
     """
     if case.muscle is None:
         raise InputError("there is no muscle mesh", case.muscle_path)
-    key = mesh_key(case.muscle)
+    key = cache.mesh_key(case.muscle)
 
     def check():
         work = replace(case)  # _check_muscle_now rebinds .muscle: only on this throwaway copy
@@ -199,10 +199,10 @@ def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
 
 
 def _check_area(case: MuscleCase, i: int, area: AttachmentArea, mm: float, notices: list[Notice],
-                cache: EngineCache) -> None:
+                cache: EngineCache | RunCache) -> None:
     """Check ``area`` (an entry of ``case.areas``, a working copy), rebinding its outline when snapped."""
     # The label and index are part of the notices, so part of the key.
-    key = ("area", i, area.label, area.side, mm, mesh_key(area.bone), mesh_key(area.area),
+    key = ("area", i, area.label, area.side, mm, cache.mesh_key(area.bone), cache.mesh_key(area.area),
            None if area.outline is None else array_key(np.asarray(area.outline, dtype=float)))
 
     def check():
@@ -293,7 +293,7 @@ def _working_copy(case: MuscleCase) -> MuscleCase:
                    guide_paths=list(case.guide_paths), notices=list(case.notices))
 
 
-def check_case(case: MuscleCase, cache: EngineCache | None = None) -> CheckedCase:
+def check_case(case: MuscleCase, cache: EngineCache | RunCache | None = None) -> CheckedCase:
     """Check that a case can be decomposed; repair a copy where it can be repaired.
 
     The case given is not changed, nor any array or mesh in it: repairs go

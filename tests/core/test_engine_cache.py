@@ -175,6 +175,33 @@ def test_without_a_cache_nothing_is_kept_between_runs():
     assert np.median(b.thickness) == pytest.approx(np.median(a.thickness) + 5.0, abs=0.5)
 
 
+def test_a_run_hashes_each_mesh_it_was_given_once(monkeypatch):
+    # Each bone is asked for by its check and its cut, a cut patch by its attachment map: one
+    # hash per mesh object and run. The next run hashes again (see the in-place edit tests).
+    from collections import Counter
+
+    from musclegui.core import cache as cache_module
+
+    counts: Counter = Counter()
+    real = cache_module.mesh_key
+
+    def counting(mesh):
+        if mesh is not None:
+            counts[id(mesh)] += 1
+        return real(mesh)
+
+    monkeypatch.setattr(cache_module, "mesh_key", counting)
+    case = make_box_case(level=12)
+    cache = EngineCache()
+    decompose(case, Parameters(seed=1), cache=cache)
+    bones = {id(a.bone) for a in case.areas}
+    assert bones <= set(counts) and id(case.muscle) in counts
+    assert max(counts.values()) == 1, counts
+    counts.clear()
+    decompose(case, Parameters(seed=1), cache=cache)
+    assert bones <= set(counts) and max(counts.values()) == 1
+
+
 def test_content_keys():
     a = np.arange(12.0).reshape(4, 3)
     assert array_key(a) == array_key(a.copy()) and array_key(a) != array_key(a[::-1])
