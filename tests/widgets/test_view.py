@@ -527,23 +527,39 @@ def test_legend_stays_put_between_runs(window, qtbot, two_head):
 
 def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(window, qtbot, box_case):
     """Bend colouring: the bar is there after every run, no label on the colours, labels light on a dark box."""
+    from musclegui.widgets.view.legend import ColourBar
+
     assert window.open_case_folder(box_case)
     window.inspect.colour_by.setCurrentText("Bend angle")
     for run in range(2):                    # the second run reuses the fibre actor
-        _press_run(window, qtbot)
-        assert "Bend (°)" in window.viewer.plotter.scalar_bars, f"no colour bar after run {run + 1}"
-    bar = window.viewer.plotter.scalar_bars["Bend (°)"]
+        dec = _press_run(window, qtbot)
+        bar = window.viewer.builder._legend
+        assert isinstance(bar, ColourBar), f"no colour bar after run {run + 1}"
+        assert window.viewer.plotter.renderer.HasViewProp(bar.actor)
+    assert bar.content.title == "Bend (°)" and bar.content.lo == 0.0
+    assert bar.content.hi >= np.degrees(max(dec.start_angle.max(), dec.end_angle.max())) - 1e-9
+    settle(window)
     img = _image(window)
-    rect = [0, 0, 0, 0]
-    bar.GetScalarBarRect(rect, window.viewer.plotter.renderer)   # x, y, width, height of the colours
-    x, y, w, h = rect
+    x, y, w, h = bar.bar_rect(window.viewer.plotter.renderer.GetSize())
     rows = slice(img.shape[0] - (y + h), img.shape[0] - y)
+    colours = img[rows, x:x + w]
+    # The colours as the fibres have them: the lookup table's, the highest value at the top.
+    lut = window.viewer.builder.fibre_actor().GetMapper().GetLookupTable()
+    for value, row in ((bar.content.lo, -1), (bar.content.hi, 0)):
+        rgb = [0.0, 0.0, 0.0]
+        lut.GetColor(value, rgb)
+        assert np.abs(colours[row, w // 2] - np.round(np.asarray(rgb) * 255)).max() <= 2, (value, colours[row, w // 2])
     light = img.min(axis=-1) > 170          # label text; also a bone seen behind an unboxed label
     assert not light[rows, x:x + w].any(), "a label is drawn on the colours"
     beside = light[rows, x + w:x + w + 30]
     assert beside.sum() > 30, "the labels beside the bar are missing or too dark to read"
     # Thin text on a dark box: few light pixels. (Unboxed, the bone behind the labels fills the column.)
     assert beside.mean() < 0.15, beside.mean()
+    # Layer colouring again: the legend replaces the bar.
+    window.inspect.colour_by.setCurrentText("Layer")
+    settle(window)
+    assert not window.viewer.plotter.renderer.HasViewProp(bar.actor)
+    assert window.viewer.builder._legend.content.title == "Layer"
 
 
 # -------------------------------------------------------------- defect 11

@@ -17,7 +17,7 @@ from musclegui.core.model import GROUPS
 from ..scene import GuideItem, MeshItem, OutlineItem, ResultItem
 from .declutter import CANDIDATES as LABEL_OFFSETS
 from .labels import AREA_ARRAY_SIDE, area_label
-from .legend import LegendContent, SwatchLegend
+from .legend import ColourBar, LegendContent, SwatchLegend, colour_bar_content
 
 #: What the fibres can be coloured by: label -> (cell array, legend title, categorical).
 COLOUR_BY = {
@@ -163,8 +163,9 @@ class ActorBuilder:
         #: in the renderer for the next result to reuse (name -> (style, actor); see _add_result).
         self._result_styles: dict[str, str] = {}
         self._spare: dict[str, tuple[str, vtk.vtkActor]] = {}
-        self._legend: SwatchLegend | None = None        # the category legend shown
-        self._legend_kept: SwatchLegend | None = None   # the last one built, shown again by an equal result
+        self._legend: SwatchLegend | ColourBar | None = None   # the legend or colour bar shown
+        self._legend_kept: SwatchLegend | None = None   # the last of each built, shown again by an equal result
+        self._bar_kept: ColourBar | None = None
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
         self._retired: list = []             # mappers' old inputs, let go after a frame (set_input)
@@ -502,8 +503,6 @@ class ActorBuilder:
 
     # -------------------------------------------------------------- result
     def clear_legend(self) -> None:
-        for title in list(self.plotter.scalar_bars.keys()):
-            self.plotter.remove_scalar_bar(title, render=False)
         if self._legend is not None:
             self.plotter.renderer.RemoveViewProp(self._legend.actor)
             self._legend = None
@@ -524,19 +523,14 @@ class ActorBuilder:
         self._legend = self._legend_kept
         self.plotter.renderer.AddViewProp(self._legend.actor)
 
-    def _colour_bar(self, title: str, actor) -> None:
-        """The bend colour bar: beside the view's right edge, labels beside the colours, on a dark box."""
-        # Wide enough for the bar and its labels side by side (at 0.05 they ran onto the colours);
-        # white text on the legend's dark box reads over the dark view and over a bone behind it alike.
-        # pyvista renders on adding a scalar bar to a shown plotter unless told not to.
-        bar = self.plotter.add_scalar_bar(title=title, mapper=actor.GetMapper(), n_labels=5, fmt="%.0f",
-                                          vertical=True, position_x=0.88, position_y=0.25, height=0.5,
-                                          width=0.08, title_font_size=14, label_font_size=12, color="white",
-                                          render=False)
-        bar.SetVerticalTitleSeparation(8)   # the top label clear of the title
-        bar.DrawBackgroundOn()
-        bar.GetBackgroundProperty().SetColor(0.1, 0.1, 0.12)
-        bar.GetBackgroundProperty().SetOpacity(0.6)
+    def _colour_bar(self, title: str, actor, clim: tuple[float, float]) -> None:
+        """The bend colour bar over ``clim``, with its values beside the colours, where the legend goes."""
+        lo, hi = clim
+        content = colour_bar_content(title, actor.GetMapper().GetLookupTable(), lo, hi)
+        if self._bar_kept is None or self._bar_kept.content != content:
+            self._bar_kept = ColourBar(content)
+        self._legend = self._bar_kept
+        self.plotter.renderer.AddViewProp(self._legend.actor)
 
     def retire_result(self, uid: int) -> None:
         """Hide a result's actors and keep them for the next result (:meth:`_add_result`).
@@ -644,7 +638,7 @@ class ActorBuilder:
                 cats, names = category_legend(array, values)
                 self._category_legend(title, cats, names, actor.GetMapper().GetLookupTable())
             else:
-                self._colour_bar(title, actor)
+                self._colour_bar(title, actor, kw["clim"])
         # Overlays follow the layer switches: a hidden layer shows no marks either.
         if o.highlight_exceeding and len(dec.exceeding):
             bad = np.intersect1d(dec.exceeding, ids)
