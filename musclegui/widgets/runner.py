@@ -172,6 +172,11 @@ class Runner(QObject):
             (self._pending is not None and not self._pending.ahead)
 
     @property
+    def working(self) -> bool:
+        """Whether a worker thread (requested or ahead) is computing (see ``workingChanged``)."""
+        return self._worker is not None
+
+    @property
     def _request_coming(self) -> bool:
         """A request waits for its delay or its posted event: it decides, not a run ahead."""
         return self._soon or self._timer.isActive()

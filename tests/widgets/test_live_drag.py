@@ -140,6 +140,54 @@ def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, dri
     assert np.array_equal(_result_guide(results[-1], 1), guide.points)
 
 
+def test_cancel_while_the_release_waits_for_a_run_ahead_of_the_rest_to_stop(window, driver, box_case, qtbot,
+                                                                            monkeypatch):
+    # The mouse rested (a run ahead started for the rest), moved on and was released: the
+    # release's run waits until the run ahead has stopped. Cancel during that wait must end it
+    # at once, as any cancel does, and nothing of either run may be shown afterwards.
+    import threading
+
+    from PySide6.QtTest import QTest
+
+    from musclegui.widgets import runner as runner_module
+
+    guide = open_editing(window, box_case)
+    results = _live_on(window, qtbot)
+    opened = threading.Event()
+    gate = {"calls": 0}
+    real = runner_module._decompose
+
+    def deaf(*args, **kwargs):
+        gate["calls"] += 1
+        opened.wait(30)         # does not look at the cancel: a long step of the engine
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner_module, "_decompose", deaf)
+    start = driver.qt_pos(guide.points[2])
+    rest = driver.qt_pos(guide.points[2] + [1.0, -2.0, 0.0])
+    end = driver.qt_pos(guide.points[2] + [-1.0, 2.0, 0.0])
+    driver.send(QEvent.MouseButtonPress, start)
+    _move(driver, rest)
+    qtbot.waitUntil(lambda: gate["calls"] == 1, timeout=30000)        # the run ahead of the rest
+    _move(driver, end)
+    driver.send(QEvent.MouseButtonRelease, end)
+    qtbot.waitUntil(lambda: window.runner.busy, timeout=10000)         # the release's run, waiting
+    assert gate["calls"] == 1 and window.cancel_button.isEnabled()
+    cancelled = []
+    window.runner.cancelled.connect(lambda: cancelled.append(True))
+    try:
+        QTest.mouseClick(window.cancel_button, Qt.LeftButton)
+        assert cancelled == [True] and not window.runner.busy
+        assert window.progress.format() == "cancelled" and not window.cancel_button.isEnabled()
+        assert not window.viewer._repaints.active, "the cancel ended the repaint hold"
+    finally:
+        opened.set()
+    qtbot.waitUntil(lambda: not window.runner.working, timeout=30000)
+    settle(window)
+    assert len(results) == 1 and gate["calls"] == 1, "nothing ran or was shown after the cancel"
+    assert window.progress.format() == "cancelled" and cancelled == [True]
+
+
 def test_no_run_ahead_without_live_mode(window, driver, box_case, qtbot):
     guide = open_editing(window, box_case)
     started = []
