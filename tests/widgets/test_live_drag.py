@@ -34,6 +34,34 @@ def _move(driver, pos: QPointF):
     QApplication.processEvents()
 
 
+def _gate_engine(monkeypatch, hears_cancel: bool):
+    """The runner's engine waits on the worker thread until the test sets the returned event.
+
+    With ``hears_cancel`` a cancelled run stops waiting. Returns the event and a dict
+    counting the runs started (``calls``).
+    """
+    import threading
+    import time
+
+    from musclegui.widgets import runner as runner_module
+
+    opened = threading.Event()
+    gate = {"calls": 0}
+    real = runner_module._decompose
+
+    def gated(*args, **kwargs):
+        gate["calls"] += 1
+        cancel = kwargs.get("cancel") if hears_cancel else None
+        deadline = time.monotonic() + 60        # a failed test must not leave the worker waiting
+        while not opened.wait(0.005) and time.monotonic() < deadline:
+            if cancel is not None and cancel():
+                break
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(runner_module, "_decompose", gated)
+    return opened, gate
+
+
 def _result_guide(dec, index):
     return np.asarray(dec.checked_case.guides[index])
 
@@ -103,27 +131,10 @@ def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, dri
 
 
 def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, driver, box_case, qtbot, monkeypatch):
-    from musclegui.widgets import runner as runner_module
-
     guide = open_editing(window, box_case)
     results = _live_on(window, qtbot)
     # Hold the engine until the release has come, so that the run ahead is still going then.
-    import threading
-
-    opened = threading.Event()
-    gate = {"calls": 0}
-    real = runner_module._decompose
-
-    def gated(*args, **kwargs):
-        # On the worker thread: block until the test opens the gate (or the run is cancelled).
-        gate["calls"] += 1
-        cancel = kwargs.get("cancel")
-        while not opened.wait(0.005):
-            if cancel is not None and cancel():
-                break
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(runner_module, "_decompose", gated)
+    opened, gate = _gate_engine(monkeypatch, hears_cancel=True)
     served = window.runner.served_ahead
     start = driver.qt_pos(guide.points[2])
     end = driver.qt_pos(guide.points[2] + [1.0, -2.0, 0.0])
@@ -145,24 +156,11 @@ def test_cancel_while_the_release_waits_for_a_run_ahead_of_the_rest_to_stop(wind
     # The mouse rested (a run ahead started for the rest), moved on and was released: the
     # release's run waits until the run ahead has stopped. Cancel during that wait must end it
     # at once, as any cancel does, and nothing of either run may be shown afterwards.
-    import threading
-
     from PySide6.QtTest import QTest
-
-    from musclegui.widgets import runner as runner_module
 
     guide = open_editing(window, box_case)
     results = _live_on(window, qtbot)
-    opened = threading.Event()
-    gate = {"calls": 0}
-    real = runner_module._decompose
-
-    def deaf(*args, **kwargs):
-        gate["calls"] += 1
-        opened.wait(30)         # does not look at the cancel: a long step of the engine
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(runner_module, "_decompose", deaf)
+    opened, gate = _gate_engine(monkeypatch, hears_cancel=False)   # a long step of the engine
     start = driver.qt_pos(guide.points[2])
     rest = driver.qt_pos(guide.points[2] + [1.0, -2.0, 0.0])
     end = driver.qt_pos(guide.points[2] + [-1.0, 2.0, 0.0])

@@ -10,6 +10,7 @@ they neither shrink nor move when the window is resized.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,6 +86,21 @@ def _qcolour(rgb) -> QColor:
     return QColor(*(int(round(255 * c)) for c in rgb))
 
 
+@contextmanager
+def _boxed(width: int, height: int, title: str, title_height: int):
+    """A painter on a new picture of that size: the dark box, the title in bold at its top left, white pen."""
+    image = QImage(width, height, QImage.Format_RGBA8888)
+    image.fill(QColor(*BACKGROUND))
+    painter = QPainter(image)
+    try:
+        painter.setPen(QColor(*TEXT))
+        painter.setFont(_fonts()[1])
+        painter.drawText(QRect(PAD, PAD, width - 2 * PAD, title_height), Qt.AlignLeft | Qt.AlignVCenter, title)
+        yield painter, image
+    finally:
+        painter.end()
+
+
 def legend_image(content: LegendContent) -> np.ndarray:
     """The legend as an RGBA image, rows from the top, ``(height, width, 4)`` uint8.
 
@@ -97,21 +113,13 @@ def legend_image(content: LegendContent) -> np.ndarray:
     names_w = max([metrics.horizontalAdvance(n) for n in content.names], default=0)
     width = PAD + max(bold_metrics.horizontalAdvance(content.title), SWATCH + GAP + names_w) + PAD
     height = PAD + row * (1 + len(content.names)) + PAD - 2
-    image = QImage(width, height, QImage.Format_RGBA8888)
-    image.fill(QColor(*BACKGROUND))
-    painter = QPainter(image)
-    try:
-        painter.setPen(QColor(*TEXT))
-        painter.setFont(bold)
-        painter.drawText(QRect(PAD, PAD, width - 2 * PAD, row), Qt.AlignLeft | Qt.AlignVCenter, content.title)
+    with _boxed(width, height, content.title, row) as (painter, image):
         painter.setFont(font)
         for k, (name, rgb) in enumerate(zip(content.names, content.colours), start=1):
             top = PAD + k * row
             painter.fillRect(QRect(PAD, top + (row - SWATCH) // 2, SWATCH, SWATCH), _qcolour(rgb))
             painter.drawText(QRect(PAD + SWATCH + GAP, top, width - 2 * PAD - SWATCH - GAP, row),
                              Qt.AlignLeft | Qt.AlignVCenter, name)
-    finally:
-        painter.end()
     return _pixels(image)
 
 
@@ -132,14 +140,7 @@ def colour_bar_image(content: ColourBarContent) -> np.ndarray:
     """The colour bar as an RGBA image, rows from the top: title, then the colours with their values beside."""
     _, bold, small = _fonts()
     width, height, bar = colour_bar_layout(content)
-    image = QImage(width, height, QImage.Format_RGBA8888)
-    image.fill(QColor(*BACKGROUND))
-    painter = QPainter(image)
-    try:
-        painter.setPen(QColor(*TEXT))
-        painter.setFont(bold)
-        painter.drawText(QRect(PAD, PAD, width - 2 * PAD, QFontMetrics(bold).height()),
-                         Qt.AlignLeft | Qt.AlignVCenter, content.title)
+    with _boxed(width, height, content.title, QFontMetrics(bold).height()) as (painter, image):
         n = len(content.colours)
         for k, rgb in enumerate(content.colours):       # k = 0 is the bottom row, the lowest value
             painter.fillRect(QRect(bar.left(), bar.bottom() - k * bar.height() // n, bar.width(),
@@ -151,24 +152,30 @@ def colour_bar_image(content: ColourBarContent) -> np.ndarray:
             share = (value - content.lo) / span if span > 0 else 0.0
             y = int(round(bar.bottom() - share * (bar.height() - 1)))
             painter.drawText(QRect(bar.right() + 1 + GAP, y - h // 2, width, h), Qt.AlignLeft | Qt.AlignVCenter, text)
-    finally:
-        painter.end()
     return _pixels(image)
 
 
 class _CornerPicture:
-    """An RGBA picture drawn 1:1 in the view's top right corner, :data:`MARGIN` pixels in.
+    """A picture of ``content`` drawn 1:1 in the view's top right corner, :data:`MARGIN` pixels in.
+
+    A subclass names the function that paints its content (``paint``); a
+    picture is never changed, a new content gets a new picture.
 
     Attributes
     ----------
+    content
+        What it shows.
     actor : vtk.vtkTexturedActor2D
         Add it to the renderer to show the picture.
     image : numpy.ndarray
-        The pixels drawn, rows from the top.
+        The pixels drawn, RGBA rows from the top.
     """
 
-    def __init__(self, image: np.ndarray):
-        self.image = image
+    paint = None
+
+    def __init__(self, content):
+        self.content = content
+        self.image = image = type(self).paint(content)
         h, w = image.shape[:2]
         data = vtk.vtkImageData()
         data.SetDimensions(w, h, 1)
@@ -209,29 +216,15 @@ class _CornerPicture:
 
 
 class SwatchLegend(_CornerPicture):
-    """A category legend (:func:`legend_image`); a new content gets a new legend.
+    """A category legend (:func:`legend_image`) of a :class:`LegendContent`."""
 
-    Parameters
-    ----------
-    content : LegendContent
-    """
-
-    def __init__(self, content: LegendContent):
-        self.content = content
-        super().__init__(legend_image(content))
+    paint = staticmethod(legend_image)
 
 
 class ColourBar(_CornerPicture):
-    """A colour bar with its values (:func:`colour_bar_image`); a new content gets a new bar.
+    """A colour bar with its values (:func:`colour_bar_image`) of a :class:`ColourBarContent`."""
 
-    Parameters
-    ----------
-    content : ColourBarContent
-    """
-
-    def __init__(self, content: ColourBarContent):
-        self.content = content
-        super().__init__(colour_bar_image(content))
+    paint = staticmethod(colour_bar_image)
 
     def bar_rect(self, viewport_size: tuple[int, int]) -> tuple[int, int, int, int]:
         """``(x, y, width, height)`` of the colours alone, in display pixels, y from the bottom."""
