@@ -66,7 +66,6 @@ class _Worker(QThread):
     progressed = Signal(int, float, str)
     succeeded = Signal(int, object)
     failed = Signal(int, str, str)
-    cancelled = Signal(int)
 
     def __init__(self, rid: int, case, params, cache=None, parent=None, key=None, ahead: bool = False):
         super().__init__(parent)
@@ -94,7 +93,7 @@ class _Worker(QThread):
             result = _decompose(self.case, self.params, progress=self._report,
                                 cancel=lambda: self.cancel_requested, cache=self.cache)
         except CancelledError:
-            self.cancelled.emit(self.rid)
+            pass  # the runner announces a cancel when the thread has ended (Runner.cancel)
         except MuscleGuiError as exc:
             self.failed.emit(self.rid, str(exc), "")
         except Exception as exc:  # noqa: BLE001 - a bug in a run must not take the window down
