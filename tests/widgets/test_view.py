@@ -562,6 +562,38 @@ def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(wind
     assert window.viewer.builder._legend.content.title == "Layer"
 
 
+def test_bend_colouring_follows_each_results_largest_bend_on_the_reused_actor(window, box_case):
+    """A live re-run whose largest bend is over the threshold and differs: same actor, the new range everywhere."""
+    import dataclasses
+
+    assert window.open_case_folder(box_case)
+    window.viewer.set_result_options(colour_by="Bend angle")
+    base = window.runner.run_sync()
+    threshold = np.degrees(base.params.pennation_threshold)
+    highs = []
+    actors = []
+    for factor in (1.0, 1.5):
+        # Every bend scaled so that the largest lies over the threshold by a different amount.
+        scale = factor * 1.2 * threshold / np.degrees(max(base.start_angle.max(), base.end_angle.max()))
+        dec = dataclasses.replace(base, start_angle=base.start_angle * scale, end_angle=base.end_angle * scale)
+        window.show_result(dec)
+        settle(window)
+        actor = window.viewer.builder.fibre_actor()
+        hi = float(np.degrees(max(dec.start_angle.max(), dec.end_angle.max())))
+        assert actor.GetMapper().GetScalarRange() == pytest.approx((0.0, hi))
+        assert actor.GetMapper().GetLookupTable().GetRange() == pytest.approx((0.0, hi))
+        bar = window.viewer.builder._legend
+        assert bar.content.hi == pytest.approx(hi) and bar.content.lo == 0.0
+        # The bar's top colour is the lookup table's colour of the largest bend.
+        rgb = [0.0, 0.0, 0.0]
+        actor.GetMapper().GetLookupTable().GetColor(hi, rgb)
+        assert np.allclose(bar.content.colours[-1], rgb, atol=1 / 255)
+        highs.append(hi)
+        actors.append(actor)
+    assert highs[1] > highs[0] + 1.0
+    assert actors[1] is actors[0], "a new range alone does not need a new actor"
+
+
 # -------------------------------------------------------------- defect 11
 def _direction(window):
     cam = window.viewer.plotter.renderer.GetActiveCamera()

@@ -564,11 +564,17 @@ class ActorBuilder:
         """:meth:`_add` for a result's actor: the previous result's actor of that name and style takes the data."""
         if mesh is None or mesh.n_points == 0:
             return None
-        style = repr(sorted(kw.items()))
+        # The colour range is not part of the style: bend colouring's range ends at the largest
+        # bend, which changes with every live run, and a new actor costs ~4 ms more than a new range.
+        style = repr(sorted((k, v) for k, v in kw.items() if k != "clim"))
         spare = self._spare.pop(name, None)
         if spare is not None and spare[0] == style:
             actor = spare[1]
             self.set_input(actor, mesh)
+            if "clim" in kw:
+                lo, hi = (float(v) for v in kw["clim"])
+                actor.GetMapper().SetScalarRange(lo, hi)
+                actor.GetMapper().GetLookupTable().SetRange(lo, hi)
             # What restyle() and the highlight change after a build, back to what the build gives.
             actor.GetProperty().SetOpacity(float(kw.get("opacity", 1.0)))
             actor.SetVisibility(bool(item.visible))
