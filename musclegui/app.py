@@ -12,6 +12,7 @@ a picture of the window and exits; it is for documentation and tests.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from pathlib import Path
@@ -94,10 +95,29 @@ def main(argv: list[str] | None = None) -> int:
 
     window = MainWindow()
     window.show()
+    freeze_startup_objects()  # before a case is opened: its objects stay collectable
     ticker = end_on_signals(app, window)  # noqa: F841 - kept alive while the loop runs
     if not window.offer_recovery() and args.path:
         window.open_path(args.path)
     return app.exec()
+
+
+def freeze_startup_objects() -> int:
+    """Exempt what start-up made from Python's full garbage collections; returns how many objects.
+
+    Importing VTK, pyvista and Qt and building the window leaves ~290,000
+    objects that the cyclic collector tracks and that live as long as the
+    process. A full collection walks all of them: ~90-115 ms, a frozen frame
+    that came about once in 40 s of live editing (``benchmarks/stress_threads.py``
+    with a collector callback). Frozen (``gc.freeze``), they are left out, and
+    the same collection took 1.8 ms. Called once, by the launcher, after the
+    window is shown and before a case is opened, so that a case's objects are
+    collected as before when it is closed. Start-up's own garbage is collected
+    first, so that none of it is kept.
+    """
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def end_on_signals(app, window):
