@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import threading
+import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, TypeVar
@@ -40,6 +41,10 @@ T = TypeVar("T")
 #: Stores and how many entries each keeps (least recently used dropped first).
 #: Locators and checks of large meshes are big; cut patches and maps are small.
 DEFAULT_SIZES: Mapping[str, int] = {"locator": 8, "check": 64, "cut": 32, "map": 64}
+
+
+#: Mesh objects whose key :meth:`EngineCache.mesh_key` remembers (with a copy of their arrays).
+KNOWN_MESHES = 16
 
 
 def _digest(*arrays: np.ndarray) -> str:
@@ -78,6 +83,39 @@ def _cell_arrays(cells) -> list[np.ndarray]:
     return [vtk_to_numpy(cells.GetOffsetsArray()), vtk_to_numpy(cells.GetConnectivityArray())]
 
 
+def mesh_arrays(mesh: pv.PolyData) -> list[np.ndarray]:
+    """What :func:`mesh_key` hashes: the points, then offsets and connectivity of each cell kind.
+
+    Zero-copy views of VTK's arrays; an empty kind is one empty array.
+    """
+    points = mesh.GetPoints()
+    pts = vtk_to_numpy(points.GetData()) if points is not None else np.empty((0, 3))
+    arrays = [pts]
+    for get in (mesh.GetPolys, mesh.GetStrips, mesh.GetLines, mesh.GetVerts):
+        arrays += _cell_arrays(get())
+    return arrays
+
+
+def same_bytes(first: list[np.ndarray], second: list[np.ndarray]) -> bool:
+    """Whether two lists of arrays hold the same dtypes, shapes and bytes, one by one.
+
+    Bit for bit, as :func:`mesh_key`'s hash tells contents apart (``-0.0``
+    is not ``0.0``, a NaN equals the same NaN), at ~14x the hash's speed.
+    """
+    if len(first) != len(second):
+        return False
+    for a, b in zip(first, second):
+        if a.dtype != b.dtype or a.shape != b.shape:
+            return False
+        if not a.size:
+            continue
+        bits = f"u{a.itemsize}" if a.itemsize in (1, 2, 4, 8) else "u1"
+        a, b = np.ascontiguousarray(a).reshape(-1).view(bits), np.ascontiguousarray(b).reshape(-1).view(bits)
+        if not np.array_equal(a, b):
+            return False
+    return True
+
+
 def mesh_key(mesh: pv.PolyData | None) -> tuple:
     """A key equal for two surfaces exactly when their points and cells are equal.
 
@@ -97,12 +135,7 @@ def mesh_key(mesh: pv.PolyData | None) -> tuple:
     """
     if mesh is None:
         return ("none",)
-    points = mesh.GetPoints()
-    pts = vtk_to_numpy(points.GetData()) if points is not None else np.empty((0, 3))
-    cells = []
-    for get in (mesh.GetPolys, mesh.GetStrips, mesh.GetLines, mesh.GetVerts):
-        cells += _cell_arrays(get())
-    return ("mesh", mesh.n_points, mesh.n_cells, _digest(pts, *cells))
+    return ("mesh", mesh.n_points, mesh.n_cells, _digest(*mesh_arrays(mesh)))
 
 
 def case_key(case, params) -> tuple:
@@ -196,6 +229,7 @@ class EngineCache:
         self._hits = dict.fromkeys(self._capacity, 0)
         self._misses = dict.fromkeys(self._capacity, 0)
         self._lock = threading.Lock()
+        self._known: OrderedDict[int, tuple] = OrderedDict()   # id(mesh) -> (weak ref, arrays, key)
 
     def _store(self, kind: str) -> OrderedDict:
         try:
@@ -229,10 +263,12 @@ class EngineCache:
                 store.popitem(last=False)
 
     def clear(self, kind: str | None = None) -> None:
-        """Drop every entry (of one store, or of all)."""
+        """Drop every entry (of one store, or of all, with the keys of the meshes last seen)."""
         with self._lock:
             for k in ([kind] if kind is not None else list(self._stores)):
                 self._store(k).clear()
+            if kind is None:
+                self._known.clear()
 
     def stats(self) -> dict[str, StoreStats]:
         """Hits, misses, size and capacity of every store."""
@@ -248,10 +284,33 @@ class EngineCache:
         parts = ", ".join(f"{k}={s.size}/{s.capacity}" for k, s in self.stats().items())
         return f"EngineCache({parts})"
 
-    @staticmethod
-    def mesh_key(mesh: pv.PolyData | None) -> tuple:
-        """:func:`mesh_key`, hashed afresh at every call (see :class:`RunCache` for one run's memo)."""
-        return mesh_key(mesh)
+    def mesh_key(self, mesh: pv.PolyData | None) -> tuple:
+        """:func:`mesh_key`, without hashing a mesh object whose bytes are those it had last time.
+
+        The GUI hands every run the same copy of an unchanged muscle and
+        bones; hashing the muscle cost ~0.35-0.5 ms a run. The key of each of
+        the last :data:`KNOWN_MESHES` mesh objects is kept with a copy of its
+        arrays: the same object with the same bytes (:func:`same_bytes`, a
+        comparison, ~14x quicker than the hash) has the same key, and an
+        object edited in place since is hashed again. The object itself is
+        referenced weakly, so a mesh that is gone is never mistaken for a new
+        one that took its id.
+        """
+        if mesh is None:
+            return mesh_key(None)
+        arrays = mesh_arrays(mesh)
+        with self._lock:
+            known = self._known.get(id(mesh))
+        if known is not None and known[0]() is mesh and same_bytes(arrays, known[1]):
+            return known[2]
+        key = ("mesh", mesh.n_points, mesh.n_cells, _digest(*arrays))
+        kept = (weakref.ref(mesh), [np.array(a, copy=True) for a in arrays], key)
+        with self._lock:
+            self._known[id(mesh)] = kept
+            self._known.move_to_end(id(mesh))
+            while len(self._known) > KNOWN_MESHES:
+                self._known.popitem(last=False)
+        return key
 
 
 class RunCache:
@@ -285,10 +344,10 @@ class RunCache:
         self.cache.put(kind, key, value)
 
     def mesh_key(self, mesh: pv.PolyData | None) -> tuple:
-        """:func:`mesh_key` of ``mesh``, hashed at the first call of the run for that object."""
+        """:func:`mesh_key` of ``mesh``, asked of the cache at the run's first call for that object."""
         if mesh is None:
             return mesh_key(None)
         kept = self._keys.get(id(mesh))
         if kept is None:
-            kept = self._keys[id(mesh)] = (mesh, mesh_key(mesh))
+            kept = self._keys[id(mesh)] = (mesh, self.cache.mesh_key(mesh))
         return kept[1]

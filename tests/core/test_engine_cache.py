@@ -175,31 +175,67 @@ def test_without_a_cache_nothing_is_kept_between_runs():
     assert np.median(b.thickness) == pytest.approx(np.median(a.thickness) + 5.0, abs=0.5)
 
 
-def test_a_run_hashes_each_mesh_it_was_given_once(monkeypatch):
-    # Each bone is asked for by its check and its cut, a cut patch by its attachment map: one
-    # hash per mesh object and run. The next run hashes again (see the in-place edit tests).
-    from collections import Counter
-
+def _mesh_hashes(monkeypatch):
+    """A list that grows by one at every hash of a mesh (not of a guide or an outline)."""
     from musclegui.core import cache as cache_module
 
-    counts: Counter = Counter()
-    real = cache_module.mesh_key
+    hashed: list[int] = []
+    real = cache_module._digest
 
-    def counting(mesh):
-        if mesh is not None:
-            counts[id(mesh)] += 1
-        return real(mesh)
+    def counting(*arrays):
+        if len(arrays) > 1:            # a mesh's points and cells (a guide or outline is one array)
+            hashed.append(len(arrays[0]))
+        return real(*arrays)
 
-    monkeypatch.setattr(cache_module, "mesh_key", counting)
+    monkeypatch.setattr(cache_module, "_digest", counting)
+    return hashed
+
+
+def test_a_run_hashes_each_mesh_once_and_a_re_run_only_what_is_new(monkeypatch):
+    # Each bone is asked for by its check and its cut, a cut patch by its attachment map: one
+    # hash per mesh object and run. A re-run with the same muscle and bones (what the GUI's live
+    # mode hands it) hashes only the cut patches, new copies at every run.
+    hashed = _mesh_hashes(monkeypatch)
     case = make_box_case(level=12)
     cache = EngineCache()
     decompose(case, Parameters(seed=1), cache=cache)
-    bones = {id(a.bone) for a in case.areas}
-    assert bones <= set(counts) and id(case.muscle) in counts
-    assert max(counts.values()) == 1, counts
-    counts.clear()
+    bones = {id(a.bone): a.bone.n_points for a in case.areas}
+    meshes = [case.muscle.n_points] + list(bones.values())
+    assert set(meshes) <= set(hashed)
+    assert len(hashed) == len(meshes) + len(case.areas), hashed      # + one cut patch per area
+    hashed.clear()
     decompose(case, Parameters(seed=1), cache=cache)
-    assert bones <= set(counts) and max(counts.values()) == 1
+    assert len(hashed) == len(case.areas), hashed                     # the new cut patches only
+    # A bone edited in place between runs is hashed again, and its run is the fresh one's.
+    np.asarray(case.areas[1].bone.points)[:, 0] += 2.0
+    case.areas[1].outline[:, 0] += 2.0
+    hashed.clear()
+    moved = decompose(case, Parameters(seed=1), cache=cache)
+    assert case.areas[1].bone.n_points in hashed
+    assert _fibres_equal(moved, decompose(copy.deepcopy(case), Parameters(seed=1)))
+
+
+def test_the_cache_knows_a_mesh_by_its_bytes_not_by_its_id(monkeypatch):
+    cache = EngineCache()
+    m = pv.Sphere()
+    k = cache.mesh_key(m)
+    hashed = _mesh_hashes(monkeypatch)
+    assert cache.mesh_key(m) == k and hashed == []                   # unchanged: no hash
+    np.asarray(m.points)[0, 0] += 1e-12                               # one coordinate, an ulp or so
+    assert cache.mesh_key(m) == mesh_key(m) != k and len(hashed) == 2
+    zero = pv.PolyData(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), faces=[3, 0, 1, 2])
+    z = cache.mesh_key(zero)
+    np.asarray(zero.points)[0, 0] = -0.0                              # equal as numbers, not as bytes
+    assert cache.mesh_key(zero) != z and cache.mesh_key(zero) == mesh_key(zero)
+    # A mesh gone and a new one in its place (possibly at the same id) is hashed.
+    del m
+    hashed.clear()
+    other = pv.Sphere(radius=2.0)
+    assert cache.mesh_key(other) == mesh_key(other) and len(hashed) == 2
+    cache.clear()
+    hashed.clear()
+    cache.mesh_key(other)
+    assert len(hashed) == 1                                           # clear() forgets the meshes too
 
 
 def test_content_keys():

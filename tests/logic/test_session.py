@@ -318,3 +318,29 @@ def test_a_damaged_or_missing_intermediates_file(session, tmp_path):
     back = old.scene.result.decomposition
     assert back.n_fibres > 0 and back.splits == [] and back.top_grid.size == 0
     old.close()
+
+
+def test_the_engine_gets_one_copy_of_an_unchanged_mesh_and_a_new_one_after_any_edit_in_place(session, box_case):
+    session.open_case(box_case)
+    first, _ = session.make_input()
+    again, _ = session.make_input()
+    assert again.muscle is first.muscle                   # its caches hit run after run
+    assert again.muscle is not session.scene.muscle.mesh  # a copy: the worker's own
+    # The scene's muscle edited in place through numpy (VTK is not told): a new copy, as edited.
+    points = np.asarray(session.scene.muscle.mesh.points)
+    points[0, 2] -= 0.25
+    edited, _ = session.make_input()
+    assert edited.muscle is not first.muscle
+    assert np.array_equal(edited.muscle.points, session.scene.muscle.mesh.points)
+    # The copy itself edited (say, a result's checked case changed by a script): the next run
+    # gets a new copy of the scene's muscle, not the damaged one.
+    np.asarray(edited.muscle.points)[:] += 100.0
+    mended, _ = session.make_input()
+    assert mended.muscle is not edited.muscle
+    assert np.array_equal(mended.muscle.points, session.scene.muscle.mesh.points)
+    # A bone the same way (the START area's bone).
+    bone = session.scene.outlines[0].bone.mesh
+    before = session.make_input()[0].areas[0].bone
+    np.asarray(bone.points)[0, 0] += 1e-9
+    after = session.make_input()[0].areas[0].bone
+    assert after is not before and np.array_equal(after.points, bone.points)
