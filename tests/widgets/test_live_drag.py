@@ -318,3 +318,30 @@ def test_an_item_put_back_in_between_gets_its_row_back_in_between(window, box_ca
     assert window.scene.of_kind(OUTLINE)[0] is first
     group = tree.groups[OUTLINE]
     assert [tree.scene_item(group.child(k)) for k in range(group.childCount())] == window.scene.of_kind(OUTLINE)
+
+
+def test_a_point_edit_relabels_its_guide_and_its_tree_row_in_place(window, box_case):
+    # Every live release changes a guide's points: the guide list and the data tree update that
+    # row's text, and keep every row, swatch and eye as they were.
+    from musclegui.logic.commands import Rename, SetPoints
+
+    assert window.open_case_folder(box_case)
+    tree, panel = window.data_tree, window.guide_list
+    rows = [panel.list.item(k) for k in range(panel.list.count())]
+    guide = window.scene.guides[1]
+    tree_row = tree.row_for(guide)
+    icon = tree_row.icon(1).cacheKey()
+    window.undo_stack.push(SetPoints(window.scene, guide, guide.points[:-1], "Delete point"))
+    n = len(guide.points)
+    assert [panel.list.item(k) for k in range(panel.list.count())] == rows
+    assert rows[1].text().endswith(f"({n} pts)") and f"({n} pts)" in tree_row.text(0)
+    assert tree.row_for(guide) is tree_row and tree_row.icon(1).cacheKey() == icon
+    assert panel.count.value() == max(len(g.points) for g in window.scene.guides)
+    window.undo_stack.push(Rename(window.scene, guide, "Lateral edge"))
+    assert "Lateral edge" in rows[1].text() and "Lateral edge" in tree_row.text(0)
+    window.undo_stack.undo()
+    window.undo_stack.undo()
+    assert rows[1].text().endswith(f"({n + 1} pts)") and "Lateral edge" not in rows[1].text()
+    # A colour or visibility change still reaches the tree's swatch and eye.
+    window.scene.set_style(guide, colour=(1.0, 0.0, 0.0), visible=False)
+    assert tree_row.icon(1).cacheKey() != icon and tree_row.checkState(0) == Qt.Unchecked

@@ -176,10 +176,15 @@ class DataTree(QTreeWidget):
         if row is None or what == "preview":
             return
         self._updating = True
-        row.setText(0, self._label(item))
-        row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
-        if item.kind != RESULT:
-            row.setIcon(1, _swatch(item.colour))
+        label = self._label(item)
+        if row.text(0) != label:
+            row.setText(0, label)
+        # A moved point (every live release) changes neither the eye nor the colour: a new swatch
+        # icon was half of this handler's ~0.6 ms, which the release's run waited for.
+        if what not in ("points", "name"):
+            row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
+            if item.kind != RESULT:
+                row.setIcon(1, _swatch(item.colour))
         if item.kind == OUTLINE:
             row.setToolTip(0, item.reason or "")
         self._updating = False

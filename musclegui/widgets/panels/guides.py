@@ -108,7 +108,7 @@ class GuideList(QWidget):
         scene.itemAdded.connect(lambda item: self.rebuild() if item.kind == GUIDE else None)
         scene.itemRemoved.connect(lambda item, *_: self.rebuild() if item.kind == GUIDE else None)
         scene.orderChanged.connect(self.rebuild)
-        scene.itemChanged.connect(lambda item, what: self.rebuild()
+        scene.itemChanged.connect(lambda item, what: self._relabel(item)
                                   if item.kind == GUIDE and what in ("points", "name") else None)
 
     def current(self):
@@ -121,17 +121,40 @@ class GuideList(QWidget):
                 self.list.setCurrentRow(i)
                 return
 
+    def _update_count(self, guides) -> None:
+        if guides and not self.count.hasFocus():
+            counts = [len(g.points) for g in guides if len(g.points)]
+            if counts:
+                self.count.setValue(max(counts))
+
+    @staticmethod
+    def _text(guide, index: int) -> str:
+        return f"{display_name(guide, index)}  ({len(guide.points)} pts)"
+
+    def _relabel(self, guide) -> None:
+        """A guide's points or name changed: its row's text and the point count, not the whole list.
+
+        Rebuilding the list was ~0.4 ms of every live release, which the run waited for.
+        """
+        guides = self.scene.guides
+        index = next((i for i, g in enumerate(guides) if g is guide), None)
+        row = self.list.item(index) if index is not None else None
+        if row is None or row.data(Qt.UserRole) != guide.uid:
+            self.rebuild()
+            return
+        text = self._text(guide, index)
+        if row.text() != text:
+            row.setText(text)
+        self._update_count(guides)
+
     def rebuild(self, *_):
         cur = self.current()
         self.list.blockSignals(True)
         self.list.clear()
         guides = self.scene.guides
-        if guides and not self.count.hasFocus():
-            counts = [len(g.points) for g in guides if len(g.points)]
-            if counts:
-                self.count.setValue(max(counts))
+        self._update_count(guides)
         for i, g in enumerate(guides):
-            row = QListWidgetItem(f"{display_name(g, i)}  ({len(g.points)} pts)")
+            row = QListWidgetItem(self._text(g, i))
             row.setData(Qt.UserRole, g.uid)
             self.list.addItem(row)
             if cur is not None and g is cur:
