@@ -798,3 +798,22 @@ def test_a_re_run_hands_the_overlays_new_data_and_leaves_no_actor_behind(window,
     window.scene.set_result(None)
     settle(window)
     assert all(not renderer.HasViewProp(act) for act in after.values())
+
+
+def test_guides_opened_before_their_bones_are_sized_for_the_whole_scene(window, two_head):
+    # A case opens muscle first, then guides, then bones: the guides' arrows were sized for the
+    # muscle alone, and grew by ~20 % at the first edit of each guide.
+    assert window.open_case_folder(two_head)
+    builder = window.viewer.builder
+    size = builder.scene_size()
+
+    def cone_extent(guide):
+        """The first cone's size (its corners are the first block of the arrows' points)."""
+        points = np.asarray(builder.actors[guide.uid]["arrows"].GetMapper().GetInput().points)
+        corners = len(points) // (len(guide.points) - 1)
+        return float(np.linalg.norm(np.ptp(points[:corners], axis=0)))
+
+    opened = [cone_extent(g) for g in window.scene.guides]
+    assert all(builder._looks[g.uid] == builder._guide_look(g, size) for g in window.scene.guides)
+    window.viewer._refresh_guides()                   # as a first edit would build them
+    assert np.allclose([cone_extent(g) for g in window.scene.guides], opened)
