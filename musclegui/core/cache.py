@@ -322,8 +322,10 @@ class RunCache:
     it was given do not change (the engine changes nothing it is given, and
     the GUI hands its worker private copies), so the key of a mesh object is
     remembered for the run. The objects are held, so that their ids cannot
-    be reused by another mesh while the run lasts. Across runs nothing is
-    remembered: a mesh edited in place between runs gets its new key.
+    be reused by another mesh while the run lasts. Across runs the run's
+    first ask goes to :meth:`EngineCache.mesh_key`, which compares the
+    mesh's bytes with those it had: a mesh edited in place between runs gets
+    its new key.
 
     Parameters
     ----------
