@@ -136,16 +136,18 @@ class GuideList(QWidget):
 
         Rebuilding the list was ~0.4 ms of every live release, which the run waited for.
         """
-        guides = self.scene.guides
-        index = next((i for i, g in enumerate(guides) if g is guide), None)
-        row = self.list.item(index) if index is not None else None
+        if guide not in self.scene:
+            self.rebuild()
+            return
+        index = self.scene.index_in_kind(guide)
+        row = self.list.item(index)
         if row is None or row.data(Qt.UserRole) != guide.uid:
             self.rebuild()
             return
         text = self._text(guide, index)
         if row.text() != text:
             row.setText(text)
-        self._update_count(guides)
+        self._update_count(self.scene.guides)
 
     def rebuild(self, *_):
         cur = self.current()
