@@ -276,6 +276,19 @@ class ActorBuilder:
                 float(item.opacity), None if visible is None else tuple(bool(v) for v in visible),
                 self.scene.index_in_kind(item) if item in self.scene else 0, size)
 
+    def resize_guides(self) -> None:
+        """Build again the guides built for another scene size (a mesh came or went).
+
+        A guide's arrows are sized by the whole scene: a case opens with its
+        muscle, then its guides, then its bones, so the guides were built for
+        the muscle alone and grew at their first edit.
+        """
+        size = self.scene_size()
+        for g in self.scene.guides:
+            look = self._looks.get(g.uid)
+            if look is not None and look[-1] != size:   # a look ends with the size it was built for
+                self.build(g)
+
     def _move_guide(self, item: GuideItem) -> bool:
         """Move a guide's actors to its new points in place; False when they must be built anew.
 

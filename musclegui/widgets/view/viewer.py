@@ -81,7 +81,6 @@ class Viewer(QObject):
         self._render_pending = False
         self._quick_next = False         # the pending frame is a quick one (see render)
         self._previewed = None           # (uid, points) the last drag preview drew, until another change
-        self._guides_size = None         # the scene size the guides were last sized for (_resize_guides)
         #: Frames drawn, and whether the last one was a quick one (no FXAA) waiting for its still frame.
         self.frames = 0
         self.quick_frame = False
@@ -477,7 +476,7 @@ class Viewer(QObject):
             isinstance(it, MeshItem) for it in self.scene.items if it is not item)
         self.builder.build(item)
         if isinstance(item, MeshItem):
-            self._resize_guides()
+            self.builder.resize_guides()
         if first_mesh:
             self.reset_camera()
         elif isinstance(item, MeshItem):
@@ -499,7 +498,7 @@ class Viewer(QObject):
         else:
             self.builder.remove(item.uid)
         if isinstance(item, MeshItem):
-            self._resize_guides()
+            self.builder.resize_guides()
         self.locators.pop(item.uid, None)
         if isinstance(item, ResultItem):
             self.builder.clear_legend()
@@ -532,19 +531,6 @@ class Viewer(QObject):
         self.render()
         if quick:
             self._quick_next = True
-
-    def _resize_guides(self) -> None:
-        """Build the guides again when a mesh came or went and changed the scene's size.
-
-        A guide's arrows are sized by the whole scene: a case opens with its
-        muscle, then its guides, then its bones, so the guides were built for
-        the muscle alone and grew at their first edit.
-        """
-        size = self.builder.scene_size()
-        if size != self._guides_size:
-            self._guides_size = size
-            for g in self.scene.guides:
-                self.builder.build(g)
 
     def _refresh_guides(self) -> None:
         self._previewed = None
