@@ -164,8 +164,8 @@ class ActorBuilder:
         self._result_styles: dict[str, str] = {}
         self._spare: dict[str, tuple[str, vtk.vtkActor]] = {}
         self._legend: SwatchLegend | ColourBar | None = None   # the legend or colour bar shown
-        self._legend_kept: SwatchLegend | None = None   # the last of each built, shown again by an equal result
-        self._bar_kept: ColourBar | None = None
+        #: The last legend and the last colour bar built (by class), shown again by an equal result.
+        self._corner_kept: dict[type, SwatchLegend | ColourBar] = {}
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
         self._retired: list = []             # mappers' old inputs, let go after a frame (set_input)
@@ -530,20 +530,20 @@ class ActorBuilder:
             rgb = [0.0, 0.0, 0.0]
             lut.GetColor(float(v), rgb)
             colours.append(tuple(rgb))
-        content = LegendContent(title, tuple(names), tuple(colours))
-        if self._legend_kept is None or self._legend_kept.content != content:
-            self._legend_kept = SwatchLegend(content)
-        self._legend = self._legend_kept
-        self.plotter.renderer.AddViewProp(self._legend.actor)
+        self._show_corner(SwatchLegend, LegendContent(title, tuple(names), tuple(colours)))
 
     def _colour_bar(self, title: str, actor, clim: tuple[float, float]) -> None:
         """The bend colour bar over ``clim``, with its values beside the colours, where the legend goes."""
         lo, hi = clim
-        content = colour_bar_content(title, actor.GetMapper().GetLookupTable(), lo, hi)
-        if self._bar_kept is None or self._bar_kept.content != content:
-            self._bar_kept = ColourBar(content)
-        self._legend = self._bar_kept
-        self.plotter.renderer.AddViewProp(self._legend.actor)
+        self._show_corner(ColourBar, colour_bar_content(title, actor.GetMapper().GetLookupTable(), lo, hi))
+
+    def _show_corner(self, kind: type, content) -> None:
+        """Show a legend or colour bar of ``content``: the last one of its kind again if it shows the same."""
+        kept = self._corner_kept.get(kind)
+        if kept is None or kept.content != content:
+            kept = self._corner_kept[kind] = kind(content)
+        self._legend = kept
+        self.plotter.renderer.AddViewProp(kept.actor)
 
     def retire_result(self, uid: int) -> None:
         """Hide a result's actors and keep them for the next result (:meth:`_add_result`).
