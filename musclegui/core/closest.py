@@ -9,10 +9,21 @@ import vtk
 __all__ = ["cell_locator", "closest_points"]
 
 
-def cell_locator(mesh: pv.PolyData) -> vtk.vtkStaticCellLocator:
-    """A built ``vtkStaticCellLocator`` over the cells of ``mesh`` (the mesh is not modified)."""
+def cell_locator(mesh: pv.PolyData, cells_per_bucket: int | None = None) -> vtk.vtkStaticCellLocator:
+    """A built ``vtkStaticCellLocator`` over the cells of ``mesh`` (the mesh is not modified).
+
+    Parameters
+    ----------
+    mesh : pyvista.PolyData
+    cells_per_bucket : int, optional
+        The locator's average number of cells per bucket (VTK's default, 10,
+        when None). Fewer cells per bucket make more, smaller buckets: a line
+        query then tests fewer cells in each bucket it passes.
+    """
     locator = vtk.vtkStaticCellLocator()
     locator.SetDataSet(mesh)
+    if cells_per_bucket is not None:
+        locator.SetNumberOfCellsPerNode(int(cells_per_bucket))
     locator.BuildLocator()
     return locator
 

@@ -103,6 +103,11 @@ BIN_SIZE = 1.0
 #: a split slice's moved fibres along one (SS - 1 rays): bins for it would cost milliseconds and a
 #: megabyte per run, kept with the cached query.
 PARALLEL_BUILD_MIN = 1024
+#: Cells per bucket of the query's cell locator (VTK's default is 10). Its line queries (the split
+#: search, the thickness samples) walk the buckets a line passes and test each cell in them: one cell
+#: a bucket made them 40 % quicker on two_head, with the same cells found, for a locator built in
+#: 1.7 ms instead of 0.9 (once per mesh). Distances from it are the same too (docs/decisions.md 149).
+LOCATOR_CELLS_PER_BUCKET = 1
 #: Up to this many points, :meth:`MeshQuery.distance` asks the cell locator point by point.
 FEW_DISTANCES = 500
 
@@ -148,7 +153,7 @@ class MeshQuery:
         volume = np.einsum("ij,ij->", self._a, normals) / 6.0
         self._outward = 1.0 if volume >= 0 else -1.0
         self._normals = normals * self._outward
-        self._locator = cell_locator(mesh)
+        self._locator = cell_locator(mesh, LOCATOR_CELLS_PER_BUCKET)
         self._implicit = None
         # vtkImplicitPolyDataDistance keeps per-call state: one evaluation at a time.
         self._implicit_lock = threading.Lock()

@@ -32,3 +32,33 @@ def test_inside_test_is_right_for_lines_through_edges_and_corners():
     assert tuple(np.round(INSIDE_DIRECTION, 12)) in query._bins   # the binned path answered
     assert truth[off_surface].any() and (~truth[off_surface]).any()
     assert np.array_equal(inside[off_surface], truth[off_surface])
+
+
+def test_the_fine_cell_locator_finds_every_crossing_and_distance_the_default_one_does(monkeypatch):
+    # The query's locator has one cell per bucket instead of VTK's ten, for quicker line queries.
+    # Its buckets must still hold every triangle a line meets: casts along many directions through
+    # the muscle's vertices and edge midpoints (where a line meets several triangles at once) and
+    # through random points find the same crossings, and distances are the same.
+    from musclegui.core import geometry, load_case
+
+    muscle = load_case("resources/samples/two_head").muscle
+    fine = MeshQuery(muscle)
+    monkeypatch.setattr(geometry, "LOCATOR_CELLS_PER_BUCKET", None)
+    default = MeshQuery(muscle)
+    assert fine._locator.GetNumberOfCellsPerNode() == 1 and default._locator.GetNumberOfCellsPerNode() == 10
+    assert np.prod(fine._locator.GetDivisions()) > 5 * np.prod(default._locator.GetDivisions())
+    rng = np.random.default_rng(7)
+    edges = muscle.extract_all_edges()
+    ends = edges.lines.reshape(-1, 3)[:, 1:]
+    through = np.concatenate([muscle.points[rng.choice(muscle.n_points, 300, replace=False)],
+                              edges.points[ends[rng.choice(len(ends), 300, replace=False)]].mean(axis=1),
+                              rng.uniform(*np.asarray(muscle.bounds).reshape(3, 2).T, size=(300, 3))])
+    directions = rng.normal(size=through.shape)
+    directions /= np.linalg.norm(directions, axis=1)[:, None]
+    assert len(through) < PARALLEL_BUILD_MIN   # the locator answers, not the triangle bins
+    got, want = fine.cast(through, directions), default.cast(through, directions)
+    assert len(want[0]) > len(through)         # most lines cross the muscle, some several times
+    for a, b in zip(got, want):
+        assert np.array_equal(a, b)
+    assert np.array_equal(fine.depths(through, directions), default.depths(through, directions))
+    assert np.array_equal(fine.distance(through), default.distance(through))
