@@ -115,9 +115,10 @@ class SplitResult:
     notices: list[Notice] = field(default_factory=list)
 
 
-#: What one cast costs before its first ray, in rays (``benchmarks/cast_cost.py``: about 0.13 ms
-#: against 7 us a ray on two_head, 18 rays' worth); :func:`_bisect` weighs it against the rays it casts in vain.
-CAST_OVERHEAD_RAYS = 20
+#: What one cast costs before its first ray, in rays (``benchmarks/cast_cost.py``: about 0.15 ms
+#: against 4.8 us a ray on two_head with the finer cell locator, 31 rays' worth; it was 18 with VTK's
+#: default locator); :func:`_bisect` weighs it against the rays it casts in vain.
+CAST_OVERHEAD_RAYS = 30
 
 
 def _bisect(good: Callable[[np.ndarray, np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray,
