@@ -168,7 +168,9 @@ class ActorBuilder:
         self._corner_kept: dict[type, SwatchLegend | ColourBar] = {}
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
-        self._retired: list = []             # mappers' old inputs, let go after a frame (set_input)
+        #: Each actor's old input that its mapper may still draw from, by the actor's address:
+        #: (actor, input), let go once its mapper has drawn the new one (set_input, release_retired).
+        self._retired: dict[str, tuple] = {}
         self._cone = None                    # (scene size, corners, faces, index mask) of a guide's arrow
 
     # ------------------------------------------------------------- basics
@@ -183,26 +185,53 @@ class ActorBuilder:
         return float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
 
     def set_input(self, actor, data) -> None:
-        """Give ``actor``'s mapper new data; the old input is held until :meth:`release_retired`.
+        """Give ``actor``'s mapper new data; the old input is held until the mapper has drawn the new.
 
-        Why: a mapper lets its old input go inside the next render, in VTK's
-        garbage collector, which holds a process-wide lock while it deletes.
-        Data made in Python (pyvista meshes, numpy-backed arrays) then calls
-        back into Python and must take the GIL, which a worker thread may hold
-        while it waits for that same lock to construct a VTK object: the test
-        suite hung so once (a guide moved in place while a run was going).
-        Held here, the old input outlives the render and goes when Python
-        drops it, with the GIL held.
+        Why: a mapper lets its old input go inside the next render that
+        draws it, in VTK's garbage collector, which holds a process-wide lock
+        while it deletes. Data made in Python (pyvista meshes, numpy-backed
+        arrays) then calls back into Python and must take the GIL, which a
+        worker thread may hold while it waits for that same lock to construct
+        a VTK object: the test suite hung so (a guide moved in place while a
+        run was going). Held here, the old input outlives that render and
+        goes when Python drops it, with the GIL held (:meth:`release_retired`).
         """
         mapper = actor.GetMapper()
         old = mapper.GetInputDataObject(0, 0)
-        if old is not None:
-            self._retired.append(old)
+        key = actor.GetAddressAsString("vtkProp")
+        # The first old input is the one the mapper last drew from; any later one is let go by the
+        # mapper at once (in SetInputData, on this thread, the GIL held).
+        if old is not None and key not in self._retired:
+            self._retired[key] = (actor, old)
         mapper.SetInputData(data)
 
+    @staticmethod
+    def _draws_from(actor, data) -> bool:
+        """Whether ``actor``'s mapper still draws from ``data``.
+
+        pyvista's mappers are ``vtkDataSetMapper``s: their inner polydata
+        mapper takes a new input only when the actor is next drawn, and a
+        hidden (or culled) actor is not drawn.
+        """
+        mapper = actor.GetMapper()
+        inner = mapper.GetPolyDataMapper() if hasattr(mapper, "GetPolyDataMapper") else mapper
+        current = inner.GetInputDataObject(0, 0) if inner is not None else None
+        return current is not None and \
+            current.GetAddressAsString("vtkDataObject") == data.GetAddressAsString("vtkDataObject")
+
     def release_retired(self) -> None:
-        """Let the old inputs go (after a frame was drawn: no mapper refers to them any more)."""
-        self._retired.clear()
+        """Let go the old inputs no mapper draws from any more (after a frame: see :meth:`set_input`).
+
+        An actor that was hidden in that frame did not draw, so its mapper
+        still holds the input it last drew from: that one is kept until a
+        frame draws the actor, or the actor leaves the renderer. Letting it
+        go after any frame hung the window: shown again during a run, the
+        actor's first render deleted it.
+        """
+        renderer = self.plotter.renderer
+        for key, (actor, old) in list(self._retired.items()):
+            if not renderer.HasViewProp(actor) or not self._draws_from(actor, old):
+                del self._retired[key]
 
     def remove(self, uid: int, only: tuple | None = None) -> None:
         actors = self.actors.get(uid, {})
