@@ -93,7 +93,7 @@ def test_a_mappers_old_input_is_held_until_a_frame_is_drawn(window, box_case, qt
     window.viewer.hold(10_000)                           # no frame until released
     scene.preview_points(g, g.points + [0, 0.02, 0])
     assert mapper.GetInputDataObject(0, 0).GetAddressAsString("vtkPolyData") != old, "new data"
-    held = [d.GetAddressAsString("vtkPolyData") for _, d in builder._retired.values()]
+    held = [d.GetAddressAsString("vtkPolyData") for d in builder._retired.values()]
     assert old in held, "the old input is held while no frame has been drawn"
     window.viewer.release()
     settle(window)

@@ -76,10 +76,11 @@ def test_a_hidden_actors_old_input_is_kept_until_it_is_drawn(window, box_case, q
     builder.set_input(line, line.GetMapper().GetInput().copy())
     viewer.render()
     settle(window)
-    kept = [d.GetAddressAsString("vtkDataObject") for a, d in builder._retired.values() if a is line]
-    assert kept == [drawn], "a frame without the actor leaves its mapper on the old input: it is kept"
+    kept = builder._retired.get(line)
+    assert kept is not None and kept.GetAddressAsString("vtkDataObject") == drawn, \
+        "a frame without the actor leaves its mapper on the old input: it is kept"
     line.SetVisibility(True)
     viewer.render()
     settle(window)
-    assert not [a for a, _ in builder._retired.values() if a is line], "drawn once, it is let go"
+    assert line not in builder._retired, "drawn once, it is let go"
     assert np.allclose(np.asarray(line.GetMapper().GetInput().GetPoints().GetData()), g.points)

@@ -168,9 +168,9 @@ class ActorBuilder:
         self._corner_kept: dict[type, SwatchLegend | ColourBar] = {}
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
-        #: Each actor's old input that its mapper may still draw from, by the actor's address:
-        #: (actor, input), let go once its mapper has drawn the new one (set_input, release_retired).
-        self._retired: dict[str, tuple] = {}
+        #: Each actor's old input that its mapper may still draw from, let go once the mapper has
+        #: drawn the new one (set_input, release_retired).
+        self._retired: dict[vtk.vtkActor, vtk.vtkDataObject] = {}
         self._cone = None                    # (scene size, corners, faces, index mask) of a guide's arrow
 
     # ------------------------------------------------------------- basics
@@ -198,11 +198,10 @@ class ActorBuilder:
         """
         mapper = actor.GetMapper()
         old = mapper.GetInputDataObject(0, 0)
-        key = actor.GetAddressAsString("vtkProp")
         # The first old input is the one the mapper last drew from; any later one is let go by the
         # mapper at once (in SetInputData, on this thread, the GIL held).
-        if old is not None and key not in self._retired:
-            self._retired[key] = (actor, old)
+        if old is not None:
+            self._retired.setdefault(actor, old)
         mapper.SetInputData(data)
 
     @staticmethod
@@ -229,9 +228,9 @@ class ActorBuilder:
         actor's first render deleted it.
         """
         renderer = self.plotter.renderer
-        for key, (actor, old) in list(self._retired.items()):
+        for actor, old in list(self._retired.items()):
             if not renderer.HasViewProp(actor) or not self._draws_from(actor, old):
-                del self._retired[key]
+                del self._retired[actor]
 
     def remove(self, uid: int, only: tuple | None = None) -> None:
         actors = self.actors.get(uid, {})
