@@ -80,24 +80,23 @@ def test_a_new_colour_or_a_hidden_point_builds_the_guide_anew(window, box_case, 
     assert len(handles) == len(g.points) - 1 and np.allclose(handles, np.delete(g.points, 3, 0))
 
 
-def test_a_mappers_old_input_is_held_until_a_frame_is_drawn(window, box_case, qtbot):
-    """Freed by Python afterwards, not inside the render that stops using it (decision 138)."""
+def test_a_guide_moved_while_frames_are_held_draws_its_new_points(window, box_case, qtbot):
+    """The inner mapper takes a moved guide's new line at once, before any frame (decision 152)."""
     assert window.open_case_folder(box_case)
     settle(window)
     builder, scene = window.viewer.builder, window.scene
     g = scene.guides[1]
     scene.preview_points(g, g.points + [0, 0.01, 0])     # the first move may build anew
     settle(window)
-    mapper = builder.actors[g.uid]["line"].GetMapper()
-    old = mapper.GetInputDataObject(0, 0).GetAddressAsString("vtkPolyData")
+    line = builder.actors[g.uid]["line"]
     window.viewer.hold(10_000)                           # no frame until released
-    scene.preview_points(g, g.points + [0, 0.02, 0])
-    assert mapper.GetInputDataObject(0, 0).GetAddressAsString("vtkPolyData") != old, "new data"
-    held = [d.GetAddressAsString("vtkPolyData") for d in builder._retired.values()]
-    assert old in held, "the old input is held while no frame has been drawn"
+    moved = g.points + [0, 0.02, 0]
+    scene.preview_points(g, moved)
+    data = line.GetMapper().GetInputDataObject(0, 0)
+    assert builder.draws_from(line, data), "what the next frame draws is the new line"
+    assert np.allclose(np.asarray(data.GetPoints().GetData()), moved)
     window.viewer.release()
     settle(window)
-    assert builder._retired == {}, "and let go once the frame was drawn"
 
 
 def test_each_arrow_is_a_cone_on_its_segment_pointing_from_start_to_end(window, box_case):

@@ -1,9 +1,10 @@
-"""Rendering while a worker thread uses VTK must not hang (docs/decisions.md 138, 150).
+"""Rendering while a worker thread uses VTK must not hang (docs/decisions.md 138, 150, 152).
 
-A mapper lets its old input go inside the render that next draws the actor, holding VTK's
+A mapper let its old input go inside the render that next drew the actor, holding VTK's
 garbage-collector lock; a pyvista-made input then calls back into Python for the GIL, which a
-worker constructing a VTK object holds while it waits for that lock. ``ActorBuilder`` keeps
-each old input until its mapper has drawn the new one; a hidden actor's mapper draws nothing.
+worker constructing a VTK object holds while it waits for that lock. ``ActorBuilder.set_input``
+hands the new input to the inner mapper at once, so that the old one goes there, the GIL held,
+whether the actor is drawn next or not.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 from .conftest import settle
 
@@ -47,40 +49,78 @@ SCRIPT = textwrap.dedent("""
         actor.SetVisibility(False)          # a hidden guide, or the fibres hidden, edited during a run
         builder.set_input(actor, lines())
         plotter.ren_win.Render()
-        builder.release_retired()
         actor.SetVisibility(True)           # shown again: its mapper draws the new input
         plotter.ren_win.Render()
-        builder.release_retired()
+        builder.set_input(actor, lines())   # twice between frames, as a drawn-ahead frame dropped does
+        builder.set_input(actor, lines())
+        plotter.ren_win.Render()
     stop.set()
-    print("done", len(builder._retired))
+    print("done")
 """)
 
 
 def test_an_actor_shown_again_during_a_run_renders_without_a_hang(tmp_path):
-    # Before the fix (every old input let go after any frame) this hung within seconds.
+    # With every old input let go after any frame (before decision 150) this hung within seconds.
     done = subprocess.run([sys.executable, "-c", SCRIPT, "300"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert done.stdout.split() == ["done", "0"]   # and nothing is kept once the actor was drawn
+    assert done.stdout.split() == ["done"]
 
 
-def test_a_hidden_actors_old_input_is_kept_until_it_is_drawn(window, box_case, qtbot):
+def _freed_in_render(window, change) -> list[bool]:
+    """For each old input that ``change()`` replaced: whether it was freed inside a render."""
+    rw = window.viewer.plotter.ren_win
+    rendering, freed = [False], []
+
+    def watch(data):
+        data.AddObserver("DeleteEvent", lambda *_: freed.append(rendering[0]))
+
+    tags = [rw.AddObserver("StartEvent", lambda *_: rendering.__setitem__(0, True)),
+            rw.AddObserver("EndEvent", lambda *_: rendering.__setitem__(0, False))]
+    try:
+        change(watch)
+        window.viewer.render()
+        settle(window)
+        window.viewer.render()
+        settle(window)
+    finally:
+        for t in tags:
+            rw.RemoveObserver(t)
+    return freed
+
+
+def test_no_render_frees_a_mappers_old_input(window, box_case, qtbot):
+    """The old inputs of a drawn and of a hidden actor go when they are replaced, outside any render."""
     assert window.open_case_folder(box_case)
     settle(window)
-    builder, scene, viewer = window.viewer.builder, window.scene, window.viewer
+    builder, scene = window.viewer.builder, window.scene
     g = scene.guides[1]
     scene.preview_points(g, g.points + [0, 0.01, 0])   # the first move may build anew
     settle(window)
     line = builder.actors[g.uid]["line"]
-    drawn = line.GetMapper().GetInputDataObject(0, 0).GetAddressAsString("vtkDataObject")
-    line.SetVisibility(False)
-    builder.set_input(line, line.GetMapper().GetInput().copy())
-    viewer.render()
-    settle(window)
-    kept = builder._retired.get(line)
-    assert kept is not None and kept.GetAddressAsString("vtkDataObject") == drawn, \
-        "a frame without the actor leaves its mapper on the old input: it is kept"
-    line.SetVisibility(True)
-    viewer.render()
-    settle(window)
-    assert line not in builder._retired, "drawn once, it is let go"
+    points = builder.actors[g.uid]["points"]
+
+    def change(watch):
+        for actor in (line, points):
+            watch(actor.GetMapper().GetInputDataObject(0, 0))
+        points.SetVisibility(False)                    # a hidden actor: not drawn by the next frame
+        for actor in (line, points):
+            data = actor.GetMapper().GetInput().copy()
+            builder.set_input(actor, data)
+            assert builder.draws_from(actor, data), "the inner mapper took the new input at once"
+            watch(data)
+            builder.set_input(actor, data.copy())      # replaced again before any frame
+        points.SetVisibility(True)
+
+    freed = _freed_in_render(window, change)
+    assert freed == [False] * 4, f"old inputs freed inside a render: {freed}"
     assert np.allclose(np.asarray(line.GetMapper().GetInput().GetPoints().GetData()), g.points)
+
+
+def test_set_input_takes_polydata_only(window, box_case):
+    assert window.open_case_folder(box_case)
+    settle(window)
+    builder, g = window.viewer.builder, window.scene.guides[0]
+    line = builder.actors[g.uid]["line"]
+    grid = line.GetMapper().GetInput().cast_to_unstructured_grid()
+    with pytest.raises(TypeError, match="polydata"):
+        builder.set_input(line, grid)

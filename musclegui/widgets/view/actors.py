@@ -168,9 +168,6 @@ class ActorBuilder:
         self._corner_kept: dict[type, SwatchLegend | ColourBar] = {}
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
-        #: Each actor's old input that its mapper may still draw from, let go once the mapper has
-        #: drawn the new one (set_input, release_retired).
-        self._retired: dict[vtk.vtkActor, vtk.vtkDataObject] = {}
         self._cone = None                    # (scene size, corners, faces, index mask) of a guide's arrow
 
     # ------------------------------------------------------------- basics
@@ -185,52 +182,44 @@ class ActorBuilder:
         return float(np.linalg.norm(b[:, 1] - b[:, 0])) or 1.0
 
     def set_input(self, actor, data) -> None:
-        """Give ``actor``'s mapper new data; the old input is held until the mapper has drawn the new.
+        """Give ``actor``'s mapper new data, and its inner mapper too, so that no render frees the old.
 
-        Why: a mapper lets its old input go inside the next render that
-        draws it, in VTK's garbage collector, which holds a process-wide lock
-        while it deletes. Data made in Python (pyvista meshes, numpy-backed
-        arrays) then calls back into Python and must take the GIL, which a
-        worker thread may hold while it waits for that same lock to construct
-        a VTK object: the test suite hung so (a guide moved in place while a
-        run was going). Held here, the old input outlives that render and
-        goes when Python drops it, with the GIL held (:meth:`release_retired`).
+        Why: pyvista's mappers are ``vtkDataSetMapper``s, whose inner polydata
+        mapper takes a new input only inside the next render that draws the
+        actor (and a hidden actor is not drawn). That render let the old input
+        go in VTK's garbage collector, which holds a process-wide lock while it
+        deletes; data made in Python (pyvista meshes, numpy-backed arrays) then
+        calls back into Python and must take the GIL, which a worker thread may
+        hold while it waits for that same lock to construct a VTK object. The
+        window hung so (decisions 138, 150, 152). Handed to the inner mapper
+        here, the old input goes now, on the GUI thread with the GIL held, and
+        the render finds nothing to change.
+
+        Parameters
+        ----------
+        actor : vtk.vtkActor
+            An actor whose mapper pyvista made (or any ``vtkPolyDataMapper``).
+        data : vtk.vtkPolyData
+            The new input. Only polydata: any other data would go through the
+            mapper's geometry filter, whose old input a render would free.
         """
+        if not data.IsA("vtkPolyData"):
+            raise TypeError(f"set_input takes polydata, not {data.GetClassName()}")
         mapper = actor.GetMapper()
-        old = mapper.GetInputDataObject(0, 0)
-        # The first old input is the one the mapper last drew from; any later one is let go by the
-        # mapper at once (in SetInputData, on this thread, the GIL held).
-        if old is not None:
-            self._retired.setdefault(actor, old)
         mapper.SetInputData(data)
+        inner = mapper.GetPolyDataMapper() if hasattr(mapper, "GetPolyDataMapper") else None
+        if inner is not None:   # None until the actor's first render, which makes it
+            inner.SetInputConnection(mapper.GetInputConnection(0, 0))
 
     @staticmethod
-    def _draws_from(actor, data) -> bool:
-        """Whether ``actor``'s mapper still draws from ``data``.
-
-        pyvista's mappers are ``vtkDataSetMapper``s: their inner polydata
-        mapper takes a new input only when the actor is next drawn, and a
-        hidden (or culled) actor is not drawn.
-        """
+    def draws_from(actor, data) -> bool:
+        """Whether ``actor``'s mapper, and the inner mapper that draws, take ``data`` as input."""
         mapper = actor.GetMapper()
         inner = mapper.GetPolyDataMapper() if hasattr(mapper, "GetPolyDataMapper") else mapper
-        current = inner.GetInputDataObject(0, 0) if inner is not None else None
-        return current is not None and \
-            current.GetAddressAsString("vtkDataObject") == data.GetAddressAsString("vtkDataObject")
-
-    def release_retired(self) -> None:
-        """Let go the old inputs no mapper draws from any more (after a frame: see :meth:`set_input`).
-
-        An actor that was hidden in that frame did not draw, so its mapper
-        still holds the input it last drew from: that one is kept until a
-        frame draws the actor, or the actor leaves the renderer. Letting it
-        go after any frame hung the window: shown again during a run, the
-        actor's first render deleted it.
-        """
-        renderer = self.plotter.renderer
-        for actor, old in list(self._retired.items()):
-            if not renderer.HasViewProp(actor) or not self._draws_from(actor, old):
-                del self._retired[actor]
+        key = data.GetAddressAsString("vtkDataObject")
+        return all(m is not None and m.GetInputDataObject(0, 0) is not None
+                   and m.GetInputDataObject(0, 0).GetAddressAsString("vtkDataObject") == key
+                   for m in (mapper, inner))
 
     def remove(self, uid: int, only: tuple | None = None) -> None:
         actors = self.actors.get(uid, {})

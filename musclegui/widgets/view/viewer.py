@@ -211,7 +211,6 @@ class Viewer(QObject):
             self._still_timer.stop()     # a full frame needs none; a quick one restarts it below
             self.builder.drop_spares()   # a result removed with no successor
             self.plotter.render()
-            self.builder.release_retired()   # after the frame, on this thread: see ActorBuilder.set_input
             self.frames += 1
             self.quick_frame = False
         finally:
