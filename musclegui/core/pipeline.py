@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
@@ -46,7 +47,8 @@ def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
 def decompose(case: MuscleCase, params: Parameters | None = None,
               progress: Callable[[float, str], None] | None = None,
               cancel: Callable[[], bool] | None = None,
-              cache: EngineCache | None = None) -> Decomposition:
+              cache: EngineCache | None = None,
+              on_fibres: Callable[[Decomposition], None] | None = None) -> Decomposition:
     """Decompose a muscle into fibres.
 
     Nothing given is changed: the case is checked and repaired as a copy
@@ -74,6 +76,14 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         attachment-point maps, all keyed by content. Pass the same cache to
         runs that share meshes (the GUI's live mode); None uses a fresh
         private cache for this run, so nothing is shared.
+    on_fibres : callable, optional
+        Called from the calling thread with the fibres before the trust
+        checks (stage 8) run: a :class:`Decomposition` like the one returned
+        but without ``quality`` and without the checks' notices, sharing its
+        arrays and its ``fibres`` list (which nothing changes afterwards), so
+        that a window can draw them while the checks run. The returned
+        result is another object; ``returned.fibres is draft.fibres`` tells
+        that the two come from one run.
 
     Returns
     -------
@@ -234,6 +244,8 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         attachment_points=attachment_points, area_meshes=area_meshes,
         shortening_rounds=att.rounds, normals_flipped=flipped, timings=timings, notices=notices,
         params=params, space=case.space, checked_case=case)
+    if on_fibres is not None:
+        on_fibres(replace(result, notices=list(result.notices), timings=dict(timings)))
     # Stage 8 (ours): the figures and notices that say whether the result can be trusted.
     result.quality, trust = assess(case, result, query, scale, within("quality"))
     result.notices += [n for n in trust if n not in result.notices]

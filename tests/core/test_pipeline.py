@@ -221,3 +221,33 @@ def test_a_guide_off_the_muscle_is_named_with_its_file(tmp_path):
     with pytest.raises(InputError, match="guide fibre 0 does not lie on the muscle") as info:
         decompose(loaded)
     assert info.value.path is not None and info.value.path.name == "f0.vtk"
+
+
+def test_the_fibres_handed_over_before_the_checks_are_the_results(box_case):
+    """``on_fibres`` gets, once, what the result will hold but the trust checks' figures and notices."""
+    drafts, phases = [], []
+    result = decompose(box_case, Parameters(seed=2), on_fibres=drafts.append,
+                       progress=lambda f, p: phases.append(p))
+    assert len(drafts) == 1
+    draft = drafts[0]
+    assert draft is not result and draft.fibres is result.fibres, "the same fibres, which nothing changes"
+    assert draft.quality is None and result.quality is not None
+    assert all(n in result.notices for n in draft.notices)
+    assert np.array_equal(draft.layer, result.layer) and np.array_equal(draft.end_area, result.end_area)
+    assert "quality" not in draft.timings and "quality" in result.timings
+    # The draft is the same with or without a listener: the result does not depend on it.
+    alone = decompose(box_case, Parameters(seed=2))
+    assert len(alone.fibres) == len(result.fibres)
+    assert all(np.array_equal(a, b) for a, b in zip(alone.fibres, result.fibres))
+    assert alone.notices == result.notices
+
+
+def test_a_run_cancelled_in_its_checks_hands_over_its_fibres_and_returns_nothing(box_case):
+    drafts = []
+
+    def cancel():
+        return bool(drafts)   # cancelled from the moment the fibres were handed over
+
+    with pytest.raises(CancelledError):
+        decompose(box_case, Parameters(seed=2), on_fibres=drafts.append, cancel=cancel)
+    assert len(drafts) == 1 and drafts[0].n_fibres == fibre_count(5, 5, 5)
