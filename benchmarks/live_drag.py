@@ -151,6 +151,9 @@ def scene(case, n: int) -> list[float]:
     return readd, inplace, render, gl
 
 
+DRAWN_AHEAD: dict[str, int] = {}
+
+
 def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     """(release-to-render ms, debounce ms, engine ms of those runs) through the real window."""
     from PySide6.QtCore import QEventLoop, QTimer
@@ -165,6 +168,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     from musclegui.widgets.main_window import EDIT_DELAY_MS
     debounce = float(EDIT_DELAY_MS)
     done = {"t": None, "dec": None, "fin": None, "r0": None}
+    drawn_ahead: list[int] = []
     real_render = w.viewer.render_now
 
     # Waiting in a Qt event loop, not in a Python loop of processEvents() and sleeps: such a loop
@@ -223,6 +227,21 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         real_show(dec)
 
     w.viewer.render_now = render_now
+    if hasattr(w.viewer, "_present_drawn"):
+        # A frame drawn ahead of the trust checks is shown, not drawn, when its result comes: the
+        # frame is rendered when it is shown (its drawing overlapped the checks).
+        real_present = w.viewer._present_drawn
+
+        def present_drawn():
+            r0 = time.perf_counter()
+            real_present()
+            if done["dec"] is not None and done["t"] is None:
+                done["t"], done["r0"] = time.perf_counter(), r0
+                QCoreApplication.postEvent(screen, QEvent(Screen.kind), -1)
+            drawn_ahead.append(1)
+            wake()
+
+        w.viewer._present_drawn = present_drawn
     w.show_result = show_result  # the window's finished handler calls it: stamped before its work
 
     def drop(gi, vi, dy, rest=False, pause_ms=None):
@@ -274,6 +293,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         lat.append(a)
         eng.append(b)
     GUI_PARTS.update({k: list(v) for k, v in parts.items()})
+    DRAWN_AHEAD["at once"] = len(drawn_ahead)
     for v in parts.values():
         v.clear()
     if smoothed:
@@ -342,6 +362,9 @@ def main(argv=None) -> int:
     if args.gui:
         lat, debounce, eng = gui(folder, args.moves)
         print(line("GUI: release -> rendered", lat))
+        if "at once" in DRAWN_AHEAD:
+            print(f"{'':42s} ({DRAWN_AHEAD['at once']} of {args.moves} drawn while the trust checks ran: "
+                  "'the frame' is then the drawn frame shown)")
         print(line("GUI: engine time inside those runs", eng))
         for name, ms in GUI_PARTS.items():
             print(line(f"GUI:   {name}", ms))

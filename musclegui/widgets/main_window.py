@@ -145,6 +145,7 @@ class MainWindow(QMainWindow):
         self.runner = Runner(self._make_input, parent=self, make_ahead_input=self._make_ahead_input)
         self.runner.started.connect(self._run_started)
         self.runner.progress.connect(self._run_progress)
+        self.runner.drafted.connect(self._run_drafted)
         self.runner.finished.connect(self._run_finished)
         self.runner.failed.connect(self._run_failed)
         self.runner.cancelled.connect(self._run_cancelled)
@@ -859,6 +860,7 @@ class MainWindow(QMainWindow):
             self.progress.setUpdatesEnabled(True)
 
     def _run_started(self):
+        self.viewer.drop_ahead()   # what an earlier run drew ahead is not this run's
         self._cancelled = False
         self.act_cancel.setEnabled(True)
         self.cancel_button.setEnabled(True)
@@ -869,6 +871,12 @@ class MainWindow(QMainWindow):
             return  # a cancelled run's last reports must not bring its bar back
         self._set_progress(int(round(1000 * fraction)), f"{phase} %p%")
 
+    def _run_drafted(self, draft):
+        # The run's fibres before its trust checks: the viewer may draw them meanwhile, unseen
+        # until the result comes with the same fibres (Viewer.draw_ahead).
+        if not self._cancelled:
+            self.viewer.draw_ahead(draft)
+
     def _run_finished(self, dec):
         if not self._cancelled:
             self.show_result(dec)
@@ -876,7 +884,8 @@ class MainWindow(QMainWindow):
     def show_result(self, dec):
         # The scene first: while live mode's hold is on, the viewer draws the new fibres as soon
         # as it has built them, before the panels observing the result rebuild.
-        entries = self.session.set_result(dec)
+        with self.viewer.taking(dec):
+            entries = self.session.set_result(dec)
         self.viewer.release()
         self._set_progress(1000, f"done: {dec.n_fibres} fibres")
         self.log_panel.set_warnings("result", entries)

@@ -24,11 +24,11 @@ from PySide6.QtCore import QCoreApplication, QEvent, QObject, Qt, QThread, QTime
 from musclegui.core.errors import CancelledError, MuscleGuiError
 
 
-def _decompose(case, params, progress=None, cancel=None, cache=None):
+def _decompose(case, params, progress=None, cancel=None, cache=None, on_fibres=None):
     # Imported late so that the window opens even when the engine cannot be imported;
     # the error then shows on the first run instead.
     from musclegui.core.pipeline import decompose
-    return decompose(case, params, progress=progress, cancel=cancel, cache=cache)
+    return decompose(case, params, progress=progress, cancel=cancel, cache=cache, on_fibres=on_fibres)
 
 
 def _engine_cache():
@@ -64,6 +64,7 @@ _RUN_SOON = QEvent.Type(QEvent.registerEventType())
 
 class _Worker(QThread):
     progressed = Signal(int, float, str)
+    drafted = Signal(int, object)
     succeeded = Signal(int, object)
     failed = Signal(int, str, str)
 
@@ -87,11 +88,17 @@ class _Worker(QThread):
         self._reported = now
         self.progressed.emit(self.rid, float(fraction), str(phase))
 
+    def _draft(self, draft):
+        # A run ahead is unseen: its fibres need no frame (a request adopting it later gets its result).
+        if not self.ahead and not self.cancel_requested:
+            self.drafted.emit(self.rid, draft)
+
     def run(self):  # runs in the worker thread: no widget or plotter access here
         self._reported = -float("inf")
         try:
             result = _decompose(self.case, self.params, progress=self._report,
-                                cancel=lambda: self.cancel_requested, cache=self.cache)
+                                cancel=lambda: self.cancel_requested, cache=self.cache,
+                                on_fibres=self._draft)
         except CancelledError:
             pass  # the runner announces a cancel when the thread has ended (Runner.cancel)
         except MuscleGuiError as exc:
@@ -125,6 +132,11 @@ class Runner(QObject):
     -------
     started(), progress(float, str), finished(object), failed(str, str), cancelled(), busyChanged(bool)
         About requested runs only: a run ahead is silent until a request adopts it.
+    drafted(object)
+        A requested run's fibres before its trust checks (``decompose``'s
+        ``on_fibres``): a frame can be drawn while the checks run. Its
+        ``finished`` result follows with the same ``fibres`` list, unless the
+        run is cancelled, fails or is replaced first.
     workingChanged(bool)
         Whether a worker thread (requested or ahead) is computing: what else
         uses VTK must wait meanwhile.
@@ -132,6 +144,7 @@ class Runner(QObject):
 
     started = Signal()
     progress = Signal(float, str)
+    drafted = Signal(object)
     finished = Signal(object)
     failed = Signal(str, str)
     cancelled = Signal()
@@ -345,6 +358,7 @@ class Runner(QObject):
     def _start(self, rid, case, params, key=None, ahead: bool = False) -> None:
         worker = _Worker(rid, case, params, self.cache, self, key=key, ahead=ahead)
         worker.progressed.connect(self._on_progress)
+        worker.drafted.connect(self._on_draft)
         worker.succeeded.connect(self._on_success)
         worker.failed.connect(self._on_failed)
         worker.finished.connect(self._on_thread_done)
@@ -362,6 +376,10 @@ class Runner(QObject):
     def _on_progress(self, rid, fraction, phase):
         if self._current(rid) and not self._worker.ahead:
             self.progress.emit(fraction, phase)
+
+    def _on_draft(self, rid, draft):
+        if self._current(rid) and self._pending is None and not self._worker.ahead:
+            self.drafted.emit(draft)
 
     def _on_success(self, rid, result):
         if not (self._current(rid) and self._pending is None):

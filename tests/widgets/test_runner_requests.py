@@ -26,7 +26,7 @@ class _Engine:
     def __init__(self, reports=0, step=0.0, clock=None):
         self.inputs, self.reports, self.step, self.clock = [], reports, step, clock
 
-    def __call__(self, case, params, progress=None, cancel=None, cache=None):
+    def __call__(self, case, params, progress=None, cancel=None, cache=None, on_fibres=None):
         self.inputs.append(case)
         for k in range(self.reports):
             if self.clock is not None:

@@ -14,7 +14,7 @@ import vtk
 from musclegui.core.angles import to_degrees
 from musclegui.core.model import GROUPS
 
-from ..scene import GuideItem, MeshItem, OutlineItem, ResultItem
+from ..scene import RESULT, GuideItem, MeshItem, OutlineItem, ResultItem
 from .declutter import CANDIDATES as LABEL_OFFSETS
 from .labels import AREA_ARRAY_SIDE, area_label
 from .legend import ColourBar, LegendContent, SwatchLegend, colour_bar_content
@@ -169,6 +169,11 @@ class ActorBuilder:
         self._overlays: dict[str, vtk.vtkActor] = {}
         self._looks: dict[int, tuple] = {}   # a guide's look when its actors were built (_move_guide)
         self._cone = None                    # (scene size, corners, faces, index mask) of a guide's arrow
+        #: A run's fibres built before its result reached the scene (build_ahead), as a result item
+        #: of their own, and the options they were built with; None when there is none.
+        self.ahead: ResultItem | None = None
+        self._ahead_look = None
+        self._ahead_marks = None   # the checks' marks drawn with it: those of the result it replaces
 
     # ------------------------------------------------------------- basics
     def scene_size(self) -> float:
@@ -524,6 +529,10 @@ class ActorBuilder:
                                       pickable=False, reset_camera=False, render=False, name="overlay:split")
         self._overlays["split"] = actor
 
+    def marks_fibres(self) -> bool:
+        """Whether something drawn names the result's fibres or slices: a highlight or a split mark."""
+        return len(self.highlighted) > 0 or "split" in self._overlays
+
     def overlay_point(self, name: str) -> np.ndarray | None:
         """Where an editing marker is shown, or None when hidden."""
         actor = self._overlays.get(name)
@@ -639,7 +648,80 @@ class ActorBuilder:
         mapper.ScalarVisibilityOn()
         return actor
 
+    # ------------------------------------------------------------ drawn ahead
+    def _options_look(self) -> str:
+        return repr(sorted((k, sorted(v) if isinstance(v, set) else v) for k, v in vars(self.options).items()))
+
+    def build_ahead(self, draft, like: ResultItem | None) -> ResultItem:
+        """Build a run's fibres before its result reaches the scene, in place of the result ``like``.
+
+        ``draft`` is the run's :class:`~musclegui.core.model.Decomposition`
+        before its trust checks (the runner's ``drafted``): everything the
+        view shows of a result but the checks' marks. Those are drawn as the
+        result before had them (the same fibre numbers outside the muscle,
+        the same areas far from it), which a drag seldom changes. The viewer
+        draws it while the checks run and keeps it from the screen until the
+        result comes (:meth:`adopt_ahead`) or it is dropped (:meth:`drop_ahead`).
+        """
+        self.drop_ahead()
+        item = ResultItem(kind=RESULT, name="Fibres", decomposition=draft)
+        ids = visible_fibres(draft, self.options)
+        marks = (np.empty(0, int), [])
+        if like is not None:
+            item.visible, item.opacity = like.visible, like.opacity
+            if like.decomposition is not None:
+                old = like.decomposition
+                outside = notice_fibres(old, "fibres-outside")
+                marks = self._trust_marks(outside[outside < draft.n_fibres], notice_areas(old, "area-far"), draft, ids)
+            self.retire_result(like.uid)   # the draft's actors take theirs, as a new result's would
+        self.ahead, self._ahead_look, self._ahead_marks = item, self._options_look(), marks
+        self.build_result(item)
+        return item
+
+    def adopt_ahead(self, item: ResultItem) -> bool | None:
+        """Give ``item`` the actors built ahead for its fibres.
+
+        Returns
+        -------
+        bool or None
+            None when nothing was built ahead for it (those actors are
+            dropped, and the item is to be built as usual); True when the
+            actors show it as they are; False when its trust checks' marks
+            were added, so it must be drawn again.
+        """
+        ahead = self.ahead
+        if ahead is None:
+            return None
+        dec = item.decomposition
+        same = (dec is not None and ahead.decomposition is not None and dec.fibres is ahead.decomposition.fibres
+                and (item.visible, item.opacity, item.stale) == (ahead.visible, ahead.opacity, False)
+                and self._options_look() == self._ahead_look)
+        if not same:
+            self.drop_ahead()
+            return None
+        drawn = self._ahead_marks
+        self.ahead = self._ahead_look = self._ahead_marks = None
+        self.actors[item.uid] = self.actors.pop(ahead.uid, {})
+        marks = self._result_marks(dec, visible_fibres(dec, self.options))
+        if np.array_equal(marks[0], drawn[0]) and marks[1] == drawn[1]:
+            return True
+        self.remove(item.uid, only=("outside", "area_far"))
+        self._build_trust_marks(item, dec, marks)
+        return False
+
+    def drop_ahead(self) -> bool:
+        """Take the actors built ahead out of view (kept for the next build to reuse); whether there were any."""
+        ahead, self.ahead, self._ahead_look, self._ahead_marks = self.ahead, None, None, None
+        if ahead is None:
+            return False
+        self.retire_result(ahead.uid)
+        self.clear_legend()
+        self.shown_fibres = None
+        return True
+
     def build_result(self, item: ResultItem) -> None:
+        if self.ahead is not None and item is not self.ahead:
+            self.drop_ahead()          # one result's actors at a time: what was drawn ahead goes
         self.retire_result(item.uid)   # a rebuild (new options) reuses what it can too
         self.clear_legend()
         self.shown_fibres = None
@@ -682,23 +764,38 @@ class ActorBuilder:
                 self._add_result(item, "exceeding", many_polylines([dec.fibres[i] for i in bad]),
                                  color=EXCEEDING_COLOUR, line_width=o.line_width + 3, render_lines_as_tubes=True,
                                  pickable=False)
-        outside = np.intersect1d(notice_fibres(dec, "fibres-outside"), ids)
-        if len(outside):
-            self._add_result(item, "outside", many_polylines([dec.fibres[i] for i in outside]),
-                             color=OUTSIDE_COLOUR, line_width=o.line_width + 3, render_lines_as_tubes=True,
-                             pickable=False)
-        far = notice_areas(dec, "area-far")
-        if far:
-            meshes = [dec.area_meshes[a] for a in far if dec.area_meshes[a] is not None
-                      and dec.area_meshes[a].n_points]
-            if meshes:
-                merged = pv.merge(meshes) if len(meshes) > 1 else meshes[0]
-                self._add_result(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR,
-                                 line_width=3, pickable=False)
+        marks = self._ahead_marks if item is self.ahead else self._result_marks(dec, ids)
+        self._build_trust_marks(item, dec, marks)
         self._build_intermediates(item, dec)
         self._build_highlight(item)
         self.restyle(item)
         self.drop_spares()
+
+    @classmethod
+    def _result_marks(cls, dec, ids: np.ndarray) -> tuple:
+        """What the trust checks' notices of ``dec`` mark: see :meth:`_trust_marks`."""
+        return cls._trust_marks(notice_fibres(dec, "fibres-outside"), notice_areas(dec, "area-far"), dec, ids)
+
+    @staticmethod
+    def _trust_marks(outside, far, dec, ids: np.ndarray) -> tuple:
+        """(fibres marked outside the muscle among the drawn ``ids``, areas marked far that ``dec`` has a mesh for)."""
+        meshes = dec.area_meshes or []
+        far = [a for a in far if 0 <= a < len(meshes) and meshes[a] is not None and meshes[a].n_points]
+        return np.intersect1d(np.asarray(outside, dtype=int), ids), far
+
+    def _build_trust_marks(self, item: ResultItem, dec, marks: tuple) -> None:
+        """The marks of the trust checks (fibres outside, areas far: :meth:`_trust_marks`)."""
+        o = self.options
+        outside, far = marks
+        if len(outside):
+            self._add_result(item, "outside", many_polylines([dec.fibres[i] for i in outside]),
+                             color=OUTSIDE_COLOUR, line_width=o.line_width + 3, render_lines_as_tubes=True,
+                             pickable=False)
+        if far:
+            meshes = [dec.area_meshes[a] for a in far]
+            merged = pv.merge(meshes) if len(meshes) > 1 else meshes[0]
+            self._add_result(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR,
+                             line_width=3, pickable=False)
 
     def _build_intermediates(self, item: ResultItem, dec) -> None:
         o = self.options

@@ -9,6 +9,7 @@ rendering happens here and only on the main thread.
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 
 import numpy as np
 import vtk
@@ -35,6 +36,11 @@ ANTI_ALIASING_SAMPLES = 0
 #: corners); the smoothed frame follows this many ms after the last of them unless another
 #: full-quality render came first.
 STILL_DELAY_MS = 150
+#: A run's fibres are drawn ahead of its trust checks (Viewer.draw_ahead) only when live mode's hold
+#: has this many ms left beyond what the checks are expected to take (AHEAD_CHECK_SHARE of the time
+#: the run took until its fibres): a frame drawn after the hold is over would be drawn in vain.
+AHEAD_MARGIN_MS = 40.0
+AHEAD_CHECK_SHARE = 0.6
 
 
 class Viewer(QObject):
@@ -81,6 +87,7 @@ class Viewer(QObject):
         self._render_pending = False
         self._quick_next = False         # the pending frame is a quick one (see render)
         self._previewed = None           # (uid, points) the last drag preview drew, until another change
+        self._taking = None              # the Decomposition the scene is taking as its result (taking())
         #: Frames drawn, and whether the last one was a quick one (no FXAA) waiting for its still frame.
         self.frames = 0
         self.quick_frame = False
@@ -178,6 +185,7 @@ class Viewer(QObject):
 
     def release(self) -> None:
         """End a hold; a put-off render happens at once."""
+        self.drop_ahead()   # a run that ended without its result: what was drawn ahead never shows
         self._release_repaints()
         if self._hold_until:
             self._hold_until = 0.0
@@ -199,6 +207,16 @@ class Viewer(QObject):
         quick, self._quick_next = self._quick_next, False
         if self.closed:
             return
+        self.drop_ahead()   # anything drawn now shows the scene, not a run's fibres still being checked
+        self._draw(quick)
+
+    def _draw(self, quick: bool, present: bool = True) -> None:
+        """Draw a frame now; a quick one (see :meth:`render`) is followed by the smoothed one.
+
+        Unless ``present``, the frame is drawn into the render window's back
+        buffer only: the widget shows the frame before it until
+        :meth:`_present_drawn` (see :meth:`draw_ahead`).
+        """
         # A quick frame skips FXAA and blends the translucent muscle without order-independent
         # transparency (5-8 ms of a ~30 ms frame on llvmpipe; 0.35 % of the pixels differ on two_head).
         smoothing = [r for r in self.plotter.ren_win.GetRenderers() if r.GetUseFXAA()] if quick else []
@@ -207,20 +225,101 @@ class Viewer(QObject):
             r.SetUseFXAA(False)
         for r in blending:
             r.SetUseOIT(False)
+        rw = self.plotter.ren_win
+        if not present:
+            # A frame left in the back buffer: pyvistaqt schedules no blit for it (_cb_frame).
+            rw.SwapBuffersOff()
         try:
             self._still_timer.stop()     # a full frame needs none; a quick one restarts it below
             self.builder.drop_spares()   # a result removed with no successor
             self.plotter.render()
-            self.frames += 1
-            self.quick_frame = False
+            if present:
+                self.frames += 1
+                self.quick_frame = False
         finally:
+            rw.SwapBuffersOn()
             for r in smoothing:
                 r.SetUseFXAA(True)
             for r in blending:
                 r.SetUseOIT(True)
-        if smoothing or blending:
+        if present and (smoothing or blending):
             self.quick_frame = True
             self._still_timer.start(STILL_DELAY_MS)
+
+    def _present_drawn(self) -> None:
+        """Show the frame :meth:`_draw` left in the back buffer (a quick frame), as a frame drawn now."""
+        rw = self.plotter.ren_win
+        rw.MakeCurrent()
+        rw.Frame()   # VTK copies its back buffer to the shown one, and the widget blits it
+        self._render_pending = False
+        self._quick_next = False
+        self.frames += 1
+        self.quick_frame = True
+        self._still_timer.start(STILL_DELAY_MS)
+
+    # ------------------------------------------------------- drawn ahead
+    def draw_ahead(self, draft) -> bool:
+        """Draw a live run's fibres while its trust checks run, and keep the frame off the screen.
+
+        ``draft`` is the runner's ``drafted`` Decomposition: the run's fibres
+        before the checks (decompose's ``on_fibres``). Its frame, drawn now
+        on the GUI thread while the worker checks, goes into the render
+        window's back buffer; when the run's result comes with the same
+        fibres, the scene takes it and that frame is shown at once instead
+        of being drawn then (:meth:`_on_added`). Anything else (a cancel, a
+        failure, a newer edit, a render for another reason) drops it unseen
+        (:meth:`drop_ahead`). On two_head this overlaps most of the ~25 ms
+        frame with the ~9 ms of checks at the end of each live run
+        (docs/decisions.md 151).
+
+        Only while live mode holds the frame for the result (:meth:`hold`),
+        with time enough left, and with no fibre highlighted and no split
+        marked (the result clears both). The checks' marks are drawn as the
+        result before had them; when the result's differ, they are drawn
+        anew and the frame is drawn again.
+
+        Returns
+        -------
+        bool
+            Whether the frame was drawn.
+        """
+        if self.closed or not self._hold_until or draft is None or not draft.fibres:
+            return False
+        left = self._hold_until - time.monotonic() * 1e3
+        took = float(draft.timings.get("smoothing", max(draft.timings.values(), default=0.0)))
+        if left < AHEAD_CHECK_SHARE * took + AHEAD_MARGIN_MS:
+            return False
+        old = self.scene.result
+        if self.builder.marks_fibres():   # what they mark belongs to the result shown
+            return False
+        self.builder.build_ahead(draft, old)
+        self._draw(quick=True, present=False)
+        return True
+
+    def drop_ahead(self) -> None:
+        """Forget the fibres drawn ahead (:meth:`draw_ahead`): the view shows the scene's result again.
+
+        Their frame was never shown; the scene's result gets its actors back,
+        so that what is drawn or picked next is what the scene holds.
+        """
+        if not self.builder.drop_ahead():
+            return
+        result = self.scene.result
+        if result is not None and result in self.scene:
+            self.builder.build(result)
+
+    @contextmanager
+    def taking(self, decomposition):
+        """The scene takes ``decomposition`` as its result inside this block (the window's show_result).
+
+        A result drawn ahead for the same fibres then keeps its actors: the
+        old result's removal does not take them, and the new result adopts them.
+        """
+        self._taking = decomposition
+        try:
+            yield
+        finally:
+            self._taking = None
 
     def _render_quick(self) -> None:
         """Draw a quick frame now (see :meth:`render_now`), and the smoothed one :data:`STILL_DELAY_MS` later."""
@@ -384,6 +483,7 @@ class Viewer(QObject):
     # ------------------------------------------------------------ highlight
     def click_fibre(self, x: float, y: float) -> None:
         """A plain click without a tool: pick a fibre, highlight it; a click beside every fibre clears."""
+        self.drop_ahead()   # the fibres picked are the scene's result's
         fibre = self.pick_fibre(x, y)
         if fibre is None:
             self.clear_highlight()
@@ -393,11 +493,13 @@ class Viewer(QObject):
 
     def highlight_fibres(self, fibres, isolate: bool = False) -> None:
         """Draw fibres highlighted; ``isolate`` fades every other fibre so that a hidden one shows."""
+        self.drop_ahead()
         self.builder.set_highlight(fibres, isolate)
         self.render()
 
     def mark_split(self, a, b) -> None:
         """Mark one split segment (the Splits list's choice); None hides it."""
+        self.drop_ahead()
         self.builder.set_split_mark(a, b)
         self.render()
 
@@ -471,6 +573,16 @@ class Viewer(QObject):
             self.builder.highlighted = np.empty(0, int)   # indices of the old result mean nothing now
             self.builder.isolated = False
             self.builder.set_split_mark(None, None)
+        if isinstance(item, ResultItem) and self.builder.ahead is not None:
+            shown = self.builder.adopt_ahead(item)
+            if shown is not None:
+                self._hold_until = 0.0
+                if shown:
+                    self._present_drawn()       # the frame drawn ahead shows this result: no new frame
+                else:
+                    self._render_quick()        # the checks' marks were added: draw again
+                self._release_repaints()
+                return
         first_mesh = isinstance(item, MeshItem) and not any(
             isinstance(it, MeshItem) for it in self.scene.items if it is not item)
         self.builder.build(item)
@@ -492,14 +604,20 @@ class Viewer(QObject):
 
     def _on_removed(self, item) -> None:
         self._previewed = None
-        if isinstance(item, ResultItem):
+        ahead = self.builder.ahead
+        taken = isinstance(item, ResultItem) and ahead is not None and self._taking is not None \
+            and ahead.decomposition.fibres is self._taking.fibres
+        if taken:
+            pass   # the fibres drawn ahead for its successor have its actors and legend already
+        elif isinstance(item, ResultItem):
+            self.builder.drop_ahead()
             self.builder.retire_result(item.uid)   # its successor, added next, reuses the actors
         else:
             self.builder.remove(item.uid)
         if isinstance(item, MeshItem):
             self.builder.resize_guides()
         self.locators.pop(item.uid, None)
-        if isinstance(item, ResultItem):
+        if isinstance(item, ResultItem) and not taken:
             self.builder.clear_legend()
         self.builder.problems.pop(item.uid, None)
         self.render()
