@@ -184,6 +184,15 @@ def run_and_settle(window, qtbot, timeout=60000):
     return blocker.args[0]
 
 
+def live_on(window, qtbot):
+    """Turn Live on and wait for the run it starts at once; returns the list the results are appended to."""
+    results = []
+    window.runner.finished.connect(results.append)
+    window.act_live.setChecked(True)
+    qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
+    return results
+
+
 def open_from_above(window, case):
     """Open a case folder and look straight down on it (+z up), fitted and drawn."""
     assert window.open_case_folder(case)

@@ -17,15 +17,7 @@ import numpy as np
 import vtk
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from .conftest import open_editing, settle
-
-
-def _live_on(window, qtbot):
-    results = []
-    window.runner.finished.connect(results.append)
-    window.act_live.setChecked(True)  # runs once at once
-    qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
-    return results
+from .conftest import live_on, open_editing, settle
 
 
 def _hold_after_draft(monkeypatch):
@@ -34,11 +26,9 @@ def _hold_after_draft(monkeypatch):
 
     gate = threading.Event()
     real = runner_module._decompose
-    drafts = []
 
     def held(case, params, progress=None, cancel=None, cache=None, on_fibres=None):
         def draft(d):
-            drafts.append(d)
             if on_fibres is not None:
                 on_fibres(d)
             deadline = time.monotonic() + 60        # a failed test must not leave the worker waiting
@@ -48,7 +38,18 @@ def _hold_after_draft(monkeypatch):
         return real(case, params, progress=progress, cancel=cancel, cache=cache, on_fibres=draft)
 
     monkeypatch.setattr(runner_module, "_decompose", held)
-    return gate, drafts
+    return gate
+
+
+def _edited_and_drawn_ahead(window, box_case, qtbot, monkeypatch):
+    """Live on, one edit whose run's fibres are drawn ahead and whose engine then waits (see
+    :func:`_hold_after_draft`); returns the guide edited, the results so far and the engine's gate."""
+    guide = open_editing(window, box_case)
+    results = live_on(window, qtbot)
+    gate = _hold_after_draft(monkeypatch)
+    window.session.set_many_points({guide: guide.points + [0.0, 0.6, 0.0]}, "Move a point")
+    qtbot.waitUntil(lambda: window.viewer.builder.ahead is not None, timeout=60000)
+    return guide, results, gate
 
 
 def _visible_props(viewer) -> list[tuple]:
@@ -90,6 +91,22 @@ def _fresh(viewer):
     return _visible_props(viewer), _legend(viewer), _shown_pixels(viewer)
 
 
+def _assert_draws(builder, dec) -> None:
+    """The fibre actor draws ``dec``'s fibres, point for point."""
+    fibres = builder.fibre_actor().GetMapper().GetInputDataObject(0, 0)
+    assert fibres.GetNumberOfCells() == dec.n_fibres
+    assert np.allclose(vtk_to_numpy(fibres.GetPoints().GetData()), np.concatenate(dec.fibres))
+
+
+def _assert_shows_the_scene(viewer) -> None:
+    """What is on screen (actors, legend, pixels) is what the scene built and drawn anew gives."""
+    shown = _visible_props(viewer), _legend(viewer), _shown_pixels(viewer)
+    props, legend, pixels = _fresh(viewer)
+    assert shown[0] == props, "the visible actors draw the scene's data"
+    assert shown[1] == legend, "the legend is the scene's"
+    assert np.array_equal(shown[2], pixels), "the frame on screen is the scene's, pixel for pixel"
+
+
 def _legend(viewer):
     legend = viewer.builder._legend
     return None if legend is None else repr(legend.content)
@@ -97,7 +114,7 @@ def _legend(viewer):
 
 def test_a_release_at_once_shows_the_frame_drawn_ahead_and_it_is_the_scene(window, box_case, qtbot, monkeypatch):
     guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
+    results = live_on(window, qtbot)
     drawn = []
     real = window.viewer.draw_ahead
     monkeypatch.setattr(window.viewer, "draw_ahead", lambda d: drawn.append(real(d)) or drawn[-1])
@@ -110,47 +127,28 @@ def test_a_release_at_once_shows_the_frame_drawn_ahead_and_it_is_the_scene(windo
     assert builder.ahead is None, "and adopted by the result"
     dec = results[-1]
     assert window.scene.result.decomposition is dec
-    fibres = builder.fibre_actor().GetMapper().GetInputDataObject(0, 0)
-    assert fibres.GetNumberOfCells() == dec.n_fibres
-    assert np.allclose(vtk_to_numpy(fibres.GetPoints().GetData()), np.concatenate(dec.fibres))
+    _assert_draws(builder, dec)
     assert window.viewer.frames == frames + 1, "the frame drawn ahead is the one frame shown for the result"
-    shown = _visible_props(window.viewer), _legend(window.viewer), _shown_pixels(window.viewer)
-    props, legend, pixels = _fresh(window.viewer)
-    assert shown[0] == props and shown[1] == legend
-    assert np.array_equal(shown[2], pixels), "the frame on screen is the scene's, pixel for pixel"
+    _assert_shows_the_scene(window.viewer)
 
 
 def test_a_cancel_after_the_draft_shows_the_old_result(window, box_case, qtbot, monkeypatch):
-    guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
-    old = results[-1]
-    gate, drafts = _hold_after_draft(monkeypatch)
-    window.session.set_many_points({guide: guide.points + [0.0, 0.6, 0.0]}, "Move a point")
-    builder = window.viewer.builder
-    qtbot.waitUntil(lambda: builder.ahead is not None, timeout=60000)
+    guide, results, gate = _edited_and_drawn_ahead(window, box_case, qtbot, monkeypatch)
+    old, builder = results[-1], window.viewer.builder
     window.runner.cancel()
     gate.set()
     qtbot.waitUntil(lambda: not window.runner.busy, timeout=60000)
     settle(window)
     assert len(results) == 1 and builder.ahead is None
     assert window.scene.result.decomposition is old
-    fibres = builder.fibre_actor().GetMapper().GetInputDataObject(0, 0)
-    assert np.allclose(vtk_to_numpy(fibres.GetPoints().GetData()), np.concatenate(old.fibres)), \
-        "the view draws the scene's fibres, not the cancelled run's"
-    shown = _visible_props(window.viewer), _legend(window.viewer), _shown_pixels(window.viewer)
-    props, legend, pixels = _fresh(window.viewer)
-    assert shown[0] == props and shown[1] == legend
-    assert np.array_equal(shown[2], pixels)
+    _assert_draws(builder, old)
+    _assert_shows_the_scene(window.viewer)
 
 
 def test_an_edit_during_the_checks_drops_the_draft_and_shows_the_newest_result(window, box_case, qtbot,
                                                                                  monkeypatch):
-    guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
-    gate, drafts = _hold_after_draft(monkeypatch)
-    window.session.set_many_points({guide: guide.points + [0.0, 0.6, 0.0]}, "Move a point")
+    guide, results, gate = _edited_and_drawn_ahead(window, box_case, qtbot, monkeypatch)
     builder = window.viewer.builder
-    qtbot.waitUntil(lambda: builder.ahead is not None, timeout=60000)
     first = builder.ahead.decomposition
     window.session.set_many_points({guide: guide.points + [0.0, 0.6, 0.0]}, "Move a point")
     gate.set()
@@ -160,38 +158,24 @@ def test_an_edit_during_the_checks_drops_the_draft_and_shows_the_newest_result(w
     assert dec.fibres is not first.fibres, "the result shown is the newest edit's"
     assert np.allclose(np.asarray(dec.checked_case.guides[1]), guide.points)
     assert builder.ahead is None
-    fibres = builder.fibre_actor().GetMapper().GetInputDataObject(0, 0)
-    assert np.allclose(vtk_to_numpy(fibres.GetPoints().GetData()), np.concatenate(dec.fibres))
-    shown = _visible_props(window.viewer), _legend(window.viewer), _shown_pixels(window.viewer)
-    props, legend, pixels = _fresh(window.viewer)
-    assert shown[0] == props and shown[1] == legend
-    assert np.array_equal(shown[2], pixels)
+    _assert_draws(builder, dec)
+    _assert_shows_the_scene(window.viewer)
 
 
 def test_a_hold_that_runs_out_before_the_result_shows_the_scene_not_the_draft(window, box_case, qtbot,
                                                                               monkeypatch):
-    guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
-    old = results[-1]
-    gate, drafts = _hold_after_draft(monkeypatch)
-    window.session.set_many_points({guide: guide.points + [0.0, 0.6, 0.0]}, "Move a point")
-    builder = window.viewer.builder
-    qtbot.waitUntil(lambda: builder.ahead is not None, timeout=60000)
+    guide, results, gate = _edited_and_drawn_ahead(window, box_case, qtbot, monkeypatch)
+    old, builder = results[-1], window.viewer.builder
     frames = window.viewer.frames
     qtbot.waitUntil(lambda: window.viewer.frames > frames, timeout=5000)   # the hold's end draws the scene
     assert builder.ahead is None
-    fibres = builder.fibre_actor().GetMapper().GetInputDataObject(0, 0)
-    assert np.allclose(vtk_to_numpy(fibres.GetPoints().GetData()), np.concatenate(old.fibres))
+    _assert_draws(builder, old)
     gate.set()
     qtbot.waitUntil(lambda: len(results) == 2 and not window.runner.busy, timeout=60000)
     settle(window)
     dec = results[-1]
-    fibres = builder.fibre_actor().GetMapper().GetInputDataObject(0, 0)
-    assert np.allclose(vtk_to_numpy(fibres.GetPoints().GetData()), np.concatenate(dec.fibres))
-    shown = _visible_props(window.viewer), _legend(window.viewer), _shown_pixels(window.viewer)
-    props, legend, pixels = _fresh(window.viewer)
-    assert shown[0] == props and shown[1] == legend
-    assert np.array_equal(shown[2], pixels)
+    _assert_draws(builder, dec)
+    _assert_shows_the_scene(window.viewer)
 
 
 def test_a_result_whose_checks_mark_other_fibres_is_drawn_with_its_own_marks(window, box_case, qtbot,
@@ -201,7 +185,7 @@ def test_a_result_whose_checks_mark_other_fibres_is_drawn_with_its_own_marks(win
     from musclegui.core.errors import Notice
 
     guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
+    results = live_on(window, qtbot)
     assert not any(n.code == "fibres-outside" for n in results[-1].notices)
     real = pipeline.assess
 
@@ -225,7 +209,4 @@ def test_a_result_whose_checks_mark_other_fibres_is_drawn_with_its_own_marks(win
     assert marked.GetNumberOfCells() == 2
     assert np.allclose(vtk_to_numpy(marked.GetPoints().GetData()), np.concatenate([dec.fibres[0], dec.fibres[2]]))
     assert window.viewer.frames > frames + 1, "drawn again after the frame drawn ahead"
-    shown = _visible_props(window.viewer), _legend(window.viewer), _shown_pixels(window.viewer)
-    props, legend, pixels = _fresh(window.viewer)
-    assert shown[0] == props and shown[1] == legend
-    assert np.array_equal(shown[2], pixels)
+    _assert_shows_the_scene(window.viewer)

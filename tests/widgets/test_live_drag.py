@@ -13,17 +13,9 @@ from PySide6.QtWidgets import QApplication
 
 from musclegui.core.cache import case_key
 
-from .conftest import open_editing, open_from_above, settle
+from .conftest import live_on, open_editing, open_from_above, settle
 
 TOP = 10.0  # z of the box muscle's top face
-
-
-def _live_on(window, qtbot):
-    results = []
-    window.runner.finished.connect(results.append)
-    window.act_live.setChecked(True)  # runs once at once
-    qtbot.waitUntil(lambda: len(results) == 1 and not window.runner.busy, timeout=60000)
-    return results
 
 
 def _move(driver, pos: QPointF):
@@ -68,7 +60,7 @@ def _result_guide(dec, index):
 
 def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, box_case, qtbot):
     guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
+    results = live_on(window, qtbot)
     started = []
     window.runner.started.connect(lambda: started.append(True))
     served = window.runner.served_ahead
@@ -109,7 +101,7 @@ def test_a_rested_drag_is_computed_ahead_and_shown_on_release(window, driver, bo
 
 def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, driver, box_case, qtbot):
     guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
+    results = live_on(window, qtbot)
     start = driver.qt_pos(guide.points[3])
     rest = driver.qt_pos(guide.points[3] + [2.0, 0.0, 0.0])
     end = driver.qt_pos(guide.points[3] + [-2.0, 3.0, 0.0])
@@ -132,7 +124,7 @@ def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, dri
 
 def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, driver, box_case, qtbot, monkeypatch):
     guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
+    results = live_on(window, qtbot)
     # Hold the engine until the release has come, so that the run ahead is still going then.
     opened, gate = _gate_engine(monkeypatch, hears_cancel=True)
     served = window.runner.served_ahead
@@ -159,7 +151,7 @@ def test_cancel_while_the_release_waits_for_a_run_ahead_of_the_rest_to_stop(wind
     from PySide6.QtTest import QTest
 
     guide = open_editing(window, box_case)
-    results = _live_on(window, qtbot)
+    results = live_on(window, qtbot)
     opened, gate = _gate_engine(monkeypatch, hears_cancel=False)   # a long step of the engine
     start = driver.qt_pos(guide.points[2])
     rest = driver.qt_pos(guide.points[2] + [1.0, -2.0, 0.0])
