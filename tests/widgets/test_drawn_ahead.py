@@ -14,10 +14,24 @@ import threading
 import time
 
 import numpy as np
+import pytest
 import vtk
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from .conftest import live_on, open_editing, settle
+
+
+@pytest.fixture(autouse=True)
+def long_hold(monkeypatch):
+    """Live mode's hold of the frame for the result, longer than the 250 ms the window uses.
+
+    The fibres are drawn ahead only when the hold has time left for the checks; on a loaded
+    test machine the box case's run could take most of 250 ms, and a test would then see the
+    ordinary path instead of the one it is about.
+    """
+    from musclegui.widgets import main_window
+
+    monkeypatch.setattr(main_window, "LIVE_HOLD_MS", 1500)
 
 
 def _hold_after_draft(monkeypatch):
