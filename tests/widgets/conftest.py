@@ -193,6 +193,31 @@ def live_on(window, qtbot):
     return results
 
 
+def moved_once(window, case, index: int = 1):
+    """Open a case and move guide ``index`` a little, so that its next moves update its actors in place.
+
+    The first move may build them anew: the guide was drawn before the bones came (a smaller
+    scene). Returns the guide.
+    """
+    assert window.open_case_folder(case)
+    settle(window)
+    guide = window.scene.guides[index]
+    window.scene.preview_points(guide, guide.points + [0, 0.01, 0])
+    settle(window)
+    return guide
+
+
+def draws_from(actor, data) -> bool:
+    """Whether ``actor``'s mapper, and the inner polydata mapper that draws (pyvista's are
+    ``vtkDataSetMapper``s), both take ``data`` as their input."""
+    mapper = actor.GetMapper()
+    inner = mapper.GetPolyDataMapper() if hasattr(mapper, "GetPolyDataMapper") else mapper
+    key = data.GetAddressAsString("vtkDataObject")
+    return all(m is not None and m.GetInputDataObject(0, 0) is not None
+               and m.GetInputDataObject(0, 0).GetAddressAsString("vtkDataObject") == key
+               for m in (mapper, inner))
+
+
 def open_from_above(window, case):
     """Open a case folder and look straight down on it (+z up), fitted and drawn."""
     assert window.open_case_folder(case)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pyvista as pv
 
-from .conftest import settle
+from .conftest import draws_from, moved_once, settle
 
 NAMES = ("line", "points", "start", "arrows")
 
@@ -22,13 +22,8 @@ def _same(a: dict, b: dict) -> bool:
 
 
 def test_a_previewed_and_a_released_move_update_the_same_actors_as_a_rebuild_would(window, box_case, qtbot):
-    assert window.open_case_folder(box_case)
-    settle(window)
+    g = moved_once(window, box_case)
     builder, scene = window.viewer.builder, window.scene
-    g = scene.guides[1]
-    # The first move may build anew: the guide was drawn before the bones came (a smaller scene).
-    scene.preview_points(g, g.points + [0, 0.01, 0])
-    settle(window)
     before = dict(builder.actors[g.uid])
     old = _data(builder, g)
     moved = g.points.copy()
@@ -82,18 +77,14 @@ def test_a_new_colour_or_a_hidden_point_builds_the_guide_anew(window, box_case, 
 
 def test_a_guide_moved_while_frames_are_held_draws_its_new_points(window, box_case, qtbot):
     """The inner mapper takes a moved guide's new line at once, before any frame (decision 152)."""
-    assert window.open_case_folder(box_case)
-    settle(window)
+    g = moved_once(window, box_case)
     builder, scene = window.viewer.builder, window.scene
-    g = scene.guides[1]
-    scene.preview_points(g, g.points + [0, 0.01, 0])     # the first move may build anew
-    settle(window)
     line = builder.actors[g.uid]["line"]
     window.viewer.hold(10_000)                           # no frame until released
     moved = g.points + [0, 0.02, 0]
     scene.preview_points(g, moved)
     data = line.GetMapper().GetInputDataObject(0, 0)
-    assert builder.draws_from(line, data), "what the next frame draws is the new line"
+    assert draws_from(line, data), "what the next frame draws is the new line"
     assert np.allclose(np.asarray(data.GetPoints().GetData()), moved)
     window.viewer.release()
     settle(window)

@@ -16,7 +16,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from .conftest import settle
+from .conftest import draws_from, moved_once, settle
 
 SCRIPT = textwrap.dedent("""
     import sys, threading, time
@@ -90,12 +90,8 @@ def _freed_in_render(window, change) -> list[bool]:
 
 def test_no_render_frees_a_mappers_old_input(window, box_case, qtbot):
     """The old inputs of a drawn and of a hidden actor go when they are replaced, outside any render."""
-    assert window.open_case_folder(box_case)
-    settle(window)
-    builder, scene = window.viewer.builder, window.scene
-    g = scene.guides[1]
-    scene.preview_points(g, g.points + [0, 0.01, 0])   # the first move may build anew
-    settle(window)
+    g = moved_once(window, box_case)
+    builder = window.viewer.builder
     line = builder.actors[g.uid]["line"]
     points = builder.actors[g.uid]["points"]
 
@@ -106,7 +102,7 @@ def test_no_render_frees_a_mappers_old_input(window, box_case, qtbot):
         for actor in (line, points):
             data = actor.GetMapper().GetInput().copy()
             builder.set_input(actor, data)
-            assert builder.draws_from(actor, data), "the inner mapper took the new input at once"
+            assert draws_from(actor, data), "the inner mapper took the new input at once"
             watch(data)
             builder.set_input(actor, data.copy())      # replaced again before any frame
         points.SetVisibility(True)

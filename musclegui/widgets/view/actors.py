@@ -216,16 +216,6 @@ class ActorBuilder:
         if inner is not None:   # None until the actor's first render, which makes it
             inner.SetInputConnection(mapper.GetInputConnection(0, 0))
 
-    @staticmethod
-    def draws_from(actor, data) -> bool:
-        """Whether ``actor``'s mapper, and the inner mapper that draws, take ``data`` as input."""
-        mapper = actor.GetMapper()
-        inner = mapper.GetPolyDataMapper() if hasattr(mapper, "GetPolyDataMapper") else mapper
-        key = data.GetAddressAsString("vtkDataObject")
-        return all(m is not None and m.GetInputDataObject(0, 0) is not None
-                   and m.GetInputDataObject(0, 0).GetAddressAsString("vtkDataObject") == key
-                   for m in (mapper, inner))
-
     def remove(self, uid: int, only: tuple | None = None) -> None:
         actors = self.actors.get(uid, {})
         for name in list(actors):
