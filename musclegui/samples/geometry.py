@@ -412,3 +412,84 @@ def smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
     """C1 ramp from 0 at ``a`` to 1 at ``b``."""
     t = np.clip((np.asarray(x, dtype=np.float64) - a) / (b - a), 0.0, 1.0)
     return t * t * (3.0 - 2.0 * t)
+
+
+# --------------------------------------------------------------------------
+# parametric bones
+# --------------------------------------------------------------------------
+
+def bone_cylinder(centre, axis, radius: float, length: float, around: int = 60,
+                  along: int = 30) -> pv.PolyData:
+    """A closed, capped cylinder bone (a long-bone shaft).
+
+    Parameters
+    ----------
+    centre : (3,) array
+        Middle of the axis.
+    axis : (3,) array
+        Axis direction (normalised here).
+    radius, length : float
+        In mm.
+    around, along : int
+        Facets around the axis and rings of quads along it. The side has
+        ``2 * around * along`` triangles and each cap a fan of ``around``.
+
+    Returns
+    -------
+    pyvista.PolyData
+        Outward-wound triangles. Its vertices lie on the exact cylinder, its
+        facets up to ``radius * (1 - cos(pi / around))`` inside it.
+    """
+    c = np.asarray(centre, dtype=np.float64)
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    ang = 2.0 * np.pi * np.arange(around) / around
+    ring = radius * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
+    ts = np.linspace(-0.5 * length, 0.5 * length, along + 1)
+    pts = (c + ts[:, None, None] * a + ring[None, :, :]).reshape(-1, 3)
+    idx = np.arange((along + 1) * around).reshape(along + 1, around)
+    nxt = np.roll(idx, -1, axis=1)
+    p00, p01 = idx[:-1].ravel(), nxt[:-1].ravel()
+    p10, p11 = idx[1:].ravel(), nxt[1:].ravel()
+    side = np.concatenate([np.column_stack([p00, p01, p11]), np.column_stack([p00, p11, p10])])
+    bottom, top = len(pts), len(pts) + 1
+    caps = np.concatenate([np.column_stack([np.full(around, bottom), idx[0, 1:].tolist() + [idx[0, 0]], idx[0]]),
+                           np.column_stack([np.full(around, top), idx[-1], nxt[-1]])])
+    pts = np.vstack([pts, c - 0.5 * length * a, c + 0.5 * length * a])
+    return orient_outward(make_polydata(pts, np.concatenate([side, caps])))
+
+
+def thick_sheet(inner: np.ndarray, outer: np.ndarray) -> pv.PolyData:
+    """A closed plate between two grids of points with the same layout (a shell of bone).
+
+    Parameters
+    ----------
+    inner, outer : (nu+1, nv+1, 3) arrays
+        The plate's two faces; point ``[i, j]`` of one lies across the
+        thickness from point ``[i, j]`` of the other.
+
+    Returns
+    -------
+    pyvista.PolyData
+        The two faces as triangle grids, joined along their borders by one
+        strip of quads; outward winding.
+    """
+    inner = np.asarray(inner, dtype=np.float64)
+    outer = np.asarray(outer, dtype=np.float64)
+    nu, nv = inner.shape[0] - 1, inner.shape[1] - 1
+    n = (nu + 1) * (nv + 1)
+    idx = np.arange(n).reshape(nu + 1, nv + 1)
+    p00, p10 = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
+    p01, p11 = idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
+    face = np.concatenate([np.column_stack([p00, p10, p11]), np.column_stack([p00, p11, p01])])
+    border = np.concatenate([idx[:, 0], idx[-1, 1:], idx[-2::-1, -1], idx[0, -2:0:-1]])
+    a, b = border, np.roll(border, -1)
+    # The face grid runs round its border a -> b, so the rim runs b -> a.
+    rim = np.concatenate([np.column_stack([b, a, a + n]), np.column_stack([b, a + n, b + n])])
+    tri = np.concatenate([face, face[:, ::-1] + n, rim])
+    poly = make_polydata(np.vstack([inner.reshape(-1, 3), outer.reshape(-1, 3)]), tri)
+    # Consistent as built; outward or inside out depending on the grids' handedness.
+    return orient_outward(poly)
