@@ -37,6 +37,7 @@ SAMPLES: dict[str, str] = {
     "half_ring": "musclegui.samples.ring:make_half_ring_case",
     "pennate": "musclegui.samples.pennate:make_pennate_case",
     "iliacus": "musclegui.samples.iliacus:make_iliacus_case",
+    "two_origin": "musclegui.samples.origins:make_two_origin_case",
 }
 
 
