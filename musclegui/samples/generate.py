@@ -38,6 +38,7 @@ SAMPLES: dict[str, str] = {
     "pennate": "musclegui.samples.pennate:make_pennate_case",
     "iliacus": "musclegui.samples.iliacus:make_iliacus_case",
     "two_origin": "musclegui.samples.origins:make_two_origin_case",
+    "fan": "musclegui.samples.fan:make_fan_case",
 }
 
 
