@@ -21,6 +21,7 @@ from .angles import to_degrees
 from .errors import Notice
 from .polyline import arc_length as arc_lengths
 from .geometry import zorder
+from .lines import LineBand, line_targets
 from .model import Side
 from .progress import Progress, polling
 
@@ -632,6 +633,89 @@ def match(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, point_area: np.nda
     return SideMatch(point, target, point_area[point], bend_angles(p1, p2, target), float(cost.sum()))
 
 
+@dataclass
+class SideAreas:
+    """What one side's fibre ends may attach to.
+
+    Attributes
+    ----------
+    points : (P, 3) ndarray
+        The attachment points of all the side's areas, pooled.
+    area : (P,) int ndarray
+        The area (``case.areas`` index) of each point.
+    counts : dict of int to int or None
+        Fibres each area is to take (:mod:`musclegui.core.shares`); None
+        lets the matching choose freely among the pooled points (the thesis).
+    lines : dict of int to LineBand
+        The side's line attachments: their fibres are spread along the line
+        in order (:func:`musclegui.core.lines.line_targets`) instead of matched.
+    """
+
+    points: np.ndarray
+    area: np.ndarray
+    counts: dict | None = None
+    lines: dict = field(default_factory=dict)
+
+
+def _slots(spec: SideAreas, counts: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``counts[k]`` of area k's points, spread evenly over its stratified (Z-ordered) points, pooled."""
+    pts, owner = [], []
+    for k, c in counts.items():
+        if c <= 0:
+            continue
+        mine = spec.points[spec.area == k]
+        pick = np.linspace(0, len(mine) - 1, c).round().astype(np.int64)
+        pts.append(mine[pick])
+        owner.append(np.full(c, k))
+    return np.concatenate(pts), np.concatenate(owner)
+
+
+def match_side(p1: np.ndarray, p2: np.ndarray, spec: SideAreas, tree: cKDTree | None = None,
+               sparse: bool | None = None, progress: Progress | None = None) -> SideMatch:
+    """Attach one side's fibre ends: freely (the thesis), by shares, and along lines.
+
+    1. Which area each end goes to: with ``spec.counts``, one assignment of
+       the ends to as many *slots* as there are ends, area k holding
+       ``counts[k]`` of them (spread over its points), at the thesis's cost:
+       every area gets exactly its count, and the ends nearest it in the
+       cost's sense take it. Without counts, the pooled matching decides.
+    2. Within each area: the thesis's matching against that area's points,
+       or, on a line, the ends spread along it in order.
+
+    A side with no counts and no lines is exactly :func:`match`.
+    """
+    if spec.counts is None and not spec.lines:
+        return match(p1, p2, spec.points, spec.area, tree, sparse, progress)
+    progress = polling(progress)
+    f = len(p1)
+    pooled = None
+    if spec.counts is None:
+        pooled = match(p1, p2, spec.points, spec.area, tree, sparse, progress.sub(0.0, 0.5))
+        member = pooled.area
+    elif len([k for k, c in spec.counts.items() if c > 0]) == 1:
+        member = np.full(f, next(k for k, c in spec.counts.items() if c > 0))
+    else:
+        slots, owner = _slots(spec, spec.counts)
+        member = owner[assign(p1, p2, slots, sparse=sparse, progress=progress.sub(0.0, 0.5))]
+    progress(0.5)
+    target = np.empty((f, 3))
+    point = np.full(f, -1, dtype=np.int64)
+    for k in np.unique(member):
+        rows = np.flatnonzero(member == k)
+        if int(k) in spec.lines:
+            target[rows] = line_targets(p1[rows], spec.lines[int(k)])
+        elif pooled is not None:
+            target[rows], point[rows] = pooled.target[rows], pooled.point[rows]
+        else:
+            sel = np.flatnonzero(spec.area == k)
+            sub = assign(p1[rows], p2[rows], spec.points[sel], sparse=sparse, progress=progress.sub(0.5, 1.0))
+            target[rows], point[rows] = spec.points[sel][sub], sel[sub]
+        progress()
+    angle = bend_angles(p1, p2, target)
+    cost = float((np.linalg.norm(target - p1, axis=1) * angle).sum())
+    return SideMatch(point, target, member.astype(np.int64), angle, cost)
+
+
 #: Shortening stops after this many rounds in a row that do not reduce the excess bend (see :func:`attach`).
 PATIENCE = 2
 
@@ -641,7 +725,7 @@ def excess_bend(angle: np.ndarray, threshold: float) -> float:
     return float(np.clip(np.asarray(angle) - threshold, 0.0, None).sum())
 
 
-def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[np.ndarray, np.ndarray]],
+def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, "SideAreas | tuple[np.ndarray, np.ndarray]"],
            threshold: float, max_shortening: float, max_rounds: int,
            cancel: Progress | Callable[[], bool] | None = None) -> Attachment:
     """Match both ends, then shorten and re-match while that brings the bends under the threshold.
@@ -667,7 +751,8 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
     depth : (F,) array
         Depth fraction l of every fibre (0 top, 1 bottom).
     side_points : dict
-        For each side, (points (P, 3), area index of each point (P,)).
+        For each side, a :class:`SideAreas`, or (points (P, 3), area index
+        of each point (P,)) for the thesis's free matching.
     threshold : float
         PennationThreshold, radians.
     max_shortening : float
@@ -690,15 +775,17 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, tuple[
     for k, side in enumerate((Side.START, Side.END)):
         share = progress.sub(k / 2, (k + 1) / 2)
         steps = share.steps(max_rounds + 1)
-        points, area = side_points[side]
-        tree = cKDTree(points)
+        spec = side_points[side]
+        if not isinstance(spec, SideAreas):
+            spec = SideAreas(*spec)
+        tree = cKDTree(spec.points)
         from_end = side is Side.END
         col = 1 if from_end else 0
         best, misses, r = None, 0, 0
         while True:
             steps[r](0.0)
             p1, p2, _ = point_at(fibres, lengths, window[:, col], from_end)
-            res = match(p1, p2, points, area, tree, progress=steps[r])
+            res = match_side(p1, p2, spec, tree, progress=steps[r])
             excess = excess_bend(res.angle, threshold)
             if best is None or excess < best[0]:
                 best, misses = (excess, r, res, window[:, col].copy()), 0

@@ -49,6 +49,7 @@ from scipy.spatial import cKDTree
 from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
 
 from . import coords, markups
+from .case_settings import CASE_FILE, read_case_settings
 from .declared import check_declared
 from .errors import InputError, Notice
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
@@ -857,6 +858,7 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
         raise InputError("not a folder (a case is a folder holding m0.vtk, f0.vtk, ...)", folder)
     files = _layout_files(folder)
     notices: list[Notice] = []
+    settings = read_case_settings(folder)  # checked before anything is read: a bad one fails fast
 
     muscle_path = files.get("m0")
     if muscle_path is None:
@@ -890,7 +892,14 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
                 raise InputError(f"this outline of {side.name} area {k} has no bone file "
                                  f"{p}b{k}.vtk (and no cut area {p}a{k}.vtk)", outline_path)
             if outline_path is not None:
-                area.outline = spaces.polyline(outline_path, ring=True)
+                if markups.is_markups_path(outline_path) and markups.holds_open_curve(outline_path):
+                    # An open Slicer Curve as an outline is a line attachment (a bony line, a crest).
+                    area.outline = spaces.polyline(outline_path, ring=False)
+                    area.line = True
+                else:
+                    area.outline = spaces.polyline(outline_path, ring=True)
+            for key, value in settings.pop((p, k), {}).items():
+                setattr(area, key, value)
             if bone_path is not None:
                 area.bone, found = _clean_bone(spaces.mesh(bone_path, load_mesh(bone_path)),
                                                f"bone of {side.name} area {k}", bone_path, area.outline)
@@ -906,6 +915,9 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
                                           f"{area_path.name} is older than {', '.join(q.name for q in newer)} "
                                           f"but is used instead of cutting again; delete it to cut anew"))
             areas.append(area)
+    for (p, k) in sorted(settings):
+        notices.append(Notice("case-settings-unused", f"{CASE_FILE}: {p}o{k} names no area of this case "
+                                                      "(no such outline, bone or cut area): its settings are unused"))
     notices += spaces.notices()
     return MuscleCase(muscle=muscle, guides=guides, areas=areas, folder=folder, space=coords.LPS,
                       muscle_path=muscle_path, guide_paths=guide_paths, notices=notices)
@@ -989,16 +1001,35 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False,
         marks += [(folder / f"f{i}{MARKUPS_EXTENSION}", markups.markup_dict(g, "Curve", f"f{i}", space))
                   for i, g in enumerate(case.guides)]
         marks += [(folder / f"{a.side.prefix}o{a.index}{MARKUPS_EXTENSION}",
-                   markups.markup_dict(a.outline, "ClosedCurve", f"{a.side.prefix}o{a.index}", space))
+                   markups.markup_dict(a.outline, "Curve" if a.line else "ClosedCurve",
+                                       f"{a.side.prefix}o{a.index}", space))
                   for a in case.areas if a.outline is not None]
     written = [write_polydata(target, poly, space=space) for target, poly in plan]
     written += [markups.write_markups(target, [mark]) for target, mark in marks]
+    settings = case_settings_dict(case)
+    settings_path = folder / CASE_FILE
+    if settings:
+        with atomic_write(settings_path) as tmp:
+            tmp.write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
+        written.append(settings_path)
+    elif existing and settings_path.is_file():
+        settings_path.unlink()  # the case no longer sets anything: a stale file would be read
     targets = {t.resolve() for t in written}
     # Every layout file, not only those that win on loading: a stale f7.mrk.json behind no f7.vtk would be read.
     for stale in (sorted(folder.iterdir()) if existing else []):
         if _layout_key(stale)[0] is not None and stale.is_file() and stale.resolve() not in targets:
             stale.unlink()
     return written
+
+
+def case_settings_dict(case: MuscleCase) -> dict:
+    """The ``case.json`` content that keeps the areas' shares and line settings ({} when none is set)."""
+    areas = {}
+    for a in case.areas:
+        entry = {key: getattr(a, key) for key in ("share", "line", "band_width") if getattr(a, key) is not None}
+        if entry:
+            areas[f"{a.side.prefix}o{a.index}"] = entry
+    return {"areas": areas} if areas else {}
 
 
 # --------------------------------------------------------------------------- results

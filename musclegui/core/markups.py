@@ -160,6 +160,21 @@ def read_markups(path: str | Path) -> list[Markup]:
     return out
 
 
+def holds_open_curve(path: str | Path) -> bool:
+    """Whether a markups file holds an open curve (``Curve``, ``Line``) and no closed one.
+
+    An outline file (``ao#``/``bo#.mrk.json``) holding an open curve stands
+    for a line attachment. A file that cannot be read says False here; the
+    reader that follows names what is wrong with it.
+    """
+    try:
+        found = read_markups(path)
+    except InputError:
+        return False
+    types = {m.type for m in found}
+    return bool(types & set(OPEN_TYPES)) and not types & set(RING_TYPES)
+
+
 def read_markup_polyline(path: str | Path, ring: bool = False) -> tuple[np.ndarray, str]:
     """The one guide (``Curve``) or outline (``ClosedCurve``) of a case file.
 

@@ -54,6 +54,19 @@ class AttachmentArea:
         Display name.
     bone_path, outline_path, area_path : Path or None
         Files the pieces were read from.
+    share : float or None
+        Share of its side's fibres this area should take (``case.json``);
+        None takes a share in proportion to the area's surface (see
+        :mod:`musclegui.core.shares`). Shares of a side need not add up to 1:
+        they are normalised.
+    line : bool or None
+        The outline is a line along the bone (linea aspera, a crest), not a
+        ring: True (an open Slicer Curve, or ``"line": true`` in
+        ``case.json``), False (a ring, whatever its shape), or None to decide
+        from its shape (:func:`musclegui.core.lines.looks_like_line`).
+    band_width : float or None
+        Width (mm) of the band a line attachment covers on the bone; None
+        takes ``Parameters.line_band_width``.
     """
 
     side: Side
@@ -65,6 +78,9 @@ class AttachmentArea:
     bone_path: Path | None = None
     outline_path: Path | None = None
     area_path: Path | None = None
+    share: float | None = None
+    line: bool | None = None
+    band_width: float | None = None
 
     @property
     def label(self) -> str:
@@ -197,6 +213,18 @@ class Decomposition:
     quality : Quality or None
         The figures a user checks before trusting the result
         (:mod:`musclegui.core.quality`); None when it was not computed.
+    in_muscle : list of (k,) bool ndarray or None
+        Per fibre point: True on the fascicle (the part inside the muscle),
+        False on a tendon run (from where the fibre leaves the muscle for
+        good to its point on the bone; :mod:`musclegui.core.tendon`). None
+        for a result made without tendon runs.
+    fascicle_length, tendon_length : (F,) ndarray or None
+        Length of each fibre's fascicle and of its tendon runs (both ends).
+    area_shares : dict or None
+        Per area (``case.areas`` index): the share of its side's fibres asked
+        for, or None where the side was matched freely (the thesis's way).
+    line_areas : tuple of int
+        Indices into ``case.areas`` of the areas attached along a line.
     """
 
     fibres: list[np.ndarray]
@@ -226,6 +254,11 @@ class Decomposition:
     start_area_global: np.ndarray | None = None
     end_area_global: np.ndarray | None = None
     quality: "Quality | None" = None
+    in_muscle: list[np.ndarray] | None = None
+    fascicle_length: np.ndarray | None = None
+    tendon_length: np.ndarray | None = None
+    area_shares: dict | None = None
+    line_areas: tuple[int, ...] = ()
 
     @property
     def n_fibres(self) -> int:
@@ -242,7 +275,9 @@ class Decomposition:
         Cell arrays: ``layer``, ``depth``, ``group``, ``column``, ``start_area``,
         ``end_area`` (the area's number within its side: 0 for ab0/bb0),
         ``start_angle``, ``end_angle`` (degrees), ``exceeds``
-        (0/1) and ``fibre`` (index).
+        (0/1) and ``fibre`` (index); with tendon runs also
+        ``fascicle_length`` and ``tendon_length``, and the point array
+        ``in_muscle`` (1 on the fascicle, 0 on a tendon run).
         """
         if not self.fibres:
             return pv.PolyData()
@@ -267,4 +302,9 @@ class Decomposition:
         poly.cell_data["start_angle"] = to_degrees(self.start_angle)
         poly.cell_data["end_angle"] = to_degrees(self.end_angle)
         poly.cell_data["exceeds"] = (self.start_exceeds | self.end_exceeds).astype(np.int32)
+        if self.in_muscle is not None and len(self.in_muscle) == len(self.fibres):
+            poly.point_data["in_muscle"] = np.concatenate(self.in_muscle).astype(np.uint8)
+        if self.fascicle_length is not None and len(self.fascicle_length) == len(self.fibres):
+            poly.cell_data["fascicle_length"] = np.asarray(self.fascicle_length, dtype=float)
+            poly.cell_data["tendon_length"] = np.asarray(self.tendon_length, dtype=float)
         return poly

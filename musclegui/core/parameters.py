@@ -39,8 +39,11 @@ class ParameterError(InputError):
 _WHOLE = {"interpolation_subdivision": (1, None), "surface_subdivision": (1, None),
           "volume_subdivision": (1, None), "bisection_steps": (1, 64), "max_rounds": (0, 1000),
           "seed": (0, None), "direction_tests": (1, 100_000)}
-_FLAGS = ("offset_fibers", "flip_normals", "force_flip_normals", "snap_top_fibres")
-_REALS = ("pennation_threshold", "min_depth", "split_depth_fraction", "max_shortening")
+_FLAGS = ("offset_fibers", "flip_normals", "force_flip_normals", "snap_top_fibres", "tendon_runs")
+_REALS = ("pennation_threshold", "min_depth", "split_depth_fraction", "max_shortening", "tendon_gap",
+          "line_band_width")
+#: How a side with several areas shares its fibres out (see :mod:`musclegui.core.shares`).
+SHARE_MODES = ("auto", "area", "free")
 
 
 def _whole(name: str, value, low: int, high: int | None) -> int:
@@ -136,6 +139,29 @@ class Parameters:
         guide g and guide g+1). None looks in every gap, as the thesis does;
         marking the gaps by hand is the thesis's remedy when the detection
         is unstable, e.g. for a long and a short head.
+    tendon_runs : bool
+        Keep each fibre inside the muscle until the muscle ends: a run to
+        the bone that would cross a concave face is routed inside, and an
+        attachment point beyond the muscle is reached by a straight tendon
+        run (:mod:`musclegui.core.tendon`; not in the thesis). False keeps
+        the thesis's straight, smoothed runs.
+    tendon_gap : float
+        An attachment point farther than this (mm; scaled for metres)
+        beyond where its run leaves the muscle gets a straight tendon run.
+        The bundled samples' rings lie 2 mm outside the contact, so their
+        points lie up to 2.8 mm off the muscle: 3 mm leaves them as the
+        thesis makes them.
+    line_band_width : float
+        Width (mm) of the band on the bone that a line attachment covers
+        (:mod:`musclegui.core.lines`), unless ``case.json`` gives the area
+        its own. 3 mm: a linea aspera or gluteal tuberosity is 2-5 mm wide.
+    area_shares : str
+        How a side with several areas shares its fibres out:
+        ``"auto"`` (default) gives each area fibres in proportion to its
+        surface, or to the share ``case.json`` asks for, unless the run
+        found splits between heads and no share was asked (then the heads
+        decide, as in the thesis); ``"area"`` always shares; ``"free"`` is
+        the thesis's pooled matching, shares ignored.
     """
 
     interpolation_subdivision: int = 10
@@ -156,6 +182,10 @@ class Parameters:
     snap_top_fibres: bool = True
     area_far_tolerance: float = 5.0
     split_gaps: tuple[int, ...] | None = None
+    tendon_runs: bool = True
+    tendon_gap: float = 3.0
+    line_band_width: float = 3.0
+    area_shares: str = "auto"
 
     def __post_init__(self):
         # Normalise through object.__setattr__ (the dataclass is frozen) so that
@@ -181,6 +211,12 @@ class Parameters:
             raise ParameterError("area_far_tolerance", f"must be positive, got {self.area_far_tolerance!r}")
         if self.split_gaps is not None:
             object.__setattr__(self, "split_gaps", _gaps(self.split_gaps))
+        if not self.tendon_gap >= 0:
+            raise ParameterError("tendon_gap", f"must be at least 0, got {self.tendon_gap!r}")
+        if not self.line_band_width > 0:
+            raise ParameterError("line_band_width", f"must be positive, got {self.line_band_width!r}")
+        if not isinstance(self.area_shares, str) or self.area_shares not in SHARE_MODES:
+            raise ParameterError("area_shares", f"must be one of {', '.join(SHARE_MODES)}; got {self.area_shares!r}")
 
     def replace(self, **changes) -> "Parameters":
         """Return a copy with some fields changed (validated again)."""

@@ -9,17 +9,20 @@ from typing import Callable
 import numpy as np
 
 from .areas import cached_cut_out_area, sample_attachment_points
-from .attach import attach
+from .attach import SideAreas, attach
 from .cache import EngineCache, RunCache
 from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
 from .guides import reversed_problem
+from .lines import cached_band, extents, line_path, looks_like_line
 from .model import Decomposition, MuscleCase, Side
 from .parameters import ParameterError, Parameters, checked_cancel
 from .budget import check as check_budget
 from .progress import Progress
 from .quality import assess
-from .smooth import assemble, smooth
+from .shares import side_counts
+from .smooth import assemble
+from .tendon import tendon_fibres
 from .surface import slice_normals, top_grid
 from .thickness import direction_test, lay_on_surface, resolve_splits, sample_thickness
 from .validate import check_case, common_guides
@@ -42,6 +45,33 @@ def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
         if pts is not None and len(pts):
             centres.append(np.asarray(pts, dtype=float).mean(axis=0))
     return np.array(centres).reshape(-1, 3)
+
+
+def _is_line(area) -> bool:
+    """Whether an area is attached along a line: it says so, or its outline is far thinner than long."""
+    if area.outline is None or area.bone is None or len(area.outline) < 2:
+        return False
+    if area.line is not None:
+        return bool(area.line)
+    return looks_like_line(area.outline)
+
+
+def _line_band(area, params: Parameters, scale: float, cache):
+    """The band of a line attachment, and the ``outline-is-line`` notice when its shape decided it."""
+    width = (area.band_width if area.band_width is not None else params.line_band_width) * scale
+    try:
+        band = cached_band(area.bone, line_path(area.outline, ordered=area.line is True), width, area.label, cache)
+    except InputError as exc:
+        raise InputError(f"{area.label}: {exc.message}", area.outline_path, area=None) from exc
+    note = None
+    if area.line is None:
+        length, across = extents(area.outline)
+        unit = "m" if scale != 1.0 else "mm"
+        note = (f"{area.label}: its outline is {length:.3g} {unit} long and {across:.2g} {unit} across, under a "
+                f"tenth of its length, so it is taken as a line attachment: the fibres end along a {width:.3g} "
+                f"{unit} band on the bone, spread over its length in order. To cut it as a ring instead, set "
+                f"\"line\": false for this area in the case's case.json")
+    return band, note
 
 
 def decompose(case: MuscleCase, params: Parameters | None = None,
@@ -157,12 +187,18 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     area_rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([params.seed, 1]).spawn(len(case.areas))]
 
     # Stage 1: areas and attachment points.
-    area_meshes, attachment_points = [], []
+    area_meshes, attachment_points, lines = [], [], {}
     area_steps = within("areas").steps(len(case.areas))
     for k, area in enumerate(case.areas):
         area_steps[k](0.0)
         if area.area is not None and area.area.n_cells > 0:
             mesh = area.area
+        elif _is_line(area):
+            band, note = _line_band(area, params, scale, cache)
+            lines[k] = band
+            mesh = band.mesh
+            if note is not None:
+                notices.append(Notice("outline-is-line", note, area=k))
         else:
             cut = cached_cut_out_area(area.bone, area.outline, area.label, cache)
             mesh = cut.mesh
@@ -214,11 +250,15 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     mark("volume")
 
     # Stage 6: attachment, bend check and shortening.
-    side_points = {}
+    side_points, asked = {}, {}
     for side in (Side.START, Side.END):
         ids = case.areas_on(side)
-        side_points[side] = (np.concatenate([attachment_points[i] for i in ids]),
-                             np.concatenate([np.full(len(attachment_points[i]), i) for i in ids]))
+        shares, counts = side_counts(case, side, area_meshes, n_fibres, params.area_shares, bool(split.splits))
+        if shares is not None:
+            asked.update(shares)
+        side_points[side] = SideAreas(np.concatenate([attachment_points[i] for i in ids]),
+                                      np.concatenate([np.full(len(attachment_points[i]), i) for i in ids]),
+                                      counts, {i: lines[i] for i in ids if i in lines})
     att = attach(vol.fibres, vol.depth, side_points, params.pennation_threshold,
                  params.max_shortening, params.max_rounds, within("attachment"))
     notices += att.notices
@@ -226,7 +266,10 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
 
     # Stage 7: assemble and smooth.
     polylines = assemble(vol.fibres, att.window, att.start.target, att.end.target)
-    fibres = smooth(polylines, params.interpolation_subdivision, params.method)
+    runs = tendon_fibres(query, polylines, params.interpolation_subdivision, params.method, scale,
+                         params.tendon_gap, params.tendon_runs)
+    fibres = runs.fibres
+    notices += runs.notices
     mark("smoothing")
     # Within-side numbers (ab0 -> 0) for users and files; the global indices stay for the arrays aligned with case.areas.
     number = np.array([a.index for a in case.areas], dtype=np.int64)
@@ -243,7 +286,9 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         top_grid=grid.points, slice_normals=normals, thickness=thickness, splits=split.splits,
         attachment_points=attachment_points, area_meshes=area_meshes,
         shortening_rounds=att.rounds, normals_flipped=flipped, timings=timings, notices=notices,
-        params=params, space=case.space, checked_case=case)
+        params=params, space=case.space, checked_case=case,
+        in_muscle=runs.in_muscle, fascicle_length=runs.fascicle_length, tendon_length=runs.tendon_length,
+        area_shares=asked or None, line_areas=tuple(sorted(lines)))
     if on_fibres is not None:
         on_fibres(replace(result, notices=list(result.notices), timings=dict(timings)))
     # Stage 8 (ours): the figures and notices that say whether the result can be trusted.

@@ -20,7 +20,7 @@ nearest-fibre searches use :class:`scipy.spatial.cKDTree`.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -30,7 +30,7 @@ from .errors import Notice
 from .geometry import INSIDE_DIRECTION, MeshQuery, inside_spans
 from .model import Decomposition, MuscleCase, Side
 from .progress import Progress, polling
-from .rings import inside_ring
+from .validate import surface_distances
 
 #: Fibre points leaving the muscle by more than this (mm) make a ``fibres-outside`` notice.
 OUTSIDE_TOLERANCE = 0.5
@@ -47,6 +47,10 @@ CHUNK = 4000
 VERTEX_BOUND = 1024
 #: Fibres shown by name in a notice.
 SHOWN = 10
+#: An end this close to its area's cut patch (a fraction of the patch's diagonal) is on it.
+RING_TOLERANCE = 1e-3
+#: Equal segments each fibre is resampled to for :attr:`Quality.turn_p95`.
+TURN_SEGMENTS = 20
 
 
 @dataclass
@@ -70,8 +74,11 @@ class Quality:
         :data:`MAX_POINTS` points and 12 per fibre).
     ends_in_ring : dict of str to float or None
         Per side (``"START"``, ``"END"``), the share of the fibre ends that lie
-        inside their own area's outline, both projected onto the outline's
-        best-fit plane. None for a side with no outline (areas given as patches).
+        on their own area as the engine cut it: inside the ring it used (the
+        reordered one, when the outline was given out of order), on the
+        bone's surface, or on the band of a line attachment; within
+        :data:`RING_TOLERANCE` of the cut patch. None for a side without
+        fibres.
     spacing_min, spacing_median : float
         Nearest-neighbour distances between the fibres where they cross the
         belly (each fibre's point at half its length).
@@ -90,6 +97,20 @@ class Quality:
         Fibres whose bend at either attachment is over the pennation threshold.
     inner_bend_max : float
         Largest turn between two consecutive segments inside a fibre (degrees).
+    fascicle_inside_fraction : float
+        :attr:`inside_fraction` over the fascicles only (the points not on a
+        tendon run, :mod:`musclegui.core.tendon`), the whole fibre length.
+    turn_p95 : float
+        95th percentile of the turn (degrees) between successive segments of
+        every fibre resampled to :data:`TURN_SEGMENTS` equal segments: how
+        sharply the fibres bend at the scale of their own length, whatever
+        the smoothing's subdivision.
+    tendon_fibres : int
+        Fibres with a tendon run at either end.
+    area_fibres : dict of str to dict
+        Per area (``"START 0"``, ...): ``fibres`` attached there, their
+        ``share`` of the side, and the share ``asked`` for (None where the
+        side was matched freely).
     """
 
     inside_fraction: float
@@ -105,6 +126,10 @@ class Quality:
     bend_max: float
     bends_over_threshold: int
     inner_bend_max: float
+    fascicle_inside_fraction: float = float("nan")
+    turn_p95: float = float("nan")
+    tendon_fibres: int = 0
+    area_fibres: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """Plain, JSON-ready values."""
@@ -137,13 +162,41 @@ class Quality:
             raise ValueError("quality figure 'ends_in_ring' is not a mapping of side to share")
         values = {}
         for f in fields(cls):
+            if f.name not in data and (f.default is not MISSING or f.default_factory is not MISSING):
+                continue  # a figure added after the project was saved
             if f.name == "ends_in_ring":
-                values[f.name] = {str(k): (None if v is None else float(v)) for k, v in ends.items()}
+                values[f.name] = {str(k): (None if v is None else number_or_none(v, k)) for k, v in ends.items()}
+            elif f.name == "area_fibres":
+                values[f.name] = _area_fibres(data.get(f.name))
             elif f.type in ("int", int):
                 values[f.name] = int(number(f.name)) if data.get(f.name) is not None else 0
             else:
                 values[f.name] = number(f.name)
         return cls(**values)
+
+
+def number_or_none(v, name) -> float:
+    """A saved figure as a float; ValueError when it is not a number."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"quality figure {name!r} is not a number: {v!r}")
+    return float(v)
+
+
+def _area_fibres(data) -> dict:
+    """The saved per-area counts, checked: {label: {"fibres": int, "share": float, "asked": float|None}}."""
+    if not isinstance(data, dict):
+        raise ValueError("quality figure 'area_fibres' is not a mapping of area to counts")
+    out = {}
+    for label, entry in data.items():
+        if not isinstance(entry, dict):
+            raise ValueError(f"quality figure 'area_fibres' of {label!r} is not a mapping")
+        fibres = entry.get("fibres")
+        if isinstance(fibres, bool) or not isinstance(fibres, int):
+            raise ValueError(f"quality figure 'area_fibres' of {label!r} has no whole fibre count")
+        asked = entry.get("asked")
+        out[str(label)] = {"fibres": fibres, "share": number_or_none(entry.get("share"), "share"),
+                           "asked": None if asked is None else number_or_none(asked, "asked")}
+    return out
 
 
 def _fractions(pts: np.ndarray, fid: np.ndarray, n: int):
@@ -414,10 +467,10 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     if n == 0:
         notices += _areas_far(case, result, query, scale)
         nan = float("nan")
-        empty = Quality(nan, 0, {"START": None, "END": None}, nan, nan, 0, nan, nan, nan, nan, nan, 0, nan)
+        empty = Quality(nan, 0, {"START": None, "END": None}, nan, nan, 0, nan, nan, nan, nan, nan, 0, nan)  # every figure unknown
         return empty, notices
 
-    sizes = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=n)
+    sizes = sizes_all = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=n)
     every = np.concatenate(fibres, dtype=float)
     progress()
     step_vec = np.diff(every, axis=0)
@@ -510,19 +563,8 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
             fibres=tuple(int(i) for i in leaving)))
     progress(0.5)
 
-    # Ends inside their own ring, per side.
-    ends_in_ring = {}
-    for side, areas, end in ((Side.START, result.start_area_global, 0), (Side.END, result.end_area_global, -1)):
-        tips = pts[first] if end == 0 else pts[first + sizes - 1]
-        hits, total = 0, 0
-        for k in (np.unique(areas) if areas is not None else []):
-            ring = case.areas[k].outline
-            if ring is None or len(ring) < 3:
-                continue
-            mine = areas == k
-            hits += int(inside_ring(tips[mine], np.asarray(ring, dtype=float)).sum())
-            total += int(mine.sum())
-        ends_in_ring[side.name] = hits / total if total else None
+    # Ends on their own area as the engine cut it, per side, and how the fibres were shared out.
+    ends_in_ring, area_fibres = _ends_on_areas(case, result, every[ends - sizes_all], every[ends - 1])
     progress(0.6)
 
     # Spacing in the belly and crossings.
@@ -549,6 +591,26 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         if len(sample) else float("nan")
     progress(0.95)
 
+    # The fascicles: every point looked at that is not on a tendon run, the ends' shares included.
+    fascicle_inside = float(near.mean()) if len(near) else float("nan")
+    if result.in_muscle is not None and len(result.in_muscle) == n:
+        marks = np.concatenate(result.in_muscle).astype(bool)
+        on_fascicle = marks[coarse]
+        outer = ~inner & on_fascicle
+        if outer.any():
+            o_in, o_gap = query.contains(pts[outer], reach=True)
+            o_near = o_in | (o_gap <= out_tol)
+            if (~o_near).any():
+                k = np.flatnonzero(~o_near)
+                o_near[k] = query.distance(pts[outer][k]) <= out_tol
+        else:
+            o_near = np.zeros(0, dtype=bool)
+        inner_fascicle = near[on_fascicle[inner]]
+        both = np.concatenate([inner_fascicle, o_near])
+        fascicle_inside = float(both.mean()) if len(both) else float("nan")
+    tendon_fibres = int(np.count_nonzero(np.asarray(result.tendon_length) > 0)) \
+        if result.tendon_length is not None else 0
+
     angles = np.maximum(result.start_angle, result.end_angle)
     quality = Quality(
         inside_fraction=float(near.mean()) if len(near) else float("nan"),
@@ -560,5 +622,51 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         length_min=float(length.min()), length_median=float(np.median(length)), length_max=float(length.max()),
         bend_max=float(to_degrees(angles.max())),
         bends_over_threshold=int(np.count_nonzero(result.start_exceeds | result.end_exceeds)),
-        inner_bend_max=float(to_degrees(_largest_turn(pts, fid))))
+        inner_bend_max=float(to_degrees(_largest_turn(pts, fid))),
+        fascicle_inside_fraction=fascicle_inside,
+        turn_p95=turn_percentile(fibres, _flat=(pts, fid, frac)),
+        tendon_fibres=tendon_fibres,
+        area_fibres=area_fibres)
     return quality, notices
+
+
+def turn_percentile(fibres: list[np.ndarray], q: float = 95.0, segments: int = TURN_SEGMENTS, _flat=None) -> float:
+    """Percentile ``q`` of the turn (degrees) between successive segments of the fibres resampled to ``segments``."""
+    if not fibres:
+        return float("nan")
+    fractions = np.linspace(0.0, 1.0, segments + 1)
+    at = points_at(fibres, fractions) if _flat is None else _points_at(*_flat, len(fibres), fractions)
+    seg = np.diff(at, axis=1)
+    a, b = seg[:, :-1], seg[:, 1:]
+    norm = np.sqrt(np.einsum("fsk,fsk->fs", a, a) * np.einsum("fsk,fsk->fs", b, b))
+    ok = norm > 0
+    if not ok.any():
+        return 0.0
+    cos = np.einsum("fsk,fsk->fs", a, b)[ok] / norm[ok]
+    return float(np.percentile(to_degrees(np.arccos(np.clip(cos, -1.0, 1.0))), q))
+
+
+def _ends_on_areas(case: MuscleCase, result: Decomposition, starts: np.ndarray, ends: np.ndarray):
+    """Per side, the share of fibre ends on their own area's cut patch; per area, its fibres and shares."""
+    ends_in_ring, area_fibres = {}, {}
+    asked = result.area_shares or {}
+    for side, areas, tips in ((Side.START, result.start_area_global, starts),
+                              (Side.END, result.end_area_global, ends)):
+        hits, total = 0, 0
+        areas = np.asarray(areas) if areas is not None else np.zeros(0, dtype=np.int64)
+        for k in np.unique(areas):
+            mine = areas == k
+            mesh = result.area_meshes[k] if k < len(result.area_meshes) else None
+            if mesh is None or mesh.n_cells == 0:
+                continue
+            dist = surface_distances(mesh, tips[mine])
+            diagonal = float(np.linalg.norm(np.ptp(np.asarray(mesh.points), axis=0)))
+            hits += int(np.count_nonzero(dist <= RING_TOLERANCE * max(diagonal, 1e-300)))
+            total += int(mine.sum())
+        ends_in_ring[side.name] = hits / total if total else None
+        for k in case.areas_on(side):
+            count = int(np.count_nonzero(areas == k))
+            area_fibres[f"{side.name} {case.areas[k].index}"] = {
+                "fibres": count, "share": count / len(areas) if len(areas) else float("nan"),
+                "asked": None if k not in asked else float(asked[k])}
+    return ends_in_ring, area_fibres

@@ -91,17 +91,35 @@ def common_guides(guides, min_vertices: int = 5) -> tuple[np.ndarray, list[Notic
 
 # --------------------------------------------------------------------------- distances
 
+def surface_distances(surface: pv.PolyData, points: np.ndarray) -> np.ndarray:
+    """Unsigned distance from each point to a surface (open or closed), in one VTK call.
+
+    Parameters
+    ----------
+    surface : pyvista.PolyData
+    points : (N, 3) array
+
+    Returns
+    -------
+    (N,) ndarray
+    """
+    points = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    if not len(points):
+        return np.zeros(0)
+    implicit = vtk.vtkImplicitPolyDataDistance()
+    implicit.SetInput(surface)
+    values = vtk.vtkDoubleArray()
+    implicit.FunctionValue(numpy_to_vtk(points, deep=True), values)
+    return np.abs(vtk_to_numpy(values).copy())
+
+
 def _distances_and_closest(surface: pv.PolyData, points: np.ndarray, need: np.ndarray | None = None):
     """Unsigned distance from each point to a surface, and closest points for some.
 
     Distances are evaluated in one VTK call; closest points only for the
     points flagged by ``need(dist)`` (usually few), one locator query each.
     """
-    implicit = vtk.vtkImplicitPolyDataDistance()
-    implicit.SetInput(surface)
-    values = vtk.vtkDoubleArray()
-    implicit.FunctionValue(numpy_to_vtk(np.ascontiguousarray(points, dtype=float), deep=True), values)
-    dist = np.abs(vtk_to_numpy(values).copy())
+    dist = surface_distances(surface, points)
     closest = np.array(points, dtype=float, copy=True)
     if need is not None:
         k = np.flatnonzero(need)

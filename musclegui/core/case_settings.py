@@ -1,0 +1,150 @@
+"""``case.json``: what a case folder says about its areas beyond their files.
+
+::
+
+    {
+      "areas": {
+        "ao0": {"share": 0.8},
+        "ao1": {"share": 0.2},
+        "bo0": {"line": true, "band_width": 3.0}
+      }
+    }
+
+Keys name an area by its outline's stem (``ao#`` for START area #, ``bo#``
+for END area #). ``share`` is the share of its side's fibres the area is to
+take (:mod:`musclegui.core.shares`), ``line`` says whether the outline is a
+line attachment (true) or a ring (false; by default its shape decides,
+:mod:`musclegui.core.lines`), ``band_width`` the width of a line's band in mm.
+
+The file is checked before anything of it is used: it must be a regular
+file of at most :data:`MAX_BYTES`, valid JSON no deeper than
+:data:`MAX_DEPTH`, and every value of the right type and range; each
+problem is an :class:`~musclegui.core.errors.InputError` naming the file
+and the field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import stat
+from pathlib import Path
+
+from .errors import InputError
+
+__all__ = ["CASE_FILE", "read_case_settings", "AREA_KEYS"]
+
+CASE_FILE = "case.json"
+#: Largest case.json read (it holds a few numbers per area).
+MAX_BYTES = 1 << 20
+#: Deepest nesting accepted (the format needs 3).
+MAX_DEPTH = 8
+#: What an area's entry may hold.
+AREA_KEYS = ("share", "line", "band_width")
+_AREA_RE = re.compile(r"^([ab])o(0|[1-9][0-9]*)$")
+
+
+def _depth(value, limit: int, level: int = 0) -> int:
+    if level > limit:
+        return level
+    if isinstance(value, dict):
+        return max([_depth(v, limit, level + 1) for v in value.values()], default=level + 1)
+    if isinstance(value, list):
+        return max([_depth(v, limit, level + 1) for v in value], default=level + 1)
+    return level
+
+
+def _number(value, path: Path, where: str, positive: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{where} must be a number, got {value!r:.40}", path)
+    try:
+        value = float(value)
+    except OverflowError:
+        raise InputError(f"{where} is too large", path) from None
+    if not math.isfinite(value) or value < 0 or (positive and value == 0):
+        raise InputError(f"{where} must be a finite number {'above' if positive else 'of at least'} 0, "
+                         f"got {value!r}", path)
+    return value
+
+
+def read_case_settings(folder: str | Path) -> dict[tuple[str, int], dict]:
+    """The per-area settings of a case folder's ``case.json`` ({} when it has none).
+
+    Parameters
+    ----------
+    folder : str or Path
+
+    Returns
+    -------
+    dict of (side prefix, area number) to dict
+        ``("a", 0)`` for START area 0, ``("b", 1)`` for END area 1; each
+        value holds only the keys given, checked: ``share`` (float >= 0),
+        ``line`` (bool), ``band_width`` (float > 0).
+
+    Raises
+    ------
+    InputError
+        Naming ``case.json`` and the field at fault: not a regular file, too
+        large, not JSON, nested too deeply, an unknown area or key, a value
+        of the wrong type or range.
+    """
+    path = Path(folder) / CASE_FILE
+    try:
+        info = path.lstat()
+    except FileNotFoundError:
+        return {}
+    except OSError as exc:
+        raise InputError(f"cannot read the case settings ({exc.strerror})", path) from None
+    if stat.S_ISLNK(info.st_mode):
+        info = path.stat()
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError("the case settings are not a regular file (a FIFO, device or folder): not read", path)
+    if info.st_size > MAX_BYTES:
+        raise InputError(f"the case settings are {info.st_size:,} bytes, more than the {MAX_BYTES:,} such a file "
+                         "can need: not read", path)
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_BYTES + 1)
+        doc = json.loads(raw.decode("utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the case settings ({exc})", path) from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"the case settings are not valid JSON (line {exc.lineno}: {exc.msg})", path) from None
+    except RecursionError:
+        raise InputError("the case settings are nested too deeply to read", path) from None
+    if _depth(doc, MAX_DEPTH) > MAX_DEPTH:
+        raise InputError(f"the case settings are nested deeper than {MAX_DEPTH} levels", path)
+    if not isinstance(doc, dict):
+        raise InputError("the case settings must be a JSON object with an \"areas\" object", path)
+    unknown = sorted(set(doc) - {"areas"})
+    if unknown:
+        raise InputError(f"unknown key(s) {', '.join(map(repr, unknown))}; case.json holds \"areas\"", path)
+    areas = doc.get("areas", {})
+    if not isinstance(areas, dict):
+        raise InputError(f"\"areas\" must be an object of outline names (ao0, bo1, ...), got {type(areas).__name__}",
+                         path)
+    out: dict[tuple[str, int], dict] = {}
+    for name, entry in areas.items():
+        m = _AREA_RE.match(str(name))
+        if m is None:
+            raise InputError(f"areas: {name!r:.40} is not an outline name (ao# for a START area, bo# for an END area)",
+                             path)
+        where = f"areas.{name}"
+        if not isinstance(entry, dict):
+            raise InputError(f"{where} must be an object, got {type(entry).__name__}", path)
+        bad = sorted(set(entry) - set(AREA_KEYS))
+        if bad:
+            raise InputError(f"{where}: unknown key(s) {', '.join(map(repr, bad))}; an area may set "
+                             f"{', '.join(AREA_KEYS)}", path)
+        settings = {}
+        if "share" in entry:
+            settings["share"] = _number(entry["share"], path, f"{where}.share", positive=False)
+        if "line" in entry:
+            if not isinstance(entry["line"], bool):
+                raise InputError(f"{where}.line must be true or false, got {entry['line']!r:.40}", path)
+            settings["line"] = entry["line"]
+        if "band_width" in entry:
+            settings["band_width"] = _number(entry["band_width"], path, f"{where}.band_width", positive=True)
+        out[(m.group(1), int(m.group(2)))] = settings
+    return out
