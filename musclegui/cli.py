@@ -92,6 +92,11 @@ def _parser():
     p.add_argument("--guide-segments", metavar="K", default="10", help="segments of each suggested guide "
                    "(default 10)")
     p.add_argument("--no-flip", action="store_true", help="do not test and flip the normals' direction")
+    p.add_argument("--thesis-runs", action="store_true", help="join fibres to their bones by the thesis's "
+                   "straight, smoothed runs (no routing inside the muscle, no tendon runs)")
+    p.add_argument("--shares", choices=("auto", "area", "free"), default="auto", help="how a side with several "
+                   "areas shares its fibres: auto (by surface, or case.json's shares, unless the run splits "
+                   "into heads; default), area (always), free (the thesis's matching)")
     p.add_argument("--force-flip", action="store_true", help="always flip the normals")
     p.add_argument("-o", "--output", metavar="PATH", type=Path, help="fibre file, .vtk (legacy 4.2) or .vtp "
                    "(default DIR/output.vtk)")
@@ -172,7 +177,8 @@ def _parameters(args):
     try:
         return Parameters(method=args.method, seed=args.seed, offset_fibers=not args.no_offset,
                           flip_normals=not args.no_flip, force_flip_normals=args.force_flip,
-                          split_gaps=gaps, **values)
+                          split_gaps=gaps, tendon_runs=not args.thesis_runs, area_shares=args.shares,
+                          **values)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 

@@ -220,6 +220,10 @@ class Decomposition:
         for a result made without tendon runs.
     fascicle_length, tendon_length : (F,) ndarray or None
         Length of each fibre's fascicle and of its tendon runs (both ends).
+    tendon_ends : (F, 2) bool ndarray or None
+        Ends (START, END) that were given a straight tendon run because
+        their attachment point lies beyond the muscle; the other ends'
+        ``in_muscle`` marks only say where the thesis's run leaves the muscle.
     area_shares : dict or None
         Per area (``case.areas`` index): the share of its side's fibres asked
         for, or None where the side was matched freely (the thesis's way).
@@ -257,6 +261,7 @@ class Decomposition:
     in_muscle: list[np.ndarray] | None = None
     fascicle_length: np.ndarray | None = None
     tendon_length: np.ndarray | None = None
+    tendon_ends: np.ndarray | None = None
     area_shares: dict | None = None
     line_areas: tuple[int, ...] = ()
 

@@ -288,6 +288,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         shortening_rounds=att.rounds, normals_flipped=flipped, timings=timings, notices=notices,
         params=params, space=case.space, checked_case=case,
         in_muscle=runs.in_muscle, fascicle_length=runs.fascicle_length, tendon_length=runs.tendon_length,
+        tendon_ends=runs.tendon,
         area_shares=asked or None, line_areas=tuple(sorted(lines)))
     if on_fibres is not None:
         on_fibres(replace(result, notices=list(result.notices), timings=dict(timings)))

@@ -10,7 +10,7 @@ before trusting the fibres (:class:`Quality`) and raises two notices:
     to reach it.
 ``fibres-outside``
     Fibres leave the muscle by more than :data:`OUTSIDE_TOLERANCE` over their
-    inner 90 %.
+    inner 90 %, tendon runs left out (they leave it where it ends, by design).
 
 Everything is vectorised: the inside test is :meth:`MeshQuery.contains`
 (parallel rays, binned once per mesh), distances come from
@@ -527,6 +527,13 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     # an exact distance (the top and bottom layers lie on the surface).
     out_tol = OUTSIDE_TOLERANCE * scale
     worst = np.zeros(n)
+    # Tendon runs leave the muscle where it ends, by design: the notice is about the fascicles. Only
+    # the runs built as tendons count so; an outside stretch of the thesis's run is a fibre leaving.
+    tendon_point = np.zeros(len(every), dtype=bool)
+    if result.in_muscle is not None and len(result.in_muscle) == n and result.tendon_ends is not None:
+        built = np.asarray(result.tendon_ends, dtype=bool)
+        at_end = (along - along[start_of]) > 0.5 * length[fibre_of]
+        tendon_point = ~np.concatenate(result.in_muscle).astype(bool) & built[fibre_of, at_end.astype(np.int64)]
     near = inside | (gap <= out_tol)
     far = np.flatnonzero(~near)
     if len(far):
@@ -534,19 +541,20 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         for lo in range(0, len(far), CHUNK):
             progress()
             dist[lo:lo + CHUNK] = query.distance(check[far[lo:lo + CHUNK]])  # outside: not ``inside``
-        np.maximum.at(worst, check_fid[far], dist)
+        np.maximum.at(worst, check_fid[far], np.where(tendon_point[check_at[far]], 0.0, dist))
         near[far] = dist <= out_tol
         # An excursion peaks between the points looked at as often as on one: around each
         # point found outside, every point up to the next ones looked at is measured too, so
         # that the notice gives the largest distance (few points, and none on a clean run).
         out = check_at[far[dist > out_tol]]
+        out = out[~tendon_point[out]]
         if len(out):
             progress()
             window = (out[:, None] + np.arange(1 - stride, stride)[None]).clip(
                 start_of[out][:, None], ends[fibre_of[out]][:, None] - 1)
             window = np.setdiff1d(window.ravel(), check_at)
             share = (along[window] - along[start_of[window]]) / np.maximum(length[fibre_of[window]], 1e-300)
-            window = window[(share >= END_SHARE) & (share <= 1 - END_SHARE)]
+            window = window[(share >= END_SHARE) & (share <= 1 - END_SHARE) & ~tendon_point[window]]
             if len(window):
                 w_inside, w_gap = query.contains(every[window], reach=True)
                 w_far = window[~w_inside & (w_gap > out_tol)]
@@ -558,7 +566,8 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         shown = ", ".join(map(str, leaving[:SHOWN])) + (" ..." if len(leaving) > SHOWN else "")
         notices.append(Notice(
             "fibres-outside",
-            f"{len(leaving)} fibre(s) leave the muscle by more than {out_tol:.3g} {unit} over their inner 90 %, "
+            f"{len(leaving)} fibre(s) leave the muscle by more than {out_tol:.3g} {unit} over their inner 90 %"
+            f"{' (tendon runs left out)' if tendon_point.any() else ''}, "
             f"by up to {worst.max():.3g} {unit} (fibre {int(np.argmax(worst))}): fibres {shown}",
             fibres=tuple(int(i) for i in leaving)))
     progress(0.5)

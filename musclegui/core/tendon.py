@@ -208,24 +208,33 @@ def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol:
         b = np.array([pl[bi] for pl in polylines])
         exit_, dips = _last_exit(query, p, b, tol)
         length = np.linalg.norm(b - p, axis=1)
-        beyond = np.isfinite(exit_) & (length - np.nan_to_num(exit_) > gap)  # the bone lies off the muscle
+        # The bone lies off the muscle: the attachment point is farther than ``gap`` from it.
+        away = np.zeros(f)
+        out = np.isfinite(exit_)  # a run that leaves for good ends outside
+        if out.any():
+            away[out] = query.distance(b[out])
+        beyond = away > gap
+        # The tendon starts where the run leaves the muscle for good, so that it goes on straight in the
+        # fibre's own direction; the attachment point's distance from the muscle decides whether there
+        # is one. (Starting it at the muscle's point nearest the bone instead turned the fibres by up to
+        # 90 degrees there, onto the surface's normal, and crossed their routed runs: measured on the
+        # iliacus with its insertion 5 mm off, turn p95 46 against 38 degrees, 75 crossing pairs against 43.)
+        stop = np.where(np.isfinite(exit_), exit_, length)[:, None] * (b - p) / np.maximum(length, 1e-300)[:, None] + p
         change = beyond | dips
         if not change.any():
             continue
         idx = np.flatnonzero(change)
-        u = (b[idx] - p[idx]) / np.maximum(length[idx], 1e-300)[:, None]
-        stop = p[idx] + u * np.where(np.isfinite(exit_[idx]), exit_[idx], length[idx])[:, None]
-        straight = {int(i): np.array([s]) for i, s in zip(idx, stop)}
+        straight = {int(i): stop[i][None] for i in idx}
         wind = np.flatnonzero(dips[idx])
         if len(wind):
-            path = route_inside(query, p[idx[wind]], stop[wind], margin)
+            path = route_inside(query, p[idx[wind]], stop[idx[wind]], margin)
             for j, r in zip(idx[wind], path):
                 straight[int(j)] = r[1:]
         for j in idx:
             runs[(int(j), e)] = straight[int(j)]
         routed[idx[wind], e] = True
         tendon[idx, e] = beyond[idx]
-        reached[idx, e] = ~np.isfinite(exit_[idx])
+        reached[idx, e] = ~np.isfinite(exit_[idx]) & ~beyond[idx]
     return runs, routed, tendon, reached
 
 
@@ -363,6 +372,15 @@ def tendon_fibres(query: MeshQuery, polylines: list[np.ndarray], subdivision: in
             out[j] = np.concatenate(parts)
     in_muscle, fascicle, tendon_len = mark_tendons(query, out, tol) if f else ([], np.zeros(0), np.zeros(0))
     notices = []
+    if tendon.any():
+        which = np.flatnonzero(tendon.any(axis=1))
+        unit = "m" if scale != 1.0 else "mm"
+        notices.append(Notice(
+            "tendon-runs", f"{len(which)} fibre(s) reach their bone by a straight tendon run from where the muscle "
+            f"ends, {np.median(tendon_len[which]):.3g} {unit} long at the median and up to "
+            f"{tendon_len[which].max():.3g} {unit}: their attachment points lie more than {gap * scale:.3g} {unit} "
+            "beyond the muscle (the point array in_muscle marks the tendon runs)",
+            fibres=tuple(int(i) for i in which)))
     if routed.any():
         notices.append(Notice(
             "runs-routed", f"{int(routed.any(axis=1).sum())} fibre(s) would have left the muscle and come back on "

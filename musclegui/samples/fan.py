@@ -26,6 +26,7 @@ import numpy as np
 import pyvista as pv
 from scipy.interpolate import PchipInterpolator
 
+from musclegui.core.angles import to_degrees
 from musclegui.core.areas import cut_out_area
 from musclegui.core.meshdata import faces_of
 
@@ -162,7 +163,7 @@ def _guides(muscle, n_guides, segments, spread):
 def _turn_degrees(guide):
     """Angle (degrees) between a guide's first and last segment."""
     a, b = guide[1] - guide[0], guide[-1] - guide[-2]
-    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0))))
+    return float(to_degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0))))
 
 
 def make_fan_case(segments: int = 14, guides: int = 6) -> SampleCase:

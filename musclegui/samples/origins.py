@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from musclegui.core.angles import to_radians
 from musclegui.core.areas import cut_out_area
 from musclegui.core.meshdata import faces_of
 from musclegui.core.polyline import resample
@@ -69,7 +70,7 @@ def _height(x):
 
 def _shaft():
     """Centre and unit axis of the shaft: through (LENGTH + R, 0, edge middle), tilted about x."""
-    t = np.radians(SHAFT_TILT)
+    t = to_radians(SHAFT_TILT)
     return (np.array([LENGTH + SHAFT_RADIUS, 0.0, _HALF_HEIGHT[-1]]),
             np.array([0.0, np.cos(t), np.sin(t)]))
 
@@ -156,7 +157,7 @@ def _line_landmarks(shaft):
     centre, axis = _shaft()
     ys = np.linspace(-LINE_Y, LINE_Y, LINE_POINTS)
     # Distance to the tilted axis of (x, y, zc) is sqrt((x - xc)^2 + (y sin t)^2).
-    s = ys * np.sin(np.radians(SHAFT_TILT))
+    s = ys * np.sin(to_radians(SHAFT_TILT))
     xs = centre[0] - np.sqrt(SHAFT_RADIUS ** 2 - s ** 2)
     pts = np.column_stack([xs, ys, np.full_like(ys, centre[2])])
     return SurfaceLocator(shaft).project(pts)

@@ -31,11 +31,19 @@ def codes(result, code):
     return [n for n in result.notices if n.code == code]
 
 
-def inner_points(fibre: np.ndarray, keep: float = 0.9) -> np.ndarray:
-    """The points of a fibre's inner ``keep`` of its arc length."""
-    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(fibre, axis=0), axis=1))])
+def inner_points(fibre: np.ndarray, measured: np.ndarray | None = None, keep: float = 0.9) -> np.ndarray:
+    """The points of a fibre's inner ``keep`` of its arc length (of ``measured``'s, NaN rows left out)."""
+    measured = fibre if measured is None else measured
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(measured, axis=0), axis=1))])
     s /= s[-1]
-    return fibre[(s >= (1 - keep) / 2) & (s <= 1 - (1 - keep) / 2)]
+    pts = fibre[(s >= (1 - keep) / 2) & (s <= 1 - (1 - keep) / 2)]
+    return pts[np.isfinite(pts).all(axis=1)]
+
+
+def fascicle_points(fibre: np.ndarray, in_muscle: np.ndarray, tendon_ends: np.ndarray) -> np.ndarray:
+    """The fibre with the points of its built tendon runs blanked out (NaN rows)."""
+    built = np.where(np.arange(len(fibre)) >= len(fibre) // 2, tendon_ends[1], tendon_ends[0])
+    return np.where((in_muscle | ~built)[:, None], fibre, np.nan)
 
 
 # ----------------------------------------------------------------------------- area-far
@@ -47,8 +55,10 @@ def test_area_far_fires_for_an_outline_10_mm_off_a_20_mm_thick_muscle():
     far = codes(result, "area-far")
     assert len(far) == 1 and far[0].area == 0
     assert "START area 0" in far[0].message and "10 mm" in far[0].message
-    # The misplaced area makes fibres run outside the muscle to reach it, and that is said too.
-    assert codes(result, "fibres-outside")
+    # The misplaced area makes fibres run outside the muscle to reach it, and that is said too: as
+    # tendon runs from where the muscle ends, or, with the thesis's runs, as fibres leaving it.
+    assert codes(result, "tendon-runs") and not codes(result, "fibres-outside")
+    assert codes(decompose(case, Parameters(seed=1, tendon_runs=False)), "fibres-outside")
 
 
 def test_area_far_fires_for_the_box_samples_outline_on_its_bones_far_face():
@@ -112,7 +122,9 @@ def test_fibres_outside_fires_when_the_end_area_is_far_outside():
     # Move the END bone and its outline 15 mm away from the muscle: fibres must bridge the gap.
     end.bone = end.bone.translate((15.0, 0.0, 0.0), inplace=False)
     end.outline = end.outline + [15.0, 0.0, 0.0]
-    result = decompose(case, Parameters(seed=1))
+    # They bridge it by tendon runs, said in a notice; with the thesis's runs, fibres leave the muscle.
+    assert len(codes(decompose(case, Parameters(seed=1)), "tendon-runs")) == 1
+    result = decompose(case, Parameters(seed=1, tendon_runs=False))
     out = codes(result, "fibres-outside")
     assert len(out) == 1
     q = MeshQuery(case.muscle)
@@ -142,7 +154,9 @@ def test_fibres_outside_misses_no_fibre_that_clearly_leaves(name):
     # middles, so a fibre leaving by a little more than the tolerance may go unnamed.)
     case, _, result = run(name)
     q = MeshQuery(case.muscle)
-    worst = np.array([q.signed_distance(inner_points(f)).max() for f in result.fibres])
+    # Tendon runs (marked on the fibre) leave the muscle where it ends, by design.
+    kept = [fascicle_points(f, m, t) for f, m, t in zip(result.fibres, result.in_muscle, result.tendon_ends)]
+    worst = np.array([q.signed_distance(inner_points(k, f)).max() for k, f in zip(kept, result.fibres)])
     named = {i for n in codes(result, "fibres-outside") for i in n.fibres}
     clearly = set(np.flatnonzero(worst > 2 * OUTSIDE_TOLERANCE).tolist())
     assert clearly <= named, f"{name}: fibres {sorted(clearly - named)[:10]} leave by up to {worst.max():.2f} mm, unnamed"
@@ -258,7 +272,8 @@ def test_report_json_has_the_quality_block_and_the_notices(tmp_path):
                       "coverage_p95", "length_min", "length_median", "length_max", "bend_max",
                       "bends_over_threshold"}
     assert set(q["ends_in_ring"]) == {"START", "END"}
-    assert {"area-far", "fibres-outside"} <= {n["code"] for n in data["notices"]}
+    assert {"area-far", "tendon-runs"} <= {n["code"] for n in data["notices"]}
+    assert {"fascicle_inside_fraction", "turn_p95", "tendon_fibres", "area_fibres"} <= set(q)
 
 
 def test_second_run_gives_the_same_figures():

@@ -22,7 +22,8 @@ def every_round(fibres, depth, side_points, threshold, max_shortening, max_round
     keep = 1.0 - max_shortening * np.clip(depth, 0.0, 1.0)
     results, rounds = {}, {}
     for side in (Side.START, Side.END):
-        points, area = side_points[side]
+        spec = side_points[side]
+        points, area = (spec.points, spec.area) if hasattr(spec, "points") else spec
         tree, from_end = cKDTree(points), side is Side.END
         r = 0
         while True:
@@ -52,9 +53,10 @@ def test_iliacus_keeps_more_length_and_no_more_fibres_over_the_threshold(monkeyp
     # Seed 1: on the pelvic side rounds 8 to 10 bring the bends no lower (3, 3, 1, then 7 fibres over).
     # (With seed 0 every round helps until none is over, after 7, and both rules agree.)
     case, _, _ = run("iliacus")
-    now = decompose(case, Parameters(seed=1))
+    # The thesis's runs: kept() measures between the straight attachment segments.
+    now = decompose(case, Parameters(seed=1, tendon_runs=False))
     monkeypatch.setattr(pipeline, "attach", every_round)
-    before = decompose(case, Parameters(seed=1))
+    before = decompose(case, Parameters(seed=1, tendon_runs=False))
     assert before.shortening_rounds == 10 and len(before.exceeding) > 0     # the old rule spends every round
     assert len(now.exceeding) <= len(before.exceeding)
     deep = now.depth > 0.8

@@ -10,7 +10,7 @@ from PySide6.QtCore import Signal
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QLineEdit, QPushButton,
                                QSizePolicy, QSpinBox, QVBoxLayout, QWidget)
 
-from musclegui.core.parameters import METHODS, Parameters
+from musclegui.core.parameters import METHODS, SHARE_MODES, Parameters
 from musclegui.core.angles import to_degrees, to_radians
 
 #: Labels shown in the form (the thesis's names in brackets).
@@ -32,7 +32,14 @@ LABELS = {
     "direction_tests": "Direction test samples",
     "snap_top_fibres": "Lay top fibres on the surface",
     "split_gaps": "Split gaps (empty: all)",
+    "tendon_runs": "Tendon runs (stay inside the muscle)",
+    "tendon_gap": "Tendon run beyond (mm)",
+    "line_band_width": "Line attachment band (mm)",
+    "area_shares": "Share fibres among a side's areas",
 }
+
+#: The choices of each parameter edited with a drop-down list.
+CHOICES = {"method": METHODS, "area_shares": SHARE_MODES}
 
 
 def field_docs(cls=Parameters) -> dict[str, str]:
@@ -119,9 +126,9 @@ class ParametersPanel(QWidget):
             w = QLineEdit(_gaps_text(value))
             w.setPlaceholderText("all gaps (e.g. 2 or 1, 3)")
             w.editingFinished.connect(self._edited)
-        elif name == "method":
+        elif name in CHOICES:
             w = QComboBox()
-            w.addItems(METHODS)
+            w.addItems(CHOICES[name])
             w.setCurrentText(value)
             w.currentTextChanged.connect(self._edited)
         elif isinstance(value, bool):
@@ -143,7 +150,7 @@ class ParametersPanel(QWidget):
             else:
                 w.setDecimals(3)
                 # Lengths in mm; the other real parameters are fractions.
-                length = name in ("min_depth", "area_far_tolerance")
+                length = name in ("min_depth", "area_far_tolerance", "tendon_gap", "line_band_width")
                 w.setRange(0.0, 1e6 if length else 1.0)
                 w.setSingleStep(0.1 if length else 0.05)
                 w.setValue(value)

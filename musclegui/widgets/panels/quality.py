@@ -71,7 +71,23 @@ def quality_rows(quality, unit: str = "mm") -> list[tuple[str, str, bool, str]]:
          "Fibres whose bend at either end is over the bend threshold after shortening"),
         ("Largest turn inside a fibre", "–" if not math.isfinite(q.inner_bend_max) else f"{q.inner_bend_max:.1f}°",
          False, "Largest angle between two consecutive segments inside a fibre"),
+        ("Turn, 95th percentile", "–" if not math.isfinite(q.turn_p95) else f"{q.turn_p95:.1f}°", False,
+         "95th percentile of the turn between successive segments of every fibre resampled to 20 equal segments"),
+        ("Fascicle points inside the muscle",
+         f"{_share(q.fascicle_inside_fraction)} ({q.tendon_fibres} with a tendon run)",
+         math.isfinite(q.fascicle_inside_fraction) and q.fascicle_inside_fraction < SHARE_FLAG,
+         "Share of the points on the fascicles (every point but the tendon runs, which leave the muscle where it "
+         "ends and run straight to the bone) that lie inside the muscle or within 0.5 mm of its surface"),
     ]
+    for label, entry in sorted(q.area_fibres.items()):
+        asked = entry.get("asked")
+        off = asked is not None and abs(entry["share"] - asked) > 0.03
+        rows.append((f"Fibres on {label}",
+                     f"{entry['fibres']} ({_share(entry['share'])}"
+                     + (f", asked {_share(asked)})" if asked is not None else ")"), off,
+                     f"Fibres attached to {label} and their share of the side; the share asked for is the area's "
+                     "share of its side's surface, or the one set in case.json (none where the side is matched "
+                     "freely, e.g. split into heads)"))
     return rows
 
 
