@@ -88,7 +88,7 @@ def _parameters(args, numbers: list[str]):
     else:
         # The thesis command line's own rules and messages for IS SS VS [PT].
         ns = SimpleNamespace(numbers=numbers, method="catmull-rom", seed=0, no_offset=False, no_flip=False,
-                             force_flip=False, split_gaps=None)
+                             force_flip=False, split_gaps=None, thesis_runs=False, shares="auto")
         params = single._parameters(ns)
     changes = {k: v for k, v in (("method", args.method), ("seed", args.seed)) if v is not None}
     try:

@@ -32,7 +32,7 @@ from .planefit import principal_axes
 from .polyline import arc_length, point_at
 
 __all__ = ["LINE_RATIO", "LineBand", "looks_like_line", "line_path", "cut_band", "line_targets",
-           "cached_band"]
+           "cached_band", "is_line", "line_attachment", "cut_attachment"]
 
 #: An outline whose points spread less than this fraction of their length across is a line.
 LINE_RATIO = 0.1
@@ -260,3 +260,55 @@ def line_targets(p1: np.ndarray, band: LineBand, locator=None) -> np.ndarray:
     targets = base + w[:, None] * across
     locator = locator if locator is not None else cell_locator(band.mesh)
     return closest_points(locator, targets)[0]
+
+
+def is_line(outline, bone, line: bool | None) -> bool:
+    """Whether an area is attached along a line: it says so (``line``), or its outline is far thinner than long.
+
+    An area needs an outline of at least 2 points and a bone to be a line.
+    """
+    if outline is None or bone is None or len(outline) < 2:
+        return False
+    if line is not None:
+        return bool(line)
+    return looks_like_line(outline)
+
+
+def line_attachment(bone: pv.PolyData, outline: np.ndarray, label: str, line: bool | None, width: float,
+                    unit: str = "mm", cache=None) -> tuple[LineBand, str | None]:
+    """The band of a line attachment, and the ``outline-is-line`` notice's text when its shape decided it.
+
+    Raises
+    ------
+    InputError
+        Naming the area (``label``) when no band can be cut.
+    """
+    band = cached_band(bone, line_path(outline, ordered=line is True), width, label, cache)
+    note = None
+    if line is None:
+        length, across = extents(outline)
+        note = (f"{label}: its outline is {length:.3g} {unit} long and {across:.2g} {unit} across, under a "
+                f"tenth of its length, so it is taken as a line attachment: the fibres end along a {width:.3g} "
+                f"{unit} band on the bone, spread over its length in order. To cut it as a ring instead, set "
+                f"\"line\": false for this area in the case's case.json (in the application: the area's "
+                f"context menu, Line attachment)")
+    return band, note
+
+
+def cut_attachment(bone: pv.PolyData | None, outline: np.ndarray, label: str, line: bool | None, width: float):
+    """The area of an outline, as the engine will use it: a line's band, or the ring cut out of the bone.
+
+    For the application's cut, which shows the area before any run: the
+    same rule as :func:`musclegui.core.decompose`'s stage 1.
+
+    Returns
+    -------
+    musclegui.core.areas.AreaCut
+    """
+    from .areas import AreaCut, cut_out_area
+    from .errors import Notice
+
+    if is_line(outline, bone, line):
+        band, note = line_attachment(bone, outline, label, line, width)
+        return AreaCut(band.mesh, notices=[Notice("outline-is-line", note)] if note else [])
+    return cut_out_area(bone, outline, label=label)

@@ -14,7 +14,7 @@ from .cache import EngineCache, RunCache
 from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
 from .guides import reversed_problem
-from .lines import cached_band, extents, line_path, looks_like_line
+from .lines import is_line, line_attachment
 from .model import Decomposition, MuscleCase, Side
 from .parameters import ParameterError, Parameters, checked_cancel
 from .budget import check as check_budget
@@ -47,31 +47,14 @@ def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
     return np.array(centres).reshape(-1, 3)
 
 
-def _is_line(area) -> bool:
-    """Whether an area is attached along a line: it says so, or its outline is far thinner than long."""
-    if area.outline is None or area.bone is None or len(area.outline) < 2:
-        return False
-    if area.line is not None:
-        return bool(area.line)
-    return looks_like_line(area.outline)
-
-
 def _line_band(area, params: Parameters, scale: float, cache):
-    """The band of a line attachment, and the ``outline-is-line`` notice when its shape decided it."""
+    """The band of a line attachment, and the ``outline-is-line`` notice's text when its shape decided it."""
     width = (area.band_width if area.band_width is not None else params.line_band_width) * scale
     try:
-        band = cached_band(area.bone, line_path(area.outline, ordered=area.line is True), width, area.label, cache)
+        return line_attachment(area.bone, area.outline, area.label, area.line, width,
+                               "m" if scale != 1.0 else "mm", cache)
     except InputError as exc:
-        raise InputError(f"{area.label}: {exc.message}", area.outline_path, area=None) from exc
-    note = None
-    if area.line is None:
-        length, across = extents(area.outline)
-        unit = "m" if scale != 1.0 else "mm"
-        note = (f"{area.label}: its outline is {length:.3g} {unit} long and {across:.2g} {unit} across, under a "
-                f"tenth of its length, so it is taken as a line attachment: the fibres end along a {width:.3g} "
-                f"{unit} band on the bone, spread over its length in order. To cut it as a ring instead, set "
-                f"\"line\": false for this area in the case's case.json")
-    return band, note
+        raise InputError(f"{area.label}: {exc.message}", area.outline_path) from exc
 
 
 def decompose(case: MuscleCase, params: Parameters | None = None,
@@ -191,14 +174,16 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     area_steps = within("areas").steps(len(case.areas))
     for k, area in enumerate(case.areas):
         area_steps[k](0.0)
-        if area.area is not None and area.area.n_cells > 0:
-            mesh = area.area
-        elif _is_line(area):
+        if is_line(area.outline, area.bone, area.line):
+            # Before a patch given with it: a line's fibres need the line, and the application
+            # hands its cut band in as the patch.
             band, note = _line_band(area, params, scale, cache)
             lines[k] = band
             mesh = band.mesh
             if note is not None:
                 notices.append(Notice("outline-is-line", note, area=k))
+        elif area.area is not None and area.area.n_cells > 0:
+            mesh = area.area
         else:
             cut = cached_cut_out_area(area.bone, area.outline, area.label, cache)
             mesh = cut.mesh

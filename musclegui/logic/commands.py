@@ -95,6 +95,21 @@ class Rename(Command):
         self.scene.rename(self.item, self.old)
 
 
+class SetAreaSettings(Command):
+    """Change an area's share, line flag or band width (``case.json``'s settings)."""
+
+    def __init__(self, scene: Scene, item, text: str, **settings):
+        super().__init__(text)
+        self.scene, self.item, self.new = scene, item, dict(settings)
+        self.old = {key: getattr(item, key) for key in settings}
+
+    def redo(self):
+        self.scene.set_area_settings(self.item, **self.new)
+
+    def undo(self):
+        self.scene.set_area_settings(self.item, **self.old)
+
+
 class SetVisible(Command):
     """Show or hide several items at once (a folder's "Show all" / "Hide all")."""
 

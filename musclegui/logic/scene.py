@@ -174,11 +174,21 @@ class OutlineItem(PointsItem):
         The ring could not be cut; :attr:`area` is the triangulated outline.
     reason : str or None
         Why the fallback was used, or why there is no area.
+    share : float or None
+        Share of its side's fibres asked for (``case.json``); None: by its surface.
+    line : bool or None
+        A line attachment (True), a ring (False), or decided by its shape (None);
+        for a line, :attr:`closed` means that placing its points is finished.
+    band_width : float or None
+        Width of a line attachment's band (mm); None: the parameters' default.
     """
 
     side: Side = Side.START
     bone: MeshItem | None = None
     closed: bool = False
+    share: float | None = None
+    line: bool | None = None
+    band_width: float | None = None
     area: pv.PolyData | None = None
     fallback: bool = False
     reason: str | None = None
@@ -342,6 +352,15 @@ class Scene:
         item.area, item.fallback, item.reason, item.area_from_file = area, fallback, reason, from_file
         self.itemChanged.emit(item, "area")
 
+    def set_area_settings(self, item: OutlineItem, **settings) -> None:
+        """Set an area's ``share``, ``line`` or ``band_width`` (None for each: the default)."""
+        for key, value in settings.items():
+            if key not in ("share", "line", "band_width"):
+                raise TypeError(f"an area has no setting {key!r}")
+            setattr(item, key, value)
+        self.itemChanged.emit(item, "settings")
+        self.edited.emit()
+
     def set_closed(self, item: OutlineItem, closed: bool) -> None:
         item.closed = closed
         self.itemChanged.emit(item, "points")
@@ -427,7 +446,7 @@ class Scene:
         )
         counters = {Side.START: 0, Side.END: 0}
         for o in self.outlines:
-            has_ring = o.closed and len(o.points) >= 3
+            has_ring = o.closed and len(o.points) >= (2 if o.line else 3)
             if not has_ring and o.area is None:
                 continue
             index = counters[o.side]
@@ -437,7 +456,7 @@ class Scene:
                 bone=self._snapshot(o.bone.mesh) if o.bone is not None else None,
                 outline=o.points.copy() if has_ring else None,
                 area=self._snapshot(o.area) if o.area is not None else None,
-                name=o.name,
+                name=o.name, share=o.share, line=o.line, band_width=o.band_width,
             ))
         return case
 
@@ -468,6 +487,7 @@ class Scene:
                                bone=bone_item,
                                points=np.asarray(a.outline, float) if a.outline is not None else np.empty((0, 3)),
                                closed=a.outline is not None, area=a.area, area_from_file=a.area is not None,
+                               share=a.share, line=a.line, band_width=a.band_width,
                                colour=(0.20, 0.85, 0.30) if a.side is Side.START else (0.95, 0.55, 0.15))
             self.add(item)
 

@@ -28,7 +28,7 @@ from musclegui.core.parameters import Parameters
 
 from . import project as projects
 from .autosave import Autosaver
-from .commands import AddItem, RemoveItem, Rename, ReorderGuides, SetPoints, SetVisible
+from .commands import AddItem, RemoveItem, Rename, ReorderGuides, SetAreaSettings, SetPoints, SetVisible
 from .scene import GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem, Scene
 
 #: Live mode's delay after a guide or outline edit (ms): none, the run starts as soon as the
@@ -307,7 +307,7 @@ class Session:
             self.scene.set_stale(True)
 
     def _on_item_changed(self, item, what) -> None:
-        if isinstance(item, OutlineItem) and what == "points":
+        if isinstance(item, OutlineItem) and what in ("points", "settings"):
             self.recut(item)
         elif what == "preview" and item.kind == GUIDE and self.live and self.scene.muscle is not None:
             # A guide point is being dragged: compute where it rests, so that the release need not
@@ -323,14 +323,14 @@ class Session:
         item.created_by = self.undo.command(self.undo.index() - 1)
         return item
 
-    def new_outline(self, bone: MeshItem, side: Side) -> OutlineItem:
-        """Add an empty outline on a bone for the point tool (undoable)."""
+    def new_outline(self, bone: MeshItem, side: Side, line: bool = False) -> OutlineItem:
+        """Add an empty outline on a bone for the point tool (undoable); ``line``: a line attachment."""
         if bone is None:
             raise InputError("import a bone (or open a case with bones) before outlining an area")
         k = sum(1 for o in self.scene.outlines if o.side is side)
-        item = OutlineItem(kind=OUTLINE, name=f"{side.name} area {k}", side=side, bone=bone,
-                           colour=START_COLOUR if side is Side.START else END_COLOUR)
-        self.undo.push(AddItem(self.scene, item, f"New {side.name} outline"))
+        item = OutlineItem(kind=OUTLINE, name=f"{side.name} {'line' if line else 'area'} {k}", side=side, bone=bone,
+                           colour=START_COLOUR if side is Side.START else END_COLOUR, line=True if line else None)
+        self.undo.push(AddItem(self.scene, item, f"New {side.name} {'line attachment' if line else 'outline'}"))
         item.created_by = self.undo.command(self.undo.index() - 1)
         return item
 
@@ -433,12 +433,31 @@ class Session:
         self.submit(job)
         return True
 
+    def set_area_settings(self, item: OutlineItem, **settings) -> None:
+        """Change an area's share, line flag or band width as one undoable step (saved in ``case.json``).
+
+        Raises
+        ------
+        InputError
+            For a share outside [0, 1] or a band width that is not positive.
+        """
+        share = settings.get("share")
+        if share is not None and not 0.0 <= float(share) <= 1.0:
+            raise InputError(f"a share is a fraction from 0 to 1 of the side's fibres, got {share!r}")
+        width = settings.get("band_width")
+        if width is not None and not float(width) > 0:
+            raise InputError(f"a band width must be positive, got {width!r}")
+        changed = {k: v for k, v in settings.items() if getattr(item, k) != v}
+        if changed:
+            what = ", ".join(f"{k.replace('_', ' ')} {'default' if v is None else v}" for k, v in changed.items())
+            self.undo.push(SetAreaSettings(self.scene, item, f"{item.name}: {what}", **changed))
+
     # ================================================================ cuts
     def recut(self, item: OutlineItem) -> None:
         """Cut the area of a closed outline again; the cut itself is a :class:`Job` (off the GUI thread)."""
         version = self._cut_version.get(item.uid, 0) + 1
         self._cut_version[item.uid] = version
-        if not item.closed or len(item.points) < 3:
+        if not item.closed or len(item.points) < (2 if item.line else 3):
             if item.area is not None and not item.area_from_file:
                 self.scene.set_area(item, None, reason="the outline is not closed" if len(item.points) else None)
             return
@@ -447,11 +466,12 @@ class Session:
         # renderer while a cut and a run went on).
         bone = item.bone.mesh.copy() if item.bone is not None else None
         points, label = item.points.copy(), item.name
+        line, width = item.line, item.band_width if item.band_width is not None else self.params.line_band_width
 
         def compute():
-            from musclegui.core.areas import cut_out_area
+            from musclegui.core.lines import cut_attachment
 
-            return cut_out_area(bone, points, label=label)
+            return cut_attachment(bone, points, label, line, width)
 
         def current() -> bool:
             # A newer edit (or a removal) made this cut obsolete: drop it.

@@ -252,6 +252,8 @@ class MainWindow(QMainWindow):
         self.data_tree.focusRequested.connect(self.viewer.focus_item)
         self.data_tree.editPointsRequested.connect(self.edit_points)
         self.data_tree.newOutlineRequested.connect(self.new_outline)
+        self.data_tree.areaSettingsRequested.connect(
+            lambda item, settings: self._attempt("Area settings", self.session.set_area_settings, item, **settings))
         self.data_tree.selectionChangedTo.connect(self._tree_selected)
         self.data_tree.folderActionRequested.connect(self.folder_action)
         self.guide_list.moveRequested.connect(self.move_guide)
@@ -327,6 +329,11 @@ class MainWindow(QMainWindow):
                                "Click a ring of points on a bone for a START (origin) area")
         self.act_new_end = A("New &END outline", lambda: self.new_outline(None, Side.END), "Shift+A",
                              "Click a ring of points on a bone for an END (insertion) area")
+        self.act_new_start_line = A("New START &line attachment", lambda: self.new_outline(None, Side.START, True),
+                                    "L", "Click points along a bony line (a crest) for a START area; Enter finishes")
+        self.act_new_end_line = A("New END l&ine attachment", lambda: self.new_outline(None, Side.END, True),
+                                  "Shift+L", "Click points along a bony line (linea aspera, a tuberosity) for an "
+                                  "END area; Enter finishes")
         self.act_finish = A("&Finish", lambda: self.finish_tool(), None, "Finish the fibre or close the ring (Enter)")
         self.act_stop = A("Stop editing", lambda: self.stop_tool(), None, "Leave the point tool")
         self.act_run = A("&Run", lambda: self.run(), "F5", "Decompose the muscle into fibres")
@@ -355,7 +362,8 @@ class MainWindow(QMainWindow):
         m.addAction(self.act_undo)
         m.addAction(self.act_redo)
         m = mb.addMenu("&Tools")
-        for a in (self.act_new_guide, self.act_new_start, self.act_new_end, None, self.act_finish, self.act_stop):
+        for a in (self.act_new_guide, self.act_new_start, self.act_new_end, self.act_new_start_line,
+                  self.act_new_end_line, None, self.act_finish, self.act_stop):
             m.addSeparator() if a is None else m.addAction(a)
         m = mb.addMenu("&Run")
         for a in (self.act_run, self.act_cancel, self.act_live, None, self.act_defaults):
@@ -599,7 +607,8 @@ class MainWindow(QMainWindow):
                                 "Enter or double-click finishes, Escape on no point removes the guide.")
         return item
 
-    def new_outline(self, bone: MeshItem | None = None, side: Side = Side.START) -> OutlineItem | None:
+    def new_outline(self, bone: MeshItem | None = None, side: Side = Side.START,
+                    line: bool = False) -> OutlineItem | None:
         if bone is None:
             selected = self.data_tree.scene_item(self.data_tree.currentItem())
             if isinstance(selected, MeshItem) and selected.kind == BONE:
@@ -616,14 +625,18 @@ class MainWindow(QMainWindow):
                     return None
                 bone = self.scene.bones[names.index(choice)]
         self.stop_tool()
-        ok, item = self._attempt("No bone", self.session.new_outline, bone, side)
+        ok, item = self._attempt("No bone", self.session.new_outline, bone, side, line)
         if not ok:
             return None
         self.outline_tool.start(item, placing=True)
         self.viewer.set_tool(self.outline_tool, bone)
         self.point_table.show_item(item)
-        self.tool_label.setText(f"Outline tool ({side.name}) on {bone.name}: click a ring of points; "
-                                "Enter, double-click or a click on the first point closes it.")
+        if line:
+            self.tool_label.setText(f"Line attachment tool ({side.name}) on {bone.name}: click points along the "
+                                    "bony line; Enter or double-click finishes.")
+        else:
+            self.tool_label.setText(f"Outline tool ({side.name}) on {bone.name}: click a ring of points; "
+                                    "Enter, double-click or a click on the first point closes it.")
         return item
 
     def edit_points(self, item, placing: bool = False) -> None:

@@ -41,6 +41,7 @@ class DataTree(QTreeWidget):
     focusRequested = Signal(object)
     editPointsRequested = Signal(object)
     newOutlineRequested = Signal(object, object)
+    areaSettingsRequested = Signal(object, dict)
     selectionChangedTo = Signal(object)
     folderActionRequested = Signal(str, str)
 
@@ -92,11 +93,15 @@ class DataTree(QTreeWidget):
             return f"{i}: {item.name}  ({len(item.points)} pts)"
         if item.kind == OUTLINE:
             bone = item.bone.name if item.bone is not None else "no bone"
-            state = "area" if item.area is not None else ("open" if not item.closed else "no area")
+            if item.line:
+                state = "line band" if item.area is not None else ("being drawn" if not item.closed else "no band")
+            else:
+                state = "area" if item.area is not None else ("open" if not item.closed else "no area")
             flag = " ⚠ fallback" if item.fallback else ""
+            share = f", share {100 * item.share:.0f} %" if item.share is not None else ""
             # Names given by the loader already say the side ("START 0"); only others get a tag.
             side = "" if item.side.name in item.name.upper() else f" [{item.side.name}]"
-            return f"{item.name}{side} on {bone}: {state}{flag}"
+            return f"{item.name}{side} on {bone}: {state}{share}{flag}"
         if item.kind == RESULT:
             d = item.decomposition
             return f"{item.name}  ({d.n_fibres} fibres)" if d is not None else item.name
@@ -248,12 +253,40 @@ class DataTree(QTreeWidget):
         if item.kind == BONE:
             menu.addAction("New START outline on this bone", lambda: self.newOutlineRequested.emit(item, Side.START))
             menu.addAction("New END outline on this bone", lambda: self.newOutlineRequested.emit(item, Side.END))
+        if item.kind == OUTLINE:
+            self._area_menu(menu, item)
         menu.addSeparator()
         menu.addAction("Rename…", lambda: self._rename(item))
         if item.kind != RESULT:
             menu.addAction("Colour…", lambda: self.choose_colour(item))
         menu.addAction("Delete", lambda: self.deleteRequested.emit(item))
         menu.exec(self.viewport().mapToGlobal(pos))
+
+    def _area_menu(self, menu: QMenu, item) -> None:
+        """An area's settings (saved in case.json): line or ring, and its share of the side's fibres."""
+        from musclegui.core.lines import is_line
+
+        menu.addSeparator()
+        line = menu.addAction("Line attachment")
+        line.setCheckable(True)
+        by_shape = item.line is None
+        line.setChecked(is_line(item.points, getattr(item.bone, "mesh", None), item.line))
+        line.setToolTip("Fibres end along a band on the bone, in order (unchecked: a ring cut out of the bone)"
+                        + (" — now decided by the outline's shape" if by_shape else ""))
+        line.toggled.connect(lambda on: self.areaSettingsRequested.emit(item, {"line": bool(on)}))
+        if not by_shape:
+            menu.addAction("Line or ring: by its shape",
+                           lambda: self.areaSettingsRequested.emit(item, {"line": None}))
+        shown = "by its surface" if item.share is None else f"{100 * item.share:.0f} %"
+        menu.addAction(f"Share of its side's fibres ({shown})…", lambda: self._ask_share(item))
+
+    def _ask_share(self, item) -> None:
+        current = 100.0 * item.share if item.share is not None else 0.0
+        value, ok = QInputDialog.getDouble(self, "Share of the side's fibres",
+                                           f"{item.name}: share of its side's fibres, in % (0 = by its surface):",
+                                           current, 0.0, 100.0, 1)
+        if ok:
+            self.areaSettingsRequested.emit(item, {"share": None if value == 0 else value / 100.0})
 
     def _rename(self, item):
         name, ok = QInputDialog.getText(self, "Rename", "New name:", text=item.name)

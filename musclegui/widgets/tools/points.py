@@ -147,8 +147,9 @@ class PointTool:
             self._drag = None
             if self._dragged:
                 self._push(self.item.points, f"Move point {i} of {self.item.name}", old=original)
-            elif self.ring and self.placing and i == 0 and len(self.item.points) >= 3:
-                self.finish()  # a click on the first point closes the ring
+            elif self.ring and self.placing and i == 0 and len(self.item.points) >= 3 \
+                    and not getattr(self.item, "line", None):
+                self.finish()  # a click on the first point closes the ring (a line has no ring)
             return True
         if button == LEFT and self._press is not None:
             px, py = self._press
@@ -199,7 +200,7 @@ class PointTool:
             return True
         if not self.placing:
             return False
-        if self.ring and len(pts) >= 3:
+        if self.ring and len(pts) >= 3 and not getattr(self.item, "line", None):
             first = np.asarray(self.project(pts[:1]), float)[0]
             if np.hypot(first[0] - x, first[1] - y) <= self.handle_radius:
                 self.finish()  # clicking the first point closes the ring
@@ -222,7 +223,9 @@ class PointTool:
             return
         self.placing = False
         item = self.item
-        if self.ring and len(item.points) >= 3 and not item.closed:
-            self._push(item.points, f"Close outline {item.name}", closed=True)
+        if self.ring and len(item.points) >= (2 if getattr(item, "line", None) else 3) and not item.closed:
+            what = "line attachment" if getattr(item, "line", None) else "outline"
+            self._push(item.points, f"Close {what} {item.name}" if what == "outline" else
+                       f"Finish line attachment {item.name}", closed=True)
         if self.on_finished is not None:
             self.on_finished(item)

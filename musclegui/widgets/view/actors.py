@@ -429,7 +429,7 @@ class ActorBuilder:
         self.remove(item.uid)
         pts = item.points
         if len(pts):
-            self._add(item, "line", polyline(pts, closed=item.closed), color=item.colour,
+            self._add(item, "line", polyline(pts, closed=item.closed and not item.line), color=item.colour,
                       line_width=7 if self.edited_item is item else 4, render_lines_as_tubes=True, pickable=False)
             # Rings read from files can have dozens of points; smaller handles keep the area visible.
             self._handles(item, pts, HANDLE_SIZE if len(pts) <= 16 else HANDLE_SIZE - 4)

@@ -632,7 +632,7 @@ class Viewer(QObject):
             self._previewed = (item.uid, item.points.copy())
         if what in ("style", "stale"):
             self.builder.restyle(item)
-        elif what in ("points", "preview", "area", "point_attributes"):
+        elif what in ("points", "preview", "area", "point_attributes", "settings"):
             if what != "area" and isinstance(item, MeshItem):
                 self.locators.pop(item.uid, None)
             # A released drag sets the points its last preview drew: the actors are already right,
