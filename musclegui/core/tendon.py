@@ -277,7 +277,8 @@ def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float):
     # (or the fibre's middle): one inside test a round for all of them.
     walk_f = np.concatenate([np.arange(f), np.arange(f)])
     walk_e = np.concatenate([np.zeros(f, dtype=np.int64), np.ones(f, dtype=np.int64)])
-    step, chunk = 0, 6
+    # The end points alone first: most lie on the muscle, and their walk ends there.
+    step, chunk = 0, 1
     while len(walk_f):
         offs = step + np.arange(chunk)
         ok = offs[None, :] < (sizes[walk_f, None] + 1) // 2
@@ -292,7 +293,7 @@ def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float):
         outside[at[keep]] = True
         walk_f, walk_e = walk_f[~has_stop], walk_e[~has_stop]
         step += chunk
-        chunk *= 2
+        chunk = 8 if chunk == 1 else 2 * chunk
     # Tendon length: the segments between outside points, and half the segment into the muscle.
     both = np.zeros(len(flat), dtype=bool)
     both[1:] = outside[1:] & outside[:-1]
