@@ -211,6 +211,13 @@ def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol:
         # The bone lies off the muscle: the attachment point is farther than ``gap`` from it.
         away = np.zeros(f)
         out = np.isfinite(exit_)  # a run that leaves for good ends outside
+        # A run with no crossing ahead may start on the surface (a side fibre's end lies on it) and go
+        # straight out: it leaves where it starts.
+        unsure = np.flatnonzero(~out)
+        if len(unsure):
+            gone = ~query.contains(b[unsure]) & ~query.contains(p[unsure])
+            exit_[unsure[gone]] = 0.0
+            out[unsure[gone]] = True
         if out.any():
             away[out] = query.distance(b[out])
         beyond = away > gap

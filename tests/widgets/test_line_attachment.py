@@ -42,7 +42,7 @@ def test_a_line_attachment_is_drawn_open_cut_as_a_band_and_runs(window, driver, 
     assert d.max() <= 1.5 + 0.1
     length = float(np.linalg.norm(item.points[-1] - item.points[0]))
     assert abs(band.area - (3.0 * length + np.pi * 1.5 ** 2)) < 0.1 * 3.0 * length
-    assert "line band" in window.data_tree.row_for(item).text(0)
+    assert window.data_tree.row_for(item).text(0).endswith(": line")
     # Drawn as an open polyline: as many segments as gaps between its points.
     line = window.viewer.actors[item.uid]["line"].GetMapper().GetInput()
     assert line.GetNumberOfPoints() == len(item.points) and line.GetLines().GetNumberOfConnectivityIds() == 6

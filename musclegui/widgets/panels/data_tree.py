@@ -93,8 +93,13 @@ class DataTree(QTreeWidget):
             return f"{i}: {item.name}  ({len(item.points)} pts)"
         if item.kind == OUTLINE:
             bone = item.bone.name if item.bone is not None else "no bone"
-            if item.line:
-                state = "line band" if item.area is not None else ("being drawn" if not item.closed else "no band")
+            from musclegui.core.lines import is_line
+
+            line = item.line or (item.line is None and item.closed
+                                 and is_line(item.points, getattr(item.bone, "mesh", None), None))
+            if line:
+                state = "line" if item.area is not None else ("being drawn" if not item.closed else "no band")
+                state += ", auto" if item.line is None else ""  # its shape made it a line
             else:
                 state = "area" if item.area is not None else ("open" if not item.closed else "no area")
             flag = " ⚠ fallback" if item.fallback else ""
