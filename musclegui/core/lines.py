@@ -129,26 +129,6 @@ def line_path(outline: np.ndarray, ordered: bool) -> np.ndarray:
     return sums[counts > 0] / counts[counts > 0, None]
 
 
-def _refine(tris: np.ndarray, tree: cKDTree, size: float, reach: float, rounds: int = 24) -> np.ndarray:
-    """Bisect the longest edge of the triangles within ``reach`` of the line until none is over ``size``."""
-    done = []
-    for _ in range(rounds):
-        lens = np.linalg.norm(tris[:, [1, 2, 0]] - tris, axis=2)
-        centre = tris.mean(axis=1)
-        radius = np.linalg.norm(tris - centre[:, None], axis=2).max(axis=1)
-        dist, _ = tree.query(centre)
-        split = (lens.max(axis=1) > size) & (dist < radius + reach)
-        if not split.any():
-            break
-        done.append(tris[~split])
-        t = tris[split]
-        roll = (np.argmax(lens[split], axis=1)[:, None] + np.arange(3)) % 3
-        t = np.take_along_axis(t, roll[:, :, None], axis=1)
-        mid = 0.5 * (t[:, 0] + t[:, 1])
-        tris = np.concatenate([np.stack([t[:, 0], mid, t[:, 2]], axis=1), np.stack([mid, t[:, 1], t[:, 2]], axis=1)])
-    return np.concatenate(done + [tris])
-
-
 def cut_band(bone: pv.PolyData, path: np.ndarray, width: float, label: str = "line") -> LineBand:
     """The band of ``bone`` within ``width / 2`` of the line ``path``.
 
@@ -162,7 +142,7 @@ def cut_band(bone: pv.PolyData, path: np.ndarray, width: float, label: str = "li
     InputError
         When the line has no length or no bone triangle lies near it.
     """
-    from .areas import _clip_below_zero  # the same clip as the ring cut
+    from .areas import _clip_below_zero, _refine_near  # the ring cut's own refinement and clip
 
     tri = bone if bone.is_all_triangles else bone.triangulate()
     points, faces = np.asarray(tri.points, dtype=float), faces_of(tri)
@@ -194,7 +174,7 @@ def cut_band(bone: pv.PolyData, path: np.ndarray, width: float, label: str = "li
     keep = (dist < radius + half) & facing
     if not keep.any():
         raise InputError(f"no part of the bone lies within {half:.3g} of the line attachment", label)
-    soup = _refine(corners[keep], tree, _REFINE * width, half)
+    soup = _refine_near(corners[keep], tree, _REFINE * width, half)
     d, _ = tree.query(soup.reshape(-1, 3))
     band = _clip_below_zero(soup, d - half).clean()
     if band.n_cells == 0:

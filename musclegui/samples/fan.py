@@ -212,7 +212,9 @@ def make_fan_case(segments: int = 14, guides: int = 6) -> SampleCase:
 
     guide_list = _guides(muscle, guides, segments, 0.76)
     turn = _turn_degrees(guide_list[guides // 2])
-    s_belly = 0.5 * LENGTH + 0.37
+    # Past where the START area ends under the muscle (it lies on the bowl to about 93 mm): fibres
+    # that start beyond a belly plane nearer the START would not cross it.
+    s_belly = 0.7 * LENGTH + 0.37
     mid_t = float(_lift(s_belly) + 0.5 * _thickness(s_belly))
     return SampleCase(
         name="fan",

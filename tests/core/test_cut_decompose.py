@@ -12,6 +12,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 import pytest
 
 from musclegui.core import Parameters, decompose, load_case
@@ -23,7 +24,7 @@ from musclegui.samples.hostile_bones import CASES, make_hostile_bone_case
 from .test_cut import inside_ring
 
 ROOT = Path(os.environ.get("MUSCLEGUI_SAMPLES", Path(__file__).resolve().parents[2] / "resources" / "samples"))
-SAMPLES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus"]
+SAMPLES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus", "two_origin", "fan"]
 
 
 def ends_inside(case, result, rings=None) -> dict:
@@ -40,6 +41,12 @@ def ends_inside(case, result, rings=None) -> dict:
             area = case.areas[k]
             ring = (rings or {}).get(k, area.outline)
             pts = np.array([f[end] for f, i in zip(result.fibres, ids) if i == k])
+            if k in result.line_areas:
+                # A line attachment: its ends lie within half the band's width of the line.
+                width = area.band_width if area.band_width is not None else result.params.line_band_width
+                dense = np.concatenate([np.linspace(a, b, 200) for a, b in zip(ring[:-1], ring[1:])])
+                ok.append(cKDTree(dense).query(pts)[0] <= 0.5 * width + 0.05)
+                continue
             ok.append(inside_ring(pts, ring, area.bone))
         out[side] = float(np.concatenate(ok).mean())
     return out

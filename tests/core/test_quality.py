@@ -105,11 +105,15 @@ def test_area_far_tolerance_is_a_parameter_scaled_for_metres():
 
 @pytest.mark.parametrize("name", SAMPLES)
 def test_no_bundled_sample_has_a_far_area(name):
-    case, _, result = run(name)
-    assert not codes(result, "area-far"), codes(result, "area-far")
+    case, meta, result = run(name)
+    # two_origin and fan put an area off the muscle on purpose (its tendon runs reach it): exactly that one is told.
+    meant = {1} if "small_origin_gap_mm" in meta else ({1} if "insertion_gap_mm" in meta else set())
+    assert {n.area for n in codes(result, "area-far")} == meant, codes(result, "area-far")
     # The margin behind the default: every outline point outside the muscle lies within half the tolerance.
     q = MeshQuery(case.muscle)
-    for area in case.areas:
+    for k, area in enumerate(case.areas):
+        if k in meant:
+            continue
         d = q.signed_distance(area.outline)
         assert d.max() < 0.5 * result.params.area_far_tolerance, (area.label, d.max())
 

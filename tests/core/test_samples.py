@@ -22,7 +22,7 @@ from musclegui.core.closest import closest_points
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES_DIR = ROOT / "resources" / "samples"
-NAMES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus"]
+NAMES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus", "two_origin", "fan"]
 ON_SURFACE = 1e-6
 
 

@@ -24,7 +24,7 @@ from musclegui.core.geometry import MeshQuery
 from musclegui.core.model import Side
 
 ROOT = Path(os.environ.get("MUSCLEGUI_SAMPLES", Path(__file__).resolve().parents[2] / "resources" / "samples"))
-SAMPLES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus"]
+SAMPLES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus", "two_origin", "fan"]
 
 
 @lru_cache(maxsize=None)
@@ -39,6 +39,15 @@ def run(name: str, seed: int = 0):
 def inner(fibre: np.ndarray, keep: float = 0.9) -> np.ndarray:
     cut = int(round(len(fibre) * (1 - keep) / 2))
     return fibre[cut:len(fibre) - cut]
+
+
+def fascicles(result) -> list[np.ndarray]:
+    """Each fibre without the points of the tendon runs the engine built (``tendon_ends``, ``in_muscle``)."""
+    out = []
+    for f, m, built in zip(result.fibres, result.in_muscle, result.tendon_ends):
+        half = np.arange(len(f)) >= len(f) // 2
+        out.append(f[m | ~np.where(half, built[1], built[0])])
+    return out
 
 
 def plane_crossings(fibres, origin, normal):
@@ -103,9 +112,11 @@ def test_fibre_count_is_the_documented_one(name):
 @pytest.mark.parametrize("name", SAMPLES)
 def test_fibres_lie_inside_the_muscle(name):
     case, _, result = run(name)
-    q = assert_inside(case.muscle, result.fibres, name)
+    # The tendon runs built to bones off the muscle (two_origin, fan) leave it by design: the fascicles count.
+    kept = fascicles(result)
+    q = assert_inside(case.muscle, kept, name)
     # And no fibre strays far: every fibre keeps most of its inner part inside.
-    worst = min((q.signed_distance(inner(f)) < 0.5).mean() for f in result.fibres)
+    worst = min((q.signed_distance(inner(f)) < 0.5).mean() for f in kept)
     assert worst >= 0.7, f"{name}: a fibre has only {worst:.0%} of its inner points inside"
 
 
