@@ -23,7 +23,7 @@ from musclegui.core.model import Side
 from musclegui.core.suggest import cotangent_laplacian, harmonic_field, suggest_guides
 
 from .test_samples import segment_distances
-from .test_samples_decompose import (ROOT, SAMPLES, assert_belly_spacing, assert_bends_within_or_reported,
+from .test_samples_decompose import (ROOT, SAMPLES, assert_belly_spacing, assert_bends_within_or_reported, fascicles,
                                      assert_ends_on_own_areas, assert_inside)
 
 
@@ -130,7 +130,7 @@ def test_decomposition_on_suggested_guides_lies_inside_the_muscle(name):
     case, meta, result = suggested(name)
     assert result.n_fibres == meta["expected_fibres_default"]
     need = 0.97 if name == "iliacus" else 0.99  # issue 10: 97 % on the real muscle
-    assert_inside(case.muscle, result.fibres, name, need)
+    assert_inside(case.muscle, fascicles(result), name, need)  # built tendon runs leave it by design
 
 
 @pytest.mark.parametrize("name", SAMPLES)
