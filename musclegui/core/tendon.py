@@ -184,7 +184,28 @@ def _last_exit(query: MeshQuery, p: np.ndarray, b: np.ndarray, tol: float):
     return exit_, dips
 
 
-def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol: float, margin: float):
+def _bone_points(query: MeshQuery, polylines: list[np.ndarray], tol: float):
+    """Whether each fibre's attachment points (START, END) lie inside the muscle, and how far outside they lie.
+
+    One inside test for all of them; exact distances only for those outside.
+
+    Returns
+    -------
+    inside : (F, 2) bool ndarray
+    away : (F, 2) ndarray
+        0 inside the muscle.
+    """
+    b = np.array([[pl[0], pl[-1]] for pl in polylines]).reshape(-1, 3)
+    inside, reach = query.contains(b, reach=True)
+    away = np.zeros(len(b))
+    out = np.flatnonzero(~inside)
+    if len(out):
+        away[out] = np.where(reach[out] > tol, query.distance(b[out]), reach[out])
+    return inside.reshape(-1, 2), away.reshape(-1, 2)
+
+
+def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol: float, margin: float,
+                 bone_inside: np.ndarray, bone_away: np.ndarray):
     """Per fibre and end, the fascicle's run to where the muscle ends, or None to keep the straight run.
 
     Returns
@@ -213,13 +234,12 @@ def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol:
         out = np.isfinite(exit_)  # a run that leaves for good ends outside
         # A run with no crossing ahead may start on the surface (a side fibre's end lies on it) and go
         # straight out: it leaves where it starts.
-        unsure = np.flatnonzero(~out)
+        unsure = np.flatnonzero(~out & ~bone_inside[:, e])
         if len(unsure):
-            gone = ~query.contains(b[unsure]) & ~query.contains(p[unsure])
-            exit_[unsure[gone]] = 0.0
-            out[unsure[gone]] = True
-        if out.any():
-            away[out] = query.distance(b[out])
+            gone = unsure[~query.contains(p[unsure])]
+            exit_[gone] = 0.0
+            out[gone] = True
+        away[out] = bone_away[out, e]
         beyond = away > gap
         # The tendon starts where the run leaves the muscle for good, so that it goes on straight in the
         # fibre's own direction; the attachment point's distance from the muscle decides whether there
@@ -245,7 +265,7 @@ def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol:
     return runs, routed, tendon, reached
 
 
-def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float):
+def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float, ends_out: np.ndarray | None = None):
     """Which points of each fibre lie on a tendon run, measured on the fibres themselves.
 
     A fibre's tendon run at an end is the stretch from that end back to
@@ -254,6 +274,12 @@ def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float):
     Only the ends are looked at, a few points at a time, so a run whose ends
     lie on the muscle (every bundled sample's, nearly) costs one inside test
     per end.
+
+    Parameters
+    ----------
+    ends_out : (F, 2) bool ndarray, optional
+        Whether each fibre's first and last points lie outside by more than
+        ``tol``, when the caller knows already (the walk then starts past them).
 
     Returns
     -------
@@ -286,6 +312,12 @@ def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float):
     walk_e = np.concatenate([np.zeros(f, dtype=np.int64), np.ones(f, dtype=np.int64)])
     # The end points alone first: most lie on the muscle, and their walk ends there.
     step, chunk = 0, 1
+    if ends_out is not None:
+        known = np.concatenate([ends_out[:, 0], ends_out[:, 1]])
+        outside[first[walk_f[known & (walk_e == 0)]]] = True
+        outside[(first + sizes - 1)[walk_f[known & (walk_e == 1)]]] = True
+        walk_f, walk_e = walk_f[known], walk_e[known]
+        step, chunk = 1, 8
     while len(walk_f):
         offs = step + np.arange(chunk)
         ok = offs[None, :] < (sizes[walk_f, None] + 1) // 2
@@ -343,8 +375,10 @@ def tendon_fibres(query: MeshQuery, polylines: list[np.ndarray], subdivision: in
     """
     f = len(polylines)
     tol = DIP_TOLERANCE * scale
+    bone_inside, bone_away = _bone_points(query, polylines, tol) if f else (np.zeros((0, 2), bool), np.zeros((0, 2)))
     if enabled and f:
-        runs, routed, tendon, reached = _tendon_ends(query, polylines, gap * scale, tol, ROUTE_MARGIN * scale)
+        runs, routed, tendon, reached = _tendon_ends(query, polylines, gap * scale, tol, ROUTE_MARGIN * scale,
+                                                     bone_inside, bone_away)
     else:
         runs, routed, tendon, reached = {}, *(np.zeros((f, 2), dtype=bool) for _ in range(3))
     changed = sorted({j for j, _ in runs})
@@ -378,7 +412,9 @@ def tendon_fibres(query: MeshQuery, polylines: list[np.ndarray], subdivision: in
             if b1 is not None:
                 parts.append((s[-1] + line * (b1 - s[-1]))[1:])
             out[j] = np.concatenate(parts)
-    in_muscle, fascicle, tendon_len = mark_tendons(query, out, tol) if f else ([], np.zeros(0), np.zeros(0))
+    # Every output fibre starts and ends on its attachment points, whose side of the surface is known.
+    in_muscle, fascicle, tendon_len = mark_tendons(query, out, tol, bone_away > tol) if f \
+        else ([], np.zeros(0), np.zeros(0))
     notices = []
     if tendon.any():
         which = np.flatnonzero(tendon.any(axis=1))
