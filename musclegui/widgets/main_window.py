@@ -516,6 +516,8 @@ class MainWindow(QMainWindow):
         return False
 
     def open_case_folder(self, folder) -> bool:
+        if not self.may_discard("opening another case"):
+            return False
         self.stop_tool()
         self.runner.cancel()
         ok, _ = self._attempt("Cannot open case", self.session.open_case, folder)
@@ -806,6 +808,12 @@ class MainWindow(QMainWindow):
             self._show_stale()
             if self.scene.result is None:
                 self._show_quality(None)
+                # Nothing of the old result stays on screen: its fibre in Inspect, its "done" line.
+                self.inspect.set_result(None)
+                self.inspect.picked.setText("Click a fibre to see its values.")
+                if not self.runner.busy:
+                    self.progress.setValue(0)
+                    self.progress.setFormat("idle")
 
     def recut(self, item: OutlineItem):
         """Cut the area of a closed outline again (off the GUI thread; the scene updates when it is done)."""
@@ -1076,17 +1084,26 @@ class MainWindow(QMainWindow):
     def _unsaved(self) -> bool:
         return self.session.modified
 
+    def may_discard(self, doing: str) -> bool:
+        """Ask before unsaved work would be lost (closing, opening another case): save, discard or cancel.
+
+        Returns False when the user cancels, or saving fails; True when there is nothing to lose
+        (or ``confirm_close`` is off: the tests' and the signal handler's windows).
+        """
+        if not (self.confirm_close and self._unsaved()):
+            return True
+        answer = QMessageBox.question(
+            self, "Unsaved changes", f"Save the project before {doing}?",
+            QMessageBox.Save | QMessageBox.Discard | QMessageBox.Cancel, QMessageBox.Save)
+        return answer == QMessageBox.Discard or (answer == QMessageBox.Save and self.save_project())
+
     def closeEvent(self, event):  # noqa: N802 (Qt API)
         if self._closing:
             event.accept()
             return
-        if self.confirm_close and self._unsaved():
-            answer = QMessageBox.question(
-                self, "Unsaved changes", "Save the project before closing?",
-                QMessageBox.Save | QMessageBox.Discard | QMessageBox.Cancel, QMessageBox.Save)
-            if answer == QMessageBox.Cancel or (answer == QMessageBox.Save and not self.save_project()):
-                event.ignore()
-                return
+        if not self.may_discard("closing"):
+            event.ignore()
+            return
         self._closing = True
         self.settings.setValue("window/geometry", self.saveGeometry())
         self.settings.setValue("window/state", self.saveState())

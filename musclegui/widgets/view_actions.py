@@ -188,6 +188,9 @@ class ViewActions:
     def _result_removed(self, item) -> None:
         if item.kind == RESULT and self.window.scene.result is None:
             self.splits.set_result(None)
+            log_panel = getattr(self.window, "log_panel", None)
+            if log_panel is not None:
+                log_panel.set_count(self.splits, "Splits", 0)
 
     def focus_split(self, i: int) -> None:
         """Look at split ``i`` of the current result and mark it."""

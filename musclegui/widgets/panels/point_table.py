@@ -126,7 +126,9 @@ class PointTable(QWidget):
                     cell = self._cell(i, col)
                     self._set_flags(cell, Qt.ItemIsEnabled | Qt.ItemIsUserCheckable | Qt.ItemIsSelectable)
                     state = Qt.Checked if on else Qt.Unchecked
-                    if cell.checkState() != state:
+                    # A new cell reads as unchecked but shows no box until a state is set: set it
+                    # for an unlocked point too, or its Lock box never appears and cannot be ticked.
+                    if cell.data(Qt.CheckStateRole) is None or cell.checkState() != state:
                         cell.setCheckState(state)
         finally:
             self._filling = False
