@@ -141,6 +141,8 @@ class Session:
         self.scene = Scene()
         self.undo = UndoStack()
         self.params = Parameters()
+        #: :meth:`input_state` when the last run began, and the one the scene's result was made from.
+        self._run_state = self._result_state = None
         self._saved_params = Parameters()
         self.project_folder: Path | None = None
         self.live = False
@@ -223,6 +225,9 @@ class Session:
                 self.scene.set_stale(stale)
         self.params = params
         self._saved_params = params
+        res = self.scene.result
+        self._run_state = None
+        self._result_state = self.input_state() if res is not None and not res.stale else None
         self.paramsLoaded.emit(params)
         self.undo.clear()
         self.project_folder = folder if data is not None else None
@@ -304,7 +309,23 @@ class Session:
         if self.live:
             self.runRequested.emit(delay)
         else:
-            self.scene.set_stale(True)
+            # Out of date unless the edits led back to exactly what the result was made from
+            # (undo/redo to it, a guide begun and given up with Escape).
+            self.scene.set_stale(self._result_state is None or self.input_state() != self._result_state)
+
+    def input_state(self) -> tuple:
+        """What a run's result depends on, as a comparable value: parameters, guides, outlines, meshes.
+
+        Meshes count by identity (the scene replaces a mesh, it never edits one in place); a cut area
+        follows from its outline and bone, so only an area read from a file counts.
+        """
+        scene = self.scene
+        muscle = scene.muscle
+        guides = tuple(g.points.tobytes() for g in scene.guides if len(g.points))
+        outlines = tuple((o.side, o.points.tobytes(), o.closed, o.share, o.line, o.band_width,
+                          id(o.bone.mesh) if o.bone is not None else None,
+                          id(o.area) if o.area_from_file else None) for o in scene.outlines)
+        return (self.params, id(muscle.mesh) if muscle is not None else None, guides, outlines)
 
     def _on_item_changed(self, item, what) -> None:
         if isinstance(item, OutlineItem) and what in ("points", "settings"):
@@ -514,6 +535,7 @@ class Session:
             if o.area is None and not (o.closed and len(o.points) >= 3):
                 state = "open" if not o.closed else "not cut"
                 self.log(f"{o.name} is {state} ({len(o.points)} points); the run ignores it.", "warning")
+        self._run_state = self.input_state()
         return self.scene.to_case(), self.params
 
     def ahead_input(self):
@@ -528,6 +550,9 @@ class Session:
 
     def set_result(self, dec):
         """A run finished: the result goes into the scene (panels observe it there); returns warning entries."""
+        # The state the result was made from, when nothing changed since its run began.
+        state = self.input_state()
+        self._result_state = state if state == self._run_state else None
         self.scene.set_result(dec)
         total = dec.timings.get("total", max(dec.timings.values()) if dec.timings else 0.0)
         self.log(f"Decomposition: {dec.n_fibres} fibres in {total:.0f} ms "

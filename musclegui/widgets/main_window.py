@@ -336,6 +336,12 @@ class MainWindow(QMainWindow):
                                   "END area; Enter finishes")
         self.act_finish = A("&Finish", lambda: self.finish_tool(), None, "Finish the fibre or close the ring (Enter)")
         self.act_stop = A("Stop editing", lambda: self.stop_tool(), None, "Leave the point tool")
+        # Escape from any widget (the Data tree's focus after G, say): an editor open in a table
+        # keeps its own Escape, which its delegate takes before any shortcut.
+        self.act_escape = A("Escape", lambda: self.escape(), "Escape",
+                            "Stop placing points, clear a fibre highlight, or leave editing")
+        self.act_escape.setShortcutContext(Qt.WindowShortcut)
+        self.addAction(self.act_escape)
         self.act_run = A("&Run", lambda: self.run(), "F5", "Decompose the muscle into fibres")
         self.act_cancel = A("&Cancel run", lambda: self.cancel_run(), "Shift+F5", "Stop the running decomposition")
         self.act_cancel.setEnabled(False)
@@ -665,6 +671,19 @@ class MainWindow(QMainWindow):
         tool = self._current_tool()
         if tool is not None:
             tool.finish()
+
+    def escape(self) -> None:
+        """Escape, wherever the focus is: stop placing points, else clear a fibre highlight, else leave editing."""
+        tool = self._current_tool()
+        if tool is not None and tool.placing:
+            tool.key("escape")
+            self.viewer.sync_selection()
+        elif self.viewer.clear_highlight():
+            return
+        elif tool is not None:
+            name = tool.item.name if tool.item is not None else "the item"
+            self.stop_tool()
+            self.statusBar().showMessage(f"Left editing {name}: a click on a fibre shows its values.", 5000)
 
     def stop_tool(self):
         for tool in (self.guide_tool, self.outline_tool):

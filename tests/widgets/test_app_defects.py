@@ -5,7 +5,16 @@ from __future__ import annotations
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QMessageBox
 
-from .conftest import open_from_above, settle
+from .conftest import open_from_above, run_and_settle, settle
+
+
+def _activate(window, qtbot):
+    """Window shortcuts fire only in the active window (Xvfb has no window manager to make it so)."""
+    from PySide6.QtWidgets import QApplication
+
+    window.activateWindow()
+    window.raise_()
+    qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=5000)
 
 
 def _answer(monkeypatch, answer):
@@ -76,3 +85,71 @@ def test_opening_another_case_shows_nothing_of_the_last_result(window, box_case,
     assert "Fibre 0" not in window.inspect.picked.text()
     assert not window.progress.format().startswith("done")
     assert window.log_panel.tabText(window.log_panel.indexOf(panel)) == "Splits"
+
+
+def test_g_then_escape_from_any_widget_leaves_no_guide_and_nothing_out_of_date(window, box_case, qtbot):
+    from PySide6.QtTest import QTest
+
+    open_from_above(window, box_case)
+    window.act_live.setChecked(False)
+    run_and_settle(window, qtbot)
+    assert not window.scene.result.stale
+    n = len(window.scene.guides)
+    _activate(window, qtbot)
+    window.act_new_guide.trigger()                        # G
+    qtbot.waitUntil(lambda: window.guide_tool.placing, timeout=3000)
+    window.data_tree.setFocus()
+    assert len(window.scene.guides) == n + 1
+    QTest.keyClick(window.data_tree, Qt.Key_Escape)      # the focus is not in the 3D view
+    qtbot.waitUntil(lambda: len(window.scene.guides) == n, timeout=3000)
+    assert not window.guide_tool.active
+    assert not window.scene.result.stale                  # nothing changed in the end
+
+
+def test_undo_back_to_the_state_that_was_run_is_not_out_of_date(window, box_case, qtbot):
+    open_from_above(window, box_case)
+    window.act_live.setChecked(False)
+    run_and_settle(window, qtbot)
+    guide = window.scene.guides[1]
+    moved = guide.points.copy()
+    moved[3, 1] += 1.0
+    from musclegui.logic.commands import SetPoints
+
+    window.undo_stack.push(SetPoints(window.scene, guide, moved, "move"))
+    assert window.scene.result.stale
+    window.undo_stack.undo()
+    assert not window.scene.result.stale
+    window.undo_stack.redo()
+    assert window.scene.result.stale
+    window.parameters.editors["surface_subdivision"].setValue(4)
+    window.undo_stack.undo()
+    assert window.scene.result.stale                      # the parameter still differs from the run's
+    window.parameters.editors["surface_subdivision"].setValue(5)
+    assert not window.scene.result.stale
+
+
+def test_escape_leaves_editing_and_a_click_while_editing_picks_a_fibre(window, box_case, driver, qtbot):
+    import numpy as np
+
+    from musclegui.core.model import GROUPS
+
+    open_from_above(window, box_case)
+    window.scene.set_style(window.scene.muscle, visible=False)
+    dec = run_and_settle(window, qtbot)
+    window.viewer.plotter.view_xy()
+    window.viewer.fit_camera()
+    settle(window)
+    _activate(window, qtbot)
+    window.edit_points(window.scene.guides[0])
+    assert window.guide_tool.active and not window.guide_tool.placing
+    top = np.flatnonzero(dec.group == GROUPS.index("top"))
+    f = dec.fibres[int(top[len(top) // 3])]
+    with qtbot.waitSignal(window.viewer.fibrePicked, timeout=3000):
+        driver.click(f[len(f) // 2])
+    assert "Fibre" in window.inspect.picked.text()
+    assert window.guide_tool.active                       # the click picked; editing goes on
+    driver.key(Qt.Key_Escape)                             # in the 3D view: the highlight goes first
+    assert window.guide_tool.active
+    driver.key(Qt.Key_Escape)                             # then editing
+    assert not window.guide_tool.active
+    assert "Left editing" in window.statusBar().currentMessage()

@@ -156,7 +156,9 @@ class PointTool:
             self._press = None
             if np.hypot(x - px, y - py) > self.click_tolerance:
                 return False  # the camera was rotated: not a click
-            self.click(x, y, ctrl)
+            # True when the click placed or inserted a point; a plain click while editing (not
+            # placing) is left to the view, which picks a fibre with it.
+            return self.click(x, y, ctrl)
         return False
 
     def double_click(self, x: float, y: float, button: str = LEFT) -> bool:

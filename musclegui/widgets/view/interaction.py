@@ -102,7 +102,9 @@ class Interaction(QObject):
         if tool is not None:
             consumed = bool(tool.release(x, y, button, ctrl))
             self.viewer.sync_selection()
-            return consumed
+            if consumed or tool.placing or ctrl:
+                return consumed
+        # A click no tool took (none active, or one editing that did not place a point): a fibre pick.
         if button == LEFT and press is not None and np.hypot(x - press[0], y - press[1]) <= CLICK_TOLERANCE:
             self.viewer.click_fibre(x, y)
         return False
