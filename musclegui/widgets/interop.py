@@ -6,6 +6,7 @@ to these functions; every import is one undo step.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -65,9 +66,23 @@ def import_markups(window, path) -> list:
     scene = window.scene
     items, skipped = [], []
     taken_start = any(o.side is Side.START for o in scene.outlines)
+    from musclegui.core.markups import markups_stem
+
+    # An open curve in an outline's file (ao#/bo#.mrk.json) is a line attachment, as load_case reads it.
+    outline_file = re.match(r"^[ab]o(0|[1-9][0-9]*)$", markups_stem(path)) is not None
     for m in markups:
         label = m.name or f"{path.name} {m.index + 1}"
-        if m.type in OPEN_TYPES and len(m.points) >= 2:
+        if m.type in OPEN_TYPES and len(m.points) >= 2 and outline_file:
+            bone = _nearest_bone(scene.bones, m.points)
+            if bone is None:
+                skipped.append(f"{label}: no bone to put the line attachment on (import the bones first)")
+                continue
+            side = _side_of(path, m.name, taken_start)
+            taken_start = taken_start or side is Side.START
+            items.append(OutlineItem(kind=OUTLINE, name=label, side=side, bone=bone, points=m.points,
+                                     closed=True, line=True,
+                                     colour=START_COLOUR if side is Side.START else END_COLOUR))
+        elif m.type in OPEN_TYPES and len(m.points) >= 2:
             items.append(GuideItem(kind=GUIDE, name=label, colour=scene.next_guide_colour(), points=m.points,
                                    path=path))
         elif m.type in RING_TYPES and len(m.points) >= 3:
@@ -182,9 +197,18 @@ def import_segmentation(window, path, muscle=None, bones=None) -> list:
 
 
 def import_markups_dialog(window) -> list:
-    path, _ = QFileDialog.getOpenFileName(window, "Import Slicer markups", str(window.settings.value("last_dir", "")),
-                                          MARKUPS_FILTER)
-    return import_markups(window, path) if path else []
+    """Import every markups file the user selects (each in one undo step), in the order chosen."""
+    paths, _ = QFileDialog.getOpenFileNames(window, "Import Slicer markups",
+                                            str(window.settings.value("last_dir", "")), MARKUPS_FILTER)
+    return import_markups_files(window, paths)
+
+
+def import_markups_files(window, paths) -> list:
+    """:func:`import_markups` for several files; the new items of all of them."""
+    items = []
+    for path in paths:
+        items += import_markups(window, path)
+    return items
 
 
 def import_segmentation_dialog(window) -> list:

@@ -569,10 +569,16 @@ class MainWindow(QMainWindow):
         return item
 
     def _files_dropped(self, paths):
-        """A dropped folder opens as a case; dropped meshes become the muscle (if none yet), then bones."""
+        """A dropped folder opens as a case, markups are imported, meshes become the muscle (if none yet), then bones."""
+        from musclegui.core.markups import is_markups_path
+
+        from .interop import import_markups
+
         for p in map(Path, paths):
             if p.is_dir():
                 self.open_case_folder(p)
+            elif p.is_file() and is_markups_path(p):
+                import_markups(self, p)   # Slicer's curves: guides, outlines and lines
             elif p.is_file():
                 self.import_mesh(p, MUSCLE if self.scene.muscle is None else BONE)
 

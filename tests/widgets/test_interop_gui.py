@@ -100,3 +100,30 @@ def test_import_segmentation_makes_muscle_and_bones(window, dialogs, tmp_path):
     assert window.scene.muscle is None and window.scene.bones == []
     assert import_segmentation(window, tmp_path / "seg.nrrd", muscle=9, bones=[]) == []
     assert "no label 9" in dialogs[-1][1]
+
+
+def test_several_markups_files_all_come_in_and_a_dropped_one_too(window, dialogs, tmp_path, qtbot, monkeypatch):
+    from PySide6.QtWidgets import QFileDialog
+
+    from musclegui.widgets.interop import import_markups_dialog
+
+    import_box_meshes(window)
+    files = [write_slicer(tmp_path / f"f{i}.mrk.json",
+                          [slicer_markup("Curve", f"f{i}", load_polyline(BOX / f"f{i}.vtk"), "LPS")]) for i in range(3)]
+    monkeypatch.setattr(QFileDialog, "getOpenFileNames", staticmethod(lambda *a, **k: ([str(f) for f in files], "")))
+    items = import_markups_dialog(window)
+    assert len(items) == 3 and len(window.scene.guides) == 3
+    # Dropped onto the window: a markups file is imported, not read as a mesh.
+    dropped = write_slicer(tmp_path / "f3.mrk.json", [slicer_markup("Curve", "f3", load_polyline(BOX / "f3.vtk"))])
+    window._files_dropped([str(dropped)])
+    assert len(window.scene.guides) == 4 and dialogs == []
+
+
+def test_an_open_curve_in_an_outline_file_imports_as_a_line_attachment(window, dialogs, tmp_path, qtbot):
+    import_box_meshes(window)
+    line = np.column_stack([np.full(11, 100.0), np.linspace(2, 28, 11), np.full(11, 10.0)])
+    path = write_slicer(tmp_path / "bo0.mrk.json", [slicer_markup("Curve", "bo0", line, "LPS")])
+    items = import_markups(window, path)
+    assert len(items) == 1 and items[0].line is True and items[0].side is Side.END and items[0].closed
+    qtbot.waitUntil(lambda: items[0].area is not None and window.jobs.pending == 0, timeout=10000)
+    assert window.scene.guides == []
