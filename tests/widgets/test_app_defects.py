@@ -153,3 +153,40 @@ def test_escape_leaves_editing_and_a_click_while_editing_picks_a_fibre(window, b
     driver.key(Qt.Key_Escape)                             # then editing
     assert not window.guide_tool.active
     assert "Left editing" in window.statusBar().currentMessage()
+
+
+def test_the_area_far_mark_is_drawn_thick_and_in_front_of_the_area(window, box_case, qtbot):
+    import dataclasses
+
+    import numpy as np
+
+    from musclegui.core.errors import Notice
+
+    open_from_above(window, box_case)
+    dec = run_and_settle(window, qtbot)
+    for mesh in [window.scene.muscle] + list(window.scene.bones):
+        window.scene.set_style(mesh, visible=False)
+    window.viewer.set_result_options(layers=set())    # the fibres would hide the area too
+    # The START area faces along the fibres: look at it along them.
+    window.viewer.plotter.view_yz(negative=True)          # from the START side
+    window.viewer.fit_camera()
+    settle(window)
+
+    def magenta():
+        img = np.asarray(window.viewer.screenshot())[:, :, :3].astype(int)
+        return int(np.count_nonzero((img[:, :, 0] > 200) & (img[:, :, 1] < 80) & (img[:, :, 2] > 200)))
+
+    before = magenta()
+    window.show_result(dataclasses.replace(dec, notices=list(dec.notices) + [
+        Notice(code="area-far", message="START area 0 lies 12 mm from the muscle", area=0)]))
+    settle(window)
+    actors = window.viewer.actors[window.scene.result.uid]
+    rim = actors["area_far_rim"]
+    assert rim.GetProperty().GetLineWidth() >= 6 and rim.GetProperty().GetRenderLinesAsTubes()
+    import vtk
+
+    factor, units = vtk.reference(0.0), vtk.reference(0.0)
+    rim.GetMapper().GetRelativeCoincidentTopologyLineOffsetParameters(factor, units)
+    assert float(units) < 0
+    # Seen: a ring of magenta round the area, not a few pixels.
+    assert magenta() - before > 400, (before, magenta())

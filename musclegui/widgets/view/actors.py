@@ -695,7 +695,7 @@ class ActorBuilder:
         marks = self._result_marks(dec, visible_fibres(dec, self.options))
         if np.array_equal(marks[0], drawn[0]) and marks[1] == drawn[1]:
             return True
-        self.remove(item.uid, only=("outside", "area_far"))
+        self.remove(item.uid, only=("outside", "area_far", "area_far_rim"))
         self._build_trust_marks(item, dec, marks)
         return False
 
@@ -784,8 +784,18 @@ class ActorBuilder:
         if far:
             meshes = [dec.area_meshes[a] for a in far]
             merged = pv.merge(meshes) if len(meshes) > 1 else meshes[0]
-            self._add_result(item, "area_far", merged.extract_all_edges(), color=AREA_FAR_COLOUR,
-                             line_width=3, pickable=False)
+            # The rim as thick tubes, the triangles' edges thin, both drawn in front of the area's own
+            # patch (lifted towards the viewer) and of the outline: a faint mark under them went unseen.
+            rim = merged.extract_feature_edges(boundary_edges=True, feature_edges=False, manifold_edges=False,
+                                               non_manifold_edges=False)
+            for name, mesh, width, tubes in (("area_far", merged.extract_all_edges(), 2, False),
+                                             ("area_far_rim", rim, 8, True)):
+                actor = self._add_result(item, name, mesh, color=AREA_FAR_COLOUR, line_width=width,
+                                         render_lines_as_tubes=tubes, pickable=False)
+                if actor is not None:
+                    mapper = actor.GetMapper()
+                    mapper.SetResolveCoincidentTopologyToPolygonOffset()
+                    mapper.SetRelativeCoincidentTopologyLineOffsetParameters(-4, -4)
 
     def _build_intermediates(self, item: ResultItem, dec) -> None:
         o = self.options
