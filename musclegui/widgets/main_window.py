@@ -908,8 +908,9 @@ class MainWindow(QMainWindow):
     def _run_started(self):
         self.viewer.drop_ahead()   # what an earlier run drew ahead is not this run's
         self._cancelled = False
-        self.act_cancel.setEnabled(True)
-        self.cancel_button.setEnabled(True)
+        # A request served by a run ahead that had finished starts and ends at once, with no
+        # busy signal either way: Cancel is offered only while something runs.
+        self._busy_changed(self.runner.busy)
         self._set_progress(0, "starting")
 
     def _run_progress(self, fraction, phase):
@@ -935,6 +936,7 @@ class MainWindow(QMainWindow):
         self.viewer.release()
         self._set_progress(1000, f"done: {dec.n_fibres} fibres")
         self.log_panel.set_warnings("result", entries)
+        self._busy_changed(self.runner.busy)
 
     def _run_failed(self, message, details):
         self.viewer.release()

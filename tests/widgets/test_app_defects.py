@@ -190,3 +190,21 @@ def test_the_area_far_mark_is_drawn_thick_and_in_front_of_the_area(window, box_c
     assert float(units) < 0
     # Seen: a ring of magenta round the area, not a few pixels.
     assert magenta() - before > 400, (before, magenta())
+
+
+def test_cancel_is_offered_only_while_a_run_goes_on(window, box_case, qtbot, held_engine):
+    open_from_above(window, box_case)
+    assert not window.act_cancel.isEnabled() and not window.cancel_button.isEnabled()
+    window.run()
+    qtbot.waitUntil(lambda: window.runner.busy and window.cancel_button.isEnabled(), timeout=10000)
+    assert window.act_cancel.isEnabled()
+    held_engine.open()
+    qtbot.waitUntil(lambda: not window.runner.busy and window.scene.result is not None, timeout=30000)
+    assert not window.act_cancel.isEnabled() and not window.cancel_button.isEnabled()
+    # A request that a finished run ahead answers starts and ends at once, with no busy signal
+    # (the runner's _serve_ahead): nothing runs afterwards, so Cancel stays off.
+    dec = window.scene.result.decomposition
+    window.runner.started.emit()
+    window.runner.finished.emit(dec)
+    assert not window.runner.busy
+    assert not window.act_cancel.isEnabled() and not window.cancel_button.isEnabled()
