@@ -600,6 +600,10 @@ def cut_out_area(bone: pv.PolyData | None, outline: np.ndarray, label: str = "ou
     outline, untangled = untangle_outline(outline, label)
     result = _cut_or_fall_back(bone, outline, label)
     result.notices[:0] = untangled
+    # The clip leaves each triangle its own corners: merged, so that the patch written as aa#/ba#
+    # reads back without a "merged duplicate points" notice (triangles and their order unchanged).
+    result.mesh = result.mesh.clean(tolerance=0.0, absolute=True, lines_to_points=False, polys_to_lines=False,
+                                    strips_to_polys=False)
     return result
 
 

@@ -208,3 +208,23 @@ def test_cancel_is_offered_only_while_a_run_goes_on(window, box_case, qtbot, hel
     window.runner.finished.emit(dec)
     assert not window.runner.busy
     assert not window.act_cancel.isEnabled() and not window.cancel_button.isEnabled()
+
+
+def test_a_reopened_project_warns_as_after_its_run(window, qtbot, tmp_path):
+    from pathlib import Path
+
+    two_head = Path(__file__).resolve().parents[2] / "resources" / "samples" / "two_head"
+    open_from_above(window, two_head)
+    window.parameters.editors["pennation_threshold"].setValue(20.0)
+    window.parameters.editors["max_rounds"].setValue(0)
+    dec = run_and_settle(window, qtbot)
+    warnings = window.log_panel.warnings
+    after_run = [warnings.item(i).text() for i in range(warnings.count())]
+    assert len(dec.exceeding) > 10 and len(after_run) >= len(dec.exceeding)
+    assert window.save_project(tmp_path / "p")
+    assert window.open_case_folder(tmp_path / "p")
+    settle(window)
+    reopened = [warnings.item(i).text() for i in range(warnings.count())]
+    assert sorted(reopened) == sorted(after_run)
+    log = window.log_panel.text.toPlainText()
+    assert "duplicate points" not in log     # the areas it saved itself read back as they were
