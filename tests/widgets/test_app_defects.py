@@ -228,3 +228,35 @@ def test_a_reopened_project_warns_as_after_its_run(window, qtbot, tmp_path):
     assert sorted(reopened) == sorted(after_run)
     log = window.log_panel.text.toPlainText()
     assert "duplicate points" not in log     # the areas it saved itself read back as they were
+
+
+def test_cancel_in_the_trust_checks_ends_as_cancelled_with_no_result(window, qtbot, monkeypatch, box_sample):
+    import threading
+
+    from musclegui.widgets import runner as runner_module
+
+    real = runner_module._decompose
+    reached = threading.Event()
+
+    def held_in_checks(case, params, progress=None, cancel=None, **engine):
+        # The run waits inside its last phase, the trust checks, until it is cancelled.
+        def report(fraction, phase):
+            if progress:
+                progress(fraction, phase)
+            if phase == "quality" and cancel is not None:
+                reached.set()
+                while not cancel():
+                    threading.Event().wait(0.005)
+        return real(case, params, progress=report, cancel=cancel, **engine)
+
+    monkeypatch.setattr(runner_module, "_decompose", held_in_checks)
+    open_from_above(window, box_sample)
+    window.run()
+    qtbot.waitUntil(reached.is_set, timeout=30000)
+    assert window.cancel_button.isEnabled()
+    window.cancel_run()
+    qtbot.waitUntil(lambda: not window.runner.busy, timeout=30000)
+    assert window.progress.format() == "cancelled"
+    assert window.scene.result is None
+    assert not window.cancel_button.isEnabled()
+
