@@ -30,6 +30,7 @@ from .panels.quality import QualityPanel
 from .scene import BONE, MUSCLE, RESULT, GuideItem, MeshItem, OutlineItem
 from .tools.points import PointTool
 from .viewer import Viewer
+from .panels.elided_label import ElidedLabel
 from .view_actions import install as install_view_actions
 
 HELP_TEXT = """\
@@ -43,6 +44,11 @@ Outline (A for START, Shift+A for END): pick a bone in the Data tree, then click
 ring of points on it. Enter, a double-click or a click on the first point closes
 the ring and cuts the area out.
 
+Line attachment (L for START, Shift+L for END): click points along a bony line (a
+crest, the linea aspera); Enter or a double-click finishes. Its fibres end on a band
+along the line, in order. Right-click an area in the Data tree to make it a line or a
+ring, or to set its share of the side's fibres.
+
 Suggest guides (Ctrl+Shift+G, Tools menu or toolbar): replaces the guide fibres with
 as many as the spin box next to it says, following the muscle from its START to its
 END areas; Ctrl+Z brings the previous guides back.
@@ -52,7 +58,9 @@ point to move it along the surface, Ctrl+click inserts a point on the nearest
 segment, right-click or Delete removes one. Ctrl+Z / Ctrl+Shift+Z undo and redo.
 The Control points dock edits labels and coordinates and locks or hides points.
 A click that places nothing says why in the status bar; Escape before the first
-point removes the new item. Right-click a Data folder to show, hide or delete all.
+point removes the new item, and Escape (wherever the focus is) leaves editing; a
+click on a fibre while editing shows its values. Right-click a Data folder to
+show, hide or delete all.
 
 Run: F5 runs, Shift+F5 cancels, F6 toggles live re-running after each edit.
 Click a fibre to see its values; click a warning to look at what it is about."""
@@ -447,7 +455,7 @@ class MainWindow(QMainWindow):
         sb = self.statusBar()
         self.coords = QLabel("")
         self.coords.setMinimumWidth(260)
-        self.tool_label = QLabel("")
+        self.tool_label = ElidedLabel("")
         self.stale_label = QLabel("")
         self.stale_label.setStyleSheet("color: #e0a040")
         self.progress = QProgressBar()

@@ -279,8 +279,10 @@ class ViewActions:
         box = QMessageBox(QMessageBox.Information, "Mouse and keys", self.help_text(), QMessageBox.Close,
                           self.window)
         box.setAttribute(Qt.WA_DeleteOnClose)
-        # QMessageBox sizes itself from its text; a fixed width keeps paragraphs readable.
-        box.setStyleSheet("QLabel { min-width: 560px; }")
+        # QMessageBox sizes itself from its text; a fixed width keeps paragraphs readable. Only the
+        # text's label: given to every QLabel, the icon's was 560 px wide too and pushed the text
+        # out of the box on the right.
+        box.setStyleSheet("QLabel#qt_msgbox_label { min-width: 560px; }")
         box.open()
         self.help_box = box
         return box
