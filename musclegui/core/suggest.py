@@ -56,6 +56,9 @@ from .polyline import arc_length, point_at, resample
 LEVEL_INSET = 0.04
 #: Fraction of each head's width left free at its two edges.
 WIDTH_MARGIN = 0.1
+#: ... and at an edge it shares with another head: the muscle thins towards the cleft between two
+#: heads, and a guide on that slope puts the split's edge next to it (``split-at-guide``).
+INNER_MARGIN = 0.25
 #: A level-set point belongs to the top face when its normal's cosine to ``top`` exceeds this.
 TOP_COSINE = 0.5
 #: Pieces of a level set shorter than this fraction of the longest piece on that level are ignored.
@@ -349,10 +352,11 @@ def _apportion(count: int, widths: np.ndarray) -> np.ndarray:
     return share
 
 
-def _positions(share: int) -> np.ndarray:
+def _positions(share: int, low: float = WIDTH_MARGIN, high: float = WIDTH_MARGIN) -> np.ndarray:
+    """Where a head's ``share`` guides go across it, as fractions of its width, ``low``/``high`` kept free."""
     if share == 1:
-        return np.array([0.5])
-    return WIDTH_MARGIN + (1 - 2 * WIDTH_MARGIN) * np.arange(share) / (share - 1)
+        return np.array([0.5 + 0.5 * (low - high)])
+    return low + (1 - low - high) * np.arange(share) / (share - 1)
 
 
 def _place(pieces: list, centres: np.ndarray, share: np.ndarray, width_axis: np.ndarray) -> list[np.ndarray]:
@@ -420,7 +424,9 @@ def _place(pieces: list, centres: np.ndarray, share: np.ndarray, width_axis: np.
             inner = np.interp(bounds[i, mine[:-1]], across, arc) if len(mine) > 1 else np.empty(0)
             cuts = np.maximum.accumulate(np.concatenate([[0.0], inner, [arc[-1]]]))
             for h, a, b in zip(mine, cuts[:-1], cuts[1:]):
-                row.append(point_at(p, a + (b - a) * _positions(int(share[h])), arc))
+                low = INNER_MARGIN if h > 0 else WIDTH_MARGIN
+                high = INNER_MARGIN if h < n_heads - 1 else WIDTH_MARGIN
+                row.append(point_at(p, a + (b - a) * _positions(int(share[h]), low, high), arc))
         rows.append(np.concatenate(row))
     return rows
 

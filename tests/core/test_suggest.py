@@ -206,3 +206,13 @@ def test_cli_auto_guides_replaces_but_never_touches_the_drawn_guides(tmp_path):
 def test_cli_auto_guides_refuses_a_bad_count_in_one_line(bad, tmp_path):
     run = _cli(ROOT / "box", "--auto-guides", bad, "-o", tmp_path / "o.vtk")
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1 and "--auto-guides" in run.stderr
+
+
+@pytest.mark.parametrize("count", [5, 6])
+def test_suggested_guides_keep_off_the_slopes_between_heads(count):
+    """No suggested guide lies so near the cleft between two_head's heads that a split's edge is at it."""
+    case = load_case(ROOT / "two_head")
+    guides = suggest_guides(case, count=count)
+    result = decompose(replace(case, guides=guides, guide_paths=[]), Parameters(seed=0))
+    assert result.splits
+    assert not [n for n in result.notices if n.code == "split-at-guide"]
