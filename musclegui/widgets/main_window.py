@@ -239,7 +239,7 @@ class MainWindow(QMainWindow):
         left.addTab(self.guide_list, "Guide fibres")
         self.left_tabs = left
         self.data_dock = self._dock("Data", left, Qt.LeftDockWidgetArea, "data_dock")
-        self.point_table = PointTable(self.scene, self.undo_stack)
+        self.point_table = PointTable(self.scene, self.undo_stack, settings=self.settings)
         self.points_dock = self._dock("Control points", self.point_table, Qt.LeftDockWidgetArea, "points_dock")
         self.parameters = ParametersPanel()
         self.params_dock = self._dock("Decomposition parameters", self.parameters, Qt.RightDockWidgetArea,
@@ -999,7 +999,14 @@ class MainWindow(QMainWindow):
                 self.viewer.focus_points(self.scene.guides[n.guide].points)
 
     def _show_hover(self, p):
-        self.coords.setText("" if p is None else f"x {p[0]:.2f}  y {p[1]:.2f}  z {p[2]:.2f}")
+        if p is None:
+            self.coords.setText("")
+            return
+        from musclegui.core.coords import points_from_lps
+
+        space = self.point_table.space   # the readout speaks the table's system
+        q = points_from_lps(np.asarray(p, float)[None], space)[0]
+        self.coords.setText(f"{space} x {q[0]:.2f}  y {q[1]:.2f}  z {q[2]:.2f}")
 
     # ========================================================= save/export
     def save_project(self, folder=None, ask: bool = False) -> bool:

@@ -201,3 +201,62 @@ def test_point_table_columns_fit_the_dock_at_the_default_size(qtbot, tmp_path):
         widest = max(fm.horizontalAdvance(t) for t in texts + [table.horizontalHeaderItem(col).text()])
         assert table.columnWidth(col) >= widest + 6, (table.horizontalHeaderItem(col).text(), widest)
     w.close()
+
+
+def test_point_table_speaks_ras_or_lps_copies_pastes_and_locks_a_whole_item(window, box_case, qtbot):
+    from PySide6.QtWidgets import QApplication
+
+    from musclegui.widgets.panels.point_table import PointTable
+
+    open_from_above(window, box_case)
+    guide = window.scene.guides[1]
+    panel = window.point_table
+    panel.show_item(guide)
+    table = panel.table
+    qtbot.waitUntil(lambda: table.rowCount() == len(guide.points), timeout=3000)
+    length = float(np.linalg.norm(np.diff(guide.points, axis=0), axis=1).sum())
+    assert f"length {length:.1f} mm" in panel.title.text()
+    original = guide.points.copy()
+    # RAS, as Slicer shows it: x and y change sign in the table, the points stay LPS.
+    panel.set_space("RAS")
+    assert table.item(2, X).text() == f"{-original[2, 0]:.3f}"
+    table.item(2, X).setText("-17.500")              # typed in RAS
+    qtbot.waitUntil(lambda: guide.points[2, 0] == 17.5, timeout=3000)
+    window.undo_stack.undo()
+    assert np.allclose(guide.points, original)
+    # The choice is remembered for the next window.
+    assert PointTable(window.scene, window.undo_stack, settings=window.settings).space == "RAS"
+    # Copy as CSV, paste elsewhere: the same points, one undo step.
+    panel.copy_csv()
+    text = QApplication.clipboard().text()
+    assert text.splitlines()[0].startswith("label,x (RAS)") and len(text.splitlines()) == len(original) + 1
+    other = window.scene.guides[2]
+    panel.show_item(other)
+    before = other.points.copy()
+    assert panel.paste_text(text)
+    assert np.allclose(other.points, original, atol=5e-4)
+    window.undo_stack.undo()
+    assert np.allclose(other.points, before)
+    assert not panel.paste_text("these are not points")
+    assert "nothing pasted" in panel.title.text() and np.allclose(other.points, before)
+    # Lock and hide the whole item, and back.
+    panel.lock_button.click()
+    assert other.point_locked.all() and panel.lock_button.text() == "Unlock all"
+    panel.lock_button.click()
+    assert not other.point_locked.any()
+    panel.show_button.click()
+    assert not other.point_visible.any() and panel.show_button.text() == "Show all"
+    window.undo_stack.undo()
+    assert other.point_visible.all()
+    panel.set_space("LPS")
+
+
+def test_an_outlines_perimeter_and_area_are_in_the_table(window, box_case, qtbot):
+    open_from_above(window, box_case)
+    outline = window.scene.outlines[0]
+    qtbot.waitUntil(lambda: outline.area is not None, timeout=10000)
+    window.point_table.show_item(outline)
+    title = window.point_table.title.text()
+    assert "perimeter" in title and "area" in title
+    area = float(title.split("area ")[1].split()[0])
+    assert abs(area - outline.area.area) < 0.1

@@ -44,13 +44,22 @@ def test_status_bar_shows_coordinates_under_the_cursor(window, driver, box_case,
     window.viewer.plotter.view_xy()
     window.viewer.fit_camera()
     settle(window)
-    # The hover picker is throttled: move until a reading shows up.
-    qtbot.waitUntil(lambda: (driver.send(QEvent.MouseMove, driver.qt_pos([20, 10, 10]), buttons=Qt.NoButton),
-                             window.coords.text().startswith("x "))[1], timeout=5000)
-    text = window.coords.text()
-    assert text.startswith("x "), text
-    x, y, z = (float(v) for v in text.split()[1::2])
+
+    def reading(prefix):
+        window.coords.setText("")
+        # The hover picker is throttled: move until a reading shows up.
+        qtbot.waitUntil(lambda: (driver.send(QEvent.MouseMove, driver.qt_pos([20, 10, 10]), buttons=Qt.NoButton),
+                                 window.coords.text().startswith(prefix))[1], timeout=5000)
+        text = window.coords.text()
+        return [float(v) for v in text.split()[2::2]]
+
+    x, y, z = reading("LPS x ")
     assert abs(x - 20) < 0.5 and abs(y - 10) < 0.5 and abs(z - 10) < 1e-3
+    # In the table's other system (Slicer's RAS) the readout follows it: x and y change sign.
+    window.point_table.set_space("RAS")
+    x, y, z = reading("RAS x ")
+    assert abs(x + 20) < 0.5 and abs(y + 10) < 0.5 and abs(z - 10) < 1e-3
+    window.point_table.set_space("LPS")
 
 
 def test_clicking_a_warning_focuses_the_camera(window, qtbot, box_case):

@@ -3,15 +3,26 @@
 Label, x, y and z are editable; Lock (locked) stops the point from being dragged or
 deleted in the view; Show (visible) hides its handle when unticked. Every change is one undoable
 command on the logic layer's undo stack.
+
+Above the table, as in Slicer's Markups module: the coordinate system the table shows (RAS, as
+Slicer shows it, or LPS, the files' own; remembered), the item's length or perimeter and area,
+copy and paste of its points as CSV, and lock or show for the whole item.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import Qt, QTimer, Signal
-from PySide6.QtWidgets import QHeaderView, QLabel, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
+from PySide6.QtWidgets import (QApplication, QComboBox, QHBoxLayout, QHeaderView, QLabel, QPushButton, QTableWidget,
+                               QTableWidgetItem, QVBoxLayout, QWidget)
 
+from musclegui.core.coords import LPS, RAS, points_from_lps, points_to_lps
+from musclegui.core.errors import InputError
 from musclegui.logic.commands import SetPointAttributes, SetPoints
+from musclegui.logic.point_text import measures, parse_points, points_csv
+
+#: Where the table's coordinate system is remembered.
+SPACE_SETTING = "points/space"
 
 # Short headers for the two tick columns (their tooltips say more): with "Locked" and "Visible" the
 # label column of the default-width dock cut a label as short as "insertion".
@@ -28,7 +39,8 @@ def coordinate_text(value: float) -> str:
     Four significant digits (the old format) rounded 144.37 mm to 144.4 and
     wrote a micrometre-scale case in exponents (1.234e+04).
     """
-    return f"{float(value):.3f}"
+    # Rounded first and +0.0: a point at 0 seen in RAS (negated) read "-0.000".
+    return f"{round(float(value), 3) + 0.0:.3f}"
 
 
 class PointTable(QWidget):
@@ -41,15 +53,43 @@ class PointTable(QWidget):
     #: (item, index) of the row the user selected.
     rowSelected = Signal(object, int)
 
-    def __init__(self, scene, undo_stack, parent=None):
+    def __init__(self, scene, undo_stack, parent=None, settings=None):
         super().__init__(parent)
         self.scene, self.undo_stack = scene, undo_stack
+        self.settings = settings
         self.item = None
+        saved = str(settings.value(SPACE_SETTING, LPS)) if settings is not None else LPS
+        #: The coordinate system the table shows and reads ("RAS" or "LPS"); points stay LPS inside.
+        self.space = saved if saved in (LPS, RAS) else LPS
         layout = QVBoxLayout(self)
         layout.setContentsMargins(2, 2, 2, 2)
         self.title = QLabel("Select a guide fibre or an outline to list its points.")
         self.title.setWordWrap(True)
         layout.addWidget(self.title)
+        tools = QHBoxLayout()
+        self.space_box = QComboBox()
+        self.space_box.addItems([RAS, LPS])
+        self.space_box.setCurrentText(self.space)
+        self.space_box.setToolTip("The coordinate system of the table's x, y, z: RAS as 3D Slicer shows "
+                                  "it, or LPS as the case files store it (x and y change sign)")
+        self.space_box.currentTextChanged.connect(self.set_space)
+        tools.addWidget(self.space_box)
+        self.copy_button = QPushButton("Copy")
+        self.copy_button.setToolTip("Copy the points as CSV (label, x, y, z in the shown system)")
+        self.copy_button.clicked.connect(self.copy_csv)
+        self.paste_button = QPushButton("Paste")
+        self.paste_button.setToolTip("Replace the points with CSV or x y z lines from the clipboard (one undo step)")
+        self.paste_button.clicked.connect(lambda: self.paste_text(QApplication.clipboard().text()))
+        self.lock_button = QPushButton("Lock all")
+        self.lock_button.setToolTip("Lock or unlock every point of this item")
+        self.lock_button.clicked.connect(self.toggle_lock_all)
+        self.show_button = QPushButton("Hide all")
+        self.show_button.setToolTip("Hide or show every point of this item")
+        self.show_button.clicked.connect(self.toggle_show_all)
+        for b in (self.copy_button, self.paste_button, self.lock_button, self.show_button):
+            tools.addWidget(b)
+        tools.addStretch(1)
+        layout.addLayout(tools)
         self.table = QTableWidget(0, len(COLUMNS))
         self.table.setHorizontalHeaderLabels(COLUMNS)
         for col, name in enumerate(COLUMNS):
@@ -86,7 +126,7 @@ class PointTable(QWidget):
         self.refresh()
 
     def _scene_changed(self, item, what):
-        if item is self.item and what in ("points", "preview", "point_attributes", "name"):
+        if item is self.item and what in ("points", "preview", "point_attributes", "name", "area", "settings"):
             if self._editing:
                 # The edited cell is still in use by its itemChanged signal: rebuild the rows after it.
                 QTimer.singleShot(0, self.refresh)
@@ -101,14 +141,18 @@ class PointTable(QWidget):
                 self.item = None
                 self.title.setText("Select a guide fibre or an outline to list its points.")
                 self.table.setRowCount(0)
+                self._update_buttons()
                 return
             n = len(item.points)
-            self.title.setText(f"{item.name}: {n} point{'s' if n != 1 else ''}")
+            measured = self._measures(item)
+            self.title.setText(f"{item.name}: {n} point{'s' if n != 1 else ''}" + (f", {measured}" if measured else ""))
+            self._update_buttons()
             if self.table.rowCount() != n:
                 self.table.setRowCount(n)
                 self.table.setVerticalHeaderLabels([str(i) for i in range(n)])
+            shown = points_from_lps(item.points, self.space) if n else item.points
             for i in range(n):
-                texts = [item.point_labels[i]] + [coordinate_text(v) for v in item.points[i]]
+                texts = [item.point_labels[i]] + [coordinate_text(v) for v in shown[i]]
                 for col, text in enumerate(texts):
                     # Cells are updated in place: replacing one would close an editor open on it.
                     cell = self._cell(i, col)
@@ -132,6 +176,88 @@ class PointTable(QWidget):
                         cell.setCheckState(state)
         finally:
             self._filling = False
+
+    @staticmethod
+    def _measures(item) -> str:
+        """A guide's length; an outline's perimeter and area; a line attachment's length and band area."""
+        if item.kind != "outline":
+            return measures(item.points, ring=False)
+        from musclegui.core.lines import is_line
+
+        if item.closed and is_line(item.points, getattr(item.bone, "mesh", None), item.line):
+            text = measures(item.points, ring=False)
+            band = item.area
+            return text + (f", band area {band.area:.1f} mm²" if band is not None and band.n_cells else "")
+        return measures(item.points, ring=True, area=item.area)
+
+    # ------------------------------------------------------------ the tools above the table
+    def set_space(self, space: str) -> None:
+        """Show (and read edits in) ``space``, "RAS" or "LPS"; remembered for the next start."""
+        if space not in (LPS, RAS):
+            raise ValueError(f"unknown coordinate system {space!r}")
+        self.space = space
+        if self.space_box.currentText() != space:
+            self.space_box.setCurrentText(space)
+        if self.settings is not None:
+            self.settings.setValue(SPACE_SETTING, space)
+        self.refresh()
+
+    def csv_text(self) -> str:
+        """The shown item's points as CSV ("" without an item)."""
+        if self.item is None:
+            return ""
+        return points_csv(self.item.points, self.item.point_labels, self.space)
+
+    def copy_csv(self) -> None:
+        QApplication.clipboard().setText(self.csv_text())
+
+    def paste_text(self, text: str) -> bool:
+        """Replace the item's points (and labels) with pasted ones, in one undo step; False when refused."""
+        item = self.item
+        if item is None:
+            return False
+        try:
+            points, labels = parse_points(text, self.space)
+        except InputError as exc:
+            self.title.setText(f"{item.name}: nothing pasted: {exc.message}")
+            return False
+        if any(item.is_locked(i) for i in range(len(item.points))):
+            self.title.setText(f"{item.name}: nothing pasted: unlock its points first")
+            return False
+        self.undo_stack.beginMacro(f"Paste {len(points)} points into {item.name}")
+        try:
+            self.undo_stack.push(SetPoints(self.scene, item, points, f"Paste points into {item.name}"))
+            self.undo_stack.push(SetPointAttributes(self.scene, item, f"Label pasted points of {item.name}",
+                                                    labels=labels))
+        finally:
+            self.undo_stack.endMacro()
+        return True
+
+    def toggle_lock_all(self) -> None:
+        self._set_all("locked", not bool(np.all(self.item.point_locked)) if self.item is not None else True)
+
+    def toggle_show_all(self) -> None:
+        self._set_all("visible", not bool(np.all(self.item.point_visible)) if self.item is not None else True)
+
+    def _set_all(self, what: str, on: bool) -> None:
+        item = self.item
+        if item is None or not len(item.points):
+            return
+        word = ("Lock" if on else "Unlock") if what == "locked" else ("Show" if on else "Hide")
+        flags = np.full(len(item.points), on, dtype=bool)
+        self.undo_stack.push(SetPointAttributes(self.scene, item, f"{word} all points of {item.name}",
+                                                **{what: flags}))
+
+    def _update_buttons(self) -> None:
+        item = self.item
+        has = item is not None and len(item.points) > 0
+        for b in (self.copy_button, self.lock_button, self.show_button):
+            b.setEnabled(has)
+        self.paste_button.setEnabled(item is not None)
+        if has:
+            self.lock_button.setText("Unlock all" if bool(np.all(item.point_locked)) else "Lock all")
+            self.show_button.setText("Show all" if not bool(np.any(item.point_visible)) else "Hide all"
+                                     if bool(np.all(item.point_visible)) else "Show all")
 
     @staticmethod
     def _set_flags(cell: QTableWidgetItem, flags) -> None:
@@ -169,8 +295,9 @@ class PointTable(QWidget):
                                    "the point is unchanged.")
                 QTimer.singleShot(0, self.refresh)
                 return
-            pts = item.points.copy()
-            pts[i, col - X] = value
+            shown = points_from_lps(item.points, self.space)
+            shown[i, col - X] = value
+            pts = points_to_lps(shown, self.space)
             self.undo_stack.push(SetPoints(self.scene, item, pts, f"Set {'xyz'[col - X]} of point {i} of {item.name}"))
         elif col == LABEL:
             labels = list(item.point_labels)
