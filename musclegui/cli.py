@@ -440,16 +440,27 @@ class _suppress_os_error:
 
 
 def _area_targets(folder: Path, case) -> list[tuple[int, Path]]:
-    """The area caches this run may write: areas cut from a bone, whose aa#/ba# file is not there yet."""
-    return [(i, folder / f"{area.side.prefix}a{area.index}.vtk") for i, area in enumerate(case.areas)
-            if area.area_path is None and not os.path.lexists(folder / f"{area.side.prefix}a{area.index}.vtk")]
+    """The area caches this run may write: areas cut from a bone whose aa#/ba# file is not there yet,
+    or is a cache of ours cut from another outline or bone (its content key differs)."""
+    from .core.io import cut_source_key, read_source_key
+
+    out = []
+    for i, area in enumerate(case.areas):
+        target = folder / f"{area.side.prefix}a{area.index}.vtk"
+        if area.area_path is not None:
+            continue
+        if not os.path.lexists(target):
+            out.append((i, target))
+        elif not target.is_symlink() and read_source_key(target) not in (None, cut_source_key(area)):
+            out.append((i, target))   # our own stale cache: replaced (a file without a key may be the user's)
+    return out
 
 
 def _run(argv, signals: _Signals | None) -> int:
     from .core import budget
     from .core.errors import Notice
     from .core.io import (WriteBatch, append_times_csv, load_case, remove_own_temps, remove_stale_temps,
-                          write_fibres, write_polydata, write_report_json)
+                          write_fibres, write_polydata, write_report_json, cut_area_header)
     from .core.cache import EngineCache
     from .core.validate import check_case
 
@@ -543,7 +554,7 @@ def _run(argv, signals: _Signals | None) -> int:
             mesh = result.area_meshes[i] if i < len(result.area_meshes) else None
             if mesh is None or mesh.n_cells == 0:
                 continue
-            write_polydata(target, mesh, space=space, batch=batch)
+            write_polydata(target, mesh, space=space, batch=batch, header=cut_area_header(case.areas[i]))
             cached.append(target.name)
         if args.report is not None:
             write_report_json(args.report, result, case, batch=batch)

@@ -63,6 +63,10 @@ MESH_EXTENSIONS = (".vtk", ".vtp", ".stl", ".ply", ".obj")
 SPACES = ("LPS", "RAS")
 
 _SPACE_RE = re.compile(rb"SPACE=([A-Za-z]+)")
+_SOURCE_RE = re.compile(rb"SOURCE=([0-9a-f]{16,64})")
+#: Part of every cut area's content key: raise it when the cut's result changes for the same input,
+#: so that caches written by an older cut are cut again.
+CUT_VERSION = 2
 _NUMBER = r"(0|[1-9][0-9]*)"
 _LAYOUT_RE = re.compile(rf"^(?:m0|f{_NUMBER}|[ab][abo]{_NUMBER})$")
 #: Layout names that may be a Slicer markups file instead (guides and outlines).
@@ -783,6 +787,54 @@ def is_layout_name(path: str | Path) -> bool:
     return _layout_key(Path(path))[0] is not None
 
 
+def cut_source_key(area: AttachmentArea) -> str | None:
+    """The content key of what an area's cut patch is made from: its bone, its outline and line settings.
+
+    Written into a cached ``aa#``/``ba#.vtk``'s header (``SOURCE=``) and
+    compared on loading, so that a cache cut from another outline or bone is
+    never used, whatever the files' dates say (``cp -p``, ``rsync -t``). None
+    for an area without both a bone and an outline (its patch is its own).
+    """
+    if area.bone is None or area.outline is None:
+        return None
+    import hashlib
+
+    h = hashlib.sha256()
+    h.update(f"cut {CUT_VERSION} line {area.line} width {area.band_width}".encode())
+    h.update(np.ascontiguousarray(np.asarray(area.bone.points, dtype=np.float64)).tobytes())
+    h.update(np.ascontiguousarray(faces_of_any(area.bone), dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(np.asarray(area.outline, dtype=np.float64)).tobytes())
+    return h.hexdigest()[:32]
+
+
+def faces_of_any(mesh: pv.PolyData) -> np.ndarray:
+    """The mesh's polygon connectivity and offsets, as VTK stores them (a key's input, not a triangulation)."""
+    polys = mesh.GetPolys()
+    if polys is None:
+        return np.empty(0, np.int64)
+    return np.concatenate([vtk_to_numpy(polys.GetOffsetsArray()), vtk_to_numpy(polys.GetConnectivityArray())])
+
+
+def read_source_key(path: str | Path) -> str | None:
+    """The ``SOURCE=`` key in a legacy ``.vtk`` header (line 2), or None."""
+    if Path(path).suffix.lower() != ".vtk":
+        return None
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(512)
+    except OSError:
+        return None
+    lines = head.split(b"\n")
+    found = _SOURCE_RE.search(lines[1]) if len(lines) > 1 else None
+    return found.group(1).decode() if found else None
+
+
+def cut_area_header(area: AttachmentArea) -> str:
+    """The legacy header of a cached cut area: what it was cut from, by content (:func:`cut_source_key`)."""
+    key = cut_source_key(area)
+    return "musclegui cut area" + (f" SOURCE={key}" if key else "")
+
+
 def _clean_bone(mesh: pv.PolyData, what: str, path: Path, outline=None) -> tuple[pv.PolyData, list[Notice]]:
     # The cut runs along mesh edges, so unmerged STL copies must be merged; every shell but tiny
     # crumbs is kept, and so is any shell the outline lies on. Holes are the cut's business.
@@ -905,15 +957,25 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
                                                f"bone of {side.name} area {k}", bone_path, area.outline)
                 notices += found
             if area_path is not None:
-                area.area, found = _clean_bone(spaces.mesh(area_path, load_mesh(area_path)),
-                                               f"cut area of {side.name} area {k}", area_path)
-                notices += found
-                newer = [q for q in (bone_path, outline_path)
-                         if q is not None and q.stat().st_mtime > area_path.stat().st_mtime]
-                if newer:
+                kept = read_source_key(area_path)
+                now = cut_source_key(area)
+                if kept is not None and now is not None and kept != now:
+                    # Cut from another outline or bone (or by an older cut): its dates may say anything.
+                    area.area_path = None
                     notices.append(Notice("area-cache-stale",
-                                          f"{area_path.name} is older than {', '.join(q.name for q in newer)} "
-                                          f"but is used instead of cutting again; delete it to cut anew"))
+                                          f"{area_path.name} was cut from another outline or bone than "
+                                          f"{', '.join(q.name for q in (outline_path, bone_path) if q)} hold now "
+                                          "(its content key differs): the area is cut again"))
+                else:
+                    area.area, found = _clean_bone(spaces.mesh(area_path, load_mesh(area_path)),
+                                                   f"cut area of {side.name} area {k}", area_path)
+                    notices += found
+                    newer = [q for q in (bone_path, outline_path)
+                             if q is not None and q.stat().st_mtime > area_path.stat().st_mtime]
+                    if newer and kept is None:
+                        notices.append(Notice("area-cache-stale",
+                                              f"{area_path.name} is older than {', '.join(q.name for q in newer)} "
+                                              f"but is used instead of cutting again; delete it to cut anew"))
             areas.append(area)
     for (p, k) in sorted(settings):
         notices.append(Notice("case-settings-unused", f"{CASE_FILE}: {p}o{k} names no area of this case "
@@ -977,7 +1039,7 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False,
     """
     folder = Path(folder)
     space = case.space or "LPS"
-    plan: list[tuple[Path, pv.PolyData]] = [(folder / "m0.vtk", case.muscle)]
+    plan: list[tuple] = [(folder / "m0.vtk", case.muscle)]
     plan += [(folder / f"f{i}.vtk", polyline_polydata(g)) for i, g in enumerate(case.guides)]
     seen = set()
     for area in case.areas:
@@ -991,7 +1053,7 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False,
         if area.outline is not None:
             plan.append((folder / f"{p}o{k}.vtk", polyline_polydata(area.outline)))
         if area.area is not None:
-            plan.append((folder / f"{p}a{k}.vtk", area.area))
+            plan.append((folder / f"{p}a{k}.vtk", area.area, cut_area_header(area)))
     existing = _layout_files(folder) if folder.is_dir() else {}
     if existing and not overwrite:
         first = sorted(existing.values())[0]
@@ -1004,7 +1066,8 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False,
                    markups.markup_dict(a.outline, "Curve" if a.line else "ClosedCurve",
                                        f"{a.side.prefix}o{a.index}", space))
                   for a in case.areas if a.outline is not None]
-    written = [write_polydata(target, poly, space=space) for target, poly in plan]
+    written = [write_polydata(target, poly, space=space, header=rest[0] if rest else "musclegui")
+               for target, poly, *rest in plan]
     written += [markups.write_markups(target, [mark]) for target, mark in marks]
     settings = case_settings_dict(case)
     settings_path = folder / CASE_FILE

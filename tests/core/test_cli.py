@@ -293,3 +293,33 @@ def test_split_gaps_option(case_dir, capsys):
     assert report["parameters"]["split_gaps"] in ([0], (0,))
     assert main([str(case_dir), "--split-gaps", "one"]) == 2
     assert "--split-gaps" in one_error_line(capsys)
+
+
+def test_a_cached_area_cut_from_another_outline_is_cut_again_whatever_its_date(tmp_path):
+    """Issue 28: an outline moved 6 mm, its file given an old date (cp -p, rsync -t), the cache newer."""
+    import os
+
+    from musclegui.core import load_case
+    from musclegui.core.io import load_polyline, polyline_polydata, read_source_key, write_polydata
+    from musclegui.samples.generate import build, write_case
+
+    folder = write_case(tmp_path / "box", build("box"))
+    assert main([str(folder), "-q"]) == 0
+    cache = folder / "aa0.vtk"
+    assert cache.exists() and read_source_key(cache) is not None
+    first = load_case(folder)
+    assert first.areas[0].area is not None and not [n for n in first.notices if n.code == "area-cache-stale"]
+    ring = load_polyline(folder / "ao0.vtk", ring=True)
+    moved = ring + [0.0, 6.0, 0.0]                      # along the START face
+    write_polydata(folder / "ao0.vtk", polyline_polydata(np.vstack([moved, moved[:1]])))
+    old = cache.stat().st_mtime - 3600
+    os.utime(folder / "ao0.vtk", (old, old))             # older than the cache, as cp -p leaves it
+    case = load_case(folder)
+    stale = [n for n in case.notices if n.code == "area-cache-stale"]
+    assert stale and "content key" in stale[0].message and case.areas[0].area is None
+    assert main([str(folder), "-q"]) == 0
+    # The second run cut the moved outline and replaced its own stale cache.
+    again = load_case(folder)
+    assert not [n for n in again.notices if n.code == "area-cache-stale"]
+    patch = np.asarray(again.areas[0].area.points)
+    assert abs(patch[:, 1].mean() - ring[:, 1].mean() - 6.0) < 1.0
