@@ -222,6 +222,8 @@ def _check_targets(folder: Path, output: Path, report: Path | None, inputs: list
         raise UsageError(f"-o {output}: the fibre file must end in .vtk or .vtp")
 
 
+#: The largest --tube-radius (mm): far past any fibre; a typo like 1e300 gave an STL of non-finite points.
+MAX_TUBE_RADIUS_MM = 100.0
 #: Default --grid-step and --tube-radius, in mm.
 GRID_STEP_MM, TUBE_RADIUS_MM = 1.0, 0.25
 
@@ -249,8 +251,9 @@ def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
     if args.tube_radius is not None:
         if t is None:
             raise UsageError("--tube-radius is used only with --tubes")
-        if not math.isfinite(args.tube_radius) or args.tube_radius <= 0:
-            raise UsageError(f"--tube-radius {args.tube_radius}: must be a positive number of mm")
+        if not math.isfinite(args.tube_radius) or not 0 < args.tube_radius <= MAX_TUBE_RADIUS_MM:
+            raise UsageError(f"--tube-radius {args.tube_radius}: must be a positive number of mm, at most "
+                             f"{MAX_TUBE_RADIUS_MM:g} (a fibre's tube, not a muscle's)")
     others = [("-o", output), ("--report", args.report), ("--mesh", args.mesh)]
     for what, target in (("--directions", d), ("--tubes", t)):
         if target is None:
@@ -287,6 +290,12 @@ def _writable(target: Path, what: str, append: bool = False) -> None:
             raise InputError(f"{label}: is not a regular file")
         if not target.stat().st_mode & 0o222 or not os.access(target, os.W_OK):
             raise InputError(f"{label}: the file is read-only; it is not overwritten")
+        links = target.stat().st_nlink
+        if append and links > 1:
+            # A hard link (cp -al, ln): appending would write into every file it is linked to.
+            raise InputError(f"{label}: the file has {links} hard links, so appending to it would write into "
+                             "the other linked files too (a copy made with cp -al, or ln); it is not appended "
+                             "to: replace it by a copy of its own (cp FILE FILE.new && mv FILE.new FILE)")
     parent = target.parent
     while not parent.exists():
         if parent.is_symlink():

@@ -1189,7 +1189,12 @@ def append_times_csv(path: str | Path, timings: dict[str, float]) -> Path:
         created = not os.path.lexists(path)
         fd = os.open(path, flags, 0o666)
         try:
-            start = os.fstat(fd).st_size
+            st = os.fstat(fd)
+            if st.st_nlink > 1:
+                # A hard link (cp -al, ln): the row would go into every linked file, a guide's included.
+                raise OSError(errno.EMLINK, f"has {st.st_nlink} hard links; appending would write into the "
+                              "other linked files too, so it is not appended to")
+            start = st.st_size
             try:
                 if os.write(fd, data) != len(data):
                     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))

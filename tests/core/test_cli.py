@@ -323,3 +323,37 @@ def test_a_cached_area_cut_from_another_outline_is_cut_again_whatever_its_date(t
     assert not [n for n in again.notices if n.code == "area-cache-stale"]
     patch = np.asarray(again.areas[0].area.points)
     assert abs(patch[:, 1].mean() - ring[:, 1].mean() - 6.0) < 1.0
+
+
+def test_a_times_csv_hard_linked_to_a_guide_is_never_appended_to(case_dir, capsys):
+    """Issue 28: Times.csv hard-linked to a guide file (cp -al, ln): the guide must not grow a CSV row."""
+    import os
+
+    guide = case_dir / "f0.vtk"
+    os.link(guide, case_dir / "Times.csv")
+    before = snapshot(case_dir)
+    assert main([str(case_dir), "-q"]) == 1
+    line = one_error_line(capsys)
+    assert "Times.csv" in line and "hard links" in line
+    assert snapshot(case_dir) == before                 # nothing written, the guide as it was
+
+
+def test_append_times_csv_refuses_a_linked_file_on_its_own(tmp_path):
+    import errno
+    import os
+
+    from musclegui.core.io import append_times_csv
+
+    other = tmp_path / "guide.vtk"
+    other.write_bytes(b"# vtk DataFile Version 4.2\n")
+    os.link(other, tmp_path / "Times.csv")
+    with pytest.raises(OSError) as err:
+        append_times_csv(tmp_path / "Times.csv", {"total": 1.0})
+    assert err.value.errno == errno.EMLINK and "Times.csv" in str(err.value.filename)
+    assert other.read_bytes() == b"# vtk DataFile Version 4.2\n"
+
+
+def test_a_tube_radius_past_any_fibre_is_refused(case_dir, capsys, tmp_path):
+    assert main([str(case_dir), "--tubes", str(tmp_path / "t.stl"), "--tube-radius", "1e300"]) == 2
+    assert "--tube-radius" in one_error_line(capsys)
+    assert not (tmp_path / "t.stl").exists()
