@@ -72,28 +72,21 @@ def import_markups(window, path) -> list:
     outline_file = re.match(r"^[ab]o(0|[1-9][0-9]*)$", markups_stem(path)) is not None
     for m in markups:
         label = m.name or f"{path.name} {m.index + 1}"
-        if m.type in OPEN_TYPES and len(m.points) >= 2 and outline_file:
-            bone = _nearest_bone(scene.bones, m.points)
-            if bone is None:
-                skipped.append(f"{label}: no bone to put the line attachment on (import the bones first)")
-                continue
-            side = _side_of(path, m.name, taken_start)
-            taken_start = taken_start or side is Side.START
-            items.append(OutlineItem(kind=OUTLINE, name=label, side=side, bone=bone, points=m.points,
-                                     closed=True, line=True,
-                                     colour=START_COLOUR if side is Side.START else END_COLOUR))
-        elif m.type in OPEN_TYPES and len(m.points) >= 2:
+        line = m.type in OPEN_TYPES and len(m.points) >= 2 and outline_file
+        if m.type in OPEN_TYPES and len(m.points) >= 2 and not line:
             items.append(GuideItem(kind=GUIDE, name=label, colour=scene.next_guide_colour(), points=m.points,
                                    path=path))
-        elif m.type in RING_TYPES and len(m.points) >= 3:
+        elif line or (m.type in RING_TYPES and len(m.points) >= 3):
+            what = "line attachment" if line else "outline"
             bone = _nearest_bone(scene.bones, m.points)
             if bone is None:
-                skipped.append(f"{label}: no bone to put the outline on (import the bones first)")
+                skipped.append(f"{label}: no bone to put the {what} on (import the bones first)")
                 continue
             side = _side_of(path, m.name, taken_start)
             taken_start = taken_start or side is Side.START
             items.append(OutlineItem(kind=OUTLINE, name=label, side=side, bone=bone, points=m.points,
-                                     closed=True, colour=START_COLOUR if side is Side.START else END_COLOUR))
+                                     closed=True, line=True if line else None,
+                                     colour=START_COLOUR if side is Side.START else END_COLOUR))
         else:
             skipped.append(f"{label}: a {m.type or 'typeless'} markup with {len(m.points)} placed points "
                            f"is neither a guide (Curve) nor an outline (ClosedCurve)")
