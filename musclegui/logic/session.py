@@ -212,14 +212,24 @@ class Session:
         folder = Path(folder)
         case = load_case(folder)
         data = projects.read_project_file(folder)
-        self.scene.load_case(case)
-        params = projects.apply_project(self.scene, data) if data else Parameters()
-        result_note = None
+        result_note, dec, stale = None, None, False
         if data:
+            # The whole project is tried on a scene of its own first: a damaged project.json fails
+            # here, before the open case and the folder a save would write into are touched.
+            try:
+                trial = Scene()
+                trial.load_case(case)
+                params = projects.apply_project(trial, data)
+            except Exception as exc:  # noqa: BLE001 - a damaged file can break any step of the apply
+                raise InputError(f"the project file is damaged ({type(exc).__name__}: {exc}); nothing was "
+                                 "opened, and what was open stays as it was", folder / "project.json") from None
             try:
                 dec, stale = projects.load_result(folder, data, params, space=case.space)
             except MuscleGuiError as exc:
                 dec, stale, result_note = None, False, f"The saved result was not loaded: {exc}"
+        self.scene.load_case(case)
+        params = projects.apply_project(self.scene, data) if data else Parameters()
+        if data:
             if dec is not None:
                 self.scene.set_result(dec, from_file=True)
                 self.scene.set_stale(stale)

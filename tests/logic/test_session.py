@@ -344,3 +344,33 @@ def test_the_engine_gets_one_copy_of_an_unchanged_mesh_and_a_new_one_after_any_e
     np.asarray(bone.points)[0, 0] += 1e-9
     after = session.make_input()[0].areas[0].bone
     assert after is not before and np.array_equal(after.points, bone.points)
+
+
+@pytest.mark.parametrize("damage", [{"bones": 5}, {"areas": [1, 2]}, {"guides": 5},
+                                    {"areas": [{"side": ["x"], "name": 3}]}])
+def test_a_damaged_project_leaves_the_open_one_and_its_folder_as_they_were(session, box_case, tmp_path, damage):
+    """Issue 28: open damaged project B over project A, then save: A must not be overwritten with B."""
+    import shutil
+
+    session.open_case(box_case)
+    a = tmp_path / "A"
+    session.save_project(a)
+    session.open_case(a)
+    guides = [g.points.copy() for g in session.scene.guides]
+    b = tmp_path / "B"
+    shutil.copytree(a, b)
+    last = f"f{len(guides) - 1}"
+    (b / f"{last}.vtk").unlink()              # B has one guide less than A
+    (b / f"{last}.mrk.json").unlink(missing_ok=True)
+    data = json.loads((b / "project.json").read_text())
+    data.update(damage)
+    (b / "project.json").write_text(json.dumps(data))
+    with pytest.raises(InputError) as err:
+        session.open_case(b)
+    assert "project.json" in str(err.value) and "damaged" in str(err.value)
+    # Nothing of B reached the scene; a save still goes to A, with A's guides.
+    assert session.project_folder == a
+    assert len(session.scene.guides) == len(guides)
+    assert all(np.array_equal(g.points, p) for g, p in zip(session.scene.guides, guides))
+    session.save_project(session.project_folder)
+    assert (a / f"{last}.vtk").exists()
