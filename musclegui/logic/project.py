@@ -154,6 +154,35 @@ def save_project(scene: Scene, params: Parameters, folder: str | Path, extra: di
     return write_snapshot(snapshot(scene, params, extra), folder)
 
 
+def inside_project(folder: str | Path, name, what: str) -> Path:
+    """The file a project names, checked to lie inside the project's folder and to be a regular file.
+
+    Raises
+    ------
+    musclegui.core.errors.InputError
+        For a name that is not a relative path inside the folder (``../x``,
+        ``/proc/self/environ``, a link out of it) or not a regular file (a FIFO
+        would block the open).
+    """
+    import stat
+
+    from musclegui.core.errors import InputError
+
+    root = Path(folder).resolve()
+    if not isinstance(name, str) or not name or Path(name).is_absolute():
+        raise InputError(f"{what}: {name!r:.80} is not a file name inside the project's folder", Path(folder))
+    path = (root / name).resolve()
+    if root not in path.parents:
+        raise InputError(f"{what}: {name!r:.80} leads out of the project's folder; it is not opened", Path(folder))
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        raise InputError(f"{what}: {name!r:.80} is missing from the project's folder", Path(folder)) from None
+    if not stat.S_ISREG(mode):
+        raise InputError(f"{what}: {name!r:.80} is not a regular file; it is not opened", Path(folder))
+    return path
+
+
 def load_result(folder: str | Path, data: dict, params: Parameters, space: str | None = None):
     """The result saved with a project, as a Decomposition, or None when none was saved.
 
@@ -174,7 +203,7 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
     entry = data.get("result")
     if not isinstance(entry, dict) or not entry.get("fibres"):
         return None, False
-    path = Path(folder) / str(entry["fibres"])
+    path = inside_project(folder, entry["fibres"], "the saved fibres")
     try:
         import pyvista as pv
 
@@ -187,7 +216,8 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
         raise InputError("the saved fibres lack " + (", ".join(missing) if missing else "lines"), path)
     fibres = _polylines(poly)
     cd = {k: np.asarray(poly.cell_data[k]) for k in need}
-    inter = read_intermediates(Path(folder) / str(entry["intermediates"])) if entry.get("intermediates") else {}
+    inter = read_intermediates(inside_project(folder, entry["intermediates"], "the saved intermediate products")) \
+        if entry.get("intermediates") else {}
     notices = [Notice.from_dict(n) for n in entry.get("notices", []) if isinstance(n, dict)]
     quality = None
     if isinstance(entry.get("quality"), dict):

@@ -374,3 +374,42 @@ def test_a_damaged_project_leaves_the_open_one_and_its_folder_as_they_were(sessi
     assert all(np.array_equal(g.points, p) for g, p in zip(session.scene.guides, guides))
     session.save_project(session.project_folder)
     assert (a / f"{last}.vtk").exists()
+
+
+@pytest.mark.parametrize("kind", ["parent", "absolute", "through results", "not a name"])
+def test_a_project_naming_a_file_outside_its_folder_does_not_open_it(session, box_case, tmp_path, kind):
+    """Issue 28: a project.json whose result names a file outside the project (here a valid fibre file)."""
+    import shutil
+
+    session.open_case(box_case)
+    session.set_result(_fake_result(session))
+    folder = tmp_path / "p"
+    session.save_project(folder)
+    data = json.loads((folder / "project.json").read_text())
+    outside = tmp_path / "outside.vtp"
+    shutil.copy(folder / data["result"]["fibres"], outside)      # would load, were it opened
+    data["result"]["fibres"] = {"parent": "../outside.vtp", "absolute": str(outside),
+                                "through results": "results/../../outside.vtp", "not a name": 5}[kind]
+    (folder / "project.json").write_text(json.dumps(data))
+    from musclegui.logic import Session
+
+    other = Session()
+    other.open_case(folder)               # the case opens; its result is not read from outside
+    assert other.scene.result is None
+    assert len(other.scene.guides) == len(session.scene.guides)
+
+
+def test_a_fifo_named_as_the_saved_fibres_does_not_hang(session, box_case, tmp_path):
+    session.open_case(box_case)
+    session.set_result(_fake_result(session))
+    folder = tmp_path / "p"
+    session.save_project(folder)
+    data = json.loads((folder / "project.json").read_text())
+    os.mkfifo(folder / "pipe.vtp")
+    data["result"]["fibres"] = "pipe.vtp"
+    (folder / "project.json").write_text(json.dumps(data))
+    from musclegui.logic import Session
+
+    other = Session()
+    other.open_case(folder)
+    assert other.scene.result is None
