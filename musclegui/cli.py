@@ -318,6 +318,22 @@ def _writable(target: Path, what: str, append: bool = False) -> None:
         raise InputError(f"{label}: cannot create files in {parent} (permission denied)")
 
 
+def _not_a_project(target: Path) -> None:
+    """Refuse a --report that would overwrite the application's project file (it would lose the project)."""
+    from .core.errors import InputError
+
+    if not target.is_file():
+        return
+    try:
+        with open(target, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return
+    if b'"format": "musclegui-project"' in head or b'"format":"musclegui-project"' in head:
+        raise InputError(f"--report {target}: is a musclegui project file; a report written over it would lose "
+                         "the project (give the report another name)")
+
+
 def _check_space(output: Path, points: int) -> None:
     """Refuse a fibre file that cannot fit on its disk (a full disk found at the end loses the run)."""
     from .core.errors import InputError
@@ -514,6 +530,7 @@ def _run(argv, signals: _Signals | None) -> int:
     _writable(output, "-o")
     if args.report is not None:
         _writable(args.report, "--report")
+        _not_a_project(args.report)
     _writable(times, "", append=True)
     for _, target in areas_out:
         _writable(target, "")

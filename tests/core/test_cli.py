@@ -357,3 +357,13 @@ def test_a_tube_radius_past_any_fibre_is_refused(case_dir, capsys, tmp_path):
     assert main([str(case_dir), "--tubes", str(tmp_path / "t.stl"), "--tube-radius", "1e300"]) == 2
     assert "--tube-radius" in one_error_line(capsys)
     assert not (tmp_path / "t.stl").exists()
+
+
+def test_a_report_never_overwrites_a_project(case_dir, capsys):
+    """Issue 28: --report DIR/project.json over a project saved by the application."""
+    project = case_dir / "project.json"
+    project.write_text('{\n  "format": "musclegui-project",\n  "version": 1\n}\n')
+    before = snapshot(case_dir)
+    assert main([str(case_dir), "--report", str(project), "-q"]) == 1
+    assert "project" in one_error_line(capsys)
+    assert snapshot(case_dir) == before
