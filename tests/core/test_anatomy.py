@@ -349,3 +349,21 @@ def test_an_open_slicer_curve_as_an_outline_is_a_line(tmp_path):
     end = [a for a in loaded.areas if a.side is Side.END][0]
     assert end.line is True and len(end.outline) == 11
     np.testing.assert_allclose(end.outline, line)
+
+
+@pytest.mark.parametrize("depth", [1.0, 3.0])
+def test_guides_under_the_surface_are_named_with_how_deep(depth):
+    """Issue 28: guides 1-3 mm under the surface ran with no word (3 mm: none at all)."""
+    case = make_box_case()
+    case.guides[1] = case.guides[1] - [0.0, 0.0, depth]
+    case.guides[3] = case.guides[3] - [0.0, 0.0, 0.2]          # within the tolerance: not named
+    result = decompose(case, Parameters(seed=0))
+    off = [n for n in result.notices if n.code == "guides-off-surface"]
+    assert len(off) == 1 and off[0].guide == 1
+    assert f"guide 1 up to {depth:.2g} mm under the surface" in off[0].message
+    assert "guide 3" not in off[0].message
+
+
+def test_guides_on_the_surface_get_no_such_notice():
+    result = decompose(make_box_case(), Parameters(seed=0))
+    assert not [n for n in result.notices if n.code == "guides-off-surface"]
