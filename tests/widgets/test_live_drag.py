@@ -280,6 +280,9 @@ def test_a_drag_previews_as_quick_frames_and_is_smoothed_after_the_last(window, 
         start = driver.qt_pos(guide.points[3])
         end = driver.qt_pos(guide.points[3] + [1.5, 2.0, 0.0])
         driver.send(QEvent.MouseButtonPress, start)
+        # The press selects the point, and its frame may still be pending when the first move comes;
+        # a preview that finds a frame pending is drawn by that (smoothed) frame. Let it be drawn first.
+        settle(window)
         for t in (0.4, 1.0):
             frames, seen = window.viewer.frames, len(smoothed)
             _move(driver, QPointF(round(start.x() + t * (end.x() - start.x())),
