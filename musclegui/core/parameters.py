@@ -146,8 +146,9 @@ class Parameters:
         run (:mod:`musclegui.core.tendon`; not in the thesis). False keeps
         the thesis's straight, smoothed runs.
     tendon_gap : float
-        An attachment point farther than this (mm; scaled for metres)
-        beyond where its run leaves the muscle gets a straight tendon run.
+        An attachment point farther than this (mm; scaled for metres) off
+        the muscle gets a straight tendon run, from where its run leaves the
+        muscle for good.
         The bundled samples' rings lie 2 mm outside the contact, so their
         points lie up to 2.8 mm off the muscle: 3 mm leaves them as the
         thesis makes them.

@@ -87,12 +87,17 @@ def _surface_frame(query: MeshQuery):
     return memo
 
 
-def _approx_signed(query: MeshQuery, points: np.ndarray):
-    """Signed distance to the tangent plane of the nearest muscle vertex (positive outside), and that plane."""
+def _push_inside(query: MeshQuery, points: np.ndarray, margin: float) -> None:
+    """Move the points outside the muscle, or nearer its surface than ``margin``, ``margin`` under it (in place).
+
+    The surface is taken as the tangent plane of the nearest muscle vertex.
+    """
     tree, normals = _surface_frame(query)
     _, idx = tree.query(points)
-    v, n = query.points[idx], normals[idx]
-    return np.einsum("ij,ij->i", points - v, n), v, n
+    n = normals[idx]
+    s = np.einsum("ij,ij->i", points - query.points[idx], n)   # signed distance to that plane, + outside
+    out = s > -margin
+    points[out] -= (s[out] + margin)[:, None] * n[out]
 
 
 def route_inside(query: MeshQuery, starts: np.ndarray, ends: np.ndarray, margin: float,
@@ -129,14 +134,10 @@ def route_inside(query: MeshQuery, starts: np.ndarray, ends: np.ndarray, margin:
     inner = runs[:, 1:-1].reshape(-1, 3)
     shape = runs[:, 1:-1].shape
     for _ in range(rounds):
-        s, v, n = _approx_signed(query, inner)
-        out = s > -margin
-        inner[out] -= (s[out] + margin)[:, None] * n[out]
+        _push_inside(query, inner, margin)
         body = np.concatenate([runs[:, :1], inner.reshape(shape), runs[:, -1:]], axis=1)
         inner = (0.5 * body[:, 1:-1] + 0.25 * (body[:, :-2] + body[:, 2:])).reshape(-1, 3)
-    s, v, n = _approx_signed(query, inner)
-    out = s > -margin
-    inner[out] -= (s[out] + margin)[:, None] * n[out]
+    _push_inside(query, inner, margin)
     runs[:, 1:-1] = inner.reshape(shape)
     return runs
 
@@ -229,18 +230,13 @@ def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol:
         b = np.array([pl[bi] for pl in polylines])
         exit_, dips = _last_exit(query, p, b, tol)
         length = np.linalg.norm(b - p, axis=1)
-        # The bone lies off the muscle: the attachment point is farther than ``gap`` from it.
-        away = np.zeros(f)
-        out = np.isfinite(exit_)  # a run that leaves for good ends outside
         # A run with no crossing ahead may start on the surface (a side fibre's end lies on it) and go
         # straight out: it leaves where it starts.
-        unsure = np.flatnonzero(~out & ~bone_inside[:, e])
+        unsure = np.flatnonzero(~np.isfinite(exit_) & ~bone_inside[:, e])
         if len(unsure):
-            gone = unsure[~query.contains(p[unsure])]
-            exit_[gone] = 0.0
-            out[gone] = True
-        away[out] = bone_away[out, e]
-        beyond = away > gap
+            exit_[unsure[~query.contains(p[unsure])]] = 0.0
+        # The bone lies off the muscle: a run that leaves it for good ends farther than ``gap`` from it.
+        beyond = np.isfinite(exit_) & (bone_away[:, e] > gap)
         # The tendon starts where the run leaves the muscle for good, so that it goes on straight in the
         # fibre's own direction; the attachment point's distance from the muscle decides whether there
         # is one. (Starting it at the muscle's point nearest the bone instead turned the fibres by up to
@@ -251,15 +247,13 @@ def _tendon_ends(query: MeshQuery, polylines: list[np.ndarray], gap: float, tol:
         if not change.any():
             continue
         idx = np.flatnonzero(change)
-        straight = {int(i): stop[i][None] for i in idx}
-        wind = np.flatnonzero(dips[idx])
-        if len(wind):
-            path = route_inside(query, p[idx[wind]], stop[idx[wind]], margin)
-            for j, r in zip(idx[wind], path):
-                straight[int(j)] = r[1:]
         for j in idx:
-            runs[(int(j), e)] = straight[int(j)]
-        routed[idx[wind], e] = True
+            runs[(int(j), e)] = stop[j][None]
+        wind = idx[dips[idx]]
+        if len(wind):
+            for j, r in zip(wind, route_inside(query, p[wind], stop[wind], margin)):
+                runs[(int(j), e)] = r[1:]
+        routed[wind, e] = True
         tendon[idx, e] = beyond[idx]
         reached[idx, e] = ~np.isfinite(exit_[idx]) & ~beyond[idx]
     return runs, routed, tendon, reached
@@ -363,8 +357,8 @@ def tendon_fibres(query: MeshQuery, polylines: list[np.ndarray], subdivision: in
     scale : float
         1 for a muscle in mm, 1e-3 in metres (the tolerances are in mm).
     gap : float
-        An attachment point farther than this (mm) beyond where the run
-        leaves the muscle gets a straight tendon run from there.
+        An attachment point farther than this (mm) off the muscle gets a
+        straight tendon run, from where its run leaves the muscle for good.
     enabled : bool
         False: the thesis's straight runs, smoothed with the fibre (only the
         marks are made).
@@ -396,12 +390,12 @@ def tendon_fibres(query: MeshQuery, polylines: list[np.ndarray], subdivision: in
             head = [] if start is None else [start[::-1]]
             tail = [] if end is None else [end]
             # A straight tendon run goes to the bone from where the muscle ends; without one the
-            # bone point stays part of the smoothed curve, as in the thesis.
-            lead = [] if start is not None and (tendon[j, 0] or reached[j, 0]) else [pl[:1]]
-            trail = [] if end is not None and (tendon[j, 1] or reached[j, 1]) else [pl[-1:]]
+            # bone point stays part of the smoothed curve, as in the thesis. (Only ends with a run
+            # of their own are tendons or reach the bone point.)
+            lead = [] if tendon[j, 0] or reached[j, 0] else [pl[:1]]
+            trail = [] if tendon[j, 1] or reached[j, 1] else [pl[-1:]]
             fascicles.append(np.concatenate(lead + head + [body] + tail + trail))
-            tails.append((pl[0] if start is not None and tendon[j, 0] else None,
-                          pl[-1] if end is not None and tendon[j, 1] else None))
+            tails.append((pl[0] if tendon[j, 0] else None, pl[-1] if tendon[j, 1] else None))
         smoothed = smooth(fascicles, subdivision, method)
         k = max(1, subdivision)
         line = np.linspace(0.0, 1.0, k + 1)[:, None]
