@@ -465,6 +465,20 @@ class MeshQuery:
         np.minimum.at(gap, ray, np.abs(t))
         return balance > 0, gap
 
+    def outside_by(self, points: np.ndarray, tol: float) -> np.ndarray:
+        """Whether each point lies outside the surface by more than ``tol``.
+
+        The inside test and its ray's reach (an upper bound of the distance)
+        settle most points; an exact distance is measured only for the others.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        inside, reach = self.contains(pts, reach=True)
+        out = ~inside & (reach > tol)
+        k = np.flatnonzero(out)
+        if len(k):
+            out[k] = self.distance(pts[k]) > tol
+        return out
+
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Unsigned distance to the surface.
 

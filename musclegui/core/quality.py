@@ -606,14 +606,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         marks = np.concatenate(result.in_muscle).astype(bool)
         on_fascicle = marks[coarse]
         outer = ~inner & on_fascicle
-        if outer.any():
-            o_in, o_gap = query.contains(pts[outer], reach=True)
-            o_near = o_in | (o_gap <= out_tol)
-            if (~o_near).any():
-                k = np.flatnonzero(~o_near)
-                o_near[k] = query.distance(pts[outer][k]) <= out_tol
-        else:
-            o_near = np.zeros(0, dtype=bool)
+        o_near = ~query.outside_by(pts[outer], out_tol) if outer.any() else np.zeros(0, dtype=bool)
         inner_fascicle = near[on_fascicle[inner]]
         both = np.concatenate([inner_fascicle, o_near])
         fascicle_inside = float(both.mean()) if len(both) else float("nan")

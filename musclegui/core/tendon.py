@@ -292,14 +292,6 @@ def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float, ends_ou
     seg[first] = 0.0
     tendon = np.zeros(f)
 
-    def far(ids):
-        inside, reach = query.contains(flat[ids], reach=True)
-        out = ~inside & (reach > tol)
-        if out.any():
-            k = np.flatnonzero(out)
-            out[k] = query.distance(flat[ids[k]]) > tol
-        return out
-
     # Both ends of every fibre walk in together, a few points a round, until they meet a point inside
     # (or the fibre's middle): one inside test a round for all of them.
     walk_f = np.concatenate([np.arange(f), np.arange(f)])
@@ -318,7 +310,7 @@ def mark_tendons(query: MeshQuery, fibres: list[np.ndarray], tol: float, ends_ou
         at = np.where(walk_e[:, None] == 0, first[walk_f, None] + offs[None, :],
                       first[walk_f, None] + sizes[walk_f, None] - 1 - offs[None, :])
         out = np.zeros(at.shape, dtype=bool)
-        out[ok] = far(at[ok])
+        out[ok] = query.outside_by(flat[at[ok]], tol)
         stop = ~out | ~ok
         has_stop = stop.any(axis=1)
         first_in = np.where(has_stop, np.argmax(stop, axis=1), chunk)
