@@ -18,7 +18,7 @@ from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .cache import EngineCache, mesh_key
 from .closest import cell_locator, closest_points
-from .meshdata import faces_of
+from .meshdata import faces_of, signed_volume
 from .meshdata import faces_of as triangles  # noqa: F401  (tests import it from here)
 
 
@@ -150,8 +150,7 @@ class MeshQuery:
         self._e2 = corners[:, 2] - corners[:, 0]
         normals = np.cross(self._e1, self._e2)
         # Orient consistently outwards: the signed volume of an outward surface is positive.
-        volume = np.einsum("ij,ij->", self._a, normals) / 6.0
-        self._outward = 1.0 if volume >= 0 else -1.0
+        self._outward = 1.0 if signed_volume(self.points, self.faces) >= 0 else -1.0
         self._normals = normals * self._outward
         self._locator = cell_locator(mesh, LOCATOR_CELLS_PER_BUCKET)
         self._implicit = None

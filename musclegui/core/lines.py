@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 
 from .closest import cell_locator, closest_points
 from .errors import InputError
-from .meshdata import face_normals, faces_of
+from .meshdata import face_normals, faces_of, signed_volume
 from .planefit import principal_axes
 from .polyline import arc_length, point_at
 
@@ -155,14 +155,10 @@ def cut_band(bone: pv.PolyData, path: np.ndarray, width: float, label: str = "li
     step = width / _SAMPLES_PER_WIDTH
     dense = point_at(snapped, np.linspace(0.0, arc[-1], max(2, int(np.ceil(arc[-1] / step)) + 1)), arc)
     dense, cells, _ = closest_points(locator, dense)
-    normals = face_normals(points, faces)
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     # The bone's outward normal at each line point (the bone is closed and repaired: outward when its
     # volume is positive).
+    outward = face_normals(points, faces) * (1.0 if signed_volume(points, faces) >= 0 else -1.0)
     corners = points[faces]
-    volume = np.einsum("ij,ij->", corners[:, 0], np.cross(corners[:, 1] - corners[:, 0],
-                                                          corners[:, 2] - corners[:, 0])) / 6.0
-    outward = normals * (1.0 if volume >= 0 else -1.0)
     line_normal = outward[cells]
     tree = cKDTree(dense)
     half = 0.5 * width

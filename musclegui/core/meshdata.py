@@ -77,6 +77,17 @@ def triangle_areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(_cross(points, faces), axis=1)
 
 
+def signed_volume(points: np.ndarray, faces: np.ndarray) -> float:
+    """Volume enclosed by a closed triangle surface, positive when its triangles wind outward.
+
+    Parameters
+    ----------
+    points : (N, 3) ndarray
+    faces : (T, 3) int ndarray
+    """
+    return float(np.einsum("ij,ij->", points[faces[:, 0]], _cross(points, faces)) / 6.0)
+
+
 def face_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unit normal of each triangle, by its winding (right-hand rule).
 

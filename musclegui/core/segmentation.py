@@ -29,6 +29,7 @@ from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from .coords import RAS_TO_LPS
 from .errors import InputError
 from .isosurface import contour, sinc_smooth
+from .meshdata import signed_volume
 
 #: Windowed-sinc smoothing: Slicer's default smoothing factor 0.5 gives this pass band and iteration count.
 PASS_BAND, ITERATIONS = 10.0 ** (-4.0 * 0.5), 20
@@ -231,7 +232,7 @@ def label_surface(label_map: LabelMap, value: int, layer: int = 0, smooth: bool 
     out = pv.wrap(poly).triangulate().clean()
     points = np.asarray(out.points) / spacing  # back to voxel indices
     out.points = points @ label_map.to_lps[:3, :3].T + label_map.to_lps[:3, 3]
-    if _signed_volume(out) < 0:
+    if signed_volume(np.asarray(out.points, dtype=float), out.faces.reshape(-1, 4)[:, 1:]) < 0:
         out = out.flip_faces() if hasattr(out, "flip_faces") else _flipped(out)
     return out
 
@@ -241,13 +242,6 @@ def _spacing(to_lps: np.ndarray) -> np.ndarray:
     if np.any(spacing <= 0) or not np.all(np.isfinite(spacing)):
         raise InputError("the label map has a zero or invalid voxel spacing")
     return spacing
-
-
-def _signed_volume(mesh: pv.PolyData) -> float:
-    faces = mesh.faces.reshape(-1, 4)[:, 1:]
-    p = np.asarray(mesh.points)
-    a, b, c = p[faces[:, 0]], p[faces[:, 1]], p[faces[:, 2]]
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
 def _flipped(mesh: pv.PolyData) -> pv.PolyData:

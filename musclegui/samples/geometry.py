@@ -11,12 +11,13 @@ from typing import Callable
 
 import numpy as np
 import pyvista as pv
+
 import vtk
 from vtk.util import numpy_support as nps
 
 from musclegui.core.closest import closest_points
 from musclegui.core.isosurface import contour, sinc_smooth
-from musclegui.core.meshdata import edge_keys, face_normals, faces_of, triangle_areas
+from musclegui.core.meshdata import edge_keys, face_normals, faces_of, signed_volume, triangle_areas
 
 
 # --------------------------------------------------------------------------
@@ -40,13 +41,6 @@ def polyline(points: np.ndarray, closed: bool = False) -> pv.PolyData:
     n = len(pts)
     ids = list(range(n)) + ([0] if closed else [])
     return pv.PolyData(pts, lines=np.array([len(ids)] + ids, dtype=np.int64))
-
-
-def signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
-    """Signed volume of a closed triangle surface (positive for outward normals)."""
-    p = np.asarray(points, dtype=np.float64)
-    a, b, c = p[triangles[:, 0]], p[triangles[:, 1]], p[triangles[:, 2]]
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
 def orient_outward(poly: pv.PolyData) -> pv.PolyData:
