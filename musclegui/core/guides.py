@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 import pyvista as pv
 
+from .errors import Notice
 from .planefit import principal_axes
 from .polyline import arc_length, point_at, resample
 
@@ -205,6 +206,47 @@ def off_surface_problems(guides: Sequence, muscle: pv.PolyData, tolerance: float
             problems.append(GuideProblem("off-surface", f"guide fibre {i}: {len(off)} point(s) off the muscle "
                                          f"surface (up to {d.max():.3g})", i, tuple(int(k) for k in off)))
     return problems
+
+
+#: Guide points farther than this (mm) from the muscle's surface make a ``guides-off-surface`` notice.
+GUIDE_OFF_SURFACE = 0.5
+
+
+def off_surface_notice(query, guides: np.ndarray, scale: float = 1.0) -> list[Notice]:
+    """The engine's ``guides-off-surface`` notice: guides under the surface (or above it), named with how far.
+
+    The method lays the top layer along the guides: a guide 3 mm under the
+    surface gives fibres that cross and leave the top 3 mm empty, which only
+    the quality figures showed. (:func:`off_surface_problems` is the
+    drawing's check, at a finer tolerance, for the live markers.)
+
+    Parameters
+    ----------
+    query : MeshQuery
+        Of the muscle.
+    guides : (n, m, 3) ndarray
+        The guides as the run uses them.
+    scale : float
+        1 for a muscle in mm, 1e-3 in metres.
+    """
+    pts = guides.reshape(-1, 3)
+    dist = query.distance(pts).reshape(guides.shape[:2])
+    worst = dist.max(axis=1)
+    off = np.flatnonzero(worst > GUIDE_OFF_SURFACE * scale)
+    if not len(off):
+        return []
+    inside = query.contains(pts).reshape(guides.shape[:2])
+    unit = "m" if scale != 1.0 else "mm"
+    parts = []
+    for i in off:
+        k = int(np.argmax(dist[i]))
+        where = "under the surface, inside the muscle" if inside[i, k] else "above the surface"
+        parts.append(f"guide {int(i)} up to {worst[i]:.2g} {unit} {where} "
+                     f"({int((dist[i] > GUIDE_OFF_SURFACE * scale).sum())} of {dist.shape[1]} points)")
+    return [Notice("guides-off-surface", "guide fibres lie off the muscle's surface: " + "; ".join(parts)
+                   + ". The top layer follows them, so fibres may cross and the surface's first millimetres stay "
+                   "empty: lay the guides onto the surface (the application snaps clicked points onto it)",
+                   guide=int(off[0]))]
 
 
 def vertex_count_problems(guides: Sequence) -> list[GuideProblem]:

@@ -13,7 +13,7 @@ from .attach import SideAreas, attach
 from .cache import EngineCache, RunCache
 from .errors import CancelledError, InputError, Notice
 from .geometry import mesh_query
-from .guides import reversed_problem
+from .guides import off_surface_notice, reversed_problem
 from .lines import is_line, line_attachment
 from .model import Decomposition, MuscleCase, Side
 from .parameters import ParameterError, Parameters, checked_cancel
@@ -45,38 +45,6 @@ def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
         if pts is not None and len(pts):
             centres.append(np.asarray(pts, dtype=float).mean(axis=0))
     return np.array(centres).reshape(-1, 3)
-
-
-#: Guide points farther than this (mm) from the muscle's surface make a ``guides-off-surface`` notice.
-GUIDE_OFF_SURFACE = 0.5
-
-
-def _guides_off_surface(query, guides: np.ndarray) -> list[Notice]:
-    """``guides-off-surface``: guides drawn under the surface (or above it), named with how far.
-
-    The method lays the top layer along the guides: a guide 3 mm under the
-    surface gives fibres that cross and leave the top 3 mm empty, which only
-    the quality figures showed.
-    """
-    scale = 1e-3 if query.diagonal < _METRES_DIAGONAL else 1.0
-    pts = guides.reshape(-1, 3)
-    dist = query.distance(pts).reshape(guides.shape[:2])
-    worst = dist.max(axis=1)
-    off = np.flatnonzero(worst > GUIDE_OFF_SURFACE * scale)
-    if not len(off):
-        return []
-    inside = query.contains(pts).reshape(guides.shape[:2])
-    unit = "m" if scale != 1.0 else "mm"
-    parts = []
-    for i in off:
-        k = int(np.argmax(dist[i]))
-        where = "under the surface, inside the muscle" if inside[i, k] else "above the surface"
-        parts.append(f"guide {int(i)} up to {worst[i]:.2g} {unit} {where} "
-                     f"({int((dist[i] > GUIDE_OFF_SURFACE * scale).sum())} of {dist.shape[1]} points)")
-    return [Notice("guides-off-surface", "guide fibres lie off the muscle's surface: " + "; ".join(parts)
-                   + ". The top layer follows them, so fibres may cross and the surface's first millimetres stay "
-                   "empty: lay the guides onto the surface (the application snaps clicked points onto it)",
-                   guide=int(off[0]))]
 
 
 def _line_band(area, params: Parameters, scale: float, cache):
@@ -187,7 +155,6 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         notices.append(Notice("guides-reversed", f"{turned.message}; they were reversed for this run "
                               "(reverse the guide files to silence this)"))
     query = mesh_query(case.muscle, cache, key=checked.muscle_key)
-    notices += _guides_off_surface(query, guides)
     scale = 1.0
     if query.diagonal < _METRES_DIAGONAL:
         scale = 1e-3
@@ -195,6 +162,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         notices.append(Notice("units-metres", f"the muscle is only {query.diagonal:.3g} units across, so it is "
                               "taken to be in metres: the minimum depth is scaled from "
                               f"{params.min_depth} mm to {params.min_depth * scale} m"))
+    notices += off_surface_notice(query, guides, scale)
     min_depth = params.min_depth * scale
     ss, vs = params.surface_subdivision, params.volume_subdivision
     n_fibres = fibre_count(len(guides), ss, vs)
