@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
 
 from . import coords, markups
-from .case_settings import CASE_FILE, read_case_settings
+from .case_settings import AREA_KEYS, CASE_FILE, read_case_settings
 from .declared import check_declared
 from .errors import InputError, Notice
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
@@ -861,6 +861,14 @@ class _Spaces:
         self.found[path] = space
         return coords.points_to_lps(load_polyline(path, ring=ring), space)
 
+    def outline(self, path: Path) -> tuple[np.ndarray, bool]:
+        """An outline file's points, and whether it is a line (an open curve in a markups file)."""
+        if markups.is_markups_path(path):
+            points, space, line = markups.read_markup_outline(path)
+            self.found[path] = space
+            return drop_repeats(points, ring=not line), line
+        return self.polyline(path, ring=True), False
+
     def notices(self) -> list[Notice]:
         """One notice when the case mixes systems, naming what was converted."""
         converted = sorted(p.name for p, s in self.found.items() if s == coords.RAS)
@@ -944,12 +952,9 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
                 raise InputError(f"this outline of {side.name} area {k} has no bone file "
                                  f"{p}b{k}.vtk (and no cut area {p}a{k}.vtk)", outline_path)
             if outline_path is not None:
-                if markups.is_markups_path(outline_path) and markups.holds_open_curve(outline_path):
-                    # An open Slicer Curve as an outline is a line attachment (a bony line, a crest).
-                    area.outline = spaces.polyline(outline_path, ring=False)
-                    area.line = True
-                else:
-                    area.outline = spaces.polyline(outline_path, ring=True)
+                area.outline, line = spaces.outline(outline_path)
+                if line:
+                    area.line = True  # an open Slicer Curve as an outline: a bony line, a crest
             for key, value in settings.pop((p, k), {}).items():
                 setattr(area, key, value)
             if bone_path is not None:
@@ -1089,7 +1094,7 @@ def case_settings_dict(case: MuscleCase) -> dict:
     """The ``case.json`` content that keeps the areas' shares and line settings ({} when none is set)."""
     areas = {}
     for a in case.areas:
-        entry = {key: getattr(a, key) for key in ("share", "line", "band_width") if getattr(a, key) is not None}
+        entry = {key: getattr(a, key) for key in AREA_KEYS if getattr(a, key) is not None}
         if entry:
             areas[f"{a.side.prefix}o{a.index}"] = entry
     return {"areas": areas} if areas else {}

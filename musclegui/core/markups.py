@@ -160,21 +160,6 @@ def read_markups(path: str | Path) -> list[Markup]:
     return out
 
 
-def holds_open_curve(path: str | Path) -> bool:
-    """Whether a markups file holds an open curve (``Curve``, ``Line``) and no closed one.
-
-    An outline file (``ao#``/``bo#.mrk.json``) holding an open curve stands
-    for a line attachment. A file that cannot be read says False here; the
-    reader that follows names what is wrong with it.
-    """
-    try:
-        found = read_markups(path)
-    except InputError:
-        return False
-    types = {m.type for m in found}
-    return bool(types & set(OPEN_TYPES)) and not types & set(RING_TYPES)
-
-
 def read_markup_polyline(path: str | Path, ring: bool = False) -> tuple[np.ndarray, str]:
     """The one guide (``Curve``) or outline (``ClosedCurve``) of a case file.
 
@@ -198,9 +183,33 @@ def read_markup_polyline(path: str | Path, ring: bool = False) -> tuple[np.ndarr
         Naming the file when it holds no markup of the right type, or more
         than one, or too few placed points.
     """
+    return _one_polyline(read_markups(path), ring, path)
+
+
+def read_markup_outline(path: str | Path) -> tuple[np.ndarray, str, bool]:
+    """An outline file's one ring (``ClosedCurve``), or its one open ``Curve``: a line attachment.
+
+    The file is read once; its errors are :func:`read_markup_polyline`'s.
+
+    Returns
+    -------
+    points : (k, 3) ndarray
+    space : str
+    line : bool
+        The file holds an open curve and no closed one.
+    """
+    markups = read_markups(path)
+    types = {m.type for m in markups}
+    line = bool(types & set(OPEN_TYPES)) and not types & set(RING_TYPES)
+    points, space = _one_polyline(markups, not line, path)
+    return points, space, line
+
+
+def _one_polyline(markups: list, ring: bool, path) -> tuple[np.ndarray, str]:
+    """The one markup of the wanted kind among ``markups`` (see :func:`read_markup_polyline`)."""
+    path = Path(path)
     wanted = RING_TYPES if ring else OPEN_TYPES
     what = "outline (ClosedCurve)" if ring else "guide (Curve)"
-    markups = read_markups(path)
     found = [m for m in markups if m.type in wanted]
     if not found:
         types = ", ".join(sorted({m.type or "no type" for m in markups})) or "no markups"

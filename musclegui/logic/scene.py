@@ -22,6 +22,7 @@ import pyvista as pv
 from psygnal import Signal
 
 from musclegui.core.cache import mesh_arrays, same_bytes
+from musclegui.core.case_settings import AREA_KEYS
 from musclegui.core.model import AttachmentArea, Decomposition, MuscleCase, Side
 
 MUSCLE, BONE, GUIDE, OUTLINE, RESULT = "muscle", "bone", "guide", "outline", "result"
@@ -355,7 +356,7 @@ class Scene:
     def set_area_settings(self, item: OutlineItem, **settings) -> None:
         """Set an area's ``share``, ``line`` or ``band_width`` (None for each: the default)."""
         for key, value in settings.items():
-            if key not in ("share", "line", "band_width"):
+            if key not in AREA_KEYS:
                 raise TypeError(f"an area has no setting {key!r}")
             setattr(item, key, value)
         self.itemChanged.emit(item, "settings")
