@@ -23,6 +23,7 @@ from psygnal import Signal
 
 from musclegui.core.cache import mesh_arrays, same_bytes
 from musclegui.core.case_settings import AREA_KEYS
+from musclegui.core.lines import is_line
 from musclegui.core.model import AttachmentArea, Decomposition, MuscleCase, Side
 
 MUSCLE, BONE, GUIDE, OUTLINE, RESULT = "muscle", "bone", "guide", "outline", "result"
@@ -190,6 +191,13 @@ class OutlineItem(PointsItem):
     share: float | None = None
     line: bool | None = None
     band_width: float | None = None
+
+    @property
+    def along_line(self) -> bool:
+        """Attached along a line: it says so, or, left to its shape, its finished outline is far thinner than long."""
+        if self.line is not None:
+            return bool(self.line)
+        return self.closed and is_line(self.points, self.bone.mesh if self.bone is not None else None, None)
     area: pv.PolyData | None = None
     fallback: bool = False
     reason: str | None = None

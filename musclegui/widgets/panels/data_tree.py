@@ -93,11 +93,7 @@ class DataTree(QTreeWidget):
             return f"{i}: {item.name}  ({len(item.points)} pts)"
         if item.kind == OUTLINE:
             bone = item.bone.name if item.bone is not None else "no bone"
-            from musclegui.core.lines import is_line
-
-            line = item.line or (item.line is None and item.closed
-                                 and is_line(item.points, getattr(item.bone, "mesh", None), None))
-            if line:
+            if item.along_line:
                 state = "line" if item.area is not None else ("being drawn" if not item.closed else "no band")
                 state += ", auto" if item.line is None else ""  # its shape made it a line
             else:

@@ -182,9 +182,7 @@ class PointTable(QWidget):
         """A guide's length; an outline's perimeter and area; a line attachment's length and band area."""
         if item.kind != "outline":
             return measures(item.points, ring=False)
-        from musclegui.core.lines import is_line
-
-        if item.closed and is_line(item.points, getattr(item.bone, "mesh", None), item.line):
+        if item.closed and item.along_line:
             text = measures(item.points, ring=False)
             band = item.area
             return text + (f", band area {band.area:.1f} mm²" if band is not None and band.n_cells else "")
