@@ -467,15 +467,19 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     if n == 0:
         notices += _areas_far(case, result, query, scale)
         nan = float("nan")
-        empty = Quality(nan, 0, {"START": None, "END": None}, nan, nan, 0, nan, nan, nan, nan, nan, 0, nan)  # every figure unknown
+        empty = Quality(nan, 0, {"START": None, "END": None}, nan, nan, 0, nan, nan, nan, nan, nan, 0, nan)
         return empty, notices
 
-    sizes = sizes_all = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=n)
+    sizes = np.fromiter((len(f) for f in fibres), dtype=np.int64, count=n)
     every = np.concatenate(fibres, dtype=float)
     progress()
     step_vec = np.diff(every, axis=0)
     along = np.concatenate([[0.0], np.cumsum(np.sqrt(np.einsum("ij,ij->i", step_vec, step_vec)))])
     ends = np.cumsum(sizes)
+    firsts = ends - sizes   # each fibre's first point, in ``every``
+    # Per point of ``every``: on the fascicle (True) or on a tendon run, as the run marked it.
+    marks = np.concatenate(result.in_muscle).astype(bool) \
+        if result.in_muscle is not None and len(result.in_muscle) == n else None
     length = along[ends - 1] - along[ends - sizes]
     # The smoothed fibres' vertices and the middles of their segments (IS points
     # apart): the smoothing passes through the vertices, and a fibre that bulges
@@ -487,7 +491,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     if stride > step and params.interpolation_subdivision % stride == 0:
         stride += 1  # never only the vertices
     fibre_of = np.repeat(np.arange(n), sizes)
-    start_of = (ends - sizes)[fibre_of]     # each point's fibre's first point, in ``every``
+    start_of = firsts[fibre_of]     # each point's fibre's first point, in ``every``
     local = np.arange(len(every)) - start_of
     coarse = local % stride == 0
     coarse[ends - 1] = True
@@ -530,10 +534,10 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     # Tendon runs leave the muscle where it ends, by design: the notice is about the fascicles. Only
     # the runs built as tendons count so; an outside stretch of the thesis's run is a fibre leaving.
     tendon_point = np.zeros(len(every), dtype=bool)
-    if result.in_muscle is not None and len(result.in_muscle) == n and result.tendon_ends is not None:
+    if marks is not None and result.tendon_ends is not None:
         built = np.asarray(result.tendon_ends, dtype=bool)
         at_end = (along - along[start_of]) > 0.5 * length[fibre_of]
-        tendon_point = ~np.concatenate(result.in_muscle).astype(bool) & built[fibre_of, at_end.astype(np.int64)]
+        tendon_point = ~marks & built[fibre_of, at_end.astype(np.int64)]
     near = inside | (gap <= out_tol)
     far = np.flatnonzero(~near)
     if len(far):
@@ -573,7 +577,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     progress(0.5)
 
     # Ends on their own area as the engine cut it, per side, and how the fibres were shared out.
-    ends_in_ring, area_fibres = _ends_on_areas(case, result, every[ends - sizes_all], every[ends - 1])
+    ends_in_ring, area_fibres = _ends_on_areas(case, result, every[firsts], every[ends - 1])
     progress(0.6)
 
     # Spacing in the belly and crossings.
@@ -602,8 +606,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
 
     # The fascicles: every point looked at that is not on a tendon run, the ends' shares included.
     fascicle_inside = float(near.mean()) if len(near) else float("nan")
-    if result.in_muscle is not None and len(result.in_muscle) == n:
-        marks = np.concatenate(result.in_muscle).astype(bool)
+    if marks is not None:
         on_fascicle = marks[coarse]
         outer = ~inner & on_fascicle
         o_near = ~query.outside_by(pts[outer], out_tol) if outer.any() else np.zeros(0, dtype=bool)
