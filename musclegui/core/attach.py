@@ -692,8 +692,8 @@ def match_side(p1: np.ndarray, p2: np.ndarray, spec: SideAreas, tree: cKDTree | 
     if spec.counts is None:
         pooled = match(p1, p2, spec.points, spec.area, tree, sparse, progress.sub(0.0, 0.5))
         member = pooled.area
-    elif len([k for k, c in spec.counts.items() if c > 0]) == 1:
-        member = np.full(f, next(k for k, c in spec.counts.items() if c > 0))
+    elif len(taking := [k for k, c in spec.counts.items() if c > 0]) == 1:
+        member = np.full(f, taking[0])
     else:
         slots, owner = _slots(spec, spec.counts)
         member = owner[assign(p1, p2, slots, sparse=sparse, progress=progress.sub(0.0, 0.5))]
