@@ -320,16 +320,19 @@ def _writable(target: Path, what: str, append: bool = False) -> None:
 
 def _not_a_project(target: Path) -> None:
     """Refuse a --report that would overwrite the application's project file (it would lose the project)."""
-    from .core.errors import InputError
+    import json
 
-    if not target.is_file():
+    from .core.errors import InputError
+    from .logic.project import FORMAT
+
+    # A project file is small; anything large, unreadable or not JSON is no project of ours.
+    if not target.is_file() or target.stat().st_size > 1 << 20:
         return
     try:
-        with open(target, "rb") as fh:
-            head = fh.read(4096)
-    except OSError:
+        data = json.loads(target.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
         return
-    if b'"format": "musclegui-project"' in head or b'"format":"musclegui-project"' in head:
+    if isinstance(data, dict) and data.get("format") == FORMAT:
         raise InputError(f"--report {target}: is a musclegui project file; a report written over it would lose "
                          "the project (give the report another name)")
 
