@@ -13,6 +13,7 @@ from PySide6.QtWidgets import (QCheckBox, QDialog, QDialogButtonBox, QDockWidget
                                QInputDialog, QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton,
                                QScrollArea, QSpinBox, QStyle, QTabWidget, QVBoxLayout)
 
+from musclegui.core.coords import points_from_lps
 from musclegui.core.errors import MuscleGuiError
 from musclegui.core.model import Side
 from musclegui.logic.session import EDIT_DELAY_MS, Session
@@ -1002,8 +1003,6 @@ class MainWindow(QMainWindow):
         if p is None:
             self.coords.setText("")
             return
-        from musclegui.core.coords import points_from_lps
-
         space = self.point_table.space   # the readout speaks the table's system
         q = points_from_lps(np.asarray(p, float)[None], space)[0]
         self.coords.setText(f"{space} x {q[0]:.2f}  y {q[1]:.2f}  z {q[2]:.2f}")

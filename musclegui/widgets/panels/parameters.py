@@ -33,7 +33,7 @@ LABELS = {
     "snap_top_fibres": "Lay top fibres on the surface",
     "split_gaps": "Split gaps (empty: all)",
     "tendon_runs": "Tendon runs (stay inside the muscle)",
-    "tendon_gap": "Tendon run beyond (mm)",
+    "tendon_gap": "Bone gap for a tendon (mm)",
     "line_band_width": "Line attachment band (mm)",
     "area_shares": "Share fibres among a side's areas",
 }
