@@ -98,10 +98,14 @@ class Autosaver:
         os.write(fd, f"{os.getpid()} {time.time():.0f}\n".encode())
         self._lock_fd = fd
 
-    def write(self, snap: ProjectSnapshot) -> Path:
-        """Write a snapshot into this instance's folder (safe on a worker thread)."""
+    def ready(self) -> Path:
+        """This instance's folder, made and locked (the lock stays with this process): write into it."""
         self._acquire()
-        write_snapshot(snap, self.folder)
+        return self.folder
+
+    def write(self, snap: ProjectSnapshot) -> Path:
+        """Write a snapshot into this instance's folder."""
+        write_snapshot(snap, self.ready())
         return self.folder
 
     def discard(self) -> None:

@@ -11,6 +11,8 @@ guides in the GUI").
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 from typing import Callable
 
@@ -143,8 +145,8 @@ def suggest_job(scene: Scene, undo: UndoStack, count: int, report: Callable[[str
     case = scene.to_case()  # copies: the compute step shares nothing with the scene
     before = _inputs(scene)
 
-    def compute():
-        return suggest_guides(case, count=count, segments=segments)
+    # A partial of a module-level function: the job runner may compute it in another process.
+    compute = functools.partial(suggest_guides, case, count=count, segments=segments)
 
     def apply(guides):
         if _inputs(scene) != before:

@@ -112,6 +112,20 @@ class HeldEngine:
         return self.real(case, params, progress=report, cancel=check if self.late_reports else cancel, **engine)
 
 
+@pytest.fixture(autouse=True)
+def _engine_backend(request, monkeypatch):
+    """Tests that hold or watch the engine from this process compute on a thread (see thread_engine).
+
+    Autouse, so that it is in place before any window or runner fixture is made.
+    """
+    if "held_engine" in request.fixturenames or request.node.get_closest_marker("thread_engine"):
+        from musclegui.widgets import engine as engine_module
+
+        from .thread_engine import ThreadBridge
+
+        monkeypatch.setattr(engine_module, "make_engine_bridge", ThreadBridge)
+
+
 @pytest.fixture
 def held_engine(monkeypatch):
     """Runs started by the window wait for the test (see :class:`HeldEngine`); freed at teardown."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QMessageBox
 
@@ -230,6 +232,7 @@ def test_a_reopened_project_warns_as_after_its_run(window, qtbot, tmp_path):
     assert "duplicate points" not in log     # the areas it saved itself read back as they were
 
 
+@pytest.mark.thread_engine
 def test_cancel_in_the_trust_checks_ends_as_cancelled_with_no_result(window, qtbot, monkeypatch, box_sample):
     import threading
 

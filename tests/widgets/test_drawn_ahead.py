@@ -146,6 +146,7 @@ def test_a_release_at_once_shows_the_frame_drawn_ahead_and_it_is_the_scene(windo
     _assert_shows_the_scene(window.viewer)
 
 
+@pytest.mark.thread_engine
 def test_a_cancel_after_the_draft_shows_the_old_result(window, box_case, qtbot, monkeypatch):
     guide, results, gate = _edited_and_drawn_ahead(window, box_case, qtbot, monkeypatch)
     old, builder = results[-1], window.viewer.builder
@@ -159,6 +160,7 @@ def test_a_cancel_after_the_draft_shows_the_old_result(window, box_case, qtbot, 
     _assert_shows_the_scene(window.viewer)
 
 
+@pytest.mark.thread_engine
 def test_an_edit_during_the_checks_drops_the_draft_and_shows_the_newest_result(window, box_case, qtbot,
                                                                                  monkeypatch):
     guide, results, gate = _edited_and_drawn_ahead(window, box_case, qtbot, monkeypatch)
@@ -176,6 +178,7 @@ def test_an_edit_during_the_checks_drops_the_draft_and_shows_the_newest_result(w
     _assert_shows_the_scene(window.viewer)
 
 
+@pytest.mark.thread_engine
 def test_a_hold_that_runs_out_before_the_result_shows_the_scene_not_the_draft(window, box_case, qtbot,
                                                                               monkeypatch):
     guide, results, gate = _edited_and_drawn_ahead(window, box_case, qtbot, monkeypatch)
@@ -192,6 +195,7 @@ def test_a_hold_that_runs_out_before_the_result_shows_the_scene_not_the_draft(wi
     _assert_shows_the_scene(window.viewer)
 
 
+@pytest.mark.thread_engine
 def test_a_result_whose_checks_mark_other_fibres_is_drawn_with_its_own_marks(window, box_case, qtbot,
                                                                              monkeypatch):
     """The frame drawn ahead carries the old result's marks; a result that marks others is drawn again."""

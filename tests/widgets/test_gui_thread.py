@@ -1,8 +1,10 @@
-"""Where the window's jobs compute, and what keeps VTK to two threads at a time (docs/decisions.md, 78).
+"""Where the window's jobs compute, and the job runner's order (docs/decisions.md, 78 and 168).
 
-The logic layer's jobs (cuts, suggestions, autosaves) compute on one worker
-thread of their own, in order, and are delivered on the GUI thread in that
-order; the window's event loop runs meanwhile. They never compute beside a
+The logic layer's jobs (cuts, suggestions, autosaves) compute in the engine
+process, one at a time, in order, and are delivered on the GUI thread in that
+order; the window's event loop runs meanwhile. The policy tests here use the
+tests' thread bridge (their jobs are closures over threading events); the
+process itself is tested in test_engine_process.py. They never compute beside a
 decomposition: held while one runs, and delivered before a run makes its
 input. VTK's SMP backend is chosen as Sequential before VTK is first
 imported, by the launcher and by the test suite (a run's and a render's SMP
@@ -10,6 +12,8 @@ thread pools were seen to deadlock under load).
 """
 
 from __future__ import annotations
+
+import pytest
 
 import os
 import subprocess
@@ -22,6 +26,7 @@ import numpy as np
 from musclegui.logic.session import Job
 
 from .conftest import PostedMarker, flush_posted
+from .thread_engine import ThreadBridge
 
 ROOT = Path(__file__).resolve().parents[2]
 VAR = "VTK_SMP_BACKEND_IN_USE"
@@ -46,7 +51,7 @@ def _recording_job(log, name="job", gate: threading.Event | None = None, fail=Fa
 def test_jobs_compute_on_a_worker_in_order_and_are_delivered_on_the_gui_thread(qtbot):
     from musclegui.widgets.jobs import JobRunner
 
-    runner = JobRunner()
+    runner = JobRunner(ThreadBridge())
     log = []
     for name, fail in (("a", False), ("b", True), ("c", False)):
         runner.submit(_recording_job(log, name, fail=fail))
@@ -63,7 +68,7 @@ def test_the_event_loop_runs_while_a_job_computes(qtbot):
     """A slow job (a large bone's cut, a suggestion) leaves the window responsive."""
     from musclegui.widgets.jobs import JobRunner
 
-    runner = JobRunner()
+    runner = JobRunner(ThreadBridge())
     gate, log = threading.Event(), []
     runner.submit(_recording_job(log, "slow", gate=gate))
     ticks = []
@@ -79,7 +84,7 @@ def test_the_event_loop_runs_while_a_job_computes(qtbot):
 def test_wait_delivers_the_jobs_in_flight_at_once(qtbot):
     from musclegui.widgets.jobs import JobRunner
 
-    runner = JobRunner()
+    runner = JobRunner(ThreadBridge())
     gate, started, log = threading.Event(), threading.Event(), []
     runner.submit(_recording_job(log, "a", gate=gate, started=started))
     runner.submit(_recording_job(log, "b"))
@@ -103,7 +108,7 @@ def test_wait_delivers_the_jobs_in_flight_at_once(qtbot):
 def test_jobs_wait_while_a_decomposition_runs(qtbot):
     from musclegui.widgets.jobs import JobRunner
 
-    runner = JobRunner()
+    runner = JobRunner(ThreadBridge())
     log = []
     runner.hold()                       # a run started: its worker uses VTK
     runner.submit(_recording_job(log))
@@ -127,7 +132,7 @@ def test_a_newer_job_drops_the_older_one_it_supersedes_if_that_has_not_started(q
     """Edits during a run must not pile up cuts: only the newest cut of an outline is computed."""
     from musclegui.widgets.jobs import JobRunner
 
-    runner = JobRunner()
+    runner = JobRunner(ThreadBridge())
     log = []
     runner.hold()                                       # a run is going: jobs wait
     for k in range(5):
@@ -156,7 +161,7 @@ def test_after_shutdown_a_job_still_runs_and_nothing_raises(qtbot):
     """A job submitted while the window closes (after the worker ended) runs where it was submitted."""
     from musclegui.widgets.jobs import JobRunner
 
-    runner = JobRunner()
+    runner = JobRunner(ThreadBridge())
     log = []
     runner.hold()
     runner.submit(_recording_job(log, "held"))
@@ -199,6 +204,7 @@ def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_off_the_gui_thread(w
     assert outline.area is not before
 
 
+@pytest.mark.thread_engine
 def test_a_run_takes_the_cut_in_flight_and_never_computes_beside_it(window, qtbot, box_case, monkeypatch):
     """F5 right after an outline edit: the run waits for the cut on the worker, and its input has the new area."""
     assert window.open_case_folder(box_case)

@@ -6,6 +6,8 @@ a rest, a release), as a user drags a guide point.
 
 from __future__ import annotations
 
+import pytest
+
 import numpy as np
 from PySide6.QtCore import QEvent, QPointF, Qt
 from PySide6.QtGui import QMouseEvent
@@ -122,6 +124,7 @@ def test_a_release_elsewhere_than_the_rest_never_shows_the_run_ahead(window, dri
     assert window.scene.result.decomposition is dec
 
 
+@pytest.mark.thread_engine
 def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, driver, box_case, qtbot, monkeypatch):
     guide = open_editing(window, box_case)
     results = live_on(window, qtbot)
@@ -143,6 +146,7 @@ def test_a_run_ahead_still_going_at_release_is_adopted_not_restarted(window, dri
     assert np.array_equal(_result_guide(results[-1], 1), guide.points)
 
 
+@pytest.mark.thread_engine
 def test_cancel_while_the_release_waits_for_a_run_ahead_of_the_rest_to_stop(window, driver, box_case, qtbot,
                                                                             monkeypatch):
     # The mouse rested (a run ahead started for the rest), moved on and was released: the

@@ -7,6 +7,8 @@ how long the run lasts.
 
 from __future__ import annotations
 
+import pytest
+
 from PySide6.QtCore import QEvent, QObject, QPointF, Qt
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QWidget
@@ -110,6 +112,7 @@ def test_a_long_live_run_shows_its_progress_after_the_hold(window, driver, box_c
     qtbot.waitUntil(lambda: len(results) == 2, timeout=60000)
 
 
+@pytest.mark.thread_engine
 def test_a_failed_live_run_ends_the_hold_at_once(window, driver, box_case, qtbot, monkeypatch):
     from musclegui.core.errors import InputError
     from musclegui.widgets import runner as runner_module

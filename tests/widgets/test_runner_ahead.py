@@ -128,6 +128,7 @@ def test_cancel_of_a_request_waiting_behind_a_run_ahead_is_announced(runner, qtb
     assert shown == [True, False]
 
 
+@pytest.mark.thread_engine
 def test_a_cancelled_run_that_ends_anyway_is_announced_as_cancelled(runner, qtbot, monkeypatch):
     # The cancel came after the engine's last check: the run still returns its result. The
     # window was told 'cancelled' and shows nothing of it, so the runner must say 'cancelled'.

@@ -1,23 +1,13 @@
-"""Runner.request with no delay, and how often a run's progress reaches the window."""
+"""Runner.request with no delay: before the repaints posted, and one run for one call's edits."""
 
 from __future__ import annotations
 
-import numpy as np
+import pytest
 
 from musclegui.widgets import runner as runner_module
 from musclegui.widgets.runner import Runner
 
 from .conftest import PostedMarker, flush_posted
-
-
-class _Clock:
-    """The runner's ``time`` module, with a clock the stand-in engine moves: no test waits real time."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def perf_counter(self) -> float:
-        return self.now
 
 
 class _Engine:
@@ -36,6 +26,7 @@ class _Engine:
         return case
 
 
+@pytest.mark.thread_engine
 def test_a_no_delay_request_runs_before_posted_repaints_and_merges_one_calls_edits(qtbot, monkeypatch):
     engine = _Engine()
     monkeypatch.setattr(runner_module, "_decompose", engine)
@@ -61,6 +52,7 @@ def test_a_no_delay_request_runs_before_posted_repaints_and_merges_one_calls_edi
     runner.shutdown()
 
 
+@pytest.mark.thread_engine
 def test_cancel_drops_a_no_delay_request_not_yet_taken(qtbot, monkeypatch):
     engine = _Engine()
     monkeypatch.setattr(runner_module, "_decompose", engine)
@@ -69,25 +61,4 @@ def test_cancel_drops_a_no_delay_request_not_yet_taken(qtbot, monkeypatch):
     runner.cancel()
     flush_posted(qtbot)         # the request's event came before the marker: it has been taken
     assert engine.inputs == [] and not runner.busy
-    runner.shutdown()
-
-
-def test_progress_reaches_the_window_at_most_every_interval_and_the_first_at_once(qtbot, monkeypatch):
-    clock = _Clock()
-    monkeypatch.setattr(runner_module, "time", clock)
-    engine = _Engine(reports=60, step=0.01, clock=clock)   # a report every 10 ms, as a live run's phase ends
-    monkeypatch.setattr(runner_module, "_decompose", engine)
-    runner = Runner(lambda: ("input", None), debounce_ms=400)
-    fractions = []
-    runner.progress.connect(lambda f, p: fractions.append(f))
-    with qtbot.waitSignal(runner.finished, timeout=10000):
-        runner.run_now()
-    flush_posted(qtbot)
-    interval, step = runner_module.PROGRESS_INTERVAL, engine.step
-    shown = np.rint(np.asarray(fractions) * engine.reports) * step   # the engine's clock at each report shown
-    assert len(shown) and np.isclose(shown[0], step), "the first report shows at once"
-    assert 0.6 / (interval + step) <= len(shown) <= 0.6 / interval + 1, f"{len(shown)} reports for 60 over 0.6 s"
-    gaps = np.diff(shown)
-    assert gaps.min() >= interval - 1e-9, "never two within the interval"
-    assert gaps.max() <= interval + step + 1e-9 < 0.5, "the bar moves at least every 0.5 s"
     runner.shutdown()
