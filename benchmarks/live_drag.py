@@ -158,7 +158,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     """(release-to-render ms, debounce ms, engine ms of those runs) through the real window."""
     from PySide6.QtCore import QEventLoop, QTimer
     from gui_window import open_window
-    from musclegui.widgets.commands import SetPoints
+    from musclegui.logic.commands import SetPoints
 
     app, w = open_window("mg-gui-")
     for _ in range(20):

@@ -48,7 +48,7 @@ def main(argv=None) -> int:
 
     from gui_window import open_window
     from musclegui.core.allocator import keep_freed_memory
-    from musclegui.widgets.commands import SetPoints
+    from musclegui.logic.commands import SetPoints
 
     keep_freed_memory()
     app, w = open_window("mg-stress-")

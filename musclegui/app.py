@@ -198,7 +198,7 @@ def _screenshot(app, args) -> int:
             window.show_result(dec)
             window.inspect_dock.raise_()
     if args.stale and window.scene.result is not None and window.scene.guides:
-        from .widgets.commands import SetPoints
+        from .logic.commands import SetPoints
 
         g = window.scene.guides[0]
         window.undo_stack.push(SetPoints(window.scene, g, g.points, f"Touch {g.name}"))

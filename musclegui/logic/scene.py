@@ -15,6 +15,7 @@ from __future__ import annotations
 import itertools
 import weakref
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
 
 import numpy as np
@@ -223,6 +224,30 @@ class ResultItem(SceneItem):
     from_file: bool = False
 
 
+class Change(str, Enum):
+    """What :attr:`Scene.itemChanged` says changed about an item.
+
+    A ``str`` enum, so a member equals its name's value (``Change.POINTS == "points"``),
+    but subscribers name the member: a typo is an AttributeError, not a branch never taken.
+    """
+
+    #: The points were committed (an edit, an undo).
+    POINTS = "points"
+    #: The points are being dragged (not committed, not undoable).
+    PREVIEW = "preview"
+    #: Per-point labels, locks or visibility.
+    POINT_ATTRIBUTES = "point_attributes"
+    #: The result went out of date or became current.
+    STALE = "stale"
+    #: An outline's cut area was replaced.
+    AREA = "area"
+    #: An outline's line/ring setting or share.
+    SETTINGS = "settings"
+    #: Colour, opacity or visibility.
+    STYLE = "style"
+    NAME = "name"
+
+
 class Scene:
     """Everything loaded, in order, with change signals.
 
@@ -230,9 +255,7 @@ class Scene:
     -------
     itemAdded(item), itemRemoved(item)
     itemChanged(item, what)
-        ``what`` is ``"points"``, ``"preview"``, ``"style"``, ``"name"``, ``"area"``,
-        ``"point_attributes"`` (labels, locks, per-point visibility) or
-        ``"stale"`` (the result went out of date or became current).
+        ``what`` is a :class:`Change`.
     orderChanged()
         The guide order changed.
     cleared()
@@ -243,7 +266,7 @@ class Scene:
 
     itemAdded = Signal(object)
     itemRemoved = Signal(object)
-    itemChanged = Signal(object, str)
+    itemChanged = Signal(object, Change)
     orderChanged = Signal()
     cleared = Signal()
     edited = Signal()
@@ -328,13 +351,13 @@ class Scene:
         old = item.points
         item.points = np.asarray(points, dtype=float).reshape(-1, 3).copy()
         fit_point_attributes(item, old)
-        self.itemChanged.emit(item, "points")
+        self.itemChanged.emit(item, Change.POINTS)
         self.edited.emit()
 
     def preview_points(self, item, points) -> None:
         """Show points during a drag without counting it as an edit (the drop does)."""
         item.points = np.asarray(points, dtype=float).reshape(-1, 3).copy()
-        self.itemChanged.emit(item, "preview")
+        self.itemChanged.emit(item, Change.PREVIEW)
 
     def set_point_attributes(self, item: PointsItem, labels=None, locked=None, visible=None) -> None:
         """Replace the per-point labels and flags (each one entry per point)."""
@@ -348,18 +371,18 @@ class Scene:
             item.point_locked = np.asarray(locked, bool).copy()
         if visible is not None:
             item.point_visible = np.asarray(visible, bool).copy()
-        self.itemChanged.emit(item, "point_attributes")
+        self.itemChanged.emit(item, Change.POINT_ATTRIBUTES)
 
     def set_stale(self, stale: bool) -> None:
         """Mark the result out of date (or current again)."""
         res = self.result
         if res is not None and res.stale != bool(stale):
             res.stale = bool(stale)
-            self.itemChanged.emit(res, "stale")
+            self.itemChanged.emit(res, Change.STALE)
 
     def set_area(self, item: OutlineItem, area, fallback=False, reason=None, from_file=False) -> None:
         item.area, item.fallback, item.reason, item.area_from_file = area, fallback, reason, from_file
-        self.itemChanged.emit(item, "area")
+        self.itemChanged.emit(item, Change.AREA)
 
     def set_area_settings(self, item: OutlineItem, **settings) -> None:
         """Set an area's ``share``, ``line`` or ``band_width`` (None for each: the default)."""
@@ -367,12 +390,12 @@ class Scene:
             if key not in AREA_KEYS:
                 raise TypeError(f"an area has no setting {key!r}")
             setattr(item, key, value)
-        self.itemChanged.emit(item, "settings")
+        self.itemChanged.emit(item, Change.SETTINGS)
         self.edited.emit()
 
     def set_closed(self, item: OutlineItem, closed: bool) -> None:
         item.closed = closed
-        self.itemChanged.emit(item, "points")
+        self.itemChanged.emit(item, Change.POINTS)
         self.edited.emit()
 
     def set_style(self, item, *, colour=None, opacity=None, visible=None) -> None:
@@ -382,11 +405,11 @@ class Scene:
             item.opacity = float(opacity)
         if visible is not None:
             item.visible = bool(visible)
-        self.itemChanged.emit(item, "style")
+        self.itemChanged.emit(item, Change.STYLE)
 
     def rename(self, item, name: str) -> None:
         item.name = name
-        self.itemChanged.emit(item, "name")
+        self.itemChanged.emit(item, Change.NAME)
 
     def reorder_guides(self, order: list[GuideItem]) -> None:
         """Put the guides in the given order (a permutation of :attr:`guides`)."""

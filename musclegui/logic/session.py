@@ -13,6 +13,7 @@ decides where jobs run; by default they run at once on the calling thread.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ from musclegui.core.parameters import Parameters
 from . import project as projects
 from .autosave import Autosaver
 from .commands import AddItem, RemoveItem, Rename, ReorderGuides, SetAreaSettings, SetPoints, SetVisible
-from .scene import GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem, Scene
+from .scene import GUIDE, MUSCLE, OUTLINE, RESULT, Change, GuideItem, MeshItem, OutlineItem, Scene
 
 #: Live mode's delay after a guide or outline edit (ms): none, the run starts as soon as the
 #: edit's signals are done (the window's runner merges the edits of one call); parameter edits
@@ -338,9 +339,9 @@ class Session:
         return (self.params, id(muscle.mesh) if muscle is not None else None, guides, outlines)
 
     def _on_item_changed(self, item, what) -> None:
-        if isinstance(item, OutlineItem) and what in ("points", "settings"):
+        if isinstance(item, OutlineItem) and what in (Change.POINTS, Change.SETTINGS):
             self.recut(item)
-        elif what == "preview" and item.kind == GUIDE and self.live and self.scene.muscle is not None:
+        elif what == Change.PREVIEW and item.kind == GUIDE and self.live and self.scene.muscle is not None:
             # A guide point is being dragged: compute where it rests, so that the release need not
             # wait for the engine. Outlines are not run ahead: their drop cuts the bone first.
             self.aheadRequested.emit(DRAG_PAUSE_MS)
@@ -499,10 +500,10 @@ class Session:
         points, label = item.points.copy(), item.name
         line, width = item.line, item.band_width if item.band_width is not None else self.params.line_band_width
 
-        def compute():
-            from musclegui.core.lines import cut_attachment
+        from musclegui.core.lines import cut_attachment
 
-            return cut_attachment(bone, points, label, line, width)
+        # A partial of a module-level function: the job runner may compute it in another process.
+        compute = functools.partial(cut_attachment, bone, points, label, line, width)
 
         def current() -> bool:
             # A newer edit (or a removal) made this cut obsolete: drop it.
@@ -677,7 +678,13 @@ class Session:
                 Autosaver.discard_other(self._recovered_from)
                 self._recovered_from = None
 
-        return Job("Autosave", lambda: saver.write(snap), written, failed, supersedes="autosave")
+        try:
+            folder = saver.ready()
+        except OSError as exc:
+            failed(exc)
+            return None
+        return Job("Autosave", functools.partial(projects.write_snapshot, snap, folder), written, failed,
+                   supersedes="autosave")
 
     def autosave(self) -> Path | None:
         """Autosave now, through :attr:`submit`; returns this instance's autosave folder when one was started."""

@@ -17,8 +17,8 @@ from PySide6.QtWidgets import (QComboBox, QDialog, QDialogButtonBox, QFileDialog
 from musclegui.core.errors import MuscleGuiError
 from musclegui.core.model import Side
 
-from .commands import AddItem
-from .scene import BONE, GUIDE, MUSCLE, OUTLINE, GuideItem, MeshItem, OutlineItem
+from musclegui.logic.commands import AddItem
+from musclegui.logic.scene import BONE, GUIDE, MUSCLE, OUTLINE, GuideItem, MeshItem, OutlineItem
 
 MARKUPS_FILTER = "Slicer markups (*.mrk.json);;All files (*)"
 SEGMENTATION_FILTER = "Label maps (*.seg.nrrd *.nrrd *.nii *.nii.gz);;All files (*)"

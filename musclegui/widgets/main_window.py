@@ -18,6 +18,7 @@ from musclegui.core.errors import MuscleGuiError
 from musclegui.core.model import Side
 from musclegui.logic.session import EDIT_DELAY_MS, Session
 
+from . import engine as engine_module
 from .jobs import JobRunner
 from .panels.data_tree import DataTree
 from .panels.guides import GuideList, resample_on_surface
@@ -28,9 +29,9 @@ from .problems import guide_problems
 from .runner import Runner
 from .panels.point_table import PointTable
 from .panels.quality import QualityPanel
-from .scene import BONE, MUSCLE, RESULT, GuideItem, MeshItem, OutlineItem
+from musclegui.logic.scene import BONE, MUSCLE, RESULT, Change, GuideItem, MeshItem, OutlineItem
 from .tools.points import PointTool
-from .viewer import Viewer
+from .view import Viewer
 from .panels.elided_label import ElidedLabel
 from .view_actions import install as install_view_actions
 
@@ -127,7 +128,10 @@ class MainWindow(QMainWindow):
             autosave_base = QStandardPaths.writableLocation(QStandardPaths.AppDataLocation) or None
         self.autosave_base = Path(autosave_base) if autosave_base else None
         self.session = Session(self.autosave_base)
-        self.jobs = JobRunner(self)
+        #: The engine process: decompositions and jobs are computed there, so VTK stays on this thread.
+        self.engine = engine_module.make_engine_bridge(self)
+        self.engine.warm_up()
+        self.jobs = JobRunner(self.engine, self)
         self.session.submit = self.jobs.submit
         self.scene = self.session.scene
         self.undo_stack = self.session.undo
@@ -151,7 +155,8 @@ class MainWindow(QMainWindow):
                                       self.viewer.world_to_display, ring=True, on_finished=self._tool_finished,
                                       on_miss=self._explain_miss)
 
-        self.runner = Runner(self._make_input, parent=self, make_ahead_input=self._make_ahead_input)
+        self.runner = Runner(self._make_input, parent=self, make_ahead_input=self._make_ahead_input,
+                             engine=self.engine)
         self.runner.started.connect(self._run_started)
         self.runner.progress.connect(self._run_progress)
         self.runner.drafted.connect(self._run_drafted)
@@ -820,7 +825,7 @@ class MainWindow(QMainWindow):
             self._show_stale()
 
     def _on_item_changed(self, item, what):
-        if what == "stale":
+        if what == Change.STALE:
             self._show_stale()
             if item.kind == RESULT:
                 self.quality_panel.set_stale(item.stale)
@@ -1157,6 +1162,7 @@ class MainWindow(QMainWindow):
         # Ending on a signal nobody could answer a question: unsaved work stays in the autosave.
         self.kept_for_recovery = self.session.keep_for_recovery() if self._ending_on_signal else None
         self.session.close(keep_autosave=self.kept_for_recovery is not None)
+        self.engine.shutdown()
         super().closeEvent(event)
 
     def end_on_signal(self) -> Path | None:

@@ -17,7 +17,7 @@ from PySide6.QtGui import QAction, QImage, QKeySequence
 from PySide6.QtWidgets import QApplication, QDockWidget, QFileDialog, QMessageBox, QSizePolicy
 
 from .panels.splits import SplitsPanel
-from .scene import RESULT
+from musclegui.logic.scene import RESULT
 from .view.camera import VIEW_KEYS, VIEWS
 
 #: Toolbar letters of the standard views (Slicer's 3D-view controller uses the same).

@@ -20,7 +20,7 @@ BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
 
 def import_box_meshes(window) -> None:
     """The box sample's muscle and bones, without guides and outlines."""
-    from musclegui.widgets.scene import BONE, MUSCLE
+    from musclegui.logic.scene import BONE, MUSCLE
 
     assert window.import_mesh(BOX / "m0.vtk", MUSCLE, options={}) is not None
     for name in ("ab0.vtk", "bb0.vtk"):

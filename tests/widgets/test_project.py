@@ -13,7 +13,7 @@ from PySide6.QtWidgets import QMessageBox
 from .conftest import surface_distance
 from musclegui.core import Parameters, load_case
 from musclegui.widgets.panels.parameters import field_docs
-from musclegui.widgets.scene import BONE, MUSCLE
+from musclegui.logic.scene import BONE, MUSCLE
 
 
 def test_corrupt_files_give_a_dialog_and_the_window_stays_usable(window, dialogs, tmp_path, box_case):

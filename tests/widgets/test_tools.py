@@ -159,7 +159,7 @@ def test_ring_round_a_hole_in_the_bone_is_cut_with_the_hole_filled(window, drive
     import pyvista as pv
 
     from musclegui.core.io import write_polydata
-    from musclegui.widgets.scene import BONE
+    from musclegui.logic.scene import BONE
 
     open_from_above(window, box_case)
     # A bone plate with a hole in the middle of its top face: the ring round it is cut, the hole filled.

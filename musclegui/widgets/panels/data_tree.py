@@ -10,7 +10,7 @@ from PySide6.QtWidgets import (QColorDialog, QDoubleSpinBox, QHeaderView, QInput
 
 from musclegui.core.model import Side
 
-from ..scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, Scene
+from musclegui.logic.scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, Change, Scene
 
 GROUP_TITLES = [(MUSCLE, "Muscle"), (BONE, "Bones"), (GUIDE, "Guide fibres"), (OUTLINE, "Attachment areas"),
                 (RESULT, "Results")]
@@ -179,7 +179,7 @@ class DataTree(QTreeWidget):
 
     def _on_scene_changed(self, item, what):
         row = self.rows.get(item.uid)
-        if row is None or what == "preview":
+        if row is None or what == Change.PREVIEW:
             return
         self._updating = True
         label = self._label(item)
@@ -187,7 +187,7 @@ class DataTree(QTreeWidget):
             row.setText(0, label)
         # A moved point (every live release) changes neither the eye nor the colour: a new swatch
         # icon was half of this handler's ~0.6 ms, which the release's run waited for.
-        if what not in ("points", "name"):
+        if what not in (Change.POINTS, Change.NAME):
             row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
             if item.kind != RESULT:
                 row.setIcon(1, _swatch(item.colour))

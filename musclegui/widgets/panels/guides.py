@@ -9,7 +9,7 @@ from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (QHBoxLayout, QInputDialog, QLabel, QListWidget, QListWidgetItem, QPushButton,
                                QSpinBox, QVBoxLayout, QWidget)
 
-from ..scene import GUIDE, Scene
+from musclegui.logic.scene import GUIDE, Change, Scene
 
 
 def resample_on_surface(points: np.ndarray, count: int, surface=None) -> np.ndarray:
@@ -109,7 +109,7 @@ class GuideList(QWidget):
         scene.itemRemoved.connect(lambda item, *_: self.rebuild() if item.kind == GUIDE else None)
         scene.orderChanged.connect(self.rebuild)
         scene.itemChanged.connect(lambda item, what: self._relabel(item)
-                                  if item.kind == GUIDE and what in ("points", "name") else None)
+                                  if item.kind == GUIDE and what in (Change.POINTS, Change.NAME) else None)
 
     def current(self):
         row = self.list.currentItem()

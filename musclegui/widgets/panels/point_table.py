@@ -20,6 +20,7 @@ from musclegui.core.coords import LPS, RAS, points_from_lps, points_to_lps
 from musclegui.core.errors import InputError
 from musclegui.logic.commands import SetPointAttributes, SetPoints
 from musclegui.logic.point_text import measures, parse_points, points_csv
+from musclegui.logic.scene import Change
 
 #: Where the table's coordinate system is remembered.
 SPACE_SETTING = "points/space"
@@ -126,7 +127,8 @@ class PointTable(QWidget):
         self.refresh()
 
     def _scene_changed(self, item, what):
-        if item is self.item and what in ("points", "preview", "point_attributes", "name", "area", "settings"):
+        if item is self.item and what in (Change.POINTS, Change.PREVIEW, Change.POINT_ATTRIBUTES, Change.NAME, Change.AREA,
+                                           Change.SETTINGS):
             if self._editing:
                 # The edited cell is still in use by its itemChanged signal: rebuild the rows after it.
                 QTimer.singleShot(0, self.refresh)

@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..commands import SetPoints
+from musclegui.logic.commands import SetPoints
 
 LEFT, RIGHT, MIDDLE = "left", "right", "middle"
 

@@ -14,7 +14,7 @@ import vtk
 from musclegui.core.angles import to_degrees
 from musclegui.core.model import GROUPS
 
-from ..scene import RESULT, GuideItem, MeshItem, OutlineItem, ResultItem
+from musclegui.logic.scene import RESULT, GuideItem, MeshItem, OutlineItem, ResultItem
 from .declutter import CANDIDATES as LABEL_OFFSETS
 from .labels import AREA_ARRAY_SIDE, area_label
 from .legend import ColourBar, LegendContent, SwatchLegend, colour_bar_content

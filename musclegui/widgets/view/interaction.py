@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from PySide6.QtCore import QElapsedTimer, QEvent, QObject, Qt, QTimer
 
-from ..scene import MeshItem
+from musclegui.logic.scene import MeshItem
 from ..tools.points import LEFT, MIDDLE, RIGHT
 
 _BUTTONS = {Qt.LeftButton: LEFT, Qt.RightButton: RIGHT, Qt.MiddleButton: MIDDLE}

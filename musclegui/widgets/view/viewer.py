@@ -19,7 +19,7 @@ from shiboken6 import isValid
 
 from musclegui.core.closest import cell_locator
 
-from ..scene import GuideItem, MeshItem, OutlineItem, ResultItem, Scene
+from musclegui.logic.scene import Change, GuideItem, MeshItem, OutlineItem, ResultItem, Scene
 from . import camera
 from .actors import ActorBuilder, ResultOptions, split_segments, visible_fibres
 from .declutter import place_labels
@@ -627,17 +627,18 @@ class Viewer(QObject):
             return
         previewed, self._previewed = self._previewed, None
         # What this preview changes (the item, the hover and selection marks) is drawn by its quick frame.
-        quick = what == "preview" and not self._render_pending
-        if what == "preview":
+        quick = what == Change.PREVIEW and not self._render_pending
+        if what == Change.PREVIEW:
             self._previewed = (item.uid, item.points.copy())
-        if what in ("style", "stale"):
+        if what in (Change.STYLE, Change.STALE):
             self.builder.restyle(item)
-        elif what in ("points", "preview", "area", "point_attributes", "settings"):
-            if what != "area" and isinstance(item, MeshItem):
+        elif what in (Change.POINTS, Change.PREVIEW, Change.AREA, Change.POINT_ATTRIBUTES,
+                      Change.SETTINGS):
+            if what != Change.AREA and isinstance(item, MeshItem):
                 self.locators.pop(item.uid, None)
             # A released drag sets the points its last preview drew: the actors are already right,
             # and rebuilding them would delay live mode's frame (~10 ms on two_head).
-            drawn = what == "points" and previewed is not None and previewed[0] == item.uid \
+            drawn = what == Change.POINTS and previewed is not None and previewed[0] == item.uid \
                 and np.array_equal(previewed[1], item.points)
             if not drawn:
                 self.builder.build(item)
