@@ -163,7 +163,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     app, w = open_window("mg-gui-")
     for _ in range(20):
         app.processEvents()
-    if not w.open_case_folder(folder):
+    if not w.files.open_case_folder(folder):
         raise SystemExit(f"could not open {folder}")
     from musclegui.widgets.main_window import EDIT_DELAY_MS
     debounce = float(EDIT_DELAY_MS)
@@ -220,7 +220,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
     def finished(dec):
         done["dec"], done["fin"] = dec, time.perf_counter()
 
-    real_show = w.show_result
+    real_show = w.runs.show_result
 
     def show_result(dec):
         finished(dec)
@@ -242,7 +242,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
             wake()
 
         w.viewer._present_drawn = present_drawn
-    w.show_result = show_result  # the window's finished handler calls it: stamped before its work
+    w.runs.show_result = show_result  # the window's finished handler calls it: stamped before its work
 
     def drop(gi, vi, dy, rest=False, pause_ms=None):
         item = w.scene.guides[gi]

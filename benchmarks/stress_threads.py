@@ -52,7 +52,7 @@ def main(argv=None) -> int:
 
     keep_freed_memory()
     app, w = open_window("mg-stress-")
-    if not w.open_case_folder(ROOT / "resources" / "samples" / args.sample):
+    if not w.files.open_case_folder(ROOT / "resources" / "samples" / args.sample):
         print(f"could not open {args.sample}", file=sys.stderr)
         return 2
     w.act_live.setChecked(True)

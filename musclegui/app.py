@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     window.show()
     freeze_startup_objects()  # before a case is opened: its objects stay collectable
     ticker = end_on_signals(app, window)  # noqa: F841 - kept alive while the loop runs
-    if not window.offer_recovery() and args.path:
-        window.open_path(args.path)
+    if not window.files.offer_recovery() and args.path:
+        window.files.open_path(args.path)
     return app.exec()
 
 
@@ -186,7 +186,7 @@ def _screenshot(app, args) -> int:
     window.fit_docks()
     app.processEvents()
     status = 0
-    if args.path and not window.open_path(args.path):
+    if args.path and not window.files.open_path(args.path):
         status = 1
     elif args.decompose:
         try:
@@ -195,7 +195,7 @@ def _screenshot(app, args) -> int:
             print(f"musclegui: decomposition failed: {exc}", file=sys.stderr)
             status = 1
         else:
-            window.show_result(dec)
+            window.runs.show_result(dec)
             window.inspect_dock.raise_()
     if args.stale and window.scene.result is not None and window.scene.guides:
         from .logic.commands import SetPoints
@@ -242,7 +242,7 @@ def _screenshot(app, args) -> int:
     window.viewer.render_now()
     for _ in range(5):
         app.processEvents()
-    out = window.save_screenshot(args.screenshot)
+    out = window.files.save_screenshot(args.screenshot)
     got = (window.width(), window.height())
     if got != tuple(args.size):
         print(f"musclegui: the window could not be made {args.size[0]}x{args.size[1]} "

@@ -6,7 +6,7 @@ muscle, not crossing, sharing a vertex count, and all running from the START
 areas to the END areas. Three places apply them: the engine's gate
 (:func:`musclegui.core.validate.check_case` refuses or repairs), the pipeline
 (turns guides drawn backwards round) and the GUI's live markers
-(:mod:`musclegui.widgets.problems`). Each takes from here what it needs and
+(:mod:`musclegui.logic.problems`). Each takes from here what it needs and
 decides what a finding means for it (an error, a notice, a red mark).
 
 Guides are given as a sequence of (k_i, 3) arrays of finite coordinates,

@@ -534,6 +534,27 @@ class Session:
         # apply would drop it anyway): while a run holds the jobs, edits must not pile up cuts.
         self.submit(Job(f"Cut {item.name}", compute, apply, failed, supersedes=("cut", item.uid)))
 
+    # ========================================================= guide checks
+    def check_guides(self):
+        """The guides' live problems: (problems, marked points by guide uid, Warnings entries).
+
+        A marked point list holds None for a problem of the whole guide. A
+        crossing is marked on both guides but listed once.
+        """
+        from .problems import guide_problems
+
+        muscle = self.scene.muscle.mesh if self.scene.muscle is not None else None
+        guides = self.scene.guides
+        probs = guide_problems([g.points for g in guides], muscle)
+        marks: dict[int, list] = {}
+        entries = []
+        for p in probs:
+            g = guides[p.guide]
+            marks.setdefault(g.uid, []).extend([None] if p.points is None else list(p.points))
+            if all(p.message != message for message, _ in entries):
+                entries.append((p.message, ("guide", g.uid, p.points)))
+        return probs, marks, entries
+
     # ================================================================= run
     def make_input(self):
         """The engine's input, (case, params), as copies; says what the run will leave out."""

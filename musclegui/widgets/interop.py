@@ -91,14 +91,14 @@ def import_markups(window, path) -> list:
             skipped.append(f"{label}: a {m.type or 'typeless'} markup with {len(m.points)} placed points "
                            f"is neither a guide (Curve) nor an outline (ClosedCurve)")
     if items:
-        window.stop_tool()
+        window.editing.stop_tool()
         window.undo_stack.beginMacro(f"Import {path.name}")
         for item in items:
             window.undo_stack.push(AddItem(window.scene, item, f"Import {item.name}"))
         window.undo_stack.endMacro()
         for item in items:
             if isinstance(item, OutlineItem):
-                window.recut(item)
+                window.session.recut(item)
     guides = sum(isinstance(i, GuideItem) for i in items)
     window.log(f"Imported {path.name}: {guides} guides, {len(items) - guides} outlines"
                + (f" (converted from {markups[0].space})" if markups and markups[0].space != "LPS" else "") + ".")
@@ -177,7 +177,7 @@ def import_segmentation(window, path, muscle=None, bones=None) -> list:
     items += [MeshItem(kind=BONE, name=f"{stem} {b}", mesh=surfaces[b], path=path) for b in bones or []]
     if not items:
         return []
-    window.stop_tool()
+    window.editing.stop_tool()
     window.undo_stack.beginMacro(f"Import {path.name}")
     for item in items:
         window.undo_stack.push(AddItem(window.scene, item, f"Import {item.name}"))

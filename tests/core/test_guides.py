@@ -98,7 +98,7 @@ def test_reversed_relative_to_the_areas():
 
 
 def test_the_engine_and_the_gui_apply_the_same_checks():
-    from musclegui.widgets.problems import guide_problems
+    from musclegui.logic.problems import guide_problems
 
     case = small_case()
     case.guides[2] = case.guides[1].copy()

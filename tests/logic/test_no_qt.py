@@ -13,7 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("module", ["musclegui.core", "musclegui.logic", "musclegui.logic.session",
-                                    "musclegui.logic.project", "musclegui.logic.autosave", "musclegui.cli"])
+                                    "musclegui.logic.project", "musclegui.logic.autosave", "musclegui.logic.live",
+                                    "musclegui.logic.engine_process", "musclegui.logic.problems", "musclegui.cli"])
 def test_module_imports_no_qt(module):
     code = (f"import sys, {module}\n"
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in "

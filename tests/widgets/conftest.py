@@ -193,7 +193,7 @@ def settle(window):
 def run_and_settle(window, qtbot, timeout=60000):
     """Run (as the Run action does), wait for the result and its frame; returns the Decomposition."""
     with qtbot.waitSignal(window.runner.finished, timeout=timeout) as blocker:
-        window.run()
+        window.runs.run()
     settle(window)
     return blocker.args[0]
 
@@ -213,7 +213,7 @@ def moved_once(window, case, index: int = 1):
     The first move may build them anew: the guide was drawn before the bones came (a smaller
     scene). Returns the guide.
     """
-    assert window.open_case_folder(case)
+    assert window.files.open_case_folder(case)
     settle(window)
     guide = window.scene.guides[index]
     window.scene.preview_points(guide, guide.points + [0, 0.01, 0])
@@ -234,7 +234,7 @@ def draws_from(actor, data) -> bool:
 
 def open_from_above(window, case):
     """Open a case folder and look straight down on it (+z up), fitted and drawn."""
-    assert window.open_case_folder(case)
+    assert window.files.open_case_folder(case)
     window.viewer.plotter.view_xy()
     window.viewer.fit_camera()
     settle(window)
@@ -251,7 +251,7 @@ def open_editing(window, case, index: int = 1):
     """:func:`open_from_above`, then guide ``index`` in point editing; returns that guide."""
     open_from_above(window, case)
     guide = window.scene.guides[index]
-    window.edit_points(guide)
+    window.editing.edit_points(guide)
     settle(window)
     return guide
 

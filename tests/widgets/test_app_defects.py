@@ -36,17 +36,17 @@ def test_opening_another_case_over_unsaved_work_asks_first(window, box_case, box
     assert window.session.modified
     guides = len(window.scene.guides)
     asked = _answer(monkeypatch, QMessageBox.Cancel)
-    assert not window.open_case_folder(box_sample)
+    assert not window.files.open_case_folder(box_sample)
     assert asked and "opening another case" in asked[0]
     # Cancel: the case, its edit and the folder stay as they were.
     assert len(window.scene.guides) == guides and window.session.modified
     assert window.session.params.surface_subdivision == 3
     asked = _answer(monkeypatch, QMessageBox.Discard)
-    assert window.open_case_folder(box_sample)
+    assert window.files.open_case_folder(box_sample)
     assert asked and len(window.scene.guides) == 5
     # Nothing unsaved: no question.
     asked = _answer(monkeypatch, QMessageBox.Cancel)
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     assert not asked
     window.confirm_close = False
 
@@ -74,14 +74,14 @@ def test_opening_another_case_shows_nothing_of_the_last_result(window, box_case,
 
     two_head = Path(__file__).resolve().parents[2] / "resources" / "samples" / "two_head"
     open_from_above(window, two_head)
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: window.scene.result is not None and not window.runner.busy, timeout=30000)
     dec = window.scene.result.decomposition
     window.inspect.show_fibre(dec, 0)
     assert window.progress.format().startswith("done")
-    panel = window.view_actions.splits
+    panel = window.warnings.splits
     assert dec.splits and window.log_panel.tabText(window.log_panel.indexOf(panel)) != "Splits"
-    window.open_case_folder(box_case)
+    window.files.open_case_folder(box_case)
     settle(window)
     assert window.scene.result is None
     assert "Fibre 0" not in window.inspect.picked.text()
@@ -99,12 +99,12 @@ def test_g_then_escape_from_any_widget_leaves_no_guide_and_nothing_out_of_date(w
     n = len(window.scene.guides)
     _activate(window, qtbot)
     window.act_new_guide.trigger()                        # G
-    qtbot.waitUntil(lambda: window.guide_tool.placing, timeout=3000)
+    qtbot.waitUntil(lambda: window.editing.guide_tool.placing, timeout=3000)
     window.data_tree.setFocus()
     assert len(window.scene.guides) == n + 1
     QTest.keyClick(window.data_tree, Qt.Key_Escape)      # the focus is not in the 3D view
     qtbot.waitUntil(lambda: len(window.scene.guides) == n, timeout=3000)
-    assert not window.guide_tool.active
+    assert not window.editing.guide_tool.active
     assert not window.scene.result.stale                  # nothing changed in the end
 
 
@@ -142,18 +142,18 @@ def test_escape_leaves_editing_and_a_click_while_editing_picks_a_fibre(window, b
     window.viewer.fit_camera()
     settle(window)
     _activate(window, qtbot)
-    window.edit_points(window.scene.guides[0])
-    assert window.guide_tool.active and not window.guide_tool.placing
+    window.editing.edit_points(window.scene.guides[0])
+    assert window.editing.guide_tool.active and not window.editing.guide_tool.placing
     top = np.flatnonzero(dec.group == GROUPS.index("top"))
     f = dec.fibres[int(top[len(top) // 3])]
     with qtbot.waitSignal(window.viewer.fibrePicked, timeout=3000):
         driver.click(f[len(f) // 2])
     assert "Fibre" in window.inspect.picked.text()
-    assert window.guide_tool.active                       # the click picked; editing goes on
+    assert window.editing.guide_tool.active                       # the click picked; editing goes on
     driver.key(Qt.Key_Escape)                             # in the 3D view: the highlight goes first
-    assert window.guide_tool.active
+    assert window.editing.guide_tool.active
     driver.key(Qt.Key_Escape)                             # then editing
-    assert not window.guide_tool.active
+    assert not window.editing.guide_tool.active
     assert "Left editing" in window.statusBar().currentMessage()
 
 
@@ -179,7 +179,7 @@ def test_the_area_far_mark_is_drawn_thick_and_in_front_of_the_area(window, box_c
         return int(np.count_nonzero((img[:, :, 0] > 200) & (img[:, :, 1] < 80) & (img[:, :, 2] > 200)))
 
     before = magenta()
-    window.show_result(dataclasses.replace(dec, notices=list(dec.notices) + [
+    window.runs.show_result(dataclasses.replace(dec, notices=list(dec.notices) + [
         Notice(code="area-far", message="START area 0 lies 12 mm from the muscle", area=0)]))
     settle(window)
     actors = window.viewer.actors[window.scene.result.uid]
@@ -197,7 +197,7 @@ def test_the_area_far_mark_is_drawn_thick_and_in_front_of_the_area(window, box_c
 def test_cancel_is_offered_only_while_a_run_goes_on(window, box_case, qtbot, held_engine):
     open_from_above(window, box_case)
     assert not window.act_cancel.isEnabled() and not window.cancel_button.isEnabled()
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: window.runner.busy and window.cancel_button.isEnabled(), timeout=10000)
     assert window.act_cancel.isEnabled()
     held_engine.open()
@@ -223,8 +223,8 @@ def test_a_reopened_project_warns_as_after_its_run(window, qtbot, tmp_path):
     warnings = window.log_panel.warnings
     after_run = [warnings.item(i).text() for i in range(warnings.count())]
     assert len(dec.exceeding) > 10 and len(after_run) >= len(dec.exceeding)
-    assert window.save_project(tmp_path / "p")
-    assert window.open_case_folder(tmp_path / "p")
+    assert window.files.save_project(tmp_path / "p")
+    assert window.files.open_case_folder(tmp_path / "p")
     settle(window)
     reopened = [warnings.item(i).text() for i in range(warnings.count())]
     assert sorted(reopened) == sorted(after_run)
@@ -254,10 +254,10 @@ def test_cancel_in_the_trust_checks_ends_as_cancelled_with_no_result(window, qtb
 
     monkeypatch.setattr(runner_module, "_decompose", held_in_checks)
     open_from_above(window, box_sample)
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(reached.is_set, timeout=30000)
     assert window.cancel_button.isEnabled()
-    window.cancel_run()
+    window.runs.cancel_run()
     qtbot.waitUntil(lambda: not window.runner.busy, timeout=30000)
     assert window.progress.format() == "cancelled"
     assert window.scene.result is None
@@ -273,9 +273,9 @@ def test_the_help_reads_whole_at_the_default_size(window, qtbot):
     window.resize(1400, 900)
     _activate(window, qtbot)
     QTest.keyClick(window, Qt.Key_F1)
-    qtbot.waitUntil(lambda: getattr(window.view_actions, "help_box", None) is not None
-                    and window.view_actions.help_box.isVisible(), timeout=3000)
-    box = window.view_actions.help_box
+    qtbot.waitUntil(lambda: getattr(window, "help_box", None) is not None
+                    and window.help_box.isVisible(), timeout=3000)
+    box = window.help_box
     text = box.findChild(QLabel, "qt_msgbox_label")
     right = text.mapTo(box, QPoint(text.width(), 0)).x()
     assert right <= box.width(), (right, box.width())      # nothing clipped on the right

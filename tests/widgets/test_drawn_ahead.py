@@ -29,9 +29,9 @@ def long_hold(monkeypatch):
     test machine the box case's run could take most of 250 ms, and a test would then see the
     ordinary path instead of the one it is about.
     """
-    from musclegui.widgets import main_window
+    from musclegui.widgets import runs
 
-    monkeypatch.setattr(main_window, "LIVE_HOLD_MS", 1500)
+    monkeypatch.setattr(runs, "LIVE_HOLD_MS", 1500)
 
 
 def _hold_after_draft(monkeypatch):

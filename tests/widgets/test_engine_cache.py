@@ -11,7 +11,7 @@ from .conftest import run_and_settle
 
 
 def test_reruns_share_the_engine_cache_and_see_in_place_edits(window, box_case, qtbot):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     first = run_and_settle(window, qtbot)
     hits = window.runner.cache_stats()["locator"].hits
     sent = window.engine.process.bytes_sent

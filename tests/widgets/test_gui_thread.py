@@ -175,7 +175,7 @@ def test_after_shutdown_a_job_still_runs_and_nothing_raises(qtbot):
 def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_off_the_gui_thread(window, qtbot, box_case,
                                                                                   held_engine):
     """The window's path: an outline edited while a (held) run goes on is cut only after the run, on the worker."""
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
     outline = window.scene.outlines[0]
     threads = []
@@ -190,7 +190,7 @@ def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_off_the_gui_thread(w
     window.runner.progress.connect(lambda f, p: phases.append(p))
     finished = []
     window.runner.finished.connect(finished.append)
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: len(phases) >= 1, timeout=10000)   # the run is under way, held by the test
     before = outline.area
     window.scene.set_points(outline, np.asarray(outline.points) * [0.98, 0.98, 1.0])
@@ -207,7 +207,7 @@ def test_a_cut_asked_for_during_a_run_waits_for_it_and_runs_off_the_gui_thread(w
 @pytest.mark.thread_engine
 def test_a_run_takes_the_cut_in_flight_and_never_computes_beside_it(window, qtbot, box_case, monkeypatch):
     """F5 right after an outline edit: the run waits for the cut on the worker, and its input has the new area."""
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
     outline = window.scene.outlines[0]
     from musclegui.core import areas
@@ -249,7 +249,7 @@ def test_a_run_takes_the_cut_in_flight_and_never_computes_beside_it(window, qtbo
     assert window.jobs.computing
     finished = []
     window.runner.finished.connect(finished.append)
-    window.run()
+    window.runs.run()
     assert outline.area is not None and window.jobs.pending == 0, "the run delivered the cut before its input"
     qtbot.waitUntil(lambda: bool(finished), timeout=60000)
     assert overlap == [False]

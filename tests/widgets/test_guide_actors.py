@@ -52,7 +52,7 @@ def test_a_previewed_and_a_released_move_update_the_same_actors_as_a_rebuild_wou
 
 
 def test_a_new_colour_or_a_hidden_point_builds_the_guide_anew(window, box_case, qtbot):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     settle(window)
     builder, scene = window.viewer.builder, window.scene
     g = scene.guides[0]
@@ -91,7 +91,7 @@ def test_a_guide_moved_while_frames_are_held_draws_its_new_points(window, box_ca
 
 
 def test_each_arrow_is_a_cone_on_its_segment_pointing_from_start_to_end(window, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     settle(window)
     builder = window.viewer.builder
     size = builder.scene_size()

@@ -22,9 +22,9 @@ def import_box_meshes(window) -> None:
     """The box sample's muscle and bones, without guides and outlines."""
     from musclegui.logic.scene import BONE, MUSCLE
 
-    assert window.import_mesh(BOX / "m0.vtk", MUSCLE, options={}) is not None
+    assert window.files.import_mesh(BOX / "m0.vtk", MUSCLE, options={}) is not None
     for name in ("ab0.vtk", "bb0.vtk"):
-        assert window.import_mesh(BOX / name, BONE, options={}) is not None
+        assert window.files.import_mesh(BOX / name, BONE, options={}) is not None
 
 
 def slicer_file(tmp_path, space="RAS") -> Path:
@@ -66,9 +66,9 @@ def test_markups_without_bones_or_bad_files_are_reported(window, dialogs, tmp_pa
 
 
 def test_save_project_writes_markups_beside_the_vtk_files(window, dialogs, tmp_path, box_sample):
-    assert window.open_case_folder(box_sample)
+    assert window.files.open_case_folder(box_sample)
     out = tmp_path / "project"
-    assert window.save_project(out)
+    assert window.files.save_project(out)
     names = {p.name for p in out.iterdir()}
     assert {"f0.vtk", "f0.mrk.json", "f4.mrk.json", "ao0.vtk", "ao0.mrk.json", "bo0.mrk.json"} <= names
     doc = json.loads((out / "f2.mrk.json").read_text())
@@ -115,7 +115,7 @@ def test_several_markups_files_all_come_in_and_a_dropped_one_too(window, dialogs
     assert len(items) == 3 and len(window.scene.guides) == 3
     # Dropped onto the window: a markups file is imported, not read as a mesh.
     dropped = write_slicer(tmp_path / "f3.mrk.json", [slicer_markup("Curve", "f3", load_polyline(BOX / "f3.vtk"))])
-    window._files_dropped([str(dropped)])
+    window.files.files_dropped([str(dropped)])
     assert len(window.scene.guides) == 4 and dialogs == []
 
 

@@ -43,19 +43,21 @@ def test_the_launcher_freezes_after_showing_the_window_and_before_opening_the_ca
 
     calls = []
 
-    class Window:
-        def __init__(self, *a, **k):
-            calls.append("window")
-
-        def show(self):
-            calls.append("show")
-
+    class Files:
         def offer_recovery(self):
             return False
 
         def open_path(self, path):
             calls.append(("open", str(path)))
             return True
+
+    class Window:
+        def __init__(self, *a, **k):
+            calls.append("window")
+            self.files = Files()
+
+        def show(self):
+            calls.append("show")
 
     def freeze():
         calls.append("freeze")

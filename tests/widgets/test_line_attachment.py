@@ -17,7 +17,7 @@ def _draw_line(window, driver, qtbot):
     """An END line attachment along the END bone's top face (z = 15), across the muscle's width."""
     bone = window.scene.bones[-1]
     n = len(window.scene.outlines)
-    item = window.new_outline(bone, Side.END, line=True)
+    item = window.editing.new_outline(bone, Side.END, line=True)
     assert item is not None and item.line is True and "Line attachment tool" in window.tool_label.text()
     points = np.column_stack([np.full(6, 43.0), np.linspace(2.0, 18.0, 6), np.full(6, 15.0)])
     for p in points:
@@ -47,7 +47,7 @@ def test_a_line_attachment_is_drawn_open_cut_as_a_band_and_runs(window, driver, 
     line = window.viewer.actors[item.uid]["line"].GetMapper().GetInput()
     assert line.GetNumberOfPoints() == len(item.points) and line.GetLines().GetNumberOfConnectivityIds() == 6
     # A run attaches fibres along it, in order along the line.
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: window.scene.result is not None and not window.runner.busy, timeout=30000)
     dec = window.scene.result.decomposition
     k = window.scene.outlines.index(item)
@@ -69,16 +69,16 @@ def test_area_settings_are_undoable_saved_in_case_json_and_opened_again(window, 
     window.undo_stack.redo()
     assert ring.share == 0.25
     folder = tmp_path / "project"
-    assert window.save_project(folder)
+    assert window.files.save_project(folder)
     settings = json.loads((folder / "case.json").read_text())["areas"]
     assert settings == {"bo0": {"share": 0.25}, "bo1": {"line": True}}
     window.confirm_close = False
-    assert window.open_case_folder(folder)
+    assert window.files.open_case_folder(folder)
     settle(window)
     ends = [o for o in window.scene.outlines if o.side is Side.END]
     assert [o.share for o in ends] == [0.25, None] and [o.line for o in ends] == [None, True]
     # The run honours the share asked for the ring: a quarter of the fibres end there.
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: window.scene.result is not None and not window.runner.busy, timeout=30000)
     q = window.scene.result.decomposition.quality
     assert abs(q.area_fibres["END 0"]["share"] - 0.25) <= 0.01

@@ -220,11 +220,11 @@ def test_the_drawn_guide_follows_the_drag_the_release_and_undo(window, driver, b
 
 
 def test_a_re_run_shows_the_same_legend_again_and_a_new_colouring_gets_its_own(window, box_case, qtbot):
-    assert window.open_case_folder(box_case)
-    window.show_result(window.runner.run_sync())
+    assert window.files.open_case_folder(box_case)
+    window.runs.show_result(window.runner.run_sync())
     first = window.viewer.builder._legend
     content = first.content
-    window.show_result(window.runner.run_sync())            # what every live re-run does
+    window.runs.show_result(window.runner.run_sync())            # what every live re-run does
     again = window.viewer.builder._legend
     assert again is first
     assert window.viewer.plotter.renderer.HasViewProp(again.actor)
@@ -241,12 +241,12 @@ def test_a_re_run_shows_the_same_legend_again_and_a_new_colouring_gets_its_own(w
 def test_the_data_tree_lists_one_result_row_after_re_runs_and_none_after_removal(window, box_case, qtbot):
     from musclegui.logic.scene import RESULT
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     tree = window.data_tree
     group = tree.groups[RESULT]
     others = listed = None
     for _ in range(3):                                      # each re-run replaces the result
-        window.show_result(window.runner.run_sync())
+        window.runs.show_result(window.runner.run_sync())
         assert group.childCount() == 1
         row = tree.row_for(window.scene.result)
         assert row is group.child(0) and f"({window.scene.result.decomposition.n_fibres} fibres)" in row.text(0)
@@ -273,7 +273,7 @@ def test_a_drag_previews_as_quick_frames_and_is_smoothed_after_the_last(window, 
     # stop, as after a live result.
     open_from_above(window, box_case)
     guide = window.scene.guides[1]
-    window.edit_points(guide)
+    window.editing.edit_points(guide)
     settle(window)
     renderer = window.viewer.plotter.renderer
     smoothed = []   # for every frame: whether it was drawn with FXAA and order-independent blending
@@ -307,7 +307,7 @@ def test_a_drag_previews_as_quick_frames_and_is_smoothed_after_the_last(window, 
 def test_an_item_put_back_in_between_gets_its_row_back_in_between(window, box_case):
     from musclegui.logic.scene import OUTLINE
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     tree = window.data_tree
     outlines = window.scene.of_kind(OUTLINE)
     assert len(outlines) >= 2
@@ -324,7 +324,7 @@ def test_a_point_edit_relabels_its_guide_and_its_tree_row_in_place(window, box_c
     # row's text, and keep every row, swatch and eye as they were.
     from musclegui.logic.commands import Rename, SetPoints
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     tree, panel = window.data_tree, window.guide_list
     rows = [panel.list.item(k) for k in range(panel.list.count())]
     guide = window.scene.guides[1]

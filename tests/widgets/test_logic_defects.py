@@ -49,7 +49,7 @@ def test_g_then_escape_leaves_no_empty_guide(window, driver, box_case, qtbot):
     _activate(window, qtbot)
     n = len(window.scene.guides)
     _shortcut(window, qtbot, Qt.Key_G)
-    qtbot.waitUntil(lambda: len(window.scene.guides) == n + 1 and window.guide_tool.placing, timeout=3000)
+    qtbot.waitUntil(lambda: len(window.scene.guides) == n + 1 and window.editing.guide_tool.placing, timeout=3000)
     driver.key(Qt.Key_Escape)
     qtbot.waitUntil(lambda: len(window.scene.guides) == n, timeout=3000)
     assert not any("(0 pts)" in label for label in _tree_labels(window))
@@ -65,7 +65,7 @@ def test_outline_whose_clicks_all_missed_is_removed_and_each_miss_says_why(windo
     _click_row(qtbot, window.data_tree, window.data_tree.row_for(bone))
     n = len(window.scene.outlines)
     _shortcut(window, qtbot, Qt.Key_A)
-    qtbot.waitUntil(lambda: len(window.scene.outlines) == n + 1 and window.outline_tool.placing, timeout=3000)
+    qtbot.waitUntil(lambda: len(window.scene.outlines) == n + 1 and window.editing.outline_tool.placing, timeout=3000)
     outline = window.scene.outlines[-1]
     assert outline.bone is bone
     messages = []
@@ -89,8 +89,8 @@ def test_guide_clicks_on_a_bone_or_the_background_say_why(window, driver, box_ca
     open_from_above(window, box_case)
     _activate(window, qtbot)
     _shortcut(window, qtbot, Qt.Key_G)
-    qtbot.waitUntil(lambda: window.guide_tool.placing, timeout=3000)
-    guide = window.guide_tool.item
+    qtbot.waitUntil(lambda: window.editing.guide_tool.placing, timeout=3000)
+    guide = window.editing.guide_tool.item
     window.statusBar().clearMessage()
     driver.click([-4, 10, BONE_TOP])  # top of the START bone
     on_bone = window.statusBar().currentMessage()
@@ -107,7 +107,7 @@ def test_guide_clicks_on_a_bone_or_the_background_say_why(window, driver, box_ca
 # --------------------------------------------------------------------- defect 3
 def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_case, qtbot, monkeypatch,
                                                                    held_engine):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     # An engine that keeps reporting after the click and only then stops (a long phase): the late
     # reports must not bring the bar back.
     held_engine.late_reports = 40
@@ -115,7 +115,7 @@ def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_
     original = window.progress.setFormat
     monkeypatch.setattr(window.progress, "setFormat", lambda text: (shown.append(text), original(text)))
     qtbot.mouseClick(window.cancel_button, Qt.LeftButton)  # disabled: nothing to cancel
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: "%" in window.progress.format(), timeout=20000)
     assert window.cancel_button.isEnabled()
     clicked = len(shown)
@@ -131,7 +131,7 @@ def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_
     # A new run after the cancel shows its progress again.
     monkeypatch.setattr(runner_module, "_decompose", held_engine.real)
     with qtbot.waitSignal(window.runner.finished, timeout=60000):
-        window.run()
+        window.runs.run()
     qtbot.waitUntil(lambda: window.progress.format().startswith("done"), timeout=5000)
 
 
@@ -180,7 +180,7 @@ def file_dialogs(monkeypatch):
 def test_save_into_a_new_folder_never_in_resources_and_results_come_back(window, box_sample, qtbot, tmp_path,
                                                                           file_dialogs, qapp):
     asked, answers = file_dialogs
-    assert window.open_case_folder(box_sample)
+    assert window.files.open_case_folder(box_sample)
     _activate(window, qtbot)
     target = tmp_path / "new" / "box project"
     answers["save"] = str(target)
@@ -224,7 +224,7 @@ def test_modified_marker_stale_fibres_results_saved_and_quit_prompt(window, driv
 
     # Drag a guide point with Live off: the fibres go out of date, greyed, and the title is marked.
     guide = window.scene.guides[1]
-    window.edit_points(guide)
+    window.editing.edit_points(guide)
     settle(window)
     driver.drag(driver.qt_pos(guide.points[2]), driver.qt_pos(guide.points[2] + [1.5, 0.8, 0]))
     qtbot.waitUntil(lambda: window.scene.result.stale, timeout=3000)
@@ -243,7 +243,7 @@ def test_modified_marker_stale_fibres_results_saved_and_quit_prompt(window, driv
     assert not window.isWindowModified()
     assert (tmp_path / "proj" / "results" / "fibres.vtp").exists()
     window.scene.clear()
-    assert window.open_case_folder(tmp_path / "proj")
+    assert window.files.open_case_folder(tmp_path / "proj")
     res = window.scene.result
     assert res is not None and res.decomposition.n_fibres == dec.n_fibres and res.stale
     settle(window)

@@ -155,7 +155,7 @@ def test_folder_actions_show_hide_delete_all_in_one_undo_step(window, box_case, 
 
 def test_point_table_shows_coordinates_to_the_micrometre_without_exponents(window, qtbot, box_case):
     """A case in micrometres (or far from the origin) reads in full: three decimals, never 1.235e+04."""
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     guide = window.scene.guides[0]
     big = guide.points * 1000.0 + [12345.6789, -144.3712, 0.0]
     window.scene.set_points(guide, big)
@@ -186,9 +186,9 @@ def test_point_table_columns_fit_the_dock_at_the_default_size(qtbot, tmp_path):
     iliacus = Path(__file__).resolve().parents[2] / "resources" / "samples" / "iliacus"
     if not (iliacus / "m0.vtk").exists():
         pytest.skip("the iliacus sample is not bundled")
-    assert w.open_case_folder(iliacus)
+    assert w.files.open_case_folder(iliacus)
     guide = w.scene.guides[0]
-    w.edit_points(guide)
+    w.editing.edit_points(guide)
     table = w.point_table.table
     qtbot.waitUntil(lambda: table.rowCount() == len(guide.points), timeout=3000)
     table.item(len(guide.points) - 1, LABEL_COL).setText("insertion")

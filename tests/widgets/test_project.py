@@ -19,13 +19,13 @@ from musclegui.logic.scene import BONE, MUSCLE
 def test_corrupt_files_give_a_dialog_and_the_window_stays_usable(window, dialogs, tmp_path, box_case):
     bad = tmp_path / "broken.vtk"
     bad.write_bytes(b"# vtk DataFile Version 4.2\ngarbage\x00\x01\x02 not a mesh\n")
-    assert window.import_mesh(bad, MUSCLE, options={}) is None
+    assert window.files.import_mesh(bad, MUSCLE, options={}) is None
     assert len(dialogs) == 1 and "broken.vtk" in dialogs[0][1]
     assert window.scene.muscle is None
 
     empty = tmp_path / "empty.stl"
     empty.write_text("")
-    assert window.import_mesh(empty, BONE, options={}) is None
+    assert window.files.import_mesh(empty, BONE, options={}) is None
     assert len(dialogs) == 2 and "empty.stl" in dialogs[1][1]
 
     case = tmp_path / "badcase"
@@ -33,11 +33,11 @@ def test_corrupt_files_give_a_dialog_and_the_window_stays_usable(window, dialogs
     for f in box_case.iterdir():
         (case / f.name).write_bytes(f.read_bytes())
     (case / "m0.vtk").write_bytes(b"\x00\xff nonsense")
-    assert not window.open_case_folder(case)
+    assert not window.files.open_case_folder(case)
     assert len(dialogs) == 3 and "m0.vtk" in dialogs[2][1]
 
     # Still usable: a good case opens afterwards.
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     assert window.scene.muscle is not None and len(window.scene.guides) == 4
 
 
@@ -46,7 +46,7 @@ def test_import_cleans_the_mesh_and_says_what_changed(window, tmp_path):
         pv.Sphere(radius=0.1, center=(3, 0, 0)), merge_points=False)
     path = tmp_path / "messy.ply"
     mesh.save(path)
-    item = window.import_mesh(path, MUSCLE, options={"keep_largest": True, "merge": True,
+    item = window.files.import_mesh(path, MUSCLE, options={"keep_largest": True, "merge": True,
                                                      "target_triangles": 2000})
     assert item is not None and window.scene.muscle is item
     assert item.mesh.n_cells <= 2400
@@ -56,14 +56,14 @@ def test_import_cleans_the_mesh_and_says_what_changed(window, tmp_path):
 
 
 def test_save_project_round_trip(window, box_case, tmp_path):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     g = window.scene.guides[1]
-    window.rename_item(g, "lateral")
+    window.session.rename(g, "lateral")
     window.scene.set_style(g, colour=(1.0, 0.0, 0.5), opacity=0.5)
     window.parameters.editors["surface_subdivision"].setValue(7)
     window.parameters.editors["pennation_threshold"].setValue(70.0)
     out = tmp_path / "proj"
-    assert window.save_project(out)
+    assert window.files.save_project(out)
     assert (out / "project.json").exists() and (out / "m0.vtk").exists()
     assert not [p for p in out.iterdir() if p.name.startswith(".")], "temporary files left behind"
 
@@ -75,7 +75,7 @@ def test_save_project_round_trip(window, box_case, tmp_path):
     assert pv.read(out / "output.vtk").n_cells > 0
 
     window.scene.clear()
-    assert window.open_case_folder(out)
+    assert window.files.open_case_folder(out)
     g2 = window.scene.guides[1]
     assert g2.name == "lateral" and np.allclose(g2.colour, (1.0, 0.0, 0.5)) and g2.opacity == 0.5
     p = window.parameters.parameters()
@@ -105,14 +105,14 @@ def test_autosave_is_per_instance_and_only_a_dead_ones_is_offered(qtbot, box_cas
         qtbot.addWidget(w)
         windows.append(w)
     a, b = windows
-    assert a.open_case_folder(box_case) and b.open_case_folder(box_case)
-    a.resample_guides(9)
-    b.resample_guides(7)
+    assert a.files.open_case_folder(box_case) and b.files.open_case_folder(box_case)
+    a.editing.resample_guides(9)
+    b.editing.resample_guides(7)
     fa, fb = a.autosave(), b.autosave()
     qtbot.waitUntil(lambda: a.jobs.pending == 0 and b.jobs.pending == 0, timeout=30000)
     assert fa != fb and (fa / "project.json").exists() and (fb / "project.json").exists()
     # Both are running: neither is offered the other's work.
-    assert not a.offer_recovery(ask=False) and not b.offer_recovery(ask=False)
+    assert not a.files.offer_recovery(ask=False) and not b.files.offer_recovery(ask=False)
     # The first to close deletes only its own folder.
     b.close()
     assert not fb.exists() and fa.exists()
@@ -121,7 +121,7 @@ def test_autosave_is_per_instance_and_only_a_dead_ones_is_offered(qtbot, box_cas
     c = MainWindow(settings=QSettings(str(tmp_path / "c.ini"), QSettings.IniFormat), autosave_base=base)
     c.confirm_close = False
     qtbot.addWidget(c)
-    assert c.offer_recovery(ask=False)
+    assert c.files.offer_recovery(ask=False)
     assert all(len(g.points) == 9 for g in c.scene.guides)
     assert c.isWindowModified() or c.session.modified, "recovered work is unsaved until saved"
     c.close()
@@ -130,14 +130,14 @@ def test_autosave_is_per_instance_and_only_a_dead_ones_is_offered(qtbot, box_cas
 
 
 def test_guide_list_reorder_reverse_resample_with_undo(window, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     guides = list(window.scene.guides)
     muscle = window.scene.muscle.mesh
-    window.move_guide(guides[0], +1)
+    window.session.move_guide(guides[0], +1)
     assert window.scene.guides[:2] == [guides[1], guides[0]]
-    window.reverse_guide(guides[2])
+    window.session.reverse_guide(guides[2])
     assert np.allclose(guides[2].points[0], load_case(box_case).guides[2][-1])
-    window.resample_guides(12)
+    window.editing.resample_guides(12)
     assert all(len(g.points) == 12 for g in window.scene.guides)
     assert surface_distance(muscle, np.concatenate([g.points for g in guides])).max() < 1e-6
     for _ in range(3):
@@ -148,20 +148,20 @@ def test_guide_list_reorder_reverse_resample_with_undo(window, box_case):
 
 
 def test_live_problem_markers(window, box_case):
-    assert window.open_case_folder(box_case)
-    assert window.check_guides() == []
+    assert window.files.open_case_folder(box_case)
+    assert window.editing.check_guides() == []
     g0, g1 = window.scene.guides[:2]
     pts = g1.points.copy()
     pts[3] = g0.points[3]          # g1 touches g0: they cross
     pts = np.vstack([pts, pts[-1] + [0.5, 0, 0]])  # and g1 now has another vertex count
     window.scene.set_points(g1, pts)
-    codes = {p.code for p in window.check_guides()}
+    codes = {p.code for p in window.editing.check_guides()}
     assert {"crossing", "vertex-count"} <= codes
     assert g1.uid in window.viewer._problems and "problems" in window.viewer.actors[g1.uid]
     lifted = g0.points.copy()
     lifted[2, 2] += 3.0            # off the surface
     window.scene.set_points(g0, lifted)
-    probs = window.check_guides()
+    probs = window.editing.check_guides()
     off = [p for p in probs if p.code == "off-surface"]
     assert off and off[0].points == (2,)
     assert window.log_panel.warnings.count() == len({p.message for p in probs})
@@ -214,7 +214,7 @@ def test_command_line_screenshot_of_a_corrupt_case_fails_on_stderr(qapp, box_cas
 
 
 def test_import_dialog_offers_cleaning_and_reports_changes(window, tmp_path, monkeypatch):
-    from musclegui.widgets import main_window as mw
+    from musclegui.widgets import files as mw
 
     mesh = pv.Sphere(theta_resolution=200, phi_resolution=200).merge(
         pv.Sphere(radius=0.1, center=(3, 0, 0)), merge_points=False)
@@ -232,7 +232,7 @@ def test_import_dialog_offers_cleaning_and_reports_changes(window, tmp_path, mon
     shown = []
     monkeypatch.setattr(mw.ImportDialog, "exec", fake_exec)
     monkeypatch.setattr(QMessageBox, "information", lambda parent, title, text: shown.append(text))
-    item = window.import_mesh(path, BONE)
+    item = window.files.import_mesh(path, BONE)
     assert mesh.n_cells > 40000 and seen == {"decimate": True, "target": 20000}  # heavy: decimation offered
     assert item is not None and item.mesh.n_cells <= 6000
     assert shown and "Decimated" in shown[0] and "largest of 2 separate shells" in shown[0]

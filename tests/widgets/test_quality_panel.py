@@ -23,7 +23,7 @@ def _expected(dec) -> dict[str, str]:
 
 
 def test_the_figures_follow_every_run_and_say_when_they_are_out_of_date(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     first = run_and_settle(window, qtbot)
     assert _shown(window) == _expected(first)
     assert window.quality_panel.summary.text().startswith(f"{first.n_fibres} fibres")
@@ -41,7 +41,7 @@ def test_the_figures_follow_every_run_and_say_when_they_are_out_of_date(window, 
     assert "out of date" not in window.quality_panel.summary.text()
     assert window.quality_panel.summary.text().startswith(f"{second.n_fibres} fibres")
     # Another case: no figures until it runs.
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     settle(window)
     assert window.scene.result is None
     assert window.quality_panel.table.rowCount() == 0
@@ -50,7 +50,7 @@ def test_the_figures_follow_every_run_and_say_when_they_are_out_of_date(window, 
 
 def test_a_figure_that_falls_short_is_flagged_in_the_trust_colour(window, qtbot):
     # The bundled pennate sample has one crossing pair of neighbouring fibres (docs/performance.md).
-    assert window.open_case_folder(SAMPLES / "pennate")
+    assert window.files.open_case_folder(SAMPLES / "pennate")
     dec = run_and_settle(window, qtbot)
     assert dec.quality.crossing_pairs >= 1
     panel = window.quality_panel
@@ -70,14 +70,14 @@ def test_a_figure_that_falls_short_is_flagged_in_the_trust_colour(window, qtbot)
 
 
 def test_a_reopened_project_shows_the_saved_figures(window, qtbot, box_case, tmp_path):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     dec = run_and_settle(window, qtbot)
     folder = tmp_path / "project"
     window.session.save_project(folder)
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     settle(window)
     assert window.quality_panel.table.rowCount() == 0
-    assert window.open_case_folder(folder)
+    assert window.files.open_case_folder(folder)
     settle(window)
     assert window.scene.result is not None and window.scene.result.from_file
     assert _shown(window) == _expected(dec)

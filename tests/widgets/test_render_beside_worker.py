@@ -113,7 +113,7 @@ def test_no_render_frees_a_mappers_old_input(window, box_case, qtbot):
 
 
 def test_set_input_takes_polydata_only(window, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     settle(window)
     builder, g = window.viewer.builder, window.scene.guides[0]
     line = builder.actors[g.uid]["line"]

@@ -13,7 +13,7 @@ from PySide6.QtCore import QEvent, QObject, QPointF, Qt
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QWidget
 
-from musclegui.widgets.main_window import LIVE_HOLD_MS
+from musclegui.widgets.runs import LIVE_HOLD_MS
 
 from .conftest import activate, flush_posted, open_editing, settle
 

@@ -11,7 +11,7 @@ from musclegui.core import GROUPS, decompose, load_case
 
 
 def test_run_shows_the_result_and_layer_toggles_change_it(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     params = window.parameters.parameters()
     expected = decompose(load_case(box_case), params)
     dec = run_and_settle(window, qtbot)
@@ -60,7 +60,7 @@ def test_run_shows_the_result_and_layer_toggles_change_it(window, qtbot, box_cas
 
 
 def test_picking_a_fibre_shows_its_values(window, qtbot, driver, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.scene.set_style(window.scene.muscle, visible=False)
     dec = run_and_settle(window, qtbot)
     window.viewer.plotter.view_xy()
@@ -77,12 +77,12 @@ def test_picking_a_fibre_shows_its_values(window, qtbot, driver, box_case):
 
 
 def test_cancel_a_run(window, qtbot, box_case, held_engine):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     phases = []
     window.runner.progress.connect(lambda f, p: phases.append(p))
     finished = []
     window.runner.finished.connect(finished.append)
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: len(phases) >= 1, timeout=10000)
     assert window.cancel_button.isEnabled()
     assert phases[0] in window.progress.format()
@@ -96,15 +96,15 @@ def test_cancel_a_run(window, qtbot, box_case, held_engine):
 
 
 def test_newer_request_cancels_older_and_debounces(window, qtbot, box_case, held_engine):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     finished = []
     window.runner.finished.connect(finished.append)
     phases = []
     window.runner.progress.connect(lambda f, p: phases.append(p))
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: len(phases) >= 1, timeout=10000)  # the first run is under way, held
     window.parameters.editors["surface_subdivision"].setValue(3)
-    window.run()  # cancels the first, runs with SS=3
+    window.runs.run()  # cancels the first, runs with SS=3
     held_engine.open()
     qtbot.waitUntil(lambda: not window.runner.busy, timeout=30000)
     assert len(finished) == 1
@@ -123,11 +123,11 @@ def test_newer_request_cancels_older_and_debounces(window, qtbot, box_case, held
 
 
 def test_export_round_trip(window, qtbot, box_case, tmp_path):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     dec = run_and_settle(window, qtbot)
     for name in ("fibres.vtk", "fibres.vtp"):
         path = tmp_path / name
-        assert window.export_fibres(path)
+        assert window.files.export_fibres(path)
         back = pv.read(path)
         assert back.n_cells == dec.n_fibres
         assert np.array_equal(np.asarray(back.cell_data["layer"]), dec.layer)
@@ -136,7 +136,7 @@ def test_export_round_trip(window, qtbot, box_case, tmp_path):
     if (tmp_path / "fibres.vtk").exists():
         header = (tmp_path / "fibres.vtk").read_bytes()[:200]
         assert header.startswith(b"# vtk DataFile Version 4.2")
-    written = window.export_areas(tmp_path / "areas")
+    written = window.files.export_areas(tmp_path / "areas")
     assert sorted(p.name for p in written) == ["aa0.vtk", "ba0.vtk"]
     for p, o in zip(written, window.scene.outlines):
         assert pv.read(p).n_cells == o.area.n_cells
@@ -145,13 +145,13 @@ def test_export_round_trip(window, qtbot, box_case, tmp_path):
 def test_a_run_on_bad_input_reports_and_keeps_the_window(window, qtbot, box_case, monkeypatch):
     from PySide6.QtWidgets import QMessageBox
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     shown = []
     monkeypatch.setattr(QMessageBox, "warning", lambda parent, title, text: shown.append(text))
     for g in list(window.scene.guides)[1:]:
-        window.delete_item(g)
+        window.editing.delete_item(g)
     with qtbot.waitSignal(window.runner.failed, timeout=30000):
-        window.run()
+        window.runs.run()
     qtbot.waitUntil(lambda: not window.runner.busy, timeout=10000)
     assert shown and "guide" in shown[0].lower()
     assert window.scene.result is None
@@ -162,7 +162,7 @@ def test_a_run_on_bad_input_reports_and_keeps_the_window(window, qtbot, box_case
 
 
 def test_fibres_over_the_bend_threshold_are_highlighted_and_listed(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.parameters.editors["pennation_threshold"].setValue(5.0)   # degrees: most ends bend more
     window.parameters.editors["max_rounds"].setValue(0)
     dec = run_and_settle(window, qtbot)

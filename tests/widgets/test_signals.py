@@ -35,7 +35,7 @@ DRIVER = textwrap.dedent("""
     w = MainWindow(settings=QSettings(str(base / "s.ini"), QSettings.IniFormat), autosave_base=base)
     w.show()
     ticker = end_on_signals(app, w)
-    assert w.open_case_folder(case)
+    assert w.files.open_case_folder(case)
     if edit:
         g = w.scene.guides[0]
         moved = g.points.copy()
@@ -106,7 +106,7 @@ def test_end_on_signal_closes_without_asking_and_keeps_the_autosave(window, box_
 
     asked = []
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: asked.append(a) or QMessageBox.Cancel)
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
     g = window.scene.guides[0]
     window.session.undo.push(SetPoints(window.scene, g, g.points + [0, 0.1, 0], "nudge"))
@@ -123,7 +123,7 @@ def test_end_on_signal_closes_without_asking_and_keeps_the_autosave(window, box_
 def test_a_normal_close_still_deletes_this_instances_autosave(window, box_case, qtbot):
     from musclegui.logic.commands import SetPoints
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     g = window.scene.guides[0]
     window.session.undo.push(SetPoints(window.scene, g, g.points + [0, 0.1, 0], "nudge"))
     folder = window.session.autosave()
@@ -137,11 +137,11 @@ def test_end_on_signal_during_a_run_keeps_the_newest_work(window, box_case, qtbo
     """An autosave asked for while a run holds the jobs is dropped on close: the kept autosave is still current."""
     from musclegui.logic.commands import SetPoints
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
     phases = []
     window.runner.progress.connect(lambda f, p: phases.append(p))
-    window.run()
+    window.runs.run()
     qtbot.waitUntil(lambda: len(phases) >= 1, timeout=10000)   # held by the test: jobs wait
     g = window.scene.guides[0]
     moved = g.points + [0, 0.3, 0]

@@ -48,7 +48,7 @@ def _no_stray_actors(window, uids) -> bool:
 
 
 def test_toolbar_button_suggests_then_ctrl_z_and_redo_and_a_run(window, qtbot, box_case, tmp_path):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     _activate(window, qtbot)
     before = [(g.uid, g.points.copy()) for g in window.scene.guides]
     assert len(before) == 4
@@ -95,7 +95,7 @@ def test_toolbar_button_suggests_then_ctrl_z_and_redo_and_a_run(window, qtbot, b
 
 
 def test_tools_menu_entry_replaces_and_says_so(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     tools = next(a.menu() for a in window.menuBar().actions()
                  if a.menu() is not None and a.text().replace("&", "") == "Tools")
     entry = next(a for a in tools.actions() if a.text().replace("&", "") == "Suggest guides")
@@ -115,7 +115,7 @@ def test_tools_menu_entry_replaces_and_says_so(window, qtbot, box_case):
 
 
 def test_missing_area_is_a_status_line_not_a_dialog(window, qtbot, box_case, no_modal_dialogs):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.session.delete_all(OUTLINE)
     before = [g.uid for g in window.scene.guides]
     window.act_suggest.trigger()
@@ -129,7 +129,7 @@ def test_missing_area_is_a_status_line_not_a_dialog(window, qtbot, box_case, no_
 
 
 def test_a_suggestion_waits_while_a_run_holds_the_jobs(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     before = [g.uid for g in window.scene.guides]
     window.jobs.hold()  # what a running decomposition does
     window.act_suggest.trigger()

@@ -14,7 +14,7 @@ TOP = 10.0  # z of the box muscle's top face
 
 
 def _draw_guide(window, driver, targets):
-    guide = window.new_guide()
+    guide = window.editing.new_guide()
     for p in targets:
         driver.click(p)
     return guide
@@ -48,7 +48,7 @@ def test_guide_points_snap_onto_the_muscle(window, driver, box_case):
     assert len(guide.points) == 5
 
     driver.key(Qt.Key_Return)           # Enter finishes
-    assert not window.guide_tool.placing
+    assert not window.editing.guide_tool.placing
     driver.click([30, 12, TOP])         # no longer appends
     assert len(guide.points) == 5
     assert len(window.scene.guides) == n_before + 1
@@ -58,7 +58,7 @@ def test_double_click_finishes_a_guide(window, driver, box_case):
     open_from_above(window, box_case)
     guide = _draw_guide(window, driver, [[5, 15, TOP], [20, 15.5, TOP]])
     driver.double_click([35, 15, TOP])
-    assert not window.guide_tool.placing
+    assert not window.editing.guide_tool.placing
     assert len(guide.points) == 3
     assert surface_distance(window.scene.muscle.mesh, guide.points).max() < 1e-6
 
@@ -122,7 +122,7 @@ def test_outline_on_a_bone_shows_its_area(window, driver, box_case, qtbot):
     bone = window.scene.bones[0]
     bone_mesh = bone.mesh
     n_areas = len(window.scene.outlines)
-    outline = window.new_outline(bone, Side.START)
+    outline = window.editing.new_outline(bone, Side.START)
     # A ring on the top face (z = 15) of the START bone; the muscle must not catch these clicks.
     ring = np.array([[-6, 4, 15], [-2, 4, 15], [-1.5, 10, 15], [-2, 16, 15], [-6, 16, 15], [-6.5, 10, 15]], float)
     for p in ring:
@@ -172,10 +172,10 @@ def test_ring_round_a_hole_in_the_bone_is_cut_with_the_hole_filled(window, drive
     write_polydata(path, holed)
     for b in list(window.scene.bones):
         window.scene.set_style(b, visible=False)
-    bone = window.import_mesh(path, BONE, options={})
+    bone = window.files.import_mesh(path, BONE, options={})
     assert bone is not None
     settle(window)
-    outline = window.new_outline(bone, Side.END)
+    outline = window.editing.new_outline(bone, Side.END)
     for p in ([-7, 5, 15], [-1, 5, 15], [-1, 15, 15], [-7, 15, 15]):
         driver.click(p)
     driver.key(Qt.Key_Return)

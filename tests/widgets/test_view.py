@@ -107,7 +107,7 @@ def _hover_to(window, qtbot, driver, pos):
 
 # --------------------------------------------------------------- defect 1
 def test_layer_and_group_colours_hold_after_a_second_run(window, qtbot, two_head):
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     dec1 = _press_run(window, qtbot)
     _assert_coloured_by(window, dec1, "layer")
     dec2 = _press_run(window, qtbot)          # nothing changed: the same colours
@@ -127,7 +127,7 @@ def test_layer_and_group_colours_hold_after_a_second_run(window, qtbot, two_head
 def test_areas_are_named_by_side_and_number_within_the_side(window, qtbot, driver, two_head):
     case = load_case(two_head)
     labels = {side: {f"{side.name} {a.index}" for a in case.areas if a.side is side} for side in Side}
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     dec = _press_run(window, qtbot)
     window.scene.set_style(window.scene.muscle, visible=False)
     window.viewer.plotter.view_xy()
@@ -179,7 +179,7 @@ def _legend_on_screen(window, legend):
 # --------------------------------------------------------------- defect 5
 def _edit_guide(window, driver, box_case):
     open_from_above(window, box_case)
-    guide = window.new_guide()
+    guide = window.editing.new_guide()
     for p in ([6, 6, TOP], [20, 6, TOP], [34, 6, TOP]):
         driver.click(p)
     driver.key(Qt.Key_Return)
@@ -244,7 +244,7 @@ def test_the_point_selected_in_the_view_and_in_the_table_is_one(window, qtbot, d
 
 def test_placement_preview_snaps_to_the_surface_under_the_cursor(window, qtbot, driver, box_case):
     open_from_above(window, box_case)
-    window.new_guide()
+    window.editing.new_guide()
     _hover_to(window, qtbot, driver, QPointF(4, 4))   # background
     assert window.viewer.overlay_point("preview") is None
     before = _image(window)
@@ -276,7 +276,7 @@ def _yellow(img, box) -> int:
 
 
 def test_picked_fibre_is_highlighted(window, qtbot, driver, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.scene.set_style(window.scene.muscle, visible=False)
     dec = _press_run(window, qtbot)
     window.inspect.colour_by.setCurrentText("Group")
@@ -310,7 +310,7 @@ def _click_warning(window, qtbot, text):
 
 
 def test_a_warning_isolates_its_bottom_fibre(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     dec = _press_run(window, qtbot)
     window.viewer.plotter.view_xy()   # from above: the bottom fibres lie under all the others
     window.viewer.fit_camera()
@@ -328,7 +328,7 @@ def test_a_warning_isolates_its_bottom_fibre(window, qtbot, box_case):
 
 
 def test_a_guide_warning_selects_its_guide(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     guide = window.scene.guides[1]
     window.log_panel.set_warnings("result", [("Guide 1 doubles back", ("guide", guide.uid, None))])
     _click_warning(window, qtbot, "Guide 1 doubles back")
@@ -339,7 +339,7 @@ def test_a_guide_warning_selects_its_guide(window, qtbot, box_case):
 
 # --------------------------------------------------------------- defect 7
 def test_bend_overlay_follows_the_layer_switches(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     dec = _press_run(window, qtbot)
     inner = np.flatnonzero(dec.group == GROUPS.index("inner"))
     layers = sorted(set(dec.layer[inner].tolist()))
@@ -349,7 +349,7 @@ def test_bend_overlay_follows_the_layer_switches(window, qtbot, box_case):
     kept = inner[dec.layer[inner] == layers[1]][:2]
     flags = np.zeros(dec.n_fibres, bool)
     flags[np.concatenate([bent, kept])] = True
-    window.show_result(dataclasses.replace(dec, start_exceeds=flags, end_exceeds=np.zeros_like(flags)))
+    window.runs.show_result(dataclasses.replace(dec, start_exceeds=flags, end_exceeds=np.zeros_like(flags)))
     settle(window)
 
     def overlay_cells():
@@ -367,10 +367,10 @@ def test_bend_overlay_follows_the_layer_switches(window, qtbot, box_case):
 
 # --------------------------------------------------------------- defect 8
 def test_splits_are_listed_and_a_click_focuses_one(window, qtbot, two_head):
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     dec = _press_run(window, qtbot)
     assert dec.splits, "two_head splits between its heads"
-    panel = window.view_actions.splits
+    panel = window.warnings.splits
     window.log_panel.setCurrentWidget(panel)
     assert window.log_panel.tabText(window.log_panel.indexOf(panel)) == f"Splits ({len(dec.splits)})"
     settle(window)
@@ -391,21 +391,21 @@ def test_splits_are_listed_and_a_click_focuses_one(window, qtbot, two_head):
 
 def test_a_reopened_project_shows_its_splits_grid_and_warnings(window, qtbot, two_head, tmp_path):
     """A project saved with its result, reopened, looks as after the run: splits drawn and listed, grid, warnings."""
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     dec = _press_run(window, qtbot)
     assert dec.splits and dec.notices, "two_head splits and has trust notices"
     warnings = [window.log_panel.warnings.item(i).text() for i in range(window.log_panel.warnings.count())]
-    assert window.save_project(tmp_path / "saved")
-    assert window.open_case_folder(box_case_path(tmp_path))       # something else in between
-    assert window.view_actions.splits.table.rowCount() == 0
-    assert window.open_case_folder(tmp_path / "saved")
+    assert window.files.save_project(tmp_path / "saved")
+    assert window.files.open_case_folder(box_case_path(tmp_path))       # something else in between
+    assert window.warnings.splits.table.rowCount() == 0
+    assert window.files.open_case_folder(tmp_path / "saved")
     settle(window)
     res = window.scene.result
     assert res is not None and res.from_file
     actors = window.viewer.actors[res.uid]
     assert "splits" in actors
     assert pv_cells(actors["splits"]) == len(dec.splits)
-    panel = window.view_actions.splits
+    panel = window.warnings.splits
     assert panel.table.rowCount() == len(dec.splits)
     assert window.log_panel.tabText(window.log_panel.indexOf(panel)) == f"Splits ({len(dec.splits)})"
     window.inspect.switches["show_top_grid"].setChecked(True)
@@ -466,18 +466,18 @@ def test_status_text_and_log_and_help_read_right(window, qtbot):
     assert bar.maximum() > 0 and bar.value() == bar.maximum()
     activate(window, qtbot)
     QTest.keyClick(window, Qt.Key_F1)
-    qtbot.waitUntil(lambda: getattr(window.view_actions, "help_box", None) is not None
-                    and window.view_actions.help_box.isVisible(), timeout=3000)
-    text = window.view_actions.help_box.text()
+    qtbot.waitUntil(lambda: getattr(window, "help_box", None) is not None
+                    and window.help_box.isVisible(), timeout=3000)
+    text = window.help_box.text()
     for chunk in text.split("\n\n"):
         assert "\n" not in chunk.strip(), chunk   # paragraphs, wrapped by the dialog
     assert "Ctrl+R" in text and "Ctrl+1" in text
-    window.view_actions.help_box.close()
+    window.help_box.close()
 
 
 def test_a_picked_fibres_status_line_fits_beside_the_readout(window, qtbot, box_case):
     """Clicking a fibre's warning says which fibre in the status bar, in one line that is not cut off."""
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.parameters.editors["pennation_threshold"].setValue(5.0)
     window.parameters.editors["max_rounds"].setValue(0)
     dec = _press_run(window, qtbot)
@@ -497,7 +497,7 @@ def test_a_picked_fibres_status_line_fits_beside_the_readout(window, qtbot, box_
 
 
 def test_guide_list_after_a_reorder_names_positions(window, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     g = window.scene.guides
     window.scene.reorder_guides([g[1], g[0]] + g[2:])
     rows = [window.guide_list.list.item(i).text() for i in range(window.guide_list.list.count())]
@@ -507,7 +507,7 @@ def test_guide_list_after_a_reorder_names_positions(window, box_case):
 
 
 def test_legend_stays_put_between_runs(window, qtbot, two_head):
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     _press_run(window, qtbot)
     legend = window.viewer.builder._legend
     pos1 = legend.rect(window.viewer.plotter.renderer.GetSize())
@@ -529,7 +529,7 @@ def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(wind
     """Bend colouring: the bar is there after every run, no label on the colours, labels light on a dark box."""
     from musclegui.widgets.view.legend import ColourBar
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.inspect.colour_by.setCurrentText("Bend angle")
     for run in range(2):                    # the second run reuses the fibre actor
         dec = _press_run(window, qtbot)
@@ -566,7 +566,7 @@ def test_bend_colouring_follows_each_results_largest_bend_on_the_reused_actor(wi
     """A live re-run whose largest bend is over the threshold and differs: same actor, the new range everywhere."""
     import dataclasses
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.viewer.set_result_options(colour_by="Bend angle")
     base = window.runner.run_sync()
     threshold = np.degrees(base.params.pennation_threshold)
@@ -576,7 +576,7 @@ def test_bend_colouring_follows_each_results_largest_bend_on_the_reused_actor(wi
         # Every bend scaled so that the largest lies over the threshold by a different amount.
         scale = factor * 1.2 * threshold / np.degrees(max(base.start_angle.max(), base.end_angle.max()))
         dec = dataclasses.replace(base, start_angle=base.start_angle * scale, end_angle=base.end_angle * scale)
-        window.show_result(dec)
+        window.runs.show_result(dec)
         settle(window)
         actor = window.viewer.builder.fibre_actor()
         hi = float(np.degrees(max(dec.start_angle.max(), dec.end_angle.max())))
@@ -608,7 +608,7 @@ def _direction(window):
                                            (Qt.Key_7, Qt.NoModifier, "superior"),
                                            (Qt.Key_7, Qt.ControlModifier, "inferior")])
 def test_standard_view_keys(window, qtbot, box_case, key, mods, view):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.viewer.plotter.view_isometric()
     activate(window, qtbot)
     QTest.keyClick(window.viewer.widget, key, mods)
@@ -619,8 +619,8 @@ def test_standard_view_keys(window, qtbot, box_case, key, mods, view):
 
 
 def test_toolbar_views_and_reset_orientation(window, qtbot, box_case, box_sample):
-    assert window.open_case_folder(box_case)
-    window.view_actions.view_actions["superior"].trigger()
+    assert window.files.open_case_folder(box_case)
+    window.act_view_superior.trigger()
     settle(window)
     assert np.allclose(_direction(window)[0], view_vectors("superior", window.scene.space)[0])
     cam = window.viewer.plotter.renderer.GetActiveCamera()
@@ -633,7 +633,7 @@ def test_toolbar_views_and_reset_orientation(window, qtbot, box_case, box_sample
     assert np.allclose(_direction(window)[0], anterior[0], atol=1e-6)
     # Opening another case starts from the standard view, not the old camera.
     cam.Azimuth(70)
-    assert window.open_case_folder(box_sample)
+    assert window.files.open_case_folder(box_sample)
     settle(window)
     assert np.allclose(_direction(window)[0], view_vectors("anterior", window.scene.space)[0], atol=1e-6)
 
@@ -641,7 +641,7 @@ def test_toolbar_views_and_reset_orientation(window, qtbot, box_case, box_sample
 def test_importing_a_bone_brings_it_into_view_keeping_the_orientation(window, box_case, tmp_path):
     import pyvista as pv
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     cam = window.viewer.plotter.renderer.GetActiveCamera()
     cam.Azimuth(40)            # the user has turned the view
     cam.Elevation(25)
@@ -651,7 +651,7 @@ def test_importing_a_bone_brings_it_into_view_keeping_the_orientation(window, bo
     far = pv.Sphere(radius=5, center=(400.0, 300.0, 200.0))
     path = tmp_path / "far_bone.vtk"
     far.save(path)
-    item = window.import_mesh(path, "bone", options={})
+    item = window.files.import_mesh(path, "bone", options={})
     assert item is not None
     settle(window)
     # Refitted, not reset: the same direction and up as before (only opening a case resets them).
@@ -665,7 +665,7 @@ def test_importing_a_bone_brings_it_into_view_keeping_the_orientation(window, bo
 
 
 def test_two_wheel_notches_zoom_at_most_two_times(window, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     settle(window)
     cam = window.viewer.plotter.renderer.GetActiveCamera()
     before = cam.GetDistance() if not cam.GetParallelProjection() else cam.GetParallelScale()
@@ -682,13 +682,13 @@ def test_two_wheel_notches_zoom_at_most_two_times(window, box_case):
 
 # -------------------------------------------------------------- defect 13
 def test_trust_notices_are_listed_and_marked(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     dec = _press_run(window, qtbot)
     outside = (3, 7)
     notices = list(dec.notices) + [
         Notice(code="fibres-outside", message="2 fibres leave the muscle by more than 1 mm", fibres=outside),
         Notice(code="area-far", message="START area 0 lies 12 mm from the muscle", area=0)]
-    window.show_result(dataclasses.replace(dec, notices=notices))
+    window.runs.show_result(dataclasses.replace(dec, notices=notices))
     settle(window)
     lst = window.log_panel.warnings
     texts = [lst.item(i).text() for i in range(lst.count())]
@@ -711,7 +711,7 @@ def test_trust_notices_are_listed_and_marked(window, qtbot, box_case):
 def test_ctrl_p_saves_the_3d_view_only_and_copy_view(window, qtbot, box_case, tmp_path, monkeypatch):
     from PySide6.QtWidgets import QFileDialog
 
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     settle(window)
     out = tmp_path / "view.png"
     monkeypatch.setattr(QFileDialog, "getSaveFileName", staticmethod(lambda *a, **k: (str(out), "PNG (*.png)")))
@@ -734,7 +734,7 @@ def test_ctrl_p_saves_the_3d_view_only_and_copy_view(window, qtbot, box_case, tm
 def test_guide_index_labels_of_guides_starting_close_together_do_not_overlap(window, qtbot, two_head):
     # two_head's guides start in two tight groups (one per head); their index labels must still be
     # told apart: no two label centres within a label's size of each other on screen.
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     settle(window)
     centres = []
     for guide in window.scene.guides:
@@ -773,7 +773,7 @@ def _result_props(window):
 def test_a_re_run_hands_the_overlays_new_data_and_leaves_no_actor_behind(window, qtbot, two_head):
     from musclegui.widgets.view.actors import split_segments
 
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     settle(window)
     renderer = window.viewer.plotter.renderer
     first = _press_run(window, qtbot)
@@ -803,7 +803,7 @@ def test_a_re_run_hands_the_overlays_new_data_and_leaves_no_actor_behind(window,
 def test_guides_opened_before_their_bones_are_sized_for_the_whole_scene(window, two_head):
     # A case opens muscle first, then guides, then bones: the guides' arrows were sized for the
     # muscle alone, and grew by ~20 % at the first edit of each guide.
-    assert window.open_case_folder(two_head)
+    assert window.files.open_case_folder(two_head)
     builder = window.viewer.builder
     size = builder.scene_size()
 

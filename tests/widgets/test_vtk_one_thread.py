@@ -102,7 +102,7 @@ def test_runs_drags_cuts_suggestions_and_autosaves_use_vtk_on_the_gui_thread_onl
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=60000)
     assert outline.area is not None
     # Suggested guides and an autosave.
-    assert window.suggest_guides(3)
+    assert window.editing.suggest_guides(3)
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=60000)
     assert len(window.scene.guides) == 3
     window.session._autosave_pending = True

@@ -12,7 +12,7 @@ from musclegui.core.parameters import Parameters
 
 
 def test_data_tree_eye_colour_opacity_rename_delete(window, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     tree = window.data_tree
     guide = window.scene.guides[0]
     row = tree.row_for(guide)
@@ -40,7 +40,7 @@ def test_data_tree_eye_colour_opacity_rename_delete(window, box_case):
 
 
 def test_status_bar_shows_coordinates_under_the_cursor(window, driver, box_case, qtbot):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     window.viewer.plotter.view_xy()
     window.viewer.fit_camera()
     settle(window)
@@ -63,11 +63,11 @@ def test_status_bar_shows_coordinates_under_the_cursor(window, driver, box_case,
 
 
 def test_clicking_a_warning_focuses_the_camera(window, qtbot, box_case):
-    assert window.open_case_folder(box_case)
+    assert window.files.open_case_folder(box_case)
     dec = window.runner.run_sync()
-    window.show_result(dec)
+    window.runs.show_result(dec)
     fibre = dec.fibres[7]
-    window.focus_warning(("notice", Notice("test", "about fibre 7", fibres=(7,))))
+    window.warnings.focus_warning(("notice", Notice("test", "about fibre 7", fibres=(7,))))
     focal = np.array(window.viewer.plotter.renderer.GetActiveCamera().GetFocalPoint())
     lo, hi = fibre.min(axis=0), fibre.max(axis=0)
     assert np.linalg.norm(focal - (lo + hi) / 2) < 1e-6
@@ -76,7 +76,7 @@ def test_clicking_a_warning_focuses_the_camera(window, qtbot, box_case):
     pts = g.points.copy()
     pts[1, 2] += 2.0
     window.scene.set_points(g, pts)
-    window.check_guides()
+    window.editing.check_guides()
     row = window.log_panel.warnings.item(0)
     assert "off the muscle" in row.text()
     window.log_panel.warnings.itemClicked.emit(row)
@@ -92,7 +92,7 @@ def test_layout_and_recent_files_are_remembered(qtbot, tmp_path, box_case):
     w.confirm_close = False
     w.show()
     qtbot.waitExposed(w)
-    w.open_case_folder(box_case)
+    w.files.open_case_folder(box_case)
     w.log_dock.hide()
     w.close()
     w2 = MainWindow(settings=QSettings(str(tmp_path / "s.ini"), QSettings.IniFormat), autosave_base=False)
@@ -100,15 +100,15 @@ def test_layout_and_recent_files_are_remembered(qtbot, tmp_path, box_case):
     w2.show()
     qtbot.waitExposed(w2)
     try:
-        assert w2.recent_files()[0] == str(box_case)
+        assert w2.files.recent_files()[0] == str(box_case)
         assert not w2.log_dock.isVisible()
     finally:
         w2.close()
 
 
 def test_closing_with_unsaved_edits_asks(window, box_case, monkeypatch):
-    assert window.open_case_folder(box_case)
-    window.reverse_guide(window.scene.guides[0])
+    assert window.files.open_case_folder(box_case)
+    window.session.reverse_guide(window.scene.guides[0])
     window.confirm_close = True
     asked = []
     monkeypatch.setattr(QMessageBox, "question", lambda *a, **k: asked.append(a) or QMessageBox.Cancel)
