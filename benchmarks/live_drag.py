@@ -165,7 +165,7 @@ def gui(folder: Path, n: int) -> tuple[list[float], float, list[float]]:
         app.processEvents()
     if not w.files.open_case_folder(folder):
         raise SystemExit(f"could not open {folder}")
-    from musclegui.widgets.main_window import EDIT_DELAY_MS
+    from musclegui.logic.session import EDIT_DELAY_MS
     debounce = float(EDIT_DELAY_MS)
     done = {"t": None, "dec": None, "fin": None, "r0": None}
     drawn_ahead: list[int] = []

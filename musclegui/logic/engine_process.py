@@ -333,8 +333,13 @@ class EngineProcess:
         with self._arrived:
             self._inbox.append(message)
             self._arrived.notify_all()
-        if self.on_message is not None:
-            self.on_message()
+        wake = self.on_message
+        if wake is not None:
+            try:
+                wake()
+            except RuntimeError:
+                # Its receiver is gone (a window closed while an answer was on its way): nobody waits.
+                self.on_message = None
 
     # -------------------------------------------------------- requests
     def _send(self, request: tuple, exchange: _Exchange) -> None:

@@ -158,6 +158,7 @@ class EngineBridge(QObject):
     def shutdown(self, timeout: float = 5.0) -> None:
         """End the child (the window closes)."""
         self._closed = True
+        self.process.on_message = None  # this object may be deleted before the reader thread ends
         self.process.close(timeout)
 
 
