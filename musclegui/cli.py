@@ -522,6 +522,17 @@ def _run(argv, signals: _Signals | None) -> int:
             raise InputError(f"--directions {args.directions}: a grid step of {args.grid_step or GRID_STEP_MM} mm "
                              f"gives {n:,} grid points over the muscle; choose a larger --grid-step")
     if auto is not None:
+        # The size check before the suggestion, which alone takes minutes for a thousand guides:
+        # a run too large is refused, a slow one announced, before anything slow starts.
+        from .core.parameters import ParameterError
+
+        try:
+            early = budget.check(params, auto[0], auto[1] + 1)
+        except ParameterError as exc:
+            raise ParameterError("--auto-guides", f"{auto[0]}: with it, {exc}") from None
+        if early.seconds > budget.SLOW_SECONDS and not args.quiet:
+            print(f"{PROG}: warning: --auto-guides {auto[0]}: {budget.slow_message(params, early)}",
+                  file=sys.stderr)
         case = _suggest(case, folder, *auto)
     _check_gaps(params, len(case.guides), args.split_gaps)
     # The size of the run, from the parameters and the guides alone: refuse
@@ -558,7 +569,7 @@ def _run(argv, signals: _Signals | None) -> int:
     # Fail on bad input before the engine starts; decompose() checks again, cheaply.
     cache = EngineCache()
     case.notices.extend(check_case(case, cache).notices)
-    if estimate.seconds > budget.SLOW_SECONDS and not args.quiet:
+    if estimate.seconds > budget.SLOW_SECONDS and not args.quiet and auto is None:
         print(f"{PROG}: warning: {budget.slow_message(params, estimate)}", file=sys.stderr)
 
     from .core.pipeline import decompose
@@ -602,6 +613,14 @@ def _run(argv, signals: _Signals | None) -> int:
             if notice not in seen:
                 seen.add(notice)
                 print(f"{PROG}: warning: {' '.join(str(notice).split())}", file=sys.stderr)
+        if result.quality is not None:
+            from .core.quality_rows import short_figures
+
+            short = short_figures(result.quality)
+            if short:
+                # The figures the GUI's Quality tab flags: a run can end well and still not be trusted.
+                print(f"{PROG}: warning: quality figures that fall short: {'; '.join(short)}"
+                      f"{'' if args.report is not None else ' (--report has every figure)'}", file=sys.stderr)
         elapsed = time.perf_counter() - started
         line = f"{result.n_fibres} fibres written to {output} in {elapsed:.2f} s"
         if cached:

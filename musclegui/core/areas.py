@@ -373,9 +373,9 @@ def _fill_holes_at_ring(points: np.ndarray, faces: np.ndarray, outline: np.ndarr
     directed, loop, n_loops, _ = boundary_loops(faces, len(points), edge_table(faces, len(points)))
     if not n_loops:
         return points, faces, []
-    centre = outline.mean(axis=0)
+    centre, axes = principal_axes(outline)  # thin SVD: a full one is n x n (1 GB for 11,000 points)
     size = float(np.linalg.norm(np.ptp(outline, axis=0)))
-    normal = np.linalg.svd(outline - centre)[2][2]
+    normal = axes[2]
     ends = points[directed[:, 0]]
     near_plane = np.abs((ends - centre) @ normal) <= 0.25 * size
     enclosed = inside_ring(ends, outline) & near_plane

@@ -262,23 +262,16 @@ def load_volume_mesh(path) -> pv.UnstructuredGrid:
 def write_directions(path, data: pv.DataSet, space: str = "LPS", batch=None):
     """Write a direction grid (``.vti``) or mesh (``.vtu``) atomically, tagged with ``space``.
 
-    The tag is a one-value string field array ``SPACE``, as in a ``.vtp``.
+    The tag is a one-value string field array ``SPACE``, as in a ``.vtp``. It
+    goes through :func:`musclegui.core.io.write_polydata`'s writer, so a full
+    disk is one ``OSError`` naming the file (``errno.ENOSPC``), never a 0-byte file.
     """
     from pathlib import Path
 
-    import vtk
-
-    from .io import atomic_write
+    from .io import write_polydata
 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in DIRECTION_EXTENSIONS:
         raise ValueError(f"{path}: a direction field is written as .vti or .vtu, not {suffix or 'no extension'}")
-    out = data.copy(deep=False)
-    tag = vtk.vtkStringArray()
-    tag.SetName("SPACE")
-    tag.InsertNextValue(space)
-    out.GetFieldData().AddArray(tag)
-    with atomic_write(path, batch) as tmp:
-        out.save(tmp, binary=True)
-    return path
+    return write_polydata(path, data, space=space, batch=batch)

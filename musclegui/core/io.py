@@ -280,19 +280,23 @@ def remove_stale_temps(folder: str | Path, stems: tuple[str, ...] = (),
     return removed
 
 
-def _write_vtk_file(tmp: Path, poly: pv.PolyData, path: Path, space: str | None, header: str) -> None:
+#: VTK's XML writer of each XML extension this module writes (a polydata, a direction grid, a volume mesh).
+XML_WRITERS = {".vtp": "vtkXMLPolyDataWriter", ".vti": "vtkXMLImageDataWriter",
+               ".vtu": "vtkXMLUnstructuredGridWriter"}
+
+
+def _write_vtk_file(tmp: Path, poly: pv.DataSet, path: Path, space: str | None, header: str) -> None:
     """Write ``poly`` into ``tmp`` in the format of ``path``'s extension, VTK's log kept quiet."""
     suffix = path.suffix.lower()
     with _quiet_vtk() as window:
-        if suffix in (".vtk", ".vtp"):
+        if suffix in (".vtk", *XML_WRITERS):
             if suffix == ".vtk":
                 writer = vtk.vtkPolyDataWriter()
                 writer.SetFileVersion(42)
                 writer.SetFileTypeToBinary()
                 writer.SetHeader(f"{header} SPACE={space}" if space else header)
             else:
-                tagged = pv.PolyData()
-                tagged.shallow_copy(poly)
+                tagged = poly.copy(deep=False)
                 tagged.GetFieldData().RemoveArray("SPACE")
                 if space:
                     tag = vtk.vtkStringArray()
@@ -300,7 +304,7 @@ def _write_vtk_file(tmp: Path, poly: pv.PolyData, path: Path, space: str | None,
                     tag.InsertNextValue(space)
                     tagged.GetFieldData().AddArray(tag)
                 poly = tagged
-                writer = vtk.vtkXMLPolyDataWriter()
+                writer = getattr(vtk, XML_WRITERS[suffix])()
                 writer.SetDataModeToAppended()
             writer.SetFileName(str(tmp))
             writer.SetInputData(poly)
@@ -344,8 +348,9 @@ def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS
         Target file. ``.vtk`` is written as legacy VTK file version 4.2
         (binary), so that older readers and 3D Slicer open it; ``.vtp`` as
         VTK XML; any other extension goes through pyvista (``.stl``,
-        ``.ply``, ``.obj``).
-    poly : pyvista.PolyData
+        ``.ply``, ``.obj``). ``.vti`` and ``.vtu`` (VTK XML) take an image
+        and an unstructured grid: the fibre direction fields.
+    poly : pyvista.PolyData, or pyvista.ImageData / UnstructuredGrid for ``.vti`` / ``.vtu``
         The data to write.
     space : str or None
         Coordinate-system tag (``"LPS"`` or ``"RAS"``) put in the legacy

@@ -21,23 +21,32 @@ def view_coords(ring: np.ndarray) -> np.ndarray:
     return (ring - centre) @ axes[:2].T
 
 
+#: Most (point, edge) pairs the crossing-number test holds at once: memory stays at a few tens of
+#: MB whatever the ring's and the points' counts (an outline of 11,000 points took 2.3 GB).
+CROSSING_CHUNK = 1 << 21
+
+
 def inside_ring(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
     """Whether points, projected onto the ring's best-fit plane, lie inside the ring's polygon.
 
-    Crossing-number test, vectorised over points and edges (rings have tens
-    of points, so the (points x edges) arrays stay small).
+    Crossing-number test, vectorised over points and edges, in chunks of
+    points so that at most :data:`CROSSING_CHUNK` (point, edge) pairs are held.
     """
-    centre = ring.mean(axis=0)
-    _, _, vt = np.linalg.svd(ring - centre)
-    uv = (ring - centre) @ vt[:2].T
-    q = (points - centre) @ vt[:2].T
+    centre, axes = principal_axes(ring)
+    uv = (np.asarray(ring, float) - centre) @ axes[:2].T
+    q = (np.asarray(points, float).reshape(-1, 3) - centre) @ axes[:2].T
     a, b = uv, np.roll(uv, -1, axis=0)
     ya, yb = a[None, :, 1], b[None, :, 1]
-    y = q[:, None, 1]
-    straddle = (ya > y) != (yb > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = a[None, :, 0] + (y - ya) * (b[None, :, 0] - a[None, :, 0]) / (yb - ya)
-    return (np.count_nonzero(straddle & (q[:, None, 0] < x_cross), axis=1) % 2) == 1
+    inside = np.zeros(len(q), dtype=bool)
+    step = max(1, CROSSING_CHUNK // max(len(uv), 1))
+    for lo in range(0, len(q), step):
+        chunk = q[lo:lo + step]
+        y = chunk[:, None, 1]
+        straddle = (ya > y) != (yb > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_cross = a[None, :, 0] + (y - ya) * (b[None, :, 0] - a[None, :, 0]) / (yb - ya)
+        inside[lo:lo + step] = (np.count_nonzero(straddle & (chunk[:, None, 0] < x_cross), axis=1) % 2) == 1
+    return inside
 
 
 def _orient(p, q, r):

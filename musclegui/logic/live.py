@@ -397,3 +397,17 @@ class LiveScheduler:
         self._settle_cancel()
         if self._ahead_wanted and not self._request_coming:
             self.timers.start(AHEAD, 0)
+
+    def report(self, run: Run, kind: str, value=None) -> None:
+        """An engine's report by name: ``progress`` (fraction, phase), ``draft``, ``done``,
+        ``failed`` (message, details) or ``ended``; any other kind is ignored."""
+        if kind == "progress":
+            self.run_progress(run, *value)
+        elif kind == "draft":
+            self.run_drafted(run, value)
+        elif kind == "done":
+            self.run_succeeded(run, value)
+        elif kind == "failed":
+            self.run_failed(run, *value)
+        elif kind == "ended":
+            self.run_ended(run)

@@ -136,15 +136,8 @@ class EngineBridge(QObject):
             return
         if kind == "cancelled":
             return
-        value = self.process.open(message)  # a draft is opened even when unseen: the result refers to it
-        if kind == "progress":
-            s.run_progress(run, *value)
-        elif kind == "draft":
-            s.run_drafted(run, value)
-        elif kind == "done":
-            s.run_succeeded(run, value)
-        elif kind == "failed":
-            s.run_failed(run, *value)
+        # A draft is opened even when unseen: the result refers to its fibres.
+        s.report(run, kind, self.process.open(message))
 
     def _died(self, why: str) -> None:
         runs, self._runs = list(self._runs.values()), {}

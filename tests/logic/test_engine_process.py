@@ -160,3 +160,25 @@ def test_progress_passes_the_first_report_at_once_then_at_most_one_per_interval(
     report(1.0, "late")
     assert len(shown) == 6, "a cancelled run reports nothing more"
 
+
+
+def test_a_wake_up_whose_receiver_is_gone_is_dropped_and_the_answers_still_arrive():
+    import threading
+
+    def gone():
+        raise RuntimeError("Signal source has been deleted")   # what a deleted QObject's signal says
+
+    errors = []
+    hook, threading.excepthook = threading.excepthook, errors.append
+    proc = EngineProcess(on_message=gone)
+    try:
+        first, second = proc.call(os.getpid), proc.call(os.getpid)
+        got = []
+        deadline = time.monotonic() + 60
+        while len(got) < 2 and time.monotonic() < deadline:
+            got += proc.take(kinds=("call-done",), block=True, timeout=1.0)
+        assert [m.ident for m in got] == [first, second]
+        assert errors == [] and proc.on_message is None
+    finally:
+        threading.excepthook = hook
+        proc.close()

@@ -137,8 +137,8 @@ def held_engine(monkeypatch):
     engine.open()
 
 
-@pytest.fixture
-def window(qtbot, tmp_path):
+def shown_window(qtbot, tmp_path):
+    """A MainWindow with its own settings and autosave folder under ``tmp_path``, shown and exposed."""
     from musclegui.widgets.main_window import MainWindow
 
     settings = QSettings(str(tmp_path / "settings.ini"), QSettings.IniFormat)
@@ -147,6 +147,12 @@ def window(qtbot, tmp_path):
     w.resize(1200, 800)
     w.show()
     qtbot.waitExposed(w)
+    return w
+
+
+@pytest.fixture
+def window(qtbot, tmp_path):
+    w = shown_window(qtbot, tmp_path)
     yield w
     w.close()
     QApplication.processEvents()

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QEvent, QPointF, QSettings
+from PySide6.QtCore import QEvent, QPointF
 from PySide6.QtWidgets import QApplication
 
-from .conftest import ViewDriver, flush_posted, live_on, open_editing, run_and_settle
+from .conftest import ViewDriver, flush_posted, live_on, open_editing, run_and_settle, shown_window
 
 WATCHED = tuple(str(Path(m.__file__).resolve().parent) for m in (
     __import__("pyvista"), __import__("vtkmodules"), __import__("musclegui.core", fromlist=["core"])))
@@ -54,15 +54,8 @@ class OffThreadVTK:
 @pytest.fixture
 def watched_window(qtbot, tmp_path):
     """A window made after the hook is on, so that every thread it starts is watched."""
-    from musclegui.widgets.main_window import MainWindow
-
     with OffThreadVTK() as hook:
-        settings = QSettings(str(tmp_path / "settings.ini"), QSettings.IniFormat)
-        w = MainWindow(settings=settings, autosave_base=tmp_path / "appdata")
-        w.confirm_close = False
-        w.resize(1200, 800)
-        w.show()
-        qtbot.waitExposed(w)
+        w = shown_window(qtbot, tmp_path)
         w.hook = hook
         yield w
         w.close()

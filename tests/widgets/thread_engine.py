@@ -76,17 +76,7 @@ class ThreadBridge(QObject):
         run.cancel_requested = True
 
     def _on_report(self, run, kind, value):
-        s = self.scheduler
-        if kind == "progress":
-            s.run_progress(run, *value)
-        elif kind == "draft":
-            s.run_drafted(run, value)
-        elif kind == "done":
-            s.run_succeeded(run, value)
-        elif kind == "failed":
-            s.run_failed(run, *value)
-        elif kind == "ended":
-            s.run_ended(run)
+        self.scheduler.report(run, kind, value)
 
     def call(self, fn, done):
         self._next += 1

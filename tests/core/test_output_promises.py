@@ -1,0 +1,161 @@
+"""Issue 28's remaining rows: a full disk under --directions, an outline of 11,000 points, --auto-guides 1000."""
+
+from __future__ import annotations
+
+import resource
+import signal
+import subprocess
+import sys
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musclegui import cli
+from musclegui.core import budget
+from musclegui.core.io import save_case
+from musclegui.core.rings import inside_ring
+
+from .conftest import small_case
+from .test_hostile import ERROR, TIMEOUT, _env, digest, one_line, temporaries
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def case_dir(tmp_path) -> Path:
+    folder = tmp_path / "case"
+    save_case(small_case(), folder)
+    return folder
+
+
+def _dense_inside(points, ring):
+    """The crossing-number test on all (point, edge) pairs at once, as it was written before the chunks."""
+    centre = ring.mean(axis=0)
+    vt = np.linalg.svd(ring - centre)[2]
+    uv, q = (ring - centre) @ vt[:2].T, (points - centre) @ vt[:2].T
+    a, b = uv, np.roll(uv, -1, axis=0)
+    ya, yb, y = a[None, :, 1], b[None, :, 1], q[:, None, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = a[None, :, 0] + (y - ya) * (b[None, :, 0] - a[None, :, 0]) / (yb - ya)
+    return (np.count_nonzero(((ya > y) != (yb > y)) & (q[:, None, 0] < x), axis=1) % 2) == 1
+
+
+def _star(n):
+    """A wavy closed ring of n points in a tilted plane (not convex: inside is not a distance test)."""
+    t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    r = 10.0 + 3.0 * np.sin(7 * t)
+    flat = np.column_stack([r * np.cos(t), r * np.sin(t), np.zeros(n)])
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, 0.8, -0.6], [0.0, 0.6, 0.8]])
+    return flat @ tilt.T + [5.0, -2.0, 30.0]
+
+
+def test_the_ring_test_answers_as_the_dense_one_in_chunks(monkeypatch):
+    from musclegui.core import rings
+
+    ring = _star(400)
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-14, 14, (3000, 3)) @ np.array([[1.0, 0.0, 0.0], [0.0, 0.8, -0.6], [0.0, 0.6, 0.8]]).T
+    points += [5.0, -2.0, 30.0]
+    expected = _dense_inside(points, ring)
+    assert 0.2 < expected.mean() < 0.8
+    monkeypatch.setattr(rings, "CROSSING_CHUNK", 4000)       # ten points a chunk
+    assert np.array_equal(inside_ring(points, ring), expected)
+
+
+def test_an_outline_of_11000_points_is_tested_in_bounded_memory():
+    ring = _star(11_000)
+    points = ring[::5] * 0.9 + 0.1 * ring.mean(axis=0)          # 2,200 points just inside
+    tracemalloc.start()
+    try:
+        inside = inside_ring(points, ring)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert inside.all()
+    # The dense test held 2,200 x 11,000 pairs in several arrays (~1 GB), and a full SVD an
+    # 11,000 x 11,000 matrix (~1 GB): the chunks keep it under 150 MB.
+    assert peak < 150 * 2**20, f"peak {peak / 2**20:.0f} MB"
+
+
+def _fsize_limit(limit):
+    def apply():
+        # Past the limit a write fails with EFBIG instead of the process dying of SIGXFSZ.
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+def test_a_direction_field_that_does_not_fit_is_one_line_and_nothing_is_written(case_dir, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    target = out / "field.vti"
+    before = digest(case_dir)
+    # The direction grid at 0.5 mm is far larger than the 150 kB a file may have; the fibres fit.
+    code = (f"import sys; from musclegui import cli; sys.exit(cli.main([{str(case_dir)!r}, '2', '2', '1', '-q', "
+            f"'-o', {str(out / 'o.vtk')!r}, '--directions', {str(target)!r}, '--grid-step', '0.5']))")
+    proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
+                          preexec_fn=_fsize_limit(150_000), timeout=TIMEOUT)
+    assert proc.returncode == 1, proc.stderr
+    line = one_line(proc.stderr)
+    assert line.startswith(f"{ERROR}{target}: "), line
+    assert list(out.iterdir()) == [], "no 0-byte field, no fibres without their field"
+    assert digest(case_dir) == before, "no Times.csv row for a run whose outputs were not written"
+    assert temporaries(out, case_dir) == []
+
+
+def test_auto_guides_announces_a_slow_run_before_the_suggestion_starts(case_dir, capsys, monkeypatch):
+    order = []
+    real = budget.slow_message
+    monkeypatch.setattr(budget, "slow_message", lambda *a: order.append("announced") or real(*a))
+
+    def suggest(*args, **kwargs):
+        order.append("suggesting")
+        raise KeyboardInterrupt  # the user stops it: what matters is what was said before
+
+    monkeypatch.setattr(cli, "_suggest", suggest)
+    with pytest.raises(KeyboardInterrupt):
+        cli._run([str(case_dir), "--auto-guides", "1000"], None)
+    assert order == ["announced", "suggesting"]
+    err = capsys.readouterr().err
+    assert "--auto-guides 1000: IS SS VS = 10 5 5 make" in err
+
+
+def test_auto_guides_too_many_for_memory_is_refused_before_the_suggestion(case_dir, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "_suggest", lambda *a, **k: pytest.fail("the suggestion started"))
+    monkeypatch.setattr(budget, "available_memory", lambda: 2**30)
+    before = digest(case_dir)
+    assert cli.main([str(case_dir), "--auto-guides", "200000"]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"{ERROR}--auto-guides 200000: ") and "is too large" in line
+    assert digest(case_dir) == before
+
+
+def test_guides_under_the_surface_are_named_and_the_figures_that_fall_short_are_warned(tmp_path, capsys):
+    import dataclasses
+    import shutil
+
+    from musclegui.core.io import load_case
+
+    folder = tmp_path / "sunk"
+    shutil.copytree(ROOT / "resources" / "samples" / "box", folder)
+    case = load_case(folder)
+    normals = case.muscle.compute_normals(cell_normals=False, auto_orient_normals=True).point_data["Normals"]
+    sunk = [g - 3.0 * normals[[case.muscle.find_closest_point(p) for p in g]] for g in case.guides]
+    save_case(dataclasses.replace(case, guides=sunk), folder, overwrite=True)
+    assert cli.main([str(folder), "-o", str(tmp_path / "out.vtk")]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    named = [ln for ln in lines if "[guides-off-surface]" in ln]
+    assert named and "guide 0 up to 3 mm under the surface" in named[0]
+    short = [ln for ln in lines if "quality figures that fall short" in ln]
+    assert len(short) == 1 and "Crossing pairs of neighbours" in short[0], lines
+
+
+def test_a_run_whose_figures_all_hold_says_nothing_about_quality(tmp_path, capsys):
+    import shutil
+
+    folder = tmp_path / "box"
+    shutil.copytree(ROOT / "resources" / "samples" / "box", folder)
+    assert cli.main([str(folder), "-o", str(tmp_path / "out.vtk")]) == 0
+    assert "quality figures" not in capsys.readouterr().err
