@@ -320,17 +320,15 @@ def _writable(target: Path, what: str, append: bool = False) -> None:
 
 def _not_a_project(target: Path) -> None:
     """Refuse a --report that would overwrite the application's project file (it would lose the project)."""
-    import json
-
     from .core.errors import InputError
     from .logic.project import FORMAT
 
+    from .core.guarded import read_json
+
     # A project file is small; anything large, unreadable or not JSON is no project of ours.
-    if not target.is_file() or target.stat().st_size > 1 << 20:
-        return
     try:
-        data = json.loads(target.read_text(encoding="utf-8"))
-    except (OSError, ValueError, RecursionError):
+        data = read_json(target, "--report", max_bytes=1 << 20)
+    except (OSError, InputError):
         return
     if isinstance(data, dict) and data.get("format") == FORMAT:
         raise InputError(f"--report {target}: is a musclegui project file; a report written over it would lose "

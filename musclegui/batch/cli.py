@@ -6,7 +6,6 @@ the summary says why), 2 bad usage, 130 interrupted.
 
 from __future__ import annotations
 
-import json
 import re
 import sys
 from pathlib import Path
@@ -75,12 +74,15 @@ def _parameters(args, numbers: list[str]):
     if args.params is not None and numbers:
         raise UsageError("give --params FILE.json or IS SS VS, not both")
     if args.params is not None:
+        from ..core.errors import InputError
+        from ..core.guarded import read_json
+
         try:
-            data = json.loads(args.params.read_text())
+            data = read_json(args.params, "--params")
         except OSError as exc:
             raise UsageError(f"--params {args.params}: {exc.strerror or exc}") from None
-        except ValueError as exc:
-            raise UsageError(f"--params {args.params}: not valid JSON ({exc})") from None
+        except InputError as exc:
+            raise UsageError(str(exc)) from None
         try:
             params = parameters_from_json(data)
         except ParameterError as exc:

@@ -45,9 +45,12 @@ def input_files(folder: str | Path) -> list[Path]:
 
 def inputs_hash(files: list[Path]) -> str:
     """SHA-256 over the files' names and contents: an edit that keeps the mtime still counts."""
+    from ..core.guarded import regular_file
+
     digest = hashlib.sha256()
     for path in files:
         digest.update(path.name.encode() + b"\0")
+        regular_file(path, "an input file")  # a FIFO among the inputs would block the hash for ever
         with open(path, "rb") as fh:
             for block in iter(lambda: fh.read(1 << 20), b""):
                 digest.update(block)
@@ -70,12 +73,15 @@ def up_to_date(job: Job, files: list[Path]) -> dict | None:
     output, side = Path(job.output), sidecar_path(job.output)
     if not files or not output.is_file() or not side.is_file():
         return None
+    from ..core.errors import InputError
+    from ..core.guarded import read_json
+
     try:
-        stored = json.loads(side.read_text())
+        stored = read_json(side, "the output's sidecar")
         newest = max(p.stat().st_mtime for p in files)
         if output.stat().st_mtime < newest:
             return None
-    except (OSError, ValueError):
+    except (OSError, InputError):
         return None
     if not isinstance(stored, dict) or not isinstance(stored.get("parameters"), dict):
         return None

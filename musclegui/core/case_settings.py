@@ -25,13 +25,12 @@ and the field.
 
 from __future__ import annotations
 
-import json
 import math
 import re
-import stat
 from pathlib import Path
 
 from .errors import InputError
+from .guarded import read_json
 
 __all__ = ["CASE_FILE", "read_case_settings", "AREA_KEYS"]
 
@@ -43,16 +42,6 @@ MAX_DEPTH = 8
 #: What an area's entry may hold.
 AREA_KEYS = ("share", "line", "band_width")
 _AREA_RE = re.compile(r"^([ab])o(0|[1-9][0-9]*)$")
-
-
-def _depth(value, limit: int, level: int = 0) -> int:
-    if level > limit:
-        return level
-    if isinstance(value, dict):
-        return max([_depth(v, limit, level + 1) for v in value.values()], default=level + 1)
-    if isinstance(value, list):
-        return max([_depth(v, limit, level + 1) for v in value], default=level + 1)
-    return level
 
 
 def _number(value, path: Path, where: str, positive: bool) -> float:
@@ -91,30 +80,9 @@ def read_case_settings(folder: str | Path) -> dict[tuple[str, int], dict]:
     """
     path = Path(folder) / CASE_FILE
     try:
-        info = path.lstat()
+        doc = read_json(path, "the case settings", max_bytes=MAX_BYTES, max_depth=MAX_DEPTH)
     except FileNotFoundError:
         return {}
-    except OSError as exc:
-        raise InputError(f"cannot read the case settings ({exc.strerror})", path) from None
-    if stat.S_ISLNK(info.st_mode):
-        info = path.stat()
-    if not stat.S_ISREG(info.st_mode):
-        raise InputError("the case settings are not a regular file (a FIFO, device or folder): not read", path)
-    if info.st_size > MAX_BYTES:
-        raise InputError(f"the case settings are {info.st_size:,} bytes, more than the {MAX_BYTES:,} such a file "
-                         "can need: not read", path)
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_BYTES + 1)
-        doc = json.loads(raw.decode("utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read the case settings ({exc})", path) from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"the case settings are not valid JSON (line {exc.lineno}: {exc.msg})", path) from None
-    except RecursionError:
-        raise InputError("the case settings are nested too deeply to read", path) from None
-    if _depth(doc, MAX_DEPTH) > MAX_DEPTH:
-        raise InputError(f"the case settings are nested deeper than {MAX_DEPTH} levels", path)
     if not isinstance(doc, dict):
         raise InputError("the case settings must be a JSON object with an \"areas\" object", path)
     unknown = sorted(set(doc) - {"areas"})

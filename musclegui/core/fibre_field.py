@@ -229,34 +229,29 @@ MAX_GRID_POINTS = 5e7
 def grid_points(bounds, step: float) -> int:
     """How many points :func:`direction_grid` makes over ``bounds`` at ``step`` (checked before a run)."""
     lo, hi = np.array(bounds[::2], dtype=float), np.array(bounds[1::2], dtype=float)
-    return int(np.prod(np.floor((hi - lo) / step) + 1))
+    with np.errstate(over="ignore", divide="ignore"):
+        count = float(np.prod(np.floor((hi - lo) / step) + 1))
+    # A tiny step (1e-300) overflows to infinity: more points than any limit, said as a number.
+    return int(count) if np.isfinite(count) else 2**63
 
 
 def load_volume_mesh(path) -> pv.UnstructuredGrid:
     """Read a volume mesh (``.vtu``, or a legacy ``.vtk`` unstructured grid) for :func:`direction_mesh`.
 
+    It goes through the guarded reader (:func:`musclegui.core.io.read_unstructured_grid`):
+    VTK reads it in a child process and its cells are checked before anything uses them.
+
     Raises
     ------
     InputError
-        Naming the file: missing, unreadable, or without 3-D cells.
+        Naming the file: missing, not a regular file, corrupt, or without 3-D cells.
     """
-    from pathlib import Path
+    from .io import VOLUME_CELLS, read_unstructured_grid
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("volume mesh not found", path)
-    try:
-        mesh = pv.read(path)
-    except Exception as exc:  # VTK and pyvista raise many kinds; each means the same to a user
-        raise InputError(f"cannot read the volume mesh ({type(exc).__name__}: {exc})", path) from None
-    if isinstance(mesh, pv.MultiBlock) or not hasattr(mesh, "n_cells"):
-        raise InputError("not a single volume mesh (a multi-block file?)", path)
-    if mesh.n_cells == 0:
-        raise InputError("the volume mesh has no cells", path)
-    pts = np.asarray(mesh.points)
-    if not np.isfinite(pts).all():
-        raise InputError("the volume mesh has NaN or infinite coordinates", path)
-    return mesh if isinstance(mesh, pv.UnstructuredGrid) else mesh.cast_to_unstructured_grid()
+    mesh = read_unstructured_grid(path)
+    if not np.isin(np.asarray(mesh.celltypes), list(VOLUME_CELLS)).any():
+        raise InputError("the volume mesh has no 3-D cells (tetrahedra, hexahedra, wedges, pyramids)", path)
+    return mesh
 
 
 def write_directions(path, data: pv.DataSet, space: str = "LPS", batch=None):

@@ -52,6 +52,7 @@ from . import coords, markups
 from .case_settings import AREA_KEYS, CASE_FILE, read_case_settings
 from .declared import check_declared
 from .errors import InputError, Notice
+from .guarded import read_head
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
 from .repair import repair_mesh
 from .validate import drop_repeats
@@ -441,17 +442,16 @@ def _vtk_reason(text) -> str:
     return ""
 
 
-def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
-    """Read any PolyData file, with every problem turned into an InputError.
+def _read_raw(path: Path, what: str, kind: str, kind_words: str) -> tuple[RawMesh, np.ndarray]:
+    """Read a file in :data:`READER`'s child, every problem an InputError; returns its raw data and points.
 
-    The sizes the header declares are checked first
-    (:func:`~musclegui.core.declared.check_declared`); VTK then reads the
-    file in :data:`READER`'s child process, so a file that crashes VTK is an
-    error here. Any error or warning VTK reports means the file is corrupt.
-    Points come back as float64. A ``SPACE`` field array (a Slicer tag in a
-    ``.vtp``) is removed, as Slicer itself does, so it is not written twice.
+    The one guarded path of the mesh readers: only a regular file is opened
+    (a FIFO would hang), the sizes its header declares are checked first
+    (:func:`~musclegui.core.declared.check_declared`), VTK reads it in the
+    child process (a crash or an abort there is an error here), any error or
+    warning VTK reports means the file is corrupt, and the output must be a
+    ``kind`` (``"vtkPolyData"``) with finite points.
     """
-    path = Path(path)
     if not path.exists():
         raise InputError(f"{what} not found", path)
     if not path.is_file():
@@ -478,9 +478,8 @@ def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
                          path)
     if not raw.kind:
         raise InputError(f"cannot read this {what}: it is corrupt or not a {suffix or 'mesh'} file", path)
-    if raw.kind != "vtkPolyData":
-        kind = raw.kind.removeprefix("vtk")
-        raise InputError(f"the {what} holds a {kind}, not polygonal data (PolyData)", path)
+    if raw.kind != kind:
+        raise InputError(f"the {what} holds a {raw.kind.removeprefix('vtk')}, not {kind_words}", path)
     if raw.points is None or len(raw.points) == 0:
         raise InputError(f"the {what} is empty (no points); it may also be corrupt or not a {suffix} file",
                          path)
@@ -489,7 +488,81 @@ def _read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
     if bad.any():
         raise InputError(f"the {what} has {int(bad.sum())} point(s) with NaN or infinite coordinates "
                          f"(first: point {int(np.flatnonzero(bad)[0])})", path)
+    return raw, points
+
+
+def read_polydata(path: str | Path, what: str = "file") -> pv.PolyData:
+    """Read any PolyData file, with every problem turned into an InputError (see :func:`_read_raw`).
+
+    Points come back as float64. A ``SPACE`` field array (a Slicer tag in a
+    ``.vtp``) is removed, as Slicer itself does, so it is not written twice.
+    """
+    path = Path(path)
+    raw, points = _read_raw(path, what, "vtkPolyData", "polygonal data (PolyData)")
     return _polydata(raw, points, what, path)
+
+
+#: Points of each fixed-size VTK cell type a volume mesh may hold (VTK's numbers): vertex, line,
+#: triangle, pixel, quad, tetra, voxel, hexahedron, wedge, pyramid and their quadratic kinds.
+CELL_POINTS = {1: 1, 3: 2, 5: 3, 8: 4, 9: 4, 10: 4, 11: 8, 12: 8, 13: 6, 14: 5,
+               21: 3, 22: 6, 23: 8, 24: 10, 25: 20, 26: 15, 27: 13}
+#: The 3-D ones among them.
+VOLUME_CELLS = frozenset({10, 11, 12, 13, 14, 24, 25, 26, 27})
+
+
+def read_unstructured_grid(path: str | Path, what: str = "volume mesh") -> pv.UnstructuredGrid:
+    """Read an unstructured grid (``.vtu``, or a legacy ``.vtk`` one) through the guarded path.
+
+    Its cells are checked before VTK uses them: offsets that fit the
+    connectivity, every point index inside the point list, and each cell's
+    point count the one its type has (a hexahedron type over a tetrahedron's
+    four points corrupted the heap). Only the fixed-size types of
+    :data:`CELL_POINTS` are accepted.
+
+    Raises
+    ------
+    InputError
+        One line naming the file and, for a bad cell, which one.
+    """
+    path = Path(path)
+    raw, points = _read_raw(path, what, "vtkUnstructuredGrid", "a volume mesh (UnstructuredGrid)")
+    if "grid" not in raw.cells:
+        raise InputError(f"the {what} has no cells", path)
+    offsets, conn = raw.cells["grid"]
+    types = np.asarray(raw.cell_types)
+    n = len(types)
+    if len(offsets) != n + 1 or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0):
+        raise InputError(f"the {what} is corrupt: its cells do not fit their point list", path)
+    if len(conn) and (conn.min() < 0 or conn.max() >= len(points)):
+        out = np.flatnonzero((conn < 0) | (conn >= len(points)))[0]
+        cell = int(np.searchsorted(offsets, out, side="right") - 1)
+        raise InputError(f"the {what} is corrupt: cell {cell} refers to point {int(conn[out])} but the file has "
+                         f"{len(points)} points", path)
+    expected = np.full(256, -1, dtype=np.int64)
+    expected[list(CELL_POINTS)] = list(CELL_POINTS.values())
+    want = expected[types]
+    unknown = np.flatnonzero(want < 0)
+    if len(unknown):
+        raise InputError(f"the {what} has cells of VTK type {int(types[unknown[0]])} (cell {int(unknown[0])}), "
+                         "which a volume mesh here may not hold", path)
+    wrong = np.flatnonzero(np.diff(offsets) != want)
+    if len(wrong):
+        c = int(wrong[0])
+        raise InputError(f"the {what} is corrupt: cell {c} is of type {int(types[c])}, which has {int(want[c])} "
+                         f"points, but lists {int(offsets[c + 1] - offsets[c])}", path)
+    cells = vtk.vtkCellArray()
+    cells.SetData(numpy_to_vtkIdTypeArray(np.ascontiguousarray(offsets, dtype=np.int64), deep=True),
+                  numpy_to_vtkIdTypeArray(np.ascontiguousarray(conn, dtype=np.int64), deep=True))
+    grid = pv.UnstructuredGrid()
+    grid.points = points.astype(np.float64, copy=False)
+    grid.SetCells(numpy_to_vtk(np.ascontiguousarray(types, dtype=np.uint8), deep=True,
+                               array_type=vtk.VTK_UNSIGNED_CHAR), cells)
+    for where, arrays in (("point", raw.point_data), ("cell", raw.cell_data)):
+        size = len(points) if where == "point" else n
+        for name, values in arrays.items():
+            if len(values) == size:
+                (grid.point_data if where == "point" else grid.cell_data)[name] = values
+    return grid
 
 
 def _polydata(raw: RawMesh, points: np.ndarray, what: str, path: Path) -> pv.PolyData:
@@ -565,7 +638,7 @@ def load_mesh(path: str | Path) -> pv.PolyData:
         Naming the file: it is missing, unreadable or corrupt, not polygonal
         data, empty, has no polygons, or has NaN/infinite coordinates.
     """
-    poly = _read_polydata(path, "mesh file")
+    poly = read_polydata(path, "mesh file")
     if poly.GetNumberOfPolys() + poly.GetNumberOfStrips() == 0:
         raise InputError(f"the mesh file has no polygons, so it is not a surface "
                          f"({poly.GetNumberOfLines()} lines, {poly.GetNumberOfVerts()} vertices)", path)
@@ -590,10 +663,8 @@ def read_space(path: str | Path) -> str | None:
     """
     path = Path(path)
     suffix = path.suffix.lower()
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(4096)
-    except OSError:
+    head = read_head(path, 4096)
+    if head is None:
         return None
     if suffix == ".vtk":
         lines = head.split(b"\n")
@@ -721,7 +792,7 @@ def load_polyline(path: str | Path, ring: bool = False) -> np.ndarray:
         instead of a line, or segments that do not form one chain (they
         branch, fall into pieces, or close into a loop for a guide).
     """
-    poly = _read_polydata(path, "polyline file")
+    poly = read_polydata(path, "polyline file")
     # Finite but huge coordinates (a damaged file) overflow the length measures; their
     # warnings say nothing a user can act on, and would reach the terminal.
     with np.errstate(over="ignore", invalid="ignore"):
@@ -824,10 +895,8 @@ def read_source_key(path: str | Path) -> str | None:
     """The ``SOURCE=`` key in a legacy ``.vtk`` header (line 2), or None."""
     if Path(path).suffix.lower() != ".vtk":
         return None
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(512)
-    except OSError:
+    head = read_head(path, 512)
+    if head is None:
         return None
     lines = head.split(b"\n")
     found = _SOURCE_RE.search(lines[1]) if len(lines) > 1 else None
@@ -1186,6 +1255,8 @@ def append_times_csv(path: str | Path, timings: dict[str, float]) -> Path:
             raise OSError(errno.ELOOP, "is a symbolic link; it is never written through", str(path))
         last_header = None
         if path.exists():
+            if not path.is_file():  # a FIFO would block the read for ever
+                raise OSError(errno.EINVAL, "is not a regular file; rows are appended only to one", str(path))
             with open(path, newline="") as fh:
                 for row in csv.reader(fh):
                     if row and not _numeric(row):

@@ -26,6 +26,7 @@ import numpy as np
 
 from .coords import LPS, SPACES, points_to_lps
 from .errors import InputError
+from .guarded import read_json
 
 #: The schema URL Slicer 5 writes (the newest version this module was checked against).
 SCHEMA = ("https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/Resources/"
@@ -130,17 +131,9 @@ def read_markups(path: str | Path) -> list[Markup]:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        doc = read_json(path, "the markups file")
     except FileNotFoundError:
         raise InputError("markups file not found", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read the markups file ({exc})", path) from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not a valid JSON file (line {exc.lineno}: {exc.msg})", path) from None
-    except RecursionError:
-        raise InputError("not a markups file: its JSON is nested too deeply to read", path) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("markups"), list):
         raise InputError("not a Slicer markups file: it has no \"markups\" list", path)
     out = []

@@ -78,7 +78,10 @@ class RawMesh:
     points : ndarray or None
         (n, 3) points as stored (float32 or float64).
     cells : dict
-        Cell kind (:data:`CELL_KINDS`) to ``(offsets, connectivity)`` int64 arrays.
+        Cell kind (:data:`CELL_KINDS`) to ``(offsets, connectivity)`` int64 arrays; for an
+        unstructured grid, ``"grid"`` to its cells' arrays, with their types in ``cell_types``.
+    cell_types : ndarray or None
+        (n,) uint8 VTK cell types of an unstructured grid, as stored (unchecked).
     point_data, cell_data, field_data : dict
         Numeric arrays by name.
     strings : dict
@@ -93,6 +96,7 @@ class RawMesh:
     n_points: int = 0
     points: np.ndarray | None = None
     cells: dict = field(default_factory=dict)
+    cell_types: np.ndarray | None = None
     point_data: dict = field(default_factory=dict)
     cell_data: dict = field(default_factory=dict)
     field_data: dict = field(default_factory=dict)
@@ -309,6 +313,9 @@ class IsolatedReader:
         for kind in CELL_KINDS:
             if f"{kind}.offsets" in arrays:
                 raw.cells[kind] = (arrays.pop(f"{kind}.offsets"), arrays.pop(f"{kind}.conn"))
+        if "grid.offsets" in arrays:
+            raw.cells["grid"] = (arrays.pop("grid.offsets"), arrays.pop("grid.conn"))
+            raw.cell_types = arrays.pop("grid.types")
         for key, value in arrays.items():
             where, name = key.split(".", 1)
             getattr(raw, f"{where}_data")[name] = value
@@ -345,10 +352,10 @@ def _child_main() -> None:  # pragma: no cover - runs in the child process
     from vtkmodules.vtkIOGeometry import vtkOBJReader, vtkSTLReader
     from vtkmodules.vtkIOLegacy import vtkDataSetReader
     from vtkmodules.vtkIOPLY import vtkPLYReader
-    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader, vtkXMLUnstructuredGridReader
 
     readers = {".vtk": vtkDataSetReader, ".vtp": vtkXMLPolyDataReader, ".stl": vtkSTLReader,
-               ".ply": vtkPLYReader, ".obj": vtkOBJReader}
+               ".ply": vtkPLYReader, ".obj": vtkOBJReader, ".vtu": vtkXMLUnstructuredGridReader}
     # One process, one thread: the process-global output window is ours alone here.
     vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
 
@@ -392,10 +399,17 @@ def _child_main() -> None:  # pragma: no cover - runs in the child process
             head["kind"] = data.GetClassName()
             if hasattr(data, "GetNumberOfPoints"):
                 head["n_points"] = int(data.GetNumberOfPoints())
-        if head["kind"] == "vtkPolyData" and not head["messages"] and not head["error"]:
+        if head["kind"] in ("vtkPolyData", "vtkUnstructuredGrid") and not head["messages"] and not head["error"]:
             if data.GetPoints() is not None:
                 arrays["points"] = vtk_to_numpy(data.GetPoints().GetData())
-            for kind in CELL_KINDS:
+            if head["kind"] == "vtkUnstructuredGrid":
+                # The cells as stored, unchecked: the parent checks them before VTK uses them.
+                cells = data.GetCells()
+                if cells is not None and cells.GetNumberOfCells():
+                    arrays["grid.offsets"] = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64, copy=False)
+                    arrays["grid.conn"] = vtk_to_numpy(cells.GetConnectivityArray()).astype(np.int64, copy=False)
+                    arrays["grid.types"] = vtk_to_numpy(data.GetCellTypesArray()).astype(np.uint8, copy=False)
+            for kind in CELL_KINDS if head["kind"] == "vtkPolyData" else ():
                 cells = getattr(data, _GETTERS[kind])()
                 if cells is not None and cells.GetNumberOfCells():
                     arrays[f"{kind}.offsets"] = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64, copy=False)

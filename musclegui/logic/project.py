@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import zipfile
 import time
 from pathlib import Path
 
@@ -164,9 +165,8 @@ def inside_project(folder: str | Path, name, what: str) -> Path:
         ``/proc/self/environ``, a link out of it) or not a regular file (a FIFO
         would block the open).
     """
-    import stat
-
     from musclegui.core.errors import InputError
+    from musclegui.core.guarded import regular_file
 
     root = Path(folder).resolve()
     if not isinstance(name, str) or not name or Path(name).is_absolute():
@@ -175,11 +175,11 @@ def inside_project(folder: str | Path, name, what: str) -> Path:
     if root not in path.parents:
         raise InputError(f"{what}: {name!r:.80} leads out of the project's folder; it is not opened", Path(folder))
     try:
-        mode = path.stat().st_mode
-    except OSError:
+        regular_file(path, what)
+    except FileNotFoundError:
         raise InputError(f"{what}: {name!r:.80} is missing from the project's folder", Path(folder)) from None
-    if not stat.S_ISREG(mode):
-        raise InputError(f"{what}: {name!r:.80} is not a regular file; it is not opened", Path(folder))
+    except InputError:
+        raise InputError(f"{what}: {name!r:.80} is not a regular file; it is not opened", Path(folder)) from None
     return path
 
 
@@ -204,12 +204,9 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
     if not isinstance(entry, dict) or not entry.get("fibres"):
         return None, False
     path = inside_project(folder, entry["fibres"], "the saved fibres")
-    try:
-        import pyvista as pv
+    from musclegui.core.io import read_polydata
 
-        poly = pv.read(path)
-    except Exception as exc:  # noqa: BLE001 - VTK/pyvista raise many kinds
-        raise InputError(f"cannot read the saved fibres ({exc})", path) from None
+    poly = read_polydata(path, "saved fibres file")  # the guarded reader: VTK in its child, cells checked
     need = ("layer", "depth", "group", "column", "start_area", "end_area", "start_angle", "end_angle")
     missing = [k for k in need if k not in poly.cell_data]
     if missing or poly.n_cells == 0:
@@ -281,10 +278,14 @@ def read_intermediates(path: Path) -> dict:
     from musclegui.core.errors import InputError
     from musclegui.core.model import Split
 
+    from musclegui.core.guarded import open_npz
+
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open_npz(path, "the saved intermediate products") as z:
             a = {k: z[k] for k in z.files}
-    except Exception as exc:  # noqa: BLE001 - OSError, ValueError, zipfile.BadZipFile, ...
+    except FileNotFoundError:
+        raise InputError("the saved intermediate products are missing", path) from None
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
         raise InputError(f"cannot read the saved intermediate products ({exc})", path) from None
     need = ("top_grid", "slice_normals", "thickness", "splits", "attachment_points", "attachment_counts")
     missing = [k for k in need if k not in a]
@@ -332,13 +333,13 @@ def read_project_file(folder: str | Path) -> dict | None:
     """
     from musclegui.core.errors import InputError
 
+    from musclegui.core.guarded import read_json
+
     path = Path(folder) / PROJECT_FILE
-    if not path.exists():
-        return None
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read the project file ({exc})", path) from None
+        data = read_json(path, "the project file")
+    except FileNotFoundError:
+        return None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise InputError("not a musclegui project file", path)
     return data

@@ -160,7 +160,7 @@ def test_cli_writes_grid_mesh_and_tubes(tmp_path, box, capsys):
     (["--directions", "{o}/d.vti", "--tubes", "{o}/d.vti"], "must end in .stl"),
     (["--tubes", "{o}/x.stl", "--report", "{o}/x.stl"], "same file"),
     (["--directions", "{o}/d.vtu", "--mesh", "{o}/missing.vtu"], "volume mesh not found"),
-    (["--directions", "{o}/d.vtu", "--mesh", "{c}/sample.json"], "cannot read the volume mesh"),
+    (["--directions", "{o}/d.vtu", "--mesh", "{c}/sample.json"], "cannot read this volume mesh"),
     (["--directions", "{o}/d.vti", "--grid-step", "0.001"], "larger --grid-step"),
 ])
 def test_cli_option_errors_change_nothing(tmp_path, capsys, extra, message):

@@ -177,7 +177,7 @@ def test_reader_follows_slicer_conventions(tmp_path):
 
 
 @pytest.mark.parametrize("content, message", [
-    ("{not json", "not a valid JSON"),
+    ("{not json", "the markups file: not valid JSON"),
     ('{"markups": 3}', "no \"markups\" list"),
     ('{"markups": [{"type": "Fiducial", "controlPoints": []}]}', "no guide \\(Curve\\) markup \\(found: Fiducial\\)"),
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, 0, 0]}, {"position": [1, 0, 0]}]},'

@@ -159,3 +159,12 @@ def test_a_run_whose_figures_all_hold_says_nothing_about_quality(tmp_path, capsy
     shutil.copytree(ROOT / "resources" / "samples" / "box", folder)
     assert cli.main([str(folder), "-o", str(tmp_path / "out.vtk")]) == 0
     assert "quality figures" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("step", ["1e-300", "5e-324"])
+def test_a_grid_step_so_small_it_overflows_is_one_line(case_dir, tmp_path, capsys, step):
+    assert cli.main([str(case_dir), "-q", "-o", str(tmp_path / "o.vtk"), "--directions", str(tmp_path / "d.vti"),
+                     "--grid-step", step]) == 1
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"{ERROR}--directions ") and "choose a larger --grid-step" in line
+    assert not (tmp_path / "o.vtk").exists()
