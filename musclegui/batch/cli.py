@@ -6,6 +6,7 @@ the summary says why), 2 bad usage, 130 interrupted.
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 from pathlib import Path
@@ -47,6 +48,8 @@ def _parser():
     p.add_argument("--force", action="store_true", help="redo cases whose output is up to date")
     p.add_argument("--auto-guides", metavar="N", type=int, help="decompose a case without guides with N "
                    "suggested guides")
+    p.add_argument("--case-timeout", metavar="SECONDS", type=float, help="fail a case whose decomposition runs "
+                   "longer, and go on (default: 20 times the case's estimated run, at least 120 s; 0: no limit)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress line or summary line")
     return p
 
@@ -107,6 +110,8 @@ def _run(argv: list[str]) -> int:
     cases, numbers = _split_items(args)
     if not cases:
         raise UsageError("give at least one CASE_DIR")
+    if args.case_timeout is not None and not (math.isfinite(args.case_timeout) and args.case_timeout >= 0):
+        raise UsageError(f"--case-timeout must be a number of seconds >= 0 (0: no limit), got {args.case_timeout}")
     params = _parameters(args, numbers)
     try:
         grid = parse_sweep(args.sweep)
@@ -162,6 +167,7 @@ def _execute(args, cases, params, grid) -> int:
     progress = Progress(sys.stderr, enabled=not args.quiet)
     try:
         result = run(cases, params, client, sweep=grid, force=args.force, auto_guides=args.auto_guides,
+                     case_timeout=args.case_timeout,
                      summary=args.summary, progress=progress)
     finally:
         progress.close()

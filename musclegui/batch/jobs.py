@@ -40,6 +40,9 @@ class Job:
         Run even when the output is up to date.
     auto_guides : int or None
         Suggest this many guides for a case that has none.
+    timeout : float or None
+        Seconds the decomposition may take before the case is failed as timed out; None: the
+        default of :func:`musclegui.batch.task.case_timeout` (from the size estimate), 0: no limit.
     """
 
     case: str
@@ -48,6 +51,7 @@ class Job:
     swept: dict
     force: bool = False
     auto_guides: int | None = None
+    timeout: float | None = None
 
     @property
     def label(self) -> str:
@@ -132,7 +136,7 @@ def grid_points(base: Parameters, grid: dict[str, list]) -> list[tuple[dict, Par
 
 
 def make_jobs(cases, base: Parameters, grid: dict[str, list] | None = None, force: bool = False,
-              auto_guides: int | None = None) -> list[Job]:
+              auto_guides: int | None = None, timeout: float | None = None) -> list[Job]:
     """One job per case and grid point; a sweep's outputs go to ``CASE/sweep/<label>/output.vtk``.
 
     Case paths are made absolute (a remote worker's working folder is not
@@ -147,7 +151,7 @@ def make_jobs(cases, base: Parameters, grid: dict[str, list] | None = None, forc
         for swept, params in points:
             out = folder / SWEEP_FOLDER / sweep_label(swept) / OUTPUT_NAME if swept else folder / OUTPUT_NAME
             jobs.append(Job(case=str(folder), params=params.to_dict(), output=str(out), swept=swept,
-                            force=force, auto_guides=auto_guides))
+                            force=force, auto_guides=auto_guides, timeout=timeout))
     return jobs
 
 

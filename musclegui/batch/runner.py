@@ -86,7 +86,8 @@ def local_client(workers: int | None = None):
 
 
 def run(cases, params: Parameters | dict | None = None, client=None, *, sweep: dict | None = None,
-        force: bool = False, auto_guides: int | None = None, workers: int | None = None,
+        force: bool = False, auto_guides: int | None = None, case_timeout: float | None = None,
+        workers: int | None = None,
         summary: str | Path | None = None, progress: Callable[[int, int, int, float | None], None] | None = None
         ) -> BatchResult:
     """Decompose every case folder (with every point of ``sweep``) on Dask.
@@ -108,6 +109,9 @@ def run(cases, params: Parameters | dict | None = None, client=None, *, sweep: d
         Redo cases whose output is up to date.
     auto_guides : int, optional
         Decompose cases without guides with this many suggested guides.
+    case_timeout : float, optional
+        Seconds a case's decomposition may take before it is failed as timed out and the batch goes
+        on; by default 20 times its estimated run and at least 120 s; 0: no limit.
     workers : int, optional
         Worker processes of the LocalCluster (default: the number of cores).
     summary : str or Path, optional
@@ -125,7 +129,8 @@ def run(cases, params: Parameters | dict | None = None, client=None, *, sweep: d
 
     if isinstance(params, dict):
         params = Parameters.from_dict(params)
-    jobs = make_jobs(cases, params or Parameters(), sweep, force=force, auto_guides=auto_guides)
+    jobs = make_jobs(cases, params or Parameters(), sweep, force=force, auto_guides=auto_guides,
+                     timeout=case_timeout)
     own = client is None
     if own:
         client = local_client(workers)

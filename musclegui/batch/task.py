@@ -181,9 +181,23 @@ def _with_suggested_guides(case, count: int):
     return replace(case, guides=guides)
 
 
+#: The default time limit of a case: this many times its estimated run, and at least MIN_TIMEOUT seconds.
+TIMEOUT_FACTOR, MIN_TIMEOUT = 20.0, 120.0
+
+
+def case_timeout(job: Job, params, n_guides: int, n_vertices: int) -> float | None:
+    """Seconds the case's decomposition may take: ``job.timeout``, else from the size estimate; None: no limit."""
+    if job.timeout is not None:
+        return None if job.timeout <= 0 else float(job.timeout)
+    from ..core.budget import estimate
+
+    return max(MIN_TIMEOUT, TIMEOUT_FACTOR * estimate(params, n_guides, n_vertices).seconds)
+
+
 def _decompose(job: Job, files: list[Path]) -> dict:
     from ..cli import _writable
     from ..core.cache import EngineCache
+    from ..core.errors import CancelledError
     from ..core.io import WriteBatch, atomic_write, load_case, remove_stale_temps, write_fibres
     from ..core.parameters import Parameters
     from ..core.pipeline import decompose
@@ -199,8 +213,15 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     if output.parent.exists():
         remove_stale_temps(output.parent, (output.stem, sidecar_path(output).stem))
     digest = inputs_hash(files)
+    limit = case_timeout(job, params, len(case.guides), max((len(g) for g in case.guides), default=0))
     started = time.perf_counter()
-    result = decompose(case, params, cache=EngineCache())
+    # A case that never finishes must not hold the batch: the engine polls this within 0.3 s.
+    over = (lambda: time.perf_counter() - started > limit) if limit is not None else None
+    try:
+        result = decompose(case, params, cache=EngineCache(), cancel=over)
+    except CancelledError:
+        return make_row(job, "failed", error=f"timed out after {limit:.0f} s (--case-timeout); nothing was written",
+                        seconds=time.perf_counter() - started)
     seconds = time.perf_counter() - started
     quality = flatten_quality(getattr(result, "quality", None))
     notices = [" ".join(str(n).split()) for n in list(case.notices) + list(result.notices)]
@@ -208,11 +229,14 @@ def _decompose(job: Job, files: list[Path]) -> dict:
             "inputs": [p.name for p in files], "fibres": result.n_fibres, "seconds": round(seconds, 4),
             "quality": quality, "swept": job.swept}
     # The fibres and the sidecar are renamed into place together, the sidecar
-    # last: a run killed in between leaves no sidecar, so it is redone.
+    # last, and the old sidecar goes first: a run killed anywhere in between
+    # leaves no sidecar (an old one beside the new fibres said "up to date"
+    # for the old parameters), so the case is redone.
     with WriteBatch() as batch:
         write_fibres(result, output, space=case.space or "LPS", batch=batch)
         with atomic_write(sidecar_path(output), batch=batch) as tmp:
             tmp.write_text(json.dumps(side, indent=1) + "\n")
+        sidecar_path(output).unlink(missing_ok=True)
     return make_row(job, "done", fibres=result.n_fibres, seconds=seconds, quality=quality, notices=notices)
 
 

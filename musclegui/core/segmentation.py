@@ -28,6 +28,7 @@ from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .coords import RAS_TO_LPS
 from .errors import InputError
+from .guarded import regular_file
 from .isosurface import contour, sinc_smooth
 from .meshdata import signed_volume
 
@@ -74,8 +75,10 @@ def read_label_map(path: str | Path) -> LabelMap:
         not integer labels.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError("label map not found", path)
+    try:
+        regular_file(path, "the label map")
+    except FileNotFoundError:
+        raise InputError("label map not found", path) from None
     name = path.name.lower()
     if name.endswith(".nrrd") or name.endswith(".nhdr"):
         return _read_nrrd(path)
@@ -90,6 +93,15 @@ def _read_nrrd(path: Path) -> LabelMap:
     except ImportError:
         raise InputError("reading NRRD needs the pynrrd package (pip install 'musclegui[segmentation]')",
                          path) from None
+    try:
+        with open(path, "rb") as fh:
+            header = nrrd.read_header(fh)
+            data_start = fh.tell()
+    except Exception as exc:  # pynrrd raises NRRDError, ValueError, OSError ...
+        raise InputError(f"cannot read the NRRD file ({type(exc).__name__}: {exc})", path) from None
+    expected = _declared_bytes(header.get("sizes"), header.get("type"), path)
+    if str(header.get("encoding", "raw")).lower() in ("gzip", "gz") and "data file" not in header:
+        _inflates_within(path, data_start, expected)
     try:
         data, header = nrrd.read(str(path))
     except Exception as exc:  # pynrrd raises NRRDError, ValueError, OSError, zlib errors ...
@@ -121,25 +133,142 @@ def _read_nrrd(path: Path) -> LabelMap:
     to_lps = np.eye(4)
     to_lps[:3, :3] = m @ d
     to_lps[:3, 3] = m @ origin
-    names = _segment_names(header) if _is_seg(path) else {}
+    names = _segment_names(header, path) if _is_seg(path) else {}
     return LabelMap(labels=data, to_lps=to_lps, names=names)
 
 
-def _segment_names(header: dict) -> dict:
+#: Largest label map read (voxels times bytes per voxel), against the memory left: a declared
+#: 100,000^3 grid aborted the process with bad_alloc.
+LABEL_MAP_FRACTION = 0.5
+
+
+def _declared_bytes(sizes, kind, path: Path) -> int:
+    """Bytes a NRRD's header declares (``sizes`` times the type's size), refused above the memory left."""
+    from .budget import available_memory
+
+    try:
+        counts = [int(v) for v in np.atleast_1d(sizes)]
+        itemsize = int(np.dtype(nrrd_dtype(kind)).itemsize)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"cannot read the NRRD file: its header's sizes {sizes!r:.60} or type {kind!r:.40} "
+                         "are not those of a label map", path) from None
+    if not counts or min(counts) < 1:
+        raise InputError(f"the NRRD header declares sizes {counts} (each must be at least 1)", path)
+    total = itemsize
+    for c in counts:
+        total *= c
+    room = available_memory()
+    if room and total > LABEL_MAP_FRACTION * room:
+        raise InputError(f"the label map declares {' x '.join(map(str, counts))} voxels ({total:,} bytes), more "
+                         f"than the memory left ({room:,} bytes); not read", path)
+    return total
+
+
+def nrrd_dtype(kind) -> str:
+    """numpy's name of a NRRD ``type`` field (the ones label maps use)."""
+    names = {"signed char": "i1", "int8": "i1", "int8_t": "i1", "uchar": "u1", "unsigned char": "u1",
+             "uint8": "u1", "uint8_t": "u1", "short": "i2", "short int": "i2", "signed short": "i2",
+             "signed short int": "i2", "int16": "i2", "int16_t": "i2", "ushort": "u2", "unsigned short": "u2",
+             "unsigned short int": "u2", "uint16": "u2", "uint16_t": "u2", "int": "i4", "signed int": "i4",
+             "int32": "i4", "int32_t": "i4", "uint": "u4", "unsigned int": "u4", "uint32": "u4",
+             "uint32_t": "u4", "longlong": "i8", "long long": "i8", "long long int": "i8", "signed long long": "i8",
+             "signed long long int": "i8", "int64": "i8", "int64_t": "i8", "ulonglong": "u8",
+             "unsigned long long": "u8", "unsigned long long int": "u8", "uint64": "u8", "uint64_t": "u8",
+             "float": "f4", "double": "f8"}
+    return names[str(kind).strip().lower()]
+
+
+def _inflates_within(path: Path, start: int, limit: int) -> None:
+    """Refuse gzip data that inflates past ``limit`` bytes, counted as it inflates (a bomb is never held)."""
+    import zlib
+
+    inflater = zlib.decompressobj(zlib.MAX_WBITS | 16)
+    total = 0
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(start)
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                # max_length bounds each step's output: memory stays at a few MB whatever the ratio.
+                out = inflater.decompress(chunk, 1 << 22)
+                total += len(out)
+                while inflater.unconsumed_tail and total <= limit:
+                    out = inflater.decompress(inflater.unconsumed_tail, 1 << 22)
+                    total += len(out)
+                if total > limit or inflater.eof:
+                    break
+    except zlib.error as exc:
+        raise InputError(f"the NRRD file's gzip data is damaged ({exc})", path) from None
+    if total > limit:
+        raise InputError(f"the NRRD file's gzip data inflates past the {limit:,} bytes its header declares; "
+                         "not read", path)
+
+
+def _header_int(header: dict, key: str, default: int, path: Path) -> int:
+    value = header.get(key, default)
+    try:
+        number = int(str(value).strip())
+    except (TypeError, ValueError):
+        raise InputError(f"the header field {key} must be a whole number, got {str(value)[:40]!r}", path) from None
+    if not 0 <= number < 2**31:
+        raise InputError(f"the header field {key} = {str(value)[:40]} is out of range", path)
+    return number
+
+
+def _segment_names(header: dict, path: Path) -> dict:
     """(layer, label value) -> name from Slicer's ``SegmentN_*`` header keys."""
     out = {}
     for key in header:
-        found = re.fullmatch(r"Segment([0-9]+)_ID", key)
+        found = re.fullmatch(r"Segment([0-9]{1,6})_ID", key)
         if not found:
             continue
         n = found.group(1)
-        value = int(header.get(f"Segment{n}_LabelValue", int(n) + 1))
-        layer = int(header.get(f"Segment{n}_Layer", 0))
+        value = _header_int(header, f"Segment{n}_LabelValue", int(n) + 1, path)
+        layer = _header_int(header, f"Segment{n}_Layer", 0, path)
         out[(layer, value)] = str(header.get(f"Segment{n}_Name", header[key]))
     return out
 
 
+def _nifti_declared_bytes(path: Path) -> int:
+    """Bytes a NIfTI-1 header declares (its dims times bitpix / 8), refused above the memory left.
+
+    Read from the 348-byte header (through gzip for ``.nii.gz``) before VTK's reader,
+    which allocated a 10^12-voxel image on the header's word and aborted.
+    """
+    import gzip
+    import struct
+
+    from .budget import available_memory
+
+    try:
+        opener = gzip.open if path.name.lower().endswith(".gz") else open
+        with opener(path, "rb") as fh:
+            head = fh.read(348)
+    except (OSError, EOFError) as exc:
+        raise InputError(f"cannot read the NIfTI header ({exc})", path) from None
+    if len(head) < 348:
+        raise InputError("the NIfTI file is shorter than its 348-byte header", path)
+    for order in "<>":
+        if struct.unpack(order + "i", head[:4])[0] == 348:
+            break
+    else:
+        raise InputError("not a NIfTI-1 file (its header size is not 348)", path)
+    dim = struct.unpack(order + "8h", head[40:56])
+    bitpix = struct.unpack(order + "h", head[72:74])[0]
+    if not 1 <= dim[0] <= 7 or any(d < 1 for d in dim[1:dim[0] + 1]) or bitpix not in (8, 16, 32, 64, 128):
+        raise InputError(f"the NIfTI header declares dims {dim[:dim[0] + 1] if 0 <= dim[0] <= 7 else dim} "
+                         f"and {bitpix} bits per voxel, which no label map has", path)
+    total = bitpix // 8
+    for d in dim[1:dim[0] + 1]:
+        total *= int(d)
+    room = available_memory()
+    if room and total > LABEL_MAP_FRACTION * room:
+        raise InputError(f"the label map declares {' x '.join(map(str, dim[1:dim[0] + 1]))} voxels ({total:,} "
+                         f"bytes), more than the memory left ({room:,} bytes); not read", path)
+    return total
+
+
 def _read_nifti(path: Path) -> LabelMap:
+    _nifti_declared_bytes(path)
     reader = vtk.vtkNIFTIImageReader()
     if not reader.CanReadFile(str(path)):
         raise InputError("not a NIfTI file VTK can read", path)

@@ -236,6 +236,46 @@ def test_auto_guides_decompose_a_case_without_guides(tmp_path):
     check_fibres(case / "output.vtk", case, (5 * 3 + 1) * 6 + 2 * 4)
 
 
+def test_a_case_over_its_time_limit_fails_alone_and_writes_nothing(tmp_path):
+    from musclegui.batch.task import MIN_TIMEOUT, case_timeout
+
+    slow, fine = copy_sample("box", tmp_path / "a"), copy_sample("box", tmp_path / "b")
+    job = make_jobs([slow], Parameters(), timeout=1e-9)[0]
+    row = run_job(job)
+    assert row["status"] == "failed" and row["error"].startswith("timed out after 0 s (--case-timeout)")
+    assert not (slow / "output.vtk").exists() and not sidecar_path(slow / "output.vtk").exists()
+    assert run_job(make_jobs([fine], Parameters())[0])["status"] == "done"
+    # The default follows the size estimate, never below MIN_TIMEOUT; 0 is no limit.
+    assert case_timeout(make_jobs([fine], Parameters())[0], Parameters(), 5, 11) == MIN_TIMEOUT
+    big = Parameters(surface_subdivision=40, volume_subdivision=40)
+    assert case_timeout(make_jobs([fine], big)[0], big, 30, 50) > MIN_TIMEOUT
+    assert case_timeout(make_jobs([fine], Parameters(), timeout=0)[0], Parameters(), 5, 11) is None
+
+
+def test_a_run_killed_between_the_two_renames_is_redone_not_taken_as_up_to_date(tmp_path, monkeypatch):
+    from musclegui.core import io as mio
+
+    case = copy_sample("box", tmp_path)
+    assert run_job(make_jobs([case], Parameters())[0])["status"] == "done"     # params A: 134 fibres
+    real = os.replace
+    calls = []
+
+    def dies_after_the_output(src, dst):
+        calls.append(dst)
+        if Path(dst).name.endswith(".batch.json"):
+            raise KeyboardInterrupt   # the worker is killed between the renames
+        return real(src, dst)
+
+    monkeypatch.setattr(mio.os, "replace", dies_after_the_output)
+    with pytest.raises(KeyboardInterrupt):
+        run_job(make_jobs([case], Parameters(surface_subdivision=3))[0])       # params B
+    monkeypatch.setattr(mio.os, "replace", real)
+    assert Path(calls[0]).name == "output.vtk"
+    again = run_job(make_jobs([case], Parameters())[0])                          # params A once more
+    assert again["status"] == "done", "an output of other parameters must not count as up to date"
+    check_fibres(case / "output.vtk", case, expected("box"))
+
+
 def test_quality_of_any_shape_becomes_columns():
     from dataclasses import dataclass
 
@@ -271,6 +311,8 @@ def test_quality_of_any_shape_becomes_columns():
     (["X", "10", "0", "5"], "SS must be a whole number"),
     (["X", "--workers", "0"], "--workers"),
     (["X", "--summary", "out.txt"], ".csv"),
+    (["X", "--case-timeout", "-1"], "--case-timeout"),
+    (["X", "--case-timeout", "nan"], "--case-timeout"),
 ])
 def test_bad_usage_exits_2_before_any_cluster(argv, message, capsys):
     assert main(argv) == 2

@@ -27,8 +27,9 @@ ALLOWED = {
     ("core/io.py", "append_times_csv"): "reads Times.csv's last header, a regular file (checked)",
     ("batch/task.py", "inputs_hash"): "hashes input files after guarded.regular_file",
     ("samples/iliacus.py", None): "the sample generator, run by developers on BodyParts3D's files",
-    # Not yet guarded (issue 24, open): label maps are read in this process.
-    ("core/segmentation.py", None): "NRRD and NIfTI readers (to move into the child, issue 24)",
+    # Guarded by their headers, but read in this process (issue 24: the child would be safer still).
+    ("core/segmentation.py", None): "NRRD and NIfTI after guarded.regular_file, the header's sizes against "
+                                    "memory and gzip data counted as it inflates",
 }
 
 READ_ATTRS = {("pv", "read"), ("pyvista", "read"), ("np", "load"), ("numpy", "load"), ("json", "load"),
