@@ -34,7 +34,7 @@ from typing import Any, Callable, Mapping, TypeVar
 
 import numpy as np
 import pyvista as pv
-from vtk.util.numpy_support import vtk_to_numpy
+from vtkmodules.util.numpy_support import vtk_to_numpy
 
 T = TypeVar("T")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
-import vtk
+from . import vtk_classes as vtk
 
 __all__ = ["cell_locator", "closest_points"]
 

@@ -13,8 +13,8 @@ import threading
 
 import numpy as np
 import pyvista as pv
-import vtk
-from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from . import vtk_classes as vtk
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .cache import EngineCache, mesh_key
 from .closest import cell_locator, closest_points

@@ -42,11 +42,11 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
-import vtk
+from . import vtk_classes as vtk
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
-from vtk.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
+from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
 
 from . import coords, markups
 from .case_settings import AREA_KEYS, CASE_FILE, read_case_settings

@@ -7,7 +7,7 @@ One configuration of both filters serves the label maps
 
 from __future__ import annotations
 
-import vtk
+from . import vtk_classes as vtk
 
 __all__ = ["contour", "sinc_smooth"]
 

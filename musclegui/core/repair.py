@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
-import vtk
+from . import vtk_classes as vtk
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 

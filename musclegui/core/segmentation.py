@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
-import vtk
-from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from . import vtk_classes as vtk
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .coords import RAS_TO_LPS
 from .errors import InputError

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
-import vtk
+from . import vtk_classes as vtk
 from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import splu
 from scipy.spatial import cKDTree

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pyvista as pv
-import vtk
-from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from . import vtk_classes as vtk
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from .cache import EngineCache, RunCache, array_key, mesh_key
 from .closest import cell_locator, closest_points

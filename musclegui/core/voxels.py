@@ -32,8 +32,8 @@ def inside_voxels(surface: pv.PolyData, origin, dims, step: float) -> np.ndarray
         ``mask[i, j, k]`` is True for a point inside. ``mask.ravel(order="F")``
         is in pyvista's point order (x fastest).
     """
-    import vtk
-    from vtk.util.numpy_support import vtk_to_numpy
+    from . import vtk_classes as vtk
+    from vtkmodules.util.numpy_support import vtk_to_numpy
 
     dims = tuple(int(d) for d in dims)
     image = vtk.vtkImageData()
