@@ -68,7 +68,7 @@ def _parser():
         usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
               "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] "
               "[--directions OUT.vti|OUT.vtu [--grid-step MM] [--mesh IN.vtu]] [--tubes OUT.stl|.obj|.ply "
-              "[--tube-radius MM]] [-q]",
+              "[--tube-radius MM]] [--architecture OUT.csv] [-q]",
         description="Decompose a muscle surface into volume-filling fibres (Cholt 2013). DIR is a case folder "
                     "holding m0.vtk (muscle), f0.vtk, f1.vtk, ... (guide fibres), ab#/ao#.vtk and bb#/bo#.vtk "
                     "(bones and outlines of the START and END attachment areas) and optionally aa#/ba#.vtk "
@@ -112,6 +112,8 @@ def _parser():
     p.add_argument("--tubes", metavar="OUT", type=Path, help="also write the fibres as closed tubes, .stl, .obj "
                    "or .ply")
     p.add_argument("--tube-radius", metavar="MM", type=float, help="tube radius in mm (default 0.25)")
+    p.add_argument("--architecture", metavar="OUT.csv", type=Path, help="also write each fibre's fascicle length, "
+                   "tendon length, pennation and curvature as CSV (the muscle's volume and PCSA are in --report)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, warnings or summary")
     return p
 
@@ -246,6 +248,8 @@ def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
             raise UsageError("--grid-step is used only with a .vti --directions")
         if not math.isfinite(args.grid_step) or args.grid_step <= 0:
             raise UsageError(f"--grid-step {args.grid_step}: must be a positive number of mm")
+    if args.architecture is not None and args.architecture.suffix.lower() != ".csv":
+        raise UsageError(f"--architecture {args.architecture}: the architecture table must end in .csv")
     if t is not None and t.suffix.lower() not in TUBE_EXTENSIONS:
         raise UsageError(f"--tubes {t}: the tube file must end in .stl, .obj or .ply")
     if args.tube_radius is not None:
@@ -255,7 +259,7 @@ def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
             raise UsageError(f"--tube-radius {args.tube_radius}: must be a positive number of mm, at most "
                              f"{MAX_TUBE_RADIUS_MM:g} (a fibre's tube, not a muscle's)")
     others = [("-o", output), ("--report", args.report), ("--mesh", args.mesh)]
-    for what, target in (("--directions", d), ("--tubes", t)):
+    for what, target in (("--directions", d), ("--tubes", t), ("--architecture", args.architecture)):
         if target is None:
             continue
         if any(_same(target, q) for q in inputs) or (_same(target.parent, folder) and is_layout_name(target)):
@@ -553,13 +557,15 @@ def _run(argv, signals: _Signals | None) -> int:
         _writable(args.directions, "--directions")
     if args.tubes is not None:
         _writable(args.tubes, "--tubes")
+    if args.architecture is not None:
+        _writable(args.architecture, "--architecture")
     _check_space(output, estimate.points)
-    folders = {folder, output.parent} | {q.parent for q in (args.report, args.directions, args.tubes)
-                                         if q is not None}
+    extras = (args.report, args.directions, args.tubes, args.architecture)
+    folders = {folder, output.parent} | {q.parent for q in extras if q is not None}
     if signals is not None:
         signals.folders, signals.cleanup = folders, remove_own_temps
     stems = (output.stem, "Times", *(t.stem for _, t in areas_out),
-             *(q.stem for q in (args.report, args.directions, args.tubes) if q is not None))
+             *(q.stem for q in extras if q is not None))
     for f in folders:
         remove_stale_temps(f, stems)
     if auto is not None:
@@ -641,6 +647,19 @@ def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
     if args.tubes is not None:
         tubes = fibre_field.fibre_tubes(result, args.tube_radius or TUBE_RADIUS_MM)
         write_polydata(args.tubes, tubes, space=space, batch=batch)
+    if args.architecture is not None:
+        import csv
+        from io import StringIO
+
+        from .core.architecture import CSV_COLUMNS, architecture, architecture_rows
+        from .core.io import atomic_write
+
+        text = StringIO()
+        writer = csv.writer(text, lineterminator="\n")
+        writer.writerow(CSV_COLUMNS)
+        writer.writerows(architecture_rows(result, architecture(result, result.checked_case)))
+        with atomic_write(args.architecture, batch) as tmp:
+            tmp.write_text(text.getvalue())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1317,6 +1317,16 @@ def _jsonable(value):
     return value
 
 
+def _architecture_summary(d: Decomposition, case: MuscleCase) -> dict | None:
+    """The architecture figures of the report (:mod:`musclegui.core.architecture`), None when they cannot be had."""
+    from .architecture import architecture
+
+    try:
+        return architecture(d, case).summary()
+    except (ValueError, IndexError):  # no attachment points on a side: no line of action
+        return None
+
+
 def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
     """The content of :func:`write_report_json` as a plain, JSON-ready dict.
 
@@ -1331,8 +1341,9 @@ def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
     dict
         Keys ``case``, ``counts``, ``areas``, ``splits``, ``exceeding_fibres``,
         ``normals_flipped``, ``parameters``, ``notices``, ``timings_ms``,
-        ``space`` and ``quality`` (:class:`~musclegui.core.quality.Quality`
-        as a dict, or None). An area's ``number`` is its number within its
+        ``space``, ``quality`` (:class:`~musclegui.core.quality.Quality`
+        as a dict, or None) and ``architecture``
+        (:meth:`~musclegui.core.architecture.Architecture.summary`, or None). An area's ``number`` is its number within its
         side (0 for ab0/bb0), as in the fibres' ``start_area``/``end_area``;
         its ``index`` is its place in ``case.areas``.
     """
@@ -1372,6 +1383,7 @@ def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
         "notices": notices,
         "timings_ms": d.timings,
         "quality": d.quality.to_dict() if d.quality is not None else None,
+        "architecture": _architecture_summary(d, case),
         "space": d.space or case.space or "LPS",
     })
 
