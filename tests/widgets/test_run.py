@@ -179,3 +179,26 @@ def test_fibres_over_the_bend_threshold_are_highlighted_and_listed(window, qtbot
     f = dec.fibres[i]
     focal = np.array(window.viewer.plotter.renderer.GetActiveCamera().GetFocalPoint())
     assert np.linalg.norm(focal - (f.min(axis=0) + f.max(axis=0)) / 2) < 1e-6
+
+
+def test_fibres_coloured_by_pennation_and_fascicle_length_show_the_architecture(window, qtbot, box_case):
+    from musclegui.core.architecture import architecture
+
+    assert window.files.open_case_folder(box_case)
+    dec = run_and_settle(window, qtbot)
+    arch = architecture(dec, dec.checked_case)
+    for label, array, expected, title in (("Pennation", "pennation", arch.pennation, "Pennation (°)"),
+                                          ("Fascicle length", "fascicle_length", arch.fascicle_length,
+                                           "Fascicle length")):
+        window.inspect.colour_by.setCurrentText(label)
+        settle(window)
+        actor = window.viewer.builder.fibre_actor()
+        mapper = actor.GetMapper()
+        shown = pv.wrap(mapper.GetInput())
+        assert mapper.GetArrayName() == array
+        assert np.allclose(shown.cell_data[array], expected, equal_nan=True)
+        lo, hi = mapper.GetScalarRange()
+        assert lo == pytest.approx(np.nanmin(expected)) and hi == pytest.approx(np.nanmax(expected))
+        assert window.viewer.builder._legend.content.title == title
+    # On the box (parallel fibres) the pennation stays small and the fascicles are about its length.
+    assert np.nanmedian(arch.pennation) < 3.0

@@ -26,7 +26,21 @@ COLOUR_BY = {
     "Bend angle": ("bend", "Bend (°)", False),
     "Start area": ("start_area", "Start area", True),
     "End area": ("end_area", "End area", True),
+    # The architecture figures (core.architecture): how pennate, how long the fascicles are.
+    "Pennation": ("pennation", "Pennation (°)", False),
+    "Fascicle length": ("fascicle_length", "Fascicle length", False),
 }
+
+def architecture_values(dec, name: str) -> np.ndarray:
+    """Per-fibre ``pennation`` (degrees) or ``fascicle_length`` of a result; NaN where there is no line of action."""
+    from musclegui.core.architecture import architecture
+
+    try:
+        arch = architecture(dec, dec.checked_case)
+    except (ValueError, IndexError, AttributeError):
+        return np.full(len(dec.fibres), np.nan)
+    return np.asarray(arch.pennation if name == "pennation" else arch.fascicle_length, float)
+
 
 #: Overlay colours (RGB hex). Yellow for what the user points at, red for problems.
 HOVER_COLOUR = "#ffffff"
@@ -723,6 +737,8 @@ class ActorBuilder:
         full.cell_data["bend"] = np.maximum(full.cell_data["start_angle"], full.cell_data["end_angle"])
         ids = visible_fibres(dec, o)
         array, title, categorical = COLOUR_BY[o.colour_by]
+        if array in ("pennation", "fascicle_length"):
+            full.cell_data[array] = architecture_values(dec, array)
         if len(ids):
             # Lines as PolyData (not the UnstructuredGrid extract_cells gives) so the
             # mapper's input is the data itself, countable before any render.
@@ -738,9 +754,13 @@ class ActorBuilder:
                 lo, hi = int(values.min()), int(values.max())
                 kw.update(cmap="tab10" if hi - lo < 10 else "turbo", clim=(lo - 0.5, hi + 0.5),
                           n_colors=max(hi - lo + 1, 1))
-            else:
+            elif array == "bend":
                 kw.update(cmap="viridis", clim=(0.0, max(float(to_degrees(dec.params.pennation_threshold)),
                                                          float(values.max()))))
+            else:
+                finite = values[np.isfinite(values)]
+                lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.0, 1.0)
+                kw.update(cmap="viridis", clim=(lo, hi if hi > lo else lo + 1.0))
             actor = self._add_fibres(item, shown, array, kw)
             if categorical:
                 cats, names = category_legend(array, values)
