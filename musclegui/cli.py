@@ -487,7 +487,14 @@ def _area_targets(folder: Path, case) -> list[tuple[int, Path]]:
 
 
 def _run(argv, signals: _Signals | None) -> int:
+    from .core.safe_read import READER
+
+    # The reading child's start (~0.14 s, a Python with VTK's readers) overlaps the imports below.
+    READER.start()
+    # The engine is imported before any memory is measured: the budget's room under `ulimit -v`
+    # is what is left after its libraries, as when the engine checks again.
     from .core import budget
+    from .core.pipeline import decompose
     from .core.errors import Notice
     from .core.io import (WriteBatch, append_times_csv, load_case, remove_own_temps, remove_stale_temps,
                           write_fibres, write_polydata, write_report_json, cut_area_header)
@@ -575,8 +582,6 @@ def _run(argv, signals: _Signals | None) -> int:
     case.notices.extend(check_case(case, cache).notices)
     if estimate.seconds > budget.SLOW_SECONDS and not args.quiet and auto is None:
         print(f"{PROG}: warning: {budget.slow_message(params, estimate)}", file=sys.stderr)
-
-    from .core.pipeline import decompose
 
     progress = _Progress(sys.stderr, not args.quiet)
     if signals is not None:

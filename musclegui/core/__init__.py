@@ -8,14 +8,32 @@ Examples
 >>> write_fibres(result, "fibres.vtk")                       # doctest: +SKIP
 """
 
-from .cache import EngineCache
-from .errors import CancelledError, InputError, MuscleGuiError, Notice
-from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side, Split
-from .parameters import METHODS, Parameters
-from .pipeline import PHASES, decompose
-from .io import load_case, save_case, write_fibres
-from .fibre_field import direction_field
-from .segmentation import load_segmentation
+# The names are imported when first used (PEP 562): `import musclegui.core.safe_read` or
+# `.errors` must not pay for VTK, pyvista and scipy (the command line starts its reading child
+# before those imports, issue 25).
+_EXPORTS = {
+    "EngineCache": "cache", "CancelledError": "errors", "InputError": "errors", "MuscleGuiError": "errors",
+    "Notice": "errors", "GROUPS": "model", "AttachmentArea": "model", "Decomposition": "model",
+    "MuscleCase": "model", "Side": "model", "Split": "model", "METHODS": "parameters", "Parameters": "parameters",
+    "PHASES": "pipeline", "decompose": "pipeline", "load_case": "io", "save_case": "io", "write_fibres": "io",
+    "direction_field": "fibre_field", "load_segmentation": "segmentation",
+}
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'musclegui.core' has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+
 
 __all__ = [
     "AttachmentArea", "CancelledError", "Decomposition", "EngineCache", "GROUPS", "InputError", "METHODS",

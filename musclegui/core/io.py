@@ -24,7 +24,6 @@ untagged file is LPS, a ``SPACE=RAS`` file or a RAS markup is converted.
 
 from __future__ import annotations
 
-import atexit
 import contextlib
 import csv
 import errno
@@ -56,6 +55,7 @@ from .guarded import read_head
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
 from .repair import repair_mesh
 from .validate import drop_repeats
+from .safe_read import READER as SHARED_READER
 from .safe_read import IsolatedReader, RawMesh, ReadFailed
 
 #: File extensions the readers accept, in order of preference within a case folder.
@@ -387,12 +387,8 @@ def write_polydata(path: str | Path, poly: pv.PolyData, space: str | None = "LPS
 # protects a global resource of VTK's, not state of ours.
 _VTK_OUTPUT_LOCK = threading.RLock()
 
-#: The reader every loader of this module uses. It owns the child process that
-#: runs VTK's readers (started on the first read, restarted after a crash) and
-#: the lock that serialises reads from several threads; ``READER.close()``
-#: ends the child (it also ends on its own when this process exits).
-READER = IsolatedReader()
-atexit.register(READER.close)
+#: The reader every loader of this module uses (:data:`musclegui.core.safe_read.READER`).
+READER = SHARED_READER
 
 
 @contextmanager

@@ -24,6 +24,7 @@ no relative imports.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import select
@@ -150,6 +151,11 @@ class IsolatedReader:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def start(self) -> None:
+        """Start the child now, if none runs, without waiting for it (its imports overlap the caller's)."""
+        with self._lock:
+            self._start()
 
     def close(self) -> None:
         """End the child process, if one runs. The next read starts a new one."""
@@ -320,6 +326,14 @@ class IsolatedReader:
             where, name = key.split(".", 1)
             getattr(raw, f"{where}_data")[name] = value
         return raw
+
+
+#: The reader every loader uses (:mod:`musclegui.core.io` reads through it). It owns the child
+#: process that runs VTK's readers (started on the first read or :meth:`~IsolatedReader.start`,
+#: restarted after a crash) and the lock that serialises reads from several threads;
+#: ``READER.close()`` ends the child (it also ends on its own when this process exits).
+READER = IsolatedReader()
+atexit.register(READER.close)
 
 
 def _physical_memory() -> int:
