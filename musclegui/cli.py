@@ -496,8 +496,8 @@ def _run(argv, signals: _Signals | None) -> int:
     from .core import budget
     from .core.pipeline import decompose
     from .core.errors import Notice
-    from .core.io import (WriteBatch, append_times_csv, load_case, remove_own_temps, remove_stale_temps,
-                          write_fibres, write_polydata, write_report_json, cut_area_header)
+    from .core.io import (WriteBatch, append_times_csv, cut_area_header, finish_interrupted_commits, load_case,
+                          remove_own_temps, remove_stale_temps, write_fibres, write_polydata, write_report_json)
     from .core.cache import EngineCache
     from .core.validate import check_case
 
@@ -574,6 +574,7 @@ def _run(argv, signals: _Signals | None) -> int:
     stems = (output.stem, "Times", *(t.stem for _, t in areas_out),
              *(q.stem for q in extras if q is not None))
     for f in folders:
+        finish_interrupted_commits(f)  # a run killed mid-commit: its outputs land whole, before any cleaning
         remove_stale_temps(f, stems)
     if auto is not None:
         _write_suggestions(case)  # before the run: worth editing even if this run fails
@@ -608,6 +609,9 @@ def _run(argv, signals: _Signals | None) -> int:
         if args.report is not None:
             write_report_json(args.report, result, case, batch=batch)
         _write_extras(args, result, fe_mesh, space, batch)
+        # From the journal on, a kill ends with every new file in place (the next run finishes the
+        # renames); the Times.csv row comes after it, so a row never stands for outputs that never landed.
+        batch.prepare()
         append_times_csv(times, result.timings)
     for i, area in enumerate(case.areas):
         target = folder / f"{area.side.prefix}a{area.index}.vtk"

@@ -198,7 +198,8 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     from ..cli import _writable
     from ..core.cache import EngineCache
     from ..core.errors import CancelledError
-    from ..core.io import WriteBatch, atomic_write, load_case, remove_stale_temps, write_fibres
+    from ..core.io import (WriteBatch, atomic_write, finish_interrupted_commits, load_case, remove_stale_temps,
+                           write_fibres)
     from ..core.parameters import Parameters
     from ..core.pipeline import decompose
 
@@ -211,6 +212,7 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     _writable(output, "")
     _writable(sidecar_path(output), "")
     if output.parent.exists():
+        finish_interrupted_commits(output.parent)
         remove_stale_temps(output.parent, (output.stem, sidecar_path(output).stem))
     digest = inputs_hash(files)
     limit = case_timeout(job, params, len(case.guides), max((len(g) for g in case.guides), default=0))

@@ -32,6 +32,7 @@ import logging
 import math
 import os
 import re
+import stat
 import tempfile
 import threading
 import time
@@ -94,6 +95,10 @@ def _temp_prefix(path: Path) -> str:
     return f".{path.stem}.partial-{os.getpid()}-"
 
 
+#: A commit's journal: ``.musclegui-commit-<pid>-<random>.json`` in its first target's folder.
+_JOURNAL_RE = re.compile(r"^\.musclegui-commit-(?P<pid>[0-9]+)-[a-z0-9_]{8}\.json$")
+
+
 class WriteBatch:
     """Files written to temporaries and renamed over their targets together.
 
@@ -102,17 +107,39 @@ class WriteBatch:
     context manager it commits on success and discards on an exception, so
     that a failure while writing the last file (a full disk, say) leaves
     every target as it was.
+
+    A commit of several files is all or nothing across a kill: before the
+    first rename, :meth:`prepare` writes a journal naming the temporaries
+    (durable, in the first target's folder), and the journal goes after the
+    last. A process killed in between leaves the journal, and the next
+    :func:`finish_interrupted_commits` on that folder renames what is left,
+    so the outputs are all the new ones; a kill before the journal leaves
+    all the old ones.
     """
 
     def __init__(self):
         self._staged: list[tuple[Path, Path]] = []
+        self._journal: Path | None = None
 
     def add(self, tmp: Path, path: Path) -> None:
         """Take over a written temporary ``tmp`` that is to become ``path``."""
         self._staged.append((tmp, path))
 
+    def prepare(self) -> None:
+        """Write the journal that makes the commit complete after a kill (from here on, the new files win)."""
+        if self._journal is not None or len(self._staged) < 2:
+            return
+        folder = self._staged[0][1].parent
+        fd, name = tempfile.mkstemp(prefix=f".musclegui-commit-{os.getpid()}-", suffix=".json", dir=folder)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump({"renames": [str(tmp) for tmp, _ in self._staged]}, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        self._journal = Path(name)
+
     def commit(self) -> None:
         """Rename every temporary over its target, in the order they were written."""
+        self.prepare()
         while self._staged:
             tmp, path = self._staged[0]
             try:
@@ -120,13 +147,21 @@ class WriteBatch:
             except OSError as exc:
                 raise OSError(exc.errno, exc.strerror, str(path)) from None
             self._staged.pop(0)
+        self._drop_journal()
 
     def discard(self) -> None:
-        """Delete every temporary not yet committed."""
+        """Delete every temporary not yet committed (and the journal: the old files stay)."""
         for tmp, _ in self._staged:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
         self._staged.clear()
+        self._drop_journal()
+
+    def _drop_journal(self) -> None:
+        if self._journal is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self._journal)
+            self._journal = None
 
     def __enter__(self) -> "WriteBatch":
         return self
@@ -135,6 +170,48 @@ class WriteBatch:
         if kind is None:
             self.commit()
         self.discard()
+
+
+def finish_interrupted_commits(folder: str | Path) -> list[Path]:
+    """Complete the commits that a killed process left half done in ``folder``; returns the files put in place.
+
+    Only a journal of a process that is no longer running is taken, and only
+    its own temporaries (named ``.<stem>.partial-<its pid>-...``) are renamed,
+    each to the target its name encodes, in the same folder: a damaged or
+    planted journal can move nothing else.
+    """
+    from .guarded import read_json
+
+    done: list[Path] = []
+    try:
+        entries = [e for e in os.scandir(folder) if _JOURNAL_RE.match(e.name)]
+    except OSError:
+        return done
+    for entry in entries:
+        pid = int(_JOURNAL_RE.match(entry.name)["pid"])
+        if pid == os.getpid() or _alive(pid):
+            continue
+        try:
+            doc = read_json(entry.path, "an interrupted commit's journal", max_bytes=1 << 20)
+        except (OSError, InputError):
+            doc = None
+        names = doc.get("renames", []) if isinstance(doc, dict) else []
+        for name in names if isinstance(names, list) else []:
+            tmp = Path(str(name))
+            found = _TEMP_RE.match(tmp.name)
+            if not found or int(found["pid"]) != pid:
+                continue
+            try:
+                if not stat.S_ISREG(tmp.lstat().st_mode):
+                    continue
+                target = tmp.parent / f"{found['stem']}{found['suffix'] or ''}"
+                os.replace(tmp, target)
+            except OSError:
+                continue
+            done.append(target)
+        with contextlib.suppress(OSError):
+            os.unlink(entry.path)
+    return done
 
 
 def _umask() -> int:

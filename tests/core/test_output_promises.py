@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import resource
 import signal
 import subprocess
@@ -168,3 +169,104 @@ def test_a_grid_step_so_small_it_overflows_is_one_line(case_dir, tmp_path, capsy
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"{ERROR}--directions ") and "choose a larger --grid-step" in line
     assert not (tmp_path / "o.vtk").exists()
+
+
+def _outputs(folder: Path, out: Path, report: Path) -> dict:
+    """What each output says about the run that made it: the fibres' geometry, the report's parameters."""
+    import hashlib
+    import json
+
+    import pyvista as pv
+
+    fibres = None
+    if out.exists():
+        poly = pv.read(out)
+        fibres = (poly.n_cells, hashlib.sha256(np.asarray(poly.points).tobytes()).hexdigest())
+    made = None
+    if report.exists():
+        doc = json.loads(report.read_text())
+        made = (doc["parameters"]["surface_subdivision"], doc["parameters"]["volume_subdivision"],
+                doc["counts"]["fibres"])
+    return {"output": fibres, "report": made}
+
+
+def _times_rows(folder: Path) -> int:
+    path = folder / "Times.csv"
+    return sum(1 for line in path.read_text().splitlines()[1:] if line.strip()) if path.exists() else 0
+
+
+@pytest.mark.parametrize("renames_before_kill", [-1, 0, 1])
+def test_a_run_killed_at_any_rename_of_its_commit_ends_with_all_the_new_outputs(tmp_path, renames_before_kill):
+    import shutil
+
+    from musclegui.core.io import finish_interrupted_commits
+
+    def run(folder, numbers, kill_after=None):
+        out, report = folder.parent / f"{folder.name}-o.vtk", folder.parent / f"{folder.name}-r.json"
+        hook = "" if kill_after is None else (
+            "import os\nfrom musclegui.core import io\nreal, n = os.replace, [0]\n"
+            + ("io.WriteBatch.prepare = lambda self: os._exit(9)\n" if kill_after < 0 else "") +
+            "def replace(a, b):\n"
+            f"    if n[0] == {kill_after}:\n        os._exit(9)\n"
+            "    n[0] += 1\n    return real(a, b)\n"
+            "io.os.replace = replace\n")
+        code = hook + (f"import sys\nfrom musclegui import cli\nsys.exit(cli.main([{str(folder)!r}, *{numbers!r}, "
+                       f"'-q', '-o', {str(out)!r}, '--report', {str(report)!r}]))\n")
+        proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
+                              timeout=TIMEOUT)
+        return proc, out, report
+
+    reference = tmp_path / "reference"
+    shutil.copytree(ROOT / "resources" / "samples" / "box", reference)
+    for p in reference.glob("[ab]a[0-9].vtk"):
+        p.unlink()
+    assert run(reference, ["10", "5", "5"])[0].returncode == 0
+    assert run(reference, ["10", "4", "3"])[0].returncode == 0          # the new run, uninterrupted
+    new = _outputs(reference, *run(reference, ["10", "4", "3"])[1:])
+
+    folder = tmp_path / "case"
+    shutil.copytree(ROOT / "resources" / "samples" / "box", folder)
+    for p in folder.glob("[ab]a[0-9].vtk"):
+        p.unlink()
+    first, out, report = run(folder, ["10", "5", "5"])
+    assert first.returncode == 0
+    old = _outputs(folder, out, report)
+    rows = _times_rows(folder)
+    killed, _, _ = run(folder, ["10", "4", "3"], kill_after=renames_before_kill)
+    assert killed.returncode == 9
+    assert _outputs(folder, out, report) != new              # the kill did stop the commit
+    for f in (folder, out.parent):                           # what the next run does first, in its folders
+        finish_interrupted_commits(f)
+    after = _outputs(folder, out, report)
+    if renames_before_kill < 0:
+        # Killed before the journal: the old outputs, and no Times.csv row for a run that never landed.
+        assert after == old and _times_rows(folder) == rows
+    else:
+        assert after == new and after != old, "all the new outputs"
+        assert _times_rows(folder) == rows + 1               # and the run's one Times.csv row
+    assert not list(folder.glob(".musclegui-commit-*")) and not list(out.parent.glob(".musclegui-commit-*"))
+    if renames_before_kill >= 0:
+        assert temporaries(folder, out.parent) == []       # (a kill before the journal leaves its temporaries
+        # to remove_stale_temps, which takes them once they are old)
+
+
+def test_a_planted_journal_moves_nothing_but_a_dead_writers_own_temporaries(tmp_path):
+    import json
+
+    from musclegui.core.io import finish_interrupted_commits
+
+    victim = tmp_path / "precious.txt"
+    victim.write_text("keep me")
+    ours = tmp_path / ".out.partial-999999-abcdefgh.vtk"      # a dead writer's temporary of out.vtk
+    ours.write_text("new")
+    other = tmp_path / ".out.partial-123-abcdefgh.vtk"       # another writer's
+    other.write_text("not this journal's")
+    journal = tmp_path / ".musclegui-commit-999999-zzzzzzzz.json"
+    journal.write_text(json.dumps({"renames": [str(victim), "/etc/passwd", str(other), str(ours)]}))
+    assert finish_interrupted_commits(tmp_path) == [tmp_path / "out.vtk"]
+    assert (tmp_path / "out.vtk").read_text() == "new" and victim.read_text() == "keep me"
+    assert other.exists() and not journal.exists()
+    # A journal of a process still running (this one) is left alone.
+    live = tmp_path / f".musclegui-commit-{os.getpid()}-yyyyyyyy.json"
+    live.write_text(json.dumps({"renames": []}))
+    assert finish_interrupted_commits(tmp_path) == [] and live.exists()
