@@ -339,6 +339,18 @@ def _not_a_project(target: Path) -> None:
                          "the project (give the report another name)")
 
 
+def _check_tubes(target: Path, points: int, budget) -> None:
+    """Refuse --tubes before the run when the tubes of ``points`` fibre points cannot fit in memory."""
+    from .core.errors import InputError
+    from .core.fibre_field import tube_bytes
+
+    need, room = tube_bytes(points), budget.available_memory()
+    if room and need > budget.USABLE_FRACTION * room:
+        raise InputError(f"--tubes {target}: the tubes of {points:,} fibre points need about {need / 2**30:.1f} GB "
+                         f"of memory, and {room / 2**30:.1f} GB is available; leave out --tubes or lower IS, SS "
+                         "or VS")
+
+
 def _check_space(output: Path, points: int) -> None:
     """Refuse a fibre file that cannot fit on its disk (a full disk found at the end loses the run)."""
     from .core.errors import InputError
@@ -567,6 +579,8 @@ def _run(argv, signals: _Signals | None) -> int:
     if args.architecture is not None:
         _writable(args.architecture, "--architecture")
     _check_space(output, estimate.points)
+    if args.tubes is not None:
+        _check_tubes(args.tubes, estimate.points, budget)
     extras = (args.report, args.directions, args.tubes, args.architecture)
     folders = {folder, output.parent} | {q.parent for q in extras if q is not None}
     if signals is not None:

@@ -190,6 +190,16 @@ def direction_mesh(result, mesh: pv.DataSet) -> pv.UnstructuredGrid:
     return out
 
 
+#: Peak memory of :func:`fibre_tubes` per fibre point at 8 sides (measured on box at 10 20 20: 210,419 points,
+#: 1.1 GB): the tube filter, the triangulation and the merge each hold a copy.
+TUBE_BYTES_PER_POINT = 5500
+
+
+def tube_bytes(points: int, sides: int = 8) -> float:
+    """About how much memory :func:`fibre_tubes` needs for fibres of ``points`` points in all."""
+    return float(points) * TUBE_BYTES_PER_POINT * sides / 8
+
+
 def fibre_tubes(result, radius: float, sides: int = 8) -> pv.PolyData:
     """The fibres as closed triangulated tubes (for renderers and 3D printing).
 

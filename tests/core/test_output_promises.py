@@ -270,3 +270,26 @@ def test_a_planted_journal_moves_nothing_but_a_dead_writers_own_temporaries(tmp_
     live = tmp_path / f".musclegui-commit-{os.getpid()}-yyyyyyyy.json"
     live.write_text(json.dumps({"renames": []}))
     assert finish_interrupted_commits(tmp_path) == [] and live.exists()
+
+
+def test_tubes_that_cannot_fit_in_memory_are_refused_before_the_run(case_dir, tmp_path, capsys, monkeypatch):
+    from musclegui.core import budget, fibre_field, pipeline
+
+    monkeypatch.setattr(budget, "available_memory", lambda: 4 * 2**30)
+    monkeypatch.setattr(pipeline, "decompose", lambda *a, **k: pytest.fail("the run started"))
+    before = digest(case_dir)
+    # 10 20 20 on the small case: about 109,000 fibre points; at 5,500 bytes a point their tubes need 0.6 GB,
+    # which fits in 4 GB; at 50 times that, 30 GB, they do not.
+    assert fibre_field.tube_bytes(109_000) < 0.8 * 4 * 2**30
+    monkeypatch.setattr(fibre_field, "TUBE_BYTES_PER_POINT", 50 * fibre_field.TUBE_BYTES_PER_POINT)
+    assert cli.main([str(case_dir), "10", "20", "20", "-o", str(tmp_path / "o.vtk"),
+                     "--tubes", str(tmp_path / "t.stl")]) == 1
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"{ERROR}--tubes {tmp_path / 't.stl'}: the tubes of ") and "GB is available" in line
+    assert digest(case_dir) == before and not (tmp_path / "t.stl").exists()
+
+
+def test_tubes_that_fit_are_written(case_dir, tmp_path):
+    assert cli.main([str(case_dir), "2", "2", "1", "-q", "-o", str(tmp_path / "o.vtk"),
+                     "--tubes", str(tmp_path / "t.stl")]) == 0
+    assert (tmp_path / "t.stl").stat().st_size > 0
