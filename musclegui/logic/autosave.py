@@ -17,7 +17,7 @@ import shutil
 import time
 from pathlib import Path
 
-from .project import PROJECT_FILE, ProjectSnapshot, read_project_file, write_snapshot
+from .project import PROJECT_FILE, read_project_file
 
 try:
     import fcntl
@@ -78,7 +78,7 @@ class Autosaver:
     base : str or Path
         The application-data folder; autosaves go into ``base/autosave``.
 
-    The folder and its lock are made on the first :meth:`write`, so an
+    The folder and its lock are made on the first :meth:`ready`, so an
     instance that never autosaves leaves nothing behind.
     """
 
@@ -101,11 +101,6 @@ class Autosaver:
     def ready(self) -> Path:
         """This instance's folder, made and locked (the lock stays with this process): write into it."""
         self._acquire()
-        return self.folder
-
-    def write(self, snap: ProjectSnapshot) -> Path:
-        """Write a snapshot into this instance's folder."""
-        write_snapshot(snap, self.ready())
         return self.folder
 
     def discard(self) -> None:

@@ -404,10 +404,13 @@ class EngineProcess:
 
         With ``block``, wait up to ``timeout`` seconds for at least one.
         """
+        def wanted(m: Message) -> bool:
+            return kinds is None or m.kind in kinds or m.kind == "died"
+
         deadline = None if timeout is None else time.monotonic() + timeout
         with self._arrived:
             while True:
-                taken = [m for m in self._inbox if kinds is None or m.kind in kinds or m.kind == "died"]
+                taken = [m for m in self._inbox if wanted(m)]
                 if taken or not block:
                     break
                 left = None if deadline is None else deadline - time.monotonic()
@@ -415,7 +418,8 @@ class EngineProcess:
                     break
                 self._arrived.wait(left)
             if taken:
-                kept = [m for m in self._inbox if m not in taken]
+                # By the same test, not by equality: two messages can be equal (a phase reported twice).
+                kept = [m for m in self._inbox if not wanted(m)]
                 self._inbox.clear()
                 self._inbox.extend(kept)
         for m in taken:

@@ -173,11 +173,6 @@ class LiveScheduler:
         return self._run is not None
 
     @property
-    def computing(self) -> Run | None:
-        """The run the engine computes now, if any."""
-        return self._run
-
-    @property
     def _request_coming(self) -> bool:
         """A request waits for its delay or its 'soon': it decides, not a run ahead."""
         return self._soon or self.timers.active(DEBOUNCE)

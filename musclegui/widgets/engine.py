@@ -10,6 +10,7 @@ VTK objects, so it happens here, on the thread that renders).
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 from PySide6.QtCore import QObject, Signal
@@ -41,7 +42,6 @@ class EngineBridge(QObject):
         self._runs: dict = {}       # rid the run was started under -> Run
         self._calls: dict[int, Callable] = {}
         self._stats: dict[int, object] = {}
-        self._closed = False
 
     def warm_up(self) -> None:
         """Start the child now, so that its imports are done before the first run."""
@@ -65,10 +65,6 @@ class EngineBridge(QObject):
     def cancel(self, run) -> None:
         self.process.cancel(run.engine_state)
 
-    @property
-    def computing(self) -> bool:
-        return bool(self._runs)
-
     # ------------------------------------------------------------ calls
     def call(self, fn: Callable, done: Callable[[bool, object], None]) -> int:
         """Compute ``fn()`` in the child; ``done(ok, value or exception)`` follows on the GUI thread."""
@@ -80,26 +76,25 @@ class EngineBridge(QObject):
         self._calls[cid] = done
         return cid
 
-    def wait_calls(self, cids, timeout: float) -> bool:
-        """Block until the calls ``cids`` are answered (delivering their answers); False on a timeout."""
-        import time
-
+    def _wait_for(self, answered, timeout: float) -> bool:
+        """Deliver call answers as they come until ``answered()`` holds; False when ``timeout`` seconds pass first."""
         deadline = time.monotonic() + timeout
-        while any(c in self._calls for c in cids):
+        while not answered():
             left = deadline - time.monotonic()
             if left <= 0:
                 return False
             self._dispatch(self.process.take(kinds=_CALL_KINDS, block=True, timeout=left))
         return True
 
+    def wait_calls(self, cids, timeout: float) -> bool:
+        """Block until the calls ``cids`` are answered (delivering their answers); False on a timeout."""
+        return self._wait_for(lambda: not any(c in self._calls for c in cids), timeout)
+
     def stats(self, timeout: float = 30.0) -> dict:
         """The child's engine-cache statistics (:meth:`musclegui.core.cache.EngineCache.stats`)."""
-        import time
-
         sid = self.process.request_stats()
-        deadline = time.monotonic() + timeout
-        while sid not in self._stats and time.monotonic() < deadline:
-            self._dispatch(self.process.take(kinds=_CALL_KINDS, block=True, timeout=deadline - time.monotonic()))
+        if not self._wait_for(lambda: sid in self._stats, timeout):
+            raise TimeoutError(f"the engine process did not send its cache statistics within {timeout:g} s")
         return self._stats.pop(sid)
 
     # ---------------------------------------------------------- answers
@@ -150,7 +145,6 @@ class EngineBridge(QObject):
 
     def shutdown(self, timeout: float = 5.0) -> None:
         """End the child (the window closes)."""
-        self._closed = True
         self.process.on_message = None  # this object may be deleted before the reader thread ends
         self.process.close(timeout)
 

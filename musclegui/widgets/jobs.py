@@ -12,13 +12,10 @@ from musclegui.logic.session import Job, run_job_now
 
 @dataclass(eq=False)
 class _Ticket:
-    """A started job: its call's id and what ``compute`` gave (``ok``: returned rather than raised)."""
+    """A job sent to the engine process, and its call's id."""
 
     job: Job
     cid: int = 0
-    out: object = None
-    ok: bool = False
-    computed: bool = False
 
 
 class JobRunner(QObject):
@@ -86,17 +83,17 @@ class JobRunner(QObject):
         self._inflight = ticket
 
         def done(ok, out, ticket=ticket):
-            ticket.out, ticket.ok, ticket.computed = out, ok, True
             if ticket is self._inflight:
                 self._inflight = None
-                self._deliver(ticket)
+                self._deliver(ticket.job, ok, out)
                 self._send_next()
 
         ticket.cid = self.engine.call(ticket.job.compute, done)
 
-    def _deliver(self, ticket: _Ticket) -> None:
+    def _deliver(self, job: Job, ok: bool, out) -> None:
+        """``ok``: ``compute`` returned ``out`` rather than raised it."""
         self.pending -= 1
-        (ticket.job.apply if ticket.ok else ticket.job.failed)(ticket.out)
+        (job.apply if ok else job.failed)(out)
 
     def hold(self) -> None:
         """Keep new jobs back instead of starting them (a decomposition is running)."""
