@@ -604,13 +604,7 @@ def read_unstructured_grid(path: str | Path, what: str = "volume mesh") -> pv.Un
     offsets, conn = raw.cells["grid"]
     types = np.asarray(raw.cell_types)
     n = len(types)
-    if len(offsets) != n + 1 or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0):
-        raise InputError(f"the {what} is corrupt: its cells do not fit their point list", path)
-    if len(conn) and (conn.min() < 0 or conn.max() >= len(points)):
-        out = np.flatnonzero((conn < 0) | (conn >= len(points)))[0]
-        cell = int(np.searchsorted(offsets, out, side="right") - 1)
-        raise InputError(f"the {what} is corrupt: cell {cell} refers to point {int(conn[out])} but the file has "
-                         f"{len(points)} points", path)
+    cells = _cell_array(offsets, conn, len(points), what, path, n_cells=n)
     expected = np.full(256, -1, dtype=np.int64)
     expected[list(CELL_POINTS)] = list(CELL_POINTS.values())
     want = expected[types]
@@ -623,9 +617,6 @@ def read_unstructured_grid(path: str | Path, what: str = "volume mesh") -> pv.Un
         c = int(wrong[0])
         raise InputError(f"the {what} is corrupt: cell {c} is of type {int(types[c])}, which has {int(want[c])} "
                          f"points, but lists {int(offsets[c + 1] - offsets[c])}", path)
-    cells = vtk.vtkCellArray()
-    cells.SetData(numpy_to_vtkIdTypeArray(np.ascontiguousarray(offsets, dtype=np.int64), deep=True),
-                  numpy_to_vtkIdTypeArray(np.ascontiguousarray(conn, dtype=np.int64), deep=True))
     grid = pv.UnstructuredGrid()
     grid.points = points.astype(np.float64, copy=False)
     grid.SetCells(numpy_to_vtk(np.ascontiguousarray(types, dtype=np.uint8), deep=True,
@@ -638,12 +629,34 @@ def read_unstructured_grid(path: str | Path, what: str = "volume mesh") -> pv.Un
     return grid
 
 
-def _polydata(raw: RawMesh, points: np.ndarray, what: str, path: Path) -> pv.PolyData:
-    """Build the PolyData from what the child read, checking the cells first.
+def _cell_array(offsets: np.ndarray, conn: np.ndarray, n_points: int, what: str, path: Path, word: str = "",
+                n_cells: int | None = None) -> vtk.vtkCellArray:
+    """The cells a reading child sent, checked, as a vtkCellArray that owns its memory.
 
     A damaged file can read "fine" with cells that point at points that do
-    not exist; any VTK filter on it then crashes the whole process.
+    not exist; any VTK filter on it then crashes the whole process. The
+    offsets must fit the connectivity (``n_cells + 1`` of them when the count
+    is known) and every index must name a point. ``word`` names the cells in
+    messages ("polygon"); without it a bad cell is named by its number.
     """
+    fits = len(offsets) > 0 and (n_cells is None or len(offsets) == n_cells + 1)
+    if not fits or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0):
+        raise InputError(f"the {what} is corrupt: its {word + ' ' if word else ''}cells do not fit their point "
+                         "list", path)
+    if len(conn) and (conn.min() < 0 or conn.max() >= n_points):
+        out = int(np.flatnonzero((conn < 0) | (conn >= n_points))[0])
+        who = f"a {word}" if word else f"cell {int(np.searchsorted(offsets, out, side='right') - 1)}"
+        raise InputError(f"the {what} is corrupt: {who} refers to point {int(conn[out])} but the file has "
+                         f"{n_points} points", path)
+    # Deep copies (~10 ms per million cells): VTK then owns its memory outright.
+    cells = vtk.vtkCellArray()
+    cells.SetData(numpy_to_vtkIdTypeArray(np.ascontiguousarray(offsets, dtype=np.int64), deep=True),
+                  numpy_to_vtkIdTypeArray(np.ascontiguousarray(conn, dtype=np.int64), deep=True))
+    return cells
+
+
+def _polydata(raw: RawMesh, points: np.ndarray, what: str, path: Path) -> pv.PolyData:
+    """Build the PolyData from what the child read, checking the cells first (:func:`_cell_array`)."""
     n_points = len(points)
     poly = pv.PolyData()
     poly.points = points.astype(np.float64, copy=False)
@@ -652,17 +665,7 @@ def _polydata(raw: RawMesh, points: np.ndarray, what: str, path: Path) -> pv.Pol
         if kind not in raw.cells:
             continue
         offsets, conn = raw.cells[kind]
-        if len(offsets) == 0 or offsets[0] != 0 or offsets[-1] != len(conn) or np.any(np.diff(offsets) < 0):
-            raise InputError(f"the {what} is corrupt: its {word} cells do not fit their point list", path)
-        if len(conn) and (conn.min() < 0 or conn.max() >= n_points):
-            out = (conn < 0) | (conn >= n_points)
-            raise InputError(f"the {what} is corrupt: a {word} refers to point {int(conn[out][0])} but the "
-                             f"file has {n_points} points", path)
-        # Deep copies (~10 ms per million cells): VTK then owns its memory outright.
-        cells = vtk.vtkCellArray()
-        cells.SetData(numpy_to_vtkIdTypeArray(np.ascontiguousarray(offsets, dtype=np.int64), deep=True),
-                      numpy_to_vtkIdTypeArray(np.ascontiguousarray(conn, dtype=np.int64), deep=True))
-        setter(cells)
+        setter(_cell_array(offsets, conn, n_points, what, path, word=word))
     for where, arrays, attrs in (("point", raw.point_data, poly.GetPointData()),
                                  ("cell", raw.cell_data, poly.GetCellData())):
         size = n_points if where == "point" else poly.n_cells
