@@ -144,8 +144,6 @@ LABEL_MAP_FRACTION = 0.5
 
 def _declared_bytes(sizes, kind, path: Path) -> int:
     """Bytes a NRRD's header declares (``sizes`` times the type's size), refused above the memory left."""
-    from .budget import available_memory
-
     try:
         counts = [int(v) for v in np.atleast_1d(sizes)]
         itemsize = int(np.dtype(nrrd_dtype(kind)).itemsize)
@@ -154,9 +152,16 @@ def _declared_bytes(sizes, kind, path: Path) -> int:
                          "are not those of a label map", path) from None
     if not counts or min(counts) < 1:
         raise InputError(f"the NRRD header declares sizes {counts} (each must be at least 1)", path)
-    total = itemsize
+    return _fits_in_memory(counts, itemsize, path)
+
+
+def _fits_in_memory(counts, itemsize: int, path: Path) -> int:
+    """Bytes of a label map of ``counts`` voxels of ``itemsize`` bytes, refused above its share of the memory left."""
+    from .budget import available_memory
+
+    total = int(itemsize)
     for c in counts:
-        total *= c
+        total *= int(c)  # Python integers: 10^5 x 10^5 x 10^5 must not overflow
     room = available_memory()
     if room and total > LABEL_MAP_FRACTION * room:
         raise InputError(f"the label map declares {' x '.join(map(str, counts))} voxels ({total:,} bytes), more "
@@ -237,8 +242,6 @@ def _nifti_declared_bytes(path: Path) -> int:
     import gzip
     import struct
 
-    from .budget import available_memory
-
     try:
         opener = gzip.open if path.name.lower().endswith(".gz") else open
         with opener(path, "rb") as fh:
@@ -257,14 +260,7 @@ def _nifti_declared_bytes(path: Path) -> int:
     if not 1 <= dim[0] <= 7 or any(d < 1 for d in dim[1:dim[0] + 1]) or bitpix not in (8, 16, 32, 64, 128):
         raise InputError(f"the NIfTI header declares dims {dim[:dim[0] + 1] if 0 <= dim[0] <= 7 else dim} "
                          f"and {bitpix} bits per voxel, which no label map has", path)
-    total = bitpix // 8
-    for d in dim[1:dim[0] + 1]:
-        total *= int(d)
-    room = available_memory()
-    if room and total > LABEL_MAP_FRACTION * room:
-        raise InputError(f"the label map declares {' x '.join(map(str, dim[1:dim[0] + 1]))} voxels ({total:,} "
-                         f"bytes), more than the memory left ({room:,} bytes); not read", path)
-    return total
+    return _fits_in_memory(dim[1:dim[0] + 1], bitpix // 8, path)
 
 
 def _read_nifti(path: Path) -> LabelMap:
