@@ -3,7 +3,8 @@
 Measured on a decomposition's output fibres, not taken from their construction:
 
 - a fibre's **fascicle** is its part inside the muscle (the ``in_muscle`` marks,
-  :mod:`musclegui.core.tendon`); its length is the fascicle length;
+  :mod:`musclegui.core.tendon`); its length is the engine's ``fascicle_length``
+  (the segment sum over the marks where the engine made none);
 - its **pennation** is the angle between the fascicle's chord (first to last
   fascicle point) and the muscle's **line of action**, the line from the
   centroid of the START attachment points to that of the END ones, folded
@@ -114,11 +115,11 @@ def architecture(result: Decomposition, case: MuscleCase) -> Architecture:
     same = owner[1:] == owner[:-1]
     seg = np.diff(pts, axis=0)
     seg_len = np.linalg.norm(seg, axis=1)
-    fascicle = np.bincount(owner[1:][same], weights=seg_len[same], minlength=n)
-    if result.tendon_length is not None:
-        tendon = np.asarray(result.tendon_length, float)
-    else:
-        tendon = np.zeros(n)
+    inner = np.bincount(owner[1:][same], weights=seg_len[same], minlength=n)
+    # The engine's own measure where it made one (core.tendon: each end's boundary segment split at its
+    # middle), so the CSV, the report and the exported cell data give one fascicle length.
+    fascicle = np.asarray(result.fascicle_length, float) if result.fascicle_length is not None else inner
+    tendon = np.asarray(result.tendon_length, float) if result.tendon_length is not None else np.zeros(n)
     # Turning between successive segments of the same fascicle.
     a, b = seg[:-1], seg[1:]
     both = same[:-1] & same[1:]
@@ -128,16 +129,12 @@ def architecture(result: Decomposition, case: MuscleCase) -> Architecture:
     turn = np.arccos(np.clip(cos, -1.0, 1.0))
     total_turn = np.bincount(owner[1:-1][ok], weights=turn, minlength=n)
     with np.errstate(divide="ignore", invalid="ignore"):
-        curvature = np.where(fascicle > 0, total_turn / fascicle, np.nan)
+        curvature = np.where(inner > 0, total_turn / inner, np.nan)
     # The chord of each fascicle: its first point to its last.
-    first = np.full(n, -1)
-    last = np.full(n, -1)
-    starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+    starts = np.flatnonzero(np.r_[True, ~same])
     ends = np.r_[starts[1:] - 1, len(owner) - 1]
-    first[owner[starts]], last[owner[ends]] = starts, ends
-    has = (first >= 0) & (last > first)
     chord = np.full((n, 3), np.nan)
-    chord[has] = pts[last[has]] - pts[first[has]]
+    chord[owner[starts]] = pts[ends] - pts[starts]          # a fascicle of one point: a zero chord, NaN below
     line = line_of_action(result, case)
     axis = line[1] - line[0]
     axis = axis / np.linalg.norm(axis)

@@ -40,7 +40,7 @@ def test_the_box_is_parallel_fibred_and_its_pcsa_is_its_cross_section(box):
 def _with_fibres(result, fibres, marks=None):
     n = len(fibres)
     take = np.arange(n) % len(result.layer)
-    return dataclasses.replace(result, fibres=fibres, in_muscle=marks, tendon_length=None,
+    return dataclasses.replace(result, fibres=fibres, in_muscle=marks, tendon_length=None, fascicle_length=None,
                                layer=result.layer[take], group=result.group[take])
 
 
