@@ -339,8 +339,9 @@ def _not_a_project(target: Path) -> None:
                          "the project (give the report another name)")
 
 
-def _check_tubes(target: Path, points: int, budget) -> None:
+def _check_tubes(target: Path, points: int) -> None:
     """Refuse --tubes before the run when the tubes of ``points`` fibre points cannot fit in memory."""
+    from .core import budget
     from .core.errors import InputError
     from .core.fibre_field import tube_bytes
 
@@ -580,7 +581,7 @@ def _run(argv, signals: _Signals | None) -> int:
         _writable(args.architecture, "--architecture")
     _check_space(output, estimate.points)
     if args.tubes is not None:
-        _check_tubes(args.tubes, estimate.points, budget)
+        _check_tubes(args.tubes, estimate.points)
     extras = (args.report, args.directions, args.tubes, args.architecture)
     folders = {folder, output.parent} | {q.parent for q in extras if q is not None}
     if signals is not None:

@@ -35,9 +35,11 @@ def architecture_values(dec, name: str) -> np.ndarray:
     """Per-fibre ``pennation`` (degrees) or ``fascicle_length`` of a result; NaN where there is no line of action."""
     from musclegui.core.architecture import architecture
 
+    if dec.checked_case is None:
+        return np.full(len(dec.fibres), np.nan)  # no areas to take a line of action from
     try:
         arch = architecture(dec, dec.checked_case)
-    except (ValueError, IndexError, AttributeError):
+    except (ValueError, IndexError):
         return np.full(len(dec.fibres), np.nan)
     return np.asarray(arch.pennation if name == "pennation" else arch.fascicle_length, float)
 
