@@ -288,6 +288,10 @@ def test_a_drag_previews_as_quick_frames_and_is_smoothed_after_the_last(window, 
         # a preview that finds a frame pending is drawn by that (smoothed) frame. Let it be drawn first.
         settle(window)
         for t in (0.4, 1.0):
+            # The smoothed frame after the last preview may have been asked for and not yet drawn
+            # (its timer fires when the test is slow): a preview that finds it pending is drawn by
+            # it. Nothing runs between this wait and the move, so the move's frame is its own.
+            qtbot.waitUntil(lambda: not window.viewer._render_pending, timeout=10000)
             frames, seen = window.viewer.frames, len(smoothed)
             _move(driver, QPointF(round(start.x() + t * (end.x() - start.x())),
                                   round(start.y() + t * (end.y() - start.y()))))
