@@ -61,11 +61,11 @@ def usage_parser(**kwargs):
 
 
 def _parser():
-    from .core.parameters import METHODS
+    from .core.parameters import FIBRE_METHODS, HARMONIC_BOUNDARIES, METHODS
 
     p = usage_parser(
         prog=PROG,
-        usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
+        usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--fibres thesis|harmonic [--boundary flux|potential]] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
               "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] "
               "[--directions OUT.vti|OUT.vtu [--grid-step MM] [--mesh IN.vtu]] [--tubes OUT.stl|.obj|.ply "
               "[--tube-radius MM]] [--architecture OUT.csv] [-q]",
@@ -82,6 +82,12 @@ def _parser():
                    help="interpolation, surface and volume subdivision, and the pennation threshold")
     p.add_argument("--method", choices=METHODS, default="catmull-rom", help="spline used everywhere "
                    "(default catmull-rom)")
+    p.add_argument("--fibres", choices=FIBRE_METHODS, default="thesis", help="how the fibres are made: thesis "
+                   "(default: along the guides) or harmonic (streamlines of a potential flow from the START to "
+                   "the END areas; no guides needed, areas may be aponeuroses on or inside the muscle)")
+    p.add_argument("--boundary", choices=HARMONIC_BOUNDARIES, default="flux", help="the harmonic field's condition "
+                   "at the areas: flux (default; fascicles may meet an aponeurosis at a slant) or potential "
+                   "(START at 1, END at 0; fascicles meet the areas at right angles)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0); the same seed gives the "
                    "same fibres")
     p.add_argument("--no-offset", action="store_true", help="do not shift inner-layer fibres at random")
@@ -180,7 +186,8 @@ def _parameters(args):
         return Parameters(method=args.method, seed=args.seed, offset_fibers=not args.no_offset,
                           flip_normals=not args.no_flip, force_flip_normals=args.force_flip,
                           split_gaps=gaps, tendon_runs=not args.thesis_runs, area_shares=args.shares,
-                          **values)
+                          fibre_method=getattr(args, "fibres", "thesis"),
+                          harmonic_boundary=getattr(args, "boundary", "flux"), **values)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
@@ -595,7 +602,7 @@ def _run(argv, signals: _Signals | None) -> int:
         _write_suggestions(case)  # before the run: worth editing even if this run fails
     # Fail on bad input before the engine starts; decompose() checks again, cheaply.
     cache = EngineCache()
-    case.notices.extend(check_case(case, cache).notices)
+    case.notices.extend(check_case(case, cache, need_guides=params.fibre_method != "harmonic").notices)
     if estimate.seconds > budget.SLOW_SECONDS and not args.quiet and auto is None:
         print(f"{PROG}: warning: {budget.slow_message(params, estimate)}", file=sys.stderr)
 

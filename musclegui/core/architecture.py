@@ -9,6 +9,10 @@ Measured on a decomposition's output fibres, not taken from their construction:
   fascicle point) and the muscle's **line of action**, the line from the
   centroid of the START attachment points to that of the END ones, folded
   into 0-90 degrees;
+  (or the ``line_of_action`` that ``case.json`` gives, the tendons' axis);
+- its **angle to the END area** is the angle between the same chord and the
+  END area's surface where the fibre ends (the aponeurosis it inserts on,
+  for a pennate muscle), in 0-90 degrees;
 - its **mean curvature** is the total turning of the fascicle (the sum of the
   angles between successive segments) over its length, in radians per unit
   length: 1/R for an arc of radius R, 0 for a straight fascicle;
@@ -25,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .angles import to_degrees, to_radians
-from .meshdata import signed_volume, surface_arrays
+from .meshdata import face_normals, signed_volume, surface_arrays
 from .model import Decomposition, MuscleCase, Side
 
 
@@ -42,7 +46,10 @@ class Architecture:
     curvature : (F,) ndarray
         Mean curvature of the fascicle, radians per unit length.
     line_of_action : (2, 3) ndarray
-        The START and END centroids of the attachment points.
+        The case's line of action, or the START and END centroids of the attachment points.
+    area_angle : (F,) ndarray
+        Degrees between the fascicle's chord and the surface of the END area
+        at the fibre's end (the nearest triangle of its patch), in [0, 90].
     volume : float
         The muscle's volume.
     mean_fascicle_length : float
@@ -61,6 +68,7 @@ class Architecture:
     mean_fascicle_length: float
     pcsa: float
     pcsa_pennation: float
+    area_angle: np.ndarray | None = None
 
     def summary(self) -> dict:
         """The per-muscle figures and the per-fibre distributions' quartiles, JSON-ready."""
@@ -76,11 +84,14 @@ class Architecture:
                 "pcsa_pennation": self.pcsa_pennation, "line_of_action": self.line_of_action.tolist(),
                 "fascicle_length": quartiles(self.fascicle_length),
                 "tendon_length": quartiles(self.tendon_length),
-                "pennation_deg": quartiles(self.pennation), "curvature": quartiles(self.curvature)}
+                "pennation_deg": quartiles(self.pennation), "curvature": quartiles(self.curvature),
+                "end_area_angle_deg": quartiles(self.area_angle if self.area_angle is not None else [])}
 
 
 def line_of_action(result: Decomposition, case: MuscleCase) -> np.ndarray:
-    """(2, 3): the centroids of the START and of the END attachment points (the areas' sampled points)."""
+    """(2, 3): the case's ``line_of_action``, else the centroids of the START and of the END attachment points."""
+    if case.line_of_action is not None:
+        return np.asarray(case.line_of_action, dtype=float).reshape(2, 3)
     ends = []
     for side in (Side.START, Side.END):
         pts = [np.asarray(result.attachment_points[k], float).reshape(-1, 3)
@@ -142,17 +153,44 @@ def architecture(result: Decomposition, case: MuscleCase) -> Architecture:
         unit = chord / np.linalg.norm(chord, axis=1, keepdims=True)
     pennation = to_degrees(np.arccos(np.clip(np.abs(unit @ axis), 0.0, 1.0)))
     volume = abs(signed_volume(*surface_arrays(case.muscle)))
+    area_angle = _end_area_angles(result, unit, pts[ends], owner[starts], n)
     valid = fascicle[fascicle > 0]
     mean_length = float(valid.mean()) if len(valid) else math.nan
     pcsa = volume / mean_length if mean_length and math.isfinite(mean_length) else math.nan
     cos_pen = np.cos(to_radians(pennation[np.isfinite(pennation)]))
     return Architecture(fascicle_length=fascicle, tendon_length=tendon, pennation=pennation, curvature=curvature,
                         line_of_action=line, volume=volume, mean_fascicle_length=mean_length, pcsa=pcsa,
-                        pcsa_pennation=pcsa * float(cos_pen.mean()) if len(cos_pen) else math.nan)
+                        pcsa_pennation=pcsa * float(cos_pen.mean()) if len(cos_pen) else math.nan,
+                        area_angle=area_angle)
+
+
+def _end_area_angles(result: Decomposition, unit: np.ndarray, last: np.ndarray, fibre: np.ndarray,
+                     n: int) -> np.ndarray:
+    """Per fibre, degrees between its chord and its END patch's nearest triangle (NaN without one)."""
+    from scipy.spatial import cKDTree
+
+    out = np.full(n, np.nan)
+    area_of = result.end_area_global
+    if area_of is None or len(area_of) != n or not len(fibre):
+        return out
+    end_of = np.full(n, -1, dtype=np.int64)
+    end_of[fibre] = np.arange(len(fibre))
+    for k in np.unique(area_of):
+        if k >= len(result.area_meshes) or result.area_meshes[k] is None:
+            continue
+        pts, faces = surface_arrays(result.area_meshes[k])
+        if not len(faces):
+            continue
+        which = np.flatnonzero((area_of == k) & (end_of >= 0))
+        _, tri = cKDTree(pts[faces].mean(axis=1)).query(last[end_of[which]])
+        normal = face_normals(pts, faces)[tri]
+        out[which] = to_degrees(np.arcsin(np.clip(np.abs(np.einsum("ij,ij->i", unit[which], normal)), 0.0, 1.0)))
+    return out
 
 
 #: Columns of :func:`architecture_rows`, in order.
-CSV_COLUMNS = ("fibre", "layer", "group", "fascicle_length", "tendon_length", "pennation_deg", "curvature")
+CSV_COLUMNS = ("fibre", "layer", "group", "fascicle_length", "tendon_length", "pennation_deg", "curvature",
+               "end_area_angle_deg")
 
 
 def architecture_rows(result: Decomposition, arch: Architecture) -> list[tuple]:
@@ -160,5 +198,6 @@ def architecture_rows(result: Decomposition, arch: Architecture) -> list[tuple]:
     from .model import GROUPS
 
     return [(i, int(result.layer[i]), GROUPS[int(result.group[i])], float(arch.fascicle_length[i]),
-             float(arch.tendon_length[i]), float(arch.pennation[i]), float(arch.curvature[i]))
+             float(arch.tendon_length[i]), float(arch.pennation[i]), float(arch.curvature[i]),
+             float(arch.area_angle[i]) if arch.area_angle is not None else math.nan)
             for i in range(len(result.fibres))]

@@ -7,7 +7,8 @@
         "ao0": {"share": 0.8},
         "ao1": {"share": 0.2},
         "bo0": {"line": true, "band_width": 3.0}
-      }
+      },
+      "line_of_action": [[0.0, 10.0, 7.5], [92.0, 10.0, 7.5]]
     }
 
 Keys name an area by its outline's stem (``ao#`` for START area #, ``bo#``
@@ -15,6 +16,11 @@ for END area #). ``share`` is the share of its side's fibres the area is to
 take (:mod:`musclegui.core.shares`), ``line`` says whether the outline is a
 line attachment (true) or a ring (false; by default its shape decides,
 :mod:`musclegui.core.lines`), ``band_width`` the width of a line's band in mm.
+``line_of_action`` (optional) is the muscle's line of action, from a point
+at its origin to one at its insertion (the tendons' axis), in the frame of
+``m0.vtk``: the architecture figures measure pennation against it. Without
+it they take the line between the START and END attachment centroids, which
+for a muscle whose areas are its aponeuroses runs along the fascicles.
 
 The file is checked before anything of it is used: it must be a regular
 file of at most :data:`MAX_BYTES`, valid JSON no deeper than
@@ -29,10 +35,12 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
+
 from .errors import InputError
 from .guarded import read_json
 
-__all__ = ["CASE_FILE", "read_case_settings", "AREA_KEYS"]
+__all__ = ["CASE_FILE", "read_case_settings", "read_line_of_action", "AREA_KEYS"]
 
 CASE_FILE = "case.json"
 #: Largest case.json read (it holds a few numbers per area).
@@ -85,9 +93,12 @@ def read_case_settings(folder: str | Path) -> dict[tuple[str, int], dict]:
         return {}
     if not isinstance(doc, dict):
         raise InputError("the case settings must be a JSON object with an \"areas\" object", path)
-    unknown = sorted(set(doc) - {"areas"})
+    unknown = sorted(set(doc) - {"areas", "line_of_action"})
     if unknown:
-        raise InputError(f"unknown key(s) {', '.join(map(repr, unknown))}; case.json holds \"areas\"", path)
+        raise InputError(f"unknown key(s) {', '.join(map(repr, unknown))}; case.json holds \"areas\" and "
+                         "\"line_of_action\"", path)
+    if "line_of_action" in doc:
+        _line(doc["line_of_action"], path)
     areas = doc.get("areas", {})
     if not isinstance(areas, dict):
         raise InputError(f"\"areas\" must be an object of outline names (ao0, bo1, ...), got {type(areas).__name__}",
@@ -116,3 +127,36 @@ def read_case_settings(folder: str | Path) -> dict[tuple[str, int], dict]:
             settings["band_width"] = _number(entry["band_width"], path, f"{where}.band_width", positive=True)
         out[(m.group(1), int(m.group(2)))] = settings
     return out
+
+
+def _line(value, path: Path) -> np.ndarray:
+    where = "line_of_action"
+    if not isinstance(value, list) or len(value) != 2 or not all(isinstance(p, list) and len(p) == 3 for p in value):
+        raise InputError(f"{where} must be two points [[x, y, z], [x, y, z]] (origin, insertion), got {value!r:.60}",
+                         path)
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for p in value for v in p):
+        raise InputError(f"{where} must hold numbers only, got {value!r:.60}", path)
+    line = np.array(value, dtype=float)
+    if not np.isfinite(line).all():
+        raise InputError(f"{where} must hold finite numbers, got {value!r:.60}", path)
+    if not np.linalg.norm(line[1] - line[0]) > 0:
+        raise InputError(f"{where}: its two points are the same, so it has no direction", path)
+    return line
+
+
+def read_line_of_action(folder: str | Path) -> np.ndarray | None:
+    """The ``line_of_action`` of a case folder's ``case.json`` as a (2, 3) array, or None when it sets none.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_case_settings`, or for a line that is not two distinct finite points.
+    """
+    path = Path(folder) / CASE_FILE
+    try:
+        doc = read_json(path, "the case settings", max_bytes=MAX_BYTES, max_depth=MAX_DEPTH)
+    except FileNotFoundError:
+        return None
+    if not isinstance(doc, dict) or "line_of_action" not in doc:
+        return None
+    return _line(doc["line_of_action"], path)

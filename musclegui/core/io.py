@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
 
 from . import coords, markups
-from .case_settings import AREA_KEYS, CASE_FILE, read_case_settings
+from .case_settings import AREA_KEYS, CASE_FILE, read_case_settings, read_line_of_action
 from .declared import check_declared
 from .errors import InputError, Notice
 from .guarded import read_head
@@ -1069,6 +1069,7 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
     files = _layout_files(folder)
     notices: list[Notice] = []
     settings = read_case_settings(folder)  # checked before anything is read: a bad one fails fast
+    line_of_action = read_line_of_action(folder)
 
     muscle_path = files.get("m0")
     if muscle_path is None:
@@ -1136,8 +1137,11 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
         notices.append(Notice("case-settings-unused", f"{CASE_FILE}: {p}o{k} names no area of this case "
                                                       "(no such outline, bone or cut area): its settings are unused"))
     notices += spaces.notices()
+    if line_of_action is not None:   # in m0.vtk's frame
+        line_of_action = coords.points_to_lps(line_of_action, spaces.found.get(muscle_path))
     return MuscleCase(muscle=muscle, guides=guides, areas=areas, folder=folder, space=coords.LPS,
-                      muscle_path=muscle_path, guide_paths=guide_paths, notices=notices)
+                      muscle_path=muscle_path, guide_paths=guide_paths, notices=notices,
+                      line_of_action=line_of_action)
 
 
 def polyline_polydata(points: np.ndarray) -> pv.PolyData:
@@ -1224,7 +1228,7 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False,
     written = [write_polydata(target, poly, space=space, header=rest[0] if rest else "musclegui")
                for target, poly, *rest in plan]
     written += [markups.write_markups(target, [mark]) for target, mark in marks]
-    settings = case_settings_dict(case)
+    settings = case_settings_dict(case, space)
     settings_path = folder / CASE_FILE
     if settings:
         with atomic_write(settings_path) as tmp:
@@ -1240,14 +1244,22 @@ def save_case(case: MuscleCase, folder: str | Path, overwrite: bool = False,
     return written
 
 
-def case_settings_dict(case: MuscleCase) -> dict:
-    """The ``case.json`` content that keeps the areas' shares and line settings ({} when none is set)."""
+def case_settings_dict(case: MuscleCase, space: str = coords.LPS) -> dict:
+    """The ``case.json`` content that keeps the areas' shares and line settings and the line of action.
+
+    ``space`` is the frame the muscle is written in (the line of action is
+    given in it); {} when the case sets nothing.
+    """
     areas = {}
     for a in case.areas:
         entry = {key: getattr(a, key) for key in AREA_KEYS if getattr(a, key) is not None}
         if entry:
             areas[f"{a.side.prefix}o{a.index}"] = entry
-    return {"areas": areas} if areas else {}
+    out = {"areas": areas} if areas else {}
+    if case.line_of_action is not None:
+        line = coords.points_from_lps(np.asarray(case.line_of_action, dtype=float), space)
+        out["line_of_action"] = [[float(v) for v in p] for p in line]
+    return out
 
 
 # --------------------------------------------------------------------------- results

@@ -110,6 +110,9 @@ class MuscleCase:
     guide_paths : list of Path
     notices : list of Notice
         What loading repaired or doubted.
+    line_of_action : (2, 3) ndarray or None
+        The muscle's line of action, origin to insertion (``case.json``), for
+        the architecture figures; None takes the attachment centroids' line.
     """
 
     muscle: pv.PolyData
@@ -120,6 +123,7 @@ class MuscleCase:
     muscle_path: Path | None = None
     guide_paths: list[Path] = field(default_factory=list)
     notices: list[Notice] = field(default_factory=list)
+    line_of_action: np.ndarray | None = None
 
     def areas_on(self, side: Side) -> list[int]:
         """Indices into :attr:`areas` of the areas on one side."""

@@ -38,12 +38,16 @@ class ParameterError(InputError):
 #: bisection steps cannot move a split's edge).
 _WHOLE = {"interpolation_subdivision": (1, None), "surface_subdivision": (1, None),
           "volume_subdivision": (1, None), "bisection_steps": (1, 64), "max_rounds": (0, 1000),
-          "seed": (0, None), "direction_tests": (1, 100_000)}
+          "seed": (0, None), "direction_tests": (1, 100_000), "harmonic_fibres": (0, 100_000)}
 _FLAGS = ("offset_fibers", "flip_normals", "force_flip_normals", "snap_top_fibres", "tendon_runs")
 _REALS = ("pennation_threshold", "min_depth", "split_depth_fraction", "max_shortening", "tendon_gap",
-          "line_band_width")
+          "line_band_width", "harmonic_step")
 #: How a side with several areas shares its fibres out (see :mod:`musclegui.core.shares`).
 SHARE_MODES = ("auto", "area", "free")
+#: The methods that make the fibres: the thesis's, from the guides, or the harmonic field (:mod:`musclegui.core.harmonic`).
+FIBRE_METHODS = ("thesis", "harmonic")
+#: The harmonic field's boundary conditions at the areas.
+HARMONIC_BOUNDARIES = ("flux", "potential")
 
 
 def _whole(name: str, value, low: int, high: int | None) -> int:
@@ -163,6 +167,26 @@ class Parameters:
         found splits between heads and no share was asked (then the heads
         decide, as in the thesis); ``"area"`` always shares; ``"free"`` is
         the thesis's pooled matching, shares ignored.
+    fibre_method : str
+        ``"thesis"`` (default): the fibres follow the guides (stages 2-7).
+        ``"harmonic"``: the fibres are the streamlines of a potential flow
+        from the START areas to the END areas through the muscle's volume
+        (:mod:`musclegui.core.harmonic`; not in the thesis). It needs no
+        guides and takes areas on the muscle's own surface or inside it
+        (aponeuroses), so it can make a pennate muscle's fascicles.
+    harmonic_boundary : str
+        The harmonic field's condition at the areas: ``"flux"`` (default),
+        an even inflow over the START areas and outflow over the END areas,
+        which lets fascicles meet an aponeurosis at a slant; or
+        ``"potential"``, START held at 1 and END at 0, whose fascicles meet
+        every area at right angles.
+    harmonic_step : float
+        Voxel size of the harmonic field (mm; scaled for metres). 0 (default)
+        chooses one that puts about 60,000 voxels inside the muscle.
+    harmonic_fibres : int
+        Fibres the harmonic method traces. 0 (default) takes as many as the
+        thesis's method would for the guides given (IS/SS/VS), or 300
+        without guides.
     """
 
     interpolation_subdivision: int = 10
@@ -187,6 +211,10 @@ class Parameters:
     tendon_gap: float = 3.0
     line_band_width: float = 3.0
     area_shares: str = "auto"
+    fibre_method: str = "thesis"
+    harmonic_boundary: str = "flux"
+    harmonic_step: float = 0.0
+    harmonic_fibres: int = 0
 
     def __post_init__(self):
         # Normalise through object.__setattr__ (the dataclass is frozen) so that
@@ -218,6 +246,14 @@ class Parameters:
             raise ParameterError("line_band_width", f"must be positive, got {self.line_band_width!r}")
         if not isinstance(self.area_shares, str) or self.area_shares not in SHARE_MODES:
             raise ParameterError("area_shares", f"must be one of {', '.join(SHARE_MODES)}; got {self.area_shares!r}")
+        if not isinstance(self.fibre_method, str) or self.fibre_method not in FIBRE_METHODS:
+            raise ParameterError("fibre_method", f"must be one of {', '.join(FIBRE_METHODS)}; "
+                                 f"got {self.fibre_method!r}")
+        if not isinstance(self.harmonic_boundary, str) or self.harmonic_boundary not in HARMONIC_BOUNDARIES:
+            raise ParameterError("harmonic_boundary", f"must be one of {', '.join(HARMONIC_BOUNDARIES)}; "
+                                 f"got {self.harmonic_boundary!r}")
+        if not self.harmonic_step >= 0:
+            raise ParameterError("harmonic_step", f"must be at least 0 (0 chooses it), got {self.harmonic_step!r}")
 
     def replace(self, **changes) -> "Parameters":
         """Return a copy with some fields changed (validated again)."""

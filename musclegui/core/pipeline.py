@@ -2,23 +2,22 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from typing import Callable
 
 import numpy as np
 
-from .areas import cached_cut_out_area, sample_attachment_points
 from .attach import SideAreas, attach
 from .cache import EngineCache, RunCache
-from .errors import CancelledError, InputError, Notice
+from .errors import InputError, Notice
 from .geometry import mesh_query
 from .guides import off_surface_notice, reversed_problem
-from .lines import is_line, line_attachment
 from .model import Decomposition, MuscleCase, Side
 from .parameters import ParameterError, Parameters, checked_cancel
 from .budget import check as check_budget
-from .progress import Progress
+from .harmonic_run import HARMONIC_PROGRESS, decompose_harmonic
+from .progress import PhaseClock
+from .run_stages import prepare_areas, units_scale
 from .quality import assess
 from .shares import side_counts
 from .smooth import assemble
@@ -33,10 +32,6 @@ PHASES = ("areas", "surface", "normals", "sampling", "volume", "attachment", "sm
 _PROGRESS = {"areas": 0.08, "surface": 0.10, "normals": 0.12, "sampling": 0.22, "volume": 0.26,
              "attachment": 0.92, "smoothing": 0.96, "quality": 1.0}
 
-#: A muscle whose bounding-box diagonal is below this is taken to be in metres.
-_METRES_DIAGONAL = 2.0
-
-
 def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
     centres = []
     for i in case.areas_on(side):
@@ -45,16 +40,6 @@ def _area_centres(case: MuscleCase, side: Side) -> np.ndarray:
         if pts is not None and len(pts):
             centres.append(np.asarray(pts, dtype=float).mean(axis=0))
     return np.array(centres).reshape(-1, 3)
-
-
-def _line_band(area, params: Parameters, scale: float, cache):
-    """The band of a line attachment, and the ``outline-is-line`` notice's text when its shape decided it."""
-    width = (area.band_width if area.band_width is not None else params.line_band_width) * scale
-    try:
-        return line_attachment(area.bone, area.outline, area.label, area.line, width,
-                               "m" if scale != 1.0 else "mm", cache)
-    except InputError as exc:
-        raise InputError(f"{area.label}: {exc.message}", area.outline_path) from exc
 
 
 def decompose(case: MuscleCase, params: Parameters | None = None,
@@ -121,31 +106,18 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     if not isinstance(params, Parameters):
         raise ParameterError("params", f"must be a Parameters, got {type(params).__name__}")
     cancel = checked_cancel(cancel)  # an array's answer would be "ambiguous" deep inside a stage
-    t_start = time.perf_counter()
-    timings: dict[str, float] = {}
-
-    def check_cancel(where: str):
-        if cancel is not None and cancel():
-            raise CancelledError(f"decomposition cancelled during {where}")
-
-    def mark(phase: str):
-        timings[phase] = (time.perf_counter() - t_start) * 1e3
-        if progress is not None:
-            progress(_PROGRESS[phase], phase)
-        check_cancel(phase)
-
+    harmonic = params.fibre_method == "harmonic"
+    clock = PhaseClock(HARMONIC_PROGRESS if harmonic else _PROGRESS, progress, cancel)
+    timings, mark, within = clock.timings, clock.mark, clock.within
     cache = RunCache(cache if cache is not None else EngineCache())
 
-    def within(phase: str) -> Progress:
-        """The share of the bar from the previous phase's end to this one's, for the phase's own loops."""
-        lo = max([v for v in _PROGRESS.values() if v < _PROGRESS[phase]], default=0.0)
-        return Progress(progress, cancel, lo, _PROGRESS[phase], phase)
-
-    check_cancel("start")
+    clock.check("start")
     notices: list[Notice] = list(case.notices)
-    checked = check_case(case, cache)  # cheap on re-runs with the same cache
+    checked = check_case(case, cache, need_guides=not harmonic)  # cheap on re-runs with the same cache
     case = checked.case  # from here on only the repaired copy is used
     notices += checked.notices
+    if harmonic:
+        return decompose_harmonic(case, params, clock, cache, checked.muscle_key, notices, on_fibres)
     guides, guide_notices = common_guides(case.guides)
     notices += guide_notices
     check_budget(params, len(guides), guides.shape[1])  # refuse a run that cannot fit before it starts
@@ -155,45 +127,17 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         notices.append(Notice("guides-reversed", f"{turned.message}; they were reversed for this run "
                               "(reverse the guide files to silence this)"))
     query = mesh_query(case.muscle, cache, key=checked.muscle_key)
-    scale = 1.0
-    if query.diagonal < _METRES_DIAGONAL:
-        scale = 1e-3
-        notices = [n for n in notices if n.code != "units-metres"]  # validation's note says less
-        notices.append(Notice("units-metres", f"the muscle is only {query.diagonal:.3g} units across, so it is "
-                              "taken to be in metres: the minimum depth is scaled from "
-                              f"{params.min_depth} mm to {params.min_depth * scale} m"))
+    scale, notices = units_scale(query, params, notices)
     notices += off_surface_notice(query, guides, scale)
     min_depth = params.min_depth * scale
     ss, vs = params.surface_subdivision, params.volume_subdivision
     n_fibres = fibre_count(len(guides), ss, vs)
     seq = np.random.SeedSequence(params.seed)
     rng_direction, rng_volume = (np.random.default_rng(s) for s in seq.spawn(2))
-    area_rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([params.seed, 1]).spawn(len(case.areas))]
-
     # Stage 1: areas and attachment points.
-    area_meshes, attachment_points, lines = [], [], {}
-    area_steps = within("areas").steps(len(case.areas))
-    for k, area in enumerate(case.areas):
-        area_steps[k](0.0)
-        if is_line(area.outline, area.bone, area.line):
-            # Before a patch given with it: a line's fibres need the line, and the application
-            # hands its cut band in as the patch.
-            band, note = _line_band(area, params, scale, cache)
-            lines[k] = band
-            mesh = band.mesh
-            if note is not None:
-                notices.append(Notice("outline-is-line", note, area=k))
-        elif area.area is not None and area.area.n_cells > 0:
-            mesh = area.area
-        else:
-            cut = cached_cut_out_area(area.bone, area.outline, area.label, cache)
-            mesh = cut.mesh
-            notices += [Notice(n.code, n.message, area=k) for n in cut.notices]
-        area_meshes.append(mesh)
-        try:
-            attachment_points.append(sample_attachment_points(mesh, n_fibres, area_rngs[k], cache))
-        except InputError as exc:
-            raise InputError(f"{area.label}: {exc.message}", area.outline_path or area.area_path, area=k) from exc
+    area_meshes, attachment_points, lines, found = prepare_areas(case, params, scale, n_fibres, cache,
+                                                                 within("areas"))
+    notices += found
     mark("areas")
 
     # Stages 2-3: the top grid and its slice normals.

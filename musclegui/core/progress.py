@@ -99,3 +99,45 @@ def polling(progress: "Progress | Callable[[], bool] | None") -> Progress:
     if isinstance(progress, Progress):
         return progress
     return Progress(cancel=progress)
+
+
+class PhaseClock:
+    """A run's phases: their cumulative times, their ends on the bar, and the cancel poll between them.
+
+    Parameters
+    ----------
+    shares : dict of str to float
+        Each phase's end on the bar (fractions of the whole run, in order).
+    report : callable, optional
+        ``report(fraction, phase)``.
+    cancel : callable, optional
+        Returns True to stop; polled at every phase's end and inside its loops.
+
+    Attributes
+    ----------
+    timings : dict of str to float
+        Phase name to milliseconds since the clock was made, at the phase's end.
+    """
+
+    def __init__(self, shares: dict[str, float], report: Callable[[float, str], None] | None = None,
+                 cancel: Callable[[], bool] | None = None):
+        self.shares, self.report, self.cancel = dict(shares), report, cancel
+        self.timings: dict[str, float] = {}
+        self._start = time.perf_counter()
+
+    def check(self, where: str) -> None:
+        """Raise :class:`CancelledError` when ``cancel()`` says so."""
+        if self.cancel is not None and self.cancel():
+            raise CancelledError(f"decomposition cancelled during {where}")
+
+    def mark(self, phase: str) -> None:
+        """The end of ``phase``: its time, its place on the bar, and a cancel poll."""
+        self.timings[phase] = (time.perf_counter() - self._start) * 1e3
+        if self.report is not None:
+            self.report(self.shares[phase], phase)
+        self.check(phase)
+
+    def within(self, phase: str) -> Progress:
+        """The share of the bar from the previous phase's end to this one's, for the phase's own loops."""
+        lo = max([v for v in self.shares.values() if v < self.shares[phase]], default=0.0)
+        return Progress(self.report, self.cancel, lo, self.shares[phase], phase)

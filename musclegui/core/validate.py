@@ -192,7 +192,8 @@ def _check_guides(case: MuscleCase, notices: list[Notice]) -> None:
         return paths[i] if i is not None and i < len(paths) else None
 
     if len(case.guides) < 2:
-        raise InputError(f"at least 2 guide fibres are needed (f0.vtk, f1.vtk, ...); found {len(case.guides)}",
+        raise InputError(f"at least 2 guide fibres are needed (f0.vtk, f1.vtk, ...); found {len(case.guides)} "
+                         "(the harmonic fibre method needs none: --fibres harmonic, or Fibre method in the parameters)",
                          case.folder)
     for i, guide in enumerate(case.guides):
         g = np.asarray(guide, dtype=float)
@@ -311,7 +312,8 @@ def _working_copy(case: MuscleCase) -> MuscleCase:
                    guide_paths=list(case.guide_paths), notices=list(case.notices))
 
 
-def check_case(case: MuscleCase, cache: EngineCache | RunCache | None = None) -> CheckedCase:
+def check_case(case: MuscleCase, cache: EngineCache | RunCache | None = None, *,
+               need_guides: bool = True) -> CheckedCase:
     """Check that a case can be decomposed; repair a copy where it can be repaired.
 
     The case given is not changed, nor any array or mesh in it: repairs go
@@ -328,6 +330,9 @@ def check_case(case: MuscleCase, cache: EngineCache | RunCache | None = None) ->
         Keeps the checks of muscles and areas (its ``check`` store) by content,
         so a re-run on the same meshes does not repair or measure them again.
         Without one, everything is checked afresh.
+    need_guides : bool
+        False for a method that makes its fibres without guides (the
+        harmonic field): the guides are then neither needed nor checked.
 
     Returns
     -------
@@ -349,7 +354,8 @@ def check_case(case: MuscleCase, cache: EngineCache | RunCache | None = None) ->
     work = _working_copy(case)
     notices: list[Notice] = []
     muscle_key = _check_muscle(work, notices, cache)
-    _check_guides(work, notices)
+    if need_guides:
+        _check_guides(work, notices)
     for side in (Side.START, Side.END):
         if not work.areas_on(side):
             p = side.prefix

@@ -275,6 +275,8 @@ class Scene:
         self.items: list[SceneItem] = []
         self.folder: Path | None = None
         self.space: str | None = None
+        #: The case's line of action (case.json), kept for the runs' architecture figures.
+        self.line_of_action: np.ndarray | None = None
         # Worker copies of meshes, reused while a mesh is unchanged (see _snapshot).
         self._snapshots: dict[int, tuple] = {}
 
@@ -437,6 +439,7 @@ class Scene:
             self.remove(it)
         self.folder = None
         self.space = None
+        self.line_of_action = None
         self.cleared.emit()
 
     # ------------------------------------------------------------ engine glue
@@ -475,6 +478,7 @@ class Scene:
             folder=self.folder,
             space=self.space,
             muscle_path=muscle.path if muscle is not None else None,
+            line_of_action=None if self.line_of_action is None else self.line_of_action.copy(),
         )
         counters = {Side.START: 0, Side.END: 0}
         for o in self.outlines:
@@ -496,6 +500,7 @@ class Scene:
         """Replace the scene's contents with a loaded case."""
         self.clear()
         self.folder, self.space = case.folder, case.space
+        self.line_of_action = None if case.line_of_action is None else np.array(case.line_of_action, dtype=float)
         self.add(MeshItem(kind=MUSCLE, name=_stem(case.muscle_path, "Muscle"), mesh=case.muscle,
                           path=case.muscle_path))
         for i, pts in enumerate(case.guides):

@@ -41,13 +41,19 @@ SAMPLES: dict[str, str] = {
     "fan": "musclegui.samples.fan:make_fan_case",
 }
 
+#: Samples whose areas are patches given as they are (:class:`.aponeuroses.PatchCase`), for the harmonic method.
+PATCH_SAMPLES: dict[str, str] = {
+    "unipennate": "musclegui.samples.aponeuroses:make_unipennate_case",
+    "bipennate_sheet": "musclegui.samples.aponeuroses:make_bipennate_sheet_case",
+}
+
 
 def builder(name: str) -> Callable[..., SampleCase]:
     """The function that builds sample ``name``."""
     try:
-        target = SAMPLES[name]
+        target = {**SAMPLES, **PATCH_SAMPLES}[name]
     except KeyError:
-        raise ValueError(f"unknown sample {name!r}; known: {', '.join(SAMPLES)}") from None
+        raise ValueError(f"unknown sample {name!r}; known: {', '.join([*SAMPLES, *PATCH_SAMPLES])}") from None
     module, func = target.split(":")
     return getattr(importlib.import_module(module), func)
 
@@ -63,11 +69,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m musclegui.samples.generate",
                                      description="Regenerate the sample case folders.")
     parser.add_argument("outdir", type=Path, help="folder that receives one sub-folder per sample")
-    parser.add_argument("--only", nargs="+", metavar="NAME", choices=list(SAMPLES),
+    parser.add_argument("--only", nargs="+", metavar="NAME", choices=[*SAMPLES, *PATCH_SAMPLES],
                         help="build only these samples")
     args = parser.parse_args(argv)
-    for name in args.only or list(SAMPLES):
+    for name in args.only or [*SAMPLES, *PATCH_SAMPLES]:
         t0 = time.perf_counter()
+        if name in PATCH_SAMPLES:
+            patched = builder(name)()
+            patched.check()
+            folder = patched.write(args.outdir / name)
+            print(f"{name:10s} {patched.muscle.n_cells:6d} triangles, no guides, {len(patched.start)}+"
+                  f"{len(patched.end)} patch areas -> {folder}  ({time.perf_counter() - t0:.1f} s)")
+            continue
         case = build(name)
         folder = write_case(args.outdir / name, case)
         post = getattr(importlib.import_module(SAMPLES[name].split(":")[0]), "after_write", None)

@@ -13,7 +13,10 @@ from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.attach import DENSE_LIMIT, assign, cost_matrix, match, match_auction
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
-SAMPLE_NAMES = sorted(p.name for p in SAMPLES.iterdir() if (p / "m0.vtk").exists()) if SAMPLES.exists() else []
+# The samples the thesis's method runs on: those with guides (unipennate and bipennate_sheet are the
+# harmonic method's, tests/core/test_harmonic.py).
+SAMPLE_NAMES = sorted(p.name for p in SAMPLES.iterdir()
+                      if (p / "m0.vtk").exists() and (p / "f0.vtk").exists()) if SAMPLES.exists() else []
 #: The issue's bound on the sparse matching's total cost over the dense optimum.
 TOLERANCE = 0.01
 

@@ -10,7 +10,7 @@ from PySide6.QtCore import Signal
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QLineEdit, QPushButton,
                                QSizePolicy, QSpinBox, QVBoxLayout, QWidget)
 
-from musclegui.core.parameters import METHODS, SHARE_MODES, Parameters
+from musclegui.core.parameters import FIBRE_METHODS, HARMONIC_BOUNDARIES, METHODS, SHARE_MODES, Parameters
 from musclegui.core.angles import to_degrees, to_radians
 
 #: Labels shown in the form (the thesis's names in brackets).
@@ -36,10 +36,15 @@ LABELS = {
     "tendon_gap": "Bone gap for a tendon (mm)",
     "line_band_width": "Line attachment band (mm)",
     "area_shares": "Share fibres among a side's areas",
+    "fibre_method": "Fibre method",
+    "harmonic_boundary": "Harmonic: boundary condition",
+    "harmonic_step": "Harmonic: voxel size (mm, 0 auto)",
+    "harmonic_fibres": "Harmonic: fibres (0 auto)",
 }
 
 #: The choices of each parameter edited with a drop-down list.
-CHOICES = {"method": METHODS, "area_shares": SHARE_MODES}
+CHOICES = {"method": METHODS, "area_shares": SHARE_MODES, "fibre_method": FIBRE_METHODS,
+           "harmonic_boundary": HARMONIC_BOUNDARIES}
 
 
 def field_docs(cls=Parameters) -> dict[str, str]:
@@ -97,7 +102,8 @@ class ParametersPanel(QWidget):
         form.setRowWrapPolicy(QFormLayout.WrapLongRows)
         form.setFieldGrowthPolicy(QFormLayout.AllNonFixedFieldsGrow)
         layout.addLayout(form)
-        for f in dataclasses.fields(Parameters):
+        # The method first: it decides which of the rest matter.
+        for f in sorted(dataclasses.fields(Parameters), key=lambda f: f.name != "fibre_method"):
             editor = self._make_editor(f.name, getattr(self._params, f.name))
             tip = docs.get(f.name, "")
             if f.name == "pennation_threshold":
@@ -137,7 +143,9 @@ class ParametersPanel(QWidget):
             w.toggled.connect(self._edited)
         elif isinstance(value, int):
             w = QSpinBox()
-            w.setRange(0 if name in ("seed", "max_rounds") else 1, 2_000_000_000 if name == "seed" else 1000)
+            # 0 means "choose for me" for the harmonic fibre count; seed and rounds may be 0 too.
+            w.setRange(0 if name in ("seed", "max_rounds", "harmonic_fibres") else 1,
+                       {"seed": 2_000_000_000, "harmonic_fibres": 100_000}.get(name, 1000))
             w.setValue(value)
             w.valueChanged.connect(self._edited)
         else:
@@ -150,7 +158,7 @@ class ParametersPanel(QWidget):
             else:
                 w.setDecimals(3)
                 # Lengths in mm; the other real parameters are fractions.
-                length = name in ("min_depth", "area_far_tolerance", "tendon_gap", "line_band_width")
+                length = name in ("min_depth", "area_far_tolerance", "tendon_gap", "line_band_width", "harmonic_step")
                 w.setRange(0.0, 1e6 if length else 1.0)
                 w.setSingleStep(0.1 if length else 0.05)
                 w.setValue(value)
