@@ -68,7 +68,7 @@ def _parser():
         usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--fibres thesis|harmonic [--boundary flux|potential]] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
               "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] "
               "[--directions OUT.vti|OUT.vtu [--grid-step MM] [--mesh IN.vtu]] [--tubes OUT.stl|.obj|.ply "
-              "[--tube-radius MM]] [--architecture OUT.csv] [-q]",
+              "[--tube-radius MM]] [--architecture OUT.csv] [--plots OUT.png] [-q]",
         description="Decompose a muscle surface into volume-filling fibres (Cholt 2013). DIR is a case folder "
                     "holding m0.vtk (muscle), f0.vtk, f1.vtk, ... (guide fibres), ab#/ao#.vtk and bb#/bo#.vtk "
                     "(bones and outlines of the START and END attachment areas) and optionally aa#/ba#.vtk "
@@ -120,6 +120,8 @@ def _parser():
     p.add_argument("--tube-radius", metavar="MM", type=float, help="tube radius in mm (default 0.25)")
     p.add_argument("--architecture", metavar="OUT.csv", type=Path, help="also write each fibre's fascicle length, "
                    "tendon length, pennation and curvature as CSV (the muscle's volume and PCSA are in --report)")
+    p.add_argument("--plots", metavar="OUT.png", type=Path, help="also draw the histograms of fascicle length and "
+                   "pennation, with the muscle's volume and PCSA, as a PNG (needs matplotlib)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, warnings or summary")
     return p
 
@@ -257,6 +259,8 @@ def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
             raise UsageError(f"--grid-step {args.grid_step}: must be a positive number of mm")
     if args.architecture is not None and args.architecture.suffix.lower() != ".csv":
         raise UsageError(f"--architecture {args.architecture}: the architecture table must end in .csv")
+    if args.plots is not None and args.plots.suffix.lower() != ".png":
+        raise UsageError(f"--plots {args.plots}: the plots are a PNG picture; the name must end in .png")
     if t is not None and t.suffix.lower() not in TUBE_EXTENSIONS:
         raise UsageError(f"--tubes {t}: the tube file must end in .stl, .obj or .ply")
     if args.tube_radius is not None:
@@ -266,7 +270,8 @@ def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
             raise UsageError(f"--tube-radius {args.tube_radius}: must be a positive number of mm, at most "
                              f"{MAX_TUBE_RADIUS_MM:g} (a fibre's tube, not a muscle's)")
     others = [("-o", output), ("--report", args.report), ("--mesh", args.mesh)]
-    for what, target in (("--directions", d), ("--tubes", t), ("--architecture", args.architecture)):
+    for what, target in (("--directions", d), ("--tubes", t), ("--architecture", args.architecture),
+                         ("--plots", args.plots)):
         if target is None:
             continue
         if any(_same(target, q) for q in inputs) or (_same(target.parent, folder) and is_layout_name(target)):
@@ -586,10 +591,12 @@ def _run(argv, signals: _Signals | None) -> int:
         _writable(args.tubes, "--tubes")
     if args.architecture is not None:
         _writable(args.architecture, "--architecture")
+    if args.plots is not None:
+        _writable(args.plots, "--plots")
     _check_space(output, estimate.points)
     if args.tubes is not None:
         _check_tubes(args.tubes, estimate.points)
-    extras = (args.report, args.directions, args.tubes, args.architecture)
+    extras = (args.report, args.directions, args.tubes, args.architecture, args.plots)
     folders = {folder, output.parent} | {q.parent for q in extras if q is not None}
     if signals is not None:
         signals.folders, signals.cleanup = folders, remove_own_temps
@@ -691,6 +698,13 @@ def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
         writer.writerows(architecture_rows(result, architecture(result, result.checked_case)))
         with atomic_write(args.architecture, batch) as tmp:
             tmp.write_text(text.getvalue())
+    if args.plots is not None:
+        from .core.architecture import architecture
+        from .core.architecture_plots import write_architecture_plot
+
+        case = result.checked_case
+        name = case.folder.name if case is not None and case.folder is not None else ""
+        write_architecture_plot(args.plots, architecture(result, case), name, batch)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_length", "point_at", "resample"]
+__all__ = ["arc_length", "point_at", "resample", "polylines_of"]
 
 
 def arc_length(points: np.ndarray) -> np.ndarray:
@@ -79,3 +79,20 @@ def resample(points: np.ndarray, count: int, closed: bool = False) -> np.ndarray
     if not closed:
         out[-1] = p[-1]
     return out
+
+
+def polylines_of(poly) -> list[np.ndarray]:
+    """The points of each line cell of a PolyData, in cell order (float64 copies).
+
+    Taken from VTK's offsets and connectivity arrays in one split, with no
+    loop over the cells; a PolyData without lines gives [].
+    """
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    cells = poly.GetLines()
+    if cells is None or cells.GetNumberOfCells() == 0:
+        return []
+    offsets = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64)
+    connectivity = vtk_to_numpy(cells.GetConnectivityArray()).astype(np.int64)
+    points = np.asarray(poly.points, dtype=float)[connectivity]
+    return np.split(points, offsets[1:-1])

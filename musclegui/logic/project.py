@@ -205,13 +205,14 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
         return None, False
     path = inside_project(folder, entry["fibres"], "the saved fibres")
     from musclegui.core.io import read_polydata
+    from musclegui.core.polyline import polylines_of
 
     poly = read_polydata(path, "saved fibres file")  # the guarded reader: VTK in its child, cells checked
     need = ("layer", "depth", "group", "column", "start_area", "end_area", "start_angle", "end_angle")
     missing = [k for k in need if k not in poly.cell_data]
     if missing or poly.n_cells == 0:
         raise InputError("the saved fibres lack " + (", ".join(missing) if missing else "lines"), path)
-    fibres = _polylines(poly)
+    fibres = polylines_of(poly)
     cd = {k: np.asarray(poly.cell_data[k]) for k in need}
     inter = read_intermediates(inside_project(folder, entry["intermediates"], "the saved intermediate products")) \
         if entry.get("intermediates") else {}
@@ -307,19 +308,6 @@ def read_intermediates(path: Path) -> dict:
         out["shortening_rounds"] = int(a["shortening_rounds"])
     if "normals_flipped" in a:
         out["normals_flipped"] = bool(a["normals_flipped"])
-    return out
-
-
-def _polylines(poly) -> list[np.ndarray]:
-    """The points of each line cell, in cell order (vectorised over the connectivity array)."""
-    lines = np.asarray(poly.lines)
-    pts = np.asarray(poly.points, float)
-    out, i = [], 0
-    # One slice per fibre (not per point): a few thousand at most.
-    while i < len(lines):
-        n = int(lines[i])
-        out.append(pts[lines[i + 1:i + 1 + n]])
-        i += n + 1
     return out
 
 

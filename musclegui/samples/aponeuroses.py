@@ -176,3 +176,29 @@ def make_bipennate_sheet_case(angle_deg: float = ANGLE_DEG, thickness: float = T
         muscle, [bottom, top], [sheet], np.array([[0.0, width / 2, t], [length + shift, width / 2, t]]),
         {"pennation_deg": float(angle_deg), "fascicle_length": float(t / np.sin(to_radians(angle_deg))),
          "directions": [fascicle_direction(angle_deg, up=True), fascicle_direction(angle_deg, up=False)]})
+
+
+def synthetic_tracts(count: int = 200, angle_deg: float = ANGLE_DEG, thickness: float = THICKNESS,
+                     length: float = APONEUROSIS_LENGTH, width: float = WIDTH, noise_deg: float = 0.0,
+                     step: float = 1.0, seed: int = 0) -> list[np.ndarray]:
+    """"DTI tracts" of the unipennate sample: its built fascicles, as tractography would give them.
+
+    Each tract starts at a random point of the deep aponeurosis and runs along
+    the built direction, tilted by a random angle of standard deviation
+    ``noise_deg`` (0: the exact lines), in points ``step`` apart, until it
+    reaches the superficial aponeurosis; as real tracts do, it may stop a
+    little short or run a little past (a fifth of a step each way at random).
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    base = fascicle_direction(angle_deg)
+    for _ in range(count):
+        start = np.array([rng.uniform(0.0, length), rng.uniform(0.1 * width, 0.9 * width), 0.0])
+        d = base.copy()
+        if noise_deg > 0:
+            tilt = np.radians(rng.normal(0.0, noise_deg, 2))
+            d = d + np.array([0.0, tilt[0], 0.0]) + np.cross(d, [0.0, 1.0, 0.0]) * tilt[1]
+            d /= np.linalg.norm(d)
+        run = thickness / max(d[2], 1e-6) * (1.0 + rng.uniform(-0.2, 0.2) * step / thickness)
+        out.append(start + np.arange(0.0, run, step)[:, None] * d)
+    return [t for t in out if len(t) >= 2]

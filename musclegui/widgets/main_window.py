@@ -34,6 +34,7 @@ from .panels.inspect import InspectPanel
 from .panels.log import LogPanel
 from .panels.parameters import ParametersPanel
 from .panels.point_table import PointTable
+from .panels.architecture import ArchitecturePanel
 from .panels.quality import QualityPanel
 from .runs import Runs
 from .status import build_status
@@ -169,6 +170,9 @@ class MainWindow(QMainWindow):
         # The trust figures beside the warnings they back up (Decomposition.quality).
         self.quality_panel = QualityPanel()
         self.log_panel.addTab(self.quality_panel, "Quality")
+        self.architecture_panel = ArchitecturePanel()
+        self.log_panel.addTab(self.architecture_panel, "Architecture")
+        self.architecture_panel.colourRequested.connect(self.inspect.colour_by.setCurrentText)
 
         self.data_tree.renameRequested.connect(self.session.rename)
         self.data_tree.deleteRequested.connect(lambda item: self.editing.delete_item(item))

@@ -157,6 +157,7 @@ class Runs:
         panel = self.w.quality_panel
         panel.set_result(None if res is None else res.decomposition, res is not None and res.stale)
         self.w.log_panel.set_count(panel, "Quality", panel.flagged)
+        self.w.architecture_panel.set_result(None if res is None else res.decomposition)
 
     def _show_stale(self) -> None:
         res = self.scene.result
