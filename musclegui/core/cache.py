@@ -40,7 +40,7 @@ T = TypeVar("T")
 
 #: Stores and how many entries each keeps (least recently used dropped first).
 #: Locators and checks of large meshes are big; cut patches and maps are small.
-DEFAULT_SIZES: Mapping[str, int] = {"locator": 8, "check": 64, "cut": 32, "map": 64}
+DEFAULT_SIZES: Mapping[str, int] = {"locator": 8, "check": 64, "cut": 32, "map": 64, "field": 2}
 
 
 #: Mesh objects whose key :meth:`EngineCache.mesh_key` remembers (with a copy of their arrays).

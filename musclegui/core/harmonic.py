@@ -244,7 +244,8 @@ def solve_field(muscle: pv.PolyData, starts: list[pv.PolyData], ends: list[pv.Po
     boundary : str
         ``"flux"`` or ``"potential"`` (see the module's description).
     rng : numpy.random.Generator, optional
-        For the points spread over the areas to measure distances with.
+        For the points spread over the areas to measure distances with; a
+        fixed one by default, so that the field depends on the geometry only.
     progress : Progress, optional
         Moved, and cancel polled, at every iteration of the solver.
 

@@ -120,13 +120,21 @@ def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, 
 
     starts, ends = case.areas_on(Side.START), case.areas_on(Side.END)
     in_shares, out_shares = _shares(case, Side.START, area_meshes), _shares(case, Side.END, area_meshes)
-    rng_field, rng_seeds = (np.random.default_rng(s) for s in np.random.SeedSequence([params.seed, 2]).spawn(2))
-    try:
-        field = solve_field(case.muscle, [area_meshes[i] for i in starts], [area_meshes[i] for i in ends], step,
-                            [in_shares[i] for i in starts], [out_shares[i] for i in ends],
-                            params.harmonic_boundary, rng_field, clock.within("volume"))
-    except InputError as exc:
-        raise InputError(exc.message, exc.path or case.muscle_path) from exc
+    # The field depends on the geometry, the step, the boundary and the shares, never on the seed: a
+    # re-run with a new seed, or live mode's next run, takes it from the cache (the "field" store).
+    key = ("harmonic", muscle_key, tuple(cache.mesh_key(area_meshes[i]) for i in starts),
+           tuple(cache.mesh_key(area_meshes[i]) for i in ends), float(step), params.harmonic_boundary,
+           tuple(float(in_shares[i]) for i in starts), tuple(float(out_shares[i]) for i in ends))
+
+    def solve():
+        try:
+            return solve_field(case.muscle, [area_meshes[i] for i in starts], [area_meshes[i] for i in ends], step,
+                               [in_shares[i] for i in starts], [out_shares[i] for i in ends],
+                               params.harmonic_boundary, progress=clock.within("volume"))
+        except InputError as exc:
+            raise InputError(exc.message, exc.path or case.muscle_path) from exc
+
+    field = cache.get("field", key, solve)
     clock.mark("volume")
 
     # Seeds: the START areas' fibres in proportion to their shares, each area's spread over it afresh.

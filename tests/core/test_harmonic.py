@@ -218,3 +218,23 @@ def test_the_line_of_action_survives_a_save_in_either_frame(tmp_path):
         expect = case.line_of_action * ([-1, -1, 1] if space == "RAS" else 1)
         assert np.allclose(written, expect)
         assert out
+
+
+def test_a_re_run_with_another_seed_reuses_the_field_and_an_edited_area_does_not():
+    from musclegui.core.cache import EngineCache
+
+    case = load_case(SAMPLES / "unipennate")
+    cache = EngineCache()
+    first = decompose(case, HARMONIC.replace(harmonic_fibres=40), cache=cache)
+    again = decompose(case, HARMONIC.replace(harmonic_fibres=40, seed=4), cache=cache)
+    stats = cache.stats()["field"]
+    assert (stats.hits, stats.misses) == (1, 1)
+    assert not np.array_equal(first.fibres[0], again.fibres[0])
+    # The same seed with and without the cache: the same fibres.
+    alone = decompose(case, HARMONIC.replace(harmonic_fibres=40, seed=4))
+    assert all(np.array_equal(a, b) for a, b in zip(again.fibres, alone.fibres))
+    moved = case.areas[1].area.copy()
+    moved.points[:, 0] += 2.0
+    case.areas[1].area = moved
+    decompose(case, HARMONIC.replace(harmonic_fibres=40), cache=cache)
+    assert cache.stats()["field"].misses == 2
