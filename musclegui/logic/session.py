@@ -358,7 +358,7 @@ class Session:
     def new_outline(self, bone: MeshItem, side: Side, line: bool = False) -> OutlineItem:
         """Add an empty outline on a bone for the point tool (undoable); ``line``: a line attachment."""
         if bone is None:
-            raise InputError("import a bone (or open a case with bones) before outlining an area")
+            raise InputError("open a case, or import a muscle or a bone, before outlining an area")
         k = sum(1 for o in self.scene.outlines if o.side is side)
         item = OutlineItem(kind=OUTLINE, name=f"{side.name} {'line' if line else 'area'} {k}", side=side, bone=bone,
                            colour=START_COLOUR if side is Side.START else END_COLOUR, line=True if line else None)

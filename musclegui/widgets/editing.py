@@ -48,16 +48,21 @@ class Editing:
         return item
 
     def _bone_for_outline(self, side: Side) -> MeshItem | None:
-        """The bone selected in the Data tree (or the only one); asks when there are several."""
+        """The surface to outline on: the bone (or the muscle) selected in the Data tree, or the only bone.
+
+        The muscle itself takes an outline when it is selected, or when there
+        is no bone: an aponeurosis on the muscle's surface, for the harmonic
+        method. Asks when there are several bones and none is selected.
+        """
         tree = self.w.data_tree
         selected = tree.scene_item(tree.currentItem())
-        if isinstance(selected, MeshItem) and selected.kind == BONE:
+        if isinstance(selected, MeshItem) and selected.kind in (BONE, MUSCLE):
             return selected
         if isinstance(selected, OutlineItem) and selected.bone is not None:
             return selected.bone
         bones = self.scene.bones
         if len(bones) <= 1:
-            return bones[0] if bones else None
+            return bones[0] if bones else self.scene.muscle
         names = [f"{i}: {b.name}" for i, b in enumerate(bones)]
         choice, ok = QInputDialog.getItem(self.w, f"New {side.name} outline", "Outline on which bone?",
                                           names, 0, False)

@@ -76,3 +76,32 @@ def test_the_architecture_tab_draws_the_result_when_looked_at_and_follows_a_seco
     # Opening another case clears it.
     assert window.files.open_case_folder(SAMPLES / "box")
     assert panel.summary.text() == "No result yet."
+
+
+def test_an_aponeurosis_outlined_on_the_muscle_itself_feeds_the_harmonic_method(window, qtbot):
+    # A case with no bone: the outline tool takes the muscle as its surface, and the run cuts the
+    # patch out of the muscle. Both patches of the case are replaced by rings drawn on its faces.
+    from musclegui.core.model import Side
+    from musclegui.logic.commands import SetPoints
+
+    assert window.files.open_case_folder(SAMPLES / "unipennate")
+    for item in list(window.scene.outlines):
+        window.session.delete(item)
+    shift = 15.0 / np.tan(np.radians(25.0))
+    rings = {Side.START: (1.0, 59.0, 0.0), Side.END: (shift + 1.0, shift + 59.0, 15.0)}
+    for side, (x0, x1, z) in rings.items():
+        item = window.editing.new_outline(side=side)
+        assert item is not None and item.bone is window.scene.muscle
+        ring = np.array([(x0, 1, z), (x1, 1, z), (x1, 19, z), (x0, 19, z)], float)
+        window.session.undo.push(SetPoints(window.scene, item, ring, "ring"))
+        window.scene.set_closed(item, True)
+        window.editing.stop_tool()
+    window.parameters.editors["fibre_method"].setCurrentText("harmonic")
+    qtbot.waitUntil(lambda: window.session.params.fibre_method == "harmonic", timeout=3000)
+    result = run_and_settle(window, qtbot)
+    assert result is not None and result.n_fibres == 300
+    firsts = np.array([f[0] for f in result.fibres])
+    lasts = np.array([f[-1] for f in result.fibres])
+    assert np.allclose(firsts[:, 2], 0.0, atol=0.05) and np.allclose(lasts[:, 2], 15.0, atol=0.05)
+    assert firsts[:, 0].min() >= 1.0 - 0.05 and firsts[:, 0].max() <= 59.0 + 0.05
+    assert result.quality.ends_in_ring["START"] == 1.0 and result.quality.ends_in_ring["END"] == 1.0
