@@ -544,9 +544,10 @@ def _run(argv, signals: _Signals | None) -> int:
     _check_extras(args, folder, output, _input_paths(case))
     fe_mesh = None
     if args.mesh is not None:
-        from .core.fibre_field import load_volume_mesh
+        from .core.fibre_field import check_overlap, load_volume_mesh
 
         fe_mesh = load_volume_mesh(args.mesh)  # before the run: a bad mesh costs seconds
+        check_overlap(fe_mesh, case.muscle, args.mesh)   # a mesh in metres, RAS or shifted: refused, said why
     if args.directions is not None and fe_mesh is None:
         from .core.errors import InputError
         from .core.fibre_field import MAX_GRID_POINTS, grid_points

@@ -16,6 +16,7 @@ import pyvista as pv
 from scipy.spatial import cKDTree
 
 from .errors import InputError
+from .geometry import MeshQuery
 from .voxels import inside_voxels
 
 #: Fibre segments averaged at each query point.
@@ -171,6 +172,11 @@ def direction_grid(result, step: float, muscle: pv.PolyData | None = None) -> pv
 def direction_mesh(result, mesh: pv.DataSet) -> pv.UnstructuredGrid:
     """A copy of a volume mesh with a unit ``fibre_direction`` per cell, taken at the cell centroids.
 
+    Each cell also gets ``fibre_distance``, from its centre to the midpoint of
+    the nearest fibre segment, and ``extrapolated`` (1 where the centre lies
+    outside the muscle or more than :data:`EXTRAPOLATED_MM` from any fibre:
+    its direction is that of fibres elsewhere).
+
     Parameters
     ----------
     result : Decomposition
@@ -186,8 +192,77 @@ def direction_mesh(result, mesh: pv.DataSet) -> pv.UnstructuredGrid:
         raise InputError("the volume mesh has no cells")
     out = mesh.cast_to_unstructured_grid() if not isinstance(mesh, pv.UnstructuredGrid) else mesh.copy(deep=True)
     centres = np.asarray(out.cell_centers().points)
-    out.cell_data["fibre_direction"] = direction_field(result, centres)
+    segments = fibre_segments(result)
+    out.cell_data["fibre_direction"] = direction_field(result, centres, segments=segments)
+    distance, _ = segments.tree.query(centres)
+    out.cell_data["fibre_distance"] = distance
+    case = getattr(result, "checked_case", None)
+    outside = ~MeshQuery(case.muscle).contains(centres) if case is not None else np.zeros(len(centres), bool)
+    out.cell_data["extrapolated"] = (outside | (distance > EXTRAPOLATED_MM * _scale(case))).astype(np.uint8)
     return out
+
+
+#: A cell whose centre lies farther than this (mm; scaled for metres) from every fibre segment, or outside
+#: the muscle, has its direction extrapolated from the fibres near it (``extrapolated`` is 1).
+EXTRAPOLATED_MM = 2.0
+#: Fewest cell centres of a --mesh that must lie inside the muscle; below it the mesh is refused.
+MIN_OVERLAP = 0.5
+#: A --mesh larger or smaller than the muscle by more than this factor is refused (units).
+SIZE_FACTOR = 5.0
+
+
+def _scale(case) -> float:
+    if case is None:
+        return 1.0
+    lo, hi = np.array(case.muscle.bounds[::2]), np.array(case.muscle.bounds[1::2])
+    return 1e-3 if np.linalg.norm(hi - lo) < 2.0 else 1.0
+
+
+def _inside_share(query: MeshQuery, points: np.ndarray) -> float:
+    return float(query.contains(points).mean()) if len(points) else 0.0
+
+
+def check_overlap(mesh: pv.DataSet, muscle: pv.PolyData, path=None) -> float:
+    """Refuse a volume mesh that does not lie on the muscle, naming the likely cause.
+
+    The mesh's size must be within a factor :data:`SIZE_FACTOR` of the
+    muscle's (a mesh in metres against a muscle in millimetres is 1000 times
+    smaller), and at least :data:`MIN_OVERLAP` of its cell centres must lie
+    inside the muscle. When they do not, the mesh is tried with x and y
+    negated (RAS against LPS); else it is taken to be offset, and the message
+    gives the offset between the two centres.
+
+    Returns
+    -------
+    float
+        The share of cell centres inside the muscle.
+
+    Raises
+    ------
+    InputError
+        Naming ``path``, what is wrong and the likely cause.
+    """
+    centres = np.asarray(mesh.cell_centers().points, dtype=float)
+    if len(centres) > 20_000:    # a sample tells as well, and a big mesh is not cast through twice
+        centres = centres[np.linspace(0, len(centres) - 1, 20_000).astype(np.int64)]
+    m_lo, m_hi = np.array(muscle.bounds[::2]), np.array(muscle.bounds[1::2])
+    size = np.linalg.norm(np.ptp(centres, axis=0)) / max(np.linalg.norm(m_hi - m_lo), 1e-300)
+    if not 1.0 / SIZE_FACTOR <= size <= SIZE_FACTOR:
+        hint = ("metres against the muscle's millimetres?" if size < 1.0 / SIZE_FACTOR
+                else "millimetres against the muscle's metres?")
+        raise InputError(f"the volume mesh is {size:.3g} times the muscle's size: {hint}", path)
+    query = MeshQuery(muscle)
+    share = _inside_share(query, centres)
+    if share >= MIN_OVERLAP:
+        return share
+    if _inside_share(query, centres * [-1.0, -1.0, 1.0]) >= MIN_OVERLAP:
+        cause = "the mesh looks mirrored: RAS against LPS (with x and y negated it fits)"
+    else:
+        shift = 0.5 * (m_lo + m_hi) - centres.mean(axis=0)
+        cause = (f"its centre lies {np.linalg.norm(shift):.1f} from the muscle's "
+                 f"({', '.join(f'{v:.1f}' for v in shift)}): an offset between the frames, or another muscle")
+    raise InputError(f"only {share:.0%} of the volume mesh's cells lie inside the muscle (at least "
+                     f"{MIN_OVERLAP:.0%} must): {cause}", path)
 
 
 #: Peak memory of :func:`fibre_tubes` per fibre point at 8 sides (measured on box at 10 20 20: 210,419 points,
@@ -267,7 +342,8 @@ def load_volume_mesh(path) -> pv.UnstructuredGrid:
 def write_directions(path, data: pv.DataSet, space: str = "LPS", batch=None):
     """Write a direction grid (``.vti``) or mesh (``.vtu``) atomically, tagged with ``space``.
 
-    The tag is a one-value string field array ``SPACE``, as in a ``.vtp``. It
+    The tag is a one-value string field array ``SPACE``, as in a ``.vtp``; an
+    LPS ``.vtu`` has none (meshio cannot read a string array, and untagged means LPS). It
     goes through :func:`musclegui.core.io.write_polydata`'s writer, so a full
     disk is one ``OSError`` naming the file (``errno.ENOSPC``), never a 0-byte file.
     """
@@ -279,4 +355,7 @@ def write_directions(path, data: pv.DataSet, space: str = "LPS", batch=None):
     suffix = path.suffix.lower()
     if suffix not in DIRECTION_EXTENSIONS:
         raise ValueError(f"{path}: a direction field is written as .vti or .vtu, not {suffix or 'no extension'}")
-    return write_polydata(path, data, space=space, batch=batch)
+    # A .vtu is for FE tools, and meshio stops at a string array ("Illegal data type 'String'"): an LPS mesh
+    # goes untagged, which 3D Slicer and musclegui read as LPS; only a RAS one keeps the tag.
+    tag = None if suffix == ".vtu" and space == "LPS" else space
+    return write_polydata(path, data, space=tag, batch=batch)

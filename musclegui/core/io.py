@@ -996,17 +996,24 @@ class _Spaces:
 
     def __init__(self):
         self.found: dict[Path, str] = {}
+        self.units: list[str] = []   # what markups said of their units, when not mm
 
     def mesh(self, path: Path, mesh: pv.PolyData) -> pv.PolyData:
         space = read_space(path) or coords.LPS  # untagged is LPS, as Slicer assumes
         self.found[path] = space
         return coords.mesh_to_lps(mesh, space)
 
+    def _markup(self, path: Path, outline: bool):
+        found, line = markups.read_markup_curve(path, outline)
+        self.found[path] = found.space
+        note = markups.units_notice_text(found, path)
+        if note is not None:
+            self.units.append(note)
+        return found.points, line
+
     def polyline(self, path: Path, ring: bool = False) -> np.ndarray:
         if markups.is_markups_path(path):
-            points, space = markups.read_markup_polyline(path, ring=ring)
-            self.found[path] = space
-            return drop_repeats(points, ring=ring)
+            return drop_repeats(self._markup(path, ring)[0], ring=ring)
         space = read_space(path) or coords.LPS
         self.found[path] = space
         return coords.points_to_lps(load_polyline(path, ring=ring), space)
@@ -1014,17 +1021,17 @@ class _Spaces:
     def outline(self, path: Path) -> tuple[np.ndarray, bool]:
         """An outline file's points, and whether it is a line (an open curve in a markups file)."""
         if markups.is_markups_path(path):
-            points, space, line = markups.read_markup_outline(path)
-            self.found[path] = space
+            points, line = self._markup(path, outline=True)
             return drop_repeats(points, ring=not line), line
         return self.polyline(path, ring=True), False
 
     def notices(self) -> list[Notice]:
         """One notice when the case mixes systems, naming what was converted."""
+        units = [Notice("markup-units", text) for text in self.units]
         converted = sorted(p.name for p, s in self.found.items() if s == coords.RAS)
         if not converted or len(converted) == len(self.found):
-            return []
-        return [Notice("space-converted", f"the case mixes coordinate systems: converted RAS to LPS "
+            return units
+        return units + [Notice("space-converted", f"the case mixes coordinate systems: converted RAS to LPS "
                                           f"(x and y negated): {', '.join(converted)}; the other files are LPS "
                                           f"(tagged, or untagged, which means LPS)")]
 

@@ -2,12 +2,17 @@
 
 Slicer 5 writes one JSON object ``{"@schema": ..., "markups": [...]}`` whose
 markups each have a ``type`` (``Curve`` for a guide, ``ClosedCurve`` for an
-outline), a ``coordinateSystem`` (``LPS``, the default, or ``RAS``),
-``coordinateUnits`` (``"mm"``, ``"um"`` or a coded entry such as
+outline), a ``coordinateSystem`` (``LPS``, the default, or ``RAS``; older
+Slicer wrote ``0`` for RAS and ``1`` for LPS), ``coordinateUnits`` (``"mm"``,
+or another display unit, or a coded entry such as
 ``["mm", "UCUM", "millimeter"]``), ``controlPoints`` in order (each with a
 ``position`` and a ``positionStatus``: ``defined``, ``preview``,
 ``undefined`` or ``missing``), and a ``display`` block and ``measurements``
-that musclegui does not need. The schema is Slicer's
+that musclegui does not need. Positions are millimetres whatever
+``coordinateUnits`` says: Slicer writes the display unit there and keeps the
+values in mm, and its reader does not scale them; neither does this one (the
+units are kept on each :class:`Markup`, and the case loader says when they
+are not mm). The schema is Slicer's
 ``Modules/Loadable/Markups/Resources/Schema/markups-schema-v1.0.3.json``.
 
 Written by hand with :mod:`json`: no permissively licensed library reads
@@ -37,8 +42,8 @@ OPEN_TYPES = ("Curve", "Line")
 RING_TYPES = ("ClosedCurve",)
 #: Control points with one of these statuses have no position yet (Slicer skips them too).
 _UNPLACED = ("undefined", "missing", "preview")
-#: Length units Slicer writes, to millimetres.
-_UNITS = {"mm": 1.0, "um": 1e-3}
+#: Slicer's older numeric coordinate systems (vtkMRMLStorageNode: 0 is RAS, 1 is LPS).
+_NUMBERED_SPACES = {"0": "RAS", "1": "LPS"}
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,9 @@ class Markup:
         The ``coordinateSystem`` the file stored them in (``"LPS"`` or ``"RAS"``).
     index : int
         Position of the markup in the file's ``markups`` list.
+    units : str
+        The ``coordinateUnits`` code the file gave ("mm" when it gave none);
+        the positions are mm whatever it says (see the module's description).
     """
 
     type: str
@@ -64,6 +72,7 @@ class Markup:
     points: np.ndarray
     space: str
     index: int
+    units: str = "mm"
 
 
 def is_markups_path(path: str | Path) -> bool:
@@ -77,13 +86,40 @@ def markups_stem(path: str | Path) -> str:
     return name[: -len(".mrk.json")] if is_markups_path(name) else Path(name).stem
 
 
-def _units(value, path: Path, where: str) -> float:
+def _units(value, path: Path, where: str) -> str:
+    """The unit code of ``coordinateUnits``: a string, or a coded entry [code, scheme, meaning] in UCUM."""
     if value is None:
-        return 1.0
-    code = value[0] if isinstance(value, list) and value else value
-    if not isinstance(code, str) or code not in _UNITS:
-        raise InputError(f"{where}: coordinateUnits {value!r} is not one Slicer writes (mm or um)", path)
-    return _UNITS[code]
+        return "mm"
+    if isinstance(value, list):
+        if not value or not isinstance(value[0], str):
+            raise InputError(f"{where}: coordinateUnits {value!r:.60} is not a unit code", path)
+        if len(value) > 1 and value[1] != "UCUM":
+            # As Slicer's reader: only UCUM codes are understood.
+            raise InputError(f"{where}: coordinateUnits {value!r:.60} is not in UCUM, the only coding scheme "
+                             "Slicer reads", path)
+        return value[0]
+    if not isinstance(value, str):
+        raise InputError(f"{where}: coordinateUnits {value!r:.60} is not a unit code", path)
+    return value
+
+
+def _space(value, path: Path, where: str) -> str:
+    if value in SPACES:
+        return value
+    numbered = _NUMBERED_SPACES.get(str(value)) if isinstance(value, (str, int)) and not isinstance(value, bool) \
+        else None
+    if numbered is None:
+        raise InputError(f"{where}: coordinateSystem {value!r:.40} is neither LPS nor RAS (nor Slicer's older "
+                         "0 for RAS, 1 for LPS)", path)
+    return numbered
+
+
+def units_notice_text(markup: Markup, path) -> str | None:
+    """What to tell a user whose markup says other units than mm (None when it says mm)."""
+    if markup.units in ("mm", ""):
+        return None
+    return (f"{Path(path).name}: coordinateUnits {markup.units!r} taken as mm, as 3D Slicer does (it writes "
+            "the display unit there and keeps the positions in mm)")
 
 
 def _points(markup: dict, path: Path, where: str) -> np.ndarray:
@@ -144,12 +180,11 @@ def read_markups(path: str | Path) -> list[Markup]:
         name = str(markup.get("name", ""))
         if name:
             where += f" ({name})"
-        space = markup.get("coordinateSystem", LPS)
-        if space not in SPACES:
-            raise InputError(f"{where}: coordinateSystem {space!r} is neither LPS nor RAS", path)
-        scale = _units(markup.get("coordinateUnits"), path, where)
-        points = points_to_lps(_points(markup, path, where) * scale, space)
-        out.append(Markup(type=str(markup.get("type", "")), name=name, points=points, space=space, index=i))
+        space = _space(markup.get("coordinateSystem", LPS), path, where)
+        units = _units(markup.get("coordinateUnits"), path, where)
+        points = points_to_lps(_points(markup, path, where), space)
+        out.append(Markup(type=str(markup.get("type", "")), name=name, points=points, space=space, index=i,
+                          units=units))
     return out
 
 
@@ -176,7 +211,22 @@ def read_markup_polyline(path: str | Path, ring: bool = False) -> tuple[np.ndarr
         Naming the file when it holds no markup of the right type, or more
         than one, or too few placed points.
     """
-    return _one_polyline(read_markups(path), ring, path)
+    found = _one_polyline(read_markups(path), ring, path)
+    return found.points, found.space
+
+
+def read_markup_curve(path: str | Path, outline: bool) -> tuple[Markup, bool]:
+    """The one guide (``outline`` False) or outline of a case file, as its :class:`Markup`, and whether it is a line.
+
+    An outline file may hold one open ``Curve`` instead of a ring: a line
+    attachment (the second value True). Errors as :func:`read_markup_polyline`.
+    """
+    markups = read_markups(path)
+    line = False
+    if outline:
+        types = {m.type for m in markups}
+        line = bool(types & set(OPEN_TYPES)) and not types & set(RING_TYPES)
+    return _one_polyline(markups, outline and not line, path), line
 
 
 def read_markup_outline(path: str | Path) -> tuple[np.ndarray, str, bool]:
@@ -191,14 +241,11 @@ def read_markup_outline(path: str | Path) -> tuple[np.ndarray, str, bool]:
     line : bool
         The file holds an open curve and no closed one.
     """
-    markups = read_markups(path)
-    types = {m.type for m in markups}
-    line = bool(types & set(OPEN_TYPES)) and not types & set(RING_TYPES)
-    points, space = _one_polyline(markups, not line, path)
-    return points, space, line
+    found, line = read_markup_curve(path, outline=True)
+    return found.points, found.space, line
 
 
-def _one_polyline(markups: list, ring: bool, path) -> tuple[np.ndarray, str]:
+def _one_polyline(markups: list, ring: bool, path) -> Markup:
     """The one markup of the wanted kind among ``markups`` (see :func:`read_markup_polyline`)."""
     path = Path(path)
     wanted = RING_TYPES if ring else OPEN_TYPES
@@ -216,7 +263,7 @@ def _one_polyline(markups: list, ring: bool, path) -> tuple[np.ndarray, str]:
     if len(points) < need:
         raise InputError(f"the {what} markup has {len(points)} placed control points; it needs at least {need}",
                          path)
-    return points, found[0].space
+    return found[0]
 
 
 def _control_points(points: np.ndarray, name: str) -> list[dict]:

@@ -55,7 +55,7 @@ def import_markups(window, path) -> list:
     An outline goes on the bone nearest to it and is cut at once. Returns
     the new items; an unreadable file is reported and adds nothing.
     """
-    from musclegui.core.markups import OPEN_TYPES, RING_TYPES, read_markups
+    from musclegui.core.markups import OPEN_TYPES, RING_TYPES, read_markups, units_notice_text
 
     path = Path(path)
     try:
@@ -104,6 +104,9 @@ def import_markups(window, path) -> list:
                + (f" (converted from {markups[0].space})" if markups and markups[0].space != "LPS" else "") + ".")
     for line in skipped:
         window.log(f"  skipped {line}", "warning")
+    for note in dict.fromkeys(units_notice_text(m, path) for m in markups):
+        if note is not None:
+            window.log(f"  {note}", "warning")
     if not items:
         window.error("Nothing imported", f"{path}: no Curve or ClosedCurve markup to import"
                      + ("".join(f"\n{s}" for s in skipped)))

@@ -174,3 +174,55 @@ def test_cli_option_errors_change_nothing(tmp_path, capsys, extra, message):
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert snapshot(folder) == before and list(out.iterdir()) == []
+
+
+def test_the_mesh_field_has_distances_flags_and_opens_without_a_string_array(tmp_path, box):
+    case, result = box
+    mesh = tetra_box(case)
+    out = tmp_path / "d.vtu"
+    from musclegui.core.fibre_field import direction_mesh, write_directions
+
+    field = direction_mesh(result, mesh)
+    write_directions(out, field, "LPS")
+    back = pv.read(out)
+    assert "SPACE" not in back.field_data      # meshio reads no string arrays; untagged is LPS
+    text = out.read_bytes()
+    assert b'type="String"' not in text
+    d = back.cell_data["fibre_distance"]
+    assert len(d) == mesh.n_cells and np.all(np.isfinite(d)) and np.median(d) < 3.0
+    flags = back.cell_data["extrapolated"]
+    assert set(np.unique(flags)) <= {0, 1}
+    assert np.all(flags[d > 2.0] == 1)
+
+
+@pytest.mark.parametrize("move, words", [
+    (lambda p: p / 1000.0, "metres"),
+    (lambda p: p * 1000.0, "times the muscle's size"),
+    (lambda p: p * [-1.0, -1.0, 1.0], "mirrored"),
+    (lambda p: p + [500.0, 0.0, 0.0], "offset"),
+])
+def test_a_mesh_off_the_muscle_is_refused_with_its_likely_cause(tmp_path, box, capsys, move, words):
+    case, _ = box
+    folder = tmp_path / "c"
+    shutil.copytree(BOX, folder)
+    mesh = tetra_box(case)
+    # The box sample sits at x >= 0: mirrored, it lies beside itself.
+    mesh.points = move(np.asarray(mesh.points))
+    mesh.save(tmp_path / "tet.vtu")
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main([str(folder), "-q", "-o", str(out / "f.vtk"), "--directions", str(out / "d.vtu"),
+                 "--mesh", str(tmp_path / "tet.vtu")]) == 1
+    err = capsys.readouterr().err
+    assert "tet.vtu" in err and words in err and len(err.strip().splitlines()) == 1
+    assert list(out.iterdir()) == []
+
+
+def test_a_surface_only_vtu_is_refused_in_one_line(tmp_path, box, capsys):
+    folder = tmp_path / "c"
+    shutil.copytree(BOX, folder)
+    box[0].muscle.cast_to_unstructured_grid().save(tmp_path / "surface.vtu")
+    assert main([str(folder), "-q", "-o", str(tmp_path / "f.vtk"), "--directions", str(tmp_path / "d.vtu"),
+                 "--mesh", str(tmp_path / "surface.vtu")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no 3-D cells" in err[0]

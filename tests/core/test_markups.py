@@ -165,8 +165,9 @@ def test_reader_follows_slicer_conventions(tmp_path):
     first, second = read_markups(path)
     # Slicer 5 writes no "name" (the node name lives in the scene)
     assert (first.type, first.name, first.space) == ("Curve", "", "RAS")
-    # micrometres to millimetres; unplaced points left out
-    assert np.allclose(first.points, pts * 1e-3)
+    # Slicer keeps positions in mm whatever the display unit it writes (its reader does not scale them);
+    # the unit is kept for a notice. Unplaced points are left out.
+    assert np.allclose(first.points, pts) and first.units == "um"
     assert second.type == "ClosedCurve" and np.allclose(second.points, pts[::-1])
     points, space = read_markup_polyline(path, ring=True)
     assert space == "LPS" and np.allclose(points, pts[::-1])
@@ -183,7 +184,9 @@ def test_reader_follows_slicer_conventions(tmp_path):
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, 0, 0]}, {"position": [1, 0, 0]}]},'
      ' {"type": "Curve", "name": "other", "controlPoints": []}]}', "holds 2 guide"),
     ('{"markups": [{"type": "Curve", "coordinateSystem": "XYZ", "controlPoints": []}]}', "neither LPS nor RAS"),
-    ('{"markups": [{"type": "Curve", "coordinateUnits": "in", "controlPoints": []}]}', "coordinateUnits"),
+    ('{"markups": [{"type": "Curve", "coordinateUnits": ["in", "DCM", "inch"], "controlPoints": []}]}', "UCUM"),
+    ('{"markups": [{"type": "Curve", "coordinateUnits": 3, "controlPoints": []}]}', "coordinateUnits"),
+    ('{"markups": [{"type": "Curve", "coordinateSystem": 2, "controlPoints": []}]}', "neither LPS nor RAS"),
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, 0]}]}]}', "control point 1"),
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, NaN, 0]}]}]}', "three finite"),
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, 0, 0]}, '
@@ -231,3 +234,30 @@ def test_save_case_overwrite_removes_stale_markups(tmp_path):
     save_case(case, tmp_path, overwrite=True)
     assert sorted(p.name for p in tmp_path.glob("f*")) == ["f0.vtk", "f1.vtk", "f2.vtk"]
     assert len(load_case(tmp_path).guides) == 3
+
+
+@pytest.mark.parametrize("system, space", [("0", "RAS"), ("1", "LPS"), (0, "RAS"), (1, "LPS")])
+def test_older_slicers_numbered_coordinate_systems_are_read(tmp_path, system, space):
+    # Slicer before 4.11 wrote coordinateSystem as a number: 0 for RAS, 1 for LPS.
+    pts = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
+    stored = pts * ([-1, -1, 1] if space == "RAS" else 1)
+    doc = {"markups": [{"type": "Curve", "coordinateSystem": system,
+                        "controlPoints": [{"position": list(p)} for p in stored]}]}
+    (tmp_path / "f0.mrk.json").write_text(json.dumps(doc))
+    (m,) = read_markups(tmp_path / "f0.mrk.json")
+    assert m.space == space and np.allclose(m.points, pts)
+
+
+@pytest.mark.parametrize("units", ["cm", "um", "\u00b5m", ["cm", "UCUM", "centimeter"]])
+def test_other_display_units_keep_the_values_in_mm_and_say_so(tmp_path, units):
+    from musclegui.core import load_case
+
+    folder = tmp_path / "case"
+    shutil.copytree(BOX, folder)
+    guide = load_case(folder).guides[0]
+    (folder / "f0.vtk").unlink()
+    write_slicer(folder / "f0.mrk.json", [slicer_markup("Curve", "f0", guide, "LPS", units=units)])
+    case = load_case(folder)
+    assert np.allclose(case.guides[0], guide)
+    notes = [n.message for n in case.notices if n.code == "markup-units"]
+    assert len(notes) == 1 and "f0.mrk.json" in notes[0] and "taken as mm" in notes[0]
