@@ -220,17 +220,34 @@ def _header_int(header: dict, key: str, default: int, path: Path) -> int:
 
 
 def _segment_names(header: dict, path: Path) -> dict:
-    """(layer, label value) -> name from Slicer's ``SegmentN_*`` header keys."""
-    out = {}
-    for key in header:
-        found = re.fullmatch(r"Segment([0-9]{1,6})_ID", key)
-        if not found:
-            continue
-        n = found.group(1)
-        value = _header_int(header, f"Segment{n}_LabelValue", int(n) + 1, path)
-        layer = _header_int(header, f"Segment{n}_Layer", 0, path)
-        out[(layer, value)] = str(header.get(f"Segment{n}_Name", header[key]))
+    """(layer, label value) -> name from Slicer's ``SegmentN_*`` header keys.
+
+    Slicer 4.11 and later give each segment a ``_LabelValue`` and a
+    ``_Layer``. Slicer 4.10 and earlier wrote neither: each segment was its
+    own layer of a 4-D volume (or the only one of a 3-D one), set to 1, and
+    that is how a header without them is read (as Slicer reads it). Two
+    segments of one name are both kept, the second named ``"name (2)"``.
+    """
+    found = sorted((int(m.group(1)), key) for key in header
+                   if (m := re.fullmatch(r"Segment([0-9]{1,6})_ID", key)))
+    legacy = not any(re.fullmatch(r"Segment[0-9]{1,6}_(LabelValue|Layer)", key) for key in header)
+    out, seen = {}, {}
+    for order, (n, key) in enumerate(found):
+        if legacy:
+            value, layer = 1, order
+        else:
+            value = _header_int(header, f"Segment{n}_LabelValue", n + 1, path)
+            layer = _header_int(header, f"Segment{n}_Layer", 0, path)
+        name = str(header.get(f"Segment{n}_Name", header[key]))
+        seen[name] = seen.get(name, 0) + 1
+        out[(layer, value)] = name if seen[name] == 1 else f"{name} ({seen[name]})"
     return out
+
+
+def repeated_names(labels) -> list[str]:
+    """Among the labels :func:`load_segmentation` gives, those it renamed because the name was taken (``"name (2)"``)."""
+    names = {x for x in labels if isinstance(x, str)}
+    return sorted(n for n in names if re.search(r" \([2-9][0-9]*\)$", n) and n.rsplit(" (", 1)[0] in names)
 
 
 def _nifti_declared_bytes(path: Path) -> int:
@@ -375,6 +392,26 @@ def _flipped(mesh: pv.PolyData) -> pv.PolyData:
     return pv.PolyData(mesh.points.copy(), faces=faces.ravel())
 
 
+#: More distinct values than this in one layer: an intensity image (CT, MR), not a label map. Slicer's
+#: segmentations hold at most 255 per layer; an atlas may hold a few hundred.
+MAX_LABELS = 1000
+
+
+def _refuse_intensities(labels: np.ndarray, path: Path) -> None:
+    """Refuse a volume of intensities (a CT given as a label map) before any surface is built."""
+    layers = labels if labels.ndim == 4 else labels[None]
+    for layer in layers:
+        # A cheap look first: a sample of voxels already shows thousands of values in a CT.
+        sample = layer.ravel()[:: max(1, layer.size // 2_000_000)]
+        distinct = len(np.unique(sample))
+        if distinct > MAX_LABELS:
+            raise InputError(f"holds {distinct:,} distinct values (more than {MAX_LABELS:,}): an intensity image "
+                             "(CT or MR), not a label map; segment it first (3D Slicer's Segment Editor)", path)
+        if np.any(sample < 0):
+            raise InputError("holds negative values: an intensity image (CT in Hounsfield units?), not a label "
+                             "map", path)
+
+
 def load_segmentation(path: str | Path, smooth: bool = True, decimate: float = 0.0) -> dict:
     """One smooth closed surface per label of a label map, in LPS millimetres.
 
@@ -393,20 +430,22 @@ def load_segmentation(path: str | Path, smooth: bool = True, decimate: float = 0
         Label -> pyvista.PolyData. The label is the integer value for a
         plain label map ((layer, value) for a 4-D one); for a ``.seg.nrrd``
         it is the segment's name from the header (the value when the
-        header names none). Each surface carries its value and layer in
+        header names none; a repeated name gets " (2)", " (3)", ...). Each surface carries its value and layer in
         field arrays ``label_value`` and ``layer``. Label 0 (background) is
         left out.
 
     Raises
     ------
     InputError
-        Naming the file (see :func:`read_label_map`), or when it has no
-        label but background.
+        Naming the file (see :func:`read_label_map`), when it has no label
+        but background, or when it is an intensity image (more than
+        :data:`MAX_LABELS` values in a layer, or negative ones).
     """
     path = Path(path)
     if not 0.0 <= float(decimate) < 1.0:
         raise ValueError(f"decimate must be a fraction in [0, 1), got {decimate}")
     label_map = read_label_map(path)
+    _refuse_intensities(label_map.labels, path)
     layers = range(label_map.labels.shape[0]) if label_map.labels.ndim == 4 else [0]
     out: dict = {}
     for layer in layers:

@@ -163,6 +163,11 @@ def import_segmentation(window, path, muscle=None, bones=None) -> list:
         window.error("Cannot import segmentation", str(exc))
         return []
     labels = list(surfaces)
+    from musclegui.core.segmentation import repeated_names
+
+    for name in repeated_names(labels):
+        window.log(f"{path.name}: two segments are named {name.rsplit(' (', 1)[0]!r}; the later one is "
+                   f"listed as {name!r}", "warning")
     if muscle is None and bones is None:
         dialog = SegmentationDialog(path, labels, window)
         if dialog.exec() != QDialog.Accepted:

@@ -182,3 +182,57 @@ def test_nrrd_without_space_uses_spacings_and_decimation_keeps_the_volume(tmp_pa
     assert half.volume == pytest.approx(full.volume, rel=0.03)
     with pytest.raises(ValueError, match="decimate"):
         load_segmentation(tmp_path / "s.nrrd", decimate=1.0)
+
+
+def _two_spheres(tmp_path):
+    a = pv.Sphere(radius=6, center=(0, 0, 0), theta_resolution=40, phi_resolution=40)
+    b = pv.Sphere(radius=4, center=(16, 0, 0), theta_resolution=40, phi_resolution=40)
+    lo, dims = grid_for(a.merge(b))
+    return a, b, lo, dims
+
+
+def test_a_seg_nrrd_of_slicer_4_10_reads_each_layer_as_its_segment(tmp_path):
+    # Slicer <= 4.10: no _LabelValue or _Layer keys; each segment is a layer of 1s.
+    a, b, lo, dims = _two_spheres(tmp_path)
+    layers = np.stack([voxelize(a, lo, dims), voxelize(b, lo, dims)]).astype(np.uint8)
+    header = {"space": "left-posterior-superior", "kinds": ["list", "domain", "domain", "domain"],
+              "space directions": [[np.nan] * 3, [H, 0, 0], [0, H, 0], [0, 0, H]], "space origin": lo,
+              "Segment0_ID": "Segment_1", "Segment0_Name": "muscle",
+              "Segment1_ID": "Segment_2", "Segment1_Name": "bone"}
+    nrrd.write(str(tmp_path / "old.seg.nrrd"), layers, header)
+    surfaces = load_segmentation(tmp_path / "old.seg.nrrd")
+    assert sorted(surfaces) == ["bone", "muscle"]
+    assert surfaces["muscle"].volume == pytest.approx(a.volume, rel=0.05)
+    assert surfaces["bone"].volume == pytest.approx(b.volume, rel=0.08)
+
+
+def test_two_segments_of_one_name_are_both_kept_and_told_apart(tmp_path):
+    from musclegui.core.segmentation import repeated_names
+
+    a, b, lo, dims = _two_spheres(tmp_path)
+    labels = (voxelize(a, lo, dims) * 1 + voxelize(b, lo, dims) * 2).astype(np.uint8)
+    header = {"space": "left-posterior-superior", "space directions": [[H, 0, 0], [0, H, 0], [0, 0, H]],
+              "space origin": lo,
+              "Segment0_ID": "S1", "Segment0_Name": "Segment", "Segment0_LabelValue": "1", "Segment0_Layer": "0",
+              "Segment1_ID": "S2", "Segment1_Name": "Segment", "Segment1_LabelValue": "2", "Segment1_Layer": "0"}
+    nrrd.write(str(tmp_path / "dup.seg.nrrd"), labels, header)
+    surfaces = load_segmentation(tmp_path / "dup.seg.nrrd")
+    assert sorted(surfaces) == ["Segment", "Segment (2)"]
+    assert surfaces["Segment"].volume == pytest.approx(a.volume, rel=0.05)
+    assert surfaces["Segment (2)"].volume == pytest.approx(b.volume, rel=0.08)
+    assert repeated_names(surfaces) == ["Segment (2)"]
+
+
+@pytest.mark.parametrize("kind", ["many", "negative"])
+def test_an_intensity_volume_is_refused_in_one_line(tmp_path, kind):
+    rng = np.random.default_rng(0)
+    if kind == "many":
+        volume = rng.integers(0, 3000, size=(40, 40, 40)).astype(np.int16)    # a CT's spread of values
+    else:
+        volume = np.full((20, 20, 20), -1000, dtype=np.int16)
+        volume[5:15, 5:15, 5:15] = 40
+    nrrd.write(str(tmp_path / "ct.nrrd"), volume, {"space": "left-posterior-superior",
+                                                  "space directions": np.eye(3), "space origin": np.zeros(3)})
+    with pytest.raises(InputError, match="intensity image") as info:
+        load_segmentation(tmp_path / "ct.nrrd")
+    assert info.value.path == tmp_path / "ct.nrrd"
