@@ -65,7 +65,8 @@ def _parser():
 
     p = usage_parser(
         prog=PROG,
-        usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--fibres thesis|harmonic [--boundary flux|potential]] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
+        usage="%(prog)s DIR [IS SS VS [PT]] [--method M] [--fibres thesis|harmonic [--boundary flux|potential]] "
+              "[--muscle SEG [--segment NAME]] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
               "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] "
               "[--directions OUT.vti|OUT.vtu [--grid-step MM] [--mesh IN.vtu]] [--tubes OUT.stl|.obj|.ply "
               "[--tube-radius MM]] [--architecture OUT.csv] [--plots OUT.png] [-q]",
@@ -88,6 +89,10 @@ def _parser():
     p.add_argument("--boundary", choices=HARMONIC_BOUNDARIES, default="flux", help="the harmonic field's condition "
                    "at the areas: flux (default; fascicles may meet an aponeurosis at a slant) or potential "
                    "(START at 1, END at 0; fascicles meet the areas at right angles)")
+    p.add_argument("--muscle", metavar="SEG", type=Path, help="take the muscle from a label map (.seg.nrrd, "
+                   ".nrrd, .nii, .nii.gz) instead of DIR/m0.vtk; --segment names the segment")
+    p.add_argument("--segment", metavar="NAME", help="the segment of --muscle that is the muscle: its name in a "
+                   ".seg.nrrd, or its label value")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0); the same seed gives the "
                    "same fibres")
     p.add_argument("--no-offset", action="store_true", help="do not shift inner-layer fibres at random")
@@ -401,6 +406,29 @@ def _error(message: str) -> None:
     print(f"{PROG}: error: {' '.join(str(message).split())}", file=sys.stderr)
 
 
+def _segment_muscle(args):
+    """(path, surface) of ``--muscle SEG --segment NAME``, or None without --muscle."""
+    if args.muscle is None:
+        if args.segment is not None:
+            raise UsageError("--segment is used only with --muscle SEG")
+        return None
+    from .core.errors import InputError
+    from .core.segmentation import load_segmentation
+
+    surfaces = load_segmentation(args.muscle)
+    labels = list(surfaces)
+    if args.segment is None:
+        if len(labels) != 1:
+            raise InputError(f"holds {len(labels)} segments ({', '.join(map(str, labels))}): say which is the "
+                             "muscle with --segment NAME", args.muscle)
+        return args.muscle, surfaces[labels[0]]
+    wanted = args.segment
+    by_text = {str(k): k for k in labels}
+    if wanted not in by_text:
+        raise InputError(f"has no segment {wanted!r} (it has {', '.join(map(str, labels))})", args.muscle)
+    return args.muscle, surfaces[by_text[wanted]]
+
+
 def _input_paths(case) -> list[Path]:
     paths = [case.muscle_path, *case.guide_paths]
     for area in case.areas:
@@ -539,7 +567,7 @@ def _run(argv, signals: _Signals | None) -> int:
         auto = _whole("--auto-guides", args.auto_guides), _whole("--guide-segments", args.guide_segments)
         if auto[0] < 2:
             raise UsageError(f"--auto-guides needs at least 2 guides, got {auto[0]}")
-    case = load_case(folder)
+    case = load_case(folder, muscle=_segment_muscle(args))
     _check_targets(folder, output, args.report, _input_paths(case))
     _check_extras(args, folder, output, _input_paths(case))
     fe_mesh = None

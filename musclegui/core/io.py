@@ -1036,7 +1036,7 @@ class _Spaces:
                                           f"(tagged, or untagged, which means LPS)")]
 
 
-def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
+def load_case(folder: str | Path, strict: bool = True, muscle: tuple[Path, pv.PolyData] | None = None) -> MuscleCase:
     """Read a case folder (the thesis's layout, see the module docstring).
 
     The muscle, its bones and cut areas are repaired on the way in by
@@ -1051,6 +1051,10 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
         Reject a muscle with a hole too large to fill. ``False`` loads it
         with a notice instead, e.g. for a GUI that offers to fill the holes;
         :func:`musclegui.core.validate.check_case` still rejects it.
+    muscle : (Path, pyvista.PolyData), optional
+        The muscle from elsewhere (a segment of a label map, in LPS), with
+        the file it came from: it is used instead of ``m0.vtk``, which need
+        not exist, and repaired like it.
 
     Returns
     -------
@@ -1078,11 +1082,14 @@ def load_case(folder: str | Path, strict: bool = True) -> MuscleCase:
     settings = read_case_settings(folder)  # checked before anything is read: a bad one fails fast
     line_of_action = read_line_of_action(folder)
 
-    muscle_path = files.get("m0")
-    if muscle_path is None:
-        raise InputError("muscle file not found (the case folder must hold m0.vtk)", folder / "m0.vtk")
     spaces = _Spaces()
-    raw = spaces.mesh(muscle_path, load_mesh(muscle_path))
+    if muscle is not None:
+        muscle_path, raw = Path(muscle[0]), muscle[1]
+    else:
+        muscle_path = files.get("m0")
+        if muscle_path is None:
+            raise InputError("muscle file not found (the case folder must hold m0.vtk)", folder / "m0.vtk")
+        raw = spaces.mesh(muscle_path, load_mesh(muscle_path))
 
     guides, guide_paths = [], []
     n = 0
