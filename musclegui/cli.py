@@ -69,7 +69,8 @@ def _parser():
               "[--muscle SEG [--segment NAME]] [--seed N] [--no-offset] [--no-flip] [--force-flip] "
               "[--split-gaps G[,G...]] [--auto-guides N [--guide-segments K]] [-o PATH] [--report PATH.json] "
               "[--directions OUT.vti|OUT.vtu [--grid-step MM] [--mesh IN.vtu]] [--tubes OUT.stl|.obj|.ply "
-              "[--tube-radius MM]] [--architecture OUT.csv] [--plots OUT.png] [-q]",
+              "[--tube-radius MM]] [--febio OUT.feb [--febio-mat-axis]] [--abaqus OUT.inp] [--architecture OUT.csv] "
+              "[--plots OUT.png] [-q]",
         description="Decompose a muscle surface into volume-filling fibres (Cholt 2013). DIR is a case folder "
                     "holding m0.vtk (muscle), f0.vtk, f1.vtk, ... (guide fibres), ab#/ao#.vtk and bb#/bo#.vtk "
                     "(bones and outlines of the START and END attachment areas) and optionally aa#/ba#.vtk "
@@ -120,6 +121,13 @@ def _parser():
                    "(default 1)")
     p.add_argument("--mesh", metavar="IN.vtu", type=Path, help="volume mesh (e.g. from Gmsh) whose cells a .vtu "
                    "--directions gets")
+    p.add_argument("--febio", metavar="OUT.feb", type=Path, help="also write a FEBio 4 model of --mesh with each "
+                   "element's fibre direction (ElementData fiber), its distance to the nearest fibre and an "
+                   "extrapolated flag")
+    p.add_argument("--febio-mat-axis", action="store_true", help="also write the material axes (fibre and a "
+                   "direction across it) in the --febio file")
+    p.add_argument("--abaqus", metavar="OUT.inp", type=Path, help="also write an Abaqus input file of --mesh whose "
+                   "orientation has each element's fibre as its first axis (*DISTRIBUTION, *ORIENTATION)")
     p.add_argument("--tubes", metavar="OUT", type=Path, help="also write the fibres as closed tubes, .stl, .obj "
                    "or .ply")
     p.add_argument("--tube-radius", metavar="MM", type=float, help="tube radius in mm (default 0.25)")
@@ -255,8 +263,17 @@ def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
     vtu = d is not None and d.suffix.lower() == ".vtu"
     if vtu and args.mesh is None:
         raise UsageError(f"--directions {d}: a .vtu direction field needs the volume mesh, --mesh IN.vtu")
-    if args.mesh is not None and not vtu:
-        raise UsageError("--mesh is used only with a .vtu --directions")
+    solver = [(flag, target, ext) for flag, target, ext in (("--febio", args.febio, ".feb"),
+                                                           ("--abaqus", args.abaqus, ".inp")) if target is not None]
+    for flag, target, ext in solver:
+        if args.mesh is None:
+            raise UsageError(f"{flag} {target}: the solver's file is written for a volume mesh, --mesh IN.vtu")
+        if target.suffix.lower() != ext:
+            raise UsageError(f"{flag} {target}: the name must end in {ext}")
+    if args.febio_mat_axis and args.febio is None:
+        raise UsageError("--febio-mat-axis is used only with --febio OUT.feb")
+    if args.mesh is not None and not vtu and not solver:
+        raise UsageError("--mesh is used only with a .vtu --directions, --febio or --abaqus")
     if args.grid_step is not None:
         if d is None or vtu:
             raise UsageError("--grid-step is used only with a .vti --directions")
@@ -276,7 +293,7 @@ def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
                              f"{MAX_TUBE_RADIUS_MM:g} (a fibre's tube, not a muscle's)")
     others = [("-o", output), ("--report", args.report), ("--mesh", args.mesh)]
     for what, target in (("--directions", d), ("--tubes", t), ("--architecture", args.architecture),
-                         ("--plots", args.plots)):
+                         ("--plots", args.plots), ("--febio", args.febio), ("--abaqus", args.abaqus)):
         if target is None:
             continue
         if any(_same(target, q) for q in inputs) or (_same(target.parent, folder) and is_layout_name(target)):
@@ -576,6 +593,10 @@ def _run(argv, signals: _Signals | None) -> int:
 
         fe_mesh = load_volume_mesh(args.mesh)  # before the run: a bad mesh costs seconds
         check_overlap(fe_mesh, case.muscle, args.mesh)   # a mesh in metres, RAS or shifted: refused, said why
+        if args.febio is not None or args.abaqus is not None:
+            from .core.fe_export import check_elements
+
+            check_elements(fe_mesh, args.mesh)
     if args.directions is not None and fe_mesh is None:
         from .core.errors import InputError
         from .core.fibre_field import MAX_GRID_POINTS, grid_points
@@ -622,10 +643,13 @@ def _run(argv, signals: _Signals | None) -> int:
         _writable(args.architecture, "--architecture")
     if args.plots is not None:
         _writable(args.plots, "--plots")
+    for flag, target in (("--febio", args.febio), ("--abaqus", args.abaqus)):
+        if target is not None:
+            _writable(target, flag)
     _check_space(output, estimate.points)
     if args.tubes is not None:
         _check_tubes(args.tubes, estimate.points)
-    extras = (args.report, args.directions, args.tubes, args.architecture, args.plots)
+    extras = (args.report, args.directions, args.tubes, args.architecture, args.plots, args.febio, args.abaqus)
     folders = {folder, output.parent} | {q.parent for q in extras if q is not None}
     if signals is not None:
         signals.folders, signals.cleanup = folders, remove_own_temps
@@ -705,12 +729,18 @@ def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
     from .core import fibre_field
     from .core.io import write_polydata
 
+    mesh_field = fibre_field.direction_mesh(result, fe_mesh) if fe_mesh is not None else None
     if args.directions is not None:
-        if fe_mesh is not None:
-            data = fibre_field.direction_mesh(result, fe_mesh)
-        else:
-            data = fibre_field.direction_grid(result, args.grid_step or GRID_STEP_MM)
+        data = mesh_field if mesh_field is not None else fibre_field.direction_grid(result,
+                                                                                    args.grid_step or GRID_STEP_MM)
         fibre_field.write_directions(args.directions, data, space=space, batch=batch)
+    if args.febio is not None or args.abaqus is not None:
+        from .core.fe_export import write_abaqus, write_febio
+
+        if args.febio is not None:
+            write_febio(args.febio, mesh_field, mat_axis=args.febio_mat_axis, batch=batch)
+        if args.abaqus is not None:
+            write_abaqus(args.abaqus, mesh_field, batch=batch)
     if args.tubes is not None:
         tubes = fibre_field.fibre_tubes(result, args.tube_radius or TUBE_RADIUS_MM)
         write_polydata(args.tubes, tubes, space=space, batch=batch)
