@@ -119,7 +119,8 @@ def _parser():
                    "cells of --mesh with a fibre_direction cell array)")
     p.add_argument("--grid-step", metavar="MM", type=float, help="grid spacing of a .vti --directions in mm "
                    "(default 1)")
-    p.add_argument("--mesh", metavar="IN.vtu", type=Path, help="volume mesh (e.g. from Gmsh) whose cells a .vtu "
+    p.add_argument("--mesh", metavar="IN.vtu", type=Path, help="volume mesh (.vtu, a legacy .vtk grid, Gmsh .msh or "
+                   "Abaqus .inp; the last two need meshio) whose cells a .vtu "
                    "--directions gets")
     p.add_argument("--febio", metavar="OUT.feb", type=Path, help="also write a FEBio 4 model of --mesh with each "
                    "element's fibre direction (ElementData fiber), its distance to the nearest fibre and an "

@@ -43,6 +43,8 @@ import numpy as np
 CELL_KINDS = ("verts", "lines", "polys", "strips")
 _GETTERS = {"verts": "GetVerts", "lines": "GetLines", "polys": "GetPolys", "strips": "GetStrips"}
 _RUN_NAME = "__musclegui_read_worker__"
+#: Volume-mesh files read with meshio (Gmsh, Abaqus input), in the child as every other reader.
+MESHIO_SUFFIXES = (".msh", ".inp")
 _FRAME = struct.Struct("<Q")
 
 
@@ -395,9 +397,24 @@ def _child_main() -> None:  # pragma: no cover - runs in the child process
         head = {"kind": "", "messages": "", "error": "", "n_points": 0, "strings": {}, "active": {}}
         arrays: dict = {}
         data = None
-        reader_class = readers.get(os.path.splitext(path)[1].lower())
+        suffix = os.path.splitext(path)[1].lower()
+        reader_class = readers.get(suffix)
         try:
-            if reader_class is None:
+            if suffix in MESHIO_SUFFIXES:
+                # FE meshes (Gmsh, Abaqus): meshio here, in the child, like every other reader. Its warnings
+                # go to the log, not the terminal; pyvista turns its mesh into VTK's.
+                import logging
+
+                try:
+                    import meshio
+                except ImportError:
+                    raise ImportError("reading Gmsh (.msh) and Abaqus (.inp) meshes needs the meshio package "
+                                      "(pip install 'musclegui[fe]')") from None
+                import pyvista
+                logging.getLogger("meshio").setLevel(logging.ERROR)
+                logging.disable(logging.WARNING)
+                data = pyvista.from_meshio(meshio.read(path))
+            elif reader_class is None:
                 import pyvista
                 data = pyvista.read(path)
             else:
