@@ -19,8 +19,13 @@ from .errors import InputError
 from .geometry import MeshQuery
 from .voxels import inside_voxels
 
-#: Fibre segments averaged at each query point.
-NEIGHBOURS = 8
+#: Fibre segments averaged at each query point, weighted by the inverse square of their distance
+#: (Shepard's usual power). Eight at the inverse distance averaged across diverging fibres: the
+#: iliacus' elements within 2 mm of a fibre were 12.8° off the nearest one at the 95th percentile;
+#: six at the inverse square, 8.7° (benchmarks/fe_field.py, docs/performance.md).
+NEIGHBOURS = 6
+#: Power of the inverse-distance weights.
+WEIGHT_POWER = 2
 
 
 @dataclass(frozen=True)
@@ -91,8 +96,8 @@ def direction_field(result, points, neighbours: int = NEIGHBOURS,
         Where to evaluate (normally inside the muscle; outside, the nearest
         fibres still answer).
     neighbours : int
-        How many nearest fibre segments are averaged, weighted by inverse
-        distance.
+        How many nearest fibre segments are averaged, weighted by the
+        inverse square of their distance.
     segments : FibreSegments, optional
         Reuse segments built once by :func:`fibre_segments`.
 
@@ -108,7 +113,7 @@ def direction_field(result, points, neighbours: int = NEIGHBOURS,
     k = int(max(1, min(neighbours, len(seg.midpoints))))
     dist, idx = seg.tree.query(points, k=k)
     dist, idx = dist.reshape(len(points), k), idx.reshape(len(points), k)
-    weight = 1.0 / np.maximum(dist, 1e-9)
+    weight = 1.0 / np.maximum(dist, 1e-9) ** WEIGHT_POWER
     summed = np.einsum("nk,nkj->nj", weight, seg.tangents[idx])
     norm = np.linalg.norm(summed, axis=1)
     # Opposite neighbours can cancel only where fibres fold back on themselves; the nearest one then decides.
