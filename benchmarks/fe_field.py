@@ -21,18 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from musclegui.core import Parameters, decompose, load_case  # noqa: E402
-from musclegui.core.fibre_field import direction_mesh, fibre_segments  # noqa: E402
-from musclegui.core.geometry import MeshQuery  # noqa: E402
+from musclegui.core.fibre_field import direction_mesh, fibre_segments, surface_tetrahedra  # noqa: E402
 
 NAMES = ("box", "two_head", "four_head", "half_ring", "pennate", "bipennate", "two_origin", "fan", "iliacus")
-
-
-def muscle_tets(muscle):
-    import pyvista as pv
-
-    tets = pv.PolyData(np.asarray(muscle.points)).delaunay_3d()
-    inside = MeshQuery(muscle).contains(np.asarray(tets.cell_centers().points))
-    return tets.extract_cells(np.flatnonzero(inside))
 
 
 def field_angles(result, mesh, near_mm: float = 2.0):
@@ -52,7 +43,7 @@ def main(argv=None) -> int:
     for name in names:
         case = load_case(ROOT / "resources" / "samples" / name)
         result = decompose(case, Parameters())
-        mesh = muscle_tets(result.checked_case.muscle)
+        mesh = surface_tetrahedra(result.checked_case.muscle)
         angles, share, field = field_angles(result, mesh)
         print(f"{name:12s} {mesh.n_cells:7d} {share * 100:8.1f}% {np.median(angles):7.2f} "
               f"{np.percentile(angles, 95):7.2f} {field.cell_data['extrapolated'].mean() * 100:11.1f}%")

@@ -325,6 +325,18 @@ def grid_points(bounds, step: float) -> int:
     return int(count) if np.isfinite(count) else 2**63
 
 
+def surface_tetrahedra(surface: pv.PolyData) -> pv.UnstructuredGrid:
+    """A quick tetrahedral mesh of a closed surface: VTK's Delaunay of its points, cells outside it removed.
+
+    A stand-in for a mesher's output (benchmarks and tests; no mesher with a
+    permissive licence ships here): its elements are of uneven quality, fine
+    for sampling a field, not for an FE analysis.
+    """
+    tets = pv.PolyData(np.asarray(surface.points, dtype=float)).delaunay_3d()
+    inside = MeshQuery(surface).contains(np.asarray(tets.cell_centers().points))
+    return tets.extract_cells(np.flatnonzero(inside))
+
+
 def load_volume_mesh(path) -> pv.UnstructuredGrid:
     """Read a volume mesh (``.vtu``, or a legacy ``.vtk`` unstructured grid) for :func:`direction_mesh`.
 

@@ -226,3 +226,20 @@ def test_a_surface_only_vtu_is_refused_in_one_line(tmp_path, box, capsys):
                  "--mesh", str(tmp_path / "surface.vtu")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no 3-D cells" in err[0]
+
+
+def test_the_iliacus_mesh_field_follows_its_fibres_within_ten_degrees():
+    # Issue 26: over the elements within 2 mm of a fibre, the 95th percentile of the angle between an
+    # element's direction and the nearest fibre segment is at most 10 degrees (8 neighbours at 1/d: 12.8).
+    from musclegui.core.fibre_field import fibre_segments, surface_tetrahedra
+
+    case = load_case(Path(__file__).resolve().parents[2] / "resources" / "samples" / "iliacus")
+    result = decompose(case, Parameters())
+    field = direction_mesh(result, surface_tetrahedra(result.checked_case.muscle))
+    seg = fibre_segments(result)
+    dist, idx = seg.tree.query(np.asarray(field.cell_centers().points))
+    near = dist <= 2.0
+    cos = np.abs(np.einsum("ij,ij->i", field.cell_data["fibre_direction"][near], seg.tangents[idx[near]]))
+    angles = np.degrees(np.arccos(np.clip(cos, 0, 1)))
+    assert near.sum() > 5000 and np.percentile(angles, 95) <= 10.0
+    assert np.all(np.isfinite(field.cell_data["fibre_distance"]))
