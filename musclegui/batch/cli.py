@@ -43,6 +43,9 @@ def _parser():
     where.add_argument("--workers", type=int, metavar="N", help="worker processes of the local cluster "
                        "(default: the number of cores)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="use a running scheduler, e.g. tcp://host:8786")
+    p.add_argument("--dashboard", action="store_true", help="serve the local cluster's Dask dashboard on a free "
+                   "port of 127.0.0.1 and print its address (needs bokeh); a --scheduler's own dashboard is "
+                   "printed when it has one")
     p.add_argument("--summary", metavar="OUT.csv", type=Path, help="one row per case and parameter set, and a "
                    "plot of the figures beside it (OUT.png)")
     p.add_argument("--force", action="store_true", help="redo cases whose output is up to date")
@@ -152,7 +155,7 @@ def _run(argv: list[str]) -> int:
 
 def _execute(args, cases, params, grid) -> int:
     from .jobs import sweep_label
-    from .runner import Progress, local_client, run
+    from .runner import Progress, dashboard_link, local_client, run
 
     if args.scheduler is not None:
         from distributed import Client
@@ -163,7 +166,16 @@ def _execute(args, cases, params, grid) -> int:
             raise UsageError(f"--scheduler {args.scheduler}: cannot connect ({' '.join(str(exc).split())})") \
                 from None
     else:
-        client = local_client(args.workers)
+        if args.dashboard:
+            import importlib.util
+
+            if importlib.util.find_spec("bokeh") is None:
+                raise UsageError("--dashboard needs the bokeh package (pip install 'bokeh>=3.1')")
+        client = local_client(args.workers, dashboard="127.0.0.1:0" if args.dashboard else None)
+    # The local cluster without --dashboard serves only a health page under that name.
+    link = dashboard_link(client) if args.dashboard or args.scheduler is not None else None
+    if link is not None and not args.quiet:
+        print(f"{PROG}: dashboard at {link}", file=sys.stderr)
     progress = Progress(sys.stderr, enabled=not args.quiet)
     try:
         result = run(cases, params, client, sweep=grid, force=args.force, auto_guides=args.auto_guides,
@@ -172,9 +184,19 @@ def _execute(args, cases, params, grid) -> int:
     finally:
         progress.close()
         cluster = None if args.scheduler is not None else client.cluster
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        # Closing after a Ctrl-C cuts connections mid-message: distributed logs each as an error, with a
+        # traceback. The batch's own errors are its rows; nothing of the closing is news.
+        import logging
+
+        quiet = logging.getLogger("distributed")
+        level = quiet.level
+        quiet.setLevel(logging.CRITICAL)
+        try:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            quiet.setLevel(level)
     for row in result.failed:
         tag = sweep_label(row["swept"])
         print(f"{PROG}: failed: {row['case']}{f' [{tag}]' if tag else ''}: {row['error']}", file=sys.stderr)

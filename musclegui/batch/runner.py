@@ -33,11 +33,15 @@ class BatchResult:
         return not self.failed
 
 
+#: Characters of the terminal's progress bar.
+BAR_WIDTH = 24
+
+
 class Progress(StatusLine):
     """Cases done, failed and left with an ETA, as one line on ``stream`` (rewritten in place on a terminal)."""
 
     def __init__(self, stream=None, enabled: bool = True, every: float = 5.0):
-        super().__init__(sys.stderr if stream is None else stream, enabled, width=72)
+        super().__init__(sys.stderr if stream is None else stream, enabled, width=100)
         self.every = every  # seconds between lines when the stream is not a terminal (a log file)
         self.last = -float("inf")
 
@@ -49,7 +53,13 @@ class Progress(StatusLine):
             return
         self.last = now
         when = "--" if eta is None else _clock(eta)
-        self.show(f"{PROG}: {done} done, {failed} failed, {left} left, ETA {when}")
+        text = f"{done} done, {failed} failed, {left} left, ETA {when}"
+        if self.tty:
+            # A bar on a terminal; a log file gets the plain line, one every few seconds.
+            total = max(done + failed + left, 1)
+            full = int(round(BAR_WIDTH * (done + failed) / total))
+            text = f"[{'#' * full}{'.' * (BAR_WIDTH - full)}] {100 * (done + failed) // total:3d}% {text}"
+        self.show(f"{PROG}: {text}")
 
 
 def _clock(seconds: float) -> str:
@@ -66,8 +76,11 @@ def _eta(started: float, finished: int, left: int) -> float | None:
     return (time.monotonic() - started) / finished * left
 
 
-def local_client(workers: int | None = None):
-    """A client of a new LocalCluster of ``workers`` single-threaded processes on 127.0.0.1, no dashboard.
+def local_client(workers: int | None = None, dashboard: str | None = None):
+    """A client of a new LocalCluster of ``workers`` single-threaded processes on 127.0.0.1.
+
+    No dashboard unless ``dashboard`` gives its address (``"127.0.0.1:0"``:
+    any free port; it needs bokeh).
 
     One thread per process: the engine is numpy/VTK code that holds the GIL
     for long stretches, so processes, not threads, run cases side by side.
@@ -76,13 +89,46 @@ def local_client(workers: int | None = None):
 
     from distributed import Client, LocalCluster
 
-    with warnings.catch_warnings():
-        # Without a dashboard the scheduler still serves its health page, on 8787 or, when another
-        # cluster has that port, on a random one: a warning that asks nothing of the user.
-        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
+    import signal
+    import threading
+
+    # The worker processes start now. A Ctrl-C in the terminal reaches the whole process group: the
+    # workers are started with SIGINT ignored (Python keeps an inherited SIG_IGN), so only this process
+    # hears it and closes the cluster, instead of every worker printing its traceback; and they log
+    # nothing short of critical (a case's failure is its row; cancelled tasks and lost heartbeats
+    # while the cluster closes are no news to a user).
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    saved = os.environ.get(_WORKER_LOG)
+    os.environ[_WORKER_LOG] = "critical"
+    try:
+        with warnings.catch_warnings():
+            # Without a dashboard the scheduler still serves its health page, on 8787 or, when another
+            # cluster has that port, on a random one: a warning that asks nothing of the user.
+            warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=dashboard)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+        if saved is None:
+            os.environ.pop(_WORKER_LOG, None)
+        else:
+            os.environ[_WORKER_LOG] = saved
     return Client(cluster)
+
+
+#: The environment variable (dask's config) that sets the workers' log level.
+_WORKER_LOG = "DASK_LOGGING__DISTRIBUTED"
+
+
+def dashboard_link(client) -> str | None:
+    """The address of the cluster's dashboard, when its scheduler serves one (None otherwise)."""
+    try:
+        services = client.scheduler_info().get("services", {})
+    except (OSError, AttributeError, KeyError):
+        return None
+    return client.dashboard_link if "dashboard" in services else None
 
 
 def run(cases, params: Parameters | dict | None = None, client=None, *, sweep: dict | None = None,
