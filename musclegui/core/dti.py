@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .angles import to_degrees
 from .errors import InputError
 from .fibre_field import direction_field, fibre_segments
 from .geometry import MeshQuery
@@ -139,7 +140,7 @@ def compare_tracts(result, tracts: list[np.ndarray], muscle) -> TractComparison:
                          "muscle's frame (LPS, mm)?")
     fibre_dir = direction_field(result, points[inside], segments=fibre_segments(result))
     cos = np.abs(np.einsum("ij,ij->i", fibre_dir, tangents[inside]))
-    angles = np.degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
+    angles = to_degrees(np.arccos(np.clip(cos, 0.0, 1.0)))
     sizes = np.array([len(t) for t in tracts])
     owner = np.repeat(np.arange(len(tracts)), sizes)
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)

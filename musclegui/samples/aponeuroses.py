@@ -196,7 +196,7 @@ def synthetic_tracts(count: int = 200, angle_deg: float = ANGLE_DEG, thickness: 
         start = np.array([rng.uniform(0.0, length), rng.uniform(0.1 * width, 0.9 * width), 0.0])
         d = base.copy()
         if noise_deg > 0:
-            tilt = np.radians(rng.normal(0.0, noise_deg, 2))
+            tilt = to_radians(rng.normal(0.0, noise_deg, 2))
             d = d + np.array([0.0, tilt[0], 0.0]) + np.cross(d, [0.0, 1.0, 0.0]) * tilt[1]
             d /= np.linalg.norm(d)
         run = thickness / max(d[2], 1e-6) * (1.0 + rng.uniform(-0.2, 0.2) * step / thickness)

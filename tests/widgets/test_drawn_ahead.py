@@ -132,7 +132,23 @@ def test_a_release_at_once_shows_the_frame_drawn_ahead_and_it_is_the_scene(windo
     drawn = []
     real = window.viewer.draw_ahead
     monkeypatch.setattr(window.viewer, "draw_ahead", lambda d: drawn.append(real(d)) or drawn[-1])
-    frames = window.viewer.frames
+    # Every frame shown, in order: a frame drawn now ("draw", quick or smoothed) or the frame drawn
+    # ahead put on screen ("ahead").
+    viewer = window.viewer
+    shown = []
+    real_draw, real_present = viewer._draw, viewer._present_drawn
+
+    def draw(quick, present=True):
+        real_draw(quick, present)
+        if present:
+            shown.append(("draw", quick))
+
+    def present():
+        real_present()
+        shown.append(("ahead", True))
+
+    monkeypatch.setattr(viewer, "_draw", draw)
+    monkeypatch.setattr(viewer, "_present_drawn", present)
     window.session.set_many_points({guide: guide.points + [0.0, 0.6, 0.0]}, "Move a point")
     qtbot.waitUntil(lambda: len(results) == 2, timeout=60000)
     settle(window)
@@ -142,7 +158,12 @@ def test_a_release_at_once_shows_the_frame_drawn_ahead_and_it_is_the_scene(windo
     dec = results[-1]
     assert window.scene.result.decomposition is dec
     _assert_draws(builder, dec)
-    assert window.viewer.frames == frames + 1, "the frame drawn ahead is the one frame shown for the result"
+    # The result's one frame is the one drawn ahead; what may follow is only the smoothed frame after
+    # a quick one (its timer fires when the test is slow), never another drawing of the result. (A
+    # frame of the edit may come before it when the hold ran out first, on a loaded machine.)
+    assert shown.count(("ahead", True)) == 1, shown
+    after = shown[shown.index(("ahead", True)) + 1:]
+    assert all(event == ("draw", False) for event in after), shown
     _assert_shows_the_scene(window.viewer)
 
 
