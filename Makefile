@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 SAMPLE ?= resources/samples/two_head
 
-.PHONY: all venv test test-core test-widgets run samples bench clean
+.PHONY: all venv test lint test-core test-widgets run samples bench clean
 
 all: test
 
@@ -19,8 +19,14 @@ venv: $(STAMP)
 
 # Without the xcb libraries or Xvfb the GUI tests are skipped with one line naming the packages
 # (tests/conftest.py); the core and logic tests still run. CI sets MUSCLEGUI_REQUIRE_GUI=1 (.ci/run).
-test: $(STAMP)
+test: lint $(STAMP)
+	$(PY) -m pytest --doctest-modules musclegui/core -q
 	$(PY) -m pytest tests
+
+# The guards: ruff's rules (pyproject.toml) and the import contracts between the layers (import-linter).
+lint: $(STAMP)
+	$(VENV)/bin/ruff check musclegui tests benchmarks
+	$(VENV)/bin/lint-imports
 
 test-core: $(STAMP)
 	$(PY) -m pytest tests/core

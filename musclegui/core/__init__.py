@@ -2,10 +2,24 @@
 
 Examples
 --------
+Run from the repository's root (``make test`` runs these examples):
+
+>>> import tempfile
+>>> from pathlib import Path
 >>> from musclegui.core import load_case, decompose, Parameters, write_fibres
->>> case = load_case("resources/samples/two_head")         # doctest: +SKIP
->>> result = decompose(case, Parameters(surface_subdivision=8, seed=3))  # doctest: +SKIP
->>> write_fibres(result, "fibres.vtk")                       # doctest: +SKIP
+>>> case = load_case("resources/samples/two_head")
+>>> result = decompose(case, Parameters(surface_subdivision=8, seed=3))
+>>> result.n_fibres, len(result.splits) > 0
+(254, True)
+>>> write_fibres(result, Path(tempfile.mkdtemp()) / "fibres.vtk").name
+'fibres.vtk'
+
+The harmonic method needs no guides (a pennate sample with its aponeuroses):
+
+>>> pennate = load_case("resources/samples/unipennate")
+>>> fibres = decompose(pennate, Parameters(fibre_method="harmonic", harmonic_fibres=100))
+>>> fibres.n_fibres, fibres.quality.inside_fraction >= 0.99
+(100, True)
 """
 
 # The names are imported when first used (PEP 562): `import musclegui.core.safe_read` or

@@ -21,7 +21,7 @@ from .angles import to_degrees
 from .errors import Notice
 from .polyline import arc_length as arc_lengths
 from .geometry import zorder
-from .lines import LineBand, line_targets
+from .lines import line_targets
 from .model import Side
 from .progress import Progress, polling
 

@@ -208,10 +208,14 @@ class EngineCache:
     >>> from musclegui.core import decompose, load_case
     >>> from musclegui.core.cache import EngineCache
     >>> cache = EngineCache()
-    >>> case = load_case("resources/samples/box")      # doctest: +SKIP
-    >>> first = decompose(case, cache=cache)           # doctest: +SKIP
-    >>> again = decompose(case, cache=cache)           # doctest: +SKIP  (reuses the locator, checks, cuts)
+    >>> case = load_case("resources/samples/box")
+    >>> first = decompose(case, cache=cache)
+    >>> again = decompose(case, cache=cache)           # reuses the locator, checks, cuts
+    >>> cache.stats()["locator"].hits >= 1
+    True
     >>> cache.clear()
+    >>> len(cache)
+    0
     """
 
     def __init__(self, sizes: Mapping[str, int] | None = None):

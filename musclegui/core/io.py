@@ -57,7 +57,7 @@ from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
 from .repair import repair_mesh
 from .validate import drop_repeats
 from .safe_read import READER as SHARED_READER
-from .safe_read import IsolatedReader, RawMesh, ReadFailed
+from .safe_read import RawMesh, ReadFailed
 
 #: File extensions the readers accept, in order of preference within a case folder.
 MESH_EXTENSIONS = (".vtk", ".vtp", ".stl", ".ply", ".obj")

@@ -98,9 +98,12 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     Examples
     --------
     >>> from musclegui.core import load_case, decompose, Parameters
-    >>> case = load_case("resources/samples/box")            # doctest: +SKIP
-    >>> result = decompose(case, Parameters(seed=1))          # doctest: +SKIP
-    >>> result.to_polydata().save("fibres.vtp")               # doctest: +SKIP
+    >>> case = load_case("resources/samples/box")
+    >>> result = decompose(case, Parameters(seed=1))
+    >>> result.n_fibres, result.quality.inside_fraction
+    (134, 1.0)
+    >>> result.to_polydata().n_cells
+    134
     """
     params = Parameters() if params is None else params
     if not isinstance(params, Parameters):

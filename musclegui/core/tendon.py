@@ -30,7 +30,6 @@ from scipy.spatial import cKDTree
 
 from .errors import Notice
 from .geometry import MeshQuery
-from .polyline import arc_length
 from .smooth import smooth
 
 __all__ = ["TendonRuns", "route_inside", "mark_tendons", "tendon_fibres", "ROUTE_POINTS"]

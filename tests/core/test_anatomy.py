@@ -159,7 +159,7 @@ def test_match_side_gives_each_area_its_count_and_the_nearest_ends_take_the_far_
 
 def test_shares_from_case_json_and_by_area(tmp_path):
     case = make_box_case()
-    width, height = BOX[1], BOX[2]
+    width = BOX[1]
     # A second START area: a small plate 6 mm off the muscle's START face, beside its lower half.
     small = pv.Box(bounds=(-16, -6, 0, width, -4, 8), level=6).triangulate().clean()
     outline = ring((-6.0, width / 2, 2.0), 0.3 * width, 4.0, 0)

@@ -299,7 +299,6 @@ def test_points_in_order_are_left_alone():
 
 
 def _cyclic_equal(a: np.ndarray, b: np.ndarray) -> bool:
-    k = len(a)
     start = int(np.flatnonzero(b == a[0])[0])
     b = np.roll(b, -start)
     return bool(np.array_equal(a, b) or np.array_equal(a, np.concatenate([b[:1], b[1:][::-1]])))

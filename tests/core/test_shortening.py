@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 import musclegui.core.pipeline as pipeline
 from musclegui.core import Parameters, decompose
@@ -12,7 +11,7 @@ from musclegui.core.errors import Notice
 from musclegui.core.model import Side
 from scipy.spatial import cKDTree
 
-from .test_samples_decompose import ROOT, run
+from .test_samples_decompose import run
 
 
 def every_round(fibres, depth, side_points, threshold, max_shortening, max_rounds, cancel=None):
@@ -76,7 +75,7 @@ def test_rounds_that_help_still_shorten():
 
 def test_a_side_that_cannot_be_mended_stops_after_two_rounds_without_progress():
     from .test_stages import sharp_case
-    from musclegui.core.attach import PATIENCE, attach
+    from musclegui.core.attach import attach
 
     fib, depth, start, end_pts = sharp_case()
     sides = {Side.START: (start, np.zeros(5, dtype=int)), Side.END: (end_pts, np.ones(5, dtype=int))}

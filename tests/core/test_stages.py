@@ -19,7 +19,7 @@ from musclegui.core.surface import slice_normals, top_grid, vertex_normals
 from musclegui.core.thickness import direction_test, sample_thickness
 from musclegui.core.volume import build_volume, fibre_count
 
-from .conftest import BOX, make_box_case, ring
+from .conftest import make_box_case, ring
 
 
 # ----------------------------------------------------------------- stage 1: areas
