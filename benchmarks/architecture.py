@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from musclegui.core import Parameters, decompose, load_case  # noqa: E402
-from musclegui.core.dti import WITHIN_DEG, compare_tracts, read_tracts  # noqa: E402
+from musclegui.core.analysis.dti import WITHIN_DEG, compare_tracts, read_tracts  # noqa: E402
 
 
 def _row(label: str, cmp) -> str:

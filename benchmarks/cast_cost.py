@@ -5,7 +5,7 @@ Usage::
     python benchmarks/cast_cost.py [--sample two_head]
 
 Random rays through the muscle's bounding box, in random directions, cast
-with :meth:`musclegui.core.geometry.MeshQuery.depths` (the locator path:
+with :meth:`musclegui.core.mesh.geometry.MeshQuery.depths` (the locator path:
 the directions differ, as the split search's do). The fixed cost of a call
 against the cost of each ray sets ``thickness.CAST_OVERHEAD_RAYS``.
 """
@@ -25,7 +25,7 @@ if not os.environ.get("PYTHONPATH"):
     sys.path.insert(0, str(ROOT))
 
 from musclegui.core import load_case  # noqa: E402
-from musclegui.core.geometry import MeshQuery  # noqa: E402
+from musclegui.core.mesh.geometry import MeshQuery  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -10,7 +10,7 @@ triangles), the coarse hip bone (9.7k) and the sliver cylinder and coarse
 plate of the hostile samples. Each cut runs ``--repeats`` times, old and new
 alternating back to back (the machine is shared: compare the two columns,
 not the absolute figures); the table shows medians. The old cut is
-``musclegui/core/areas.py`` at ``--old`` (default: the commit before the
+``musclegui/core/method/areas.py`` at ``--old`` (default: the commit before the
 ring-following cut), imported from git. The iliacus sample's first run
 (both cuts included) is timed in a fresh process.
 
@@ -36,7 +36,7 @@ import pyvista as pv
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from musclegui.core.areas import cut_out_area  # noqa: E402
+from musclegui.core.method.areas import cut_out_area  # noqa: E402
 from musclegui.samples import hostile_bones  # noqa: E402
 from musclegui.samples.geometry import decimate_to  # noqa: E402
 from musclegui.samples.iliacus import data_folder  # noqa: E402
@@ -59,7 +59,7 @@ def _module_at(commit: str, name: str, replace: dict[str, str] | None = None):
 
 
 def old_cut(commit: str):
-    """``cut_out_area`` of ``musclegui/core/areas.py`` at ``commit``.
+    """``cut_out_area`` of ``musclegui/core/method/areas.py`` at ``commit``.
 
     Its ``geometry`` helpers are taken from the same commit: some of them
     (the module-level lock) no longer exist.

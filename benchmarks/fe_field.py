@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from musclegui.core import Parameters, decompose, load_case  # noqa: E402
-from musclegui.core.fibre_field import direction_mesh, fibre_segments, surface_tetrahedra  # noqa: E402
+from musclegui.core.analysis.fibre_field import direction_mesh, fibre_segments, surface_tetrahedra  # noqa: E402
 
 NAMES = ("box", "two_head", "four_head", "half_ring", "pennate", "bipennate", "two_origin", "fan", "iliacus")
 

@@ -20,8 +20,8 @@ import numpy as np
 import pyvista as pv
 
 from musclegui.core import Parameters, decompose, load_case, load_segmentation
-from musclegui.core.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
-from musclegui.core.voxels import inside_voxels
+from musclegui.core.analysis.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
+from musclegui.core.mesh.voxels import inside_voxels
 from timing import call_seconds
 
 SAMPLES = Path(__file__).resolve().parents[1] / "resources" / "samples"

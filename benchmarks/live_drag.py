@@ -333,7 +333,7 @@ def main(argv=None) -> int:
     ap.add_argument("--gui", action="store_true", help="also time the real window (needs a display)")
     args = ap.parse_args(argv)
     try:  # as the application's main() does first thing (an older checkout has no allocator module)
-        from musclegui.core.allocator import keep_freed_memory
+        from musclegui.allocator import keep_freed_memory
         kept = keep_freed_memory()
     except ImportError:
         kept = False

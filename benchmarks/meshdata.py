@@ -1,5 +1,5 @@
-"""Time the copies of the mesh and polyline helpers that :mod:`musclegui.core.meshdata` and
-:mod:`musclegui.core.polyline` replaced, against the one kept.
+"""Time the copies of the mesh and polyline helpers that :mod:`musclegui.core.mesh.meshdata` and
+:mod:`musclegui.core.mesh.polyline` replaced, against the one kept.
 
 Usage::
 
@@ -7,7 +7,7 @@ Usage::
 
 On a 180k-triangle sphere: edge counts by ``np.unique`` over (E, 2) rows (the
 samples' old ``edge_report`` and outline loops) against one int64 key per
-edge; ``np.unique`` on the keys against :func:`~musclegui.core.meshdata.group_keys`
+edge; ``np.unique`` on the keys against :func:`~musclegui.core.mesh.meshdata.group_keys`
 with and without the inverse; and resampling a 2000-point polyline. Each
 variant runs ``--repeats`` times back to back; the table shows medians (the
 machine is shared: compare rows, not absolute figures).
@@ -27,8 +27,8 @@ import pyvista as pv
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from musclegui.core.meshdata import edge_keys, faces_of, group_keys  # noqa: E402
-from musclegui.core.polyline import resample  # noqa: E402
+from musclegui.core.mesh.meshdata import edge_keys, faces_of, group_keys  # noqa: E402
+from musclegui.core.mesh.polyline import resample  # noqa: E402
 from timing import median_ms  # noqa: E402
 
 

@@ -1,7 +1,7 @@
-"""What the trust checks (stage 8, musclegui.core.quality) add to a default run.
+"""What the trust checks (stage 8, musclegui.core.checks.quality) add to a default run.
 
 Runs each sample back to back with and without the checks (the pipeline's
-call to :func:`musclegui.core.quality.assess` swapped for one that does
+call to :func:`musclegui.core.checks.quality.assess` swapped for one that does
 nothing), alternating, and prints the best (least) CPU time of each, their
 ratio, and the median of the ratios of the repeats' back-to-back pairs
 ("paired", the figure the budget is read from). The budget is 20 % of a
@@ -9,7 +9,7 @@ default run (issue 7.4). Times are this process's CPU time: on a shared
 machine others' load still inflates both (cache misses, frequency), and the
 least time, or a ratio of two runs back to back, is the least swayed by it.
 The process keeps freed memory, as the programs do
-(:mod:`musclegui.core.allocator`).
+(:mod:`musclegui.allocator`).
 
 With ``--warm``, every run passes one :class:`~musclegui.core.cache.EngineCache`
 per sample, as the GUI's live mode does: the locator, the triangle bins and
@@ -35,9 +35,9 @@ from pathlib import Path
 import numpy as np
 
 import musclegui.cli as cli
-import musclegui.core.pipeline as pipeline
+import musclegui.core.method.pipeline as pipeline
 from musclegui.core import Parameters, decompose, load_case
-from musclegui.core.allocator import keep_freed_memory
+from musclegui.allocator import keep_freed_memory
 from musclegui.core.cache import EngineCache
 
 ROOT = Path(__file__).resolve().parents[1] / "resources" / "samples"
@@ -53,7 +53,7 @@ def main(argv: list[str]) -> int:
     whole = "--cli" in argv
     argv = [a for a in argv if a not in ("--warm", "--cli")]
     repeats = int(argv[0]) if argv else 9
-    # As the command line, the application and a batch worker do (musclegui.core.allocator).
+    # As the command line, the application and a batch worker do (musclegui.allocator).
     mode = "warm EngineCache" if warm else "whole command-line runs" if whole else "first runs"
     print(f"allocator keeps freed memory: {keep_freed_memory()}; {mode}")
     scratch = Path(tempfile.mkdtemp(prefix="mg-quality-"))

@@ -1,4 +1,4 @@
-"""Speed of the surface repair (:func:`musclegui.core.repair.repair_mesh`) on real and sample meshes.
+"""Speed of the surface repair (:func:`musclegui.core.mesh.repair.repair_mesh`) on real and sample meshes.
 
 Usage::
 
@@ -43,8 +43,8 @@ sys.path.insert(0, str(ROOT))
 import pyvista as pv  # noqa: E402
 import vtk  # noqa: E402
 
-from musclegui.core.meshdata import edge_table  # noqa: E402
-from musclegui.core.repair import (_consistent_winding, _fill_holes, _has_repeated_rows,  # noqa: E402
+from musclegui.core.mesh.meshdata import edge_table  # noqa: E402
+from musclegui.core.mesh.repair import (_consistent_winding, _fill_holes, _has_repeated_rows,  # noqa: E402
                                    _merge_points, _shell_labels, face_array, repair_mesh)
 from musclegui.samples.geometry import make_polydata  # noqa: E402
 from timing import median_ms  # noqa: E402

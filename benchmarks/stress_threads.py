@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     from PySide6.QtCore import QEventLoop, QTimer
 
     from gui_window import open_window
-    from musclegui.core.allocator import keep_freed_memory
+    from musclegui.allocator import keep_freed_memory
     from musclegui.logic.commands import SetPoints
 
     keep_freed_memory()

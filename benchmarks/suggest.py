@@ -1,4 +1,4 @@
-"""Time :func:`musclegui.core.suggest.suggest_guides` on the bundled samples and on denser boxes.
+"""Time :func:`musclegui.core.method.suggest.suggest_guides` on the bundled samples and on denser boxes.
 
 Usage::
 
@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from musclegui.core import load_case
-from musclegui.core.areas import cut_out_area
-from musclegui.core import suggest as S
+from musclegui.core.method.areas import cut_out_area
+from musclegui.core.method import suggest as S
 from musclegui.samples.box import make_box_case
 from musclegui.samples.case import write_case
 

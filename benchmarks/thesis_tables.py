@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from musclegui.core import Parameters, decompose, load_case  # noqa: E402
-from musclegui.core.pipeline import PHASES  # noqa: E402
+from musclegui.core.method.pipeline import PHASES  # noqa: E402
 
 try:
     from musclegui.samples.generate import make_box_case, write_case

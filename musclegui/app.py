@@ -80,9 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         print("musclegui: the musclegui window cannot start: there is no display (DISPLAY is not set); "
               "run it in a desktop session, or under xvfb-run for --screenshot", file=sys.stderr)
         return 2
-    from .core.allocator import keep_freed_memory
+    from musclegui.allocator import keep_freed_memory
 
-    keep_freed_memory()  # the application's process: see musclegui.core.allocator
+    keep_freed_memory()  # the application's process: see musclegui.allocator
     from PySide6.QtWidgets import QApplication
 
     app = QApplication.instance() or QApplication(sys.argv[:1])

@@ -29,8 +29,8 @@ _EXPORTS = {
     "EngineCache": "cache", "CancelledError": "errors", "InputError": "errors", "MuscleGuiError": "errors",
     "Notice": "errors", "GROUPS": "model", "AttachmentArea": "model", "Decomposition": "model",
     "MuscleCase": "model", "Side": "model", "Split": "model", "METHODS": "parameters", "Parameters": "parameters",
-    "PHASES": "pipeline", "decompose": "pipeline", "load_case": "io", "save_case": "io", "write_fibres": "io",
-    "direction_field": "fibre_field", "load_segmentation": "segmentation",
+    "PHASES": "method.pipeline", "decompose": "method.pipeline", "load_case": "io", "save_case": "io", "write_fibres": "io",
+    "direction_field": "analysis.fibre_field", "load_segmentation": "segmentation",
 }
 
 

@@ -4,13 +4,13 @@ The GUI's live mode re-runs the decomposition after every edit, mostly on the
 same muscle and bones. Four kinds of work are worth keeping between runs:
 
 ``locator``
-    The muscle's :class:`~musclegui.core.geometry.MeshQuery` (cell locator and
+    The muscle's :class:`~musclegui.core.mesh.geometry.MeshQuery` (cell locator and
     triangle arrays).
 ``check``
-    What :func:`~musclegui.core.validate.check_case` found (and repaired) on a
+    What :func:`~musclegui.core.checks.validate.check_case` found (and repaired) on a
     muscle or an attachment area.
 ``cut``
-    Areas cut out of bones (:func:`~musclegui.core.areas.cached_cut_out_area`).
+    Areas cut out of bones (:func:`~musclegui.core.method.areas.cached_cut_out_area`).
 ``map``
     The stratified triangle maps that attachment points are drawn from.
 

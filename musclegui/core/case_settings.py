@@ -13,9 +13,9 @@
 
 Keys name an area by its outline's stem (``ao#`` for START area #, ``bo#``
 for END area #). ``share`` is the share of its side's fibres the area is to
-take (:mod:`musclegui.core.shares`), ``line`` says whether the outline is a
+take (:mod:`musclegui.core.method.shares`), ``line`` says whether the outline is a
 line attachment (true) or a ring (false; by default its shape decides,
-:mod:`musclegui.core.lines`), ``band_width`` the width of a line's band in mm.
+:mod:`musclegui.core.method.lines`), ``band_width`` the width of a line's band in mm.
 ``line_of_action`` (optional) is the muscle's line of action, from a point
 at its origin to one at its insertion (the tendons' axis), in the frame of
 ``m0.vtk``: the architecture figures measure pennation against it. Without

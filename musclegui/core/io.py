@@ -54,8 +54,8 @@ from .declared import check_declared
 from .errors import InputError, Notice
 from .guarded import read_head
 from .model import GROUPS, AttachmentArea, Decomposition, MuscleCase, Side
-from .repair import repair_mesh
-from .validate import drop_repeats
+from musclegui.core.mesh.repair import repair_mesh
+from musclegui.core.checks.validate import drop_repeats
 from .safe_read import READER as SHARED_READER
 from .safe_read import RawMesh, ReadFailed
 
@@ -1040,7 +1040,7 @@ def load_case(folder: str | Path, strict: bool = True, muscle: tuple[Path, pv.Po
     """Read a case folder (the thesis's layout, see the module docstring).
 
     The muscle, its bones and cut areas are repaired on the way in by
-    :func:`musclegui.core.repair.repair_mesh` (the muscle keeps the shell its
+    :func:`musclegui.core.mesh.repair.repair_mesh` (the muscle keeps the shell its
     guides lie on and has its small holes filled; a bone keeps every shell
     but tiny crumbs); each repair is a notice in ``case.notices``.
 
@@ -1050,7 +1050,7 @@ def load_case(folder: str | Path, strict: bool = True, muscle: tuple[Path, pv.Po
     strict : bool
         Reject a muscle with a hole too large to fill. ``False`` loads it
         with a notice instead, e.g. for a GUI that offers to fill the holes;
-        :func:`musclegui.core.validate.check_case` still rejects it.
+        :func:`musclegui.core.checks.validate.check_case` still rejects it.
     muscle : (Path, pyvista.PolyData), optional
         The muscle from elsewhere (a segment of a label map, in LPS), with
         the file it came from: it is used instead of ``m0.vtk``, which need
@@ -1420,8 +1420,8 @@ def _jsonable(value):
 
 
 def _architecture_summary(d: Decomposition, case: MuscleCase) -> dict | None:
-    """The architecture figures of the report (:mod:`musclegui.core.architecture`), None when they cannot be had."""
-    from .architecture import architecture
+    """The architecture figures of the report (:mod:`musclegui.core.analysis.architecture`), None when they cannot be had."""
+    from musclegui.core.analysis.architecture import architecture
 
     try:
         return architecture(d, case).summary()
@@ -1443,9 +1443,9 @@ def report_dict(decomposition: Decomposition, case: MuscleCase) -> dict:
     dict
         Keys ``case``, ``counts``, ``areas``, ``splits``, ``exceeding_fibres``,
         ``normals_flipped``, ``parameters``, ``notices``, ``timings_ms``,
-        ``space``, ``quality`` (:class:`~musclegui.core.quality.Quality`
+        ``space``, ``quality`` (:class:`~musclegui.core.checks.quality.Quality`
         as a dict, or None) and ``architecture``
-        (:meth:`~musclegui.core.architecture.Architecture.summary`, or None). An area's ``number`` is its number within its
+        (:meth:`~musclegui.core.analysis.architecture.Architecture.summary`, or None). An area's ``number`` is its number within its
         side (0 for ab0/bb0), as in the fibres' ``start_area``/``end_area``;
         its ``index`` is its place in ``case.areas``.
     """

@@ -15,7 +15,7 @@ from .errors import Notice
 from .parameters import Parameters
 
 if TYPE_CHECKING:  # quality.py imports this module
-    from .quality import Quality
+    from musclegui.core.checks.quality import Quality
 
 
 class Side(str, Enum):
@@ -57,13 +57,13 @@ class AttachmentArea:
     share : float or None
         Share of its side's fibres this area should take (``case.json``);
         None takes a share in proportion to the area's surface (see
-        :mod:`musclegui.core.shares`). Shares of a side need not add up to 1:
+        :mod:`musclegui.core.method.shares`). Shares of a side need not add up to 1:
         they are normalised.
     line : bool or None
         The outline is a line along the bone (linea aspera, a crest), not a
         ring: True (an open Slicer Curve, or ``"line": true`` in
         ``case.json``), False (a ring, whatever its shape), or None to decide
-        from its shape (:func:`musclegui.core.lines.looks_like_line`).
+        from its shape (:func:`musclegui.core.method.lines.looks_like_line`).
     band_width : float or None
         Width (mm) of the band a line attachment covers on the bone; None
         takes ``Parameters.line_band_width``.
@@ -216,11 +216,11 @@ class Decomposition:
         caller's case is left as it was.
     quality : Quality or None
         The figures a user checks before trusting the result
-        (:mod:`musclegui.core.quality`); None when it was not computed.
+        (:mod:`musclegui.core.checks.quality`); None when it was not computed.
     in_muscle : list of (k,) bool ndarray or None
         Per fibre point: True on the fascicle (the part inside the muscle),
         False on a tendon run (from where the fibre leaves the muscle for
-        good to its point on the bone; :mod:`musclegui.core.tendon`). None
+        good to its point on the bone; :mod:`musclegui.core.method.tendon`). None
         for a result made without tendon runs.
     fascicle_length, tendon_length : (F,) ndarray or None
         Length of each fibre's fascicle and of its tendon runs (both ends).

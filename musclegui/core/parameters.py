@@ -42,9 +42,9 @@ _WHOLE = {"interpolation_subdivision": (1, None), "surface_subdivision": (1, Non
 _FLAGS = ("offset_fibers", "flip_normals", "force_flip_normals", "snap_top_fibres", "tendon_runs")
 _REALS = ("pennation_threshold", "min_depth", "split_depth_fraction", "max_shortening", "tendon_gap",
           "line_band_width", "harmonic_step")
-#: How a side with several areas shares its fibres out (see :mod:`musclegui.core.shares`).
+#: How a side with several areas shares its fibres out (see :mod:`musclegui.core.method.shares`).
 SHARE_MODES = ("auto", "area", "free")
-#: The methods that make the fibres: the thesis's, from the guides, or the harmonic field (:mod:`musclegui.core.harmonic`).
+#: The methods that make the fibres: the thesis's, from the guides, or the harmonic field (:mod:`musclegui.core.method.harmonic`).
 FIBRE_METHODS = ("thesis", "harmonic")
 #: The harmonic field's boundary conditions at the areas.
 HARMONIC_BOUNDARIES = ("flux", "potential")
@@ -147,7 +147,7 @@ class Parameters:
         Keep each fibre inside the muscle until the muscle ends: a run to
         the bone that would cross a concave face is routed inside, and an
         attachment point beyond the muscle is reached by a straight tendon
-        run (:mod:`musclegui.core.tendon`; not in the thesis). False keeps
+        run (:mod:`musclegui.core.method.tendon`; not in the thesis). False keeps
         the thesis's straight, smoothed runs.
     tendon_gap : float
         An attachment point farther than this (mm; scaled for metres) off
@@ -158,7 +158,7 @@ class Parameters:
         thesis makes them.
     line_band_width : float
         Width (mm) of the band on the bone that a line attachment covers
-        (:mod:`musclegui.core.lines`), unless ``case.json`` gives the area
+        (:mod:`musclegui.core.method.lines`), unless ``case.json`` gives the area
         its own. 3 mm: a linea aspera or gluteal tuberosity is 2-5 mm wide.
     area_shares : str
         How a side with several areas shares its fibres out:
@@ -171,7 +171,7 @@ class Parameters:
         ``"thesis"`` (default): the fibres follow the guides (stages 2-7).
         ``"harmonic"``: the fibres are the streamlines of a potential flow
         from the START areas to the END areas through the muscle's volume
-        (:mod:`musclegui.core.harmonic`; not in the thesis). It needs no
+        (:mod:`musclegui.core.method.harmonic`; not in the thesis). It needs no
         guides and takes areas on the muscle's own surface or inside it
         (aponeuroses), so it can make a pennate muscle's fascicles.
     harmonic_boundary : str

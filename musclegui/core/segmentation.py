@@ -29,8 +29,8 @@ from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from .coords import RAS_TO_LPS
 from .errors import InputError
 from .guarded import regular_file
-from .isosurface import contour, sinc_smooth
-from .meshdata import signed_volume
+from musclegui.core.mesh.isosurface import contour, sinc_smooth
+from musclegui.core.mesh.meshdata import signed_volume
 
 #: Windowed-sinc smoothing: Slicer's default smoothing factor 0.5 gives this pass band and iteration count.
 PASS_BAND, ITERATIONS = 10.0 ** (-4.0 * 0.5), 20
@@ -157,7 +157,7 @@ def _declared_bytes(sizes, kind, path: Path) -> int:
 
 def _fits_in_memory(counts, itemsize: int, path: Path) -> int:
     """Bytes of a label map of ``counts`` voxels of ``itemsize`` bytes, refused above its share of the memory left."""
-    from .budget import available_memory
+    from musclegui.core.checks.budget import available_memory
 
     total = int(itemsize)
     for c in counts:

@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 #: The engine function the child calls for a run, as ``module:function``.
-DEFAULT_ENGINE = "musclegui.core.pipeline:decompose"
+DEFAULT_ENGINE = "musclegui.core.method.pipeline:decompose"
 
 #: Fewest seconds between two progress messages of a run (the first goes at once). The engine
 #: also reports every phase's end: a 35-50 ms live run sent ~13 reports (decision 135).
@@ -225,7 +225,7 @@ class EngineProcess:
         wake the GUI thread (post an event); that thread then calls :meth:`take`.
     engine : str
         The engine function for runs, ``module:function``, with
-        :func:`~musclegui.core.pipeline.decompose`'s signature.
+        :func:`~musclegui.core.method.pipeline.decompose`'s signature.
 
     Notes
     -----

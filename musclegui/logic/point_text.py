@@ -16,7 +16,7 @@ import numpy as np
 
 from musclegui.core.coords import points_from_lps, points_to_lps
 from musclegui.core.errors import InputError
-from musclegui.core.polyline import arc_length
+from musclegui.core.mesh.polyline import arc_length
 
 __all__ = ["points_csv", "parse_points", "measures", "MAX_PASTED"]
 
@@ -125,7 +125,7 @@ def measures(points: np.ndarray, ring: bool, area=None) -> str:
     if area is not None and getattr(area, "n_cells", 0):
         surface = float(area.area)
     elif len(pts) >= 3:
-        from musclegui.core.rings import view_coords
+        from musclegui.core.mesh.rings import view_coords
 
         uv = view_coords(pts)
         surface = 0.5 * abs(float(uv[:, 0] @ np.roll(uv[:, 1], -1) - uv[:, 1] @ np.roll(uv[:, 0], -1)))

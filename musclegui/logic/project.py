@@ -205,7 +205,7 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
         return None, False
     path = inside_project(folder, entry["fibres"], "the saved fibres")
     from musclegui.core.io import read_polydata
-    from musclegui.core.polyline import polylines_of
+    from musclegui.core.mesh.polyline import polylines_of
 
     poly = read_polydata(path, "saved fibres file")  # the guarded reader: VTK in its child, cells checked
     need = ("layer", "depth", "group", "column", "start_area", "end_area", "start_angle", "end_angle")
@@ -219,7 +219,7 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
     notices = [Notice.from_dict(n) for n in entry.get("notices", []) if isinstance(n, dict)]
     quality = None
     if isinstance(entry.get("quality"), dict):
-        from musclegui.core.quality import Quality
+        from musclegui.core.checks.quality import Quality
 
         try:
             quality = Quality.from_dict(entry["quality"])

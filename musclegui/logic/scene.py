@@ -24,7 +24,7 @@ from psygnal import Signal
 
 from musclegui.core.cache import mesh_arrays, same_bytes
 from musclegui.core.case_settings import AREA_KEYS
-from musclegui.core.lines import is_line
+from musclegui.core.method.lines import is_line
 from musclegui.core.model import AttachmentArea, Decomposition, MuscleCase, Side
 
 MUSCLE, BONE, GUIDE, OUTLINE, RESULT = "muscle", "bone", "guide", "outline", "result"

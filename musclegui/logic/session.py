@@ -266,7 +266,7 @@ class Session:
 
     def add_mesh(self, path, mesh, kind: str, options: dict | None) -> tuple[MeshItem, list[str]]:
         """Clean a read mesh and add it as the muscle or a bone (undoable); returns the item and the changes."""
-        from musclegui.core.meshprep import clean_mesh
+        from musclegui.core.mesh.meshprep import clean_mesh
 
         path = Path(path)
         try:
@@ -500,7 +500,7 @@ class Session:
         points, label = item.points.copy(), item.name
         line, width = item.line, item.band_width if item.band_width is not None else self.params.line_band_width
 
-        from musclegui.core.lines import cut_attachment
+        from musclegui.core.method.lines import cut_attachment
 
         # A partial of a module-level function: the job runner may compute it in another process.
         compute = functools.partial(cut_attachment, bone, points, label, line, width)

@@ -1,6 +1,6 @@
 """Suggested guide fibres as one undoable edit of the scene (issue 10), without Qt.
 
-The engine (:func:`musclegui.core.suggest.suggest_guides`) needs only the
+The engine (:func:`musclegui.core.method.suggest.suggest_guides`) needs only the
 muscle and its START and END areas. Here the scene becomes its input, the
 suggestion is computed as a :class:`~musclegui.logic.session.Job`, and the
 guides it gives *replace* the guides in the scene in a single undo step (a
@@ -136,7 +136,7 @@ def suggest_job(scene: Scene, undo: UndoStack, count: int, report: Callable[[str
     InputError
         The scene cannot give a suggestion (:func:`check_input`); nothing is submitted.
     """
-    from musclegui.core.suggest import suggest_guides
+    from musclegui.core.method.suggest import suggest_guides
 
     from .session import Job
 

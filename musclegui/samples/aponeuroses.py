@@ -1,6 +1,6 @@
 """Pennate samples whose attachment areas are aponeuroses, with the fascicles' angle and length built in.
 
-For the harmonic method (:mod:`musclegui.core.harmonic`). Each muscle is a
+For the harmonic method (:mod:`musclegui.core.method.harmonic`). Each muscle is a
 prism over a polygon in the x-z plane, ``WIDTH`` deep along y, and its
 areas are patches given as they are (``aa#.vtk``, ``ba#.vtk``): no bone,
 no outline, no guides.
@@ -33,7 +33,7 @@ import numpy as np
 import pyvista as pv
 
 from ..core.angles import to_radians
-from ..core.meshdata import signed_volume, surface_arrays
+from musclegui.core.mesh.meshdata import signed_volume, surface_arrays
 
 __all__ = ["ANGLE_DEG", "THICKNESS", "APONEUROSIS_LENGTH", "WIDTH", "PatchCase", "make_unipennate_case",
            "make_bipennate_sheet_case", "fascicle_direction"]

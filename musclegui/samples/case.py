@@ -11,7 +11,7 @@ import numpy as np
 import pyvista as pv
 
 from musclegui.core.io import write_polydata
-from musclegui.core.volume import fibre_count
+from musclegui.core.method.volume import fibre_count
 
 from .geometry import edge_report, polyline
 
@@ -22,7 +22,7 @@ _OWNED = re.compile(r"^(m0|f\d+|a[abo]\d+|b[abo]\d+)\.vtk$|^sample\.json$")
 
 
 def expected_fibres(n_guides: int, ss: int = 5, vs: int = 5) -> int:
-    """Fibre count of the engine at the default SS = VS = 5 (:func:`musclegui.core.volume.fibre_count`)."""
+    """Fibre count of the engine at the default SS = VS = 5 (:func:`musclegui.core.method.volume.fibre_count`)."""
     return fibre_count(n_guides, ss, vs)
 
 

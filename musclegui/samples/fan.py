@@ -27,8 +27,8 @@ import pyvista as pv
 from scipy.interpolate import PchipInterpolator
 
 from musclegui.core.angles import to_degrees
-from musclegui.core.areas import cut_out_area
-from musclegui.core.meshdata import faces_of
+from musclegui.core.method.areas import cut_out_area
+from musclegui.core.mesh.meshdata import faces_of
 
 from .case import SampleArea, SampleCase
 from .geometry import (SurfaceLocator, flatten_beyond, implicit_surface, make_polydata, oriented_box,

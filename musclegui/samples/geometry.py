@@ -15,9 +15,9 @@ import pyvista as pv
 import vtk
 from vtk.util import numpy_support as nps
 
-from musclegui.core.closest import closest_points
-from musclegui.core.isosurface import contour, sinc_smooth
-from musclegui.core.meshdata import edge_keys, face_normals, faces_of, signed_volume, triangle_areas
+from musclegui.core.mesh.closest import closest_points
+from musclegui.core.mesh.isosurface import contour, sinc_smooth
+from musclegui.core.mesh.meshdata import edge_keys, face_normals, faces_of, signed_volume, triangle_areas
 
 
 # --------------------------------------------------------------------------

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 import pyvista as pv
 
-from musclegui.core.meshdata import faces_of
+from musclegui.core.mesh.meshdata import faces_of
 
 from .box import HEIGHT, LENGTH, WIDTH, make_box_case
 from .case import SampleArea, SampleCase

@@ -21,8 +21,8 @@ from typing import Callable
 import numpy as np
 import pyvista as pv
 
-from musclegui.core.meshdata import face_normals, faces_of, triangle_areas
-from musclegui.core.planefit import principal_axes
+from musclegui.core.mesh.meshdata import face_normals, faces_of, triangle_areas
+from musclegui.core.mesh.planefit import principal_axes
 
 from .case import SampleCase
 from .geometry import make_polydata

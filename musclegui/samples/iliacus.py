@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-from musclegui.core.meshdata import faces_of
-from musclegui.core.planefit import principal_axes
+from musclegui.core.mesh.meshdata import faces_of
+from musclegui.core.mesh.planefit import principal_axes
 
 from .case import SampleArea, SampleCase
 from .geometry import (SurfaceLocator, check_closed_manifold, decimate_to, edge_report, implicit_surface,

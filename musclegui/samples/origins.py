@@ -24,9 +24,9 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from musclegui.core.angles import to_radians
-from musclegui.core.areas import cut_out_area
-from musclegui.core.meshdata import faces_of
-from musclegui.core.polyline import resample
+from musclegui.core.method.areas import cut_out_area
+from musclegui.core.mesh.meshdata import faces_of
+from musclegui.core.mesh.polyline import resample
 
 from .case import SampleArea, SampleCase
 from .geometry import (SurfaceLocator, bone_box, bone_cylinder, flatten_beyond, implicit_surface, make_polydata,

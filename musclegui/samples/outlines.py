@@ -6,9 +6,9 @@ import numpy as np
 import pyvista as pv
 from scipy.spatial import ConvexHull
 
-from musclegui.core.meshdata import edge_keys, faces_of, group_keys
-from musclegui.core.planefit import principal_axes
-from musclegui.core.polyline import resample
+from musclegui.core.mesh.meshdata import edge_keys, faces_of, group_keys
+from musclegui.core.mesh.planefit import principal_axes
+from musclegui.core.mesh.polyline import resample
 
 from .geometry import SurfaceLocator, make_polydata, smooth_closed
 

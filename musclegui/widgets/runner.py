@@ -20,7 +20,7 @@ def _decompose(case, params, progress=None, cancel=None, cache=None, on_fibres=N
     # Imported late so that the window opens even when the engine cannot be imported. Only
     # run_sync (screenshots from the command line, on the calling thread) and the tests' thread
     # engine call this in the window's process; the window's runs go to the engine process.
-    from musclegui.core.pipeline import decompose
+    from musclegui.core.method.pipeline import decompose
     return decompose(case, params, progress=progress, cancel=cancel, cache=cache, on_fibres=on_fibres)
 
 

@@ -1,4 +1,4 @@
-"""musclegui.core.allocator: the programs keep freed memory instead of paging it in again."""
+"""musclegui.allocator: the programs keep freed memory instead of paging it in again."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ PROBE = r"""
 import resource, sys
 import numpy as np
 if sys.argv[1] == "keep":
-    from musclegui.core.allocator import keep_freed_memory
+    from musclegui.allocator import keep_freed_memory
     assert keep_freed_memory()
 def round_trip():
     arrays = [np.ones(131072) for _ in range(24)]
@@ -38,7 +38,7 @@ def test_kept_memory_is_not_paged_in_again():
 
 
 def test_a_second_call_changes_nothing():
-    from musclegui.core.allocator import keep_freed_memory
+    from musclegui.allocator import keep_freed_memory
 
     first = keep_freed_memory()
     assert keep_freed_memory() == first

@@ -14,16 +14,16 @@ import pytest
 import pyvista as pv
 
 from musclegui.core import Parameters, decompose, load_case
-from musclegui.core.attach import SideAreas, match_side
+from musclegui.core.method.attach import SideAreas, match_side
 from musclegui.core.case_settings import read_case_settings
 from musclegui.core.errors import InputError
-from musclegui.core.geometry import MeshQuery
+from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.io import save_case
-from musclegui.core.lines import cut_band, line_path, line_targets, looks_like_line
+from musclegui.core.method.lines import cut_band, line_path, line_targets, looks_like_line
 from musclegui.core.model import AttachmentArea, Side
-from musclegui.core.rings import inside_ring
-from musclegui.core.shares import split_counts
-from musclegui.core.tendon import _last_exit, mark_tendons, route_inside
+from musclegui.core.mesh.rings import inside_ring
+from musclegui.core.method.shares import split_counts
+from musclegui.core.method.tendon import _last_exit, mark_tendons, route_inside
 
 from .conftest import BOX, make_box_case, ring
 

@@ -10,8 +10,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from musclegui.core import Parameters, decompose, load_case
-from musclegui.core.geometry import MeshQuery
-from musclegui.core.polyline import resample
+from musclegui.core.mesh.geometry import MeshQuery
+from musclegui.core.mesh.polyline import resample
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
 

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from musclegui.core.areas import cut_out_area
-from musclegui.core.closest import cell_locator, closest_points
-from musclegui.core.geometry import mesh_query
+from musclegui.core.method.areas import cut_out_area
+from musclegui.core.mesh.closest import cell_locator, closest_points
+from musclegui.core.mesh.geometry import mesh_query
 from musclegui.core.io import load_case
 from musclegui.samples.case import write_case
 from musclegui.samples.generate import build

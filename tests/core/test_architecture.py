@@ -13,7 +13,7 @@ import pytest
 
 from musclegui import cli
 from musclegui.core import Parameters, decompose, load_case
-from musclegui.core.architecture import CSV_COLUMNS, architecture
+from musclegui.core.analysis.architecture import CSV_COLUMNS, architecture
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
 

@@ -207,7 +207,7 @@ def test_no_guides_without_suggestions_is_a_clear_failed_row(tmp_path, monkeypat
     case = copy_sample("box", tmp_path)
     for f in case.glob("f*.vtk"):
         f.unlink()
-    monkeypatch.setitem(sys.modules, "musclegui.core.suggest", None)  # the import fails, as before the merge
+    monkeypatch.setitem(sys.modules, "musclegui.core.method.suggest", None)  # the import fails, as before the merge
     job = make_jobs([case], Parameters(), auto_guides=5)[0]
     row = run_job(job)
     assert row["status"] == "failed" and row["error"] == NO_SUGGEST
@@ -227,7 +227,7 @@ def test_auto_guides_leave_a_case_with_guides_and_its_resume_alone(tmp_path):
 
 
 def test_auto_guides_decompose_a_case_without_guides(tmp_path):
-    pytest.importorskip("musclegui.core.suggest")
+    pytest.importorskip("musclegui.core.method.suggest")
     case = copy_sample("box", tmp_path)
     for f in case.glob("f*.vtk"):
         f.unlink()

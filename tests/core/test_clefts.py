@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from musclegui.core.geometry import MeshQuery
-from musclegui.core.quality import OUTSIDE_TOLERANCE
+from musclegui.core.mesh.geometry import MeshQuery
+from musclegui.core.checks.quality import OUTSIDE_TOLERANCE
 
 from .test_quality import inner_points
 from .test_samples_decompose import run

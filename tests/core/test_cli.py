@@ -212,7 +212,7 @@ def test_console_script_reports_corrupt_file_in_one_line(case_dir):
 # --------------------------------------------------------------------------- full runs
 
 def test_full_run_writes_fibres_times_and_cached_areas(case_dir, capsys):
-    pytest.importorskip("musclegui.core.pipeline", reason="the engine (musclegui.core.pipeline) is not there yet")
+    pytest.importorskip("musclegui.core.method.pipeline", reason="the engine (musclegui.core.method.pipeline) is not there yet")
     inputs = snapshot(case_dir)
     report = case_dir.parent / "run.json"
     assert main([str(case_dir), "3", "2", "2", "--seed", "4", "--report", str(report)]) == 0
@@ -253,7 +253,7 @@ def test_full_run_writes_fibres_times_and_cached_areas(case_dir, capsys):
 
 
 def test_full_run_as_subprocess(case_dir):
-    pytest.importorskip("musclegui.core.pipeline", reason="the engine (musclegui.core.pipeline) is not there yet")
+    pytest.importorskip("musclegui.core.method.pipeline", reason="the engine (musclegui.core.method.pipeline) is not there yet")
     script = Path(sys.executable).with_name("musclegui-decompose")
     if not script.exists():
         pytest.skip(f"console script not installed next to {sys.executable}")
@@ -264,8 +264,8 @@ def test_full_run_as_subprocess(case_dir):
 
 
 def test_interrupt_exits_130_without_output(case_dir, capsys, monkeypatch):
-    pipeline = pytest.importorskip("musclegui.core.pipeline",
-                                   reason="the engine (musclegui.core.pipeline) is not there yet")
+    pipeline = pytest.importorskip("musclegui.core.method.pipeline",
+                                   reason="the engine (musclegui.core.method.pipeline) is not there yet")
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -278,7 +278,7 @@ def test_interrupt_exits_130_without_output(case_dir, capsys, monkeypatch):
 
 
 def test_unwritable_output_is_one_line(case_dir, capsys, tmp_path):
-    pytest.importorskip("musclegui.core.pipeline", reason="the engine (musclegui.core.pipeline) is not there yet")
+    pytest.importorskip("musclegui.core.method.pipeline", reason="the engine (musclegui.core.method.pipeline) is not there yet")
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert main([str(case_dir), "2", "2", "1", "-q", "-o", str(blocker / "out.vtk")]) == 1

@@ -10,7 +10,7 @@ import pytest
 
 from musclegui.cli import main
 from musclegui.core import load_case
-from musclegui.core.voxels import inside_voxels
+from musclegui.core.mesh.voxels import inside_voxels
 
 nrrd = pytest.importorskip("nrrd")
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from musclegui.core.areas import cut_out_area
+from musclegui.core.method.areas import cut_out_area
 from musclegui.core.errors import InputError
-from musclegui.core.rings import first_crossing, surface_tour, untangle_outline, view_coords
+from musclegui.core.mesh.rings import first_crossing, surface_tour, untangle_outline, view_coords
 from musclegui.samples import hostile_bones
 
 from .conftest import ring

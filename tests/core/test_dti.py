@@ -9,7 +9,7 @@ import pytest
 import pyvista as pv
 
 from musclegui.core import InputError, Parameters, decompose, load_case
-from musclegui.core.dti import compare_tracts, read_tracts
+from musclegui.core.analysis.dti import compare_tracts, read_tracts
 from musclegui.core.io import polyline_polydata
 from musclegui.samples.aponeuroses import synthetic_tracts
 

@@ -11,8 +11,8 @@ import pyvista as pv
 
 from musclegui.core import EngineCache, Parameters, decompose
 from musclegui.core.cache import array_key, mesh_key
-from musclegui.core.geometry import mesh_query
-from musclegui.core.validate import face_array
+from musclegui.core.mesh.geometry import mesh_query
+from musclegui.core.checks.validate import face_array
 
 from .conftest import make_box_case
 
@@ -85,7 +85,7 @@ def test_decompose_leaves_a_case_that_needs_repair_unchanged():
 
 
 def test_check_case_leaves_its_input_unchanged():
-    from musclegui.core.validate import check_case
+    from musclegui.core.checks.validate import check_case
 
     case = _needs_repair()
     before = _snapshot(case)

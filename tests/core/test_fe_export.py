@@ -13,8 +13,8 @@ import pyvista as pv
 
 from musclegui.cli import main
 from musclegui.core import InputError, Parameters, decompose, load_case
-from musclegui.core.fe_export import cross_fibre, write_abaqus, write_febio
-from musclegui.core.fibre_field import direction_mesh
+from musclegui.core.analysis.fe_export import cross_fibre, write_abaqus, write_febio
+from musclegui.core.analysis.fibre_field import direction_mesh
 
 BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
 
@@ -152,7 +152,7 @@ def test_a_field_without_its_arrays_is_refused(field, tmp_path):
 def test_meshio_reads_the_vtu_field(field, tmp_path):
     # The third route into FE (FEniCS and others): meshio reads the .vtu field, and writes any format it knows.
     meshio = pytest.importorskip("meshio")
-    from musclegui.core.fibre_field import write_directions
+    from musclegui.core.analysis.fibre_field import write_directions
 
     tets, data = field
     write_directions(tmp_path / "d.vtu", data, "LPS")

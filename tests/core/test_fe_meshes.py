@@ -11,7 +11,7 @@ import pyvista as pv
 
 from musclegui.cli import main
 from musclegui.core import InputError, load_case
-from musclegui.core.fibre_field import load_volume_mesh
+from musclegui.core.analysis.fibre_field import load_volume_mesh
 
 meshio = pytest.importorskip("meshio")
 BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"

@@ -13,7 +13,7 @@ import pyvista as pv
 from musclegui.cli import main
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.errors import InputError
-from musclegui.core.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
+from musclegui.core.analysis.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
 from musclegui.core.io import read_space
 
 BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
@@ -180,7 +180,7 @@ def test_the_mesh_field_has_distances_flags_and_opens_without_a_string_array(tmp
     case, result = box
     mesh = tetra_box(case)
     out = tmp_path / "d.vtu"
-    from musclegui.core.fibre_field import direction_mesh, write_directions
+    from musclegui.core.analysis.fibre_field import direction_mesh, write_directions
 
     field = direction_mesh(result, mesh)
     write_directions(out, field, "LPS")
@@ -231,7 +231,7 @@ def test_a_surface_only_vtu_is_refused_in_one_line(tmp_path, box, capsys):
 def test_the_iliacus_mesh_field_follows_its_fibres_within_ten_degrees():
     # Issue 26: over the elements within 2 mm of a fibre, the 95th percentile of the angle between an
     # element's direction and the nearest fibre segment is at most 10 degrees (8 neighbours at 1/d: 12.8).
-    from musclegui.core.fibre_field import fibre_segments, surface_tetrahedra
+    from musclegui.core.analysis.fibre_field import fibre_segments, surface_tetrahedra
 
     case = load_case(Path(__file__).resolve().parents[2] / "resources" / "samples" / "iliacus")
     result = decompose(case, Parameters())

@@ -1,11 +1,11 @@
-"""The muscle's ray casts and inside test (musclegui.core.geometry) on their own."""
+"""The muscle's ray casts and inside test (musclegui.core.mesh.geometry) on their own."""
 
 from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
 
-from musclegui.core.geometry import INSIDE_DIRECTION, PARALLEL_BUILD_MIN, MeshQuery
+from musclegui.core.mesh.geometry import INSIDE_DIRECTION, PARALLEL_BUILD_MIN, MeshQuery
 
 
 def test_inside_test_is_right_for_lines_through_edges_and_corners():
@@ -39,7 +39,8 @@ def test_the_fine_cell_locator_finds_every_crossing_and_distance_the_default_one
     # Its buckets must still hold every triangle a line meets: casts along many directions through
     # the muscle's vertices and edge midpoints (where a line meets several triangles at once) and
     # through random points find the same crossings, and distances are the same.
-    from musclegui.core import geometry, load_case
+    from musclegui.core import load_case
+    from musclegui.core.mesh import geometry
 
     muscle = load_case("resources/samples/two_head").muscle
     fine = MeshQuery(muscle)

@@ -11,10 +11,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from musclegui.core import InputError, Parameters, decompose, load_case
-from musclegui.core.architecture import architecture
+from musclegui.core.analysis.architecture import architecture
 from musclegui.core.errors import CancelledError
-from musclegui.core.geometry import MeshQuery
-from musclegui.core.harmonic import area_samples
+from musclegui.core.mesh.geometry import MeshQuery
+from musclegui.core.method.harmonic import area_samples
 from musclegui.core.model import Side
 from musclegui.core.parameters import ParameterError
 
@@ -114,7 +114,7 @@ def test_the_harmonic_method_on_the_thesis_samples_stays_inside_and_ends_in_the_
 
 
 def decompose_count(case):
-    from musclegui.core.volume import fibre_count
+    from musclegui.core.method.volume import fibre_count
 
     return fibre_count(len(case.guides), 5, 5)
 

@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 
 from musclegui import cli
-from musclegui.core import budget
+from musclegui.core.checks import budget
 from musclegui.core import io as mio
 from musclegui.core.io import save_case
 from musclegui.core.parameters import ParameterError, Parameters
-from musclegui.core.pipeline import decompose
+from musclegui.core.method.pipeline import decompose
 
 from .conftest import small_case
 
@@ -154,7 +154,7 @@ def test_slow_run_is_announced_once(case_dir, capsys, monkeypatch):
 
 
 def test_available_memory_obeys_the_address_space_limit():
-    code = ("import resource; from musclegui.core.budget import available_memory as a; "
+    code = ("import resource; from musclegui.core.checks.budget import available_memory as a; "
             "print(a() < 2 * 2**30)")
     run = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
                          preexec_fn=_limits, timeout=TIMEOUT)

@@ -16,7 +16,7 @@ from musclegui.core.io import (append_times_csv, load_case, load_mesh, load_poly
                                read_space, save_case, write_fibres, write_polydata, write_report_json)
 from musclegui.core.model import GROUPS, Decomposition, Side
 from musclegui.core.parameters import Parameters
-from musclegui.core.validate import face_array, surface_edges
+from musclegui.core.checks.validate import face_array, surface_edges
 
 from .conftest import small_case
 

@@ -4,10 +4,10 @@ import numpy as np
 import pyvista as pv
 import pytest
 
-from musclegui.core.meshdata import (edge_keys, face_normals, faces_of, group_keys, surface_arrays, surface_edges,
+from musclegui.core.mesh.meshdata import (edge_keys, face_normals, faces_of, group_keys, surface_arrays, surface_edges,
                                      triangle_areas)
-from musclegui.core.planefit import principal_axes
-from musclegui.core.polyline import arc_length, point_at, resample
+from musclegui.core.mesh.planefit import principal_axes
+from musclegui.core.mesh.polyline import arc_length, point_at, resample
 
 
 def test_faces_of_ignores_lines_and_vertices_and_splits_quads_and_strips():

@@ -21,7 +21,7 @@ ALLOWED = {
     ("core/io.py", "_read_raw"): "the mesh guard: opens a regular file to see that it can",
     ("core/io.py", "atomic_write"): "reopens its own temporary to make it durable",
     ("core/io.py", "_umask"): "/proc/self/status",
-    ("core/budget.py", None): "/proc/meminfo and the cgroup's memory files",
+    ("core/checks/budget.py", None): "/proc/meminfo and the cgroup's memory files",
     ("logic/autosave.py", "_owner_alive"): "the lock file this program writes into its own folder",
     ("logic/engine_process.py", None): "frames on the pipes to and from the program's own engine process",
     ("core/io.py", "append_times_csv"): "reads Times.csv's last header, a regular file (checked)",

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from musclegui import cli
-from musclegui.core import budget
+from musclegui.core.checks import budget
 from musclegui.core.io import save_case
-from musclegui.core.rings import inside_ring
+from musclegui.core.mesh.rings import inside_ring
 
 from .conftest import small_case
 from .test_hostile import ERROR, TIMEOUT, _env, digest, one_line, temporaries
@@ -53,7 +53,7 @@ def _star(n):
 
 
 def test_the_ring_test_answers_as_the_dense_one_in_chunks(monkeypatch):
-    from musclegui.core import rings
+    from musclegui.core.mesh import rings
 
     ring = _star(400)
     rng = np.random.default_rng(0)
@@ -273,7 +273,9 @@ def test_a_planted_journal_moves_nothing_but_a_dead_writers_own_temporaries(tmp_
 
 
 def test_tubes_that_cannot_fit_in_memory_are_refused_before_the_run(case_dir, tmp_path, capsys, monkeypatch):
-    from musclegui.core import budget, fibre_field, pipeline
+    from musclegui.core.checks import budget
+    from musclegui.core.analysis import fibre_field
+    from musclegui.core.method import pipeline
 
     monkeypatch.setattr(budget, "available_memory", lambda: 4 * 2**30)
     monkeypatch.setattr(pipeline, "decompose", lambda *a, **k: pytest.fail("the run started"))

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from musclegui.core import CancelledError, InputError, Parameters, decompose
-from musclegui.core.geometry import MeshQuery
+from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import GROUPS
-from musclegui.core.pipeline import PHASES
-from musclegui.core.volume import fibre_count
+from musclegui.core.method.pipeline import PHASES
+from musclegui.core.method.volume import fibre_count
 
 from .conftest import make_box_case
 

@@ -7,7 +7,7 @@ import pytest
 import musclegui.core.progress as progress_module
 from musclegui.core import Parameters, decompose
 from musclegui.core.errors import CancelledError
-from musclegui.core.pipeline import PHASES
+from musclegui.core.method.pipeline import PHASES
 from musclegui.core.progress import Progress
 
 from .conftest import make_box_case

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from musclegui.core import Parameters, decompose
-from musclegui.core.geometry import MeshQuery
+from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.io import report_dict, write_report_json
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
-from musclegui.core.quality import OUTSIDE_TOLERANCE, assess, crossing_pairs, distance_to_fibres, interior_sample
+from musclegui.core.checks.quality import OUTSIDE_TOLERANCE, assess, crossing_pairs, distance_to_fibres, interior_sample
 from musclegui.samples.box import make_box_case as make_box_sample
 
 from .conftest import make_box_case
@@ -193,7 +193,7 @@ def convex_contains(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
 
 def closest_approach(a: np.ndarray, b: np.ndarray) -> float:
     """Smallest distance between the inner 90 % of two fibres, densely resampled (brute force)."""
-    from musclegui.core.quality import points_at
+    from musclegui.core.checks.quality import points_at
     fr = np.linspace(0.05, 0.95, 1500)
     pa, pb = points_at([a, b], fr)
     return float(np.linalg.norm(pa[:, None] - pb[None], axis=-1).min())

@@ -1,6 +1,6 @@
 """Repair on load (issue 7.1) and two equal shells (issue 8.11).
 
-First each repair of :func:`musclegui.core.repair.repair_mesh` on hand-made
+First each repair of :func:`musclegui.core.mesh.repair.repair_mesh` on hand-made
 geometry (counts in the notices; the result closed, manifold and wound
 outward; a filled hole's area), then the whole run on every hostile muscle of
 :mod:`musclegui.samples.hostile_muscles`, read from a case folder and built
@@ -18,10 +18,10 @@ import pyvista as pv
 
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.errors import InputError
-from musclegui.core.geometry import MeshQuery
-from musclegui.core.meshprep import clean_mesh
+from musclegui.core.mesh.geometry import MeshQuery
+from musclegui.core.mesh.meshprep import clean_mesh
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
-from musclegui.core.repair import face_array, repair_mesh, surface_edges, triangle_areas
+from musclegui.core.mesh.repair import face_array, repair_mesh, surface_edges, triangle_areas
 from musclegui.samples import hostile_muscles as hostile
 from musclegui.samples.box import make_box_case
 from musclegui.samples.case import expected_fibres, write_case

@@ -18,7 +18,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from vtk.util import numpy_support as nps
 
-from musclegui.core.closest import closest_points
+from musclegui.core.mesh.closest import closest_points
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES_DIR = ROOT / "resources" / "samples"

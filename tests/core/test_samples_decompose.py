@@ -20,7 +20,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from musclegui.core import Parameters, decompose, load_case
-from musclegui.core.geometry import MeshQuery
+from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import Side
 
 ROOT = Path(os.environ.get("MUSCLEGUI_SAMPLES", Path(__file__).resolve().parents[2] / "resources" / "samples"))

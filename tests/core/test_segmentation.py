@@ -13,7 +13,7 @@ import pyvista as pv
 from musclegui.core import load_case
 from musclegui.core.errors import InputError
 from musclegui.core.segmentation import load_segmentation
-from musclegui.core.voxels import inside_voxels
+from musclegui.core.mesh.voxels import inside_voxels
 
 nrrd = pytest.importorskip("nrrd")
 

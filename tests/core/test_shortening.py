@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-import musclegui.core.pipeline as pipeline
+import musclegui.core.method.pipeline as pipeline
 from musclegui.core import Parameters, decompose
-from musclegui.core.attach import Attachment, arc_lengths, excess_bend, match, point_at
+from musclegui.core.method.attach import Attachment, arc_lengths, excess_bend, match, point_at
 from musclegui.core.errors import Notice
 from musclegui.core.model import Side
 from scipy.spatial import cKDTree
@@ -75,12 +75,12 @@ def test_rounds_that_help_still_shorten():
 
 def test_a_side_that_cannot_be_mended_stops_after_two_rounds_without_progress():
     from .test_stages import sharp_case
-    from musclegui.core.attach import attach
+    from musclegui.core.method.attach import attach
 
     fib, depth, start, end_pts = sharp_case()
     sides = {Side.START: (start, np.zeros(5, dtype=int)), Side.END: (end_pts, np.ones(5, dtype=int))}
     calls = []
-    import musclegui.core.attach as attach_module
+    import musclegui.core.method.attach as attach_module
     real = attach_module.match
 
     def counting(*args, **kwargs):

@@ -7,7 +7,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from musclegui.core.parameters import METHODS
-from musclegui.core.splines import PiecewiseCubic, fit
+from musclegui.core.method.splines import PiecewiseCubic, fit
 
 C2_METHODS = ("natural", "parabolic-runout", "cubic-runout")
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from musclegui.core import Parameters, decompose, load_case
-from musclegui.core.geometry import PARALLEL_BUILD_MIN, MeshQuery
+from musclegui.core.mesh.geometry import PARALLEL_BUILD_MIN, MeshQuery
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
 
@@ -62,7 +62,7 @@ def _plain_bisection(good, lo, hi, up_if_good, steps):
 
 
 def test_the_bisection_lands_where_a_plain_one_does_in_fewer_evaluations():
-    from musclegui.core.thickness import _bisect
+    from musclegui.core.method.thickness import _bisect
     rng = np.random.default_rng(5)
     k = 9
     edge = rng.uniform(0.05, 0.95, k)          # where good turns bad (side a) or bad turns good (side b)
@@ -90,7 +90,7 @@ def test_the_bisection_lands_where_a_plain_one_does_in_fewer_evaluations():
 
 def test_the_bisection_can_be_cancelled_between_evaluations():
     from musclegui.core.errors import CancelledError
-    from musclegui.core.thickness import _bisect
+    from musclegui.core.method.thickness import _bisect
     seen = []
 
     def progress(fraction):

@@ -8,16 +8,16 @@ import pyvista as pv
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from musclegui.core.areas import cut_out_area, sample_attachment_points
-from musclegui.core.attach import arc_lengths, attach, bend_angles, cost_matrix, point_at
+from musclegui.core.method.areas import cut_out_area, sample_attachment_points
+from musclegui.core.method.attach import arc_lengths, attach, bend_angles, cost_matrix, point_at
 from musclegui.core.errors import InputError
-from musclegui.core.geometry import MeshQuery
+from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import BOTTOM, INNER, LEFT, RIGHT, TOP, Side
 from musclegui.core.parameters import Parameters
-from musclegui.core.smooth import assemble, smooth
-from musclegui.core.surface import slice_normals, top_grid, vertex_normals
-from musclegui.core.thickness import direction_test, sample_thickness
-from musclegui.core.volume import build_volume, fibre_count
+from musclegui.core.method.smooth import assemble, smooth
+from musclegui.core.method.surface import slice_normals, top_grid, vertex_normals
+from musclegui.core.method.thickness import direction_test, sample_thickness
+from musclegui.core.method.volume import build_volume, fibre_count
 
 from .conftest import make_box_case, ring
 
@@ -244,7 +244,7 @@ def test_matching_is_optimal_on_small_problems():
     rng = np.random.default_rng(5)
     fib = np.cumsum(rng.normal(size=(6, 4, 3)), axis=1)
     pts = rng.normal(size=(9, 3)) * 3
-    from musclegui.core.attach import match
+    from musclegui.core.method.attach import match
     lengths = arc_lengths(fib)
     p1, p2, _ = point_at(fib, lengths, lengths[:, -1], True)
     res = match(p1, p2, pts, np.zeros(9, dtype=int))
@@ -317,7 +317,7 @@ def test_assemble_and_smooth():
 
 
 def test_interpolated_top_vertices_are_laid_onto_a_curved_surface():
-    from musclegui.core.thickness import lay_on_surface
+    from musclegui.core.method.thickness import lay_on_surface
     # A half-cylinder muscle (axis along x, radius 15): guides on its curved top.
     cyl = pv.Cylinder(center=(50, 0, 0), direction=(1, 0, 0), radius=15, height=100, resolution=120,
                       capping=True).triangulate().subdivide(2).clean()
@@ -373,7 +373,7 @@ class _ProfileQuery:
 
 
 def test_splits_are_found_by_bisection_and_a_squeezed_head_is_reported():
-    from musclegui.core.thickness import resolve_splits
+    from musclegui.core.method.thickness import resolve_splits
 
     x = np.linspace(0, 40, 5)
     guides = np.stack([np.column_stack([x, np.full(5, y), np.zeros(5)]) for y in (0.0, 10.0)])

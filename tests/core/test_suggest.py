@@ -18,9 +18,9 @@ import pyvista as pv
 
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.errors import InputError
-from musclegui.core.geometry import MeshQuery, triangles
+from musclegui.core.mesh.geometry import MeshQuery, triangles
 from musclegui.core.model import Side
-from musclegui.core.suggest import cotangent_laplacian, harmonic_field, suggest_guides
+from musclegui.core.method.suggest import cotangent_laplacian, harmonic_field, suggest_guides
 
 from .test_samples import segment_distances
 from .test_samples_decompose import (ROOT, SAMPLES, assert_belly_spacing, assert_bends_within_or_reported, fascicles,

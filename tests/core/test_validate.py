@@ -8,7 +8,7 @@ import pyvista as pv
 
 from musclegui.core.errors import InputError
 from musclegui.core.model import Side
-from musclegui.core.validate import (check_case, common_guides, face_array, repair_surface, resample_polyline,
+from musclegui.core.checks.validate import (check_case, common_guides, face_array, repair_surface, resample_polyline,
                                      surface_edges)
 
 from .conftest import small_case
@@ -260,7 +260,7 @@ def test_resample_keeps_endpoints():
 def test_a_remembered_check_still_repairs_a_new_copy():
     """Checks are remembered per mesh and outline content, and a repair reaches every case that needs it."""
     from musclegui.core.cache import EngineCache
-    from musclegui.core.validate import check_case
+    from musclegui.core.checks.validate import check_case
 
     cache = EngineCache()
     first = small_case()
@@ -288,7 +288,7 @@ def test_a_remembered_check_still_repairs_a_new_copy():
 
 
 def test_triangles_wound_against_their_neighbours_are_turned():
-    from musclegui.core.validate import _consistent_winding, check_case, face_array
+    from musclegui.core.checks.validate import _consistent_winding, check_case, face_array
 
     case = small_case()
     faces = face_array(case.muscle)
@@ -308,7 +308,7 @@ def test_triangles_wound_against_their_neighbours_are_turned():
 
 def test_the_same_unrepaired_muscle_is_repaired_once():
     from musclegui.core.cache import EngineCache
-    from musclegui.core.validate import check_case
+    from musclegui.core.checks.validate import check_case
 
     case = small_case()
     # Every corner repeated per triangle, as STL exports do.

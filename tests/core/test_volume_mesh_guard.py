@@ -17,7 +17,7 @@ import pytest
 import pyvista as pv
 
 from musclegui.core.errors import InputError
-from musclegui.core.fibre_field import load_volume_mesh
+from musclegui.core.analysis.fibre_field import load_volume_mesh
 from musclegui.core.io import save_case
 
 from .conftest import small_case

@@ -125,7 +125,7 @@ def test_a_child_that_dies_is_reported_and_the_next_run_starts_a_new_one(two_hea
         proc.run(1, two_head, Parameters())
         got = _until_ended(proc, 1, timeout=60)
         assert got[-1][0] == "died" and "exited with code 7" in got[-1][1]
-        proc.engine = "musclegui.core.pipeline:decompose"
+        proc.engine = "musclegui.core.method.pipeline:decompose"
         proc.run(2, two_head, Parameters())
         assert _until_ended(proc, 2)[-2][0] == "done" and proc.starts == 2
     finally:

@@ -17,7 +17,7 @@ from musclegui.logic.commands import SetPoints
 
 def _fake_result(session):
     """A real decomposition of the open case (the engine, no shortcut)."""
-    from musclegui.core.pipeline import decompose
+    from musclegui.core.method.pipeline import decompose
 
     case, params = session.make_input()
     return decompose(case, params)

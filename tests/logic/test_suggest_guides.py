@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from musclegui.core.geometry import MeshQuery
+from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import Side
 from musclegui.logic import OUTLINE, bundled_resources
 from musclegui.logic.commands import SetPoints

@@ -220,7 +220,7 @@ def test_a_hold_that_runs_out_before_the_result_shows_the_scene_not_the_draft(wi
 def test_a_result_whose_checks_mark_other_fibres_is_drawn_with_its_own_marks(window, box_case, qtbot,
                                                                              monkeypatch):
     """The frame drawn ahead carries the old result's marks; a result that marks others is drawn again."""
-    from musclegui.core import pipeline
+    from musclegui.core.method import pipeline
     from musclegui.core.errors import Notice
 
     guide = open_editing(window, box_case)

@@ -210,7 +210,7 @@ def test_a_run_takes_the_cut_in_flight_and_never_computes_beside_it(window, qtbo
     assert window.files.open_case_folder(box_case)
     qtbot.waitUntil(lambda: window.jobs.pending == 0, timeout=30000)
     outline = window.scene.outlines[0]
-    from musclegui.core import areas
+    from musclegui.core.method import areas
 
     cut = areas.cut_out_area
     inside, overlap, gate = threading.Event(), [], threading.Event()

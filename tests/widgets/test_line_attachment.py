@@ -8,7 +8,7 @@ import numpy as np
 from PySide6.QtCore import Qt
 
 from musclegui.core.model import Side
-from musclegui.core.quality_rows import quality_rows
+from musclegui.core.checks.quality_rows import quality_rows
 
 from .conftest import open_from_above, settle, surface_distance
 

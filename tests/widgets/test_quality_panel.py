@@ -6,7 +6,7 @@ from pathlib import Path
 
 from PySide6.QtGui import QColor
 
-from musclegui.core.quality_rows import quality_rows
+from musclegui.core.checks.quality_rows import quality_rows
 from musclegui.widgets.panels.quality import FLAG_COLOUR
 
 from .conftest import run_and_settle, settle

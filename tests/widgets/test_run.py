@@ -182,7 +182,7 @@ def test_fibres_over_the_bend_threshold_are_highlighted_and_listed(window, qtbot
 
 
 def test_fibres_coloured_by_pennation_and_fascicle_length_show_the_architecture(window, qtbot, box_case):
-    from musclegui.core.architecture import architecture
+    from musclegui.core.analysis.architecture import architecture
 
     assert window.files.open_case_folder(box_case)
     dec = run_and_settle(window, qtbot)

@@ -8,7 +8,7 @@ from PySide6.QtCore import QSettings, Qt
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication
 
-from musclegui.core.geometry import MeshQuery
+from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.logic import GUIDE, OUTLINE
 
 from .conftest import settle

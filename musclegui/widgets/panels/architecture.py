@@ -66,7 +66,7 @@ class ArchitecturePanel(QWidget):
         dec = self._result
         if dec is None or dec is self._drawn:
             return
-        from musclegui.core.architecture import architecture
+        from musclegui.core.analysis.architecture import architecture
 
         try:
             arch = architecture(dec, dec.checked_case)
@@ -80,7 +80,7 @@ class ArchitecturePanel(QWidget):
             f"PCSA {arch.pcsa:,.0f} mm² ({arch.pcsa_pennation:,.0f} with cos pennation)")
         canvas = self._canvas()
         if canvas is not None:
-            from musclegui.core.architecture_plots import draw_architecture
+            from musclegui.core.analysis.architecture_plots import draw_architecture
 
             draw_architecture(canvas.figure, arch, summary=False)
             canvas.draw_idle()

@@ -265,7 +265,7 @@ class DataTree(QTreeWidget):
 
     def _area_menu(self, menu: QMenu, item) -> None:
         """An area's settings (saved in case.json): line or ring, and its share of the side's fibres."""
-        from musclegui.core.lines import is_line
+        from musclegui.core.method.lines import is_line
 
         menu.addSeparator()
         line = menu.addAction("Line attachment")

@@ -7,7 +7,7 @@ from PySide6.QtGui import QBrush, QColor
 from PySide6.QtWidgets import QAbstractItemView, QHeaderView, QLabel, QTableWidget, QTableWidgetItem, QVBoxLayout, \
     QWidget
 
-from musclegui.core.quality_rows import quality_rows
+from musclegui.core.checks.quality_rows import quality_rows
 
 #: The view's colour for what cannot be trusted (fibres outside, areas far): the same for a figure here.
 FLAG_COLOUR = "#ff00ff"

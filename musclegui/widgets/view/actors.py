@@ -33,7 +33,7 @@ COLOUR_BY = {
 
 def architecture_values(dec, name: str) -> np.ndarray:
     """Per-fibre ``pennation`` (degrees) or ``fascicle_length`` of a result; NaN where there is no line of action."""
-    from musclegui.core.architecture import architecture
+    from musclegui.core.analysis.architecture import architecture
 
     if dec.checked_case is None:
         return np.full(len(dec.fibres), np.nan)  # no areas to take a line of action from

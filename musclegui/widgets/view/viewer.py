@@ -17,7 +17,7 @@ from PySide6.QtCore import QObject, QTimer, Signal
 from pyvistaqt import QtInteractor
 from shiboken6 import isValid
 
-from musclegui.core.closest import cell_locator
+from musclegui.core.mesh.closest import cell_locator
 
 from musclegui.logic.scene import Change, GuideItem, MeshItem, OutlineItem, ResultItem, Scene
 from . import camera

@@ -1,0 +1,1 @@
+"""Surfaces and grids: repair, arrays, queries and locators, voxels, isosurfaces, fitting, polylines."""
