@@ -12,7 +12,9 @@ all: test
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,gui,bench,batch]"
+	# compat: the editable install is a path in a .pth, not an import hook that Python runs at every start
+	# (a Ctrl-C in those milliseconds could only be Python's traceback; musclegui/_start.py).
+	$(PY) -m pip install --quiet -e ".[test,gui,bench,batch]" --config-settings editable_mode=compat
 	touch $(STAMP)
 
 venv: $(STAMP)
