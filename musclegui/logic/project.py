@@ -311,30 +311,41 @@ def read_intermediates(path: Path) -> dict:
     return out
 
 
-def read_project_file(folder: str | Path) -> dict | None:
-    """The parsed ``project.json`` of a folder, or None when there is none.
+def read_project(folder: str | Path) -> tuple[dict | None, list[str]]:
+    """The checked ``project.json`` of a folder (None when there is none), and what of it was dropped.
+
+    The file is read through the guard (regular file, size and depth caps) and checked field by
+    field (:func:`~musclegui.logic.project_schema.checked_project`): a damaged part is dropped alone
+    and named in the second value, as ``"project.json: bones[1].colour: ..."``.
 
     Raises
     ------
     musclegui.core.errors.InputError
-        If the file exists but cannot be understood.
+        If the file exists but is not a musclegui project, or cannot be read at all.
     """
-    from musclegui.core.errors import InputError
-
     from musclegui.core.guarded import read_json
+
+    from .project_schema import checked_project
 
     path = Path(folder) / PROJECT_FILE
     try:
         data = read_json(path, "the project file")
     except FileNotFoundError:
-        return None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise InputError("not a musclegui project file", path)
-    return data
+        return None, []
+    data, problems = checked_project(data, path)
+    return data, [f"{PROJECT_FILE}: {p}" for p in problems]
+
+
+def read_project_file(folder: str | Path) -> dict | None:
+    """The checked ``project.json`` of a folder, or None when there is none (see :func:`read_project`)."""
+    return read_project(folder)[0]
 
 
 def apply_project(scene: Scene, data: dict) -> Parameters:
-    """Apply names and styles of ``project.json`` to a freshly loaded scene; returns its parameters."""
+    """Apply names and styles of a checked ``project.json`` (:func:`read_project`) to a freshly loaded scene.
+
+    Returns its parameters.
+    """
 
     def style(item, entry):
         if not isinstance(entry, dict):
@@ -354,7 +365,8 @@ def apply_project(scene: Scene, data: dict) -> Parameters:
     # Areas are listed START first then END in the case files; match them by side and order.
     by_side: dict[str, list] = {}
     for entry in data.get("areas") or []:
-        by_side.setdefault(entry.get("side"), []).append(entry)
+        if isinstance(entry, dict):    # read_project dropped a damaged one to None
+            by_side.setdefault(entry.get("side"), []).append(entry)
     counters: dict[str, int] = {}
     for item in scene.outlines:
         side = item.side.value

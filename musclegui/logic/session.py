@@ -212,7 +212,7 @@ class Session:
 
         folder = Path(folder)
         case = load_case(folder)
-        data = projects.read_project_file(folder)
+        data, dropped = projects.read_project(folder)
         result_note, dec, stale = None, None, False
         if data:
             # The whole project is tried on a scene of its own first: a damaged project.json fails
@@ -247,6 +247,8 @@ class Session:
         self.log(f"Opened {folder}: {len(case.guides)} guide fibres, {len(case.areas)} attachment areas"
                  + (f", saved result of {self.scene.result.decomposition.n_fibres} fibres"
                     if self.scene.result is not None else "") + ".")
+        for line in dropped:
+            self.log(f"{line} (left out; the rest of the project is used)", "warning")
         if result_note:
             self.log(result_note, "warning")
         for n in case.notices:

@@ -346,34 +346,40 @@ def test_the_engine_gets_one_copy_of_an_unchanged_mesh_and_a_new_one_after_any_e
     assert after is not before and np.array_equal(after.points, bone.points)
 
 
-@pytest.mark.parametrize("damage", [{"bones": 5}, {"areas": [1, 2]}, {"guides": 5},
-                                    {"areas": [{"side": ["x"], "name": 3}]}])
-def test_a_damaged_project_leaves_the_open_one_and_its_folder_as_they_were(session, box_case, tmp_path, damage):
-    """Issue 28: open damaged project B over project A, then save: A must not be overwritten with B."""
+@pytest.mark.parametrize("damage, field", [({"bones": 5}, "bones"), ({"areas": [1, 2]}, "areas[0]"),
+                                           ({"guides": 5}, "guides"),
+                                           ({"areas": [{"side": ["x"], "name": 3}]}, "areas[0].name")])
+def test_a_damaged_project_opens_without_its_damaged_part_and_leaves_the_other_folder(session, box_case, tmp_path,
+                                                                                        damage, field):
+    """Issue 28: open damaged project B over project A, then save: A must not be overwritten with B.
+
+    Issue 24: B's damaged part is dropped alone and named; the rest of B opens, and a save goes to B.
+    """
     import shutil
 
     session.open_case(box_case)
     a = tmp_path / "A"
     session.save_project(a)
     session.open_case(a)
-    guides = [g.points.copy() for g in session.scene.guides]
+    before = {p.name: p.read_bytes() for p in a.iterdir() if p.is_file() and p.name != "project.json"}
     b = tmp_path / "B"
     shutil.copytree(a, b)
-    last = f"f{len(guides) - 1}"
-    (b / f"{last}.vtk").unlink()              # B has one guide less than A
-    (b / f"{last}.mrk.json").unlink(missing_ok=True)
+    last = f"f{len(session.scene.guides) - 1}"
+    guides_b = len(session.scene.guides) - 1             # B has one guide less than A
+    for suffix in (".vtk", ".mrk.json"):
+        (b / f"{last}{suffix}").unlink(missing_ok=True)
     data = json.loads((b / "project.json").read_text())
     data.update(damage)
     (b / "project.json").write_text(json.dumps(data))
-    with pytest.raises(InputError) as err:
-        session.open_case(b)
-    assert "project.json" in str(err.value) and "damaged" in str(err.value)
-    # Nothing of B reached the scene; a save still goes to A, with A's guides.
-    assert session.project_folder == a
-    assert len(session.scene.guides) == len(guides)
-    assert all(np.array_equal(g.points, p) for g, p in zip(session.scene.guides, guides))
+    session.messages.clear()
+    session.open_case(b)
+    warned = [text for level, text in session.messages if level == "warning"]
+    assert any(f"project.json: {field}" in t for t in warned), warned
+    assert session.project_folder == b and len(session.scene.guides) == guides_b
     session.save_project(session.project_folder)
-    assert (a / f"{last}.vtk").exists()
+    # A is as it was; B has B's guides.
+    assert {p.name: p.read_bytes() for p in a.iterdir() if p.is_file() and p.name != "project.json"} == before
+    assert len(list(b.glob("f*.vtk"))) == guides_b
 
 
 @pytest.mark.parametrize("kind", ["parent", "absolute", "through results", "not a name"])
