@@ -14,7 +14,7 @@ from pathlib import Path
 from ..cli import UsageError, usage_parser
 
 PROG = "musclegui-batch"
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 _NUMBER = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
 
 
@@ -207,12 +207,41 @@ def _execute(args, cases, params, grid) -> int:
     return EXIT_OK if result.ok else EXIT_FAILED
 
 
+class _Terminated(Exception):
+    """SIGTERM, raised where the batch is, so that its cluster is closed on the way out."""
+
+
+def _terminate(number, frame):
+    raise _Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (the console script exits with it)."""
+    """Run the command line; returns the exit code (the console script exits with it).
+
+    Ctrl-C and SIGTERM unwind through the run as exceptions (not the console script's immediate
+    exit, musclegui._start): the cluster is closed on the way out, so its workers stop and no
+    semaphore is left for Python's resource tracker to warn about. The handlers before are put back.
+    """
+    import signal
+    import threading
+
     argv = sys.argv[1:] if argv is None else argv
     if any(a in ("-h", "--help") for a in argv):
         _parser().print_help()
         return EXIT_OK
+    owned = threading.current_thread() is threading.main_thread()
+    before = {n: signal.getsignal(n) for n in (signal.SIGINT, signal.SIGTERM)} if owned else {}
+    if owned:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _main(argv)
+    finally:
+        for number, handler in before.items():
+            signal.signal(number, handler)
+
+
+def _main(argv: list[str]) -> int:
     try:
         return _run(argv)
     except UsageError as exc:
@@ -226,6 +255,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except _Terminated:
+        print(f"{PROG}: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
 
 
 if __name__ == "__main__":

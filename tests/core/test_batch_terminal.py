@@ -72,3 +72,36 @@ def test_ctrl_c_in_the_terminal_says_interrupted_and_nothing_else(tmp_path):
     assert proc.returncode == 130, err
     assert not noise and "Traceback" not in err, err
     assert lines[-1] == "musclegui-batch: interrupted"
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="SIGTERM")
+@pytest.mark.parametrize("number, code, word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
+def test_a_signal_to_the_batch_alone_closes_its_cluster_cleanly(tmp_path, number, code, word):
+    # Sent to the command line only (a scheduler's kill, a service manager): it closes the cluster on
+    # the way out, so no worker is left and Python's resource tracker finds no leaked semaphore.
+    for name in "ab":
+        shutil.copytree(BOX, tmp_path / name)
+    batch = Path(sys.executable).with_name("musclegui-batch")
+    proc = subprocess.Popen([str(batch), str(tmp_path / "a"), str(tmp_path / "b"), "--workers", "2", "--force"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any((tmp_path / n / "output.vtk").exists() for n in "ab"):
+        time.sleep(0.1)
+    proc.send_signal(number)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "leaked" not in err and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == f"musclegui-batch: {word}"
+    # Anyone left of its process group? The workers end as the cluster closes; give them the seconds
+    # that takes on a loaded machine, then name what is left.
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        left = subprocess.run(["ps", "-o", "pid,stat,etimes,args", "-g", str(proc.pid)], capture_output=True,
+                              text=True).stdout
+        pytest.fail(f"processes of the batch outlived it:\n{left}")
