@@ -29,8 +29,13 @@ def _stop(number, frame):  # the handler imports nothing: it may interrupt an im
     os._exit(130 if number == _signal.SIGINT else 143)
 
 
-for _number in (_signal.SIGINT, _signal.SIGTERM):
-    _signal.signal(_number, _stop)
+# Not in the processes multiprocessing starts from a console script (they import the script again, as
+# ``__mp_main__``: the batch's Dask workers), and not over a signal the parent chose to ignore.
+_main = sys.modules.get("__main__")
+if getattr(_main, "__name__", "__main__") != "__mp_main__":
+    for _number in (_signal.SIGINT, _signal.SIGTERM):
+        if _signal.getsignal(_number) is not _signal.SIG_IGN:
+            _signal.signal(_number, _stop)
 
 
 def decompose() -> int:

@@ -15,7 +15,6 @@ from musclegui.core.method.guides import off_surface_notice, reversed_problem
 from musclegui.core.model import Decomposition, MuscleCase, Side
 from musclegui.core.parameters import ParameterError, Parameters, checked_cancel
 from musclegui.core.checks.budget import check as check_budget
-from musclegui.core.method.harmonic_run import HARMONIC_PROGRESS, decompose_harmonic
 from musclegui.core.progress import PhaseClock
 from musclegui.core.method.run_stages import prepare_areas, units_scale
 from musclegui.core.checks.quality import assess
@@ -110,6 +109,9 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
         raise ParameterError("params", f"must be a Parameters, got {type(params).__name__}")
     cancel = checked_cancel(cancel)  # an array's answer would be "ambiguous" deep inside a stage
     harmonic = params.fibre_method == "harmonic"
+    if harmonic:
+        # Imported for a harmonic run only: a thesis run does not pay for scipy.ndimage and the solver.
+        from musclegui.core.method.harmonic_run import HARMONIC_PROGRESS, decompose_harmonic
     clock = PhaseClock(HARMONIC_PROGRESS if harmonic else _PROGRESS, progress, cancel)
     timings, mark, within = clock.timings, clock.mark, clock.within
     cache = RunCache(cache if cache is not None else EngineCache())
