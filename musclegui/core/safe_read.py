@@ -91,6 +91,11 @@ class RawMesh:
         String field arrays by name (lists of str), e.g. Slicer's ``SPACE`` tag.
     active : dict
         ``{"point": {"scalars": name, ...}, "cell": {...}}``: the active attributes.
+    image : dict
+        For an image (a NIfTI label map): ``dims``, ``spacing``, ``origin`` and ``components``.
+    image_data : dict
+        For an image: ``scalars`` (flat, x fastest, as VTK stores them), and the NIfTI reader's
+        ``sform`` and ``qform`` (4, 4) matrices when the file has them.
     """
 
     kind: str = ""
@@ -105,6 +110,8 @@ class RawMesh:
     field_data: dict = field(default_factory=dict)
     strings: dict = field(default_factory=dict)
     active: dict = field(default_factory=dict)
+    image: dict = field(default_factory=dict)
+    image_data: dict = field(default_factory=dict)
 
 
 def default_timeout(path: str | Path) -> float:
@@ -316,7 +323,8 @@ class IsolatedReader:
                 self._recv(out.nbytes, deadline, memoryview(out.reshape(-1).view(np.uint8)))
             arrays[key] = out
         raw = RawMesh(kind=head["kind"], messages=head["messages"], error=head["error"],
-                      n_points=head["n_points"], strings=head["strings"], active=head["active"])
+                      n_points=head["n_points"], strings=head["strings"], active=head["active"],
+                      image=head.get("image", {}))
         raw.points = arrays.pop("points", None)
         for kind in CELL_KINDS:
             if f"{kind}.offsets" in arrays:
@@ -399,8 +407,16 @@ def _child_main() -> None:  # pragma: no cover - runs in the child process
         data = None
         suffix = os.path.splitext(path)[1].lower()
         reader_class = readers.get(suffix)
+        nifti = None
         try:
-            if suffix in MESHIO_SUFFIXES:
+            if path.lower().endswith((".nii", ".nii.gz")):
+                # A label map: VTK's NIfTI reader is native code, so it runs here too.
+                from vtkmodules.vtkIOImage import vtkNIFTIImageReader
+                nifti = vtkNIFTIImageReader()
+                nifti.SetFileName(path)
+                nifti.Update()
+                data = nifti.GetOutputDataObject(0)
+            elif suffix in MESHIO_SUFFIXES:
                 # FE meshes (Gmsh, Abaqus): meshio here, in the child, like every other reader. Its warnings
                 # go to the log, not the terminal; pyvista turns its mesh into VTK's.
                 import logging
@@ -452,6 +468,17 @@ def _child_main() -> None:  # pragma: no cover - runs in the child process
                     (("scalars", attrs.GetScalars), ("vectors", attrs.GetVectors), ("normals", attrs.GetNormals),
                      ("tcoords", attrs.GetTCoords)) if getter() is not None and getter().GetName()}
             numeric(data.GetFieldData(), "field", head, arrays)
+        if head["kind"] == "vtkImageData" and nifti is not None and not head["messages"] and not head["error"]:
+            scalars = data.GetPointData().GetScalars()
+            head["image"] = {"dims": list(data.GetDimensions()), "spacing": list(data.GetSpacing()),
+                             "origin": list(data.GetOrigin()),
+                             "components": scalars.GetNumberOfComponents() if scalars is not None else 0}
+            if scalars is not None:
+                arrays["image.scalars"] = vtk_to_numpy(scalars)
+            for name, matrix in (("sform", nifti.GetSFormMatrix()), ("qform", nifti.GetQFormMatrix())):
+                if matrix is not None:
+                    arrays[f"image.{name}"] = np.array([[matrix.GetElement(r, c) for c in range(4)]
+                                                        for r in range(4)])
         order = [(k, np.ascontiguousarray(v)) for k, v in arrays.items()]
         head["arrays"] = [(k, v.dtype.str, list(v.shape)) for k, v in order]
         blob = json.dumps(head).encode()

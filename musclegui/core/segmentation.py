@@ -281,42 +281,36 @@ def _nifti_declared_bytes(path: Path) -> int:
 
 
 def _read_nifti(path: Path) -> LabelMap:
+    """A NIfTI label map, read by VTK's reader in the reading child (native code, like the mesh readers)."""
+    from .safe_read import READER, ReadFailed, default_timeout
+
     _nifti_declared_bytes(path)
-    reader = vtk.vtkNIFTIImageReader()
-    if not reader.CanReadFile(str(path)):
-        raise InputError("not a NIfTI file VTK can read", path)
-    window = vtk.vtkStringOutputWindow()
-    previous = vtk.vtkOutputWindow.GetInstance()
-    vtk.vtkOutputWindow.SetInstance(window)
     try:
-        reader.SetFileName(str(path))
-        reader.Update()
-    finally:
-        vtk.vtkOutputWindow.SetInstance(previous)
-    image = reader.GetOutput()
-    if image is None or image.GetNumberOfPoints() == 0 or "ERROR" in str(window.GetOutput()):
+        raw = READER.read(path, timeout=default_timeout(path))
+    except ReadFailed as exc:
+        raise InputError(f"cannot read the NIfTI file: {exc.reason}", path) from None
+    scalars = raw.image_data.get("scalars")
+    if raw.error or "ERROR" in raw.messages or raw.kind != "vtkImageData" or scalars is None or not raw.n_points:
         raise InputError("cannot read the NIfTI file", path)
-    dims = image.GetDimensions()
-    scalars = image.GetPointData().GetScalars()
-    if scalars.GetNumberOfComponents() != 1:
+    dims = [int(d) for d in raw.image["dims"]]
+    if raw.image.get("components") != 1:
         raise InputError("the NIfTI file has more than one value per voxel; not a label map", path)
-    data = vtk_to_numpy(scalars).reshape(dims[2], dims[1], dims[0]).transpose(2, 1, 0)
+    if scalars.size != dims[0] * dims[1] * dims[2]:
+        raise InputError(f"the NIfTI file's {scalars.size} voxels do not fill its {dims} grid", path)
+    data = scalars.reshape(dims[2], dims[1], dims[0]).transpose(2, 1, 0)
     if not np.issubdtype(data.dtype, np.integer):
-        if not np.array_equal(data, np.round(data)):
+        if not np.all(np.isfinite(data)) or not np.array_equal(data, np.round(data)):
             raise InputError(f"the NIfTI file holds {data.dtype} values, not integer labels", path)
         data = data.astype(np.int64)
     # The reader's sform (preferred, as in Slicer) or qform maps its image coordinates (origin + spacing * ijk)
     # to RAS; without either, NIfTI's fallback is the bare pixel spacing.
-    matrix = reader.GetSFormMatrix() or reader.GetQFormMatrix()
-    ras = np.eye(4)
-    if matrix is not None:
-        ras = np.array([[matrix.GetElement(r, c) for c in range(4)] for r in range(4)])
+    ras = raw.image_data.get("sform", raw.image_data.get("qform", np.eye(4)))
     index = np.eye(4)
-    index[:3, :3] = np.diag(image.GetSpacing())
-    index[:3, 3] = image.GetOrigin()
+    index[:3, :3] = np.diag(raw.image["spacing"])
+    index[:3, 3] = raw.image["origin"]
     lps = np.eye(4)
     lps[:3, :3] = RAS_TO_LPS
-    return LabelMap(labels=np.ascontiguousarray(data), to_lps=lps @ ras @ index, names={})
+    return LabelMap(labels=np.ascontiguousarray(data), to_lps=lps @ np.asarray(ras, float) @ index, names={})
 
 
 def _image(mask_labels: np.ndarray) -> vtk.vtkImageData:

@@ -236,3 +236,24 @@ def test_an_intensity_volume_is_refused_in_one_line(tmp_path, kind):
     with pytest.raises(InputError, match="intensity image") as info:
         load_segmentation(tmp_path / "ct.nrrd")
     assert info.value.path == tmp_path / "ct.nrrd"
+
+
+@pytest.mark.parametrize("damage", ["cut", "garbage header", "huge dims"])
+def test_a_damaged_nifti_is_an_input_error_read_in_the_child(tmp_path, damage):
+    # VTK's NIfTI reader is native code: it runs in the reading child, so a damaged file is an error
+    # here, whatever the reader does with it there.
+    labels = np.zeros((20, 20, 20), np.uint8)
+    labels[5:15, 5:15, 5:15] = 1
+    path = tmp_path / "m.nii"
+    write_nifti(path, labels, np.eye(4), (1.0, 1.0, 1.0))
+    blob = bytearray(path.read_bytes())
+    if damage == "cut":
+        blob = blob[: 352 + 1000]
+    elif damage == "garbage header":
+        blob[40:56] = b"\xff" * 16
+    else:
+        struct.pack_into("<8h", blob, 40, 3, 32000, 32000, 32000, 1, 1, 1, 1)
+    path.write_bytes(bytes(blob))
+    with pytest.raises(InputError) as info:
+        load_segmentation(path)
+    assert info.value.path == path
