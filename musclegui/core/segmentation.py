@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 from . import vtk_classes as vtk
-from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from vtkmodules.util.numpy_support import numpy_to_vtk
 
 from .coords import RAS_TO_LPS
 from .errors import InputError
