@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyvista as pv
-import vtk
+from . import vtk_classes as vtk
 
 from musclegui.core.angles import to_degrees
 from musclegui.core.model import GROUPS

@@ -60,6 +60,6 @@ def look_from(renderer, view: str, space: str | None, bounds) -> None:
     cam.SetPosition(*(centre + to_camera))
     cam.SetViewUp(*up)
     # VTK's own ResetCamera with explicit bounds keeps the direction and fits the distance.
-    import vtk
+    from . import vtk_classes as vtk
 
     vtk.vtkRenderer.ResetCamera(renderer, *b.ravel())

@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
-import vtk
+from . import vtk_classes as vtk
 from PySide6.QtCore import QRect, Qt
 from PySide6.QtGui import QColor, QFont, QFontMetrics, QImage, QPainter
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy

@@ -12,7 +12,7 @@ import time
 from contextlib import contextmanager
 
 import numpy as np
-import vtk
+from . import vtk_classes as vtk
 from PySide6.QtCore import QObject, QTimer, Signal
 from pyvistaqt import QtInteractor
 from shiboken6 import isValid
