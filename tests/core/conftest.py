@@ -21,7 +21,7 @@ def ring(centre, radius_a, radius_b, axis, count=24):
     return pts
 
 
-def make_box_case(level: int = 20, n_guides: int = 5, vertices: int = 11, reverse: bool = False) -> MuscleCase:
+def box_muscle_case(level: int = 20, n_guides: int = 5, vertices: int = 11, reverse: bool = False) -> MuscleCase:
     """A box muscle 100 x 30 x 20 mm with plate bones at both ends and guides on its top face.
 
     Guides run along x from 5 to 95 mm, inset from the side faces; their
@@ -65,4 +65,4 @@ def small_case(n_guides: int = 3, n_points: int = 9, scale: float = 1.0) -> Musc
 
 @pytest.fixture
 def box_case() -> MuscleCase:
-    return make_box_case()
+    return box_muscle_case()

@@ -25,7 +25,7 @@ from musclegui.core.mesh.rings import inside_ring
 from musclegui.core.method.shares import split_counts
 from musclegui.core.method.tendon import _last_exit, mark_tendons, route_inside
 
-from .conftest import BOX, make_box_case, ring
+from .conftest import BOX, box_muscle_case, ring
 
 
 def _outside_by(query: MeshQuery, points: np.ndarray) -> np.ndarray:
@@ -39,7 +39,7 @@ def _outside_by(query: MeshQuery, points: np.ndarray) -> np.ndarray:
 
 def _gap_case(gap: float = 5.0):
     """The box case with its END bone and outline moved ``gap`` mm off the muscle's END face."""
-    case = make_box_case()
+    case = box_muscle_case()
     end = case.areas[1]
     end.bone = end.bone.translate((gap, 0, 0), inplace=False)
     end.outline = end.outline + np.array([gap, 0, 0])
@@ -91,7 +91,7 @@ def test_tendon_runs_are_straight_and_the_thesis_option_smooths_them():
 
 def test_samples_without_a_gap_keep_their_fibres_without_tendon_runs():
     """A case whose bones touch the muscle: the tendon option changes nothing."""
-    case = make_box_case()
+    case = box_muscle_case()
     a = decompose(case, Parameters(seed=1))
     b = decompose(case, Parameters(seed=1, tendon_runs=False))
     assert all(np.array_equal(x, y) for x, y in zip(a.fibres, b.fibres))
@@ -121,7 +121,7 @@ def test_a_run_across_a_concave_face_is_routed_inside():
 
 
 def test_marks_follow_the_geometry_not_the_construction():
-    query = MeshQuery(make_box_case().muscle)
+    query = MeshQuery(box_muscle_case().muscle)
     inside_line = np.column_stack([np.linspace(10, 90, 50), np.full(50, 15.0), np.full(50, 10.0)])
     both_out = np.column_stack([np.linspace(-8, 108, 59), np.full(59, 15.0), np.full(59, 10.0)])
     in_muscle, fascicle, tendon = mark_tendons(query, [inside_line, both_out], 0.5)
@@ -158,7 +158,7 @@ def test_match_side_gives_each_area_its_count_and_the_nearest_ends_take_the_far_
 
 
 def test_shares_from_case_json_and_by_area(tmp_path):
-    case = make_box_case()
+    case = box_muscle_case()
     width = BOX[1]
     # A second START area: a small plate 6 mm off the muscle's START face, beside its lower half.
     small = pv.Box(bounds=(-16, -6, 0, width, -4, 8), level=6).triangulate().clean()
@@ -247,7 +247,7 @@ def test_line_targets_keep_the_order_and_cover_the_line():
 
 def test_a_line_insertion_end_to_end():
     """The box's END on a cylinder, given as 11 landmarks along the contact line."""
-    case = make_box_case()
+    case = box_muscle_case()
     length, width, height = BOX
     radius = 12.0
     cyl = pv.Cylinder(center=(length + radius, width / 2, height / 2), direction=(0, 1, 0), radius=radius,
@@ -279,7 +279,7 @@ def test_a_line_insertion_end_to_end():
 
 def test_ends_in_ring_agree_with_the_cut_when_the_outline_is_out_of_order():
     """An END outline on a curved bone, its 9 points listed out of ring order."""
-    case = make_box_case()
+    case = box_muscle_case()
     length, width, height = BOX
     radius = 40.0
     cyl = pv.Cylinder(center=(length + radius - 0.5, width / 2, height / 2), direction=(0, 1, 0), radius=radius,
@@ -340,7 +340,7 @@ def test_case_json_that_is_a_fifo_is_refused_without_hanging(tmp_path):
 def test_an_open_slicer_curve_as_an_outline_is_a_line(tmp_path):
     from musclegui.core.markups import markup_dict, write_markups
 
-    case = make_box_case()
+    case = box_muscle_case()
     save_case(case, tmp_path / "c")
     (tmp_path / "c" / "bo0.vtk").unlink()
     line = np.column_stack([np.full(11, 100.0), np.linspace(2, 28, 11), np.full(11, 10.0)])
@@ -354,7 +354,7 @@ def test_an_open_slicer_curve_as_an_outline_is_a_line(tmp_path):
 @pytest.mark.parametrize("depth", [1.0, 3.0])
 def test_guides_under_the_surface_are_named_with_how_deep(depth):
     """Issue 28: guides 1-3 mm under the surface ran with no word (3 mm: none at all)."""
-    case = make_box_case()
+    case = box_muscle_case()
     case.guides[1] = case.guides[1] - [0.0, 0.0, depth]
     case.guides[3] = case.guides[3] - [0.0, 0.0, 0.2]          # within the tolerance: not named
     result = decompose(case, Parameters(seed=0))
@@ -365,5 +365,5 @@ def test_guides_under_the_surface_are_named_with_how_deep(depth):
 
 
 def test_guides_on_the_surface_get_no_such_notice():
-    result = decompose(make_box_case(), Parameters(seed=0))
+    result = decompose(box_muscle_case(), Parameters(seed=0))
     assert not [n for n in result.notices if n.code == "guides-off-surface"]

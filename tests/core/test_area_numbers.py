@@ -7,7 +7,7 @@ import numpy as np
 from musclegui.core.io import report_dict
 from musclegui.core.model import Side
 
-from .test_samples_decompose import run
+from tests.helpers.samples import run
 
 
 def test_end_area_0_is_numbered_0_in_the_result_and_the_exported_cells():

@@ -17,8 +17,8 @@ import pytest
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.checks.quality import OUTSIDE_TOLERANCE
 
-from .test_quality import inner_points
-from .test_samples_decompose import run
+from tests.helpers.geometry import inner_points
+from tests.helpers.samples import run
 
 
 def turning_angles(fibre: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ from musclegui.core.mesh.rings import first_crossing, surface_tour, untangle_out
 from musclegui.samples import hostile_bones
 
 from .conftest import ring
+from tests.helpers.geometry import inside_ring
 
 
 def plate(level=40):
@@ -34,28 +35,6 @@ def winding_inside(points: np.ndarray, ring_uv: np.ndarray) -> np.ndarray:
     a = ring_uv[None, :, :] - points[:, None, :]
     b = np.roll(ring_uv, -1, axis=0)[None, :, :] - points[:, None, :]
     ang = np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], (a * b).sum(-1))
-    return np.abs(ang.sum(axis=1)) > np.pi
-
-
-def inside_ring(points: np.ndarray, outline: np.ndarray, bone: pv.PolyData) -> np.ndarray:
-    """Whether each point (on the bone) lies inside the ring, seen along the bone's normal at the point.
-
-    The ring is projected onto the bone's tangent plane at each point and the
-    winding number taken there: exact for planar rings, and honest on curved
-    bones as long as the area's normals stay within a quarter turn of each
-    other (true of every sample and hostile case).
-    """
-    cells = bone.find_closest_cell(points)
-    nrm = bone.compute_normals(cell_normals=True, point_normals=False, auto_orient_normals=False,
-                               consistent_normals=False).cell_data["Normals"][cells]
-    helper = np.where(np.abs(nrm[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
-    u = np.cross(nrm, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(nrm, u)
-    rel = outline[None, :, :] - points[:, None, :]                        # (N, k, 3)
-    q = np.stack([np.einsum("nkj,nj->nk", rel, u), np.einsum("nkj,nj->nk", rel, v)], axis=-1)
-    r = np.roll(q, -1, axis=1)
-    ang = np.arctan2(q[..., 0] * r[..., 1] - q[..., 1] * r[..., 0], (q * r).sum(-1))
     return np.abs(ang.sum(axis=1)) > np.pi
 
 

@@ -21,7 +21,7 @@ from musclegui.samples import write_case
 from musclegui.samples.box import make_box_case
 from musclegui.samples.hostile_bones import CASES, make_hostile_bone_case
 
-from .test_cut import inside_ring
+from tests.helpers.geometry import inside_ring
 
 ROOT = Path(os.environ.get("MUSCLEGUI_SAMPLES", Path(__file__).resolve().parents[2] / "resources" / "samples"))
 SAMPLES = ["box", "bipennate", "two_head", "four_head", "half_ring", "pennate", "iliacus", "two_origin", "fan"]

@@ -14,7 +14,7 @@ from musclegui.core.cache import array_key, mesh_key
 from musclegui.core.mesh.geometry import mesh_query
 from musclegui.core.checks.validate import face_array
 
-from .conftest import make_box_case
+from .conftest import box_muscle_case
 
 
 def _soup(mesh: pv.PolyData) -> pv.PolyData:
@@ -26,7 +26,7 @@ def _soup(mesh: pv.PolyData) -> pv.PolyData:
 
 def _needs_repair():
     """A box case with duplicate points, reversed guides, an outline off its bone and repeated guide points."""
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     case.muscle = _soup(case.muscle)
     case.guides = [g[::-1].copy() for g in case.guides]
     case.guides[1] = np.repeat(case.guides[1], 2, axis=0)
@@ -98,7 +98,7 @@ def test_check_case_leaves_its_input_unchanged():
 
 def test_an_in_place_edit_of_the_muscle_is_never_served_stale():
     cache, params = EngineCache(), Parameters(seed=1)
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     first = decompose(case, params, cache=cache)
     mtime = case.muscle.GetMTime()
     points = np.asarray(case.muscle.points)  # a view: writing into it does not tell VTK
@@ -113,7 +113,7 @@ def test_an_in_place_edit_of_the_muscle_is_never_served_stale():
 
 def test_in_place_edits_of_an_outline_and_a_bone_are_never_served_stale():
     cache, params = EngineCache(), Parameters(seed=1)
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     decompose(case, params, cache=cache)
     # Shrink the END ring in place, around its centre.
     ring = case.areas[1].outline
@@ -133,7 +133,7 @@ def test_in_place_edits_of_an_outline_and_a_bone_are_never_served_stale():
 
 def test_editing_what_a_run_returned_does_not_reach_the_next_run():
     cache, params = EngineCache(), Parameters(seed=2)
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     case.muscle = _soup(case.muscle)  # so that the result holds a repaired muscle from the cache
     first = decompose(case, params, cache=cache)
     np.asarray(first.area_meshes[0].points)[:] += 50.0
@@ -145,7 +145,7 @@ def test_editing_what_a_run_returned_does_not_reach_the_next_run():
 
 def test_the_cache_is_explicit_bounded_and_clearable():
     cache = EngineCache(sizes={"locator": 1})
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     decompose(case, Parameters(seed=1), cache=cache)
     stats = cache.stats()
     assert stats["locator"].size == 1 and stats["cut"].size == 2 and stats["map"].size == 2
@@ -168,7 +168,7 @@ def test_the_cache_is_explicit_bounded_and_clearable():
 
 
 def test_without_a_cache_nothing_is_kept_between_runs():
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     a = decompose(case, Parameters(seed=4))
     np.asarray(case.muscle.points)[np.isclose(np.asarray(case.muscle.points)[:, 2], 0.0), 2] = -5.0
     b = decompose(case, Parameters(seed=4))
@@ -196,7 +196,7 @@ def test_a_run_hashes_each_mesh_once_and_a_re_run_only_what_is_new(monkeypatch):
     # hash per mesh object and run. A re-run with the same muscle and bones (what the GUI's live
     # mode hands it) hashes only the cut patches, new copies at every run.
     hashed = _mesh_hashes(monkeypatch)
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     cache = EngineCache()
     decompose(case, Parameters(seed=1), cache=cache)
     bones = {id(a.bone): a.bone.n_points for a in case.areas}
@@ -259,7 +259,7 @@ def test_content_keys():
 
 def test_one_cache_shared_by_threads_gives_each_run_its_own_result():
     cache = EngineCache()
-    cases = [make_box_case(level=12), make_box_case(level=12, n_guides=4)]
+    cases = [box_muscle_case(level=12), box_muscle_case(level=12, n_guides=4)]
     refs = [decompose(c, Parameters(seed=5)) for c in cases]
     results, errors = {}, []
 

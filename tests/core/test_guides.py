@@ -11,7 +11,7 @@ from musclegui.core import Parameters, decompose
 from musclegui.core.errors import InputError
 from musclegui.core.checks.validate import check_case
 
-from .conftest import make_box_case, small_case
+from .conftest import box_muscle_case, small_case
 
 
 def straight(n=4, k=9, width=20.0, length=40.0):
@@ -107,7 +107,7 @@ def test_the_engine_and_the_gui_apply_the_same_checks():
     assert err.value.guide == 2
     assert {p.code for p in guide_problems(case.guides, case.muscle)} == {"crossing", "on-top"}
     # Reversed guides: the engine turns them round, the GUI marks every guide.
-    case = make_box_case(level=12)
+    case = box_muscle_case(level=12)
     starts = [case.areas[0].outline.mean(axis=0)]
     ends = [case.areas[1].outline.mean(axis=0)]
     backwards = [x[::-1].copy() for x in case.guides]

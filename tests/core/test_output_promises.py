@@ -19,7 +19,7 @@ from musclegui.core.io import save_case
 from musclegui.core.mesh.rings import inside_ring
 
 from .conftest import small_case
-from .test_hostile import ERROR, TIMEOUT, _env, digest, one_line, temporaries
+from tests.helpers.hostile import ERROR, TIMEOUT, _env, digest, one_line, temporaries
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -11,7 +11,7 @@ from musclegui.core.model import GROUPS
 from musclegui.core.method.pipeline import PHASES
 from musclegui.core.method.volume import fibre_count
 
-from .conftest import make_box_case
+from .conftest import box_muscle_case
 
 
 def inner_points(fibres, keep=0.9):
@@ -74,8 +74,8 @@ def test_same_seed_same_output_other_seed_other_offsets(box_case):
 
 
 def test_reversed_guides_give_the_same_volume():
-    fwd = decompose(make_box_case(), Parameters(offset_fibers=False))
-    bwd = decompose(make_box_case(reverse=True), Parameters(offset_fibers=False))
+    fwd = decompose(box_muscle_case(), Parameters(offset_fibers=False))
+    bwd = decompose(box_muscle_case(reverse=True), Parameters(offset_fibers=False))
     assert fwd.normals_flipped != bwd.normals_flipped
     assert np.allclose(fwd.slice_normals, bwd.slice_normals)
     mids = lambda r: np.sort(np.array([f[len(f) // 2] for f in r.fibres]).round(6), axis=0)
@@ -83,7 +83,7 @@ def test_reversed_guides_give_the_same_volume():
 
 
 def test_no_flip_test_keeps_outward_normals_and_fails_clearly():
-    case = make_box_case()
+    case = box_muscle_case()
     flipped = decompose(case).normals_flipped
     # Forcing the wrong direction leaves no muscle under the guides: a clear error, not garbage.
     wrong = Parameters(flip_normals=False) if flipped else Parameters(force_flip_normals=True)
@@ -129,7 +129,7 @@ def test_parameters_are_validated():
 
 
 def test_unequal_guides_are_resampled_with_a_notice():
-    case = make_box_case()
+    case = box_muscle_case()
     g = case.guides[1]
     x = np.linspace(g[0, 0], g[-1, 0], 17)
     case.guides[1] = np.column_stack([x, np.full(17, g[0, 1]), np.full(17, g[0, 2])])
@@ -139,8 +139,8 @@ def test_unequal_guides_are_resampled_with_a_notice():
 
 
 def test_a_muscle_in_metres_scales_the_constants():
-    mm = make_box_case()
-    m = make_box_case()
+    mm = box_muscle_case()
+    m = box_muscle_case()
     m.muscle = m.muscle.scale(1e-3)
     m.guides = [g * 1e-3 for g in m.guides]
     for area in m.areas:
@@ -159,7 +159,7 @@ def test_a_muscle_in_metres_scales_the_constants():
 def test_an_area_without_surface_is_named():
     import pyvista as pv
 
-    case = make_box_case()
+    case = box_muscle_case()
     flat = pv.PolyData(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), faces=[3, 0, 1, 2])
     case.areas[1].area = flat  # a degenerate cached patch
     with pytest.raises(InputError, match="END area 0"):
@@ -202,8 +202,8 @@ def test_seed_is_validated():
 
 
 def test_guides_drawn_from_end_to_start_are_turned_round():
-    forward = decompose(make_box_case(), Parameters(seed=5))
-    case = make_box_case()
+    forward = decompose(box_muscle_case(), Parameters(seed=5))
+    case = box_muscle_case()
     case.guides = [g[::-1].copy() for g in case.guides]
     backward = decompose(case, Parameters(seed=5))
     assert any(n.code == "guides-reversed" for n in backward.notices)
@@ -214,7 +214,7 @@ def test_guides_drawn_from_end_to_start_are_turned_round():
 def test_a_guide_off_the_muscle_is_named_with_its_file(tmp_path):
     from musclegui.core import load_case, save_case
 
-    case = make_box_case()
+    case = box_muscle_case()
     save_case(case, tmp_path / "case")
     loaded = load_case(tmp_path / "case")
     loaded.guides[0] = loaded.guides[0] + [0.0, -25.0, 0.0]  # beside the muscle, not on it

@@ -10,7 +10,7 @@ from musclegui.core.errors import CancelledError
 from musclegui.core.method.pipeline import PHASES
 from musclegui.core.progress import Progress
 
-from .conftest import make_box_case
+from .conftest import box_muscle_case
 
 
 class Recorder:
@@ -37,7 +37,7 @@ class Recorder:
 @pytest.fixture(scope="module")
 def large():
     """The box at SS = VS = 12: 659 fibres, so the matching runs the sparse auction with its pricing rounds."""
-    case = make_box_case()
+    case = box_muscle_case()
     params = Parameters(seed=0, surface_subdivision=12, volume_subdivision=12)
     rec = Recorder()
     old = progress_module.REPORT_INTERVAL

@@ -16,8 +16,9 @@ from musclegui.core.model import AttachmentArea, MuscleCase, Side
 from musclegui.core.checks.quality import OUTSIDE_TOLERANCE, assess, crossing_pairs, distance_to_fibres, interior_sample
 from musclegui.samples.box import make_box_case as make_box_sample
 
-from .conftest import make_box_case
-from .test_samples_decompose import SAMPLES, run
+from .conftest import box_muscle_case
+from tests.helpers.samples import SAMPLES, run
+from tests.helpers.geometry import inner_points
 
 
 def sample_case(sample) -> MuscleCase:
@@ -31,15 +32,6 @@ def codes(result, code):
     return [n for n in result.notices if n.code == code]
 
 
-def inner_points(fibre: np.ndarray, measured: np.ndarray | None = None, keep: float = 0.9) -> np.ndarray:
-    """The points of a fibre's inner ``keep`` of its arc length (of ``measured``'s, NaN rows left out)."""
-    measured = fibre if measured is None else measured
-    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(measured, axis=0), axis=1))])
-    s /= s[-1]
-    pts = fibre[(s >= (1 - keep) / 2) & (s <= 1 - (1 - keep) / 2)]
-    return pts[np.isfinite(pts).all(axis=1)]
-
-
 def fascicle_points(fibre: np.ndarray, in_muscle: np.ndarray, tendon_ends: np.ndarray) -> np.ndarray:
     """The fibre with the points of its built tendon runs blanked out (NaN rows)."""
     built = np.where(np.arange(len(fibre)) >= len(fibre) // 2, tendon_ends[1], tendon_ends[0])
@@ -49,7 +41,7 @@ def fascicle_points(fibre: np.ndarray, in_muscle: np.ndarray, tendon_ends: np.nd
 # ----------------------------------------------------------------------------- area-far
 
 def test_area_far_fires_for_an_outline_10_mm_off_a_20_mm_thick_muscle():
-    case = make_box_case()                       # 20 mm thick, START plate 10 mm thick behind x = 0
+    case = box_muscle_case()                       # 20 mm thick, START plate 10 mm thick behind x = 0
     case.areas[0].outline = case.areas[0].outline + [-10.0, 0.0, 0.0]   # onto the plate's far face
     result = decompose(case, Parameters(seed=1))
     far = codes(result, "area-far")
@@ -73,7 +65,7 @@ def test_area_far_fires_for_the_box_samples_outline_on_its_bones_far_face():
 
 
 def test_an_outline_dipping_into_the_muscle_does_not_count():
-    case = make_box_case()
+    case = box_muscle_case()
     # Half the ring pushed 3 mm into the muscle, the rest on the plate: the inside half is ignored,
     # the rest lies on the surface.
     ring = case.areas[0].outline.copy()
@@ -84,7 +76,7 @@ def test_an_outline_dipping_into_the_muscle_does_not_count():
 
 
 def test_area_far_tolerance_is_a_parameter_scaled_for_metres():
-    case = make_box_case()
+    case = box_muscle_case()
     start = case.areas[0]
     start.bone = start.bone.translate((-4.0, 0.0, 0.0), inplace=False)      # a 4 mm gap to the muscle
     start.outline = start.outline + [-4.0, 0.0, 0.0]
@@ -93,7 +85,7 @@ def test_area_far_tolerance_is_a_parameter_scaled_for_metres():
     with pytest.raises(ValueError, match="area_far_tolerance"):
         Parameters(area_far_tolerance=0.0)
     # The same case in metres: the tolerance scales with the units.
-    metres = make_box_case()
+    metres = box_muscle_case()
     metres.muscle = metres.muscle.scale(1e-3, inplace=False)
     metres.guides = [g * 1e-3 for g in metres.guides]
     for area, shift in zip(metres.areas, (-12.0, 0.0)):
@@ -121,7 +113,7 @@ def test_no_bundled_sample_has_a_far_area(name):
 # ----------------------------------------------------------------------------- fibres-outside
 
 def test_fibres_outside_fires_when_the_end_area_is_far_outside():
-    case = make_box_case()
+    case = box_muscle_case()
     end = case.areas[1]
     # Move the END bone and its outline 15 mm away from the muscle: fibres must bridge the gap.
     end.bone = end.bone.translate((15.0, 0.0, 0.0), inplace=False)
@@ -265,7 +257,7 @@ def test_coverage_grows_when_fibres_are_missing():
 
 
 def test_report_json_has_the_quality_block_and_the_notices(tmp_path):
-    case = make_box_case()
+    case = box_muscle_case()
     case.areas[0].outline = case.areas[0].outline + [-10.0, 0.0, 0.0]
     result = decompose(case, Parameters(seed=1))
     path = write_report_json(tmp_path / "report.json", result, case)
@@ -281,7 +273,7 @@ def test_report_json_has_the_quality_block_and_the_notices(tmp_path):
 
 
 def test_second_run_gives_the_same_figures():
-    case = make_box_case()
+    case = box_muscle_case()
     a = decompose(case, Parameters(seed=4)).quality.to_dict()
     b = decompose(case, Parameters(seed=4)).quality.to_dict()
     assert a == b
@@ -291,7 +283,7 @@ def test_second_run_gives_the_same_figures():
 def test_a_short_bulge_one_smoothed_segment_long_is_reported(fibre):
     # The inside test looks at one point per smoothed segment (its middle): a fibre that leaves
     # the muscle over a single segment, between two vertices, must still be named.
-    case = make_box_case()
+    case = box_muscle_case()
     result = decompose(case, Parameters(seed=2))
     assert not codes(result, "fibres-outside")
     fibres = [f.copy() for f in result.fibres]

@@ -26,7 +26,7 @@ from musclegui.samples import hostile_muscles as hostile
 from musclegui.samples.box import make_box_case
 from musclegui.samples.case import expected_fibres, write_case
 from musclegui.samples.geometry import edge_report, make_polydata
-from tests.core.test_samples_decompose import assert_ends_on_own_areas, assert_inside
+from tests.helpers.samples import assert_ends_on_own_areas, assert_inside
 
 # --------------------------------------------------------------------------- hand-made geometry
 

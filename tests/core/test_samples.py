@@ -19,6 +19,7 @@ from scipy.sparse.csgraph import connected_components
 from vtk.util import numpy_support as nps
 
 from musclegui.core.mesh.closest import closest_points
+from tests.helpers.geometry import segment_distances
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES_DIR = ROOT / "resources" / "samples"
@@ -132,24 +133,6 @@ def topology(tri: np.ndarray, n_points: int) -> dict:
 def signed_volume(pts, tri) -> float:
     a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
-
-
-def segment_distances(p0, p1, q0, q1) -> np.ndarray:
-    """Minimum distance between every segment p0-p1 and every segment q0-q1 (pairwise, brute force)."""
-    d1 = (p1 - p0)[:, None, :]
-    d2 = (q1 - q0)[None, :, :]
-    r = p0[:, None, :] - q0[None, :, :]
-    a = np.einsum("ijk,ijk->ij", d1, d1) + 0 * r[..., 0]
-    e = np.einsum("ijk,ijk->ij", d2, d2) + 0 * r[..., 0]
-    b = np.einsum("ijk,ijk->ij", d1, d2)
-    c = np.einsum("ijk,ijk->ij", d1, r)
-    f = np.einsum("ijk,ijk->ij", d2, r)
-    denom = a * e - b * b
-    s = np.where(denom > 1e-12, np.clip((b * f - c * e) / np.where(denom > 1e-12, denom, 1), 0, 1), 0.0)
-    t = np.clip((b * s + f) / e, 0, 1)
-    s = np.clip((b * t - c) / a, 0, 1)
-    diff = r + s[..., None] * d1 - t[..., None] * d2
-    return np.linalg.norm(diff, axis=-1)
 
 
 def numbered(folder: Path, prefix: str) -> list[Path]:

@@ -11,7 +11,7 @@ from musclegui.core.errors import Notice
 from musclegui.core.model import Side
 from scipy.spatial import cKDTree
 
-from .test_samples_decompose import run
+from tests.helpers.samples import run
 
 
 def every_round(fibres, depth, side_points, threshold, max_shortening, max_rounds, cancel=None):
@@ -74,7 +74,7 @@ def test_rounds_that_help_still_shorten():
 
 
 def test_a_side_that_cannot_be_mended_stops_after_two_rounds_without_progress():
-    from .test_stages import sharp_case
+    from tests.helpers.geometry import sharp_case
     from musclegui.core.method.attach import attach
 
     fib, depth, start, end_pts = sharp_case()

@@ -19,7 +19,8 @@ from musclegui.core.method.surface import slice_normals, top_grid, vertex_normal
 from musclegui.core.method.thickness import direction_test, sample_thickness
 from musclegui.core.method.volume import build_volume, fibre_count
 
-from .conftest import make_box_case, ring
+from .conftest import box_muscle_case, ring
+from tests.helpers.geometry import sharp_case
 
 
 # ----------------------------------------------------------------- stage 1: areas
@@ -104,7 +105,7 @@ def test_attachment_points_are_reproducible():
 # ----------------------------------------------------------------- geometry
 
 def test_thickness_is_exact_on_a_box_for_points_on_the_surface():
-    case = make_box_case(level=25)
+    case = box_muscle_case(level=25)
     q = MeshQuery(case.muscle)
     # Points exactly on the top face, many on mesh vertices and edges.
     xs, ys = np.meshgrid(np.linspace(0, 100, 27)[1:-1], np.linspace(0, 30, 27)[1:-1])
@@ -134,7 +135,7 @@ def guides_array(case):
 
 
 def test_top_grid_has_the_thesis_count_and_keeps_the_guides():
-    case = make_box_case(n_guides=4, vertices=9)
+    case = box_muscle_case(n_guides=4, vertices=9)
     grid = top_grid(guides_array(case), 5, "catmull-rom")
     assert grid.points.shape == ((4 - 1) * 5 + 1, 9, 3)
     assert np.array_equal(grid.points[grid.guide_column], guides_array(case))
@@ -147,14 +148,14 @@ def test_top_grid_has_the_thesis_count_and_keeps_the_guides():
 
 @pytest.mark.parametrize("method", ["catmull-rom", "natural", "parabolic-runout", "cubic-runout", "constrained"])
 def test_every_method_builds_a_grid(method):
-    grid = top_grid(guides_array(make_box_case()), 4, method)
+    grid = top_grid(guides_array(box_muscle_case()), 4, method)
     assert np.isfinite(grid.points).all()
     assert np.allclose(grid.points[..., 2], 20.0)
 
 
 def test_slice_normals_are_unit_and_flip_when_the_guide_order_is_reversed():
-    forward = slice_normals(top_grid(guides_array(make_box_case()), 5, "catmull-rom").points)
-    backward = slice_normals(top_grid(guides_array(make_box_case(reverse=True)), 5, "catmull-rom").points)
+    forward = slice_normals(top_grid(guides_array(box_muscle_case()), 5, "catmull-rom").points)
+    backward = slice_normals(top_grid(guides_array(box_muscle_case(reverse=True)), 5, "catmull-rom").points)
     assert np.allclose(np.linalg.norm(forward, axis=1), 1.0)
     assert np.allclose(np.abs(forward[:, 2]), 1.0)
     assert np.allclose(forward, -backward)
@@ -162,7 +163,7 @@ def test_slice_normals_are_unit_and_flip_when_the_guide_order_is_reversed():
 
 def test_direction_test_flips_outward_normals_only():
     for reverse in (False, True):
-        case = make_box_case(reverse=reverse)
+        case = box_muscle_case(reverse=reverse)
         grid = top_grid(guides_array(case), 5, "catmull-rom")
         normals = slice_normals(grid.points)
         q = MeshQuery(case.muscle)
@@ -187,7 +188,7 @@ def test_vertex_normals_of_a_curved_grid_point_to_the_centre():
 # ----------------------------------------------------------------- stage 5
 
 def test_volume_layers_count_order_and_offsets():
-    case = make_box_case()
+    case = box_muscle_case()
     grid = top_grid(guides_array(case), 5, "catmull-rom")
     normals = np.tile([0.0, 0.0, -1.0], (grid.points.shape[1], 1))
     thick = np.full(grid.points.shape[:2], 20.0)
@@ -221,7 +222,7 @@ def test_volume_layers_count_order_and_offsets():
 
 
 def test_volume_without_offsets_is_the_regular_grid():
-    grid = top_grid(guides_array(make_box_case()), 3, "catmull-rom")
+    grid = top_grid(guides_array(box_muscle_case()), 3, "catmull-rom")
     normals = np.tile([0.0, 0.0, -1.0], (grid.points.shape[1], 1))
     vol = build_volume(grid.points, normals, np.full(grid.points.shape[:2], 20.0), 4, "catmull-rom", False,
                        np.random.default_rng(0))
@@ -262,16 +263,6 @@ def test_point_at_interpolates_on_the_last_segment():
     assert np.allclose(p1, [[3, 0, 0]]) and np.allclose(p2, [[2, 0, 0]])
     p1, p2, i = point_at(fib, L, np.array([0.5]), False)
     assert np.allclose(p1, [[0.5, 0, 0]]) and np.allclose(p2, [[1, 0, 0]])
-
-
-def sharp_case():
-    """Straight fibres along +x at several depths; the END points sit behind and below them."""
-    depth = np.linspace(0, 1, 5)
-    x = np.linspace(0, 100, 11)
-    fib = np.stack([np.column_stack([x, np.zeros_like(x), np.full_like(x, -20 * d)]) for d in depth])
-    start = np.column_stack([np.full(5, -5.0), np.zeros(5), -20 * depth])
-    end_pts = np.column_stack([np.full(5, 80.0), np.zeros(5), np.full(5, -40.0)])
-    return fib, depth, start, end_pts
 
 
 def test_bend_check_shortens_deep_fibres_until_bends_are_allowed():

@@ -22,8 +22,8 @@ from musclegui.core.mesh.geometry import MeshQuery, triangles
 from musclegui.core.model import Side
 from musclegui.core.method.suggest import cotangent_laplacian, harmonic_field, suggest_guides
 
-from .test_samples import segment_distances
-from .test_samples_decompose import (ROOT, SAMPLES, assert_belly_spacing, assert_bends_within_or_reported, fascicles,
+from tests.helpers.geometry import segment_distances
+from tests.helpers.samples import (ROOT, SAMPLES, assert_belly_spacing, assert_bends_within_or_reported, fascicles,
                                      assert_ends_on_own_areas, assert_inside)
 
 

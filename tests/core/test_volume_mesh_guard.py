@@ -21,7 +21,7 @@ from musclegui.core.analysis.fibre_field import load_volume_mesh
 from musclegui.core.io import save_case
 
 from .conftest import small_case
-from .test_hostile import ERROR, digest, one_line, run_cli
+from tests.helpers.hostile import ERROR, digest, one_line, run_cli
 
 
 @pytest.fixture

@@ -30,3 +30,15 @@ def test_no_widget_module_starts_threads_of_its_own():
         text = path.read_text()
         for word in ("QThread", "ThreadPoolExecutor", "threading.Thread"):
             assert word not in text, f"{path.relative_to(WIDGETS)} uses {word}"
+
+
+def test_no_test_module_imports_another_test_module():
+    # Shared helpers live in tests/helpers (issue 27): a test module importing another's internals
+    # breaks when that module is renamed or its helper changes for its own tests.
+    tests = Path(__file__).resolve().parents[1]
+    for path in tests.rglob("test_*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                leaf = node.module.rsplit(".", 1)[-1]
+                assert not leaf.startswith("test_"), \
+                    f"{path.relative_to(tests)} imports {node.module}: move what it needs to tests/helpers"

@@ -13,7 +13,7 @@ from musclegui.core.io import load_polyline
 from musclegui.core.model import Side
 from musclegui.widgets.interop import import_markups, import_segmentation
 
-from ..core.test_markups import slicer_markup, write_slicer
+from tests.helpers.slicer import slicer_markup, write_slicer
 
 BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
 

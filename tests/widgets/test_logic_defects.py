@@ -12,17 +12,12 @@ from PySide6.QtWidgets import QApplication, QFileDialog, QMessageBox
 
 from .conftest import settle, open_from_above
 from musclegui.widgets import runner as runner_module
+from tests.helpers.gui import activate_window, click_row
 
 TOP = 10.0  # z of the box muscle's top face
 BONE_TOP = 15.0  # z of the START bone's top face (x in -8..0)
 
 
-
-
-def _activate(window, qtbot):
-    window.activateWindow()
-    window.raise_()
-    qtbot.waitUntil(lambda: QApplication.activeWindow() is window, timeout=5000)
 
 
 def _shortcut(window, qtbot, key, modifier=Qt.NoModifier):
@@ -37,16 +32,10 @@ def _tree_labels(window):
     return [tree.groups[k].child(i).text(0) for k in tree.groups for i in range(tree.groups[k].childCount())]
 
 
-def _click_row(qtbot, tree, row, button=Qt.LeftButton):
-    tree.scrollToItem(row)
-    rect = tree.visualItemRect(row)
-    qtbot.mouseClick(tree.viewport(), button, pos=rect.center())
-
-
 # --------------------------------------------------------------------- defect 4
 def test_g_then_escape_leaves_no_empty_guide(window, driver, box_case, qtbot):
     open_from_above(window, box_case)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     n = len(window.scene.guides)
     _shortcut(window, qtbot, Qt.Key_G)
     qtbot.waitUntil(lambda: len(window.scene.guides) == n + 1 and window.editing.guide_tool.placing, timeout=3000)
@@ -60,9 +49,9 @@ def test_g_then_escape_leaves_no_empty_guide(window, driver, box_case, qtbot):
 
 def test_outline_whose_clicks_all_missed_is_removed_and_each_miss_says_why(window, driver, box_case, qtbot):
     open_from_above(window, box_case)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     bone = window.scene.bones[0]
-    _click_row(qtbot, window.data_tree, window.data_tree.row_for(bone))
+    click_row(qtbot, window.data_tree, window.data_tree.row_for(bone))
     n = len(window.scene.outlines)
     _shortcut(window, qtbot, Qt.Key_A)
     qtbot.waitUntil(lambda: len(window.scene.outlines) == n + 1 and window.editing.outline_tool.placing, timeout=3000)
@@ -87,7 +76,7 @@ def test_outline_whose_clicks_all_missed_is_removed_and_each_miss_says_why(windo
 
 def test_guide_clicks_on_a_bone_or_the_background_say_why(window, driver, box_case, qtbot):
     open_from_above(window, box_case)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     _shortcut(window, qtbot, Qt.Key_G)
     qtbot.waitUntil(lambda: window.editing.guide_tool.placing, timeout=3000)
     guide = window.editing.guide_tool.item
@@ -138,7 +127,7 @@ def test_cancel_shows_cancelled_at_once_and_no_stale_progress_after(window, box_
 # ------------------------------------------------------- a result reaches the model first
 def test_each_result_is_built_once(window, box_case, qtbot, monkeypatch):
     open_from_above(window, box_case)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     builds = []
     real = window.viewer.builder.build_result
     monkeypatch.setattr(window.viewer.builder, "build_result",
@@ -181,7 +170,7 @@ def test_save_into_a_new_folder_never_in_resources_and_results_come_back(window,
                                                                           file_dialogs, qapp):
     asked, answers = file_dialogs
     assert window.files.open_case_folder(box_sample)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     target = tmp_path / "new" / "box project"
     answers["save"] = str(target)
     _shortcut(window, qtbot, Qt.Key_S, Qt.ControlModifier)
@@ -215,7 +204,7 @@ def test_modified_marker_stale_fibres_results_saved_and_quit_prompt(window, driv
                                                                     file_dialogs, monkeypatch):
     asked, answers = file_dialogs
     open_from_above(window, box_case)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     assert "[*]" in window.windowTitle() and not window.isWindowModified()
     _shortcut(window, qtbot, Qt.Key_F5)
     qtbot.waitUntil(lambda: window.scene.result is not None and not window.runner.busy, timeout=60000)

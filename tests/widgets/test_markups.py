@@ -11,7 +11,7 @@ from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QLineEdit, QMessageBox
 
 from .conftest import open_from_above, settle
-from .test_logic_defects import _activate, _click_row
+from tests.helpers.gui import activate_window, click_row
 from musclegui.widgets.panels.point_table import LABEL, LOCKED, VISIBLE, X
 
 
@@ -50,9 +50,9 @@ def _tick(qtbot, table, row, col):
 
 def test_point_table_edits_coordinates_labels_locks_and_visibility(window, driver, box_case, qtbot):
     open_from_above(window, box_case)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     guide = window.scene.guides[1]
-    _click_row(qtbot, window.data_tree, window.data_tree.row_for(guide))
+    click_row(qtbot, window.data_tree, window.data_tree.row_for(guide))
     table = window.point_table.table
     qtbot.waitUntil(lambda: table.rowCount() == len(guide.points), timeout=3000)
     assert guide.name in window.point_table.title.text()
@@ -129,7 +129,7 @@ def _right_click(tree, row):
 
 def test_folder_actions_show_hide_delete_all_in_one_undo_step(window, box_case, qtbot, monkeypatch):
     open_from_above(window, box_case)
-    _activate(window, qtbot)
+    activate_window(window, qtbot)
     tree = window.data_tree
     guides = list(window.scene.guides)
     folder = tree.groups["guide"]
