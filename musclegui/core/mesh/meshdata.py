@@ -198,3 +198,15 @@ def surface_edges(faces: np.ndarray) -> tuple[int, int]:
     # Counts only: np.unique's own path is faster here than group_keys (benchmarks/meshdata.py).
     _, counts = np.unique(key, return_counts=True)
     return int(np.count_nonzero(counts == 1)), int(np.count_nonzero(counts > 2))
+
+
+def random_in_triangles(corners: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One uniformly random point in each triangle of ``corners`` (T, 3, 3).
+
+    Two uniform numbers per point (all of the first, then all of the second, from ``rng``) and the
+    square-root map onto barycentric coordinates, which is uniform over the triangle's area.
+    """
+    r1, r2 = rng.random(len(corners)), rng.random(len(corners))
+    s = np.sqrt(r1)
+    w = np.column_stack([1 - s, s * (1 - r2), s * r2])
+    return np.einsum("ki,kij->kj", w, corners)

@@ -24,7 +24,8 @@ from musclegui.core.errors import InputError, Notice
 from musclegui.core.cache import EngineCache, RunCache, array_key
 from musclegui.core.mesh.closest import cell_locator, closest_points
 from musclegui.core.mesh.geometry import zorder
-from musclegui.core.mesh.meshdata import edge_keys, edge_table, face_normals, faces_of, surface_arrays, triangle_areas
+from musclegui.core.mesh.meshdata import (edge_keys, edge_table, face_normals, faces_of, random_in_triangles,
+                                          surface_arrays, triangle_areas)
 from musclegui.core.mesh.planefit import principal_axes
 from musclegui.core.mesh.repair import boundary_loops, fan_triangles, hole_centres
 from musclegui.core.mesh.rings import inside_ring, untangle_outline, view_coords
@@ -728,7 +729,4 @@ def sample_attachment_points(area: pv.PolyData, count: int, rng: np.random.Gener
     corners, cum = _stratified_map(area, count, cache)
     starts = np.arange(count) * (cum[-1] / count)
     chosen = np.minimum(np.searchsorted(cum, starts, side="right"), len(cum) - 1)
-    r1, r2 = rng.random(count), rng.random(count)
-    s = np.sqrt(r1)
-    w = np.column_stack([1 - s, s * (1 - r2), s * r2])
-    return np.einsum("ki,kij->kj", w, corners[chosen])
+    return random_in_triangles(corners[chosen], rng)

@@ -43,7 +43,7 @@ from scipy.sparse import linalg as sparse_linalg
 from scipy.spatial import cKDTree
 
 from musclegui.core.errors import InputError
-from musclegui.core.mesh.meshdata import face_normals, surface_arrays, triangle_areas
+from musclegui.core.mesh.meshdata import face_normals, random_in_triangles, surface_arrays, triangle_areas
 from musclegui.core.progress import Progress, polling
 from musclegui.core.mesh.voxels import inside_voxels
 
@@ -54,8 +54,6 @@ __all__ = ["BOUNDARIES", "HarmonicField", "auto_step", "area_samples", "solve_fi
 BOUNDARIES = ("flux", "potential")
 #: Voxels inside the muscle that the automatic grid step aims at: about 1 s of solving and tracing.
 TARGET_VOXELS = 60_000
-#: Fewest voxels inside the muscle the step may give (a coarser grid loses thin muscles).
-MIN_VOXELS = 4_000
 #: An area takes the voxels within this many steps of it (beyond its nearest voxel, when it lies off the muscle).
 AREA_REACH = 1.5
 #: Tracing step, in voxels.
@@ -106,10 +104,9 @@ class HarmonicField:
         """Continuous voxel coordinates of points (voxel centres at whole numbers)."""
         return (np.asarray(points, dtype=float) - self.origin) / self.step
 
-    def flow_at(self, points: np.ndarray) -> np.ndarray:
-        """The flow interpolated (trilinearly) at points, shape (n, 3)."""
-        u = self.to_voxel(points).T
-        return np.column_stack([ndimage.map_coordinates(self.flow[..., c], u, order=1, mode="nearest")
+    def flow_at(self, u: np.ndarray) -> np.ndarray:
+        """The flow interpolated (trilinearly) at continuous voxel coordinates ``u`` (n, 3), shape (n, 3)."""
+        return np.column_stack([ndimage.map_coordinates(self.flow[..., c], u.T, order=1, mode="nearest")
                                 for c in range(3)])
 
 
@@ -135,11 +132,7 @@ def area_samples(mesh: pv.PolyData, spacing: float, rng: np.random.Generator,
     scale = min(1.0, limit / max(int(per.sum()), 1))
     per = np.maximum(1, np.floor(per * scale).astype(np.int64))
     which = np.repeat(np.arange(len(faces)), per)
-    r1, r2 = rng.random(len(which)), rng.random(len(which))
-    s = np.sqrt(r1)
-    w = np.column_stack([1 - s, s * (1 - r2), s * r2])
-    normals = face_normals(pts, faces)
-    return np.einsum("ki,kij->kj", w, corners[which]), normals[which]
+    return random_in_triangles(corners[which], rng), face_normals(pts, faces)[which]
 
 
 def _grid(muscle: pv.PolyData, step: float):
@@ -164,7 +157,7 @@ def _area_voxels(inside: np.ndarray, centres: np.ndarray, trees: list[cKDTree], 
 
 
 def _laplacian(inside: np.ndarray):
-    """The voxels' graph Laplacian (one per shared face), and each inside voxel's number."""
+    """The voxels' graph Laplacian (one unit conductance per shared face), inside voxels in C order."""
     number = np.full(inside.shape, -1, dtype=np.int64)
     number[inside] = np.arange(int(inside.sum()))
     rows, cols = [], []
@@ -180,7 +173,7 @@ def _laplacian(inside: np.ndarray):
     adjacency = sparse.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)).tocsr()
     adjacency = adjacency + adjacency.T
     degree = np.asarray(adjacency.sum(axis=1)).ravel()
-    return (sparse.diags(degree) - adjacency).tocsr(), number
+    return (sparse.diags(degree) - adjacency).tocsr()
 
 
 def _cg(matrix, rhs, progress: Progress):
@@ -281,7 +274,7 @@ def solve_field(muscle: pv.PolyData, starts: list[pv.PolyData], ends: list[pv.Po
         if len(empty):
             raise InputError(f"{side} area {int(empty[0])} takes no voxel of the muscle (another area lies nearer "
                              f"everywhere); at a grid step of {step:.3g} it is too small or lies on another area")
-    laplacian, number = _laplacian(inside)
+    laplacian = _laplacian(inside)
     src, snk = source[inside], sink[inside]
     # A thin part of the muscle may fall apart into pieces at this step. Only the pieces that hold a
     # START and an END area carry a flow; the others are left out (no flow: a seed there is lost).
@@ -296,7 +289,7 @@ def solve_field(muscle: pv.PolyData, starts: list[pv.PolyData], ends: list[pv.Po
         inside = inside.copy()
         inside[inside] = live
         source[~inside], sink[~inside] = -1, -1
-        laplacian, number = _laplacian(inside)
+        laplacian = _laplacian(inside)
         piece, src, snk = piece[live], src[live], snk[live]
         n = int(inside.sum())
     if boundary == "flux":
@@ -396,8 +389,7 @@ def trace_streamlines(field: HarmonicField, seeds: np.ndarray, keep_every: int =
     floor = 1e-6 * max(typical, 1e-300)
 
     def direction(u):
-        v = np.column_stack([ndimage.map_coordinates(field.flow[..., c], u.T, order=1, mode="nearest")
-                             for c in range(3)])
+        v = field.flow_at(u)
         norm = np.linalg.norm(v, axis=1)
         return v / np.maximum(norm, 1e-300)[:, None], norm
 
@@ -420,7 +412,9 @@ def trace_streamlines(field: HarmonicField, seeds: np.ndarray, keep_every: int =
         end_area[idx[hit]] = at[hit]
         active[idx[hit | dead]] = False
         history.append(pos.copy())
-        alive_at.append(active.copy() | np.isin(np.arange(n), idx[hit]))
+        kept = active.copy()
+        kept[idx[hit]] = True            # the step that entered the END area is the path's last
+        alive_at.append(kept)
     steps = np.array(history)                            # (S, n, 3)
     alive = np.array(alive_at)                           # (S, n)
     paths = []

@@ -17,6 +17,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from musclegui.core.method.areas import sample_attachment_points
+from musclegui.core.method.attach import bend_angles
 from musclegui.core.errors import InputError, Notice
 from musclegui.core.mesh.geometry import mesh_query
 from musclegui.core.method.harmonic import auto_step, end_points, solve_field, trace_streamlines
@@ -70,14 +71,6 @@ def _off_muscle(points: np.ndarray, inside_centres: cKDTree, step: float) -> np.
     """Whether each point lies more than a voxel from every voxel centre inside the muscle."""
     dist, _ = inside_centres.query(points)
     return dist > 1.5 * step
-
-
-def _bends(triples: np.ndarray) -> np.ndarray:
-    """The turn (radians) at the middle point of each of (n, 3, 3) point triples; 0 where a segment is empty."""
-    a, b = triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 1]
-    la, lb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
-    cos = np.einsum("ij,ij->i", a, b) / np.maximum(la * lb, 1e-300)
-    return np.where((la > 0) & (lb > 0), np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
 
 
 def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, cache, muscle_key: tuple,
@@ -167,6 +160,8 @@ def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, 
 
     reached = lines_of.reached
     ends_at = end_points(field, lines_of.paths, lines_of.end_area)
+    end_far = np.zeros(len(seeds), dtype=bool)
+    end_far[reached] = _off_muscle(ends_at[reached], centres, step)
     fibres, marks, tendon_ends = [], [], []
     for k in np.flatnonzero(reached):
         path = lines_of.paths[k]
@@ -178,11 +173,10 @@ def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, 
         mark = np.ones(len(pts), dtype=bool)
         if far[k]:
             mark[0] = False
-        end_far = bool(_off_muscle(ends_at[k][None], centres, step)[0])
-        if end_far:
+        if end_far[k]:
             mark[-1] = False
         marks.append(mark)
-        tendon_ends.append((bool(far[k]), end_far))
+        tendon_ends.append((bool(far[k]), bool(end_far[k])))
     lost = np.flatnonzero(~reached)
     if len(lost):
         by_area = np.bincount(seed_area[lost], minlength=len(case.areas))
@@ -196,8 +190,11 @@ def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, 
     lengths = [np.linalg.norm(np.diff(f, axis=0), axis=1) for f in fibres]
     fascicle = np.array([seg[m[1:] & m[:-1]].sum() for seg, m in zip(lengths, marks)])
     tendon = np.array([seg.sum() for seg in lengths]) - fascicle
-    start_angle = _bends(np.array([f[:3] if len(f) > 2 else np.repeat(f[:1], 3, 0) for f in fibres]).reshape(-1, 3, 3))
-    end_angle = _bends(np.array([f[-3:] if len(f) > 2 else np.repeat(f[-1:], 3, 0) for f in fibres]).reshape(-1, 3, 3))
+    # The bend where each fibre meets its attachment point, as stage 6 measures it (a fibre of two points: 0).
+    first = np.array([f[:3] if len(f) > 2 else np.repeat(f[:1], 3, 0) for f in fibres]).reshape(-1, 3, 3)
+    last = np.array([f[-3:] if len(f) > 2 else np.repeat(f[-1:], 3, 0) for f in fibres]).reshape(-1, 3, 3)
+    start_angle = bend_angles(first[:, 1], first[:, 2], first[:, 0])
+    end_angle = bend_angles(last[:, 1], last[:, 0], last[:, 2])
     clock.mark("smoothing")
 
     points_per_area = [np.empty((0, 3)) for _ in case.areas]
