@@ -15,6 +15,7 @@ import numpy as np
 import pyvista as pv
 from scipy.spatial import cKDTree
 
+from musclegui.core.checks.validate import metres_scale
 from musclegui.core.errors import InputError
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.mesh.voxels import inside_voxels
@@ -220,7 +221,7 @@ def _scale(case) -> float:
     if case is None:
         return 1.0
     lo, hi = np.array(case.muscle.bounds[::2]), np.array(case.muscle.bounds[1::2])
-    return 1e-3 if np.linalg.norm(hi - lo) < 2.0 else 1.0
+    return metres_scale(float(np.linalg.norm(hi - lo)))
 
 
 def _inside_share(query: MeshQuery, points: np.ndarray) -> float:

@@ -31,6 +31,11 @@ from musclegui.core.mesh.repair import _consistent_winding, face_array, repair_m
 METRES_DIAGONAL = 2.0
 
 
+def metres_scale(diagonal: float) -> float:
+    """The method's millimetres in the muscle's units: 1e-3 for a muscle this small (metres), else 1."""
+    return 1e-3 if diagonal < METRES_DIAGONAL else 1.0
+
+
 # --------------------------------------------------------------------------- surfaces
 
 def repair_surface(mesh: pv.PolyData, what: str = "muscle", *, largest_shell: bool = True,

@@ -7,20 +7,17 @@ import numpy as np
 from musclegui.core.method.areas import cached_cut_out_area, sample_attachment_points
 from musclegui.core.errors import InputError, Notice
 from musclegui.core.mesh.geometry import MeshQuery
+from musclegui.core.checks.validate import metres_scale
 from musclegui.core.method.lines import is_line, line_attachment
 from musclegui.core.model import MuscleCase
 from musclegui.core.parameters import Parameters
 from musclegui.core.progress import Progress
 
-__all__ = ["METRES_DIAGONAL", "units_scale", "prepare_areas"]
-
-#: A muscle whose bounding-box diagonal is below this is taken to be in metres.
-METRES_DIAGONAL = 2.0
-
+__all__ = ["units_scale", "prepare_areas"]
 
 def units_scale(query: MeshQuery, params: Parameters, notices: list[Notice]) -> tuple[float, list[Notice]]:
     """1 for a muscle in mm, 1e-3 for one in metres, with the notices that say so (the list given is not changed)."""
-    if query.diagonal >= METRES_DIAGONAL:
+    if metres_scale(query.diagonal) == 1.0:
         return 1.0, notices
     notices = [n for n in notices if n.code != "units-metres"]  # validation's note says less
     notices.append(Notice("units-metres", f"the muscle is only {query.diagonal:.3g} units across, so it is "
