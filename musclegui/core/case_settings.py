@@ -40,7 +40,7 @@ import numpy as np
 from .errors import InputError
 from .guarded import read_json
 
-__all__ = ["CASE_FILE", "read_case_settings", "read_line_of_action", "AREA_KEYS"]
+__all__ = ["CASE_FILE", "read_case_file", "read_case_settings", "AREA_KEYS"]
 
 CASE_FILE = "case.json"
 #: Largest case.json read (it holds a few numbers per area).
@@ -66,7 +66,12 @@ def _number(value, path: Path, where: str, positive: bool) -> float:
 
 
 def read_case_settings(folder: str | Path) -> dict[tuple[str, int], dict]:
-    """The per-area settings of a case folder's ``case.json`` ({} when it has none).
+    """The per-area settings of a case folder's ``case.json`` ({} when it has none); see :func:`read_case_file`."""
+    return read_case_file(folder)[0]
+
+
+def read_case_file(folder: str | Path) -> tuple[dict[tuple[str, int], dict], np.ndarray | None]:
+    """A case folder's ``case.json``, read once: the per-area settings ({} when it has none) and the line of action.
 
     Parameters
     ----------
@@ -74,31 +79,32 @@ def read_case_settings(folder: str | Path) -> dict[tuple[str, int], dict]:
 
     Returns
     -------
-    dict of (side prefix, area number) to dict
+    areas : dict of (side prefix, area number) to dict
         ``("a", 0)`` for START area 0, ``("b", 1)`` for END area 1; each
         value holds only the keys given, checked: ``share`` (float >= 0),
         ``line`` (bool), ``band_width`` (float > 0).
+    line_of_action : (2, 3) ndarray or None
+        The ``line_of_action`` (in ``m0.vtk``'s frame), None when the file gives none.
 
     Raises
     ------
     InputError
         Naming ``case.json`` and the field at fault: not a regular file, too
         large, not JSON, nested too deeply, an unknown area or key, a value
-        of the wrong type or range.
+        of the wrong type or range, a line that is not two distinct finite points.
     """
     path = Path(folder) / CASE_FILE
     try:
         doc = read_json(path, "the case settings", max_bytes=MAX_BYTES, max_depth=MAX_DEPTH)
     except FileNotFoundError:
-        return {}
+        return {}, None
     if not isinstance(doc, dict):
         raise InputError("the case settings must be a JSON object with an \"areas\" object", path)
     unknown = sorted(set(doc) - {"areas", "line_of_action"})
     if unknown:
         raise InputError(f"unknown key(s) {', '.join(map(repr, unknown))}; case.json holds \"areas\" and "
                          "\"line_of_action\"", path)
-    if "line_of_action" in doc:
-        _line(doc["line_of_action"], path)
+    line = _line(doc["line_of_action"], path) if "line_of_action" in doc else None
     areas = doc.get("areas", {})
     if not isinstance(areas, dict):
         raise InputError(f"\"areas\" must be an object of outline names (ao0, bo1, ...), got {type(areas).__name__}",
@@ -126,7 +132,7 @@ def read_case_settings(folder: str | Path) -> dict[tuple[str, int], dict]:
         if "band_width" in entry:
             settings["band_width"] = _number(entry["band_width"], path, f"{where}.band_width", positive=True)
         out[(m.group(1), int(m.group(2)))] = settings
-    return out
+    return out, line
 
 
 def _line(value, path: Path) -> np.ndarray:
@@ -142,21 +148,3 @@ def _line(value, path: Path) -> np.ndarray:
     if not np.linalg.norm(line[1] - line[0]) > 0:
         raise InputError(f"{where}: its two points are the same, so it has no direction", path)
     return line
-
-
-def read_line_of_action(folder: str | Path) -> np.ndarray | None:
-    """The ``line_of_action`` of a case folder's ``case.json`` as a (2, 3) array, or None when it sets none.
-
-    Raises
-    ------
-    InputError
-        As :func:`read_case_settings`, or for a line that is not two distinct finite points.
-    """
-    path = Path(folder) / CASE_FILE
-    try:
-        doc = read_json(path, "the case settings", max_bytes=MAX_BYTES, max_depth=MAX_DEPTH)
-    except FileNotFoundError:
-        return None
-    if not isinstance(doc, dict) or "line_of_action" not in doc:
-        return None
-    return _line(doc["line_of_action"], path)

@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
 
 from . import coords, markups
-from .case_settings import AREA_KEYS, CASE_FILE, read_case_settings, read_line_of_action
+from .case_settings import AREA_KEYS, CASE_FILE, read_case_file
 from .declared import check_declared
 from .errors import InputError, Notice
 from .guarded import read_head
@@ -1079,8 +1079,7 @@ def load_case(folder: str | Path, strict: bool = True, muscle: tuple[Path, pv.Po
         raise InputError("not a folder (a case is a folder holding m0.vtk, f0.vtk, ...)", folder)
     files = _layout_files(folder)
     notices: list[Notice] = []
-    settings = read_case_settings(folder)  # checked before anything is read: a bad one fails fast
-    line_of_action = read_line_of_action(folder)
+    settings, line_of_action = read_case_file(folder)  # checked before anything is read: a bad one fails fast
 
     spaces = _Spaces()
     if muscle is not None:
