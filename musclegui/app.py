@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         print("musclegui: the musclegui window cannot start: there is no display (DISPLAY is not set); "
               "run it in a desktop session, or under xvfb-run for --screenshot", file=sys.stderr)
         return 2
-    from musclegui.allocator import keep_freed_memory
+    from .allocator import keep_freed_memory
 
     keep_freed_memory()  # the application's process: see musclegui.allocator
     from PySide6.QtWidgets import QApplication

@@ -255,7 +255,7 @@ GRID_STEP_MM, TUBE_RADIUS_MM = 1.0, 0.25
 
 def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
     """Usage checks of --directions/--grid-step/--mesh/--tubes/--tube-radius (one line each)."""
-    from musclegui.core.analysis.fibre_field import DIRECTION_EXTENSIONS, TUBE_EXTENSIONS
+    from .core.analysis.fibre_field import DIRECTION_EXTENSIONS, TUBE_EXTENSIONS
     from .core.io import is_layout_name
 
     d, t = args.directions, args.tubes
@@ -378,7 +378,7 @@ def _check_tubes(target: Path, points: int) -> None:
     """Refuse --tubes before the run when the tubes of ``points`` fibre points cannot fit in memory."""
     from .core.checks import budget
     from .core.errors import InputError
-    from musclegui.core.analysis.fibre_field import tube_bytes
+    from .core.analysis.fibre_field import tube_bytes
 
     need, room = tube_bytes(points), budget.available_memory()
     if room and need > budget.USABLE_FRACTION * room:
@@ -459,7 +459,7 @@ def _suggest(case, folder: Path, count: int, segments: int):
     from dataclasses import replace
 
     from .core.errors import Notice
-    from musclegui.core.method.suggest import suggest_guides
+    from .core.method.suggest import suggest_guides
 
     guides = suggest_guides(case, count=count, segments=segments)
     where = folder / "suggested"
@@ -565,12 +565,12 @@ def _run(argv, signals: _Signals | None) -> int:
     # The engine is imported before any memory is measured: the budget's room under `ulimit -v`
     # is what is left after its libraries, as when the engine checks again.
     from .core.checks import budget
-    from musclegui.core.method.pipeline import decompose
+    from .core.method.pipeline import decompose
     from .core.errors import Notice
     from .core.io import (WriteBatch, append_times_csv, cut_area_header, finish_interrupted_commits, load_case,
                           remove_own_temps, remove_stale_temps, write_fibres, write_polydata, write_report_json)
     from .core.cache import EngineCache
-    from musclegui.core.checks.validate import check_case
+    from .core.checks.validate import check_case
 
     args = _parse(argv)
     params = _parameters(args)
@@ -590,17 +590,17 @@ def _run(argv, signals: _Signals | None) -> int:
     _check_extras(args, folder, output, _input_paths(case))
     fe_mesh = None
     if args.mesh is not None:
-        from musclegui.core.analysis.fibre_field import check_overlap, load_volume_mesh
+        from .core.analysis.fibre_field import check_overlap, load_volume_mesh
 
         fe_mesh = load_volume_mesh(args.mesh)  # before the run: a bad mesh costs seconds
         check_overlap(fe_mesh, case.muscle, args.mesh)   # a mesh in metres, RAS or shifted: refused, said why
         if args.febio is not None or args.abaqus is not None:
-            from musclegui.core.analysis.fe_export import check_elements
+            from .core.analysis.fe_export import check_elements
 
             check_elements(fe_mesh, args.mesh)
     if args.directions is not None and fe_mesh is None:
         from .core.errors import InputError
-        from musclegui.core.analysis.fibre_field import MAX_GRID_POINTS, grid_points
+        from .core.analysis.fibre_field import MAX_GRID_POINTS, grid_points
 
         n = grid_points(case.muscle.bounds, args.grid_step or GRID_STEP_MM)
         if n > MAX_GRID_POINTS:
@@ -710,7 +710,7 @@ def _run(argv, signals: _Signals | None) -> int:
                 seen.add(notice)
                 print(f"{PROG}: warning: {' '.join(str(notice).split())}", file=sys.stderr)
         if result.quality is not None:
-            from musclegui.core.checks.quality_rows import short_figures
+            from .core.checks.quality_rows import short_figures
 
             short = short_figures(result.quality)
             if short:
@@ -736,7 +736,7 @@ def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
                                                                                     args.grid_step or GRID_STEP_MM)
         fibre_field.write_directions(args.directions, data, space=space, batch=batch)
     if args.febio is not None or args.abaqus is not None:
-        from musclegui.core.analysis.fe_export import write_abaqus, write_febio
+        from .core.analysis.fe_export import write_abaqus, write_febio
 
         if args.febio is not None:
             write_febio(args.febio, mesh_field, mat_axis=args.febio_mat_axis, batch=batch)
@@ -745,26 +745,29 @@ def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
     if args.tubes is not None:
         tubes = fibre_field.fibre_tubes(result, args.tube_radius or TUBE_RADIUS_MM)
         write_polydata(args.tubes, tubes, space=space, batch=batch)
+    if args.architecture is None and args.plots is None:
+        return
+    from .core.analysis.architecture import CSV_COLUMNS, architecture, architecture_rows
+
+    case = result.checked_case
+    arch = architecture(result, case)    # once, for the table and the plots
     if args.architecture is not None:
         import csv
         from io import StringIO
 
-        from musclegui.core.analysis.architecture import CSV_COLUMNS, architecture, architecture_rows
         from .core.io import atomic_write
 
         text = StringIO()
         writer = csv.writer(text, lineterminator="\n")
         writer.writerow(CSV_COLUMNS)
-        writer.writerows(architecture_rows(result, architecture(result, result.checked_case)))
+        writer.writerows(architecture_rows(result, arch))
         with atomic_write(args.architecture, batch) as tmp:
             tmp.write_text(text.getvalue())
     if args.plots is not None:
-        from musclegui.core.analysis.architecture import architecture
-        from musclegui.core.analysis.architecture_plots import write_architecture_plot
+        from .core.analysis.architecture_plots import write_architecture_plot
 
-        case = result.checked_case
         name = case.folder.name if case is not None and case.folder is not None else ""
-        write_architecture_plot(args.plots, architecture(result, case), name, batch)
+        write_architecture_plot(args.plots, arch, name, batch)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -788,7 +791,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     signals = _Signals() if argv is None else None
     if argv is None:
-        from musclegui.allocator import keep_freed_memory
+        from .allocator import keep_freed_memory
 
         keep_freed_memory()  # this process is ours: see musclegui.allocator
     code = _main(sys.argv[1:] if argv is None else argv, signals)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import re
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..cli import UsageError, usage_parser
@@ -144,13 +145,22 @@ def _run(argv: list[str]) -> int:
 
     # distributed logs routine events as warnings (a worker process killed when the local
     # cluster closes after VTK's slow teardown); a case's problems are its row, not a log line.
-    log = logging.getLogger("distributed")
-    level = log.level
-    log.setLevel(logging.ERROR)
-    try:
+    with _distributed_logs(logging.ERROR):
         return _execute(args, cases, params, grid)
+
+
+@contextmanager
+def _distributed_logs(level: int):
+    """distributed's log at ``level`` inside the block; as it was after (main(argv) may run inside another program)."""
+    import logging
+
+    log = logging.getLogger("distributed")
+    before = log.level
+    log.setLevel(level)
+    try:
+        yield
     finally:
-        log.setLevel(level)  # main(argv) may run inside another program: leave its logging as it was
+        log.setLevel(before)
 
 
 def _execute(args, cases, params, grid) -> int:
@@ -188,15 +198,10 @@ def _execute(args, cases, params, grid) -> int:
         # traceback. The batch's own errors are its rows; nothing of the closing is news.
         import logging
 
-        quiet = logging.getLogger("distributed")
-        level = quiet.level
-        quiet.setLevel(logging.CRITICAL)
-        try:
+        with _distributed_logs(logging.CRITICAL):
             client.close()
             if cluster is not None:
                 cluster.close()
-        finally:
-            quiet.setLevel(level)
     for row in result.failed:
         tag = sweep_label(row["swept"])
         print(f"{PROG}: failed: {row['case']}{f' [{tag}]' if tag else ''}: {row['error']}", file=sys.stderr)

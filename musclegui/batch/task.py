@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from musclegui.allocator import keep_freed_memory
+from ..allocator import keep_freed_memory
 from .jobs import Job, same_parameters
 
 #: Sidecar next to each output: ``output.vtk`` -> ``output.batch.json``.
@@ -170,7 +170,7 @@ def make_row(job: Job, status: str, *, error: str = "", fibres=None, seconds=Non
 
 def _with_suggested_guides(case, count: int):
     try:
-        from musclegui.core.method.suggest import suggest_guides
+        from ..core.method.suggest import suggest_guides
     except ImportError:
         from ..core.errors import InputError
 
@@ -189,7 +189,7 @@ def case_timeout(job: Job, params, n_guides: int, n_vertices: int) -> float | No
     """Seconds the case's decomposition may take: ``job.timeout``, else from the size estimate; None: no limit."""
     if job.timeout is not None:
         return None if job.timeout <= 0 else float(job.timeout)
-    from musclegui.core.checks.budget import estimate
+    from ..core.checks.budget import estimate
 
     return max(MIN_TIMEOUT, TIMEOUT_FACTOR * estimate(params, n_guides, n_vertices).seconds)
 
@@ -201,7 +201,7 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     from ..core.io import (WriteBatch, atomic_write, finish_interrupted_commits, load_case, remove_stale_temps,
                            write_fibres)
     from ..core.parameters import Parameters
-    from musclegui.core.method.pipeline import decompose
+    from ..core.method.pipeline import decompose
 
     params = Parameters.from_dict(job.params)
     output = Path(job.output)

@@ -113,8 +113,7 @@ def _parameters(value, problems: list[str]) -> dict:
             name = getattr(exc, "parameter", None)
             if name not in good:
                 break
-            problems.append(f"parameters.{name}: {exc.message if hasattr(exc, 'message') else exc} "
-                            "(its default is used)")
+            problems.append(f"parameters.{name}: {exc.message} (its default is used)")
             good.pop(name)
         except (TypeError, ValueError) as exc:
             problems.append(f"parameters: {exc} (the defaults are used)")

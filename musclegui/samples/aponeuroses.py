@@ -33,7 +33,7 @@ import numpy as np
 import pyvista as pv
 
 from ..core.angles import to_radians
-from musclegui.core.mesh.meshdata import signed_volume, surface_arrays
+from ..core.mesh.meshdata import signed_volume, surface_arrays
 
 __all__ = ["ANGLE_DEG", "THICKNESS", "APONEUROSIS_LENGTH", "WIDTH", "PatchCase", "make_unipennate_case",
            "make_bipennate_sheet_case", "fascicle_direction"]
