@@ -726,7 +726,7 @@ def _run(argv, signals: _Signals | None) -> int:
 
 
 def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
-    """The --directions and --tubes files, into the run's write batch."""
+    """The extra output files (--directions, --febio, --abaqus, --tubes, --architecture, --plots), into the run's write batch."""
     from .core.analysis import fibre_field
     from .core.io import write_polydata
 
