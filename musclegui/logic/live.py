@@ -106,6 +106,8 @@ class Run:
     cancel_requested : bool
     adopted_from : int or None
         The rid this run had before a request adopted it.
+    failure : (str, str) or None
+        The failure a run ahead reported while still silent, told if a request adopts it.
     engine_state : object
         Whatever the engine keeps with the run (its transfer state); the scheduler never reads it.
     """
@@ -117,6 +119,7 @@ class Run:
     ahead: bool = False
     cancel_requested: bool = False
     adopted_from: int | None = None
+    failure: tuple[str, str] | None = None
     engine_state: Any = field(default=None, repr=False)
 
 
@@ -279,6 +282,9 @@ class LiveScheduler:
             self.served_ahead += 1
             self._show_busy()
             self.listener.started()
+            if run.failure is not None:
+                # It failed before the request came, its "ended" not yet in: the request's answer.
+                self.listener.failed(*run.failure)
             return True
         return False
 
@@ -373,7 +379,11 @@ class LiveScheduler:
             self.listener.finished(result)
 
     def run_failed(self, run: Run, message: str, details: str = "") -> None:
-        if self._current(run) and not run.ahead:
+        if not self._current(run):
+            return
+        if run.ahead:
+            run.failure = (message, details)
+        else:
             self.listener.failed(message, details)
 
     def run_ended(self, run: Run) -> None:

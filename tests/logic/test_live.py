@@ -176,6 +176,19 @@ def test_a_run_ahead_still_going_is_adopted_by_a_request_with_its_input(live):
     assert len(live.engine_.started) == 1
 
 
+def test_a_run_ahead_that_failed_before_the_request_came_reports_its_failure_to_it(live):
+    live.prepare(0)
+    live.timers_.advance(0)
+    ahead = live.engine_.started[0]
+    live.engine_.scheduler.run_failed(ahead, "guide fibre 1 does not lie on the muscle")
+    assert live.rec.events == []                 # silent while nobody asked
+    live.request(5)                              # came before the engine's "ended"
+    live.engine_.end(ahead)
+    assert live.rec.events == [("busy", True), "started", ("failed", "guide fibre 1 does not lie on the muscle"),
+                               ("busy", False)]
+    assert len(live.engine_.started) == 1
+
+
 def test_a_request_with_another_input_drops_the_run_ahead(live):
     live.prepare(0)
     live.timers_.advance(0)
