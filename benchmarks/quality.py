@@ -72,7 +72,7 @@ def main(argv: list[str]) -> int:
             for checks in (True, False):
                 pipeline.assess = real if checks else _no_checks
                 # CPU time of this process: less swayed than wall time by others sharing the cores.
-                # A command-line run reads its files in a child process (core/safe_read.py), whose CPU
+                # A command-line run reads its files in a child process (core/io/safe_read.py), whose CPU
                 # time this process's does not count: those runs are timed by the wall clock.
                 clock = time.perf_counter if whole else time.process_time
                 if whole:

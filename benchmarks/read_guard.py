@@ -3,8 +3,8 @@
 Two guards were on the table:
 
 * checking the sizes a header declares against the file before VTK reads it
-  in this process (:func:`musclegui.core.declared.check_declared`);
-* reading in a child process (:class:`musclegui.core.safe_read.IsolatedReader`),
+  in this process (:func:`musclegui.core.io.declared.check_declared`);
+* reading in a child process (:class:`musclegui.core.io.safe_read.IsolatedReader`),
   so that a crash there is an error here.
 
 For each format this measures, back to back: VTK's read in this process with
@@ -31,9 +31,9 @@ from pathlib import Path
 import pyvista as pv
 import vtk
 
-from musclegui.core.declared import check_declared
-from musclegui.core.io import load_mesh, write_polydata
-from musclegui.core.safe_read import IsolatedReader
+from musclegui.core.io.declared import check_declared
+from musclegui.core.io.mesh_files import load_mesh, write_polydata
+from musclegui.core.io.safe_read import IsolatedReader
 from timing import call_seconds
 
 READERS = {".vtk": vtk.vtkDataSetReader, ".vtp": vtk.vtkXMLPolyDataReader, ".stl": vtk.vtkSTLReader,

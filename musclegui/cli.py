@@ -229,7 +229,7 @@ def _same(a: Path, b: Path) -> bool:
 
 def _check_targets(folder: Path, output: Path, report: Path | None, inputs: list[Path]) -> None:
     """Refuse to write over an input file, or two outputs onto one file."""
-    from .core.io import is_layout_name
+    from .core.io.case_folder import is_layout_name
 
     times = folder / "Times.csv"
     for what, target in (("-o", output), ("--report", report)):
@@ -256,7 +256,7 @@ GRID_STEP_MM, TUBE_RADIUS_MM = 1.0, 0.25
 def _check_extras(args, folder: Path, output: Path, inputs: list[Path]) -> None:
     """Usage checks of --directions/--grid-step/--mesh/--tubes/--tube-radius (one line each)."""
     from .core.analysis.fibre_field import DIRECTION_EXTENSIONS, TUBE_EXTENSIONS
-    from .core.io import is_layout_name
+    from .core.io.case_folder import is_layout_name
 
     d, t = args.directions, args.tubes
     if d is not None and d.suffix.lower() not in DIRECTION_EXTENSIONS:
@@ -362,7 +362,7 @@ def _not_a_project(target: Path) -> None:
     from .core.errors import InputError
     from .logic.project import FORMAT
 
-    from .core.guarded import read_json
+    from .core.io.guarded import read_json
 
     # A project file is small; anything large, unreadable or not JSON is no project of ours.
     try:
@@ -431,7 +431,7 @@ def _segment_muscle(args):
             raise UsageError("--segment is used only with --muscle SEG")
         return None
     from .core.errors import InputError
-    from .core.segmentation import load_segmentation
+    from .core.io.segmentation import load_segmentation
 
     surfaces = load_segmentation(args.muscle)
     labels = list(surfaces)
@@ -472,7 +472,7 @@ def _suggest(case, folder: Path, count: int, segments: int):
 
 def _write_suggestions(case) -> None:
     """Write the suggested guides to their files; remove older suggestions of more guides (ours)."""
-    from .core.io import polyline_polydata, write_polydata
+    from .core.io.mesh_files import polyline_polydata, write_polydata
 
     where = case.guide_paths[0].parent
     where.mkdir(exist_ok=True)
@@ -505,7 +505,7 @@ class _Signals:
 
     def __init__(self):
         self.folders: set[Path] = set()
-        #: ``remove_own_temps`` of core.io, set once io is imported (no
+        #: ``remove_own_temps`` of core.io.atomic, set once it is imported (no
         #: temporaries can exist before). The handler itself imports nothing:
         #: an import inside a signal handler that interrupted an import
         #: finds half-initialised modules.
@@ -543,7 +543,7 @@ class _suppress_os_error:
 def _area_targets(folder: Path, case) -> list[tuple[int, Path]]:
     """The area caches this run may write: areas cut from a bone whose aa#/ba# file is not there yet,
     or is a cache of ours cut from another outline or bone (its content key differs)."""
-    from .core.io import cut_source_key, read_source_key
+    from .core.io.case_folder import cut_source_key, read_source_key
 
     out = []
     for i, area in enumerate(case.areas):
@@ -558,7 +558,7 @@ def _area_targets(folder: Path, case) -> list[tuple[int, Path]]:
 
 
 def _run(argv, signals: _Signals | None) -> int:
-    from .core.safe_read import READER
+    from .core.io.safe_read import READER
 
     # The reading child's start (~0.14 s, a Python with VTK's readers) overlaps the imports below.
     READER.start()
@@ -567,8 +567,10 @@ def _run(argv, signals: _Signals | None) -> int:
     from .core.checks import budget
     from .core.method.pipeline import decompose
     from .core.errors import Notice
-    from .core.io import (WriteBatch, append_times_csv, cut_area_header, finish_interrupted_commits, load_case,
-                          remove_own_temps, remove_stale_temps, write_fibres, write_polydata, write_report_json)
+    from .core.io.atomic import WriteBatch, finish_interrupted_commits, remove_own_temps, remove_stale_temps
+    from .core.analysis.reports import append_times_csv, write_report_json
+    from .core.io.case_folder import cut_area_header, load_case
+    from .core.io.mesh_files import write_fibres, write_polydata
     from .core.cache import EngineCache
     from .core.checks.validate import check_case
 
@@ -728,7 +730,7 @@ def _run(argv, signals: _Signals | None) -> int:
 def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
     """The extra output files (--directions, --febio, --abaqus, --tubes, --architecture, --plots), into the run's write batch."""
     from .core.analysis import fibre_field
-    from .core.io import write_polydata
+    from .core.io.mesh_files import write_polydata
 
     mesh_field = fibre_field.direction_mesh(result, fe_mesh) if fe_mesh is not None else None
     if args.directions is not None:
@@ -755,7 +757,7 @@ def _write_extras(args, result, fe_mesh, space: str, batch) -> None:
         import csv
         from io import StringIO
 
-        from .core.io import atomic_write
+        from .core.io.atomic import atomic_write
 
         text = StringIO()
         writer = csv.writer(text, lineterminator="\n")

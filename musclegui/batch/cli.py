@@ -82,7 +82,7 @@ def _parameters(args, numbers: list[str]):
         raise UsageError("give --params FILE.json or IS SS VS, not both")
     if args.params is not None:
         from ..core.errors import InputError
-        from ..core.guarded import read_json
+        from ..core.io.guarded import read_json
 
         try:
             data = read_json(args.params, "--params")
@@ -212,8 +212,12 @@ def _execute(args, cases, params, grid) -> int:
     return EXIT_OK if result.ok else EXIT_FAILED
 
 
-class _Terminated(Exception):
-    """SIGTERM, raised where the batch is, so that its cluster is closed on the way out."""
+class _Terminated(BaseException):
+    """SIGTERM, raised where the batch is, so that its cluster is closed on the way out.
+
+    A BaseException, as KeyboardInterrupt is: the runner fails a case on any ``Exception`` that
+    waiting for it raises, and a SIGTERM that came during that wait must not become the case's row.
+    """
 
 
 def _terminate(number, frame):

@@ -50,7 +50,7 @@ def write_summary(rows: list[dict], path: str | Path) -> list[Path]:
     list of Path
         The files written; the plot is left out when matplotlib is missing.
     """
-    from ..core.io import atomic_write
+    from ..core.io.atomic import atomic_write
 
     path = Path(path)
     columns, records = table(rows)
@@ -92,7 +92,7 @@ def plot_summary(rows: list[dict], path: str | Path, max_panels: int = 9) -> Pat
     # savefig renders a PNG with Agg whatever the session's backend.
     from matplotlib.figure import Figure
 
-    from ..core.io import atomic_write
+    from ..core.io.atomic import atomic_write
 
     ok = [r for r in rows if r["status"] != "failed"]
     swept = list(dict.fromkeys(k for r in rows for k in r["swept"]))

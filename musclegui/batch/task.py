@@ -34,8 +34,8 @@ def sidecar_path(output: str | Path) -> Path:
 
 
 def input_files(folder: str | Path) -> list[Path]:
-    """The case-layout files of a folder (what :func:`~musclegui.core.io.load_case` reads)."""
-    from ..core.io import _layout_files  # the one definition of the layout; not repeated here
+    """The case-layout files of a folder (what :func:`~musclegui.core.io.case_folder.load_case` reads)."""
+    from ..core.io.case_folder import _layout_files  # the one definition of the layout; not repeated here
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -45,7 +45,7 @@ def input_files(folder: str | Path) -> list[Path]:
 
 def inputs_hash(files: list[Path]) -> str:
     """SHA-256 over the files' names and contents: an edit that keeps the mtime still counts."""
-    from ..core.guarded import regular_file
+    from ..core.io.guarded import regular_file
 
     digest = hashlib.sha256()
     for path in files:
@@ -74,7 +74,7 @@ def up_to_date(job: Job, files: list[Path]) -> dict | None:
     if not files or not output.is_file() or not side.is_file():
         return None
     from ..core.errors import InputError
-    from ..core.guarded import read_json
+    from ..core.io.guarded import read_json
 
     try:
         stored = read_json(side, "the output's sidecar")
@@ -198,8 +198,9 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     from ..cli import _writable
     from ..core.cache import EngineCache
     from ..core.errors import CancelledError
-    from ..core.io import (WriteBatch, atomic_write, finish_interrupted_commits, load_case, remove_stale_temps,
-                           write_fibres)
+    from ..core.io.atomic import WriteBatch, atomic_write, finish_interrupted_commits, remove_stale_temps
+    from ..core.io.case_folder import load_case
+    from ..core.io.mesh_files import write_fibres
     from ..core.parameters import Parameters
     from ..core.method.pipeline import decompose
 

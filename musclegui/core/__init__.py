@@ -22,15 +22,16 @@ The harmonic method needs no guides (a pennate sample with its aponeuroses):
 (100, True)
 """
 
-# The names are imported when first used (PEP 562): `import musclegui.core.safe_read` or
+# The names are imported when first used (PEP 562): `import musclegui.core.io.safe_read` or
 # `.errors` must not pay for VTK, pyvista and scipy (the command line starts its reading child
 # before those imports, issue 25).
 _EXPORTS = {
     "EngineCache": "cache", "CancelledError": "errors", "InputError": "errors", "MuscleGuiError": "errors",
     "Notice": "errors", "GROUPS": "model", "AttachmentArea": "model", "Decomposition": "model",
     "MuscleCase": "model", "Side": "model", "Split": "model", "METHODS": "parameters", "Parameters": "parameters",
-    "PHASES": "method.pipeline", "decompose": "method.pipeline", "load_case": "io", "save_case": "io", "write_fibres": "io",
-    "direction_field": "analysis.fibre_field", "load_segmentation": "segmentation",
+    "PHASES": "method.pipeline", "decompose": "method.pipeline", "load_case": "io.case_folder", "save_case": "io.case_folder",
+    "write_fibres": "io.mesh_files",
+    "direction_field": "analysis.fibre_field", "load_segmentation": "io.segmentation",
 }
 
 

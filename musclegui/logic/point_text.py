@@ -1,7 +1,7 @@
 """A guide's or outline's points as text, and their measures: what the control-point table copies, pastes and shows.
 
 Qt-free, so that the table's logic is tested without a window. Points are LPS
-inside musclegui (:mod:`musclegui.core.coords`); the text is in the system
+inside musclegui (:mod:`musclegui.core.io.coords`); the text is in the system
 the table shows (RAS, as 3D Slicer shows it, or LPS).
 """
 
@@ -14,7 +14,7 @@ import re
 
 import numpy as np
 
-from musclegui.core.coords import points_from_lps, points_to_lps
+from musclegui.core.io.coords import points_from_lps, points_to_lps
 from musclegui.core.errors import InputError
 from musclegui.core.mesh.polyline import arc_length
 

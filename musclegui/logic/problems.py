@@ -1,6 +1,6 @@
 """Live checks of the guide fibres, shown on the fibres while the user draws (no Qt).
 
-The checks themselves are the engine's (:mod:`musclegui.core.method.guides`, the
+The checks themselves are the engine's (:mod:`musclegui.core.checks.guides`, the
 input rules of docs/method.md "Inputs"); this module only words them for the
 Warnings list, one sentence each.
 """
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyvista as pv
 
-from musclegui.core.method import guides as checks
+from musclegui.core.checks import guides as checks
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,7 @@ class Problem:
     Attributes
     ----------
     code : str
-        A :class:`~musclegui.core.method.guides.GuideProblem` code: ``crossing``,
+        A :class:`~musclegui.core.checks.guides.GuideProblem` code: ``crossing``,
         ``vertex-count``, ``off-surface``, ``order``, ``direction``, ``too-few``,
         ``repeats``, ``on-top`` or ``reversed``.
     message : str

@@ -34,8 +34,8 @@ VERSION = 1
 
 
 def write_text_atomic(path: Path, text: str) -> Path:
-    """Write text through :func:`musclegui.core.io.atomic_write` (the package's one atomic writer)."""
-    from musclegui.core.io import atomic_write
+    """Write text through :func:`musclegui.core.io.atomic.atomic_write` (the package's one atomic writer)."""
+    from musclegui.core.io.atomic import atomic_write
 
     with atomic_write(path) as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
@@ -101,7 +101,7 @@ class ProjectSnapshot:
 
 def snapshot(scene: Scene, params: Parameters, extra: dict | None = None) -> ProjectSnapshot:
     """Take what a save needs from the scene (call on the thread that owns the scene)."""
-    from musclegui.core.io import _jsonable  # numpy numbers in a notice's fibres, as report.json does
+    from musclegui.core.analysis.reports import _jsonable  # numpy numbers in a notice's fibres, as report.json does
 
     data = project_dict(scene, params, extra)
     res = scene.result
@@ -129,7 +129,9 @@ def _own_copies(case):
 
 def write_snapshot(snap: ProjectSnapshot, folder: str | Path) -> list[Path]:
     """Write a snapshot as a project folder (safe on a worker thread); returns the files written."""
-    from musclegui.core.io import report_dict, save_case, write_fibres
+    from musclegui.core.analysis.reports import report_dict
+    from musclegui.core.io.mesh_files import write_fibres
+    from musclegui.core.io.case_folder import save_case
 
     folder = Path(folder)
     # .mrk.json beside the .vtk guides and outlines, so a 3D Slicer user can round-trip them (issue 11)
@@ -166,7 +168,7 @@ def inside_project(folder: str | Path, name, what: str) -> Path:
         would block the open).
     """
     from musclegui.core.errors import InputError
-    from musclegui.core.guarded import regular_file
+    from musclegui.core.io.guarded import regular_file
 
     root = Path(folder).resolve()
     if not isinstance(name, str) or not name or Path(name).is_absolute():
@@ -204,7 +206,7 @@ def load_result(folder: str | Path, data: dict, params: Parameters, space: str |
     if not isinstance(entry, dict) or not entry.get("fibres"):
         return None, False
     path = inside_project(folder, entry["fibres"], "the saved fibres")
-    from musclegui.core.io import read_polydata
+    from musclegui.core.io.mesh_files import read_polydata
     from musclegui.core.mesh.polyline import polylines_of
 
     poly = read_polydata(path, "saved fibres file")  # the guarded reader: VTK in its child, cells checked
@@ -251,7 +253,7 @@ _SPLIT_COLUMNS = ("slice", "gap", "t0", "t1", "t_a", "t_b")
 
 def write_intermediates(dec, path: Path) -> Path:
     """Write the intermediate products the viewer draws as one ``.npz`` (plain arrays, no pickles)."""
-    from musclegui.core.io import atomic_write
+    from musclegui.core.io.atomic import atomic_write
 
     splits = np.array([[getattr(s, c) for c in _SPLIT_COLUMNS] + list(np.asarray(s.edge_a, float))
                        + list(np.asarray(s.edge_b, float)) for s in dec.splits], float).reshape(-1, 12)
@@ -279,7 +281,7 @@ def read_intermediates(path: Path) -> dict:
     from musclegui.core.errors import InputError
     from musclegui.core.model import Split
 
-    from musclegui.core.guarded import open_npz
+    from musclegui.core.io.guarded import open_npz
 
     try:
         with open_npz(path, "the saved intermediate products") as z:
@@ -323,7 +325,7 @@ def read_project(folder: str | Path) -> tuple[dict | None, list[str]]:
     musclegui.core.errors.InputError
         If the file exists but is not a musclegui project, or cannot be read at all.
     """
-    from musclegui.core.guarded import read_json
+    from musclegui.core.io.guarded import read_json
 
     from .project_schema import checked_project
 

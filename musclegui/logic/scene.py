@@ -23,7 +23,7 @@ import pyvista as pv
 from psygnal import Signal
 
 from musclegui.core.cache import mesh_arrays, same_bytes
-from musclegui.core.case_settings import AREA_KEYS
+from musclegui.core.io.case_settings import AREA_KEYS
 from musclegui.core.method.lines import is_line
 from musclegui.core.model import AttachmentArea, Decomposition, MuscleCase, Side
 

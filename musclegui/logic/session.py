@@ -208,7 +208,7 @@ class Session:
 
     def open_case(self, folder) -> None:
         """Replace what is open with a case folder or project (with its saved result, if any)."""
-        from musclegui.core.io import load_case
+        from musclegui.core.io.case_folder import load_case
 
         folder = Path(folder)
         case = load_case(folder)
@@ -262,7 +262,7 @@ class Session:
 
     def read_mesh(self, path):
         """Read a mesh file (the window shows import options for it before :meth:`add_mesh`)."""
-        from musclegui.core.io import load_mesh
+        from musclegui.core.io.mesh_files import load_mesh
 
         return load_mesh(Path(path))
 
@@ -646,7 +646,7 @@ class Session:
         return written
 
     def export_fibres(self, path) -> Path:
-        from musclegui.core.io import write_fibres
+        from musclegui.core.io.mesh_files import write_fibres
 
         res = self.scene.result
         if res is None:
@@ -662,7 +662,7 @@ class Session:
         return path
 
     def export_areas(self, folder) -> list[Path]:
-        from musclegui.core.io import write_polydata
+        from musclegui.core.io.mesh_files import write_polydata
 
         folder = Path(folder)
         self._refuse_protected(folder)

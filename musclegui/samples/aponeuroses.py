@@ -85,7 +85,7 @@ class PatchCase:
 
     def write(self, folder: str | Path) -> Path:
         """Write ``m0.vtk``, ``aa#.vtk``, ``ba#.vtk``, ``case.json`` and ``sample.json`` into ``folder``."""
-        from ..core.io import write_polydata
+        from ..core.io.mesh_files import write_polydata
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-from musclegui.core.io import write_polydata
+from musclegui.core.io.mesh_files import write_polydata
 from musclegui.core.method.volume import fibre_count
 
 from .geometry import edge_report, polyline

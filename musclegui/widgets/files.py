@@ -175,7 +175,7 @@ class FileActions:
 
     def files_dropped(self, paths) -> None:
         """A dropped folder opens as a case, markups are imported, meshes become the muscle (if none yet), then bones."""
-        from musclegui.core.markups import is_markups_path
+        from musclegui.core.io.markups import is_markups_path
 
         from .interop import import_markups
 

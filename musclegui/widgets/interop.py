@@ -39,7 +39,7 @@ def _nearest_bone(bones: list[MeshItem], ring: np.ndarray) -> MeshItem | None:
 
 def _side_of(path: Path, name: str, taken_start: bool) -> Side:
     """bo#/END/insertion names are END, ao#/START/origin names START; otherwise START first, then END."""
-    from musclegui.core.markups import markups_stem
+    from musclegui.core.io.markups import markups_stem
 
     words = f"{markups_stem(path)} {name}".lower()
     if words.startswith("bo") or "end" in words or "insertion" in words:
@@ -55,7 +55,7 @@ def import_markups(window, path) -> list:
     An outline goes on the bone nearest to it and is cut at once. Returns
     the new items; an unreadable file is reported and adds nothing.
     """
-    from musclegui.core.markups import OPEN_TYPES, RING_TYPES, read_markups, units_notice_text
+    from musclegui.core.io.markups import OPEN_TYPES, RING_TYPES, read_markups, units_notice_text
 
     path = Path(path)
     try:
@@ -66,7 +66,7 @@ def import_markups(window, path) -> list:
     scene = window.scene
     items, skipped = [], []
     taken_start = any(o.side is Side.START for o in scene.outlines)
-    from musclegui.core.markups import markups_stem
+    from musclegui.core.io.markups import markups_stem
 
     # An open curve in an outline's file (ao#/bo#.mrk.json) is a line attachment, as load_case reads it.
     outline_file = re.match(r"^[ab]o(0|[1-9][0-9]*)$", markups_stem(path)) is not None
@@ -154,7 +154,7 @@ def import_segmentation(window, path, muscle=None, bones=None) -> list:
     ``muscle``/``bones`` choose the labels (keys of
     :func:`musclegui.core.load_segmentation`); when both are None a dialog asks.
     """
-    from musclegui.core.segmentation import load_segmentation
+    from musclegui.core.io.segmentation import load_segmentation
 
     path = Path(path)
     try:
@@ -163,7 +163,7 @@ def import_segmentation(window, path, muscle=None, bones=None) -> list:
         window.error("Cannot import segmentation", str(exc))
         return []
     labels = list(surfaces)
-    from musclegui.core.segmentation import repeated_names
+    from musclegui.core.io.segmentation import repeated_names
 
     for name in repeated_names(labels):
         window.log(f"{path.name}: two segments are named {name.rsplit(' (', 1)[0]!r}; the later one is "

@@ -6,7 +6,7 @@ import numpy as np
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QLabel, QProgressBar, QPushButton, QSizePolicy
 
-from musclegui.core.coords import points_from_lps
+from musclegui.core.io.coords import points_from_lps
 
 from .panels.elided_label import ElidedLabel
 

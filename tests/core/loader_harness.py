@@ -43,7 +43,7 @@ def check_line(line) -> str:
 
 def main() -> None:
     from musclegui.core.errors import InputError
-    from musclegui.core.io import load_mesh, load_polyline
+    from musclegui.core.io.mesh_files import load_mesh, load_polyline
     for request in sys.stdin:
         req = json.loads(request)
         path, loader = req["path"], req["loader"]

@@ -15,10 +15,10 @@ import pyvista as pv
 
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.method.attach import SideAreas, match_side
-from musclegui.core.case_settings import read_case_settings
+from musclegui.core.io.case_settings import read_case_settings
 from musclegui.core.errors import InputError
 from musclegui.core.mesh.geometry import MeshQuery
-from musclegui.core.io import save_case
+from musclegui.core.io.case_folder import save_case
 from musclegui.core.method.lines import cut_band, line_path, line_targets, looks_like_line
 from musclegui.core.model import AttachmentArea, Side
 from musclegui.core.mesh.rings import inside_ring
@@ -338,7 +338,7 @@ def test_case_json_that_is_a_fifo_is_refused_without_hanging(tmp_path):
 
 
 def test_an_open_slicer_curve_as_an_outline_is_a_line(tmp_path):
-    from musclegui.core.markups import markup_dict, write_markups
+    from musclegui.core.io.markups import markup_dict, write_markups
 
     case = box_muscle_case()
     save_case(case, tmp_path / "c")

@@ -18,7 +18,7 @@ import pyvista as pv
 from musclegui.core.method.areas import cut_out_area
 from musclegui.core.mesh.closest import cell_locator, closest_points
 from musclegui.core.mesh.geometry import mesh_query
-from musclegui.core.io import load_case
+from musclegui.core.io.case_folder import load_case
 from musclegui.samples.case import write_case
 from musclegui.samples.generate import build
 from musclegui.samples.geometry import edge_report

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from musclegui.core.io import report_dict
+from musclegui.core.analysis.reports import report_dict
 from musclegui.core.model import Side
 
 from tests.helpers.samples import run

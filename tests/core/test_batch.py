@@ -253,7 +253,7 @@ def test_a_case_over_its_time_limit_fails_alone_and_writes_nothing(tmp_path):
 
 
 def test_a_run_killed_between_the_two_renames_is_redone_not_taken_as_up_to_date(tmp_path, monkeypatch):
-    from musclegui.core import io as mio
+    from musclegui.core.io import atomic as mio
 
     case = copy_sample("box", tmp_path)
     assert run_job(make_jobs([case], Parameters())[0])["status"] == "done"     # params A: 134 fibres

@@ -15,7 +15,8 @@ import pytest
 import pyvista as pv
 
 from musclegui.cli import main
-from musclegui.core.io import polyline_polydata, save_case, write_polydata
+from musclegui.core.io.mesh_files import polyline_polydata, write_polydata
+from musclegui.core.io.case_folder import save_case
 
 from .conftest import small_case
 
@@ -300,7 +301,8 @@ def test_a_cached_area_cut_from_another_outline_is_cut_again_whatever_its_date(t
     import os
 
     from musclegui.core import load_case
-    from musclegui.core.io import load_polyline, polyline_polydata, read_source_key, write_polydata
+    from musclegui.core.io.mesh_files import load_polyline, polyline_polydata, write_polydata
+    from musclegui.core.io.case_folder import read_source_key
     from musclegui.samples.generate import build, write_case
 
     folder = write_case(tmp_path / "box", build("box"))
@@ -342,7 +344,7 @@ def test_append_times_csv_refuses_a_linked_file_on_its_own(tmp_path):
     import errno
     import os
 
-    from musclegui.core.io import append_times_csv
+    from musclegui.core.analysis.reports import append_times_csv
 
     other = tmp_path / "guide.vtk"
     other.write_bytes(b"# vtk DataFile Version 4.2\n")

@@ -10,7 +10,7 @@ import pyvista as pv
 
 from musclegui.core import InputError, Parameters, decompose, load_case
 from musclegui.core.analysis.dti import compare_tracts, read_tracts
-from musclegui.core.io import polyline_polydata
+from musclegui.core.io.mesh_files import polyline_polydata
 from musclegui.samples.aponeuroses import synthetic_tracts
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"

@@ -14,7 +14,7 @@ from musclegui.cli import main
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.errors import InputError
 from musclegui.core.analysis.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes
-from musclegui.core.io import read_space
+from musclegui.core.io.mesh_files import read_space
 
 BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
 #: The box's fibres run along +x but bend towards the attachment rings (2 mm outside the contact faces)

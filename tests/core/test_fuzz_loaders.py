@@ -26,7 +26,7 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from musclegui.core.io import polyline_polydata, write_polydata  # noqa: E402
+from musclegui.core.io.mesh_files import polyline_polydata, write_polydata  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 HARNESS = Path(__file__).with_name("loader_harness.py")

@@ -1,4 +1,4 @@
-"""The checks on guide fibres (core/method/guides.py), each on guides made to break one rule."""
+"""The checks on guide fibres (core/checks/guides.py), each on guides made to break one rule."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from musclegui.core.method import guides as g
+from musclegui.core.checks import guides as g
 from musclegui.core import Parameters, decompose
 from musclegui.core.errors import InputError
 from musclegui.core.checks.validate import check_case

@@ -206,7 +206,7 @@ def test_a_bad_line_of_action_names_case_json(tmp_path, value, words):
 
 
 def test_the_line_of_action_survives_a_save_in_either_frame(tmp_path):
-    from musclegui.core.io import save_case
+    from musclegui.core.io.case_folder import save_case
 
     case = load_case(SAMPLES / "unipennate")
     for space in ("LPS", "RAS"):

@@ -22,8 +22,9 @@ import pytest
 
 from musclegui import cli
 from musclegui.core.checks import budget
-from musclegui.core import io as mio
-from musclegui.core.io import save_case
+from musclegui.core.analysis import reports
+from musclegui.core.io import atomic
+from musclegui.core.io.case_folder import save_case
 from musclegui.core.parameters import ParameterError, Parameters
 from musclegui.core.method.pipeline import decompose
 
@@ -240,7 +241,7 @@ def test_times_csv_append_refuses_a_link_itself(case_dir):
     link.symlink_to(case_dir / "f0.vtk")
     before = (case_dir / "f0.vtk").read_bytes()
     with pytest.raises(OSError) as info:
-        mio.append_times_csv(link, {"total": 1.0})
+        reports.append_times_csv(link, {"total": 1.0})
     assert info.value.errno == errno.ELOOP and info.value.filename == str(link)
     assert (case_dir / "f0.vtk").read_bytes() == before
 
@@ -291,7 +292,7 @@ def test_a_failing_report_leaves_no_half_done_run(case_dir, tmp_path, capsys, mo
     def failing(path, *args, **kwargs):
         raise OSError(errno.EIO, "Input/output error", str(path))
 
-    monkeypatch.setattr(mio, "write_report_json", failing)
+    monkeypatch.setattr(reports, "write_report_json", failing)
     before = digest(case_dir)
     assert cli.main([str(case_dir), "2", "2", "1", "-q", "--report", str(tmp_path / "r.json")]) == 1
     err = capsys.readouterr().err
@@ -309,7 +310,7 @@ def test_disk_full_in_times_csv_puts_the_file_back(case_dir, tmp_path, capsys, m
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return real_write(fd, data)
 
-    monkeypatch.setattr(mio.os, "write", full)
+    monkeypatch.setattr(atomic.os, "write", full)
     before = digest(case_dir)
     assert cli.main([str(case_dir), "2", "2", "1", "-q", "-o", str(tmp_path / "o.vtk")]) == 1
     line = one_line(capsys.readouterr().err)
@@ -318,7 +319,7 @@ def test_disk_full_in_times_csv_puts_the_file_back(case_dir, tmp_path, capsys, m
     # An existing Times.csv keeps exactly its old rows.
     (case_dir / "Times.csv").write_text("areas,total\n1.000,2.000\n")
     with pytest.raises(OSError) as info:
-        mio.append_times_csv(case_dir / "Times.csv", {"areas": 1.0, "total": 3.0})
+        reports.append_times_csv(case_dir / "Times.csv", {"areas": 1.0, "total": 3.0})
     assert info.value.errno == errno.ENOSPC and info.value.filename == str(case_dir / "Times.csv")
     assert (case_dir / "Times.csv").read_text() == "areas,total\n1.000,2.000\n"
 
@@ -377,13 +378,13 @@ def test_split_gaps_out_of_range_or_empty(case_dir, capsys, gaps, message):
 def test_atomic_write_names_the_target_never_the_temporary(tmp_path):
     target = tmp_path / "sub" / "x.txt"
     with pytest.raises(OSError) as info:
-        with mio.atomic_write(target) as tmp:
+        with atomic.atomic_write(target) as tmp:
             assert tmp.parent == target.parent and ".partial-" in tmp.name
             raise OSError(errno.ENOSPC, "No space left on device", str(tmp))
     assert info.value.filename == str(target)
     assert list(target.parent.iterdir()) == []
-    with mio.WriteBatch() as batch:
-        with mio.atomic_write(target, batch) as tmp:
+    with atomic.WriteBatch() as batch:
+        with atomic.atomic_write(target, batch) as tmp:
             tmp.write_text("new")
         assert not target.exists()  # renamed only by the batch
     assert target.read_text() == "new" and temporaries(target.parent) == []

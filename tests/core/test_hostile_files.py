@@ -21,7 +21,7 @@ import pytest
 import pyvista as pv
 
 from musclegui.core.errors import InputError
-from musclegui.core.io import READER, load_mesh, load_polyline, polyline_polydata, write_polydata
+from musclegui.core.io.mesh_files import READER, load_mesh, load_polyline, polyline_polydata, write_polydata
 
 ROOT = Path(__file__).resolve().parents[2]
 BOX = ROOT / "resources" / "samples" / "box"
@@ -116,14 +116,14 @@ def test_vtp_declaring_99999999999_points_is_one_line_not_an_abort(case):
 CHILD = textwrap.dedent("""
     import sys
     from musclegui.core.errors import InputError
-    from musclegui.core.safe_read import IsolatedReader
-    from musclegui.core import io
-    io.READER = IsolatedReader()  # a fresh child, counted
+    from musclegui.core.io.safe_read import IsolatedReader
+    from musclegui.core.io import mesh_files
+    mesh_files.READER = IsolatedReader()  # a fresh child, counted
     try:
-        io.load_mesh(sys.argv[1])
+        mesh_files.load_mesh(sys.argv[1])
     except InputError as exc:
         print(exc, file=sys.stderr)
-        print(io.READER.starts)
+        print(mesh_files.READER.starts)
         raise SystemExit(1)
     print("loaded")
 """)
@@ -134,7 +134,7 @@ def test_a_crash_the_checks_miss_is_still_a_clean_error(tmp_path, monkeypatch):
     path = tmp_path / "m0.vtk"
     write_polydata(path, pv.Sphere(theta_resolution=8, phi_resolution=6))
     poke_first_cell(path, b"POLYGONS")
-    code = "import musclegui.core.io as io; io.check_declared = lambda path: None\n" + CHILD
+    code = "import musclegui.core.io.mesh_files as m; m.check_declared = lambda path: None\n" + CHILD
     run = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=60,
                          env=_env())
     assert run.returncode == 1, run.stderr[-2000:]
@@ -147,7 +147,7 @@ def test_reader_restarts_after_a_crash(tmp_path):
     bad = tmp_path / "bad.vtk"
     write_polydata(bad, pv.Sphere(theta_resolution=8, phi_resolution=6))
     poke_first_cell(bad, b"POLYGONS")
-    from musclegui.core.safe_read import IsolatedReader, ReadFailed
+    from musclegui.core.io.safe_read import IsolatedReader, ReadFailed
     with IsolatedReader() as reader:
         with pytest.raises(ReadFailed, match="SIGSEGV"):
             reader.read(bad)
@@ -159,7 +159,7 @@ def test_reader_restarts_after_a_crash(tmp_path):
 
 def test_a_hanging_read_times_out(tmp_path):
     """A read that never finishes (VTK opens a FIFO nobody writes to) is stopped and the file called corrupt."""
-    from musclegui.core.safe_read import IsolatedReader, ReadFailed
+    from musclegui.core.io.safe_read import IsolatedReader, ReadFailed
     fifo = tmp_path / "hang.vtk"
     os.mkfifo(fifo)
     with IsolatedReader() as reader:
@@ -254,7 +254,7 @@ THREADS = textwrap.dedent("""
     import sys, threading
     import numpy as np
     from musclegui.core.errors import InputError
-    from musclegui.core.io import load_mesh, load_polyline
+    from musclegui.core.io.mesh_files import load_mesh, load_polyline
     good_mesh, good_line, bad_mesh, bad_line, n_points, n_cells = sys.argv[1:7]
     expected_line = np.load(sys.argv[7])
     failures = []
@@ -314,7 +314,7 @@ def test_quiet_vtk_is_thread_safe_and_restores_the_window():
 
     import vtk
 
-    from musclegui.core.io import _quiet_vtk, _vtk_reason
+    from musclegui.core.io.mesh_files import _quiet_vtk, _vtk_reason
     original = vtk.vtkOutputWindow.GetInstance()
     reasons, errors = [], []
 
@@ -345,7 +345,7 @@ def test_reader_can_be_closed_and_reused():
 
 def test_a_child_that_cannot_start_does_not_blame_the_file():
     """Too little memory to import VTK: the message says the reader failed, with Python's reason."""
-    from musclegui.core.safe_read import IsolatedReader, ReadFailed
+    from musclegui.core.io.safe_read import IsolatedReader, ReadFailed
     with IsolatedReader(memory_limit=50_000_000) as reader:
         with pytest.raises(ReadFailed) as err:
             reader.read(BOX / "m0.vtk")
@@ -357,7 +357,7 @@ def test_an_interrupted_read_does_not_leave_half_an_answer(tmp_path):
     """Ctrl-C while the answer is on its way: the next read gets its own answer, not the rest of the last one."""
     import threading
 
-    from musclegui.core.safe_read import IsolatedReader
+    from musclegui.core.io.safe_read import IsolatedReader
     big = tmp_path / "big.vtk"
     write_polydata(big, pv.Sphere(theta_resolution=300, phi_resolution=300))
     with IsolatedReader() as reader:

@@ -12,8 +12,10 @@ import vtk
 from vtk.util.numpy_support import numpy_to_vtkIdTypeArray
 
 from musclegui.core.errors import InputError
-from musclegui.core.io import (append_times_csv, load_case, load_mesh, load_polyline, polyline_polydata,
-                               read_space, save_case, write_fibres, write_polydata, write_report_json)
+from musclegui.core.analysis.reports import append_times_csv, write_report_json
+from musclegui.core.io.mesh_files import write_fibres
+from musclegui.core.io.case_folder import load_case, save_case
+from musclegui.core.io.mesh_files import load_mesh, load_polyline, polyline_polydata, read_space, write_polydata
 from musclegui.core.model import GROUPS, Decomposition, Side
 from musclegui.core.parameters import Parameters
 from musclegui.core.checks.validate import face_array, surface_edges
@@ -452,7 +454,7 @@ def test_written_files_get_the_usual_permissions(tmp_path):
 
     import pyvista as pv
 
-    from musclegui.core.io import write_polydata
+    from musclegui.core.io.mesh_files import write_polydata
 
     umask = os.umask(0o022)
     try:
@@ -467,7 +469,7 @@ def test_cells_pointing_past_the_points_are_corrupt_not_a_crash(tmp_path):
     import pyvista as pv
 
     from musclegui.core.errors import InputError
-    from musclegui.core.io import load_mesh, load_polyline, write_polydata
+    from musclegui.core.io.mesh_files import load_mesh, load_polyline, write_polydata
 
     box = pv.Box(level=1).triangulate()
     faces = box.faces.copy()

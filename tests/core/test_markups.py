@@ -12,10 +12,10 @@ import pyvista as pv
 
 from musclegui.core import Parameters, decompose, load_case, save_case
 from musclegui.core.errors import InputError
-from musclegui.core.io import load_polyline, write_polydata
+from musclegui.core.io.mesh_files import load_polyline, write_polydata
 
 from tests.helpers.slicer import RAS, slicer_markup, write_slicer
-from musclegui.core.markups import read_markup_polyline, read_markups
+from musclegui.core.io.markups import read_markup_polyline, read_markups
 
 BOX = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
 PARAMS = Parameters(surface_subdivision=3, volume_subdivision=2, seed=1)

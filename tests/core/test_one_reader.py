@@ -1,7 +1,7 @@
 """Every file the program reads goes through a guard (issue 24): this fails when a new reader skips one.
 
-The guards are :mod:`musclegui.core.guarded` (regular files only, size caps, JSON depth, npz
-inflation) and :mod:`musclegui.core.io`'s mesh path (VTK in a child process, declared sizes and
+The guards are :mod:`musclegui.core.io.guarded` (regular files only, size caps, JSON depth, npz
+inflation) and :mod:`musclegui.core.io.mesh_files`' mesh path (VTK in a child process, declared sizes and
 cells checked). The test walks every module's syntax tree for the calls that read a file and
 allows them only inside the guards and the few places listed below, each with its reason.
 """
@@ -15,20 +15,20 @@ PACKAGE = Path(__file__).resolve().parents[2] / "musclegui"
 
 #: (module, function) pairs that may read directly, and why. A function of None: the whole module.
 ALLOWED = {
-    ("core/guarded.py", None): "the guard itself",
-    ("core/safe_read.py", None): "the reading child process and its pipe",
-    ("core/declared.py", None): "the header checks, part of the mesh guard (regular files only, mmap)",
-    ("core/io.py", "_read_raw"): "the mesh guard: opens a regular file to see that it can",
-    ("core/io.py", "atomic_write"): "reopens its own temporary to make it durable",
-    ("core/io.py", "_umask"): "/proc/self/status",
+    ("core/io/guarded.py", None): "the guard itself",
+    ("core/io/safe_read.py", None): "the reading child process and its pipe",
+    ("core/io/declared.py", None): "the header checks, part of the mesh guard (regular files only, mmap)",
+    ("core/io/mesh_files.py", "_read_raw"): "the mesh guard: opens a regular file to see that it can",
+    ("core/io/atomic.py", "atomic_write"): "reopens its own temporary to make it durable",
+    ("core/io/atomic.py", "_umask"): "/proc/self/status",
     ("core/checks/budget.py", None): "/proc/meminfo and the cgroup's memory files",
     ("logic/autosave.py", "_owner_alive"): "the lock file this program writes into its own folder",
     ("logic/engine_process.py", None): "frames on the pipes to and from the program's own engine process",
-    ("core/io.py", "append_times_csv"): "reads Times.csv's last header, a regular file (checked)",
+    ("core/analysis/reports.py", "append_times_csv"): "reads Times.csv's last header, a regular file (checked)",
     ("batch/task.py", "inputs_hash"): "hashes input files after guarded.regular_file",
     ("samples/iliacus.py", None): "the sample generator, run by developers on BodyParts3D's files",
     # Guarded by their headers, but read in this process (issue 24: the child would be safer still).
-    ("core/segmentation.py", None): "NRRD and NIfTI after guarded.regular_file, the header's sizes against "
+    ("core/io/segmentation.py", None): "NRRD and NIfTI after guarded.regular_file, the header's sizes against "
                                     "memory and gzip data counted as it inflates",
 }
 
@@ -79,7 +79,7 @@ def test_every_reading_call_is_inside_a_guard():
             if (module, None) in ALLOWED or (module, func) in ALLOWED:
                 continue
             offenders.append(f"{module}:{line} {func or '<module>'}: {what}")
-    assert offenders == [], ("read a file through musclegui.core.guarded or core.io's readers:\n  "
+    assert offenders == [], ("read a file through musclegui.core.io.guarded or core.io.mesh_files' readers:\n  "
                              + "\n  ".join(offenders))
 
 

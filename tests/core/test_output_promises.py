@@ -15,7 +15,7 @@ import pytest
 
 from musclegui import cli
 from musclegui.core.checks import budget
-from musclegui.core.io import save_case
+from musclegui.core.io.case_folder import save_case
 from musclegui.core.mesh.rings import inside_ring
 
 from .conftest import small_case
@@ -137,7 +137,7 @@ def test_guides_under_the_surface_are_named_and_the_figures_that_fall_short_are_
     import dataclasses
     import shutil
 
-    from musclegui.core.io import load_case
+    from musclegui.core.io.case_folder import load_case
 
     folder = tmp_path / "sunk"
     shutil.copytree(ROOT / "resources" / "samples" / "box", folder)
@@ -199,17 +199,17 @@ def _times_rows(folder: Path) -> int:
 def test_a_run_killed_at_any_rename_of_its_commit_ends_with_all_the_new_outputs(tmp_path, renames_before_kill):
     import shutil
 
-    from musclegui.core.io import finish_interrupted_commits
+    from musclegui.core.io.atomic import finish_interrupted_commits
 
     def run(folder, numbers, kill_after=None):
         out, report = folder.parent / f"{folder.name}-o.vtk", folder.parent / f"{folder.name}-r.json"
         hook = "" if kill_after is None else (
-            "import os\nfrom musclegui.core import io\nreal, n = os.replace, [0]\n"
-            + ("io.WriteBatch.prepare = lambda self: os._exit(9)\n" if kill_after < 0 else "") +
+            "import os\nfrom musclegui.core.io import atomic\nreal, n = os.replace, [0]\n"
+            + ("atomic.WriteBatch.prepare = lambda self: os._exit(9)\n" if kill_after < 0 else "") +
             "def replace(a, b):\n"
             f"    if n[0] == {kill_after}:\n        os._exit(9)\n"
             "    n[0] += 1\n    return real(a, b)\n"
-            "io.os.replace = replace\n")
+            "atomic.os.replace = replace\n")
         code = hook + (f"import sys\nfrom musclegui import cli\nsys.exit(cli.main([{str(folder)!r}, *{numbers!r}, "
                        f"'-q', '-o', {str(out)!r}, '--report', {str(report)!r}]))\n")
         proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
@@ -253,7 +253,7 @@ def test_a_run_killed_at_any_rename_of_its_commit_ends_with_all_the_new_outputs(
 def test_a_planted_journal_moves_nothing_but_a_dead_writers_own_temporaries(tmp_path):
     import json
 
-    from musclegui.core.io import finish_interrupted_commits
+    from musclegui.core.io.atomic import finish_interrupted_commits
 
     victim = tmp_path / "precious.txt"
     victim.write_text("keep me")

@@ -11,7 +11,7 @@ import pytest
 
 from musclegui.core import Parameters, decompose
 from musclegui.core.mesh.geometry import MeshQuery
-from musclegui.core.io import report_dict, write_report_json
+from musclegui.core.analysis.reports import report_dict, write_report_json
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
 from musclegui.core.checks.quality import OUTSIDE_TOLERANCE, assess, crossing_pairs, distance_to_fibres, interior_sample
 from musclegui.samples.box import make_box_case as make_box_sample

@@ -415,7 +415,7 @@ def test_bones_are_repaired_on_load_too(tmp_path):
     crumb = pv.Icosphere(radius=0.2, center=points.min(axis=0) - 20.0, nsub=1)
     soup = np.concatenate([points[faces.ravel()], np.asarray(crumb.points)])
     tri = np.concatenate([np.arange(faces.size).reshape(-1, 3), face_array(crumb) + faces.size])
-    from musclegui.core.io import write_polydata
+    from musclegui.core.io.mesh_files import write_polydata
     write_polydata(folder / "ab0.vtk", make_polydata(soup, tri))
     case = load_case(folder)
     found = {n.code: n.message for n in case.notices if "bone of START area 0" in n.message}

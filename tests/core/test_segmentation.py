@@ -12,7 +12,7 @@ import pyvista as pv
 
 from musclegui.core import load_case
 from musclegui.core.errors import InputError
-from musclegui.core.segmentation import load_segmentation
+from musclegui.core.io.segmentation import load_segmentation
 from musclegui.core.mesh.voxels import inside_voxels
 
 nrrd = pytest.importorskip("nrrd")
@@ -207,7 +207,7 @@ def test_a_seg_nrrd_of_slicer_4_10_reads_each_layer_as_its_segment(tmp_path):
 
 
 def test_two_segments_of_one_name_are_both_kept_and_told_apart(tmp_path):
-    from musclegui.core.segmentation import repeated_names
+    from musclegui.core.io.segmentation import repeated_names
 
     a, b, lo, dims = _two_spheres(tmp_path)
     labels = (voxelize(a, lo, dims) * 1 + voxelize(b, lo, dims) * 2).astype(np.uint8)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from musclegui.core.errors import InputError
-from musclegui.core.segmentation import read_label_map
+from musclegui.core.io.segmentation import read_label_map
 
 nrrd = pytest.importorskip("nrrd")
 

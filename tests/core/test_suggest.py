@@ -178,7 +178,7 @@ def test_cli_auto_guides_on_a_folder_without_guides(tmp_path):
     assert written == [f"f{i}.vtk" for i in range(6)]
     assert not list(tmp_path.glob("f*.vtk")), "suggestions must not be written as the case's own guides"
     # The written guides are the ones suggested.
-    from musclegui.core.io import load_polyline
+    from musclegui.core.io.mesh_files import load_polyline
 
     case = load_case(tmp_path)
     for i, g in enumerate(suggest_guides(case, 6, 10)):

@@ -18,7 +18,7 @@ import pyvista as pv
 
 from musclegui.core.errors import InputError
 from musclegui.core.analysis.fibre_field import load_volume_mesh
-from musclegui.core.io import save_case
+from musclegui.core.io.case_folder import save_case
 
 from .conftest import small_case
 from tests.helpers.hostile import ERROR, digest, one_line, run_cli
@@ -32,7 +32,7 @@ def case_dir(tmp_path) -> Path:
 
 
 def _tets(case_dir) -> pv.UnstructuredGrid:
-    from musclegui.core.io import load_case
+    from musclegui.core.io.case_folder import load_case
 
     return pv.PolyData(np.asarray(load_case(case_dir).muscle.points)[::3]).delaunay_3d()
 

@@ -50,7 +50,7 @@ documents = st.fixed_dictionaries({"format": st.one_of(st.just(FORMAT), json_val
 
 @pytest.fixture(scope="module")
 def case():
-    from musclegui.core.io import load_case
+    from musclegui.core.io.case_folder import load_case
 
     return load_case(BOX)
 

@@ -88,7 +88,7 @@ def test_saved_fibres_declaring_a_billion_points_are_an_error_not_a_crash(sessio
 
 
 def test_intermediates_that_would_inflate_past_the_cap_are_refused_before_inflating(tmp_path, monkeypatch):
-    from musclegui.core import guarded
+    from musclegui.core.io import guarded
 
     path = tmp_path / "i.npz"
     np.savez_compressed(path, top_grid=np.zeros((200, 200, 3)))

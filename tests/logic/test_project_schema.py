@@ -66,7 +66,7 @@ def test_not_a_project_is_refused():
 
 def test_a_damaged_project_opens_with_the_rest_and_says_what_was_left_out(session, tmp_path):
     # The whole chain: a saved project, hand-edited, opened by the Qt-free session.
-    from musclegui.core.io import load_case, save_case
+    from musclegui.core.io.case_folder import load_case, save_case
 
     box = Path(__file__).resolve().parents[2] / "resources" / "samples" / "box"
     folder = tmp_path / "p"

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pyvista as pv
 
-from musclegui.core.io import write_polydata
+from musclegui.core.io.mesh_files import write_polydata
 
 LENGTH, WIDTH, HEIGHT = 40.0, 20.0, 10.0
 

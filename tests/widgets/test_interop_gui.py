@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from musclegui.core import load_case
-from musclegui.core.io import load_polyline
+from musclegui.core.io.mesh_files import load_polyline
 from musclegui.core.model import Side
 from musclegui.widgets.interop import import_markups, import_segmentation
 

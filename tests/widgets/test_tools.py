@@ -158,7 +158,7 @@ def test_outline_on_a_bone_shows_its_area(window, driver, box_case, qtbot):
 def test_ring_round_a_hole_in_the_bone_is_cut_with_the_hole_filled(window, driver, box_case, tmp_path, qtbot):
     import pyvista as pv
 
-    from musclegui.core.io import write_polydata
+    from musclegui.core.io.mesh_files import write_polydata
     from musclegui.logic.scene import BONE
 
     open_from_above(window, box_case)

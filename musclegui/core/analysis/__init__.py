@@ -1,1 +1,1 @@
-"""What is made from a result: architecture figures and plots, direction fields, FE files, DTI checks."""
+"""What is made from a result: reports, architecture figures and plots, direction fields, FE files, DTI checks."""

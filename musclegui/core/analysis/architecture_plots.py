@@ -71,7 +71,7 @@ def write_architecture_plot(path: str | Path, arch, title: str = "", batch=None)
     except ImportError:
         raise InputError("the plots need matplotlib, which is not installed (pip install matplotlib)",
                          Path(path)) from None
-    from musclegui.core.io import atomic_write
+    from musclegui.core.io.atomic import atomic_write
 
     figure = Figure(figsize=(9.0, 3.6), dpi=110, layout="constrained")
     FigureCanvasAgg(figure)

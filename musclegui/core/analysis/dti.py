@@ -90,7 +90,7 @@ def read_tracts(path: str | Path) -> list[np.ndarray]:
     InputError
         Naming the file: unreadable, damaged, or without a polyline of two points.
     """
-    from musclegui.core.io import read_polydata
+    from musclegui.core.io.mesh_files import read_polydata
 
     path = Path(path)
     tracts = [t for t in polylines_of(read_polydata(path, "DTI tract file")) if len(t) >= 2]

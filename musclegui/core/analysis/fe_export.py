@@ -91,7 +91,7 @@ def write_febio(path, field: pv.UnstructuredGrid, mat_axis: bool = False, batch=
     -------
     Path
     """
-    from musclegui.core.io import atomic_write
+    from musclegui.core.io.atomic import atomic_write
 
     path = Path(path)
     febio, _, cells = _elements(field, path)
@@ -139,7 +139,7 @@ def write_abaqus(path, field: pv.UnstructuredGrid, batch=None) -> Path:
     set ``EXTRAPOLATED``; each element's distance to the nearest fibre is in
     the comment table at the end.
     """
-    from musclegui.core.io import atomic_write
+    from musclegui.core.io.atomic import atomic_write
 
     path = Path(path)
     _, abaqus, cells = _elements(field, path)

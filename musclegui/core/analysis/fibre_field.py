@@ -311,7 +311,7 @@ def fibre_tubes(result, radius: float, sides: int = 8) -> pv.PolyData:
 
 #: Extensions :func:`write_directions` writes.
 DIRECTION_EXTENSIONS = (".vti", ".vtu")
-#: Extensions :func:`musclegui.core.io.write_polydata` writes tubes as.
+#: Extensions :func:`musclegui.core.io.mesh_files.write_polydata` writes tubes as.
 TUBE_EXTENSIONS = (".stl", ".obj", ".ply")
 #: Most grid points a ``.vti`` direction field may have.
 MAX_GRID_POINTS = 5e7
@@ -341,7 +341,7 @@ def surface_tetrahedra(surface: pv.PolyData) -> pv.UnstructuredGrid:
 def load_volume_mesh(path) -> pv.UnstructuredGrid:
     """Read a volume mesh (``.vtu``, or a legacy ``.vtk`` unstructured grid) for :func:`direction_mesh`.
 
-    It goes through the guarded reader (:func:`musclegui.core.io.read_unstructured_grid`):
+    It goes through the guarded reader (:func:`musclegui.core.io.mesh_files.read_unstructured_grid`):
     VTK reads it in a child process and its cells are checked before anything uses them.
 
     Raises
@@ -349,7 +349,7 @@ def load_volume_mesh(path) -> pv.UnstructuredGrid:
     InputError
         Naming the file: missing, not a regular file, corrupt, or without 3-D cells.
     """
-    from musclegui.core.io import VOLUME_CELLS, read_unstructured_grid
+    from musclegui.core.io.mesh_files import VOLUME_CELLS, read_unstructured_grid
 
     mesh = read_unstructured_grid(path)
     if not np.isin(np.asarray(mesh.celltypes), list(VOLUME_CELLS)).any():
@@ -362,12 +362,12 @@ def write_directions(path, data: pv.DataSet, space: str = "LPS", batch=None):
 
     The tag is a one-value string field array ``SPACE``, as in a ``.vtp``; an
     LPS ``.vtu`` has none (meshio cannot read a string array, and untagged means LPS). It
-    goes through :func:`musclegui.core.io.write_polydata`'s writer, so a full
+    goes through :func:`musclegui.core.io.mesh_files.write_polydata`'s writer, so a full
     disk is one ``OSError`` naming the file (``errno.ENOSPC``), never a 0-byte file.
     """
     from pathlib import Path
 
-    from musclegui.core.io import write_polydata
+    from musclegui.core.io.mesh_files import write_polydata
 
     path = Path(path)
     suffix = path.suffix.lower()

@@ -4,7 +4,7 @@
 :class:`~musclegui.core.errors.InputError` for what cannot work and repairs,
 with a :class:`~musclegui.core.errors.Notice`, what can. Surfaces are
 repaired by :func:`musclegui.core.mesh.repair.repair_mesh`, the same function the
-case reader in :mod:`musclegui.core.io` and the GUI's import use, so that a
+case reader in :mod:`musclegui.core.io.case_folder` and the GUI's import use, so that a
 case read from disk and a case built in Python are treated alike.
 """
 
@@ -20,7 +20,7 @@ from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from musclegui.core.cache import EngineCache, RunCache, array_key, mesh_key
 from musclegui.core.mesh.closest import cell_locator, closest_points
 from musclegui.core.errors import InputError, Notice
-from musclegui.core.method.guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
+from musclegui.core.checks.guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
 # The surface helpers live with the repair; imported here for the callers of this module.
 from musclegui.core.mesh.polyline import arc_length

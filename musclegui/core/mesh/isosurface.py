@@ -1,7 +1,7 @@
 """Surfaces of voxel images with VTK: flying-edges contouring and windowed-sinc smoothing.
 
 One configuration of both filters serves the label maps
-(:mod:`musclegui.core.segmentation`) and the implicit sample shapes
+(:mod:`musclegui.core.io.segmentation`) and the implicit sample shapes
 (:mod:`musclegui.samples.geometry`).
 """
 

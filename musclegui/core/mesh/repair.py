@@ -1,7 +1,7 @@
 """Repairing triangle surfaces as real exports bring them.
 
 :func:`repair_mesh` is the one repair every surface goes through: the case
-reader (:func:`musclegui.core.io.load_case`, muscle and bones), the check
+reader (:func:`musclegui.core.io.case_folder.load_case`, muscle and bones), the check
 before a run (:func:`musclegui.core.checks.validate.check_case`) and the GUI's
 import (:func:`musclegui.core.mesh.meshprep.clean_mesh`). It merges coincident
 points, drops degenerate and repeated triangles and "fins" (coincident

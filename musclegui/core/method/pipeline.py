@@ -11,7 +11,7 @@ from musclegui.core.method.attach import SideAreas, attach
 from musclegui.core.cache import EngineCache, RunCache
 from musclegui.core.errors import InputError, Notice
 from musclegui.core.mesh.geometry import mesh_query
-from musclegui.core.method.guides import off_surface_notice, reversed_problem
+from musclegui.core.checks.guides import off_surface_notice, reversed_problem
 from musclegui.core.model import Decomposition, MuscleCase, Side
 from musclegui.core.parameters import ParameterError, Parameters, checked_cancel
 from musclegui.core.checks.budget import check as check_budget

@@ -16,7 +16,7 @@ from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import (QApplication, QComboBox, QHBoxLayout, QHeaderView, QLabel, QPushButton, QTableWidget,
                                QTableWidgetItem, QVBoxLayout, QWidget)
 
-from musclegui.core.coords import LPS, RAS, points_from_lps, points_to_lps
+from musclegui.core.io.coords import LPS, RAS, points_from_lps, points_to_lps
 from musclegui.core.errors import InputError
 from musclegui.logic.commands import SetPointAttributes, SetPoints
 from musclegui.logic.point_text import measures, parse_points, points_csv

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 from .guarded import read_json
 
 __all__ = ["CASE_FILE", "read_case_file", "read_case_settings", "AREA_KEYS"]

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .coords import LPS, SPACES, points_to_lps
-from .errors import InputError
+from ..errors import InputError
 from .guarded import read_json
 
 #: The schema URL Slicer 5 writes (the newest version this module was checked against).
@@ -301,14 +301,14 @@ def write_markups(path: str | Path, markups: list[dict], batch=None) -> Path:
     ----------
     path : str or Path
     markups : list of dict
-    batch : musclegui.core.io.WriteBatch, optional
+    batch : musclegui.core.io.atomic.WriteBatch, optional
         Rename into place with the batch's other files.
 
     Returns
     -------
     Path
     """
-    from .io import atomic_write  # io imports this module to read case folders
+    from .atomic import atomic_write
 
     path = Path(path)
     with atomic_write(path, batch) as tmp:

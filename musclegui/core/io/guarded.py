@@ -1,6 +1,6 @@
 """The one guard in front of every file the program reads that is not a mesh (JSON, NumPy archives).
 
-Mesh files have theirs in :mod:`musclegui.core.io` (``_read_raw``: VTK in a
+Mesh files have theirs in :mod:`musclegui.core.io.mesh_files` (``_read_raw``: VTK in a
 child process, declared sizes checked). Everything else comes through here:
 
 - only a regular file is opened (a FIFO in place of ``project.json`` hung
@@ -25,7 +25,7 @@ import stat
 import zipfile
 from pathlib import Path
 
-from .errors import InputError
+from ..errors import InputError
 
 #: Largest JSON file read (bytes): project files, case settings, markups, parameters, reports.
 MAX_JSON_BYTES = 16 * 2**20

@@ -1,6 +1,6 @@
 """Label maps (NRRD, Slicer ``.seg.nrrd``, NIfTI) to one smooth closed surface per label.
 
-The surfaces are in LPS millimetres (:mod:`musclegui.core.coords`): the
+The surfaces are in LPS millimetres (:mod:`musclegui.core.io.coords`): the
 image's origin, spacing and direction are applied after the surface is
 built in the image's own axes.
 
@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 import pyvista as pv
-from . import vtk_classes as vtk
+from .. import vtk_classes as vtk
 from vtkmodules.util.numpy_support import numpy_to_vtk
 
 from .coords import RAS_TO_LPS
-from .errors import InputError
+from ..errors import InputError
 from .guarded import regular_file
 from musclegui.core.mesh.isosurface import contour, sinc_smooth
 from musclegui.core.mesh.meshdata import signed_volume

@@ -4,7 +4,7 @@ VTK's readers trust the sizes a file declares: a damaged cell-size field in a
 legacy ``.vtk`` walks off the end of a buffer (a segfault), a truncated PLY
 segfaults inside ``ply.c``, and an XML piece that declares 99,999,999,999
 points aborts the process with ``std::bad_alloc``. The header checks in
-:mod:`musclegui.core.declared` catch the cases we can name, but nothing short
+:mod:`musclegui.core.io.declared` catch the cases we can name, but nothing short
 of re-implementing every reader vouches for the rest, so every read runs in a
 child process: a crash, an abort, running out of memory or a hang there is a
 clean :class:`ReadFailed` here, and the user's session lives on.
@@ -338,7 +338,7 @@ class IsolatedReader:
         return raw
 
 
-#: The reader every loader uses (:mod:`musclegui.core.io` reads through it). It owns the child
+#: The reader every loader uses (:mod:`musclegui.core.io.mesh_files` reads through it). It owns the child
 #: process that runs VTK's readers (started on the first read or :meth:`~IsolatedReader.start`,
 #: restarted after a crash) and the lock that serialises reads from several threads;
 #: ``READER.close()`` ends the child (it also ends on its own when this process exits).

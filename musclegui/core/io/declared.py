@@ -4,7 +4,7 @@ VTK's readers believe these sizes: a cell list that says its first polygon has
 16,711,683 corners makes the legacy reader walk off its buffer, a PLY header
 for more data than the file holds makes ``ply.c`` read garbage, and an XML
 piece of 99,999,999,999 points is allocated before anything is read. Every
-read runs in a child process anyway (:mod:`musclegui.core.safe_read`), so
+read runs in a child process anyway (:mod:`musclegui.core.io.safe_read`), so
 these checks are not what keeps the process alive; they are what turns "VTK
 crashed" into a sentence that says what is wrong with the file ("polygon 0
 says it has 16711683 corners but the POLYGONS list has 575 numbers left",
