@@ -148,6 +148,10 @@ def test_reader_follows_slicer_conventions(tmp_path):
     ('{"markups": [{"type": "Curve", "coordinateSystem": 2, "controlPoints": []}]}', "neither LPS nor RAS"),
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, 0]}]}]}', "control point 1"),
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, NaN, 0]}]}]}', "three finite"),
+    ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, 1' + "0" * 400 + ', 0]}]}]}',
+     "three finite"),                                    # an integer no float can hold
+    ('{"markups": [{"type": "Curve", "controlPoints": [' + ", ".join(['{"position": [0, 0, 0]}'] * 100_001)
+     + ']}]}', "holds 100,003 JSON objects"),
     ('{"markups": [{"type": "Curve", "controlPoints": [{"position": [0, 0, 0]}, '
      '{"position": [1, 1, 1], "positionStatus": "undefined"}]}]}', "1 placed control points"),
 ])
@@ -220,3 +224,21 @@ def test_other_display_units_keep_the_values_in_mm_and_say_so(tmp_path, units):
     assert np.allclose(case.guides[0], guide)
     notes = [n.message for n in case.notices if n.code == "markup-units"]
     assert len(notes) == 1 and "f0.mrk.json" in notes[0] and "taken as mm" in notes[0]
+
+
+def test_a_markups_file_of_millions_of_points_is_refused_before_it_is_parsed(tmp_path, monkeypatch):
+    # Five million empty objects are 15 MB of text, under the JSON cap, but about a GB once parsed.
+    import json
+
+    from musclegui.core.io import guarded
+
+    path = tmp_path / "f0.mrk.json"
+    path.write_text('{"markups": [{"type": "Curve", "controlPoints": [' + ",".join(["{}"] * 5_000_000) + "]}]}")
+
+    def never(*args, **kwargs):
+        raise AssertionError("the file was parsed")
+
+    monkeypatch.setattr(guarded, "json", type("NoJson", (), {"loads": staticmethod(never),
+                                                             "JSONDecodeError": json.JSONDecodeError}))
+    with pytest.raises(InputError, match="f0.mrk.json.*5,000,002 JSON objects"):
+        read_markup_polyline(path)

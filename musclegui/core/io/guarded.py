@@ -83,7 +83,8 @@ def depth(value, limit: int) -> int:
     return deepest
 
 
-def read_json(path: str | Path, what: str, max_bytes: int = MAX_JSON_BYTES, max_depth: int = MAX_JSON_DEPTH):
+def read_json(path: str | Path, what: str, max_bytes: int = MAX_JSON_BYTES, max_depth: int = MAX_JSON_DEPTH,
+              before_parsing=None):
     """Parse a JSON file through the guard.
 
     Parameters
@@ -92,6 +93,10 @@ def read_json(path: str | Path, what: str, max_bytes: int = MAX_JSON_BYTES, max_
     what : str
         The file in words, for messages ("the project file").
     max_bytes, max_depth : int
+    before_parsing : callable, optional
+        ``before_parsing(raw)`` is given the file's bytes before they are parsed, to refuse (raise
+        InputError) what would take too much memory once parsed: a JSON object costs a few hundred
+        bytes of Python objects for each few bytes of text.
 
     Returns
     -------
@@ -115,6 +120,8 @@ def read_json(path: str | Path, what: str, max_bytes: int = MAX_JSON_BYTES, max_
         raise InputError(f"cannot read {what} ({exc})", path) from None
     if len(raw) > max_bytes:
         raise InputError(f"{what}: more than {max_bytes:,} bytes; not read", path)
+    if before_parsing is not None:
+        before_parsing(raw)
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:

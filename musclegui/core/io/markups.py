@@ -42,6 +42,10 @@ OPEN_TYPES = ("Curve", "Line")
 RING_TYPES = ("ClosedCurve",)
 #: Control points with one of these statuses have no position yet (Slicer skips them too).
 _UNPLACED = ("undefined", "missing", "preview")
+#: Most control points one markups file may hold. A guide or an outline needs tens to hundreds; the
+#: parsed JSON costs a few hundred bytes a point, so the file's 16 MB cap alone would allow a
+#: million points and hundreds of MB (issue 24).
+MAX_MARKUP_POINTS = 100_000
 #: Slicer's older numeric coordinate systems (vtkMRMLStorageNode: 0 is RAS, 1 is LPS).
 _NUMBERED_SPACES = {"0": "RAS", "1": "LPS"}
 
@@ -122,6 +126,28 @@ def units_notice_text(markup: Markup, path) -> str | None:
             "the display unit there and keeps the positions in mm)")
 
 
+def _finite_number(value) -> bool:
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:   # an integer written with hundreds of digits
+        return False
+
+
+def _count_objects(path: Path):
+    """A check of the raw file: at most :data:`MAX_MARKUP_POINTS` JSON objects, counted before parsing."""
+    def check(raw: bytes) -> None:
+        # Every control point is an object, so "{" bounds their number from above (a brace inside a
+        # name counts too, which only matters near the cap).
+        n = raw.count(b"{")
+        if n > MAX_MARKUP_POINTS:
+            raise InputError(f"the markups file holds {n:,} JSON objects, more than the {MAX_MARKUP_POINTS:,} "
+                             "control points musclegui reads from one file (a guide or an outline needs "
+                             "hundreds at most); not read", path)
+    return check
+
+
 def _points(markup: dict, path: Path, where: str) -> np.ndarray:
     points = markup.get("controlPoints", [])
     if not isinstance(points, list):
@@ -136,9 +162,7 @@ def _points(markup: dict, path: Path, where: str) -> np.ndarray:
         if status != "defined":
             raise InputError(f"{where}: control point {k + 1} has an unknown positionStatus {status!r}", path)
         pos = cp.get("position")
-        if (not isinstance(pos, list) or len(pos) != 3
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                           for v in pos)):
+        if not isinstance(pos, list) or len(pos) != 3 or not all(_finite_number(v) for v in pos):
             raise InputError(f"{where}: control point {k + 1} ({cp.get('label', '')!s}) has no valid "
                              f"position (expected three finite numbers, got {pos!r})", path)
         placed.append(pos)
@@ -161,13 +185,14 @@ def read_markups(path: str | Path) -> list[Markup]:
     Raises
     ------
     InputError
-        Naming the file: unreadable, not JSON, no ``markups`` list, an
+        Naming the file: unreadable, not JSON, more than
+        :data:`MAX_MARKUP_POINTS` control points, no ``markups`` list, an
         unknown coordinate system or unit, or a control point without three
         finite coordinates.
     """
     path = Path(path)
     try:
-        doc = read_json(path, "the markups file")
+        doc = read_json(path, "the markups file", before_parsing=_count_objects(path))
     except FileNotFoundError:
         raise InputError("markups file not found", path) from None
     if not isinstance(doc, dict) or not isinstance(doc.get("markups"), list):
