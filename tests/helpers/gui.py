@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from PySide6.QtCore import Qt
+from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication
 
 
@@ -16,3 +17,10 @@ def click_row(qtbot, tree, row, button=Qt.LeftButton):
     tree.scrollToItem(row)
     rect = tree.visualItemRect(row)
     qtbot.mouseClick(tree.viewport(), button, pos=rect.center())
+
+
+def shortcut(window, qtbot, key, modifier=Qt.NoModifier):
+    """Press a key as the user would, on the 3D view (window shortcuts fire from there)."""
+    window.viewer.widget.setFocus()
+    QTest.keyClick(window.viewer.widget, key, modifier)
+    QApplication.processEvents()
