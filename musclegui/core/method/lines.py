@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pyvista as pv
-from scipy.spatial import cKDTree
 
 from musclegui.core.mesh.closest import cell_locator, closest_points
 from musclegui.core.errors import InputError
@@ -160,6 +159,8 @@ def cut_band(bone: pv.PolyData, path: np.ndarray, width: float, label: str = "li
     outward = face_normals(points, faces) * (1.0 if signed_volume(points, faces) >= 0 else -1.0)
     corners = points[faces]
     line_normal = outward[cells]
+    from scipy.spatial import cKDTree  # here: the window imports this module (is_line) and needs no scipy
+
     tree = cKDTree(dense)
     half = 0.5 * width
     centre = corners.mean(axis=1)
