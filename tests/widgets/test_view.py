@@ -763,6 +763,18 @@ def test_place_labels_keeps_boxes_apart_and_prefers_above():
     assert not ((d[i, j, 0] < LABEL_SIZE[0]) & (d[i, j, 1] < LABEL_SIZE[1])).any()
 
 
+def test_place_labels_would_rather_cover_a_marker_than_another_label():
+    from musclegui.widgets.view.declutter import CANDIDATES, LABEL_SIZE, place_labels
+    # Two guides starting 3 px apart, with other guides' start markers on every place either label
+    # could take: the second label must still keep clear of the first.
+    anchors = np.array([[0.0, 0.0], [3.0, 2.0]])
+    markers_everywhere = np.vstack([anchors, anchors[0] + CANDIDATES, anchors[1] + CANDIDATES])
+    offsets = place_labels(markers_everywhere)[:2]
+    centres = anchors + offsets
+    d = np.abs(centres[0] - centres[1])
+    assert not (d[0] < LABEL_SIZE[0] and d[1] < LABEL_SIZE[1]), f"the two labels overlap at {centres}"
+
+
 def _result_props(window):
     """Every prop in the renderer that draws the result, visible or not, by kind of overlay."""
     renderer = window.viewer.plotter.renderer

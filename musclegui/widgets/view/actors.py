@@ -315,7 +315,25 @@ class ActorBuilder:
         for g in self.scene.guides:
             look = self._looks.get(g.uid)
             if look is not None and look[-1] != size:   # a look ends with the size it was built for
-                self.build(g)
+                if not self._resize_guide(g, size):
+                    self.build(g)
+
+    def _resize_guide(self, item: GuideItem, size: float) -> bool:
+        """Give a guide's arrows and label the new scene size in place; False when it must be built anew.
+
+        Only the arrows and the label's offset depend on the size: new data for the arrows'
+        actor instead of five actors built again, for every guide at each bone a case opens with.
+        """
+        acts = self.actors.get(item.uid)
+        look = self._looks.get(item.uid)
+        if not acts or "arrows" not in acts or "labels" not in acts or look is None \
+                or look[:-1] != self._guide_look(item, size)[:-1]:
+            return False
+        pts = item.points
+        self.set_input(acts["arrows"], self._guide_arrows(pts, size))
+        acts["labels"].SetPosition(*self._label_anchor(pts, size))
+        self._looks[item.uid] = self._guide_look(item, size)
+        return True
 
     def _move_guide(self, item: GuideItem) -> bool:
         """Move a guide's actors to its new points in place; False when they must be built anew.

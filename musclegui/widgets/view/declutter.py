@@ -26,8 +26,9 @@ def place_labels(anchors: np.ndarray, ahead: np.ndarray | None = None, size=LABE
 
     Labels are placed in order (the first guide first); each takes the first
     candidate offset whose box overlaps no label placed before it and no
-    other guide's start marker (one at every anchor), or the first candidate
-    when every one does.
+    other guide's start marker (one at every anchor); when every candidate
+    covers a marker, the first that overlaps no label; when every one
+    overlaps a label too, the first candidate.
 
     Parameters
     ----------
@@ -57,11 +58,15 @@ def place_labels(anchors: np.ndarray, ahead: np.ndarray | None = None, size=LABE
         boxes = a + mine                                                  # (C, 2) centres
         others = np.delete(anchors, k, axis=0)                            # its own marker is below it
         m = np.abs(boxes[:, None, :] - others[None, :, :])                # (C, N-1, 2) to the markers
-        clash = ((m[..., 0] < (w + marker) / 2) & (m[..., 1] < (h + marker) / 2)).any(axis=1)
+        covers = ((m[..., 0] < (w + marker) / 2) & (m[..., 1] < (h + marker) / 2)).any(axis=1)
+        overlaps = np.zeros(len(boxes), dtype=bool)
         if len(placed):
             d = np.abs(boxes[:, None, :] - placed[None, :, :])            # (C, P, 2)
-            clash |= ((d[..., 0] < w) & (d[..., 1] < h)).any(axis=1)
-        free = np.flatnonzero(~clash)
+            overlaps = ((d[..., 0] < w) & (d[..., 1] < h)).any(axis=1)
+        # A label over another guide's marker still reads; two labels over each other do not.
+        free = np.flatnonzero(~(covers | overlaps))
+        if not len(free):
+            free = np.flatnonzero(~overlaps)
         choice = int(free[0]) if len(free) else 0
         out[k] = mine[choice]
         placed = np.vstack([placed, boxes[choice]])

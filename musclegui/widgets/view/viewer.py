@@ -529,7 +529,9 @@ class Viewer(QObject):
 
     def fit_camera(self) -> None:
         """Fit everything, keeping the direction the camera looks in."""
-        self.plotter.reset_camera(render=False)
+        # The renderer's own reset: pyvista's Plotter.reset_camera renders at once even with
+        # render=False, a whole frame for each bone a case opens with.
+        self.plotter.renderer.reset_camera(render=False)
         self.render()
 
     def standard_view(self, name: str) -> None:
