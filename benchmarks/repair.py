@@ -44,7 +44,8 @@ import pyvista as pv  # noqa: E402
 import vtk  # noqa: E402
 
 from musclegui.core.mesh.meshdata import edge_table  # noqa: E402
-from musclegui.core.mesh.repair import (_consistent_winding, _fill_holes, _has_repeated_rows,  # noqa: E402
+from musclegui.core.mesh.holes import _fill_holes  # noqa: E402
+from musclegui.core.mesh.repair import (_consistent_winding, _has_repeated_rows,  # noqa: E402
                                    _merge_points, _shell_labels, face_array, repair_mesh)
 from musclegui.samples.geometry import make_polydata  # noqa: E402
 from timing import median_ms  # noqa: E402

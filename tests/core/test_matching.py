@@ -10,7 +10,8 @@ from scipy.optimize import linear_sum_assignment
 
 import musclegui.core.method.attach as attach_mod
 from musclegui.core import Parameters, decompose, load_case
-from musclegui.core.method.attach import DENSE_LIMIT, assign, cost_matrix, match, match_auction
+from musclegui.core.method.attach import match
+from musclegui.core.method.matching import DENSE_LIMIT, assign, cost_matrix, match_auction
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
 # The samples the thesis's method runs on: those with guides (unipennate and bipennate_sheet are the

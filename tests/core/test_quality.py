@@ -13,7 +13,8 @@ from musclegui.core import Parameters, decompose
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.analysis.reports import report_dict, write_report_json
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
-from musclegui.core.checks.quality import OUTSIDE_TOLERANCE, assess, crossing_pairs, distance_to_fibres, interior_sample
+from musclegui.core.checks.fibre_measures import crossing_pairs, distance_to_fibres, interior_sample
+from musclegui.core.checks.quality import OUTSIDE_TOLERANCE, assess
 from musclegui.samples.box import make_box_case as make_box_sample
 
 from .conftest import box_muscle_case
@@ -185,7 +186,7 @@ def convex_contains(points: np.ndarray, ring: np.ndarray) -> np.ndarray:
 
 def closest_approach(a: np.ndarray, b: np.ndarray) -> float:
     """Smallest distance between the inner 90 % of two fibres, densely resampled (brute force)."""
-    from musclegui.core.checks.quality import points_at
+    from musclegui.core.checks.fibre_measures import points_at
     fr = np.linspace(0.05, 0.95, 1500)
     pa, pb = points_at([a, b], fr)
     return float(np.linalg.norm(pa[:, None] - pb[None], axis=-1).min())

@@ -9,7 +9,8 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from musclegui.core.method.areas import cut_out_area, sample_attachment_points
-from musclegui.core.method.attach import arc_lengths, attach, bend_angles, cost_matrix, point_at
+from musclegui.core.method.attach import arc_lengths, attach, bend_angles, point_at
+from musclegui.core.method.matching import cost_matrix
 from musclegui.core.errors import InputError
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import BOTTOM, INNER, LEFT, RIGHT, TOP, Side

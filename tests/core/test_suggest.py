@@ -20,7 +20,8 @@ from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.errors import InputError
 from musclegui.core.mesh.geometry import MeshQuery, triangles
 from musclegui.core.model import Side
-from musclegui.core.method.suggest import cotangent_laplacian, harmonic_field, suggest_guides
+from musclegui.core.mesh.laplacian import cotangent_laplacian, harmonic_field
+from musclegui.core.method.suggest import suggest_guides
 
 from tests.helpers.geometry import segment_distances
 from tests.helpers.samples import (ROOT, SAMPLES, assert_belly_spacing, assert_bends_within_or_reported, fascicles,

@@ -141,7 +141,7 @@ def cut_band(bone: pv.PolyData, path: np.ndarray, width: float, label: str = "li
     InputError
         When the line has no length or no bone triangle lies near it.
     """
-    from musclegui.core.method.areas import _clip_below_zero, _refine_near  # the ring cut's own refinement and clip
+    from musclegui.core.method.cut import _clip_below_zero, _refine_near  # the ring cut's own refinement and clip
 
     tri = bone if bone.is_all_triangles else bone.triangulate()
     points, faces = np.asarray(tri.points, dtype=float), faces_of(tri)
