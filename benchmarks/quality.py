@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-import musclegui.cli as cli
+import musclegui.cli.run as cli
 import musclegui.core.method.pipeline as pipeline
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.allocator import keep_freed_memory

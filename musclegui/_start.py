@@ -4,7 +4,7 @@
 Importing this module installs one handler for both signals at once, so a Ctrl-C during the imports
 of the program (tens of milliseconds of numpy, VTK and scipy) is one line and exit 130 (143 for
 SIGTERM) instead of Python's traceback. The programs install their own handlers when they start
-(``musclegui.cli._Signals``, the batch's KeyboardInterrupt), replacing this one. Only the console
+(``musclegui.cli.signals._Signals``, the batch's KeyboardInterrupt), replacing this one. Only the console
 scripts import this module: a library user's handlers are left alone.
 
 Before the interpreter has run any Python (the first few milliseconds of the process) a signal can
@@ -40,7 +40,7 @@ if getattr(_main, "__name__", "__main__") != "__mp_main__":
 
 def decompose() -> int:
     """``musclegui-decompose``."""
-    from .cli import main
+    from .cli.run import main
 
     return main()
 

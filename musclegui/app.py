@@ -130,7 +130,7 @@ def end_on_signals(app, window):
     (:meth:`MainWindow.end_on_signal`): unsaved work goes into this instance's
     autosave, which is kept for the next start to offer. One line on stderr
     says so. A second signal while closing ends the process at once. The
-    statuses are the command line's (:mod:`musclegui.cli`).
+    statuses are the command line's (:mod:`musclegui.cli.signals`).
 
     Returns the timer that lets Python's signal handlers run every 0.2 s
     while Qt waits; keep a reference to it.
@@ -139,7 +139,7 @@ def end_on_signals(app, window):
 
     from PySide6.QtCore import QTimer
 
-    from .cli import signal_outcome
+    from .cli.signals import signal_outcome
 
     got: list[int] = []
 
@@ -177,7 +177,7 @@ def _screenshot(app, args) -> int:
     window = MainWindow(settings=settings, autosave_base=False)
     window.confirm_close = False
     window.interactive = False  # errors go to stderr: no one is there to close a dialog
-    from .logic.session import run_job_now
+    from .logic.jobs import run_job_now
 
     window.session.submit = run_job_now  # cuts finish before the picture is taken
     window.resize(*args.size)

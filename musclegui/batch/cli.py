@@ -12,7 +12,7 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..cli import UsageError, usage_parser
+from ..cli.args import UsageError, usage_parser
 
 PROG = "musclegui-batch"
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
@@ -74,7 +74,7 @@ def _split_items(args) -> tuple[list[str], list[str]]:
 def _parameters(args, numbers: list[str]):
     from types import SimpleNamespace
 
-    from .. import cli as single
+    from ..cli import args as single
     from ..core.parameters import ParameterError
     from .jobs import parameters_from_json
 
@@ -131,7 +131,7 @@ def _run(argv: list[str]) -> int:
     if args.summary is not None:
         if args.summary.is_dir() or args.summary.suffix.lower() != ".csv":
             raise UsageError(f"--summary {args.summary}: give a file name ending in .csv")
-        from ..cli import _writable
+        from ..cli.checks import _writable
         from ..core.errors import InputError
 
         try:

@@ -195,7 +195,7 @@ def case_timeout(job: Job, params, n_guides: int, n_vertices: int) -> float | No
 
 
 def _decompose(job: Job, files: list[Path]) -> dict:
-    from ..cli import _writable
+    from ..cli.checks import _writable
     from ..core.cache import EngineCache
     from ..core.errors import CancelledError
     from ..core.io.atomic import WriteBatch, atomic_write, finish_interrupted_commits, remove_stale_temps

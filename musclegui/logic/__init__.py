@@ -6,7 +6,9 @@ tests/logic/test_no_qt.py).
 """
 
 from .scene import BONE, GUIDE, MUSCLE, OUTLINE, RESULT, GuideItem, MeshItem, OutlineItem, ResultItem, Scene
-from .session import EDIT_DELAY_MS, Job, Session, bundled_resources, is_protected, run_job_now
+from .files import bundled_resources, is_protected
+from .jobs import Job, run_job_now
+from .session import EDIT_DELAY_MS, Session
 from .undo import Command, UndoStack
 
 __all__ = ["BONE", "GUIDE", "MUSCLE", "OUTLINE", "RESULT", "GuideItem", "MeshItem", "OutlineItem", "ResultItem",

@@ -2,7 +2,7 @@
 
 The engine (:func:`musclegui.core.method.suggest.suggest_guides`) needs only the
 muscle and its START and END areas. Here the scene becomes its input, the
-suggestion is computed as a :class:`~musclegui.logic.session.Job`, and the
+suggestion is computed as a :class:`~musclegui.logic.jobs.Job`, and the
 guides it gives *replace* the guides in the scene in a single undo step (a
 macro of one removal per old guide and one addition per new guide), so that
 Ctrl+Z brings back exactly what was there (docs/decisions.md, "Suggested
@@ -138,7 +138,7 @@ def suggest_job(scene: Scene, undo: UndoStack, count: int, report: Callable[[str
     """
     from musclegui.core.method.suggest import suggest_guides
 
-    from .session import Job
+    from .jobs import Job
 
     count = int(count)
     check_input(scene, count)

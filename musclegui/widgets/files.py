@@ -17,7 +17,7 @@ from PySide6.QtWidgets import (QApplication, QCheckBox, QDialog, QDialogButtonBo
                                QLabel, QMessageBox, QSpinBox, QVBoxLayout)
 
 from musclegui.logic.scene import BONE, MUSCLE
-from musclegui.logic.session import is_protected
+from musclegui.logic.files import is_protected
 
 MESH_FILTER = "Meshes (*.vtk *.vtp *.stl *.obj *.ply);;All files (*)"
 MAX_RECENT = 8

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from PySide6.QtCore import QObject
 
-from musclegui.logic.session import Job, run_job_now
+from musclegui.logic.jobs import Job, run_job_now
 
 
 @dataclass(eq=False)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from musclegui import cli
+from musclegui.cli import run as cli
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.analysis.architecture import CSV_COLUMNS, architecture
 

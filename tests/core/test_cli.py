@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from musclegui.cli import main
+from musclegui.cli.run import main
 from musclegui.core.io.mesh_files import polyline_polydata, write_polydata
 from musclegui.core.io.case_folder import save_case
 

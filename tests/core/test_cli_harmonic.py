@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from musclegui.cli import main
+from musclegui.cli.run import main
 
 SAMPLES = Path(__file__).resolve().parents[2] / "resources" / "samples"
 ERROR = "musclegui-decompose: error: "

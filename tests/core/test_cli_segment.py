@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from musclegui.cli import main
+from musclegui.cli.run import main
 from musclegui.core import load_case
 from musclegui.core.mesh.voxels import inside_voxels
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from musclegui.cli import main
+from musclegui.cli.run import main
 from musclegui.core import InputError, Parameters, decompose, load_case
 from musclegui.core.analysis.fe_export import cross_fibre, write_abaqus, write_febio
 from musclegui.core.analysis.fibre_field import direction_mesh

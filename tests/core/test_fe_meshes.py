@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from musclegui.cli import main
+from musclegui.cli.run import main
 from musclegui.core import InputError, load_case
 from musclegui.core.analysis.fibre_field import load_volume_mesh
 

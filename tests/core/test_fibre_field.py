@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from musclegui.cli import main
+from musclegui.cli.run import main
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.errors import InputError
 from musclegui.core.analysis.fibre_field import direction_field, direction_grid, direction_mesh, fibre_tubes

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from musclegui import cli
+from musclegui.cli import run as cli
 from musclegui.core.checks import budget
 from musclegui.core.analysis import reports
 from musclegui.core.io import atomic
@@ -152,7 +152,7 @@ def _startup() -> float:
     A Ctrl-C then is Python's own; the delays below count from there.
     """
     started = time.monotonic()
-    subprocess.run([sys.executable, "-c", "import musclegui.cli"], env=_env(), check=True, timeout=TIMEOUT)
+    subprocess.run([sys.executable, "-c", "import musclegui.cli.run"], env=_env(), check=True, timeout=TIMEOUT)
     return time.monotonic() - started
 
 
@@ -339,7 +339,7 @@ def test_disk_full_on_a_real_file_system(case_dir, tmp_path, suffix):
         assert run.returncode == 1
         assert one_line(run.stderr).startswith(f"{ERROR}-o {target}: the fibre file needs about")
         # 2. With that check off, the writer itself meets the full disk: one line, no VTK log.
-        code = ("import sys; from musclegui import cli; cli._check_space = lambda *a: None; "
+        code = ("import sys; from musclegui.cli import run as cli; cli._check_space = lambda *a: None; "
                 f"sys.exit(cli.main([{str(case_dir)!r}, '10', '8', '8', '-q', '-o', {str(target)!r}]))")
         proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
                               preexec_fn=_limits, timeout=TIMEOUT)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from musclegui import cli
+from musclegui.cli import run as cli
 from musclegui.core.checks import budget
 from musclegui.core.io.case_folder import save_case
 from musclegui.core.mesh.rings import inside_ring
@@ -94,7 +94,7 @@ def test_a_direction_field_that_does_not_fit_is_one_line_and_nothing_is_written(
     target = out / "field.vti"
     before = digest(case_dir)
     # The direction grid at 0.5 mm is far larger than the 150 kB a file may have; the fibres fit.
-    code = (f"import sys; from musclegui import cli; sys.exit(cli.main([{str(case_dir)!r}, '2', '2', '1', '-q', "
+    code = (f"import sys; from musclegui.cli import run as cli; sys.exit(cli.main([{str(case_dir)!r}, '2', '2', '1', '-q', "
             f"'-o', {str(out / 'o.vtk')!r}, '--directions', {str(target)!r}, '--grid-step', '0.5']))")
     proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
                           preexec_fn=_fsize_limit(150_000), timeout=TIMEOUT)
@@ -210,7 +210,7 @@ def test_a_run_killed_at_any_rename_of_its_commit_ends_with_all_the_new_outputs(
             f"    if n[0] == {kill_after}:\n        os._exit(9)\n"
             "    n[0] += 1\n    return real(a, b)\n"
             "atomic.os.replace = replace\n")
-        code = hook + (f"import sys\nfrom musclegui import cli\nsys.exit(cli.main([{str(folder)!r}, *{numbers!r}, "
+        code = hook + (f"import sys\nfrom musclegui.cli import run as cli\nsys.exit(cli.main([{str(folder)!r}, *{numbers!r}, "
                        f"'-q', '-o', {str(out)!r}, '--report', {str(report)!r}]))\n")
         proc = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
                               timeout=TIMEOUT)

@@ -176,7 +176,7 @@ def test_recut_job_drops_a_result_made_obsolete_by_a_newer_edit(session, box_cas
     session.undo.push(SetPoints(session.scene, o, ring, "ring", closed=True))
     session.undo.push(SetPoints(session.scene, o, ring[:3], "smaller ring", closed=True))
     assert len(jobs) == 2
-    from musclegui.logic.session import run_job_now
+    from musclegui.logic.jobs import run_job_now
 
     run_job_now(jobs[0])  # the first (obsolete) cut arrives last of all: ignored
     assert o.area is None

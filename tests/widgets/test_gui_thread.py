@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from musclegui.logic.session import Job
+from musclegui.logic.jobs import Job
 
 from .conftest import PostedMarker, flush_posted
 from .thread_engine import ThreadBridge

@@ -70,7 +70,7 @@ def test_save_project_round_trip(window, box_case, tmp_path):
     case = load_case(out)  # what the command line reads
     assert len(case.guides) == 4 and len(case.areas) == 2
     assert np.allclose(case.guides[1], g.points)
-    from musclegui.cli import main as cli_main
+    from musclegui.cli.run import main as cli_main
     assert cli_main([str(out), "-q"]) == 0
     assert pv.read(out / "output.vtk").n_cells > 0
 
