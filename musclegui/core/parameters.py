@@ -44,7 +44,7 @@ _REALS = ("pennation_threshold", "min_depth", "split_depth_fraction", "max_short
           "line_band_width", "harmonic_step")
 #: How a side with several areas shares its fibres out (see :mod:`musclegui.core.method.shares`).
 SHARE_MODES = ("auto", "area", "free")
-#: The methods that make the fibres: the thesis's, from the guides, or the harmonic field (:mod:`musclegui.core.method.harmonic`).
+#: The methods that make the fibres: the thesis's, from the guides, or the harmonic field (:mod:`musclegui.core.method.harmonic.field`).
 FIBRE_METHODS = ("thesis", "harmonic")
 #: The harmonic field's boundary conditions at the areas.
 HARMONIC_BOUNDARIES = ("flux", "potential")
@@ -171,7 +171,7 @@ class Parameters:
         ``"thesis"`` (default): the fibres follow the guides (stages 2-7).
         ``"harmonic"``: the fibres are the streamlines of a potential flow
         from the START areas to the END areas through the muscle's volume
-        (:mod:`musclegui.core.method.harmonic`; not in the thesis). It needs no
+        (:mod:`musclegui.core.method.harmonic.field`; not in the thesis). It needs no
         guides and takes areas on the muscle's own surface or inside it
         (aponeuroses), so it can make a pennate muscle's fascicles.
     harmonic_boundary : str

@@ -1,6 +1,6 @@
 """Pennate samples whose attachment areas are aponeuroses, with the fascicles' angle and length built in.
 
-For the harmonic method (:mod:`musclegui.core.method.harmonic`). Each muscle is a
+For the harmonic method (:mod:`musclegui.core.method.harmonic.field`). Each muscle is a
 prism over a polygon in the x-z plane, ``WIDTH`` deep along y, and its
 areas are patches given as they are (``aa#.vtk``, ``ba#.vtk``): no bone,
 no outline, no guides.

@@ -14,7 +14,7 @@ from musclegui.core import InputError, Parameters, decompose, load_case
 from musclegui.core.analysis.architecture import architecture
 from musclegui.core.errors import CancelledError
 from musclegui.core.mesh.geometry import MeshQuery
-from musclegui.core.method.harmonic import area_samples
+from musclegui.core.method.harmonic.field import area_samples
 from musclegui.core.model import Side
 from musclegui.core.parameters import ParameterError
 

@@ -4,7 +4,7 @@ The field is 0 on one set of vertices, 1 on the other and harmonic in
 between (the discrete maximum principle holds: the weights are clamped at
 zero). The suggested guides follow its level sets
 (:mod:`musclegui.core.method.suggest`); the harmonic fibre method solves its
-own field in the muscle's volume instead (:mod:`musclegui.core.method.harmonic`).
+own field in the muscle's volume instead (:mod:`musclegui.core.method.harmonic.field`).
 """
 
 from __future__ import annotations

@@ -111,7 +111,7 @@ def decompose(case: MuscleCase, params: Parameters | None = None,
     harmonic = params.fibre_method == "harmonic"
     if harmonic:
         # Imported for a harmonic run only: a thesis run does not pay for scipy.ndimage and the solver.
-        from musclegui.core.method.harmonic_run import HARMONIC_PROGRESS, decompose_harmonic
+        from musclegui.core.method.harmonic.run import HARMONIC_PROGRESS, decompose_harmonic
     clock = PhaseClock(HARMONIC_PROGRESS if harmonic else _PROGRESS, progress, cancel)
     timings, mark, within = clock.timings, clock.mark, clock.within
     cache = RunCache(cache if cache is not None else EngineCache())

@@ -20,7 +20,7 @@ from musclegui.core.method.areas import sample_attachment_points
 from musclegui.core.method.attach import bend_angles
 from musclegui.core.errors import InputError, Notice
 from musclegui.core.mesh.geometry import mesh_query
-from musclegui.core.method.harmonic import auto_step, end_points, solve_field, trace_streamlines
+from musclegui.core.method.harmonic.field import auto_step, end_points, solve_field, trace_streamlines
 from musclegui.core.mesh.meshdata import signed_volume, surface_arrays
 from musclegui.core.model import INNER, Decomposition, MuscleCase, Side
 from musclegui.core.parameters import Parameters
@@ -75,7 +75,7 @@ def _off_muscle(points: np.ndarray, inside_centres: cKDTree, step: float) -> np.
 
 def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, cache, muscle_key: tuple,
                        notices: list[Notice], on_fibres=None) -> Decomposition:
-    """The harmonic method on a checked case (see :mod:`musclegui.core.method.harmonic`).
+    """The harmonic method on a checked case (see :mod:`musclegui.core.method.harmonic.field`).
 
     Parameters
     ----------
