@@ -5,8 +5,8 @@ few megabytes. With glibc's default settings the freed top of the heap is
 handed back to the system as soon as 128 kB or so lie free there, and
 arrays above the (moving) mmap threshold are mapped and unmapped one by
 one; the next stage's arrays then fault every page in afresh. On the
-samples that was about 2,100 page faults and 2 ms of the 11 ms of the trust
-checks (``benchmarks/quality.py``; docs/decisions.md).
+samples that was a sixth of the trust checks' time, in page faults
+(``benchmarks/quality.py``; docs/decisions.md).
 
 :func:`keep_freed_memory` is called by the programs (the command line, the
 desktop application, a batch worker), never on import: it changes the whole

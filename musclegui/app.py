@@ -107,10 +107,10 @@ def freeze_startup_objects() -> int:
 
     Importing VTK, pyvista and Qt and building the window leaves ~290,000
     objects that the cyclic collector tracks and that live as long as the
-    process. A full collection walks all of them: ~90-115 ms, a frozen frame
-    that came about once in 40 s of live editing (``benchmarks/stress_threads.py``
-    with a collector callback). Frozen (``gc.freeze``), they are left out, and
-    the same collection took 1.8 ms. Called once, by the launcher, after the
+    process. A full collection walks all of them: a frozen frame now and then
+    in live editing (``benchmarks/stress_threads.py`` with a collector callback
+    measures it). Frozen (``gc.freeze``), they are left out, and the same
+    collection is fifty times shorter. Called once, by the launcher, after the
     window is shown and before a case is opened, so that a case's objects are
     collected as before when it is closed. Start-up's own garbage is collected
     first, so that none of it is kept.

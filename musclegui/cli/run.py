@@ -76,7 +76,7 @@ def _input_paths(case) -> list[Path]:
 def _run(argv, signals: _Signals | None) -> int:
     from ..core.io.safe_read import READER
 
-    # The reading child's start (~0.14 s, a Python with VTK's readers) overlaps the imports below.
+    # The reading child's start (a Python with VTK's readers) overlaps the imports below.
     READER.start()
     # The engine is imported before any memory is measured: the budget's room under `ulimit -v`
     # is what is left after its libraries, as when the engine checks again.

@@ -292,7 +292,8 @@ class EngineCache:
         """:func:`mesh_key`, without hashing a mesh object whose bytes are those it had last time.
 
         The GUI hands every run the same copy of an unchanged muscle and
-        bones; hashing the muscle cost ~0.35-0.5 ms a run. The key of each of
+        bones; hashing the muscle again was a measurable part of a live re-run
+        (``benchmarks/cache_keys.py``). The key of each of
         the last :data:`KNOWN_MESHES` mesh objects is kept with a copy of its
         arrays: the same object with the same bytes (:func:`same_bytes`, a
         comparison, ~14x quicker than the hash) has the same key, and an
@@ -321,8 +322,8 @@ class RunCache:
     """One engine run's handle on an :class:`EngineCache`: its stores, and each input mesh hashed once.
 
     A run asks for the key of the same bone several times (its check, its
-    cut, every area on it); hashing a bone of a thousand points costs
-    ~0.1 ms, and a live re-run repeats them all. During one run the meshes
+    cut, every area on it), and a live re-run would hash it each time
+    (``benchmarks/cache_keys.py``). During one run the meshes
     it was given do not change (the engine changes nothing it is given, and
     the GUI hands its worker private copies), so the key of a mesh object is
     remembered for the run. The objects are held, so that their ids cannot

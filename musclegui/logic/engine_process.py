@@ -47,7 +47,7 @@ from typing import Any, Callable
 DEFAULT_ENGINE = "musclegui.core.method.pipeline:decompose"
 
 #: Fewest seconds between two progress messages of a run (the first goes at once). The engine
-#: also reports every phase's end: a 35-50 ms live run sent ~13 reports (decision 135).
+#: also reports every phase's end, a dozen reports for a short live run (decision 135).
 PROGRESS_INTERVAL = 0.1
 
 #: Meshes the child keeps by key (a case's muscle and bones, a few generations of edits).

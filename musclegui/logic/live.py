@@ -244,7 +244,7 @@ class LiveScheduler:
             return
         self._rid += 1
         # The key only tells whether a run ahead answers this request: without one, hashing the
-        # meshes would only delay the engine (~1.6 ms on two_head).
+        # meshes would only delay the engine.
         answerable = self.prepared is not None or (self._run is not None and self._run.ahead)
         key = self._key(case, params) if self.make_ahead_input is not None and answerable else None
         if key is not None and self._serve_ahead(key):

@@ -89,7 +89,7 @@ class Runs:
 
     def _set_progress(self, value: int, text: str) -> None:
         # QProgressBar.setValue repaints at once, and with it every widget waiting for a repaint
-        # (25 ms after a result rebuilt the panels): that made a live result's frame wait.
+        # (after a result rebuilt the panels, all of them): that made a live result's frame wait.
         # With updates off it only schedules a repaint, for when the frame is out.
         bar = self.w.progress
         bar.setUpdatesEnabled(False)

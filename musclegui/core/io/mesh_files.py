@@ -334,7 +334,7 @@ def _cell_array(offsets: np.ndarray, conn: np.ndarray, n_points: int, what: str,
         who = f"a {word}" if word else f"cell {int(np.searchsorted(offsets, out, side='right') - 1)}"
         raise InputError(f"the {what} is corrupt: {who} refers to point {int(conn[out])} but the file has "
                          f"{n_points} points", path)
-    # Deep copies (~10 ms per million cells): VTK then owns its memory outright.
+    # Deep copies (cheap beside the read): VTK then owns its memory outright.
     cells = vtk.vtkCellArray()
     cells.SetData(numpy_to_vtkIdTypeArray(np.ascontiguousarray(offsets, dtype=np.int64), deep=True),
                   numpy_to_vtkIdTypeArray(np.ascontiguousarray(conn, dtype=np.int64), deep=True))

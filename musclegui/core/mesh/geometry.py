@@ -96,7 +96,7 @@ def _on_edge(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 #: Cell size of the bins of :meth:`MeshQuery._parallel_candidates`, in median triangle widths.
 #: One width puts a triangle in about three cells (half a width: seven), which halves the build;
 #: the bounding-box filter drops the extra candidates before the exact tests, so lookups cost
-#: little more (benchmarks/quality.py: 3 ms less per quality check on the samples).
+#: little more (benchmarks/quality.py measures the quality check on the samples).
 BIN_SIZE = 1.0
 #: A new direction gets its triangle bins (kept with the query) only for at least this many parallel
 #: lines; fewer ask the locator. A slice normal changes with every drag, and the split search casts
@@ -105,8 +105,9 @@ BIN_SIZE = 1.0
 PARALLEL_BUILD_MIN = 1024
 #: Cells per bucket of the query's cell locator (VTK's default is 10). Its line queries (the split
 #: search, the thickness samples) walk the buckets a line passes and test each cell in them: one cell
-#: a bucket made them 40 % quicker on two_head, with the same cells found, for a locator built in
-#: 1.7 ms instead of 0.9 (once per mesh). Distances from it are the same too (docs/decisions.md 149).
+#: a bucket made them clearly quicker, with the same cells found, for a locator that takes about twice
+#: as long to build (once per mesh). Distances from it are the same too (docs/decisions.md 149, whose
+#: measurements are in docs/performance.md).
 LOCATOR_CELLS_PER_BUCKET = 1
 #: Up to this many points, :meth:`MeshQuery.distance` asks the cell locator point by point.
 FEW_DISTANCES = 500

@@ -143,7 +143,7 @@ def _candidates(p1: np.ndarray, p2: np.ndarray, points: np.ndarray, tree: cKDTre
 def _pad(rows: np.ndarray, cols: np.ndarray, f: int, p: int) -> np.ndarray:
     """Edges (rows, cols), duplicates dropped, as an (F, W) array of columns padded with -1."""
     # scipy's COO-to-CSR conversion drops duplicates and sorts each row's columns
-    # in linear time, where sorting the keys with np.unique took 40 ms at 1,400 ends.
+    # in linear time, where sorting the keys with np.unique was a large part of a big side's match.
     graph = csr_matrix((np.ones(len(rows), dtype=np.int32), (rows, cols)), shape=(f, p))
     graph.sum_duplicates()
     counts = np.diff(graph.indptr)

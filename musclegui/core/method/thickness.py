@@ -115,9 +115,8 @@ class SplitResult:
     notices: list[Notice] = field(default_factory=list)
 
 
-#: What one cast costs before its first ray, in rays (``benchmarks/cast_cost.py``: about 0.15 ms
-#: against 4.8 us a ray on two_head with the finer cell locator, 31 rays' worth; it was 18 with VTK's
-#: default locator); :func:`_bisect` weighs it against the rays it casts in vain.
+#: What one cast costs before its first ray, in rays (measured by ``benchmarks/cast_cost.py``, about
+#: 30 with the finer cell locator); :func:`_bisect` weighs it against the rays it casts in vain.
 CAST_OVERHEAD_RAYS = 30
 
 

@@ -6,7 +6,7 @@ from PySide6.QtCore import QTimer, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QPushButton, QVBoxLayout, QWidget
 
 #: A result that comes while the tab is shown is drawn this long after the last one (live mode's
-#: results come every few tens of milliseconds while a point is dragged; a plot takes ~50 ms).
+#: results come faster than a plot is drawn while a point is dragged).
 REDRAW_DELAY_MS = 300
 
 

@@ -149,7 +149,7 @@ class DataTree(QTreeWidget):
 
     def _on_added(self, item, *_):
         # An item added last of its kind (every live re-run adds a result) gets one new row:
-        # rebuilding all rows and their opacity boxes cost ~8 ms and a repaint of the whole tree
+        # rebuilding all rows and their opacity boxes cost time and a repaint of the whole tree
         # before the new fibres reached the screen (docs/performance.md, live drag). One put
         # in between renumbers the guides after it: all rows are rebuilt.
         group = self.groups[item.kind]
@@ -164,7 +164,7 @@ class DataTree(QTreeWidget):
 
     def _on_removed(self, item, *_):
         # A result is removed just before its successor is added (every live re-run): take out
-        # its row only; a whole rebuild here made the new fibres' frame wait ~5-10 ms
+        # its row only; a whole rebuild here made the new fibres' frame wait
         # (docs/performance.md, live drag).
         row = self.rows.pop(item.uid, None) if item.kind == RESULT else None
         if row is None or row.parent() is None:
@@ -186,7 +186,7 @@ class DataTree(QTreeWidget):
         if row.text(0) != label:
             row.setText(0, label)
         # A moved point (every live release) changes neither the eye nor the colour: a new swatch
-        # icon was half of this handler's ~0.6 ms, which the release's run waited for.
+        # icon was half of this handler's time, which the release's run waited for.
         if what not in (Change.POINTS, Change.NAME):
             row.setCheckState(0, Qt.Checked if item.visible else Qt.Unchecked)
             if item.kind != RESULT:

@@ -134,7 +134,7 @@ class GuideList(QWidget):
     def _relabel(self, guide) -> None:
         """A guide's points or name changed: its row's text and the point count, not the whole list.
 
-        Rebuilding the list was ~0.4 ms of every live release, which the run waited for.
+        Rebuilding the whole list delayed every live release's run.
         """
         if guide not in self.scene:
             self.rebuild()
