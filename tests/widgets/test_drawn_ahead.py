@@ -122,7 +122,7 @@ def _assert_shows_the_scene(viewer) -> None:
 
 
 def _legend(viewer):
-    legend = viewer.builder._legend
+    legend = viewer.builder.results.legend
     return None if legend is None else repr(legend.content)
 
 

@@ -96,7 +96,7 @@ def test_each_arrow_is_a_cone_on_its_segment_pointing_from_start_to_end(window, 
     builder = window.viewer.builder
     size = builder.scene_size()
     pts = np.array([[0, 0, 0], [3, 0, 0], [3, 4, 0], [3, 4, 0], [-2, 4, 0], [-2, 4, 6]], float)
-    arrows = builder._guide_arrows(pts, size)
+    arrows = builder.guides._arrows(pts, size)
     cones = np.asarray(arrows.points).reshape(len(pts) - 1, -1, 3)   # apex first, then the base ring
     height, radius = 0.024 * size, 0.008 * size
     for k, cone in enumerate(cones):
@@ -109,5 +109,5 @@ def test_each_arrow_is_a_cone_on_its_segment_pointing_from_start_to_end(window, 
         assert np.allclose(np.linalg.norm(ring - ring.mean(axis=0), axis=1), radius), k
         assert np.allclose((ring - ring.mean(axis=0)) @ u, 0.0, atol=1e-9), k       # the base lies across it
     # A segment pointing exactly along -x turns the cone round too.
-    back = builder._guide_arrows(np.array([[5.0, 1, 1], [1.0, 1, 1]]), size)
+    back = builder.guides._arrows(np.array([[5.0, 1, 1], [1.0, 1, 1]]), size)
     assert np.allclose(np.asarray(back.points)[0], [3.0 - 0.5 * height, 1, 1])

@@ -222,18 +222,18 @@ def test_the_drawn_guide_follows_the_drag_the_release_and_undo(window, driver, b
 def test_a_re_run_shows_the_same_legend_again_and_a_new_colouring_gets_its_own(window, box_case, qtbot):
     assert window.files.open_case_folder(box_case)
     window.runs.show_result(window.runner.run_sync())
-    first = window.viewer.builder._legend
+    first = window.viewer.builder.results.legend
     content = first.content
     window.runs.show_result(window.runner.run_sync())            # what every live re-run does
-    again = window.viewer.builder._legend
+    again = window.viewer.builder.results.legend
     assert again is first
     assert window.viewer.plotter.renderer.HasViewProp(again.actor)
     window.viewer.set_result_options(colour_by="Group")
-    group = window.viewer.builder._legend
+    group = window.viewer.builder.results.legend
     assert group is not first and group.content.title == "Group"
     assert not window.viewer.plotter.renderer.HasViewProp(first.actor)
     window.viewer.set_result_options(colour_by="Layer")
-    back = window.viewer.builder._legend
+    back = window.viewer.builder.results.legend
     assert back.content == content
     assert window.viewer.plotter.renderer.HasViewProp(back.actor)
 

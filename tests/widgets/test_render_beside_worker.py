@@ -22,7 +22,8 @@ SCRIPT = textwrap.dedent("""
     import sys, threading, time
     import numpy as np, pyvista as pv, vtk
     from musclegui.logic.scene import Scene
-    from musclegui.widgets.view.actors import ActorBuilder, ResultOptions
+    from musclegui.widgets.view.actors import ActorBuilder
+    from musclegui.widgets.view.result_actors import ResultOptions
 
     plotter = pv.Plotter(off_screen=True, window_size=(300, 300))
     builder = ActorBuilder(plotter, Scene(), ResultOptions())

@@ -199,6 +199,6 @@ def test_fibres_coloured_by_pennation_and_fascicle_length_show_the_architecture(
         assert np.allclose(shown.cell_data[array], expected, equal_nan=True)
         lo, hi = mapper.GetScalarRange()
         assert lo == pytest.approx(np.nanmin(expected)) and hi == pytest.approx(np.nanmax(expected))
-        assert window.viewer.builder._legend.content.title == title
+        assert window.viewer.builder.results.legend.content.title == title
     # On the box (parallel fibres) the pennation stays small and the fascicles are about its length.
     assert np.nanmedian(arch.pennation) < 3.0

@@ -145,14 +145,14 @@ def test_areas_are_named_by_side_and_number_within_the_side(window, qtbot, drive
     for choice, side in (("Start area", Side.START), ("End area", Side.END)):
         window.inspect.colour_by.setCurrentText(choice)
         settle(window)
-        legend = window.viewer.builder._legend
+        legend = window.viewer.builder.results.legend
         entries = set(legend.content.names)
         assert legend.content.title == choice and entries and entries <= labels[side], (choice, entries)
     # Every legend text is white on the dark box (the swatch alone carries the colour, so a dark
     # category colour does not make its name unreadable), and each swatch shows its fibres' colour.
     window.inspect.colour_by.setCurrentText("Layer")
     settle(window)
-    legend = window.viewer.builder._legend
+    legend = window.viewer.builder.results.legend
     lut = window.viewer.builder.fibre_actor().GetMapper().GetLookupTable()
     for k, colour in enumerate(legend.content.colours):
         rgb = [0.0, 0.0, 0.0]
@@ -509,10 +509,10 @@ def test_guide_list_after_a_reorder_names_positions(window, box_case):
 def test_legend_stays_put_between_runs(window, qtbot, two_head):
     assert window.files.open_case_folder(two_head)
     _press_run(window, qtbot)
-    legend = window.viewer.builder._legend
+    legend = window.viewer.builder.results.legend
     pos1 = legend.rect(window.viewer.plotter.renderer.GetSize())
     _press_run(window, qtbot)
-    legend2 = window.viewer.builder._legend
+    legend2 = window.viewer.builder.results.legend
     assert legend2.rect(window.viewer.plotter.renderer.GetSize()) == pos1
     assert len(legend2.content.names) >= 3
     _legend_on_screen(window, legend2)
@@ -533,7 +533,7 @@ def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(wind
     window.inspect.colour_by.setCurrentText("Bend angle")
     for run in range(2):                    # the second run reuses the fibre actor
         dec = _press_run(window, qtbot)
-        bar = window.viewer.builder._legend
+        bar = window.viewer.builder.results.legend
         assert isinstance(bar, ColourBar), f"no colour bar after run {run + 1}"
         assert window.viewer.plotter.renderer.HasViewProp(bar.actor)
     assert bar.content.title == "Bend (°)" and bar.content.lo == 0.0
@@ -559,7 +559,7 @@ def test_colour_bar_stays_after_a_second_run_with_readable_labels_beside_it(wind
     window.inspect.colour_by.setCurrentText("Layer")
     settle(window)
     assert not window.viewer.plotter.renderer.HasViewProp(bar.actor)
-    assert window.viewer.builder._legend.content.title == "Layer"
+    assert window.viewer.builder.results.legend.content.title == "Layer"
 
 
 def test_bend_colouring_follows_each_results_largest_bend_on_the_reused_actor(window, box_case):
@@ -582,7 +582,7 @@ def test_bend_colouring_follows_each_results_largest_bend_on_the_reused_actor(wi
         hi = float(np.degrees(max(dec.start_angle.max(), dec.end_angle.max())))
         assert actor.GetMapper().GetScalarRange() == pytest.approx((0.0, hi))
         assert actor.GetMapper().GetLookupTable().GetRange() == pytest.approx((0.0, hi))
-        bar = window.viewer.builder._legend
+        bar = window.viewer.builder.results.legend
         assert bar.content.hi == pytest.approx(hi) and bar.content.lo == 0.0
         # The bar's top colour is the lookup table's colour of the largest bend.
         rgb = [0.0, 0.0, 0.0]
@@ -783,7 +783,7 @@ def _result_props(window):
 
 
 def test_a_re_run_hands_the_overlays_new_data_and_leaves_no_actor_behind(window, qtbot, two_head):
-    from musclegui.widgets.view.actors import split_segments
+    from musclegui.widgets.view.result_actors import split_segments
 
     assert window.files.open_case_folder(two_head)
     settle(window)
@@ -826,6 +826,6 @@ def test_guides_opened_before_their_bones_are_sized_for_the_whole_scene(window, 
         return float(np.linalg.norm(np.ptp(points[:corners], axis=0)))
 
     opened = [cone_extent(g) for g in window.scene.guides]
-    assert all(builder._looks[g.uid] == builder._guide_look(g, size) for g in window.scene.guides)
+    assert all(builder.guides._looks[g.uid] == builder.guides._look(g, size) for g in window.scene.guides)
     window.viewer._refresh_guides()                   # as a first edit would build them
     assert np.allclose([cone_extent(g) for g in window.scene.guides], opened)

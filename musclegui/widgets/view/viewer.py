@@ -1,9 +1,10 @@
 """The 3D view: one pyvistaqt ``QtInteractor`` showing a :class:`Scene`.
 
-The viewer ties three parts together and is what the window talks to:
+The viewer ties four parts together and is what the window talks to:
 :class:`~.actors.ActorBuilder` makes the actors, :class:`~.interaction.Interaction`
-reads mouse and keys, and :mod:`.camera` knows the standard views. All
-rendering happens here and only on the main thread.
+reads mouse and keys, :class:`~.screen.Screen` picks and places the labels,
+and :mod:`.camera` knows the standard views. All rendering happens here and
+only on the main thread.
 """
 
 from __future__ import annotations
@@ -12,19 +13,17 @@ import time
 from contextlib import contextmanager
 
 import numpy as np
-from . import vtk_classes as vtk
 from PySide6.QtCore import QObject, QTimer, Signal
 from pyvistaqt import QtInteractor
 from shiboken6 import isValid
 
-from musclegui.core.mesh.closest import cell_locator
-
-from musclegui.logic.scene import Change, GuideItem, MeshItem, OutlineItem, ResultItem, Scene
+from musclegui.logic.scene import Change, MeshItem, ResultItem, Scene
 from . import camera
-from .actors import ActorBuilder, ResultOptions, split_segments, visible_fibres
-from .declutter import place_labels
+from .actors import ActorBuilder
 from .interaction import Interaction
 from .repaint_hold import RepaintHold
+from .result_actors import ResultOptions, split_segments, visible_fibres
+from .screen import Screen
 
 #: One wheel notch zooms by this factor. VTK's default (1.1 ** 5 = 1.61 per
 #: notch) made two notches 2.6x, too coarse to aim.
@@ -76,9 +75,8 @@ class Viewer(QObject):
         self._set_wheel_zoom()
         self.options = ResultOptions()
         self.builder = ActorBuilder(self.plotter, scene, self.options)
-        self._labels_placed = None       # (camera, size, labels) the guide labels were last placed for
-        self.plotter.renderer.AddObserver("StartEvent", lambda *_: self._place_labels())
-        self.locators: dict[int, vtk.vtkAbstractCellLocator] = {}
+        self.screen = Screen(self.plotter, self.builder)
+        self.plotter.renderer.AddObserver("StartEvent", lambda *_: self.screen.place_labels())
         self.tool = None                 # active PointTool or None
         self.tool_surface: MeshItem | None = None
         self._hold_until = 0.0           # renders wait until this time (ms, monotonic); see hold()
@@ -119,11 +117,11 @@ class Viewer(QObject):
 
     @property
     def shown_fibres(self):
-        return self.builder.shown_fibres
+        return self.builder.results.shown_fibres
 
     @property
     def _problems(self) -> dict:
-        return self.builder.problems
+        return self.builder.guides.problems
 
     def close(self) -> None:
         if self.closed:
@@ -231,7 +229,7 @@ class Viewer(QObject):
             rw.SwapBuffersOff()
         try:
             self._still_timer.stop()     # a full frame needs none; a quick one restarts it below
-            self.builder.drop_spares()   # a result removed with no successor
+            self.builder.results.drop_spares()   # a result removed with no successor
             self.plotter.render()
             if present:
                 self.frames += 1
@@ -292,7 +290,7 @@ class Viewer(QObject):
         old = self.scene.result
         if self.builder.marks_fibres():   # what they mark belongs to the result shown
             return False
-        self.builder.build_ahead(draft, old)
+        self.builder.results.build_ahead(draft, old)
         self._draw(quick=True, present=False)
         return True
 
@@ -302,7 +300,7 @@ class Viewer(QObject):
         Their frame was never shown; the scene's result gets its actors back,
         so that what is drawn or picked next is what the scene holds.
         """
-        if not self.builder.drop_ahead():
+        if not self.builder.results.drop_ahead():
             return
         result = self.scene.result
         if result is not None and result in self.scene:
@@ -331,100 +329,21 @@ class Viewer(QObject):
     def scene_size(self) -> float:
         return self.builder.scene_size()
 
-    def _place_labels(self) -> None:
-        """Offset the guides' index labels so that none covers another (called as each frame starts)."""
-        labels = self.builder.guide_labels()
-        cam = self.plotter.renderer.GetActiveCamera()
-        key = (cam.GetMTime(), tuple(self.plotter.renderer.GetSize()),
-               tuple((id(t), t.GetPosition(), tuple(n)) for t, n in labels))
-        if key == self._labels_placed or not labels:
-            self._labels_placed = key
-            return
-        anchors = self.world_to_display(np.array([t.GetPosition() for t, _ in labels]))
-        ahead = self.world_to_display(np.array([n for _, n in labels]))[:, 0] - anchors[:, 0]
-        for (text, _), offset in zip(labels, place_labels(anchors, ahead)):
-            text.SetDisplayOffset(int(offset[0]), int(offset[1]))
-        self._labels_placed = key
-
     def world_to_display(self, points) -> np.ndarray:
         """VTK display coordinates (pixels, origin bottom-left) of world points."""
-        pts = np.asarray(points, float).reshape(-1, 3)
-        ren = self.plotter.renderer
-        w, h = ren.GetSize()
-        cam = ren.GetActiveCamera()
-        m = cam.GetCompositeProjectionTransformMatrix(ren.GetTiledAspectRatio(), -1, 1)
-        mat = np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
-        hom = np.c_[pts, np.ones(len(pts))] @ mat.T
-        ndc = hom[:, :3] / hom[:, 3:4]
-        ox, oy = ren.GetOrigin()
-        return np.column_stack([(ndc[:, 0] + 1) * w / 2 + ox, (ndc[:, 1] + 1) * h / 2 + oy])
-
-    def _dpr(self) -> float:
-        return float(self.plotter.devicePixelRatioF())
+        return self.screen.world_to_display(points)
 
     def qt_to_display(self, x: float, y: float) -> tuple[float, float]:
-        dpr = self._dpr()
-        height = self.plotter.GetRenderWindow().GetSize()[1]
-        return x * dpr, height - y * dpr - 1
+        return self.screen.qt_to_display(x, y)
 
     def display_to_qt(self, x: float, y: float) -> tuple[float, float]:
-        dpr = self._dpr()
-        height = self.plotter.GetRenderWindow().GetSize()[1]
-        return x / dpr, (height - 1 - y) / dpr
-
-    def _locator(self, item: MeshItem):
-        loc = self.locators.get(item.uid)
-        if loc is None:
-            actor = self.actors.get(item.uid, {}).get("mesh")
-            if actor is None:
-                return None
-            data = actor.GetMapper().GetInput()
-            if data is None or data.GetNumberOfCells() == 0:
-                return None  # the mapper's pipeline has not run yet; the picker then tests every cell
-            loc = cell_locator(data)
-            self.locators[item.uid] = loc
-        return loc
+        return self.screen.display_to_qt(x, y)
 
     def pick_surface(self, x: float, y: float, items=None) -> np.ndarray | None:
-        """Exact point on the given mesh items (default: the tool's surface) under display (x, y).
-
-        Only those items' actors can be hit, so guides, bones or fibres in
-        front never catch a click meant for the muscle.
-        """
+        """Exact point on the given mesh items (default: the tool's surface) under display (x, y)."""
         if items is None:
             items = [self.tool_surface] if self.tool_surface is not None else []
-        picker = vtk.vtkCellPicker()
-        picker.SetTolerance(1e-6)
-        picker.PickFromListOn()
-        any_actor = False
-        for it in items:
-            actor = self.actors.get(it.uid, {}).get("mesh")
-            if actor is None or not actor.GetVisibility():
-                continue
-            picker.AddPickList(actor)
-            loc = self._locator(it)
-            if loc is not None:
-                picker.AddLocator(loc)
-            any_actor = True
-        if not any_actor:
-            return None
-        if not picker.Pick(x, y, 0, self.plotter.renderer) or picker.GetCellId() < 0:
-            return None
-        return np.array(picker.GetPickPosition(), float)
-
-    def pick_fibre(self, x: float, y: float) -> int | None:
-        actor = self.actors.get(self.scene.result.uid if self.scene.result else -1, {}).get("fibres")
-        if actor is None or not actor.GetVisibility():
-            return None
-        picker = vtk.vtkCellPicker()
-        picker.SetTolerance(0.004)
-        picker.PickFromListOn()
-        picker.AddPickList(actor)
-        if not picker.Pick(x, y, 0, self.plotter.renderer) or picker.GetCellId() < 0:
-            return None
-        data = actor.GetMapper().GetInput()
-        arr = data.GetCellData().GetArray("fibre")
-        return int(arr.GetValue(picker.GetCellId())) if arr is not None else int(picker.GetCellId())
+        return self.screen.pick_surface(x, y, items)
 
     # ----------------------------------------------------------- tool hookup
     def set_tool(self, tool, surface: MeshItem | None) -> None:
@@ -484,7 +403,7 @@ class Viewer(QObject):
     def click_fibre(self, x: float, y: float) -> None:
         """A plain click without a tool: pick a fibre, highlight it; a click beside every fibre clears."""
         self.drop_ahead()   # the fibres picked are the scene's result's
-        fibre = self.pick_fibre(x, y)
+        fibre = self.screen.pick_fibre(x, y)
         if fibre is None:
             self.clear_highlight()
             return
@@ -494,7 +413,7 @@ class Viewer(QObject):
     def highlight_fibres(self, fibres, isolate: bool = False) -> None:
         """Draw fibres highlighted; ``isolate`` fades every other fibre so that a hidden one shows."""
         self.drop_ahead()
-        self.builder.set_highlight(fibres, isolate)
+        self.builder.results.set_highlight(fibres, isolate)
         self.render()
 
     def mark_split(self, a, b) -> None:
@@ -505,8 +424,7 @@ class Viewer(QObject):
 
     def clear_highlight(self) -> bool:
         """Drop the fibre highlight and split mark; returns whether there was one."""
-        had = len(self.builder.highlighted) > 0 or "split" in self.builder._overlays
-        if not had:
+        if not self.builder.marks_fibres():
             return False
         self.builder.set_split_mark(None, None)
         self.highlight_fibres([])
@@ -514,15 +432,9 @@ class Viewer(QObject):
 
     @property
     def highlighted(self) -> np.ndarray:
-        return self.builder.highlighted
+        return self.builder.results.highlighted
 
     # -------------------------------------------------------------- camera
-    def _bounds(self):
-        b = np.array(self.plotter.renderer.ComputeVisiblePropBounds(), float)
-        if not np.all(np.isfinite(b)) or b[1] < b[0]:
-            return None
-        return b
-
     def reset_camera(self) -> None:
         """Back to the standard orientation (looking from anterior, as Slicer starts) and fit everything."""
         self.standard_view("anterior")
@@ -536,7 +448,7 @@ class Viewer(QObject):
 
     def standard_view(self, name: str) -> None:
         """Look from one anatomical side (see :data:`.camera.VIEWS`), framing everything."""
-        b = self._bounds()
+        b = camera.visible_bounds(self.plotter.renderer)
         if b is None:
             return
         camera.look_from(self.plotter.renderer, name, self.scene.space, b)
@@ -544,39 +456,23 @@ class Viewer(QObject):
 
     def focus_points(self, points) -> None:
         """Point the camera at some points (a fibre, a slice, an item)."""
-        pts = np.asarray(points, float).reshape(-1, 3)
-        if not len(pts):
-            return
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        pad = max(float(np.linalg.norm(hi - lo)) * 0.25, self.scene_size() * 0.05)
-        bounds = np.column_stack([lo - pad, hi + pad]).ravel()
-        # pyvista's Renderer.ResetCamera ignores bounds; call VTK's own.
-        vtk.vtkRenderer.ResetCamera(self.plotter.renderer, *bounds)
-        self.render()
+        if camera.frame_points(self.plotter.renderer, points, self.scene_size() * 0.05):
+            self.render()
 
     def focus_item(self, item) -> None:
-        if isinstance(item, MeshItem) and item.mesh is not None:
-            self.focus_points(np.array(item.mesh.bounds).reshape(3, 2).T)
-        elif isinstance(item, (GuideItem, OutlineItem)) and len(item.points):
-            pts = item.points
-            if isinstance(item, OutlineItem) and item.area is not None and item.area.n_points:
-                pts = np.vstack([pts, item.area.points])
-            self.focus_points(pts)
-        elif isinstance(item, OutlineItem) and item.area is not None:
-            self.focus_points(item.area.points)
-        elif isinstance(item, ResultItem):
-            self.focus_points(np.concatenate(item.decomposition.fibres) if item.decomposition.fibres else [])
+        """Point the camera at a scene item (:func:`.camera.item_points`)."""
+        self.focus_points(camera.item_points(item))
 
     # ------------------------------------------------------- scene signals
     def _on_added(self, item) -> None:
         if self.closed:
             return
         if isinstance(item, ResultItem):
-            self.builder.highlighted = np.empty(0, int)   # indices of the old result mean nothing now
-            self.builder.isolated = False
+            self.builder.results.highlighted = np.empty(0, int)   # indices of the old result mean nothing now
+            self.builder.results.isolated = False
             self.builder.set_split_mark(None, None)
         if isinstance(item, ResultItem) and self.builder.ahead is not None:
-            shown = self.builder.adopt_ahead(item)
+            shown = self.builder.results.adopt_ahead(item)
             if shown is not None:
                 self._hold_until = 0.0
                 if shown:
@@ -612,16 +508,16 @@ class Viewer(QObject):
         if taken:
             pass   # the fibres drawn ahead for its successor have its actors and legend already
         elif isinstance(item, ResultItem):
-            self.builder.drop_ahead()
-            self.builder.retire_result(item.uid)   # its successor, added next, reuses the actors
+            self.builder.results.drop_ahead()
+            self.builder.results.retire(item.uid)   # its successor, added next, reuses the actors
         else:
             self.builder.remove(item.uid)
         if isinstance(item, MeshItem):
             self.builder.resize_guides()
-        self.locators.pop(item.uid, None)
+        self.screen.forget(item.uid)
         if isinstance(item, ResultItem) and not taken:
-            self.builder.clear_legend()
-        self.builder.problems.pop(item.uid, None)
+            self.builder.results.clear_legend()
+        self.builder.guides.problems.pop(item.uid, None)
         self.render()
 
     def _on_changed(self, item, what: str) -> None:
@@ -637,7 +533,7 @@ class Viewer(QObject):
         elif what in (Change.POINTS, Change.PREVIEW, Change.AREA, Change.POINT_ATTRIBUTES,
                       Change.SETTINGS):
             if what != Change.AREA and isinstance(item, MeshItem):
-                self.locators.pop(item.uid, None)
+                self.screen.forget(item.uid)
             # A released drag sets the points its last preview drew: the actors are already right,
             # and rebuilding them would delay live mode's frame (~10 ms on two_head).
             drawn = what == Change.POINTS and previewed is not None and previewed[0] == item.uid \
@@ -661,7 +557,7 @@ class Viewer(QObject):
     # ------------------------------------------------------------ problems
     def show_problems(self, problems: dict[int, list[int | None]]) -> None:
         """Mark guides with problems: uid -> point indices (None marks the whole guide)."""
-        self.builder.set_problems(problems)
+        self.builder.guides.set_problems(problems)
         self.render()
 
     # -------------------------------------------------------------- result
