@@ -1,7 +1,7 @@
 """The VTK classes the engine uses, each from its own module.
 
-``import vtk`` loads every VTK library (~0.35 s of the command line's start,
-issue 25); the engine needs eight of them. Modules here write ``from . import
+``import vtk`` loads every VTK library (a third of the command line's start,
+issue 25; docs/performance.md, decision 181); the engine needs eight of them. Modules here write ``from . import
 vtk_classes as vtk`` and keep calling ``vtk.vtkCellArray()``; a class the
 engine starts to use is added below, under the module VTK puts it in.
 """

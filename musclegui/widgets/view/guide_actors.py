@@ -73,7 +73,7 @@ class GuideActors:
         """Move a guide's actors to its new points in place; False when they must be built anew.
 
         A dragged point changes only coordinates: new data for the same
-        actors costs ~1 ms, building them ~6 ms (five add_mesh calls), and a
+        actors costs a fraction of building them (five add_mesh calls), and a
         drag does it at every move and once more on release.
         """
         acts = self.builder.actors.get(item.uid)
@@ -126,7 +126,7 @@ class GuideActors:
         """Cones on each segment pointing from START to END.
 
         One cone, made once per scene size, turned onto every segment in
-        NumPy: pyvista's glyph filter cost ~1.5 ms per guide, and a dragged
+        NumPy: pyvista's glyph filter was slower per guide, and a dragged
         guide's arrows are made at every move and once more on release.
         """
         if self._cone is None or self._cone[0] != size:

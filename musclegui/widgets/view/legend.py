@@ -1,9 +1,10 @@
 """The fibres' legend and colour bar, painted once by Qt and drawn by VTK as one textured quad.
 
 VTK's ``vtkLegendBoxActor`` and ``vtkScalarBarActor`` draw every text and
-swatch as actors of their own at every frame: 3.5-5 ms of a ~23 ms frame on
-llvmpipe for the seven rows of two_head's layers, frames that a live edit
-waits for. The same picture as one texture costs ~0.1 ms (decision 145).
+swatch as actors of their own at every frame, a sixth or more of a frame on
+llvmpipe for two_head's layers, frames that a live edit waits for. The same
+picture as one texture costs next to nothing (decision 145; measured in
+docs/performance.md).
 Both hang from the view's top right corner at a fixed size in pixels, so
 they neither shrink nor move when the window is resized.
 """

@@ -210,8 +210,8 @@ class ResultActors:
         """Show the fibres, reusing the previous result's actor when only the data changed.
 
         In live mode every run brings a new result; a new actor costs a new
-        mapper, lookup table and (on software OpenGL) about 50 ms more per
-        frame than handing the old actor the new lines. The mapper colours by
+        mapper, lookup table and (on software OpenGL) a much slower frame
+        than handing the old actor the new lines. The mapper colours by
         the named cell array, not by whatever array the new data has active:
         that was what turned every fibre one colour on the second run.
         """
@@ -228,7 +228,7 @@ class ResultActors:
         if mesh is None or mesh.n_points == 0:
             return None
         # The colour range is not part of the style: bend colouring's range ends at the largest
-        # bend, which changes with every live run, and a new actor costs ~4 ms more than a new range.
+        # bend, which changes with every live run, and a new actor costs far more than a new range.
         style = repr(sorted((k, v) for k, v in kw.items() if k != "clim"))
         spare = self._spare.pop(name, None)
         if spare is not None and spare[0] == style:
@@ -255,7 +255,7 @@ class ResultActors:
 
         In live mode every run brings a new result, removed and added in one
         go. Taking actors out of the renderer and making new ones (mapper,
-        lookup table, properties) was ~4 ms of each result's ~8 ms before its
+        lookup table, properties) was half of each result's time before its
         frame on two_head; handing the old actors the new data costs a
         fraction of that. What the next result does not reuse goes at
         :meth:`drop_spares`.

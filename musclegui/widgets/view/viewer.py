@@ -141,15 +141,16 @@ class Viewer(QObject):
     def render(self) -> None:
         """Schedule one render for when control returns to the event loop.
 
-        A software-GL render costs ~0.1 s; a burst of scene signals (loading a
+        A software-GL render is slow; a burst of scene signals (loading a
         case, dragging) must not render once per signal. While a hold is on
         (:meth:`hold`), the render waits for the hold to end.
 
         A drag's previews (and a live result's first frame) are quick frames,
         without FXAA and order-independent transparency, with the smoothed
         frame :data:`STILL_DELAY_MS` after the last of them, as VTK's
-        interactive and still renders do: the two were ~20 of a preview's
-        ~45 ms on llvmpipe, time live mode's run ahead competes for.
+        interactive and still renders do: the two were nearly half of a
+        preview on llvmpipe, time live mode's run ahead competes for
+        (``benchmarks/live_drag.py``).
         """
         if not self.closed and not self._render_pending:
             self._render_pending = True
@@ -216,7 +217,7 @@ class Viewer(QObject):
         :meth:`_present_drawn` (see :meth:`draw_ahead`).
         """
         # A quick frame skips FXAA and blends the translucent muscle without order-independent
-        # transparency (5-8 ms of a ~30 ms frame on llvmpipe; 0.35 % of the pixels differ on two_head).
+        # transparency (a fifth of a frame on llvmpipe; under 1 % of the pixels differ on two_head).
         smoothing = [r for r in self.plotter.ren_win.GetRenderers() if r.GetUseFXAA()] if quick else []
         blending = [r for r in self.plotter.ren_win.GetRenderers() if r.GetUseOIT()] if quick else []
         for r in smoothing:
@@ -266,9 +267,8 @@ class Viewer(QObject):
         fibres, the scene takes it and that frame is shown at once instead
         of being drawn then (:meth:`_on_added`). Anything else (a cancel, a
         failure, a newer edit, a render for another reason) drops it unseen
-        (:meth:`drop_ahead`). On two_head this overlaps most of the ~25 ms
-        frame with the ~9 ms of checks at the end of each live run
-        (docs/decisions.md 151).
+        (:meth:`drop_ahead`). On two_head this overlaps most of the frame
+        with the checks at the end of each live run (docs/decisions.md 151).
 
         Only while live mode holds the frame for the result (:meth:`hold`),
         with time enough left, and with no fibre highlighted and no split
@@ -535,7 +535,7 @@ class Viewer(QObject):
             if what != Change.AREA and isinstance(item, MeshItem):
                 self.screen.forget(item.uid)
             # A released drag sets the points its last preview drew: the actors are already right,
-            # and rebuilding them would delay live mode's frame (~10 ms on two_head).
+            # and rebuilding them would delay live mode's frame.
             drawn = what == Change.POINTS and previewed is not None and previewed[0] == item.uid \
                 and np.array_equal(previewed[1], item.points)
             if not drawn:
