@@ -71,7 +71,7 @@ def _writable(target: Path, what: str, append: bool = False) -> None:
 def _not_a_project(target: Path) -> None:
     """Refuse a --report that would overwrite the application's project file (it would lose the project)."""
     from ..core.errors import InputError
-    from ..logic.project import FORMAT
+    from ..logic.project_schema import FORMAT
 
     from ..core.io.guarded import read_json
 

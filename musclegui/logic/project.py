@@ -22,6 +22,7 @@ import numpy as np
 from musclegui.core.angles import to_radians
 from musclegui.core.parameters import Parameters
 
+from .project_schema import FORMAT
 from .scene import Scene
 
 PROJECT_FILE = "project.json"
@@ -29,7 +30,6 @@ RESULTS_DIR = "results"
 FIBRES_FILE = "fibres.vtp"
 REPORT_FILE = "report.json"
 INTERMEDIATES_FILE = "intermediates.npz"
-FORMAT = "musclegui-project"
 VERSION = 1
 
 

@@ -18,6 +18,8 @@ from musclegui.core.parameters import ParameterError, Parameters
 
 __all__ = ["checked_project", "MAX_ITEMS", "MAX_POINTS", "MAX_TEXT"]
 
+#: The ``format`` tag of every musclegui ``project.json``.
+FORMAT = "musclegui-project"
 #: More items (bones, guides, areas) than any case has; beyond it the list is cut, with a note.
 MAX_ITEMS = 10_000
 #: More per-point entries than any guide or outline has.
@@ -146,8 +148,6 @@ def checked_project(data, path) -> tuple[dict, list[str]]:
     InputError
         When the file is not a musclegui project (no ``"format": "musclegui-project"``).
     """
-    from .project import FORMAT
-
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise InputError("not a musclegui project file", path)
     problems: list[str] = []

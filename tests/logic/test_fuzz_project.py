@@ -20,7 +20,8 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from musclegui.core.errors import InputError  # noqa: E402
-from musclegui.logic.project import FORMAT, apply_project  # noqa: E402
+from musclegui.logic.project import apply_project  # noqa: E402
+from musclegui.logic.project_schema import FORMAT  # noqa: E402
 from musclegui.logic.project_schema import checked_project  # noqa: E402
 from musclegui.logic.scene import Scene  # noqa: E402
 
