@@ -44,6 +44,8 @@ _PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short":
               "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
 #: zlib (VTK's default XML compressor) and LZ4 cannot shrink data more than ~1032:1.
 _ZLIB_RATIO = 1100
+#: LZMA shrank 100 MB of zeros 6,814:1; this bound leaves it ten times that.
+_LZMA_RATIO = 70_000
 
 
 class Problem(Exception):
@@ -56,7 +58,7 @@ def check_declared(path: str | Path) -> str | None:
     Parameters
     ----------
     path : str or Path
-        A ``.vtk`` (legacy), ``.ply``, ``.stl`` or ``.vtp``; other formats
+        A ``.vtk`` (legacy), ``.ply``, ``.stl``, ``.vtp`` or ``.vtu``; other formats
         are not checked.
 
     Returns
@@ -66,7 +68,7 @@ def check_declared(path: str | Path) -> str | None:
         when the header agrees with the file (as far as it was checked).
     """
     path = Path(path)
-    check = {".vtk": _legacy, ".ply": _ply, ".stl": _stl, ".vtp": _xml}.get(path.suffix.lower())
+    check = {".vtk": _legacy, ".ply": _ply, ".stl": _stl, ".vtp": _xml, ".vtu": _xml}.get(path.suffix.lower())
     if check is None:
         return None
     try:
@@ -473,10 +475,16 @@ def _stl(data, size: int) -> None:
         raise _ends_early(84, 84 + 50 * n, size, f"its header declares {_plural(n, 'triangle', 'triangles')}")
 
 
-# --------------------------------------------------------------------------- XML .vtp
+# --------------------------------------------------------------------------- XML .vtp and .vtu
 
 _PIECE = re.compile(rb"<Piece\b([^>]*)>")
 _ATTR = re.compile(rb'(\w+)\s*=\s*"([^"]*)"')
+_SECTION = re.compile(rb"<(/?)(Points|PointData|CellData|Cells|Verts|Lines|Strips|Polys|DataArray)\b([^>]*)>")
+#: The piece's counts of the tuples of each section's arrays (at least: a connectivity array holds more).
+_TUPLES = {b"Points": (b"NumberOfPoints",), b"PointData": (b"NumberOfPoints",), b"Cells": (b"NumberOfCells",),
+           b"CellData": (b"NumberOfCells", b"NumberOfVerts", b"NumberOfLines", b"NumberOfStrips", b"NumberOfPolys"),
+           b"Verts": (b"NumberOfVerts",), b"Lines": (b"NumberOfLines",), b"Strips": (b"NumberOfStrips",),
+           b"Polys": (b"NumberOfPolys",)}
 
 
 def _xml(data, size: int) -> None:
@@ -487,14 +495,18 @@ def _xml(data, size: int) -> None:
         return
     compressed = b"compressor" in dict(_ATTR.findall(top.group(1)))
     compressor = dict(_ATTR.findall(top.group(1))).get(b"compressor", b"")
-    if b"LZMA" in compressor:
-        return  # LZMA can shrink data by far more than any sane bound; the child's memory limit holds
-    limit = size * (_ZLIB_RATIO if compressed else 1)
-    for m in _PIECE.finditer(data, 0, head_end):  # on the mmap: no copy of a big inline file
+    # LZMA can shrink data by far more than zlib: its pieces' sizes are left to the child's memory limit,
+    # and only an absurd number of components is refused.
+    lzma = b"LZMA" in compressor
+    limit = size * (_LZMA_RATIO if lzma else _ZLIB_RATIO if compressed else 1)
+    even = " (even compressed)" if compressed else ""
+    pieces = list(_PIECE.finditer(data, 0, head_end))  # on the mmap: no copy of a big inline file
+    for k, m in enumerate(pieces):
         attrs = dict(_ATTR.findall(m.group(1)))
         need = 0
-        for key, per in ((b"NumberOfPoints", 12), (b"NumberOfVerts", 1), (b"NumberOfLines", 1),
-                         (b"NumberOfStrips", 1), (b"NumberOfPolys", 1)):
+        counts = {}
+        for key, per in ((b"NumberOfPoints", 12), (b"NumberOfCells", 1), (b"NumberOfVerts", 1),
+                         (b"NumberOfLines", 1), (b"NumberOfStrips", 1), (b"NumberOfPolys", 1)):
             if key not in attrs:
                 continue
             try:
@@ -505,14 +517,45 @@ def _xml(data, size: int) -> None:
             if n < 0:
                 raise Problem(f"the piece declares a negative {key.decode()} ({n})")
             # Points: 3 Float32 at least; cells: one offset byte at least.
+            counts[key] = n
             need += n * per
-            if n * per > limit:
+            if n * per > limit and not lzma:
                 raise Problem(f"the file declares {key.decode()}=\"{n}\", which takes at least "
-                              f"{_bytes(n * per)}, but the file is only {_bytes(size)}"
-                              + (" (even compressed)" if compressed else ""))
-        if need > limit:
+                              f"{_bytes(n * per)}, but the file is only {_bytes(size)}{even}")
+        if need > limit and not lzma:
             raise Problem(f"the file's piece declares at least {_bytes(need)} of data, but the file is only "
-                          f"{_bytes(size)}" + (" (even compressed)" if compressed else ""))
+                          f"{_bytes(size)}{even}")
+        _components(data, m.end(), pieces[k + 1].start() if k + 1 < len(pieces) else head_end, counts, limit,
+                    f"{_bytes(size)}{even}")
+
+
+def _components(data, start: int, end: int, counts: dict, limit: int, size: str) -> None:
+    """Each DataArray's NumberOfComponents times its section's tuples, one byte each at least, against ``limit``.
+
+    VTK allocates and fills that many values before it reads one: an ASCII ``.vtu`` whose points
+    declared 2147483648 components kept the reader busy for minutes, until the reading child's timeout.
+    """
+    section = None
+    for tag in _SECTION.finditer(data, start, end):
+        closing, name, attrs = tag.groups()
+        if name != b"DataArray":
+            section = None if closing else name
+            continue
+        attrs = dict(_ATTR.findall(attrs))
+        if closing or section is None or b"NumberOfComponents" not in attrs or attrs.get(b"type") == b"Bit":
+            continue  # a Bit array packs 8 values in a byte
+        label = attrs.get(b"Name", section).decode("latin-1")[:30]
+        try:
+            n = int(attrs[b"NumberOfComponents"])
+        except ValueError:
+            raise Problem(f"the array {label!r}'s NumberOfComponents is not a whole number "
+                          f"({attrs[b'NumberOfComponents'].decode('latin-1')[:20]})") from None
+        tuples = sum(counts.get(key, 0) for key in _TUPLES[section])
+        if n < 0:
+            raise Problem(f"the array {label!r} declares a negative NumberOfComponents ({n})")
+        if n * tuples > limit:
+            raise Problem(f"the array {label!r} declares {n} components for each of its {tuples} tuples, which "
+                          f"takes at least {_bytes(n * tuples)}, but the file is only {size}")
 
 
 def _plural(n: int, one: str, many: str) -> str:

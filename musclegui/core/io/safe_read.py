@@ -12,7 +12,7 @@ clean :class:`ReadFailed` here, and the user's session lives on.
 "Reading untrusted files").
 
 The child is started on the first read and kept for the next ones (starting a
-Python with VTK costs ~0.2 s, more than reading most files). It imports only
+Python with VTK costs more than reading most files). It imports only
 numpy and VTK's reader modules, never musclegui, so that it starts fast and
 runs the same code whatever the parent imported. It reports VTK's error and
 warning text with the data instead of printing it.
@@ -439,7 +439,9 @@ def _child_main() -> None:  # pragma: no cover - runs in the child process
                 reader.Update()
                 data = reader.GetOutputDataObject(0)
         except Exception as exc:  # anything a reader raises is the parent's InputError
-            head["error"] = f"{type(exc).__name__}: {exc}"[:300]
+            # One line: meshio's messages may end in newlines, and readers quote the file's bytes.
+            said = "".join(c if c.isprintable() else " " for c in f"{type(exc).__name__}: {exc}")
+            head["error"] = " ".join(said.split())[:300]
         text = window.GetOutput()
         head["messages"] = text.decode("utf-8", "replace") if isinstance(text, bytes) else (text or "")
         if data is not None:

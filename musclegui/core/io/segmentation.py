@@ -94,36 +94,67 @@ def _read_nrrd(path: Path) -> LabelMap:
         raise InputError("reading NRRD needs the pynrrd package (pip install 'musclegui[segmentation]')",
                          path) from None
     try:
-        with open(path, "rb") as fh:
+        # errstate: pynrrd casts "sizes: nan" to int with a RuntimeWarning, which would reach the terminal.
+        with open(path, "rb") as fh, np.errstate(invalid="ignore", over="ignore"):
             header = nrrd.read_header(fh)
             data_start = fh.tell()
     except Exception as exc:  # pynrrd raises NRRDError, ValueError, OSError ...
-        raise InputError(f"cannot read the NRRD file ({type(exc).__name__}: {exc})", path) from None
+        raise InputError(f"cannot read the NRRD file ({_one_line(exc)})", path) from None
     expected = _declared_bytes(header.get("sizes"), header.get("type"), path)
-    if str(header.get("encoding", "raw")).lower() in ("gzip", "gz") and "data file" not in header:
-        _inflates_within(path, data_start, expected)
+    data_path = path
+    detached = header.get("datafile", header.get("data file"))
+    if detached is not None:
+        # pynrrd opens the file a detached header names (relative to the header), so through the guard
+        # first: a FIFO there hung the process for good, and a device such as /dev/zero never ends.
+        name = str(detached)
+        data_path, data_start = (Path(name) if Path(name).is_absolute() else path.parent / name), 0
+        try:
+            regular_file(data_path, f"the NRRD header's data file {name[:80]!r}")
+        except FileNotFoundError:
+            raise InputError(f"the NRRD header's data file {name[:80]!r} is not found", path) from None
+        except InputError as exc:
+            raise InputError(exc.message, path) from None
+    encoding = str(header.get("encoding", "raw")).lower()
+    if encoding in ("gzip", "gz", "bzip2", "bz2"):
+        _inflates_within(data_path, data_start, expected, bzip2=encoding in ("bzip2", "bz2"), header=path)
     try:
-        data, header = nrrd.read(str(path))
+        with np.errstate(invalid="ignore", over="ignore"):
+            data, header = nrrd.read(str(path))
     except Exception as exc:  # pynrrd raises NRRDError, ValueError, OSError, zlib errors ...
-        raise InputError(f"cannot read the NRRD file ({type(exc).__name__}: {exc})", path) from None
+        raise InputError(f"cannot read the NRRD file ({_one_line(exc)})", path) from None
     data = np.asarray(data)
     if not np.issubdtype(data.dtype, np.integer):
         if not np.all(np.isfinite(data)) or not np.array_equal(data, np.round(data)):
             raise InputError(f"the NRRD file holds {data.dtype} values, not integer labels", path)
         data = data.astype(np.int64)
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):
+            to_lps = _nrrd_to_lps(header, data.ndim, path)
+    except InputError:
+        raise
+    except (TypeError, ValueError, IndexError):  # vectors of another length than the axes, or not numbers
+        raise InputError("the NRRD header's space directions, spacings or space origin do not fit its "
+                         f"{data.ndim} axes", path) from None
+    _finite(to_lps, "the NRRD header's space directions, spacings or space origin", path)
+    names = _segment_names(header, path) if _is_seg(path) else {}
+    return LabelMap(labels=data, to_lps=to_lps, names=names)
+
+
+def _nrrd_to_lps(header: dict, ndim: int, path: Path) -> np.ndarray:
+    """The (4, 4) voxel-index-to-LPS matrix of a NRRD header, from its space directions (or spacings) and origin."""
     if "space directions" in header:
         directions = np.asarray(header["space directions"], dtype=object)
     else:
         # A NRRD without a space: per-axis "spacings" (1 when absent) along the index axes.
-        spacings = np.asarray(header.get("spacings", np.ones(data.ndim)), dtype=float)
+        spacings = np.asarray(header.get("spacings", np.ones(ndim)), dtype=float)
         spacings = np.where(np.isfinite(spacings), spacings, np.nan)
-        directions = np.array([np.eye(data.ndim)[k][-3:] * spacings[k] if np.isfinite(spacings[k]) else None
-                               for k in range(data.ndim)], dtype=object)
+        directions = np.array([np.eye(ndim)[k][-3:] * spacings[k] if np.isfinite(spacings[k]) else None
+                               for k in range(ndim)], dtype=object)
     spatial = [k for k, row in enumerate(directions)
                if row is not None and not (isinstance(row, float) and np.isnan(row))
                and np.all(np.isfinite(np.asarray(row, dtype=float)))]
-    if len(spatial) != 3 or data.ndim not in (3, 4) or (data.ndim == 4 and spatial != [1, 2, 3]):
-        raise InputError(f"not a 3-D label map ({data.ndim} axes, {len(spatial)} spatial)", path)
+    if len(spatial) != 3 or ndim not in (3, 4) or (ndim == 4 and spatial != [1, 2, 3]):
+        raise InputError(f"not a 3-D label map ({ndim} axes, {len(spatial)} spatial)", path)
     d = np.array([np.asarray(directions[k], dtype=float) for k in spatial]).T  # columns: index axes
     space = str(header.get("space", "left-posterior-superior")).lower()
     if space not in _NRRD_SPACES:
@@ -133,8 +164,19 @@ def _read_nrrd(path: Path) -> LabelMap:
     to_lps = np.eye(4)
     to_lps[:3, :3] = m @ d
     to_lps[:3, 3] = m @ origin
-    names = _segment_names(header, path) if _is_seg(path) else {}
-    return LabelMap(labels=data, to_lps=to_lps, names=names)
+    return to_lps
+
+
+def _finite(to_lps: np.ndarray, what: str, path: Path) -> None:
+    """Refuse a voxel-to-LPS matrix with NaN or infinite entries (every surface point would be NaN)."""
+    if not np.all(np.isfinite(to_lps)):
+        raise InputError(f"{what} hold NaN or infinite numbers", path)
+
+
+def _one_line(exc: Exception) -> str:
+    """An exception as one line for a message: pynrrd quotes the file's bytes, newlines and NULs included."""
+    text = "".join(c if c.isprintable() else " " for c in f"{type(exc).__name__}: {exc}")
+    return " ".join(text.split())[:200]
 
 
 #: Largest label map read (voxels times bytes per voxel), against the memory left: a declared
@@ -144,10 +186,12 @@ LABEL_MAP_FRACTION = 0.5
 
 def _declared_bytes(sizes, kind, path: Path) -> int:
     """Bytes a NRRD's header declares (``sizes`` times the type's size), refused above the memory left."""
+    if kind is None:
+        raise InputError("cannot read the NRRD file: its header has no type field", path)
     try:
         counts = [int(v) for v in np.atleast_1d(sizes)]
         itemsize = int(np.dtype(nrrd_dtype(kind)).itemsize)
-    except (TypeError, ValueError, OverflowError):
+    except (TypeError, ValueError, OverflowError, KeyError):  # KeyError: a type no label map has ("block")
         raise InputError(f"cannot read the NRRD file: its header's sizes {sizes!r:.60} or type {kind!r:.40} "
                          "are not those of a label map", path) from None
     if not counts or min(counts) < 1:
@@ -183,11 +227,21 @@ def nrrd_dtype(kind) -> str:
     return names[str(kind).strip().lower()]
 
 
-def _inflates_within(path: Path, start: int, limit: int) -> None:
-    """Refuse gzip data that inflates past ``limit`` bytes, counted as it inflates (a bomb is never held)."""
+def _inflates_within(path: Path, start: int, limit: int, bzip2: bool = False, header: Path | None = None) -> None:
+    """Refuse gzip (or bzip2) data that inflates past ``limit`` bytes, counted as it inflates (a bomb is never held).
+
+    ``path`` holds the data from ``start``; ``header``, the file named in messages, is ``path`` unless
+    the header is detached.
+    """
+    import bz2
     import zlib
 
-    inflater = zlib.decompressobj(zlib.MAX_WBITS | 16)
+    header = path if header is None else header
+    inflater = bz2.BZ2Decompressor() if bzip2 else zlib.decompressobj(zlib.MAX_WBITS | 16)
+
+    def held_back() -> bool:  # output that max_length kept for the next call
+        return (not inflater.needs_input and not inflater.eof) if bzip2 else bool(inflater.unconsumed_tail)
+
     total = 0
     try:
         with open(path, "rb") as fh:
@@ -196,16 +250,16 @@ def _inflates_within(path: Path, start: int, limit: int) -> None:
                 # max_length bounds each step's output: memory stays at a few MB whatever the ratio.
                 out = inflater.decompress(chunk, 1 << 22)
                 total += len(out)
-                while inflater.unconsumed_tail and total <= limit:
-                    out = inflater.decompress(inflater.unconsumed_tail, 1 << 22)
+                while held_back() and total <= limit:
+                    out = inflater.decompress(b"" if bzip2 else inflater.unconsumed_tail, 1 << 22)
                     total += len(out)
                 if total > limit or inflater.eof:
                     break
-    except zlib.error as exc:
-        raise InputError(f"the NRRD file's gzip data is damaged ({exc})", path) from None
+    except (zlib.error, OSError, EOFError) as exc:  # bz2 raises OSError ("Invalid data stream")
+        raise InputError(f"the NRRD file's {'bzip2' if bzip2 else 'gzip'} data is damaged ({exc})", header) from None
     if total > limit:
-        raise InputError(f"the NRRD file's gzip data inflates past the {limit:,} bytes its header declares; "
-                         "not read", path)
+        raise InputError(f"the NRRD file's {'bzip2' if bzip2 else 'gzip'} data inflates past the {limit:,} bytes "
+                         "its header declares; not read", header)
 
 
 def _header_int(header: dict, key: str, default: int, path: Path) -> int:
@@ -258,12 +312,13 @@ def _nifti_declared_bytes(path: Path) -> int:
     """
     import gzip
     import struct
+    import zlib
 
     try:
         opener = gzip.open if path.name.lower().endswith(".gz") else open
         with opener(path, "rb") as fh:
             head = fh.read(348)
-    except (OSError, EOFError) as exc:
+    except (OSError, EOFError, zlib.error) as exc:  # zlib.error: damaged deflate data inside the gzip stream
         raise InputError(f"cannot read the NIfTI header ({exc})", path) from None
     if len(head) < 348:
         raise InputError("the NIfTI file is shorter than its 348-byte header", path)
@@ -310,7 +365,10 @@ def _read_nifti(path: Path) -> LabelMap:
     index[:3, 3] = raw.image["origin"]
     lps = np.eye(4)
     lps[:3, :3] = RAS_TO_LPS
-    return LabelMap(labels=np.ascontiguousarray(data), to_lps=lps @ np.asarray(ras, float) @ index, names={})
+    with np.errstate(invalid="ignore", over="ignore"):
+        to_lps = lps @ np.asarray(ras, float) @ index
+    _finite(to_lps, "the NIfTI file's sform, qform, voxel size or origin", path)
+    return LabelMap(labels=np.ascontiguousarray(data), to_lps=to_lps, names={})
 
 
 def _image(mask_labels: np.ndarray) -> vtk.vtkImageData:
@@ -373,10 +431,18 @@ def label_surface(label_map: LabelMap, value: int, layer: int = 0, smooth: bool 
     return out
 
 
+#: Voxel sides (mm) a label map may have, a nanometre to a kilometre. VTK builds the surface in float32:
+#: a side of 2e-41 mm (a damaged NIfTI header) has a few bits of precision left, and smoothing merged
+#: corners into a surface with holes.
+VOXEL_SIDES = (1e-6, 1e6)
+
+
 def _spacing(to_lps: np.ndarray) -> np.ndarray:
     spacing = np.linalg.norm(to_lps[:3, :3], axis=0)
-    if np.any(spacing <= 0) or not np.all(np.isfinite(spacing)):
-        raise InputError("the label map has a zero or invalid voxel spacing")
+    low, high = VOXEL_SIDES
+    if not np.all(np.isfinite(spacing)) or np.any(spacing < low) or np.any(spacing > high):
+        raise InputError(f"the label map's voxel sides ({', '.join(f'{v:.3g}' for v in spacing)} mm) are zero, "
+                         f"invalid or outside {low:g} to {high:g} mm")
     return spacing
 
 
