@@ -74,8 +74,8 @@ def inside_spans(ray: np.ndarray, sign: np.ndarray) -> np.ndarray:
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of two (N, 3) arrays.
 
-    Half the time of ``np.cross``, whose axis handling costs ~10 us a call: the
-    ray-triangle test runs it twice in each of a run's ~50 small casts.
+    Half the time of ``np.cross``, whose axis handling dominates for small
+    arrays: the ray-triangle test runs it twice in each of a run's small casts.
     """
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
@@ -305,7 +305,7 @@ class MeshQuery:
         find, get = self._locator.FindCellsAlongLine, ids.GetId
         counts = np.empty(len(p1), dtype=np.int64)
         cells: list[int] = []
-        # One locator query per ray (about 3 us); everything after is batched. The engine's
+        # One locator query per ray (cheap); everything after is batched. The engine's
         # small casts (a split search's bisection: ~45 casts of ~15 rays per run) pay this loop.
         for k in range(len(p1)):
             find(p1[k], p2[k], tol, ids)

@@ -35,7 +35,7 @@ class Interaction(QObject):
         self._hover_clock = QElapsedTimer()
         self._hover_clock.start()
         # The last move of a burst is always handled (a moment later), so the
-        # markers show where the cursor came to rest, not where it was 30 ms before.
+        # markers show where the cursor came to rest, not where it was one interval before.
         self._hover_pending = None
         self._hover_timer = QTimer(self)
         self._hover_timer.setSingleShot(True)
