@@ -2,7 +2,8 @@
 
 Hypothesis truncates valid files, overwrites bytes and edits the numbers in
 their headers. The loaders run in one long-lived subprocess
-(``loader_harness.py``) so that a crash fails the test instead of killing
+(``loader_harness.py``, capped in memory and time: :class:`tests.helpers.fuzzing.CappedHarness`) so
+that a crash or a hang fails the test instead of killing
 pytest, and so that hundreds of examples cost one Python start. The seed is
 fixed (``derandomize=True``, no example database): CI runs the same examples
 every time. ``MUSCLEGUI_FUZZ_EXAMPLES`` raises the count for a longer campaign.
@@ -10,11 +11,8 @@ every time. ``MUSCLEGUI_FUZZ_EXAMPLES`` raises the count for a longer campaign.
 
 from __future__ import annotations
 
-import json
 import os
 import re
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -27,6 +25,7 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from musclegui.core.io.mesh_files import polyline_polydata, write_polydata  # noqa: E402
+from tests.helpers.fuzzing import CappedHarness  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 HARNESS = Path(__file__).with_name("loader_harness.py")
@@ -87,43 +86,9 @@ def _header_numbers(data: bytes) -> list[tuple[int, int]]:
     return spans
 
 
-class Harness:
-    """The loader subprocess; restarted after a crash (which the test reports)."""
-
-    def __init__(self):
-        self.errors = tempfile.TemporaryFile()
-        self.proc = None
-
-    def start(self):
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-        self.proc = subprocess.Popen([sys.executable, str(HARNESS)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=self.errors, env=env, text=True, bufsize=1)
-
-    def load(self, path: Path, loader: str) -> dict:
-        if self.proc is None or self.proc.poll() is not None:
-            self.start()
-        self.proc.stdin.write(json.dumps({"path": str(path), "loader": loader}) + "\n")
-        self.proc.stdin.flush()
-        answer = self.proc.stdout.readline()
-        if not answer:
-            code = self.proc.wait()
-            self.proc = None
-            return {"outcome": "crash", "problem": f"the loader process died (exit status {code})"}
-        return json.loads(answer)
-
-    def stderr(self) -> str:
-        self.errors.seek(0)
-        return self.errors.read().decode("utf-8", "replace")
-
-    def close(self):
-        if self.proc is not None:
-            self.proc.stdin.close()
-            self.proc.wait(timeout=60)
-
-
 @pytest.fixture(scope="module")
 def harness():
-    h = Harness()
+    h = CappedHarness()
     yield h
     h.close()
     # VTK's text and our warnings never reach the terminal, whatever the file.
