@@ -25,7 +25,7 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from musclegui.core.io.mesh_files import polyline_polydata, write_polydata  # noqa: E402
-from tests.helpers.fuzzing import CappedHarness  # noqa: E402
+from tests.helpers.fuzzing import overwrite, quiet_harness, truncate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 HARNESS = Path(__file__).with_name("loader_harness.py")
@@ -88,11 +88,9 @@ def _header_numbers(data: bytes) -> list[tuple[int, int]]:
 
 @pytest.fixture(scope="module")
 def harness():
-    h = CappedHarness()
-    yield h
-    h.close()
     # VTK's text and our warnings never reach the terminal, whatever the file.
-    assert h.stderr() == ""
+    with quiet_harness() as h:
+        yield h
 
 
 mutation = st.one_of(
@@ -108,13 +106,9 @@ def mutate(data: bytes, how) -> tuple[bytes, bool]:
     """The damaged bytes, and whether real data was cut off the end (a plain truncation)."""
     kind, arg = how
     if kind == "truncate":
-        cut = int(arg * len(data))
-        return data[:cut], bool(data[cut:].strip())
+        return truncate(data, arg)
     if kind == "flip":
-        out = bytearray(data)
-        for where, value in arg:
-            out[int(where * len(out))] = value
-        return bytes(out), False
+        return overwrite(data, arg), False
     if kind == "number":
         spans = _header_numbers(data)
         if not spans:

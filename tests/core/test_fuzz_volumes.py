@@ -48,8 +48,9 @@ from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from musclegui.core.io.mesh_files import write_polydata  # noqa: E402
-from tests.helpers.fuzzing import (NIFTI_FIELDS, Base, Bases, CappedHarness, gmsh_fields,  # noqa: E402
-                                   legacy_fields, mutate, mutation, vtu_appended_fields)
+from tests.helpers.fuzzing import (NIFTI_FIELDS, Base, Bases, gmsh_fields,  # noqa: E402
+                                   legacy_fields, mutate, mutation, quiet_harness,
+                                   vtu_appended_fields)
 
 EXAMPLES = int(os.environ.get("MUSCLEGUI_FUZZ_EXAMPLES", "200"))
 FUZZ = settings(max_examples=EXAMPLES, derandomize=True, database=None, deadline=None,
@@ -239,11 +240,9 @@ def bases(tmp_path_factory) -> Bases:
 
 @pytest.fixture(scope="module")
 def harness():
-    h = CappedHarness()
-    yield h
-    h.close()
     # VTK's text, meshio's and pynrrd's warnings and ours never reach the terminal, whatever the file.
-    assert h.stderr() == ""
+    with quiet_harness() as h:
+        yield h
 
 
 def _damaged_gives_an_error_or_a_sound_result(harness, base: Base, how) -> None:

@@ -11,6 +11,8 @@ the binary cell lists of a legacy ``.vtk``, the section headers of a binary Gmsh
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import gzip
 import json
 import math
@@ -145,15 +147,36 @@ def _pack(fmt: str, value) -> bytes:
     return struct.pack(fmt[:-1] + fmt[-1].upper(), number % 2 ** (8 * width))
 
 
+def truncate(data: bytes, fraction: float) -> tuple[bytes, bool]:
+    """The first ``fraction`` of the bytes, and whether real data (not only white space) was cut off."""
+    cut = int(fraction * len(data))
+    return data[:cut], bool(data[cut:].strip())
+
+
+def overwrite(data: bytes, edits) -> bytes:
+    """The bytes with ``(fraction of the length, byte value)`` edits applied."""
+    out = bytearray(data)
+    for where, value in edits:
+        out[int(where * len(out))] = value
+    return bytes(out)
+
+
+@contextmanager
+def quiet_harness():
+    """A :class:`CappedHarness` for a test module; on closing, nothing may have reached its stderr."""
+    h = CappedHarness()
+    try:
+        yield h
+    finally:
+        h.close()
+    assert h.stderr() == "", h.stderr()[-2000:]
+
+
 def _damage(data: bytes, kind: str, arg, base: Base) -> tuple[bytes, bool]:
     if kind == "truncate":
-        cut = int(arg * len(data))
-        return data[:cut], bool(data[cut:].strip())
+        return truncate(data, arg)
     if kind == "flip":
-        out = bytearray(data)
-        for where, value in arg:
-            out[int(where * len(out))] = value
-        return bytes(out), False
+        return overwrite(data, arg), False
     if kind in ("number", "anynumber"):
         spans = text_numbers(data, keyword_lines=kind == "number")
         if not spans:
