@@ -16,12 +16,19 @@ import sys
 import numpy as np
 
 
-def check_mesh(mesh) -> str:
-    points = np.asarray(mesh.points)
+def check_points(points) -> str:
+    """What is wrong with a reader's points (float64, (n, 3), n > 0, finite), or ``""``."""
     if points.dtype != np.float64 or points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
         return f"points are {points.dtype} {points.shape}"
     if not np.isfinite(points).all():
         return "non-finite points"
+    return ""
+
+
+def check_mesh(mesh) -> str:
+    points = np.asarray(mesh.points)
+    if check_points(points):
+        return check_points(points)
     if mesh.GetNumberOfPolys() + mesh.GetNumberOfStrips() == 0:
         return "a mesh without polygons"
     from vtk.util.numpy_support import vtk_to_numpy
@@ -49,10 +56,8 @@ def check_grid(grid) -> str:
 
     from musclegui.core.io.mesh_files import CELL_POINTS
     points = np.asarray(grid.points)
-    if points.dtype != np.float64 or points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
-        return f"points are {points.dtype} {points.shape}"
-    if not np.isfinite(points).all():
-        return "non-finite points"
+    if check_points(points):
+        return check_points(points)
     types = np.asarray(grid.celltypes)
     offsets = vtk_to_numpy(grid.GetCells().GetOffsetsArray())
     conn = vtk_to_numpy(grid.GetCells().GetConnectivityArray())
