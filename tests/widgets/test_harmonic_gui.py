@@ -36,6 +36,23 @@ def test_a_pennate_case_without_guides_runs_with_the_harmonic_method_chosen_in_t
         window.grab().save(str(Path(shots) / "harmonic_unipennate.png"))
 
 
+def test_a_harmonic_result_is_coloured_by_start_area_not_by_its_one_layer(window, qtbot):
+    assert window.files.open_case_folder(SAMPLES / "two_origin")
+    assert window.inspect.colour_by.currentText() == "Layer"
+    window.parameters.editors["fibre_method"].setCurrentText("harmonic")
+    qtbot.waitUntil(lambda: window.session.params.fibre_method == "harmonic", timeout=3000)
+    result = run_and_settle(window, qtbot)
+    assert result is not None and set(result.layer.tolist()) == {0}      # a layer legend would say "0"
+    assert window.inspect.colour_by.currentText() == "Start area"
+    legend = window.viewer.builder.results.legend
+    assert legend.content.title == "Start area"
+    assert len(set(result.start_area.tolist())) == 2                    # two_origin's two origins, told apart
+    # Layer chosen again means as little for the next harmonic result: it is shown by start area again.
+    window.inspect.colour_by.setCurrentText("Layer")
+    run_and_settle(window, qtbot)
+    assert window.inspect.colour_by.currentText() == "Start area"
+
+
 def test_the_thesis_method_on_a_case_without_guides_says_what_to_choose(window, qtbot, no_modal_dialogs):
     assert window.files.open_case_folder(SAMPLES / "unipennate")
     with qtbot.waitSignal(window.runner.failed, timeout=30000) as blocker:
