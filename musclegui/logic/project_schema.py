@@ -10,10 +10,9 @@ that is not a musclegui project at all is refused.
 
 from __future__ import annotations
 
-import math
-import numbers
 
 from musclegui.core.errors import InputError
+from musclegui.core.io.guarded import finite_number
 from musclegui.core.parameters import ParameterError, Parameters
 
 __all__ = ["checked_project", "MAX_ITEMS", "MAX_POINTS", "MAX_TEXT"]
@@ -27,10 +26,6 @@ MAX_POINTS = 1_000_000
 #: Longest name or label kept.
 MAX_TEXT = 500
 _SIDES = ("start", "end")
-
-
-def _number(value) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(float(value))
 
 
 def _style(entry, where: str, problems: list[str]) -> dict | None:
@@ -49,13 +44,13 @@ def _style(entry, where: str, problems: list[str]) -> dict | None:
             problems.append(f"{where}.name: must be a non-empty text, got {name!r:.40}")
     colour = entry.get("colour")
     if colour is not None:
-        if isinstance(colour, list) and len(colour) == 3 and all(_number(c) and 0 <= c <= 1 for c in colour):
+        if isinstance(colour, list) and len(colour) == 3 and all(finite_number(c) and 0 <= c <= 1 for c in colour):
             out["colour"] = [float(c) for c in colour]
         else:
             problems.append(f"{where}.colour: must be three numbers from 0 to 1, got {colour!r:.40}")
     opacity = entry.get("opacity")
     if opacity is not None:
-        if _number(opacity) and 0 <= opacity <= 1:
+        if finite_number(opacity) and 0 <= opacity <= 1:
             out["opacity"] = float(opacity)
         else:
             problems.append(f"{where}.opacity: must be a number from 0 to 1, got {opacity!r:.40}")

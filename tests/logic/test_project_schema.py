@@ -38,6 +38,8 @@ def test_a_good_file_comes_back_whole():
     (lambda d: d["guides"][0].update(point_labels=[1, 2]), "guides[0].point_labels"),
     (lambda d: d["bones"][0].update(colour="red"), "bones[0].colour"),
     (lambda d: d["muscle"].update(opacity=7), "muscle.opacity"),
+    (lambda d: d["muscle"].update(opacity=10**400), "muscle.opacity"),      # no float holds it
+    (lambda d: d["bones"][0].update(colour=[10**400, 0, 0]), "bones[0].colour"),
     (lambda d: d["muscle"].update(visible="yes"), "muscle.visible"),
     (lambda d: d["parameters"].update(surface_subdivision="ten"), "parameters.surface_subdivision"),
     (lambda d: d.update(parameters=[1]), "parameters: must be an object"),

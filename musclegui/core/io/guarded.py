@@ -20,6 +20,8 @@ guard or the mesh guard.
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
 import stat
 import zipfile
@@ -68,6 +70,16 @@ def read_head(path: str | Path, size: int) -> bytes | None:
             return fh.read(size)
     except (OSError, InputError):
         return None
+
+
+def finite_number(value) -> bool:
+    """Whether a parsed JSON value is a finite real number (not a bool, not an integer no float can hold)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:   # an integer written with hundreds of digits
+        return False
 
 
 def depth(value, limit: int) -> int:

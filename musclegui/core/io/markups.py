@@ -23,7 +23,6 @@ re-implemented anyway and adds a dependency for twenty lines).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +30,7 @@ import numpy as np
 
 from .coords import LPS, SPACES, points_to_lps
 from ..errors import InputError
-from .guarded import read_json
+from .guarded import finite_number, read_json
 
 #: The schema URL Slicer 5 writes (the newest version this module was checked against).
 SCHEMA = ("https://raw.githubusercontent.com/slicer/slicer/master/Modules/Loadable/Markups/Resources/"
@@ -126,15 +125,6 @@ def units_notice_text(markup: Markup, path) -> str | None:
             "the display unit there and keeps the positions in mm)")
 
 
-def _finite_number(value) -> bool:
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:   # an integer written with hundreds of digits
-        return False
-
-
 def _count_objects(path: Path):
     """A check of the raw file: at most :data:`MAX_MARKUP_POINTS` JSON objects, counted before parsing."""
     def check(raw: bytes) -> None:
@@ -162,7 +152,7 @@ def _points(markup: dict, path: Path, where: str) -> np.ndarray:
         if status != "defined":
             raise InputError(f"{where}: control point {k + 1} has an unknown positionStatus {status!r}", path)
         pos = cp.get("position")
-        if not isinstance(pos, list) or len(pos) != 3 or not all(_finite_number(v) for v in pos):
+        if not isinstance(pos, list) or len(pos) != 3 or not all(finite_number(v) for v in pos):
             raise InputError(f"{where}: control point {k + 1} ({cp.get('label', '')!s}) has no valid "
                              f"position (expected three finite numbers, got {pos!r})", path)
         placed.append(pos)
