@@ -127,7 +127,7 @@ class Runs:
         # A harmonic result has no layers (every fibre is "layer 0"): coloured by layer, its legend
         # would say nothing. It is shown by start area instead, and Inspect's box says so.
         inspect = self.w.inspect.colour_by
-        if getattr(dec.params, "fibre_method", "thesis") == "harmonic" and inspect.currentText() == "Layer":
+        if dec.params.fibre_method == "harmonic" and inspect.currentText() == "Layer":
             inspect.setCurrentText("Start area")
         # The scene first: while live mode's hold is on, the viewer draws the new fibres as soon
         # as it has built them, before the panels observing the result rebuild.

@@ -70,18 +70,22 @@ class GuideActors:
                 self.scene.index_in_kind(item) if item in self.scene else 0, size)
 
     def _move(self, item: GuideItem) -> bool:
-        """Move a guide's actors to its new points in place; False when they must be built anew.
+        """Move a guide's actors to its points and the scene's size in place; False when they must be built anew.
 
-        A dragged point changes only coordinates: new data for the same
+        A dragged point changes only coordinates, and a new scene size (a bone
+        came) only the arrows' and the label's size: new data for the same
         actors costs a fraction of building them (five add_mesh calls), and a
         drag does it at every move and once more on release.
         """
         acts = self.builder.actors.get(item.uid)
-        if not acts or "line" not in acts or len(item.points) < 2:
+        look = self._looks.get(item.uid)
+        if not acts or "line" not in acts or len(item.points) < 2 or look is None:
             return False
         pts, size = item.points, self.builder.scene_size()
-        if self._looks.get(item.uid) != self._look(item, size):
+        new_look = self._look(item, size)
+        if look[:-1] != new_look[:-1]:   # a look ends with the size it was built for
             return False
+        self._looks[item.uid] = new_look
         self.builder.set_input(acts["line"], polyline(pts))
         if "points" in acts:
             self.builder.set_input(acts["points"], pv.PolyData(self._handle_points(item, pts)))
@@ -92,7 +96,7 @@ class GuideActors:
         return True
 
     def resize(self) -> None:
-        """Build again the guides built for another scene size (a mesh came or went).
+        """Give the guides built for another scene size the new one (a mesh came or went).
 
         A guide's arrows are sized by the whole scene: a case opens with its
         muscle, then its guides, then its bones, so the guides were built for
@@ -101,26 +105,8 @@ class GuideActors:
         size = self.builder.scene_size()
         for g in self.scene.guides:
             look = self._looks.get(g.uid)
-            if look is not None and look[-1] != size:   # a look ends with the size it was built for
-                if not self._resize_one(g, size):
-                    self.build_guide(g)
-
-    def _resize_one(self, item: GuideItem, size: float) -> bool:
-        """Give a guide's arrows and label the new scene size in place; False when it must be built anew.
-
-        Only the arrows and the label's offset depend on the size: new data for the arrows'
-        actor instead of five actors built again, for every guide at each bone a case opens with.
-        """
-        acts = self.builder.actors.get(item.uid)
-        look = self._looks.get(item.uid)
-        if not acts or "arrows" not in acts or "labels" not in acts or look is None \
-                or look[:-1] != self._look(item, size)[:-1]:
-            return False
-        pts = item.points
-        self.builder.set_input(acts["arrows"], self._arrows(pts, size))
-        acts["labels"].SetPosition(*self._label_anchor(pts, size))
-        self._looks[item.uid] = self._look(item, size)
-        return True
+            if look is not None and look[-1] != size and not self._move(g):
+                self.build_guide(g)
 
     def _arrows(self, pts: np.ndarray, size: float) -> pv.PolyData:
         """Cones on each segment pointing from START to END.
