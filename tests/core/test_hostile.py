@@ -54,6 +54,7 @@ def iliacus(tmp_path) -> Path:
     (["10", "5", "1000000"], "volume_subdivision (VS) = 1000000"),
     (["10", "10000", "5"], "surface_subdivision (SS) = 10000"),
     (["99999999999999999999", "5", "5"], "interpolation_subdivision (IS) = 99999999999999999999"),
+    (["10", "1" + "0" * 400, "5"], "surface_subdivision (SS) = ~1e+400"),     # past the largest float
 ])
 def test_too_large_parameters_are_refused_before_any_work(case_dir, numbers, name):
     before = digest(case_dir)

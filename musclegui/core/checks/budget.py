@@ -14,6 +14,8 @@ which is enough to tell "fits" from "needs a petabyte".
 
 from __future__ import annotations
 
+import math
+
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,10 +109,10 @@ def estimate(params: Parameters, n_guides: int, n_vertices: int) -> Estimate:
     points = fibres * per_fibre
     belly = m // 2 + 1
     crowding = (vs + 1) * 4 * 2 * max(vs - 1, 0) * belly if params.offset_fibers and vs > 1 else 0
-    memory = (float(points) * BYTES_PER_POINT + float(fibres) * m * BYTES_PER_VERTEX
-              + CROWDING_COPIES * 3 * 8 * float(crowding))
-    seconds = (SECONDS_PER_FIBRE_COLUMN * float(fibres) * columns + SECONDS_PER_CROWDING * float(crowding)
-               + SECONDS_PER_POINT * float(points))
+    memory = (_float(points) * BYTES_PER_POINT + _float(fibres) * m * BYTES_PER_VERTEX
+              + CROWDING_COPIES * 3 * 8 * _float(crowding))
+    seconds = (SECONDS_PER_FIBRE_COLUMN * _float(fibres) * _float(columns) + SECONDS_PER_CROWDING * _float(crowding)
+               + SECONDS_PER_POINT * _float(points))
     return Estimate(fibres=fibres, points=points, bytes=memory, seconds=seconds)
 
 
@@ -165,6 +167,14 @@ def available_memory() -> int:
     return max(min(limits), 0)
 
 
+def _float(n: int) -> float:
+    """``n`` as a float, infinite beyond the largest float (a subdivision of hundreds of digits)."""
+    try:
+        return float(n)
+    except OverflowError:
+        return math.inf
+
+
 def _size(n: float) -> str:
     for unit, scale in (("PB", 2**50), ("TB", 2**40), ("GB", 2**30), ("MB", 2**20)):
         if n >= scale:
@@ -173,7 +183,9 @@ def _size(n: float) -> str:
 
 
 def _count(n: int) -> str:
-    return f"{n:,}" if n < 10**15 else f"{float(n):.3g}"
+    if n < 10**15:
+        return f"{n:,}"
+    return f"{float(n):.3g}" if math.isfinite(_float(n)) else f"~1e+{math.floor(math.log10(n))}"
 
 
 def _duration(seconds: float) -> str:
@@ -229,10 +241,12 @@ def check(params: Parameters, n_guides: int, n_vertices: int, available: int | N
     room = available_memory() if available is None else available
     if est.bytes > USABLE_FRACTION * room:
         name = culprit(params, n_guides, n_vertices)
+        value = getattr(params, name)
+        shown = value if value < 10**30 else _count(value)
+        need = f"about {_size(est.bytes)}" if math.isfinite(est.bytes) else "more than 1e+308 bytes"
         raise ParameterError(
-            name, f"({SHORT_NAMES[name]}) = {getattr(params, name)} is too large: {_count(est.fibres)} fibres of "
-                  f"{_count(est.points)} points need about {_size(est.bytes)} of memory, and "
-                  f"{_size(room)} is available")
+            name, f"({SHORT_NAMES[name]}) = {shown} is too large: {_count(est.fibres)} fibres of "
+                  f"{_count(est.points)} points need {need} of memory, and {_size(room)} is available")
     return est
 
 
