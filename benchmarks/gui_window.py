@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import gc
 import sys
 import tempfile
 from pathlib import Path
 
 
 def open_window(prefix: str = "mg-bench-"):
-    """(QApplication, MainWindow) at 1200 x 800, shown, start-up frozen as the launcher does; the settings live in a new temporary folder."""
+    """(QApplication, MainWindow) at 1200 x 800, shown, start-up's objects frozen as the launcher does; the settings live in a new temporary folder."""
     from PySide6.QtCore import QSettings
     from PySide6.QtWidgets import QApplication
 
@@ -20,10 +21,5 @@ def open_window(prefix: str = "mg-bench-"):
     w.confirm_close = False
     w.resize(1200, 800)
     w.show()
-    try:  # as the launcher does after showing the window (an older checkout has no such step)
-        from musclegui.app import freeze_startup_objects
-    except ImportError:
-        pass
-    else:
-        freeze_startup_objects()
+    gc.freeze()  # as the launcher does once the window is shown (musclegui.collector)
     return app, w

@@ -12,7 +12,6 @@ a picture of the window and exits; it is for documentation and tests.
 from __future__ import annotations
 
 import argparse
-import gc
 import os
 import sys
 from pathlib import Path
@@ -80,44 +79,35 @@ def main(argv: list[str] | None = None) -> int:
         print("musclegui: the musclegui window cannot start: there is no display (DISPLAY is not set); "
               "run it in a desktop session, or under xvfb-run for --screenshot", file=sys.stderr)
         return 2
+    from . import collector
     from .allocator import keep_freed_memory
 
     keep_freed_memory()  # the application's process: see musclegui.allocator
-    from PySide6.QtWidgets import QApplication
+    # Qt, VTK, pyvista, the engine and the window are made with the cyclic collector held, and
+    # what they made is frozen once the window is shown, before a case is opened, so that a
+    # case's objects stay collectable (musclegui.collector; decision 211).
+    with collector.held(freeze=not args.screenshot):
+        from .core.io.safe_read import READER
 
-    app = QApplication.instance() or QApplication(sys.argv[:1])
-    app.setApplicationName("musclegui")
-    app.setOrganizationName("musclegui")
-    from .widgets.main_window import MainWindow
+        # The file-reading child (a Python with VTK's readers) starts on the other core while Qt
+        # and VTK are imported here, instead of at the first file the window opens.
+        READER.start()
+        from PySide6.QtWidgets import QApplication
 
+        app = QApplication.instance() or QApplication(sys.argv[:1])
+        app.setApplicationName("musclegui")
+        app.setOrganizationName("musclegui")
+        from .widgets.main_window import MainWindow
+
+        if not args.screenshot:
+            window = MainWindow()
+            window.show()
     if args.screenshot:
         return _screenshot(app, args)
-
-    window = MainWindow()
-    window.show()
-    freeze_startup_objects()  # before a case is opened: its objects stay collectable
     ticker = end_on_signals(app, window)  # noqa: F841 - kept alive while the loop runs
     if not window.files.offer_recovery() and args.path:
         window.files.open_path(args.path)
     return app.exec()
-
-
-def freeze_startup_objects() -> int:
-    """Exempt what start-up made from Python's full garbage collections; returns how many objects.
-
-    Importing VTK, pyvista and Qt and building the window leaves ~290,000
-    objects that the cyclic collector tracks and that live as long as the
-    process. A full collection walks all of them: a frozen frame now and then
-    in live editing (``benchmarks/stress_threads.py`` with a collector callback
-    measures it). Frozen (``gc.freeze``), they are left out, and the same
-    collection is fifty times shorter. Called once, by the launcher, after the
-    window is shown and before a case is opened, so that a case's objects are
-    collected as before when it is closed. Start-up's own garbage is collected
-    first, so that none of it is kept.
-    """
-    gc.collect()
-    gc.freeze()
-    return gc.get_freeze_count()
 
 
 def end_on_signals(app, window):

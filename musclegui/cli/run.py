@@ -6,12 +6,14 @@ started (issue 25); everything this module imports at its top is light.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
 import warnings
 from pathlib import Path
 
+from .. import collector
 from ..status_line import StatusLine
 from .args import (EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, GRID_STEP_MM, PROG, UsageError,
                    _check_extras, _check_gaps, _check_targets, _parameters, _parse, _parser, _whole)
@@ -73,7 +75,7 @@ def _input_paths(case) -> list[Path]:
 
 
 
-def _run(argv, signals: _Signals | None) -> int:
+def _run(argv, signals: _Signals | None, start: contextlib.ExitStack | None = None) -> int:
     from ..core.io.safe_read import READER
 
     # The reading child's start (a Python with VTK's readers) overlaps the imports below.
@@ -89,6 +91,9 @@ def _run(argv, signals: _Signals | None) -> int:
     from ..core.io.mesh_files import write_fibres, write_polydata
     from ..core.cache import EngineCache
     from ..core.checks.validate import check_case
+
+    if start is not None:
+        start.close()  # the imports are done: the collector runs again, over what the run makes
 
     args = _parse(argv)
     params = _parameters(args)
@@ -284,6 +289,11 @@ def _main(argv: list[str], signals: _Signals | None) -> int:
             "--" in argv and any(a in ("-h", "--help") for a in argv[:argv.index("--")])):
         _parser().print_help()
         return EXIT_OK
+    start = contextlib.ExitStack()
+    if signals is not None:
+        # A process of our own imports its libraries with the cyclic collector held, until
+        # _run has the engine (musclegui.collector).
+        start.enter_context(collector.held(freeze=True))
     from ..core.errors import CancelledError, InputError
     from ..core.parameters import ParameterError
 
@@ -292,7 +302,7 @@ def _main(argv: list[str], signals: _Signals | None) -> int:
         # nothing a user can act on; the checks report the file itself.
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            return _run(argv, signals)
+            return _run(argv, signals, start)
     except UsageError as exc:
         _error(f"{exc} (see {PROG} --help)")
         return EXIT_USAGE
@@ -321,4 +331,6 @@ def _main(argv: list[str], signals: _Signals | None) -> int:
         # Only in-process (main(argv)): the console script's handler exits before this.
         print(f"{PROG}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        start.close()  # an import that failed: the collector runs again all the same
 

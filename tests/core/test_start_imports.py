@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -53,3 +54,26 @@ def test_the_window_module_loads_no_scipy():
 
 def test_the_count_sees_a_heavy_import():
     assert "scipy" in loaded("musclegui.core.method.pipeline")
+
+
+def test_the_command_line_imports_the_engine_with_the_cyclic_collector_held(tmp_path):
+    # A collection during the imports walks every object made so far, to find almost no garbage
+    # (musclegui.collector). Any collection after numpy came in (the first heavy import) and
+    # before the block froze the imported objects is one the command line should not have run.
+    case = tmp_path / "box"
+    shutil.copytree(ROOT / "resources" / "samples" / "box", case)
+    code = f"""
+import gc, os, sys
+def seen(phase, info):
+    if phase == "start" and "numpy" in sys.modules and gc.get_freeze_count() == 0:
+        os.write(2, b"collected while importing\\n")
+gc.callbacks.append(seen)
+sys.argv = ["musclegui-decompose", {str(case)!r}, "-q", "-o", {str(tmp_path / "out.vtk")!r}]
+from musclegui._start import decompose
+sys.exit(decompose())
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120,
+                         env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "collected while importing" not in out.stderr
+    assert (tmp_path / "out.vtk").stat().st_size > 0   # and the run after the block went on as ever

@@ -1,4 +1,4 @@
-"""The launcher's process settings: start-up's objects are left out of Python's full collections."""
+"""The launcher's process settings: start-up runs with the cyclic collector held, and its objects are frozen."""
 
 from __future__ import annotations
 
@@ -19,16 +19,27 @@ class _Cycle:
         self.me = self
 
 
-def test_freezing_keeps_start_up_out_of_full_collections_and_its_garbage_out_of_the_freeze(unfreeze):
-    from musclegui.app import freeze_startup_objects
+def test_a_held_collector_collects_nothing_inside_and_freezing_keeps_its_objects_out_of_full_collections(unfreeze):
+    from musclegui import collector
 
-    garbage = _Cycle()
-    gone = weakref.ref(garbage)
-    del garbage                        # unreachable, but only the cyclic collector frees it
-    frozen = freeze_startup_objects()
-    assert gone() is None, "start-up's garbage was frozen instead of freed"
-    assert frozen > 10_000             # VTK, pyvista and Qt are imported in this process
-    assert len(gc.get_objects()) < frozen / 20, "a full collection would still walk start-up's objects"
+    runs = []
+
+    def count(phase, info):
+        if phase == "start":
+            runs.append(info["generation"])
+
+    gc.callbacks.append(count)
+    try:
+        with collector.held(freeze=True):
+            made = [_Cycle() for _ in range(50_000)]   # many times the collector's threshold of 700
+            assert not gc.isenabled()
+        assert runs == [], "the collector ran inside the block"
+        assert gc.isenabled()
+    finally:
+        gc.callbacks.remove(count)
+    assert gc.get_freeze_count() > 50_000
+    assert len(gc.get_objects()) < gc.get_freeze_count() / 20, "a full collection would still walk them"
+    del made
     later = _Cycle()                   # made after: tracked and collectable as ever
     gone = weakref.ref(later)
     del later
@@ -36,9 +47,22 @@ def test_freezing_keeps_start_up_out_of_full_collections_and_its_garbage_out_of_
     assert gone() is None
 
 
-def test_the_launcher_freezes_after_showing_the_window_and_before_opening_the_case(monkeypatch, qapp, tmp_path,
-                                                                                    unfreeze):
+def test_a_held_collector_restores_a_collector_its_caller_had_switched_off():
+    from musclegui import collector
+
+    gc.disable()
+    try:
+        with collector.held():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
+def test_the_launcher_builds_the_window_with_the_collector_held_and_opens_the_case_after_freezing(
+        monkeypatch, qapp, tmp_path, unfreeze):
     from musclegui import app as launcher
+    from musclegui.core.io import safe_read
     from musclegui.widgets import main_window
 
     calls = []
@@ -48,24 +72,22 @@ def test_the_launcher_freezes_after_showing_the_window_and_before_opening_the_ca
             return False
 
         def open_path(self, path):
-            calls.append(("open", str(path)))
+            calls.append(("open", str(path), gc.isenabled(), gc.get_freeze_count() > 0))
             return True
 
     class Window:
         def __init__(self, *a, **k):
-            calls.append("window")
+            calls.append(("window", gc.isenabled()))
             self.files = Files()
 
         def show(self):
-            calls.append("show")
-
-    def freeze():
-        calls.append("freeze")
-        return 0
+            calls.append(("show", gc.isenabled()))
 
     monkeypatch.setattr(main_window, "MainWindow", Window)
-    monkeypatch.setattr(launcher, "freeze_startup_objects", freeze)
+    monkeypatch.setattr(safe_read.READER, "start", lambda: calls.append(("reader", gc.isenabled())))
     monkeypatch.setattr(launcher, "end_on_signals", lambda app, window: None)
     monkeypatch.setattr(type(qapp), "exec", lambda self: 0)
+    gc.unfreeze()
     assert launcher.main([str(tmp_path)]) == 0
-    assert calls == ["window", "show", "freeze", ("open", str(tmp_path))]
+    assert calls == [("reader", False), ("window", False), ("show", False), ("open", str(tmp_path), True, True)]
+    assert gc.isenabled()
