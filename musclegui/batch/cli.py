@@ -131,13 +131,13 @@ def _run(argv: list[str]) -> int:
     if args.summary is not None:
         if args.summary.is_dir() or args.summary.suffix.lower() != ".csv":
             raise UsageError(f"--summary {args.summary}: give a file name ending in .csv")
-        from ..cli.checks import _writable
+        from ..cli.checks import check_writable
         from ..core.errors import InputError
 
         try:
             # Checked now: finding it unwritable after the whole batch would cost the summary.
-            _writable(args.summary, "--summary")
-            _writable(args.summary.with_suffix(".png"), "--summary")
+            check_writable(args.summary, "--summary")
+            check_writable(args.summary.with_suffix(".png"), "--summary")
         except InputError as exc:
             raise UsageError(str(exc)) from None
 

@@ -195,7 +195,7 @@ def case_timeout(job: Job, params, n_guides: int, n_vertices: int) -> float | No
 
 
 def _decompose(job: Job, files: list[Path]) -> dict:
-    from ..cli.checks import _writable
+    from ..cli.checks import check_writable
     from ..core.cache import EngineCache
     from ..core.errors import CancelledError
     from ..core.io.atomic import WriteBatch, atomic_write, finish_interrupted_commits, remove_stale_temps
@@ -210,8 +210,8 @@ def _decompose(job: Job, files: list[Path]) -> dict:
     if not case.guides and _auto_guides(job, files):
         case = _with_suggested_guides(case, job.auto_guides)
     # Checked before the run, as the CLI does: a read-only or linked output costs seconds, not the run.
-    _writable(output, "")
-    _writable(sidecar_path(output), "")
+    check_writable(output, "")
+    check_writable(sidecar_path(output), "")
     if output.parent.exists():
         finish_interrupted_commits(output.parent)
         remove_stale_temps(output.parent, (output.stem, sidecar_path(output).stem))

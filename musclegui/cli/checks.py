@@ -15,7 +15,7 @@ from pathlib import Path
 _FILE_BYTES_PER_POINT = 26
 
 
-def _writable(target: Path, what: str, append: bool = False) -> None:
+def check_writable(target: Path, what: str, append: bool = False) -> None:
     """Raise InputError (one line naming ``target``) unless the run can write it.
 
     Run before the decomposition, so that an output problem costs the user

@@ -17,7 +17,7 @@ from .. import collector
 from ..status_line import StatusLine
 from .args import (EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, GRID_STEP_MM, PROG, UsageError,
                    _check_extras, _check_gaps, _check_targets, _parameters, _parse, _parser, _whole)
-from .checks import _area_targets, _check_space, _check_tubes, _not_a_project, _writable
+from .checks import _area_targets, _check_space, _check_tubes, _not_a_project, check_writable
 from .outputs import _suggest, _write_extras, _write_suggestions
 from .signals import _Signals, _suppress_os_error
 
@@ -149,27 +149,27 @@ def _run(argv, signals: _Signals | None, start: contextlib.ExitStack | None = No
     estimate = budget.check(params, len(case.guides), n_vertices)
     # Every output path, before the decomposition: a problem found after it costs the whole run.
     areas_out = _area_targets(folder, case)
-    _writable(output, "-o")
+    check_writable(output, "-o")
     if args.report is not None:
-        _writable(args.report, "--report")
+        check_writable(args.report, "--report")
         _not_a_project(args.report)
-    _writable(times, "", append=True)
+    check_writable(times, "", append=True)
     for _, target in areas_out:
-        _writable(target, "")
+        check_writable(target, "")
     if auto is not None:
         for target in case.guide_paths:
-            _writable(target, "--auto-guides")
+            check_writable(target, "--auto-guides")
     if args.directions is not None:
-        _writable(args.directions, "--directions")
+        check_writable(args.directions, "--directions")
     if args.tubes is not None:
-        _writable(args.tubes, "--tubes")
+        check_writable(args.tubes, "--tubes")
     if args.architecture is not None:
-        _writable(args.architecture, "--architecture")
+        check_writable(args.architecture, "--architecture")
     if args.plots is not None:
-        _writable(args.plots, "--plots")
+        check_writable(args.plots, "--plots")
     for flag, target in (("--febio", args.febio), ("--abaqus", args.abaqus)):
         if target is not None:
-            _writable(target, flag)
+            check_writable(target, flag)
     _check_space(output, estimate.points)
     if args.tubes is not None:
         _check_tubes(args.tubes, estimate.points)
