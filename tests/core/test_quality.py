@@ -13,12 +13,13 @@ from musclegui.core import Parameters, decompose
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.analysis.reports import report_dict, write_report_json
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
-from musclegui.core.checks.fibre_measures import crossing_pairs, distance_to_fibres, interior_sample
+from musclegui.core.checks.fibre_measures import (crossing_pairs, distance_to_fibres, interior_sample, merging_pairs,
+                                                  points_at)
 from musclegui.core.checks.quality import OUTSIDE_TOLERANCE, assess
 from musclegui.samples.box import make_box_case as make_box_sample
 
 from .conftest import box_muscle_case
-from tests.helpers.samples import SAMPLES, run
+from tests.helpers.samples import ROOT, SAMPLES, run
 from tests.helpers.geometry import inner_points
 
 
@@ -308,3 +309,77 @@ def test_a_short_bulge_one_smoothed_segment_long_is_reported(fibre):
     # The untouched run says nothing, with the same checks on the same query.
     _, clean = assess(case, result, MeshQuery(case.muscle))
     assert not [n for n in clean if n.code == "fibres-outside"]
+
+
+def _parallel_grid(n: int = 5, spacing: float = 1.0, length: float = 20.0, points: int = 41) -> list[np.ndarray]:
+    z = np.linspace(0.0, length, points)
+    return [np.column_stack([np.full_like(z, i * spacing), np.full_like(z, j * spacing), z])
+            for i in range(n) for j in range(n)]
+
+
+def _beside(fibre: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    return fibre + np.column_stack([offset, np.zeros_like(offset), np.zeros_like(offset)])
+
+
+def test_a_fibre_that_joins_another_and_runs_with_it_is_named_with_it():
+    fibres = _parallel_grid()
+    z = fibres[12][:, 2] / 20.0
+    # Starts half way to the next fibre, joins fibre 12 by a third of the way and stays 0.02 off it.
+    joiner = _beside(fibres[12], 0.02 + 0.48 * np.clip(1.0 - 3.0 * z, 0.0, None))
+    assert merging_pairs(fibres + [joiner]).tolist() == [[12, 25]]
+
+
+def test_a_fibre_close_to_another_over_less_than_half_its_length_does_not_merge():
+    fibres = _parallel_grid()
+    z = fibres[12][:, 2] / 20.0
+    # Within 0.02 of fibre 12 from 35 % to 75 % of the way (44 % of the inner 90 %), half a spacing off elsewhere.
+    visitor = _beside(fibres[12], np.where((z >= 0.35) & (z <= 0.75), 0.02, 0.5))
+    assert merging_pairs(fibres + [visitor]).tolist() == []
+    assert merging_pairs(fibres[:2]).shape == (0, 2)   # two fibres have no spacing to compare with
+
+
+def test_a_run_whose_fibres_merge_says_so_and_names_them(tmp_path):
+    case, _, result = run("box")
+    doubled = copy.copy(result)
+    joiner = _beside(result.fibres[7], np.full(len(result.fibres[7]), 0.01))
+    n = result.n_fibres
+    # Every per-fibre figure of the result gets fibre 7's again, for the copy that runs 0.01 mm beside it.
+    for name, value in vars(result).items():
+        if isinstance(value, np.ndarray) and value.ndim and len(value) == n:
+            setattr(doubled, name, np.concatenate([value, value[7:8]]))
+        elif isinstance(value, list) and len(value) == n:
+            setattr(doubled, name, value + [value[7]])
+    doubled.fibres = list(result.fibres) + [joiner]
+    quality, notices = assess(case, doubled, MeshQuery(case.muscle))
+    assert quality.merging_pairs == 1
+    merge = [n for n in notices if n.code == "fibres-merge"]
+    assert len(merge) == 1 and set(merge[0].fibres) == {7, result.n_fibres}
+    assert f"fibres 7 & {result.n_fibres}" in merge[0].message
+    assert result.quality.merging_pairs == 0
+
+
+@pytest.mark.parametrize("name", SAMPLES)
+def test_no_two_fibres_of_a_sample_run_as_one(name):
+    _, _, result = run(name)
+    assert result.quality.merging_pairs == 0 and not codes(result, "fibres-merge")
+
+
+def test_fibres_merge_names_the_harmonic_streamlines_that_run_together_and_only_those():
+    from musclegui.core import load_case
+
+    result = decompose(load_case(ROOT / "box"), Parameters(seed=0, fibre_method="harmonic", harmonic_fibres=80))
+    # Measured independently of the check: each pair's mean distance over the inner 90 %, against the belly spacing.
+    at = points_at(result.fibres, np.linspace(0.05, 0.95, 19))
+    belly = at[:, 9]
+    spacing = np.median(np.sort(np.linalg.norm(belly[:, None] - belly[None], axis=2), axis=1)[:, 1])
+    a, b = np.triu_indices(result.n_fibres, k=1)
+    apart = np.linalg.norm(at[a] - at[b], axis=2).mean(axis=1)
+    named = {i for n in codes(result, "fibres-merge") for i in n.fibres}
+    for i in named:   # each named fibre runs with another
+        mine = (a == i) | (b == i)
+        assert apart[mine].min() < 0.25 * spacing, f"fibre {i} is named but keeps {apart[mine].min():.3g} away"
+    # Box's converging pair keeps 7 % of the belly spacing apart on average (the next pair 29 %).
+    together = apart < 0.075 * spacing
+    assert set(a[together]) | set(b[together]) <= named, "a pair of fibres running as one is not named"
+    assert result.quality.merging_pairs == sum(len(n.fibres) for n in codes(result, "fibres-merge")) // 2
+

@@ -124,6 +124,61 @@ def crossing_pairs(fibres: list[np.ndarray], layer: np.ndarray, column: np.ndarr
     return pairs[swapped]
 
 
+#: Two fibres closer than this share of the fibres' local spacing to each other ...
+MERGE_SHARE = 0.1
+#: ... at this share of their inner samples or more run as one (:func:`merging_pairs`).
+MERGE_OVER = 0.5
+
+
+def merging_pairs(fibres: list[np.ndarray], samples: int = 19, _flat=None) -> np.ndarray:
+    """Pairs of fibres that run as one over half their inner 90 % or more.
+
+    Each fibre is sampled at ``samples`` fractions of its length (5 % apart
+    by default, as for :func:`crossing_pairs`). At each fraction the local
+    spacing is the median distance between each fibre and its nearest
+    neighbour in the belly (the fibres' points at half their lengths); a
+    pair is closer than :data:`MERGE_SHARE` of it at :data:`MERGE_OVER` of
+    the fractions or more. Such fibres duplicate each other: streamlines of
+    the harmonic field converge where the flow narrows, and a fibre count,
+    a density or an FE export would count the one path twice. The grid's
+    fibres (the thesis's method) keep their spacing: no pair of them merges
+    on any bundled sample. Only pairs close at half their length are
+    looked at, which a pair close over half its length is unless it parts
+    and meets again.
+
+    Returns
+    -------
+    (M, 2) int ndarray
+        The merging pairs, each as (lower index, higher index), sorted.
+
+    Examples
+    --------
+    Three parallel fibres 1 mm apart, and a fourth 0.02 mm from the first:
+
+    >>> import numpy as np
+    >>> line = np.column_stack([np.zeros(11), np.zeros(11), np.linspace(0, 10, 11)])
+    >>> fibres = [line + [x, 0, 0] for x in (0.0, 1.0, 2.0, 0.02)]
+    >>> merging_pairs(fibres).tolist()
+    [[0, 3]]
+    """
+    n = len(fibres)
+    if n < 3:
+        return np.zeros((0, 2), dtype=np.int64)
+    fractions = np.linspace(END_SHARE, 1 - END_SHARE, samples)
+    at = points_at(fibres, fractions) if _flat is None else _points_at(*_flat, n, fractions)  # (F, S, 3)
+    belly = at[:, samples // 2]
+    tree = _tree(belly)
+    neighbour = tree.query(belly, k=2)[1][:, 1]
+    local = np.median(np.linalg.norm(at - at[neighbour], axis=2), axis=0)  # (S,)
+    pairs = tree.query_pairs(MERGE_SHARE * local[samples // 2], output_type="ndarray")
+    if not len(pairs):
+        return np.zeros((0, 2), dtype=np.int64)
+    apart = np.linalg.norm(at[pairs[:, 0]] - at[pairs[:, 1]], axis=2)  # (P, S)
+    merged = (apart < MERGE_SHARE * local[None, :]).mean(axis=1) >= MERGE_OVER
+    found = np.sort(pairs[merged].astype(np.int64), axis=1)
+    return found[np.lexsort((found[:, 1], found[:, 0]))]
+
+
 def interior_sample(query: MeshQuery, count: int, lines: int, rng: np.random.Generator) -> np.ndarray:
     """Points spread uniformly through the muscle's volume.
 

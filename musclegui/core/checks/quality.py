@@ -31,7 +31,8 @@ from musclegui.core.errors import Notice
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import Decomposition, MuscleCase, Side
 from musclegui.core.progress import Progress, polling
-from musclegui.core.checks.fibre_measures import (END_SHARE, _fractions, _largest_turn, _tree, crossing_pairs,
+from musclegui.core.checks.fibre_measures import (END_SHARE, MERGE_OVER, MERGE_SHARE, _fractions, _largest_turn, _tree,
+                                                  crossing_pairs, merging_pairs,
                                                   distance_to_fibres, interior_sample, turn_percentile)
 from musclegui.core.checks.validate import surface_distances
 
@@ -111,6 +112,9 @@ class Quality:
         Per area (``"START 0"``, ...): ``fibres`` attached there, their
         ``share`` of the side, and the share ``asked`` for (None where the
         side was matched freely).
+    merging_pairs : int
+        Pairs of fibres that run as one over half their inner 90 % or more
+        (:func:`~musclegui.core.checks.fibre_measures.merging_pairs`).
     """
 
     inside_fraction: float
@@ -130,6 +134,7 @@ class Quality:
     turn_p95: float = float("nan")
     tendon_fibres: int = 0
     area_fibres: dict = field(default_factory=dict)
+    merging_pairs: int = 0
 
     def to_dict(self) -> dict:
         """Plain, JSON-ready values."""
@@ -281,7 +286,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     -------
     quality : Quality
     notices : list of Notice
-        ``area-far`` and ``fibres-outside``, when they apply.
+        ``area-far``, ``fibres-outside`` and ``fibres-merge``, when they apply.
     """
     progress = polling(progress)
     params = result.params
@@ -415,6 +420,14 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     else:
         spacing_min = spacing_median = float("nan")
     crossings = crossing_pairs(fibres, result.layer, result.column, _flat=(pts, fid, frac))
+    merging = merging_pairs(fibres, _flat=(pts, fid, frac))
+    if len(merging):
+        shown = ", ".join(f"{a} & {b}" for a, b in merging[:SHOWN]) + (" ..." if len(merging) > SHOWN else "")
+        notices.append(Notice(
+            "fibres-merge",
+            f"{len(merging)} pair(s) of fibres run as one (closer than {MERGE_SHARE:.0%} of the fibres' spacing "
+            f"over {MERGE_OVER:.0%} of their length or more), so the result counts those paths twice: fibres {shown}",
+            fibres=tuple(int(i) for i in np.unique(merging))))
     progress(0.8)
 
     # Coverage of the volume.
@@ -456,7 +469,8 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
         fascicle_inside_fraction=fascicle_inside,
         turn_p95=turn_percentile(fibres, _flat=(pts, fid, frac)),
         tendon_fibres=tendon_fibres,
-        area_fibres=area_fibres)
+        area_fibres=area_fibres,
+        merging_pairs=int(len(merging)))
     return quality, notices
 
 

@@ -54,6 +54,9 @@ def quality_rows(quality, unit: str = "mm") -> list[tuple[str, str, bool, str]]:
          "Distance from each fibre's midpoint to the nearest other fibre's"),
         ("Crossing pairs of neighbours", str(q.crossing_pairs), q.crossing_pairs > 0,
          "Fibres next to each other in the volume's grid that pass through each other"),
+        ("Pairs running as one", str(q.merging_pairs), q.merging_pairs > 0,
+         "Pairs of fibres closer than a tenth of the fibres' spacing over half their length or more: "
+         "they duplicate each other"),
         ("Coverage (95 % of the volume within)", _length(q.coverage_p95, unit), False,
          "95th percentile of the distance from points spread through the muscle to the nearest fibre"),
         ("Fibre length (least / median / most)",
