@@ -34,7 +34,7 @@ from musclegui.core.progress import Progress, polling
 from musclegui.core.checks.fibre_measures import (END_SHARE, MERGE_OVER, MERGE_SHARE, _fractions, _largest_turn, _tree,
                                                   crossing_pairs, merging_pairs,
                                                   distance_to_fibres, interior_sample, turn_percentile)
-from musclegui.core.checks.validate import surface_distances
+from musclegui.core.mesh.closest import surface_distances
 
 #: Fibre points leaving the muscle by more than this (mm) make a ``fibres-outside`` notice.
 OUTSIDE_TOLERANCE = 0.5

@@ -14,11 +14,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pyvista as pv
-from musclegui.core import vtk_classes as vtk
-from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from musclegui.core.cache import EngineCache, RunCache, array_key, mesh_key
-from musclegui.core.mesh.closest import cell_locator, closest_points
+from musclegui.core.mesh.closest import FEW_DISTANCES, cell_locator, closest_points, surface_distances
 from musclegui.core.errors import InputError, Notice
 from musclegui.core.checks.guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
@@ -96,39 +94,19 @@ def common_guides(guides, min_vertices: int = 5) -> tuple[np.ndarray, list[Notic
 
 # --------------------------------------------------------------------------- distances
 
-def surface_distances(surface: pv.PolyData, points: np.ndarray) -> np.ndarray:
-    """Unsigned distance from each point to a surface (open or closed), in one VTK call.
-
-    Parameters
-    ----------
-    surface : pyvista.PolyData
-    points : (N, 3) array
-
-    Returns
-    -------
-    (N,) ndarray
-    """
-    points = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
-    if not len(points):
-        return np.zeros(0)
-    implicit = vtk.vtkImplicitPolyDataDistance()
-    implicit.SetInput(surface)
-    values = vtk.vtkDoubleArray()
-    implicit.FunctionValue(numpy_to_vtk(points, deep=True), values)
-    return np.abs(vtk_to_numpy(values).copy())
-
-
 def _distances_and_closest(surface: pv.PolyData, points: np.ndarray, need: np.ndarray | None = None):
     """Unsigned distance from each point to a surface, and closest points for some.
 
     Distances are evaluated in one VTK call; closest points only for the
     points flagged by ``need(dist)`` (usually few), one locator query each.
     """
-    dist = surface_distances(surface, points)
+    few = len(points) <= FEW_DISTANCES
+    locator = cell_locator(surface) if need is not None or few else None
+    dist = surface_distances(surface, points, locator)
     closest = np.array(points, dtype=float, copy=True)
     if need is not None:
         k = np.flatnonzero(need)
-        closest[k], _, dist[k] = closest_points(cell_locator(surface), np.asarray(points, dtype=float)[k])
+        closest[k], _, dist[k] = closest_points(locator, np.asarray(points, dtype=float)[k])
     return dist, closest
 
 

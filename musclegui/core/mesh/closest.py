@@ -5,8 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pyvista as pv
 from musclegui.core import vtk_classes as vtk
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
-__all__ = ["cell_locator", "closest_points"]
+__all__ = ["FEW_DISTANCES", "cell_locator", "closest_points", "surface_distances"]
+
+#: Up to this many points a distance comes from a cell locator, one query a point: quicker than
+#: setting up vtkImplicitPolyDataDistance (its own locator, cell links and normals, milliseconds),
+#: which answers any number of points in one call, and the same distances to the bit.
+FEW_DISTANCES = 500
 
 
 def cell_locator(mesh: pv.PolyData, cells_per_bucket: int | None = None) -> vtk.vtkStaticCellLocator:
@@ -63,3 +69,34 @@ def closest_points(locator: vtk.vtkAbstractCellLocator, points) -> tuple[np.ndar
         cells[k] = int(cell_id)
         dist2[k] = float(d2)
     return closest, cells, np.sqrt(dist2)
+
+
+def surface_distances(surface: pv.PolyData, points, locator: vtk.vtkAbstractCellLocator | None = None) -> np.ndarray:
+    """Unsigned distance from each point to a surface (open or closed).
+
+    Up to :data:`FEW_DISTANCES` points, from ``locator`` (built over
+    ``surface`` when not given) one query a point; more in one call of
+    ``vtkImplicitPolyDataDistance``.
+
+    Parameters
+    ----------
+    surface : pyvista.PolyData
+    points : (N, 3) array_like
+    locator : vtk.vtkAbstractCellLocator, optional
+        Built over ``surface``, for a caller that has one.
+
+    Returns
+    -------
+    (N,) ndarray
+    """
+    points = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    if not len(points):
+        return np.zeros(0)
+    if len(points) <= FEW_DISTANCES:
+        return closest_points(locator if locator is not None else cell_locator(surface), points)[2]
+    implicit = vtk.vtkImplicitPolyDataDistance()
+    implicit.SetInput(surface)
+    values = vtk.vtkDoubleArray()
+    implicit.FunctionValue(numpy_to_vtk(points, deep=True), values)
+    return np.abs(vtk_to_numpy(values).copy())
+

@@ -17,7 +17,7 @@ from musclegui.core import vtk_classes as vtk
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from musclegui.core.cache import EngineCache, mesh_key
-from musclegui.core.mesh.closest import cell_locator, closest_points
+from musclegui.core.mesh.closest import FEW_DISTANCES, cell_locator, surface_distances
 from musclegui.core.mesh.meshdata import faces_of, signed_volume
 from musclegui.core.mesh.meshdata import faces_of as triangles  # noqa: F401  (tests import it from here)
 
@@ -109,8 +109,6 @@ PARALLEL_BUILD_MIN = 1024
 #: as long to build (once per mesh). Distances from it are the same too (docs/decisions.md 149, whose
 #: measurements are in docs/performance.md).
 LOCATOR_CELLS_PER_BUCKET = 1
-#: Up to this many points, :meth:`MeshQuery.distance` asks the cell locator point by point.
-FEW_DISTANCES = 500
 
 
 class MeshQuery:
@@ -487,9 +485,7 @@ class MeshQuery:
         """
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
         if len(pts) <= FEW_DISTANCES:
-            # For a few points, one query each of the locator we already have (a few us) is far
-            # cheaper than building vtkImplicitPolyDataDistance's own locator and links (milliseconds).
-            return closest_points(self._locator, pts)[2]
+            return surface_distances(self.mesh, pts, self._locator)  # with the locator we already have
         vpts = vtk.vtkPoints()
         vpts.SetData(numpy_to_vtk(pts, deep=True))
         values = vtk.vtkDoubleArray()
