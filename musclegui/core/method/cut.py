@@ -186,20 +186,26 @@ def _signed_distance(samples: np.ndarray, normal: np.ndarray):
     vert_side = seg_side + np.roll(seg_side, 1, axis=0)
     vert_side /= np.maximum(np.linalg.norm(vert_side, axis=1, keepdims=True), 1e-300)
     tree = cKDTree(samples)
+    # Per segment, once: its vector and its squared length (the same numbers each query computed).
+    seg = nxt - samples
+    seg_len2 = np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-300)
 
     def signed(p):
         _, j = tree.query(p)
+        nj = normal[j]
         best = np.full(len(p), np.inf)
         value = np.zeros(len(p))
         for s in ((j - 1) % m, j):  # the segments ending and starting at sample j
-            a, b = samples[s], nxt[s]
-            d = b - a
-            t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+            a, d = samples[s], seg[s]
+            t = np.clip(np.einsum("ij,ij->i", p - a, d) / seg_len2[s], 0.0, 1.0)
             off = p - (a + t[:, None] * d)
-            off -= np.einsum("ij,ij->i", off, normal[j])[:, None] * normal[j]
+            off -= np.einsum("ij,ij->i", off, nj)[:, None] * nj
             dist = np.linalg.norm(off, axis=1)
-            at_vertex = (t <= 0.0) | (t >= 1.0)
-            side = np.where(at_vertex[:, None], vert_side[np.where(t <= 0.0, s, (s + 1) % m)], seg_side[s])
+            # The side: the segment's, or at either end of it the vertex's (its pseudo-normal).
+            side = seg_side[s]
+            before, after = t <= 0.0, t >= 1.0
+            side[before] = vert_side[s[before]]
+            side[after] = vert_side[(s[after] + 1) % m]
             sign = np.where(np.einsum("ij,ij->i", off, side) >= 0.0, 1.0, -1.0)
             closer = dist < best
             best = np.where(closer, dist, best)
