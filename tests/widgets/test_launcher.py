@@ -91,3 +91,28 @@ def test_the_launcher_builds_the_window_with_the_collector_held_and_opens_the_ca
     assert launcher.main([str(tmp_path)]) == 0
     assert calls == [("reader", False), ("window", False), ("show", False), ("open", str(tmp_path), True, True)]
     assert gc.isenabled()
+
+
+def test_the_view_smooths_edges_with_fxaa_without_building_a_spare_render_window(monkeypatch, qtbot, tmp_path):
+    # pyvista's enable_anti_aliasing("fxaa") asks uses_egl(), which on X constructs a render
+    # window to find out (0.1 s of every window's start); on X with VTK's X build the view
+    # switches FXAA on itself.
+    from pyvista.plotting import renderer as pv_renderer
+    from PySide6.QtGui import QGuiApplication
+
+    from .conftest import shown_window
+
+    if QGuiApplication.platformName() != "xcb":
+        pytest.skip("the shortcut is for X; elsewhere pyvista decides")
+
+    def probe():
+        raise AssertionError("pyvista's EGL probe ran")
+
+    monkeypatch.setattr(pv_renderer, "uses_egl", probe)
+    window = shown_window(qtbot, tmp_path)
+    try:
+        renderers = list(window.viewer.plotter.renderers)
+        assert renderers and all(r.GetUseFXAA() for r in renderers)
+        assert window.viewer.plotter.render_window.GetMultiSamples() == 0
+    finally:
+        window.close()

@@ -42,6 +42,27 @@ AHEAD_MARGIN_MS = 40.0
 AHEAD_CHECK_SHARE = 0.6
 
 
+def _smooth_edges(plotter) -> None:
+    """FXAA on every renderer of ``plotter``, where VTK draws it right.
+
+    pyvista's ``enable_anti_aliasing("fxaa")`` first asks whether VTK was built
+    for OSMesa or EGL only, where FXAA draws wrong and it uses SSAA instead; on
+    X it finds out by constructing a spare render window, 0.1 s of the window's
+    start (issue 25). A build with X's render window, in a Qt application on X,
+    is not such a build: FXAA is switched on directly there. Elsewhere (Wayland,
+    a headless build) pyvista decides, as before.
+    """
+    from PySide6.QtGui import QGuiApplication
+    from vtkmodules import vtkRenderingOpenGL2
+
+    on_x = QGuiApplication.platformName() == "xcb" and hasattr(vtkRenderingOpenGL2, "vtkXOpenGLRenderWindow")
+    if not on_x:
+        plotter.enable_anti_aliasing("fxaa")
+        return
+    for renderer in plotter.renderers:
+        renderer.SetUseFXAA(True)
+
+
 class Viewer(QObject):
     """Renders a :class:`Scene` in a pyvistaqt ``QtInteractor``.
 
@@ -68,7 +89,7 @@ class Viewer(QObject):
         # Xvfb, remote desktops) a multisampled frame of the translucent muscle and its fibres
         # costs twice as much, and looks the same at the window's size (docs/decisions.md).
         self.plotter = QtInteractor(parent, auto_update=False, multi_samples=ANTI_ALIASING_SAMPLES)
-        self.plotter.enable_anti_aliasing("fxaa")
+        _smooth_edges(self.plotter)
         self.plotter.set_background("#26282c", top="#4a5060")
         self.plotter.iren.clear_key_event_callbacks()
         self.plotter.add_axes()
