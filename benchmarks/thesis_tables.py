@@ -13,7 +13,10 @@ thesis's tables (the time at the end of each phase since the start).
 Writes ``benchmarks/results/<table>.csv`` (``benchmarks/results/partial/``
 for ``--quick`` or ``--only`` runs, which draw no plots) and the plots ``docs/perf_sweeps.png``
 (figures 7.10-7.15: stacked phases against the varied parameter) and
-``docs/perf_reference.png``, and prints every table.
+``docs/perf_reference.png``, and prints every table. These are warm runs; the cold rows (whole
+processes, a first run against a warm one, the window's first frame with a display) come from
+``benchmarks/cold_start.py``, which the full run (and ``--only cold``) runs last, into
+``<results>/cold_start.txt``.
 """
 
 from __future__ import annotations
@@ -278,7 +281,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="timed runs per row (default 7, quick 3)")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--no-memory", action="store_true")
-    ap.add_argument("--only", nargs="+", default=None, help="tables to run: B1 ... B6 ref")
+    ap.add_argument("--only", nargs="+", default=None, help="tables to run: B1 ... B6 ref cold")
     args = ap.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 7)
     global RESULTS
@@ -286,7 +289,7 @@ def main(argv=None) -> int:
         # A partial run must not overwrite the full results and the docs' plots.
         RESULTS = RESULTS / "partial"
         args.no_plots = True
-    wanted = set(args.only or [s.name for s in SWEEPS] + ["ref"])
+    wanted = set(args.only or [s.name for s in SWEEPS] + ["ref", "cold"])
     t0 = time.perf_counter()
     info = machine()
     print("machine:", json.dumps(info))
@@ -328,6 +331,12 @@ def main(argv=None) -> int:
             plot_sweeps(results, sweeps, DOCS / "perf_sweeps.png")
         if "ref" in results:
             plot_reference(results["ref"], DOCS / "perf_reference.png")
+    if "cold" in wanted:
+        import cold_start  # this folder is first on sys.path (python benchmarks/thesis_tables.py)
+
+        print("\nCold start (benchmarks/cold_start.py)")
+        cold_start.main(["--repeats", str(min(repeats, 5)), "--out", str(RESULTS / "cold_start.txt")]
+                        + ([] if os.environ.get("DISPLAY") else ["--no-window"]))
     print(f"\nbenchmark took {time.perf_counter() - t0:.0f} s")
     return 0
 
