@@ -12,6 +12,7 @@ a picture of the window and exits; it is for documentation and tests.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -90,8 +91,10 @@ def main(argv: list[str] | None = None) -> int:
         from .core.io.safe_read import READER
 
         # The file-reading child (a Python with VTK's readers) starts on the other core while Qt
-        # and VTK are imported here, instead of at the first file the window opens.
-        READER.start()
+        # and VTK are imported here, instead of at the first file the window opens. One that
+        # cannot start now is started again, and its failure reported, at the first read.
+        with contextlib.suppress(OSError):
+            READER.start()
         from PySide6.QtWidgets import QApplication
 
         app = QApplication.instance() or QApplication(sys.argv[:1])

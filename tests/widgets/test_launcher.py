@@ -93,6 +93,39 @@ def test_the_launcher_builds_the_window_with_the_collector_held_and_opens_the_ca
     assert gc.isenabled()
 
 
+def test_a_reading_child_that_cannot_start_early_does_not_stop_the_launch(monkeypatch, qapp, tmp_path, unfreeze):
+    from musclegui import app as launcher
+    from musclegui.core.io import safe_read
+    from musclegui.widgets import main_window
+
+    opened = []
+
+    class Window:
+        def __init__(self, *a, **k):
+            self.files = self
+
+        def show(self):
+            pass
+
+        def offer_recovery(self):
+            return False
+
+        def open_path(self, path):
+            opened.append(str(path))
+            return True
+
+    def no_process():
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(main_window, "MainWindow", Window)
+    monkeypatch.setattr(safe_read.READER, "start", no_process)
+    monkeypatch.setattr(launcher, "end_on_signals", lambda app, window: None)
+    monkeypatch.setattr(type(qapp), "exec", lambda self: 0)
+    assert launcher.main([str(tmp_path)]) == 0
+    assert opened == [str(tmp_path)]   # the first read starts the child again, and says so if it cannot
+    assert gc.isenabled()
+
+
 def test_the_view_smooths_edges_with_fxaa_without_building_a_spare_render_window(monkeypatch, qtbot, tmp_path):
     # pyvista's enable_anti_aliasing("fxaa") asks uses_egl(), which on X constructs a render
     # window to find out (0.1 s of every window's start); on X with VTK's X build the view
