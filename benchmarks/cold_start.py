@@ -17,7 +17,8 @@ alternated so that a change in the machine's load touches all of them alike:
   with the same :class:`~musclegui.core.cache.EngineCache` (the live mode), and the same at
   10 20 20;
 - with a display (``DISPLAY`` set; ``xvfb-run -a`` is enough): ``musclegui two_head``, the
-  real launcher, from the process's start to the end of the first frame that shows the case.
+  real launcher, from the process's start to its splash on screen and to the end of the first
+  frame that shows the case.
 
 The C++ figures beside them are those of the issue, measured on this machine class; the C++
 code is not part of the project. Prints a Markdown table (and writes it to ``--out``).
@@ -52,6 +53,7 @@ CPP = {
     "warm re-run, box 10 5 5": ("-", "12 ms"),
     "first decompose(), box 10 20 20": ("5.2 s", "0.6 s"),
     "warm re-run, box 10 20 20": ("-", "20 x the 10 5 5 warm"),
+    "window: launch to the splash on screen": ("-", "-"),
     "window: launch to two_head's first frame": ("-", "1.5 s"),
 }
 
@@ -88,6 +90,19 @@ import sys, time
 sys.path.insert(0, {root!r})
 from musclegui import app as launcher
 
+splash_at = []
+try:
+    from musclegui.widgets import splash
+except ImportError:   # a checkout from before the splash
+    pass
+else:
+    shows = splash.show_splash
+    def show_splash(app):
+        shown = shows(app)
+        splash_at.append(time.monotonic())
+        return shown
+    splash.show_splash = show_splash
+
 def first_frame(app, window):
     done = []
     window.viewer.plotter.ren_win.AddObserver("EndEvent", lambda *a: done.append(time.monotonic()))
@@ -96,7 +111,7 @@ def first_frame(app, window):
         app.processEvents()
     if not done:
         sys.exit("no frame was drawn within 60 s of opening the case")
-    sys.stdout.write(f"{{done[0]}}\\n")
+    sys.stdout.write(f"{{splash_at[0] if splash_at else float('nan')}} {{done[0]}}\\n")
     sys.stdout.flush()
     window.confirm_close = False
     window.close()
@@ -129,11 +144,13 @@ def _process_seconds(argv, env=None) -> float:
     return time.perf_counter() - t
 
 
-def _window_seconds(env) -> float:
+def _window_seconds(env) -> tuple[float, float]:
+    """Seconds from the launch to the splash on screen (NaN without one) and to two_head's first frame."""
     start = time.monotonic()  # CLOCK_MONOTONIC: the same clock in the child
     code = _WINDOW.format(root=str(ROOT), case=str(SAMPLES / "two_head"))
     out = subprocess.run([PYTHON, "-c", code], check=True, env=env, capture_output=True, text=True)
-    return float(out.stdout.strip().splitlines()[-1]) - start
+    splash_at, frame_at = map(float, out.stdout.strip().splitlines()[-1].split())
+    return splash_at - start, frame_at - start
 
 
 def main(argv=None) -> int:
@@ -166,13 +183,19 @@ def main(argv=None) -> int:
                                          "-o", str(work / "out.vtk")], env)
             kinds[label] = cli
         if window:
-            kinds["window: launch to two_head's first frame"] = lambda: _window_seconds(env)
+            kinds["window"] = lambda: _window_seconds(env)
         for kind in kinds.values():  # bytecode written, files in the page cache
             kind()
         code = _IN_PROCESS.format(root=str(ROOT), folder=str(samples["box"]))
         for _ in range(args.repeats):
             for label, kind in kinds.items():
-                rows[label].append(kind())
+                if label == "window":
+                    splash_s, frame_s = kind()
+                    if np.isfinite(splash_s):
+                        rows["window: launch to the splash on screen"].append(splash_s)
+                    rows["window: launch to two_head's first frame"].append(frame_s)
+                else:
+                    rows[label].append(kind())
             _remove_cut_areas(samples["box"])
             out = json.loads(subprocess.run([PYTHON, "-c", code], check=True, env=env, capture_output=True,
                                             text=True).stdout.strip().splitlines()[-1])

@@ -88,23 +88,31 @@ def main(argv: list[str] | None = None) -> int:
     # what they made is frozen once the window is shown, before a case is opened, so that a
     # case's objects stay collectable (musclegui.collector; decision 211).
     with collector.held(freeze=not args.screenshot):
-        from .core.io.safe_read import READER
-
-        # The file-reading child (a Python with VTK's readers) starts on the other core while Qt
-        # and VTK are imported here, instead of at the first file the window opens. One that
-        # cannot start now is started again, and its failure reported, at the first read.
-        with contextlib.suppress(OSError):
-            READER.start()
         from PySide6.QtWidgets import QApplication
 
         app = QApplication.instance() or QApplication(sys.argv[:1])
         app.setApplicationName("musclegui")
         app.setOrganizationName("musclegui")
+        if not args.screenshot:
+            # On screen in a few tenths of a second, while the window's libraries take a second or more.
+            from .widgets.splash import show_splash
+
+            splash = show_splash(app)
+        from .core.io.safe_read import READER
+
+        # The file-reading child (a Python with VTK's readers) starts on the other core while VTK
+        # and pyvista are imported here, instead of at the first file the window opens. One that
+        # cannot start now is started again, and its failure reported, at the first read.
+        with contextlib.suppress(OSError):
+            READER.start()
         from .widgets.main_window import MainWindow
 
         if not args.screenshot:
-            window = MainWindow()
-            window.show()
+            try:
+                window = MainWindow()
+                window.show()
+            finally:
+                splash.close()
     if args.screenshot:
         return _screenshot(app, args)
     ticker = end_on_signals(app, window)  # noqa: F841 - kept alive while the loop runs

@@ -38,6 +38,7 @@ def loaded(module: str) -> set[str]:
     ("musclegui.core.io.safe_read", {"numpy"}),       # the reading child starts before VTK and scipy
     ("musclegui.cli.run", set()),                     # the command line imports the engine after the child
     ("musclegui.batch.cli", {"numpy"}),              # the parameters; Dask and the engine come with the run
+    ("musclegui.widgets.splash", {"PySide6"}),        # on screen before numpy, VTK and pyvista are imported
 ])
 def test_start_up_loads_only_its_list_of_heavy_libraries(module, allowed):
     extra = loaded(module) - allowed

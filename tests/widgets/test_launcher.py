@@ -83,14 +83,39 @@ def test_the_launcher_builds_the_window_with_the_collector_held_and_opens_the_ca
         def show(self):
             calls.append(("show", gc.isenabled()))
 
+    class Splash:
+        def close(self):
+            calls.append(("splash closed", gc.isenabled()))
+
+    def show_splash(app):
+        calls.append(("splash", gc.isenabled()))
+        return Splash()
+
+    from musclegui.widgets import splash
+
     monkeypatch.setattr(main_window, "MainWindow", Window)
+    monkeypatch.setattr(splash, "show_splash", show_splash)
     monkeypatch.setattr(safe_read.READER, "start", lambda: calls.append(("reader", gc.isenabled())))
     monkeypatch.setattr(launcher, "end_on_signals", lambda app, window: None)
     monkeypatch.setattr(type(qapp), "exec", lambda self: 0)
     gc.unfreeze()
     assert launcher.main([str(tmp_path)]) == 0
-    assert calls == [("reader", False), ("window", False), ("show", False), ("open", str(tmp_path), True, True)]
+    assert calls == [("splash", False), ("reader", False), ("window", False), ("show", False),
+                     ("splash closed", False), ("open", str(tmp_path), True, True)]
     assert gc.isenabled()
+
+
+def test_the_splash_is_on_screen_when_show_splash_returns(qapp):
+    from musclegui.widgets.splash import SIZE, show_splash
+
+    shown = show_splash(qapp)
+    try:
+        assert shown.isVisible()
+        assert (shown.pixmap().width(), shown.pixmap().height()) == SIZE
+        assert "Loading" in shown.message() and shown.painted
+    finally:
+        shown.close()
+    assert not shown.isVisible()
 
 
 def test_a_reading_child_that_cannot_start_early_does_not_stop_the_launch(monkeypatch, qapp, tmp_path, unfreeze):
