@@ -113,6 +113,14 @@ class MuscleCase:
     line_of_action : (2, 3) ndarray or None
         The muscle's line of action, origin to insertion (``case.json``), for
         the architecture figures; None takes the attachment centroids' line.
+    repaired : frozenset of tuple
+        Content keys (:func:`musclegui.core.cache.mesh_key`) of muscle
+        surfaces that are already what the muscle's repair makes of them:
+        :func:`~musclegui.core.io.case_folder.load_case` adds the muscle it
+        repaired, and :func:`~musclegui.core.checks.validate.check_case` does
+        not repair a muscle with such a key again (the repair gives its input
+        back unchanged then). A key, not a flag: a muscle edited in place
+        since has another key and is repaired as any other.
     """
 
     muscle: pv.PolyData
@@ -124,6 +132,7 @@ class MuscleCase:
     guide_paths: list[Path] = field(default_factory=list)
     notices: list[Notice] = field(default_factory=list)
     line_of_action: np.ndarray | None = None
+    repaired: frozenset = field(default_factory=frozenset)
 
     def areas_on(self, side: Side) -> list[int]:
         """Indices into :attr:`areas` of the areas on one side."""

@@ -349,6 +349,12 @@ def test_open_muscle_rejected(tmp_path):
     assert err.value.path == tmp_path / "m0.vtk"
     lenient = load_case(tmp_path, strict=False)
     assert any(n.code == "muscle-open" for n in lenient.notices)
+    # The lenient load's open muscle is not taken as repaired: the check still refuses it.
+    assert lenient.repaired == frozenset()
+    from musclegui.core.checks.validate import check_case
+
+    with pytest.raises(InputError, match="open boundary edges"):
+        check_case(lenient)
 
 
 def test_non_manifold_muscle_is_a_notice(tmp_path):
@@ -487,3 +493,27 @@ def test_cells_pointing_past_the_points_are_corrupt_not_a_crash(tmp_path):
     write_polydata(tmp_path / "ao0.vtk", line)
     with pytest.raises(InputError, match="a line refers to point 77 but the file has 5 points"):
         load_polyline(tmp_path / "ao0.vtk", ring=True)
+
+
+def test_the_check_does_not_repair_again_the_muscle_the_load_repaired_but_does_an_edited_one(tmp_path, monkeypatch):
+    from musclegui.core.cache import mesh_key
+    from musclegui.core.checks import validate
+
+    save_case(box_case(), tmp_path)
+    case = load_case(tmp_path)
+    assert case.repaired == frozenset({mesh_key(case.muscle)})
+    calls = []
+    real = validate.repair_mesh
+
+    def counted(mesh, *args, **kwargs):
+        calls.append(mesh)
+        return real(mesh, *args, **kwargs)
+
+    monkeypatch.setattr(validate, "repair_mesh", counted)
+    checked = validate.check_case(case)
+    assert calls == []
+    assert checked.case.muscle is case.muscle   # nothing to change, nothing copied
+    np.asarray(case.muscle.points)[:] += 1.0     # an edit in place: another content key
+    validate.check_case(case)
+    assert len(calls) == 1 and calls[0] is case.muscle
+

@@ -136,7 +136,7 @@ def _check_muscle(case: MuscleCase, notices: list[Notice], cache: EngineCache | 
     def check():
         work = replace(case)  # _check_muscle_now rebinds .muscle: only on this throwaway copy
         found: list[Notice] = []
-        _check_muscle_now(work, found)
+        _check_muscle_now(work, found, repair=key not in case.repaired)
         repaired = work.muscle if work.muscle is not case.muscle else None
         return repaired, (key if repaired is None else mesh_key(repaired)), tuple(found)
 
@@ -154,13 +154,14 @@ def _check_muscle(case: MuscleCase, notices: list[Notice], cache: EngineCache | 
     return checked_key
 
 
-def _check_muscle_now(case: MuscleCase, notices: list[Notice]) -> None:
-    # The guides say which shell is the muscle when there are several (issue 8.11).
-    repaired, found = repair_mesh(case.muscle, "muscle", path=case.muscle_path, kind="muscle",
-                                  anchor_points=case.guides)
-    case.muscle = repaired
-    notices.extend(found)
-    diag = _diagonal(repaired.points)
+def _check_muscle_now(case: MuscleCase, notices: list[Notice], repair: bool = True) -> None:
+    if repair:
+        # The guides say which shell is the muscle when there are several (issue 8.11).
+        repaired, found = repair_mesh(case.muscle, "muscle", path=case.muscle_path, kind="muscle",
+                                      anchor_points=case.guides)
+        case.muscle = repaired
+        notices.extend(found)
+    diag = _diagonal(case.muscle.points)
     if diag < METRES_DIAGONAL:
         notices.append(Notice("units-metres",
                               f"the muscle is only {diag:.3g} units across; it is probably in metres, while "

@@ -27,6 +27,7 @@ import numpy as np
 import pyvista as pv
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
+from ..cache import mesh_key
 from ..checks.guides import drop_repeats
 from ..errors import InputError, Notice
 from ..mesh.repair import repair_mesh
@@ -305,9 +306,12 @@ def load_case(folder: str | Path, strict: bool = True, muscle: tuple[Path, pv.Po
     notices += spaces.notices()
     if line_of_action is not None:   # in m0.vtk's frame
         line_of_action = coords.points_to_lps(line_of_action, spaces.found.get(muscle_path))
+    # A strict repair's result is what check_case's repair would make of it again: it is not repaired twice.
+    # (A lenient load may keep an open muscle, which the check must still refuse.)
+    repaired = frozenset({mesh_key(muscle)}) if strict else frozenset()
     return MuscleCase(muscle=muscle, guides=guides, areas=areas, folder=folder, space=coords.LPS,
                       muscle_path=muscle_path, guide_paths=guide_paths, notices=notices,
-                      line_of_action=line_of_action)
+                      line_of_action=line_of_action, repaired=repaired)
 
 
 
