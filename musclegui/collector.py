@@ -5,10 +5,9 @@ hundred thousand objects that the cyclic collector tracks, nearly all of
 which live as long as the process. With the collector running, every
 700 new objects start a collection, and each full one walks everything
 made so far: start-up then pays for walking its own modules again and again,
-and finds almost nothing to free (imports leave very little cyclic garbage).
-On this project's 2-core machine that was 0.08-0.1 s of the command line's
-0.8 s of imports and 0.25 s of the window's 1.65 s (docs/performance.md,
-"The collector during start-up"; decision 211).
+and finds almost nothing to free (imports leave very little cyclic garbage):
+a measurable share of the command line's and the window's start
+(docs/performance.md, "The collector during start-up"; decision 211).
 
 Like :mod:`musclegui.allocator`, this is for the programs (the command line,
 the launcher), which own their process; a library must not switch the
