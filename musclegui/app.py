@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         app.setApplicationName("musclegui")
         app.setOrganizationName("musclegui")
         if not args.screenshot:
-            # On screen in a few tenths of a second, while the window's libraries take a second or more.
+            # On screen almost at once, while the window's libraries take seconds to import.
             from .widgets.splash import show_splash
 
             splash = show_splash(app)

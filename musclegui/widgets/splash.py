@@ -1,13 +1,13 @@
 """The launcher's splash: something on screen while VTK, pyvista and the engine are imported.
 
-The window needs about a second of imports before it can be built (VTK's
-OpenGL back end, pyvista and the matplotlib it loads, docs/performance.md);
-until then a user saw nothing. This module imports Qt only, so that the
-splash shows a few tenths of a second after the launch.
+The window needs seconds of imports before it can be built (VTK's OpenGL
+back end, pyvista and the matplotlib it loads, docs/performance.md); until
+then a user saw nothing. This module imports Qt only, so that the splash
+shows almost at once.
 
 Not a ``QSplashScreen``: its ``show()`` waits for the window manager to
 report the window mapped, which on X11 and Wayland never comes while the
-program is busy, so it returned after its one-second timeout (decision 216).
+program is busy, so it returned only after its timeout (decision 216).
 """
 
 from __future__ import annotations

@@ -47,8 +47,8 @@ def _smooth_edges(plotter) -> None:
 
     pyvista's ``enable_anti_aliasing("fxaa")`` first asks whether VTK was built
     for OSMesa or EGL only, where FXAA draws wrong and it uses SSAA instead; on
-    X it finds out by constructing a spare render window, 0.1 s of the window's
-    start (issue 25). A build with X's render window, in a Qt application on X,
+    X it finds out by constructing a spare render window, a large part of the
+    window's build (decision 215). A build with X's render window, in a Qt application on X,
     is not such a build: FXAA is switched on directly there. Elsewhere (Wayland,
     a headless build) pyvista decides, as before.
     """
