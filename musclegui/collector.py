@@ -31,9 +31,8 @@ def held(*, freeze: bool = False) -> Iterator[None]:
         Move every object tracked at the end of the block to the permanent
         generation (``gc.freeze``), so that later full collections do not
         walk the libraries just imported. Without a collection first: the
-        little garbage the imports left is kept, which a short process can
-        afford (the launcher collects and freezes by itself once its window
-        is shown, :func:`musclegui.app.freeze_startup_objects`).
+        little garbage the imports left is kept (decision 211 measured it),
+        a better bargain than a full collection at every start.
 
     Examples
     --------

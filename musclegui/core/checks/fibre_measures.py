@@ -175,7 +175,7 @@ def merging_pairs(fibres: list[np.ndarray], samples: int = 19, _flat=None) -> np
         return np.zeros((0, 2), dtype=np.int64)
     apart = np.linalg.norm(at[pairs[:, 0]] - at[pairs[:, 1]], axis=2)  # (P, S)
     merged = (apart < MERGE_SHARE * local[None, :]).mean(axis=1) >= MERGE_OVER
-    found = np.sort(pairs[merged].astype(np.int64), axis=1)
+    found = pairs[merged].astype(np.int64)  # each (i, j) with i < j, as query_pairs gives them
     return found[np.lexsort((found[:, 1], found[:, 0]))]
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pyvista as pv
 
 from musclegui.core.cache import EngineCache, RunCache, array_key, mesh_key
-from musclegui.core.mesh.closest import FEW_DISTANCES, cell_locator, closest_points, surface_distances
+from musclegui.core.mesh.closest import cell_locator, closest_points, surface_distances
 from musclegui.core.errors import InputError, Notice
 from musclegui.core.checks.guides import count_problems, drop_repeats, on_top_problems, outside_box_problems
 from musclegui.core.model import AttachmentArea, MuscleCase, Side
@@ -97,11 +97,11 @@ def common_guides(guides, min_vertices: int = 5) -> tuple[np.ndarray, list[Notic
 def _distances_and_closest(surface: pv.PolyData, points: np.ndarray, need: np.ndarray | None = None):
     """Unsigned distance from each point to a surface, and closest points for some.
 
-    Distances are evaluated in one VTK call; closest points only for the
-    points flagged by ``need(dist)`` (usually few), one locator query each.
+    Distances from :func:`~musclegui.core.mesh.closest.surface_distances`;
+    closest points only for the points flagged by ``need`` (usually few),
+    one query each of the locator the distances used, when they used one.
     """
-    few = len(points) <= FEW_DISTANCES
-    locator = cell_locator(surface) if need is not None or few else None
+    locator = cell_locator(surface) if need is not None else None
     dist = surface_distances(surface, points, locator)
     closest = np.array(points, dtype=float, copy=True)
     if need is not None:

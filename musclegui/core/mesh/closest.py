@@ -7,7 +7,7 @@ import pyvista as pv
 from musclegui.core import vtk_classes as vtk
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
-__all__ = ["FEW_DISTANCES", "cell_locator", "closest_points", "surface_distances"]
+__all__ = ["FEW_DISTANCES", "cell_locator", "closest_points", "implicit_distance", "surface_distances"]
 
 #: Up to this many points a distance comes from a cell locator, one query a point: quicker than
 #: setting up vtkImplicitPolyDataDistance (its own locator, cell links and normals, milliseconds),
@@ -71,12 +71,24 @@ def closest_points(locator: vtk.vtkAbstractCellLocator, points) -> tuple[np.ndar
     return closest, cells, np.sqrt(dist2)
 
 
-def surface_distances(surface: pv.PolyData, points, locator: vtk.vtkAbstractCellLocator | None = None) -> np.ndarray:
+def implicit_distance(surface: pv.PolyData) -> vtk.vtkImplicitPolyDataDistance:
+    """A ``vtkImplicitPolyDataDistance`` set up over ``surface``, for :func:`surface_distances` of many points.
+
+    It keeps per-call state: one evaluation at a time (a caller that shares one
+    between threads holds a lock around it).
+    """
+    implicit = vtk.vtkImplicitPolyDataDistance()
+    implicit.SetInput(surface)
+    return implicit
+
+
+def surface_distances(surface: pv.PolyData, points, locator: vtk.vtkAbstractCellLocator | None = None,
+                      implicit: vtk.vtkImplicitPolyDataDistance | None = None) -> np.ndarray:
     """Unsigned distance from each point to a surface (open or closed).
 
     Up to :data:`FEW_DISTANCES` points, from ``locator`` (built over
     ``surface`` when not given) one query a point; more in one call of
-    ``vtkImplicitPolyDataDistance``.
+    ``implicit`` (set up over ``surface`` when not given).
 
     Parameters
     ----------
@@ -84,6 +96,8 @@ def surface_distances(surface: pv.PolyData, points, locator: vtk.vtkAbstractCell
     points : (N, 3) array_like
     locator : vtk.vtkAbstractCellLocator, optional
         Built over ``surface``, for a caller that has one.
+    implicit : vtk.vtkImplicitPolyDataDistance, optional
+        :func:`implicit_distance` of ``surface``, for a caller that keeps one.
 
     Returns
     -------
@@ -94,9 +108,7 @@ def surface_distances(surface: pv.PolyData, points, locator: vtk.vtkAbstractCell
         return np.zeros(0)
     if len(points) <= FEW_DISTANCES:
         return closest_points(locator if locator is not None else cell_locator(surface), points)[2]
-    implicit = vtk.vtkImplicitPolyDataDistance()
-    implicit.SetInput(surface)
+    implicit = implicit if implicit is not None else implicit_distance(surface)
     values = vtk.vtkDoubleArray()
     implicit.FunctionValue(numpy_to_vtk(points, deep=True), values)
-    return np.abs(vtk_to_numpy(values).copy())
-
+    return np.abs(vtk_to_numpy(values))

@@ -14,10 +14,9 @@ import threading
 import numpy as np
 import pyvista as pv
 from musclegui.core import vtk_classes as vtk
-from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from musclegui.core.cache import EngineCache, mesh_key
-from musclegui.core.mesh.closest import FEW_DISTANCES, cell_locator, surface_distances
+from musclegui.core.mesh.closest import FEW_DISTANCES, cell_locator, implicit_distance, surface_distances
 from musclegui.core.mesh.meshdata import faces_of, signed_volume
 from musclegui.core.mesh.meshdata import faces_of as triangles  # noqa: F401  (tests import it from here)
 
@@ -486,16 +485,10 @@ class MeshQuery:
         pts = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
         if len(pts) <= FEW_DISTANCES:
             return surface_distances(self.mesh, pts, self._locator)  # with the locator we already have
-        vpts = vtk.vtkPoints()
-        vpts.SetData(numpy_to_vtk(pts, deep=True))
-        values = vtk.vtkDoubleArray()
-        with self._implicit_lock:
+        with self._implicit_lock:  # the implicit function keeps per-call state; set up once, kept
             if self._implicit is None:
-                implicit = vtk.vtkImplicitPolyDataDistance()
-                implicit.SetInput(self.mesh)
-                self._implicit = implicit
-            self._implicit.FunctionValue(vpts.GetData(), values)
-        return np.abs(vtk_to_numpy(values))
+                self._implicit = implicit_distance(self.mesh)
+            return surface_distances(self.mesh, pts, implicit=self._implicit)
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance to the surface, negative inside.
