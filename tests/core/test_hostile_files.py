@@ -170,6 +170,30 @@ def test_a_hanging_read_times_out(tmp_path):
         assert reader.starts == 2
 
 
+def test_a_reading_child_that_cannot_start_is_one_line_naming_the_file(monkeypatch):
+    """No process to spare (EAGAIN) when the child is to start: the file's error says so; the next read starts it."""
+    from musclegui.core.io import mesh_files, safe_read
+
+    popen = safe_read.subprocess.Popen
+
+    def no_process(*args, **kwargs):
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    reader = safe_read.IsolatedReader()
+    monkeypatch.setattr(mesh_files, "READER", reader)
+    monkeypatch.setattr(safe_read.subprocess, "Popen", no_process)
+    try:
+        with pytest.raises(InputError) as err:
+            load_mesh(BOX / "m0.vtk")
+        assert err.value.path == BOX / "m0.vtk"
+        assert "the process that reads files could not be started (Resource temporarily unavailable)" \
+            in str(err.value) and "\n" not in str(err.value)
+        monkeypatch.setattr(safe_read.subprocess, "Popen", popen)
+        assert load_mesh(BOX / "m0.vtk").n_points > 0
+    finally:
+        reader.close()
+
+
 # --------------------------------------------------------------------------- 8.10: VTK said it could not read it
 
 def _guide(tmp_path: Path) -> tuple[Path, bytes]:

@@ -190,12 +190,18 @@ class IsolatedReader:
         Raises
         ------
         ReadFailed
-            The child died (signal, abort, out of memory) or did not answer in time.
+            The child could not be started, died (signal, abort, out of memory) or did not
+            answer in time.
         """
         path = os.fspath(Path(path).absolute())
         timeout = default_timeout(path) if timeout is None else timeout
         with self._lock:
-            self._start()
+            try:
+                self._start()
+            except OSError as exc:  # no process to spare, no executable: the caller names the file
+                self._stop()
+                raise ReadFailed(f"the process that reads files could not be started "
+                                 f"({exc.strerror or exc})") from None
             request = (json.dumps({"path": path}) + "\n").encode()
             try:
                 self._proc.stdin.write(request)
