@@ -7,8 +7,9 @@ Usage::
 Issue 25's rows, each the median (and range) of ``--repeats`` fresh processes, the kinds
 alternated so that a change in the machine's load touches all of them alike:
 
-- ``python -c pass`` and the import of the fixed stack (numpy, the three scipy sub-packages
-  the method uses, pyvista): the floor under any process of ours;
+- ``python -c pass`` and the import of the fixed stack (numpy and the three scipy sub-packages
+  the method uses, then with pyvista): the floor under any process of ours; with a display, the
+  import of Qt's widgets and pyvistaqt, the floor under the window's first frame;
 - ``musclegui-decompose`` on the box at 10 5 5 and on the iliacus, from a copy of the case
   without its cut areas (so the process reads, cuts both areas, decomposes and writes), as
   the console script runs;
@@ -46,7 +47,9 @@ CONSOLE = Path(PYTHON).with_name("musclegui-decompose")
 #: (row, the C++ code's figure in the issue, the issue's goal)
 CPP = {
     "python -c pass": ("-", "-"),
+    "import numpy, scipy (3)": ("-", "-"),
     "import numpy, scipy (3), pyvista": ("-", "-"),
+    "import Qt's widgets, pyvistaqt": ("-", "-"),
     "CLI process, box 10 5 5": ("75 ms", "0.40 s"),
     "CLI process, iliacus 10 5 5": ("0.27 s", "0.6 s"),
     "first decompose(), box 10 5 5": ("21-24 ms, without the cut", "40 ms"),
@@ -171,11 +174,17 @@ def main(argv=None) -> int:
     try:
         for name in ("box", "iliacus"):
             samples[name] = _case_without_areas(name, work)
-        stack = "import numpy, scipy.optimize, scipy.sparse.csgraph, scipy.spatial, pyvista"
+        method = "import numpy, scipy.optimize, scipy.sparse.csgraph, scipy.spatial"
         kinds = {
             "python -c pass": lambda: _process_seconds([PYTHON, "-c", "pass"], env),
-            "import numpy, scipy (3), pyvista": lambda: _process_seconds([PYTHON, "-c", stack], env),
+            "import numpy, scipy (3)": lambda: _process_seconds([PYTHON, "-c", method], env),
+            "import numpy, scipy (3), pyvista": lambda: _process_seconds([PYTHON, "-c", method + ", pyvista"], env),
         }
+        if window:
+            # What the window's view needs before it can exist: pyvistaqt imports pyvista.plotting,
+            # which imports matplotlib.pyplot and VTK's OpenGL back end.
+            kinds["import Qt's widgets, pyvistaqt"] = lambda: _process_seconds(
+                [PYTHON, "-c", "import PySide6.QtWidgets, pyvistaqt"], env)
         for name, label in (("box", "CLI process, box 10 5 5"), ("iliacus", "CLI process, iliacus 10 5 5")):
             def cli(folder=samples[name]):
                 _remove_cut_areas(folder)  # the run before wrote them: each run cuts the areas again

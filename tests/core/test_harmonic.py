@@ -106,11 +106,70 @@ def test_the_harmonic_method_on_the_thesis_samples_stays_inside_and_ends_in_the_
     assert result.n_fibres == decompose_count(case)
     assert q.inside_fraction >= 0.99
     assert q.ends_in_ring["START"] == 1.0 and q.ends_in_ring["END"] == 1.0
-    assert not [n for n in result.notices if n.code in ("streamlines-lost", "fibres-outside")]
+    assert not [n for n in result.notices if n.code in ("streamlines-lost", "fibres-outside", "fibres-share-ends")]
+    # Each fibre ends on a point of its own (ended on the nearest of points spread over the area, 2 to 25
+    # pairs of these samples' fibres shared one).
+    for tips in (np.array([f[0] for f in result.fibres]), np.array([f[-1] for f in result.fibres])):
+        assert cKDTree(tips).query(tips, k=2)[0][:, 1].min() > 1e-3
     # Both sides' areas get fibres, in proportion to their surface.
     for side, areas in ((Side.START, result.start_area_global), (Side.END, result.end_area_global)):
         for k in case.areas_on(side):
             assert (areas == k).sum() > 0.05 * result.n_fibres
+
+
+def test_harmonic_fibres_on_a_small_insertion_end_spread_over_it_each_on_its_own_point():
+    # The iliacus's insertion is a 39 mm2 patch, a few voxels across: its voxels reach past its rim and
+    # the streamlines converge onto it, so most landed on its rim, 137 pairs of fibres on one point.
+    case = load_case(SAMPLES / "iliacus")
+    result = decompose(case, HARMONIC)
+    assert result.quality.ends_in_ring["END"] == 1.0 and result.quality.inside_fraction >= 0.99
+    assert not [n for n in result.notices if n.code == "fibres-share-ends"]
+    (k,) = case.areas_on(Side.END)
+    ends = np.array([f[-1] for f in result.fibres])
+    nearest = cKDTree(ends).query(ends, k=2)[0][:, 1]
+    spacing = np.sqrt(result.area_meshes[k].area / len(ends))
+    assert nearest.min() > 0.05 * spacing
+    # Spread over the patch: random points would keep 0.5 of the spacing on average (0.20 before, 0.62 now).
+    assert nearest.mean() > 0.4 * spacing
+    # The move onto each fibre's point is taken up along its last stretch: no kink at the end.
+    for fibre in result.fibres:
+        d = np.diff(fibre[-8:], axis=0)
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        assert np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", d[1:], d[:-1]), -1, 1))).max() < 45.0
+
+
+def test_held_potentials_keep_each_landing_and_say_which_fibres_share_an_end():
+    # With held potentials the fibres meet the area at right angles where their streamlines land; on the
+    # iliacus's small insertion these converge, and the run names the fibres that end on one point.
+    case = load_case(SAMPLES / "iliacus")
+    result = decompose(case, HARMONIC.replace(harmonic_boundary="potential"))
+    (notice,) = [n for n in result.notices if n.code == "fibres-share-ends"]
+    ends = np.array([f[-1] for f in result.fibres])
+    tree = cKDTree(ends)
+    pairs = tree.query_pairs(1e-5, output_type="ndarray")              # one point, to the print's precision
+    assert len(pairs) and set(np.unique(pairs)) <= set(notice.fibres)
+    named = np.array(notice.fibres)
+    assert tree.query(ends[named], k=2)[0][:, 1].max() < 1e-3        # and each named fibre shares its end
+    assert "held-potential boundary" in notice.message
+
+
+def test_a_fibre_s_tail_takes_up_its_move_in_a_ramp_and_the_rest_stays():
+    from musclegui.core.method.harmonic.ends import TAIL_STEPS, bend_tails
+
+    path = np.column_stack([np.zeros(41), np.zeros(41), np.linspace(0.0, 20.0, 41)])   # 0.5 apart
+    other = path + [5.0, 0.0, 0.0]
+    landing = np.array([[0.0, 0.0, 20.5], [np.nan] * 3, [5.0, 0.0, 20.5]])
+    ends = np.array([[0.6, 0.0, 20.5], [np.nan] * 3, [5.0, 0.0, 20.5]])
+    before = path.copy()
+    bent = bend_tails([path, other, other], landing, ends, step=0.5)
+    assert np.array_equal(path, before)                                  # the input is not changed
+    assert bent[1] is other and np.array_equal(bent[2], other)          # no end, or no move: as it was
+    shift = bent[0][:, 0]
+    far = 20.5 - path[:, 2] >= TAIL_STEPS * 0.5
+    assert np.all(shift[far] == 0.0) and np.all(bent[0][:, 1:] == path[:, 1:])
+    assert np.all(np.diff(shift) >= 0.0) and 0.45 < shift[-1] < 0.6    # growing towards the end
+    turn = np.degrees(np.arctan2(np.diff(shift), 0.5))
+    assert turn.max() <= np.degrees(np.arctan(0.6 / (TAIL_STEPS * 0.5))) + 1e-9
 
 
 def decompose_count(case):

@@ -358,6 +358,18 @@ def test_a_run_whose_fibres_merge_says_so_and_names_them(tmp_path):
     assert result.quality.merging_pairs == 0
 
 
+def test_fibres_that_start_or_end_on_one_point_are_named():
+    case, _, result = run("box")
+    quality, notices = assess(case, result, MeshQuery(case.muscle))
+    assert not [n for n in notices if n.code == "fibres-share-ends"]
+    shared = copy.copy(result)
+    shared.fibres = list(result.fibres)
+    shared.fibres[9] = np.vstack([shared.fibres[9][:-1], result.fibres[4][-1:]])   # fibre 9 ends on fibre 4's end
+    _, notices = assess(case, shared, MeshQuery(case.muscle))
+    (notice,) = [n for n in notices if n.code == "fibres-share-ends"]
+    assert notice.fibres == (4, 9) and "fibres 4 & 9" in notice.message and "held-potential" not in notice.message
+
+
 @pytest.mark.parametrize("name", SAMPLES)
 def test_no_two_fibres_of_a_sample_run_as_one(name):
     _, _, result = run(name)
@@ -367,7 +379,7 @@ def test_no_two_fibres_of_a_sample_run_as_one(name):
 def test_fibres_merge_names_the_harmonic_streamlines_that_run_together_and_only_those():
     from musclegui.core import load_case
 
-    result = decompose(load_case(ROOT / "box"), Parameters(seed=0, fibre_method="harmonic", harmonic_fibres=80))
+    result = decompose(load_case(ROOT / "four_head"), Parameters(seed=0, fibre_method="harmonic", harmonic_fibres=80))
     # Measured independently of the check: each pair's mean distance over the inner 90 %, against the belly spacing.
     at = points_at(result.fibres, np.linspace(0.05, 0.95, 19))
     belly = at[:, 9]
@@ -378,8 +390,9 @@ def test_fibres_merge_names_the_harmonic_streamlines_that_run_together_and_only_
     for i in named:   # each named fibre runs with another
         mine = (a == i) | (b == i)
         assert apart[mine].min() < 0.25 * spacing, f"fibre {i} is named but keeps {apart[mine].min():.3g} away"
-    # Box's converging pair keeps 7 % of the belly spacing apart on average (the next pair 29 %).
-    together = apart < 0.075 * spacing
+    # four_head's two converging pairs keep 10-11 % of the belly spacing apart on average (the next pair 31 %).
+    together = apart < 0.15 * spacing
+    assert together.sum() == 2
     assert set(a[together]) | set(b[together]) <= named, "a pair of fibres running as one is not named"
     assert result.quality.merging_pairs == sum(len(n.fibres) for n in codes(result, "fibres-merge")) // 2
 

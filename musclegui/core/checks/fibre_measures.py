@@ -179,6 +179,43 @@ def merging_pairs(fibres: list[np.ndarray], samples: int = 19, _flat=None) -> np
     return found[np.lexsort((found[:, 1], found[:, 0]))]
 
 
+#: Two fibre ends closer than this share of the muscle's bounding-box diagonal are one point (:func:`shared_ends`).
+SAME_POINT = 1e-6
+
+
+def shared_ends(starts: np.ndarray, ends: np.ndarray, tol: float) -> np.ndarray:
+    """Pairs of fibres that start, or end, on one point (closer than ``tol``).
+
+    A fibre model needs each end on its own point: a finite-element mesher
+    merges coincident ends, and two fibres on one insertion point are one
+    attachment counted twice. The thesis's ends never coincide (each takes
+    its own attachment point); streamlines of the harmonic field that
+    converge onto an area can.
+
+    Parameters
+    ----------
+    starts, ends : (F, 3) ndarray
+        Each fibre's first and last points.
+    tol : float
+
+    Returns
+    -------
+    (M, 2) int ndarray
+        Each pair once, as (lower index, higher index), sorted.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> starts = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]])
+    >>> ends = np.array([[0.0, 0, 9], [1.0, 0, 9], [0.0, 0, 9]])
+    >>> shared_ends(starts, ends, 1e-9).tolist()
+    [[0, 2]]
+    """
+    found = [_tree(p).query_pairs(tol, output_type="ndarray") for p in (starts, ends) if len(p) > 1]
+    found = np.unique(np.concatenate(found).astype(np.int64), axis=0) if found else np.zeros((0, 2), np.int64)
+    return found.reshape(-1, 2)
+
+
 def interior_sample(query: MeshQuery, count: int, lines: int, rng: np.random.Generator) -> np.ndarray:
     """Points spread uniformly through the muscle's volume.
 

@@ -31,8 +31,8 @@ from musclegui.core.errors import Notice
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import Decomposition, MuscleCase, Side
 from musclegui.core.progress import Progress, polling
-from musclegui.core.checks.fibre_measures import (END_SHARE, MERGE_OVER, MERGE_SHARE, _fractions, _largest_turn, _tree,
-                                                  crossing_pairs, merging_pairs,
+from musclegui.core.checks.fibre_measures import (END_SHARE, MERGE_OVER, MERGE_SHARE, SAME_POINT, _fractions,
+                                                  _largest_turn, _tree, crossing_pairs, merging_pairs, shared_ends,
                                                   distance_to_fibres, interior_sample, turn_percentile)
 from musclegui.core.mesh.closest import surface_distances
 
@@ -286,7 +286,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     -------
     quality : Quality
     notices : list of Notice
-        ``area-far``, ``fibres-outside`` and ``fibres-merge``, when they apply.
+        ``area-far``, ``fibres-outside``, ``fibres-merge`` and ``fibres-share-ends``, when they apply.
     """
     progress = polling(progress)
     params = result.params
@@ -428,6 +428,17 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
             f"{len(merging)} pair(s) of fibres run as one (closer than {MERGE_SHARE:.0%} of the fibres' spacing "
             f"over {MERGE_OVER:.0%} of their length or more), so the result counts those paths twice: fibres {shown}",
             fibres=tuple(int(i) for i in np.unique(merging))))
+    shared = shared_ends(every[firsts], every[ends - 1], SAME_POINT * query.diagonal)
+    if len(shared):
+        shown = ", ".join(f"{a} & {b}" for a, b in shared[:SHOWN]) + (" ..." if len(shared) > SHOWN else "")
+        why = (": the held-potential boundary ends each fibre where its streamline lands, and these converge "
+               "(the flux boundary gives each fibre a point of its own)"
+               if params.fibre_method == "harmonic" and params.harmonic_boundary == "potential" else "")
+        notices.append(Notice(
+            "fibres-share-ends",
+            f"{len(shared)} pair(s) of fibres start or end on one point{why}; a finite-element mesher merges "
+            f"such ends: fibres {shown}",
+            fibres=tuple(int(i) for i in np.unique(shared))))
     progress(0.8)
 
     # Coverage of the volume.

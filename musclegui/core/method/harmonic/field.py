@@ -43,6 +43,7 @@ from scipy.sparse import linalg as sparse_linalg
 from scipy.spatial import cKDTree
 
 from musclegui.core.errors import InputError
+from musclegui.core.mesh.closest import cell_locator, closest_points
 from musclegui.core.mesh.meshdata import face_normals, random_in_triangles, surface_arrays, triangle_areas
 from musclegui.core.progress import Progress, polling
 from musclegui.core.mesh.voxels import inside_voxels
@@ -427,14 +428,25 @@ def trace_streamlines(field: HarmonicField, seeds: np.ndarray, keep_every: int =
     return Streamlines(paths, reached, end_area)
 
 
-def end_points(field: HarmonicField, paths: list[np.ndarray], end_area: np.ndarray) -> np.ndarray:
+def end_points(field: HarmonicField, paths: list[np.ndarray], end_area: np.ndarray,
+               end_meshes: list[pv.PolyData]) -> np.ndarray:
     """Where each path that reached an END area ends on it: the path's last step carried on to the area.
 
     The tracing stops where a path enters the area's voxels, up to
     :data:`AREA_REACH` steps short of the area; the rest of the way is
     straight on, to the area's tangent plane (at most three times the
     distance to it, for a path that runs nearly along the area), and then
-    onto the nearest of the area's sample points.
+    onto the closest point of the area's patch.
+
+    Parameters
+    ----------
+    field : HarmonicField
+    paths : list of (k, 3) ndarray
+        :class:`Streamlines`' paths.
+    end_area : (n,) int ndarray
+        The END area each path reached (an index into ``end_meshes``), -1 for none.
+    end_meshes : list of pyvista.PolyData
+        The END areas' cut patches, in the order given to :func:`solve_field`.
 
     Returns
     -------
@@ -444,6 +456,22 @@ def end_points(field: HarmonicField, paths: list[np.ndarray], end_area: np.ndarr
     out = np.full((len(paths), 3), np.nan)
     if not len(paths):
         return out
+    last = np.array([p[-1] for p in paths])
+    before = np.array([p[-2] if len(p) > 1 else p[-1] for p in paths])
+    heading = last - before
+    heading /= np.maximum(np.linalg.norm(heading, axis=1), 1e-300)[:, None]
+    for k, (tree, normals) in enumerate(zip(field.end_trees, field.end_normals)):
+        idx = np.flatnonzero(end_area == k)
+        if not len(idx):
+            continue
+        dist, near = tree.query(last[idx])
+        facing = np.abs(np.einsum("ij,ij->i", heading[idx], normals[near]))
+        run = np.minimum(dist / np.maximum(facing, 1e-3), 3.0 * dist)
+        # Onto the patch itself, not onto the nearest of the points spread over it (a third of a voxel
+        # apart): paths that converge towards the area ended on one shared point that way (14 of the
+        # iliacus's 80 harmonic fibres). One locator query a fibre, as the thesis's ends cost one each.
+        out[idx] = closest_points(cell_locator(end_meshes[k]), last[idx] + heading[idx] * run[:, None])[0]
+    return out
     last = np.array([p[-1] for p in paths])
     before = np.array([p[-2] if len(p) > 1 else p[-1] for p in paths])
     heading = last - before

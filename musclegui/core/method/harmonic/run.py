@@ -20,6 +20,7 @@ from musclegui.core.method.areas import sample_attachment_points
 from musclegui.core.method.attach import bend_angles
 from musclegui.core.errors import InputError, Notice
 from musclegui.core.mesh.geometry import mesh_query
+from musclegui.core.method.harmonic.ends import bend_tails, spread_ends
 from musclegui.core.method.harmonic.field import auto_step, end_points, solve_field, trace_streamlines
 from musclegui.core.mesh.meshdata import signed_volume, surface_arrays
 from musclegui.core.model import INNER, Decomposition, MuscleCase, Side
@@ -159,12 +160,18 @@ def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, 
     clock.mark("attachment")
 
     reached = lines_of.reached
-    ends_at = end_points(field, lines_of.paths, lines_of.end_area)
+    end_meshes = [area_meshes[j] for j in ends]
+    landing = end_points(field, lines_of.paths, lines_of.end_area, end_meshes)
+    # Each fibre its own point on its END area (ends.py): converging streamlines landed on shared points.
+    end_rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([params.seed, 4]).spawn(len(ends))]
+    ends_at = spread_ends(lines_of.paths, landing, lines_of.end_area, end_meshes, end_rngs, cache,
+                          clock.within("smoothing")) if params.harmonic_boundary == "flux" else landing
+    paths = bend_tails(lines_of.paths, landing, ends_at, step)
     end_far = np.zeros(len(seeds), dtype=bool)
     end_far[reached] = _off_muscle(ends_at[reached], centres, step)
     fibres, marks, tendon_ends = [], [], []
     for k in np.flatnonzero(reached):
-        path = lines_of.paths[k]
+        path = paths[k]
         head = [seeds[k]] if far[k] else []
         pts = np.vstack([*head, starts_at[k], path[1:], ends_at[k]])
         keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9 * step])
