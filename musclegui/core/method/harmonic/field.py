@@ -468,21 +468,7 @@ def end_points(field: HarmonicField, paths: list[np.ndarray], end_area: np.ndarr
         facing = np.abs(np.einsum("ij,ij->i", heading[idx], normals[near]))
         run = np.minimum(dist / np.maximum(facing, 1e-3), 3.0 * dist)
         # Onto the patch itself, not onto the nearest of the points spread over it (a third of a voxel
-        # apart): paths that converge towards the area ended on one shared point that way (14 of the
-        # iliacus's 80 harmonic fibres). One locator query a fibre, as the thesis's ends cost one each.
+        # apart), where paths that converge towards the area ended on one shared point (see ends.py).
+        # One locator query a fibre, as the thesis's ends cost one each.
         out[idx] = closest_points(cell_locator(end_meshes[k]), last[idx] + heading[idx] * run[:, None])[0]
-    return out
-    last = np.array([p[-1] for p in paths])
-    before = np.array([p[-2] if len(p) > 1 else p[-1] for p in paths])
-    heading = last - before
-    heading /= np.maximum(np.linalg.norm(heading, axis=1), 1e-300)[:, None]
-    for k, (tree, normals) in enumerate(zip(field.end_trees, field.end_normals)):
-        idx = np.flatnonzero(end_area == k)
-        if not len(idx):
-            continue
-        dist, near = tree.query(last[idx])
-        facing = np.abs(np.einsum("ij,ij->i", heading[idx], normals[near]))
-        run = np.minimum(dist / np.maximum(facing, 1e-3), 3.0 * dist)
-        _, onto = tree.query(last[idx] + heading[idx] * run[:, None])
-        out[idx] = tree.data[onto]
     return out
