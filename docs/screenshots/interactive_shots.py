@@ -27,7 +27,7 @@ SAMPLES = HERE.parents[1] / "resources" / "samples"
 
 def save_and_close(w, name: str) -> Path:
     """Save the window's picture as docs/screenshots/NAME and close the window."""
-    out = w.save_screenshot(HERE / name)
+    out = w.files.save_screenshot(HERE / name)
     w.close()
     return out
 
@@ -109,9 +109,9 @@ def editing(app) -> Path:
     from musclegui.widgets.panels.point_table import LABEL, LOCKED
 
     w = window(app)
-    w.open_case_folder(SAMPLES / "two_head")
+    w.files.open_case_folder(SAMPLES / "two_head")
     guide = w.scene.guides[2]
-    w.edit_points(guide)
+    w.editing.edit_points(guide)
     table = w.point_table.table
     until(app, lambda: table.rowCount() == len(guide.points), "the point table")
     table.item(0, LABEL).setText("origin")          # through the table, as a user types it
@@ -148,7 +148,7 @@ def warning_fibre(app) -> Path:
     from musclegui.core import GROUPS
 
     w = window(app)
-    w.open_case_folder(SAMPLES / "two_head")
+    w.files.open_case_folder(SAMPLES / "two_head")
     w.parameters.editors["pennation_threshold"].setValue(20.0)
     w.parameters.editors["max_rounds"].setValue(0)      # keep the bends: shortening would take them away
     dec = press_run(app, w)
@@ -175,7 +175,7 @@ def warning_fibre(app) -> Path:
 def second_run(app) -> Path:
     """two_head after F5 twice with nothing changed: still coloured by layer (issue 9.1)."""
     w = window(app)
-    w.open_case_folder(SAMPLES / "two_head")
+    w.files.open_case_folder(SAMPLES / "two_head")
     for g in w.scene.guides:          # the fibres' colours are the point here
         w.scene.set_style(g, visible=False)
     w.viewer.standard_view("anterior")
@@ -199,11 +199,11 @@ def second_run(app) -> Path:
 def splits(app) -> Path:
     """two_head after a run: the Splits list, one split clicked (marked in yellow and focused)."""
     w = window(app)
-    w.open_case_folder(SAMPLES / "two_head")
+    w.files.open_case_folder(SAMPLES / "two_head")
     dec = press_run(app, w)
     if len(dec.splits) < 2:
         raise RuntimeError("two_head gave fewer than two splits")
-    panel = w.view_actions.splits
+    panel = w.warnings.splits
     w.log_panel.setCurrentWidget(panel)
     w.resizeDocks([w.log_dock], [230], Qt.Vertical)   # room for every row of the list
     w.scene.set_style(w.scene.muscle, visible=False)
@@ -226,7 +226,7 @@ def quality(app) -> Path:
     from musclegui.widgets.panels.quality import quality_rows
 
     w = window(app)
-    w.open_case_folder(SAMPLES / "iliacus")
+    w.files.open_case_folder(SAMPLES / "iliacus")
     dec = press_run(app, w)
     panel = w.quality_panel
     rows = quality_rows(dec.quality)

@@ -6,7 +6,7 @@ Usage::
 
 For the two_head and iliacus samples it decomposes the case with its drawn
 guides and again with as many suggested guides (as many segments each,
-:func:`musclegui.core.suggest.suggest_guides`, both with seed 0), writes
+:func:`musclegui.core.method.suggest.suggest_guides`, both with seed 0), writes
 ``docs/screenshots/suggest_<sample>.png`` (left: drawn, right: suggested, the
 same camera) and prints the Markdown table of ``Decomposition.quality`` that
 the README shows. Renders off screen with pyvista (EGL or an X server; under
@@ -25,7 +25,7 @@ import pyvista as pv
 
 from musclegui.core import Parameters, decompose, load_case
 from musclegui.core.model import Side
-from musclegui.core.suggest import suggest_guides
+from musclegui.core.method.suggest import suggest_guides
 
 HERE = Path(__file__).resolve().parent
 SAMPLES = HERE.parents[1] / "resources" / "samples"
