@@ -6,7 +6,7 @@ import time
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QBrush, QColor
-from PySide6.QtWidgets import QListWidget, QListWidgetItem, QPlainTextEdit, QTabWidget
+from PySide6.QtWidgets import QListView, QListWidget, QListWidgetItem, QPlainTextEdit, QTabWidget
 
 
 class LogPanel(QTabWidget):
@@ -27,6 +27,11 @@ class LogPanel(QTabWidget):
         self.text.setMaximumBlockCount(5000)
         self.warnings = QListWidget()
         self.warnings.setToolTip("Click a warning to focus the camera on what it is about")
+        # A trust notice runs to a few hundred characters (the fibres it names): wrapped to the panel's
+        # width it is read whole, where one line a warning hid most of it beyond a sideways scroll.
+        self.warnings.setWordWrap(True)
+        self.warnings.setResizeMode(QListView.Adjust)
+        self.warnings.setHorizontalScrollBarPolicy(Qt.ScrollBarAlwaysOff)
         self.warnings.itemClicked.connect(lambda row: self.warningActivated.emit(row.data(Qt.UserRole)))
         self.warnings.itemActivated.connect(lambda row: self.warningActivated.emit(row.data(Qt.UserRole)))
         self.addTab(self.text, "Log")
