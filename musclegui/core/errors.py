@@ -81,3 +81,15 @@ class Notice:
 
     def __str__(self) -> str:
         return f"[{self.code}] {self.message}"
+
+
+def listed(items, most: int) -> str:
+    """The first ``most`` of ``items`` (strings or numbers) joined by commas, and " ..." when there are more.
+
+    For a notice's message, which names what it is about without running on.
+
+    >>> listed([3, 5, 8], 2)
+    '3, 5 ...'
+    """
+    items = list(items)
+    return ", ".join(map(str, items[:most])) + (" ..." if len(items) > most else "")

@@ -27,7 +27,7 @@ from dataclasses import MISSING, asdict, dataclass, field, fields
 import numpy as np
 
 from musclegui.core.angles import to_degrees
-from musclegui.core.errors import Notice
+from musclegui.core.errors import Notice, listed
 from musclegui.core.mesh.geometry import MeshQuery
 from musclegui.core.model import Decomposition, MuscleCase, Side
 from musclegui.core.progress import Progress, polling
@@ -397,7 +397,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     leaving = np.flatnonzero(worst > out_tol)
     if len(leaving):
         unit = "m" if scale != 1.0 else "mm"
-        shown = ", ".join(map(str, leaving[:SHOWN])) + (" ..." if len(leaving) > SHOWN else "")
+        shown = listed(leaving, SHOWN)
         notices.append(Notice(
             "fibres-outside",
             f"{len(leaving)} fibre(s) leave the muscle by more than {out_tol:.3g} {unit} over their inner 90 %"
@@ -422,7 +422,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
     crossings = crossing_pairs(fibres, result.layer, result.column, _flat=(pts, fid, frac))
     merging = merging_pairs(fibres, _flat=(pts, fid, frac))
     if len(merging):
-        shown = ", ".join(f"{a} & {b}" for a, b in merging[:SHOWN]) + (" ..." if len(merging) > SHOWN else "")
+        shown = listed((f"{a} & {b}" for a, b in merging), SHOWN)
         notices.append(Notice(
             "fibres-merge",
             f"{len(merging)} pair(s) of fibres run as one (closer than {MERGE_SHARE:.0%} of the fibres' spacing "
@@ -430,7 +430,7 @@ def assess(case: MuscleCase, result: Decomposition, query: MeshQuery, scale: flo
             fibres=tuple(int(i) for i in np.unique(merging))))
     shared = shared_ends(every[firsts], every[ends - 1], SAME_POINT * query.diagonal)
     if len(shared):
-        shown = ", ".join(f"{a} & {b}" for a, b in shared[:SHOWN]) + (" ..." if len(shared) > SHOWN else "")
+        shown = listed((f"{a} & {b}" for a, b in shared), SHOWN)
         why = (": the held-potential boundary ends each fibre where its streamline lands, and these converge "
                "(the flux boundary gives each fibre a point of its own)"
                if params.fibre_method == "harmonic" and params.harmonic_boundary == "potential" else "")

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from musclegui.core.angles import to_degrees
-from musclegui.core.errors import Notice
+from musclegui.core.errors import Notice, listed
 from musclegui.core.mesh.polyline import arc_length as arc_lengths
 from musclegui.core.method.lines import line_targets
 from musclegui.core.method.matching import _edge_costs, assign
@@ -335,7 +335,7 @@ def attach(fibres: np.ndarray, depth: np.ndarray, side_points: dict[Side, "SideA
     notices = []
     bad = np.flatnonzero(ex_s | ex_e)
     if len(bad):
-        shown = ", ".join(map(str, bad[:20])) + (" ..." if len(bad) > 20 else "")
+        shown = listed(bad, 20)
         notices.append(Notice(
             "bend-exceeds",
             f"{len(bad)} fibre(s) still bend more than {to_degrees(threshold):.0f} degrees at an attachment "

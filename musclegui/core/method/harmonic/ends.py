@@ -95,7 +95,7 @@ def bend_tails(paths: list[np.ndarray], landing: np.ndarray, ends: np.ndarray, s
         New arrays; ``paths`` is not changed.
     """
     out = list(paths)
-    todo = np.flatnonzero(np.isfinite(ends[:, 0])) if len(paths) else np.zeros(0, dtype=np.int64)
+    todo = np.flatnonzero(np.isfinite(ends[:, 0]))
     if not len(todo):
         return out
     sizes = np.array([len(paths[i]) for i in todo])

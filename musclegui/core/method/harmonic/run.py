@@ -162,11 +162,14 @@ def decompose_harmonic(case: MuscleCase, params: Parameters, clock: PhaseClock, 
     reached = lines_of.reached
     end_meshes = [area_meshes[j] for j in ends]
     landing = end_points(field, lines_of.paths, lines_of.end_area, end_meshes)
-    # Each fibre its own point on its END area (ends.py): converging streamlines landed on shared points.
-    end_rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([params.seed, 4]).spawn(len(ends))]
-    ends_at = spread_ends(lines_of.paths, landing, lines_of.end_area, end_meshes, end_rngs, cache,
-                          clock.within("smoothing")) if params.harmonic_boundary == "flux" else landing
-    paths = bend_tails(lines_of.paths, landing, ends_at, step)
+    if params.harmonic_boundary == "flux":
+        # Each fibre its own point on its END area (ends.py): converging streamlines landed on shared points.
+        end_rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([params.seed, 4]).spawn(len(ends))]
+        ends_at = spread_ends(lines_of.paths, landing, lines_of.end_area, end_meshes, end_rngs, cache,
+                              clock.within("smoothing"))
+        paths = bend_tails(lines_of.paths, landing, ends_at, step)
+    else:  # held potentials keep their landings, at right angles to the area (ends.py)
+        ends_at, paths = landing, lines_of.paths
     end_far = np.zeros(len(seeds), dtype=bool)
     end_far[reached] = _off_muscle(ends_at[reached], centres, step)
     fibres, marks, tendon_ends = [], [], []
